@@ -1,0 +1,5 @@
+import sys
+
+from hydrogrip.cli import main
+
+sys.exit(main())
