@@ -32,7 +32,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .parameters import ParamSet, ParameterError, param
+from .parameters import ParamSet, ParameterError, _fmt_range, param, parse_value
 from .symbolic import symbols
 
 
@@ -148,7 +148,20 @@ def resolve_params(spec) -> GripperParams:
         raise ParameterError(f"{spec}: unknown base set '{base}' (known: {', '.join(PARAMETER_SETS)})")
     fields_ = dict(table.pop("gripper", {}))
     fields_.update({k: v for k, v in table.items() if not isinstance(v, dict) or "value" in v})
-    return PARAMETER_SETS[base].with_strings(fields_)
+    for name, raw in fields_.items():
+        # parse each value first, so that a unit error also names the field's unit and valid range
+        try:
+            m = GripperParams.spec(name)
+        except ParameterError as e:
+            raise ParameterError(f"{spec}: {e}") from None
+        try:
+            parse_value(raw, m["unit"], f"GripperParams.{name}")
+        except ParameterError as e:
+            raise ParameterError(f"{spec}: {e}; valid range {_fmt_range(m)}") from None
+    try:
+        return PARAMETER_SETS[base].with_strings(fields_)
+    except ParameterError as e:
+        raise ParameterError(f"{spec}: {e}") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,12 +343,31 @@ def _interval(k0, k1, lo=0.0):
     return np.where(empty, np.nan, low), np.where(empty, np.nan, high)
 
 
+def _affine_parts(expr, s):
+    """Split an SX expression that is affine in the scalar symbol ``s`` into (expr|_{s=0}, ∂expr/∂s).
+
+    Raises ``ValueError`` if ``expr`` is not affine in ``s`` (the slope still depends on ``s``).
+    """
+    slope = ca.jacobian(expr, s)
+    if ca.depends_on(slope, s):
+        raise ValueError(f"expression is not affine in {s}")
+    return ca.substitute(expr, s, ca.SX(0.0)), slope
+
+
 class StaticModel:
     """The static model for one parameter set and joint-weight vector, as CasADi Functions.
 
     The parameters are an input of every Function (vector ``p``, names :attr:`param_names`), so the
     same Functions serve nominal evaluation and parameter spreads. Numeric methods take arrays,
-    broadcast them, and evaluate whole grids through ``Function.map`` (no Python loop per point).
+    broadcast them, and evaluate whole grids in one vectorised CasADi call (no Python loop per point).
+
+    Speed: every quantity that depends on θ alone (ζ_f, ζ_r, J_x·w, J_y·w, the tip angle) is the
+    expensive part. The friction bounds μ_f F_v ± F_u ≥ 0 are affine in m at fixed (θ, P) and affine in
+    P at fixed (θ, m), with coefficients that are themselves affine in the other variable, so
+    :meth:`payload_window`, :meth:`max_payload`, :meth:`grasp_window` and :meth:`payload_map` evaluate
+    the θ-only coefficient Functions once per *distinct* θ and finish with numpy broadcasting. The
+    coefficients are split exactly (symbolic Jacobian of an affine expression), so the result equals the
+    direct per-point evaluation to rounding.
 
     Parameters
     ----------
@@ -367,7 +399,8 @@ class StaticModel:
             "zeta_r": F("zeta_r", [th], [zeta_r(th, q)], ["theta"], ["zeta_r"]),
             "Q": F("Q", [th], [q.n * finger_volume(th, q)], ["theta"], ["Q"]),
             "W_f": F("W_f", [th], [finger_strain_energy(th, q)], ["theta"], ["W_f"]),
-            "tip": F("tip", [th], [x, y, Jx, Jy], ["theta"], ["x", "y", "Jx", "Jy"]),
+            # Jacobians as columns so that a vectorised call stacks one column per θ
+            "tip": F("tip", [th], [x, y, Jx.T, Jy.T], ["theta"], ["x", "y", "Jx", "Jy"]),
             "balance": F("balance", [th, m, Fx], [balance_pressure(th, m, Fx, self.w, q)],
                          ["theta", "m", "Fx"], ["P"]),
             "Fx": F("Fx", [th, m, P], [(elastic - m * q.g * jyw - P * A) / (q.n * jxw)],
@@ -380,13 +413,15 @@ class StaticModel:
         # friction bounds μF_v ± F_u ≥ 0 are affine in m (at fixed P) and in P (at fixed m)
         Fx_m = (elastic - P * A) / (q.n * jxw), -q.g * jyw / (q.n * jxw)        # F_x = c0 + c1 m
         Fx_P = (elastic - m * q.g * jyw) / (q.n * jxw), -A / (q.n * jxw)        # F_x = c0 + c1 P
-        self.fn["payload_coeffs"] = F("payload_coeffs", [th, P],
-                                      self._bound_coeffs(th, Fx_m, (0.0, q.g / q.n), q), ["theta", "P"],
-                                      ["k0", "k1"])
-        self.fn["window_coeffs"] = F("window_coeffs", [th, m],
-                                     self._bound_coeffs(th, Fx_P, (m * q.g / q.n, 0.0), q), ["theta", "m"],
-                                     ["k0", "k1"])
-        self._maps: dict = {}
+        pk0, pk1 = self._bound_coeffs(th, Fx_m, (0.0, q.g / q.n), q)
+        wk0, wk1 = self._bound_coeffs(th, Fx_P, (m * q.g / q.n, 0.0), q)
+        self.fn["payload_coeffs"] = F("payload_coeffs", [th, P], [pk0, pk1], ["theta", "P"], ["k0", "k1"])
+        self.fn["window_coeffs"] = F("window_coeffs", [th, m], [wk0, wk1], ["theta", "m"], ["k0", "k1"])
+        # θ-only parts: k0 = k0_0(θ) + k0_s(θ)·s with s = P (payload) or m (grasp window); k1 = k1(θ)
+        self.fn["payload_theta"] = F("payload_theta", [th], [*_affine_parts(pk0, P), pk1],
+                                     ["theta"], ["k0_0", "k0_P", "k1"])
+        self.fn["window_theta"] = F("window_theta", [th], [*_affine_parts(wk0, m), wk1],
+                                    ["theta"], ["k0_0", "k0_m", "k1"])
 
     @staticmethod
     def _bound_coeffs(th, Fx_affine, Fy_affine, q):
@@ -404,16 +439,18 @@ class StaticModel:
 
     # -- evaluation helpers -------------------------------------------------------------------
     def _call(self, name: str, *args, p=None):
-        """Evaluate Function ``name`` over broadcast array arguments; returns arrays of that shape."""
+        """Evaluate Function ``name`` over broadcast array arguments; returns arrays of that shape.
+
+        Scalar inputs given as a 1×N row make CasADi evaluate the Function N times in one call; outputs
+        with k rows come back with shape (k,) + the broadcast shape.
+        """
         arrs = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in args])
         shape = arrs[0].shape
         n = max(int(np.prod(shape)), 1)
-        fn = self.fn[name]
-        key = (name, n)
-        if key not in self._maps:
-            self._maps[key] = fn.map(n) if n > 1 else fn
-        pv = self.p if p is None else np.asarray(p, dtype=float)
-        outs = self._maps[key](*[a.reshape(1, n) for a in arrs], np.tile(pv.reshape(-1, 1), (1, n)))
+        if int(np.prod(shape)) == 0:
+            raise ValueError(f"StaticModel.{name}: empty input")
+        pv = self.p if p is None else np.asarray(p, dtype=float).reshape(-1, 1)
+        outs = self.fn[name](*[a.reshape(1, n) for a in arrs], pv)
         outs = outs if isinstance(outs, tuple) else (outs,)
         res = []
         for o in outs:
@@ -422,22 +459,31 @@ class StaticModel:
             res.append(o.reshape(shape) if rows == 1 else o.reshape((rows,) + shape))
         return res[0] if len(res) == 1 else tuple(res)
 
+    def _call_theta(self, name: str, theta):
+        """Evaluate a θ-only Function once per distinct θ and scatter the results back to θ's shape."""
+        theta = np.asarray(theta, dtype=float)
+        uniq, inverse = np.unique(theta.ravel(), return_inverse=True)
+        outs = self._call(name, uniq)
+        outs = outs if isinstance(outs, tuple) else (outs,)
+        res = [o[..., inverse].reshape(o.shape[:-1] + theta.shape) for o in outs]
+        return res[0] if len(res) == 1 else tuple(res)
+
     # -- public numeric API (SI) ----------------------------------------------------------------
     def f(self, theta):
         """No-load pressure f(θ) [Pa] (eq. pressure_model)."""
-        return self._call("f", theta)
+        return self._call_theta("f", theta)
 
     def zeta_f(self, theta):
         """ζ_f(θ) [m³]."""
-        return self._call("zeta_f", theta)
+        return self._call_theta("zeta_f", theta)
 
     def zeta_r(self, theta):
         """ζ_r(θ) [m³]."""
-        return self._call("zeta_r", theta)
+        return self._call_theta("zeta_r", theta)
 
     def finger_oil_volume(self, theta):
         """Q(θ) = n a² π (l0 + dθ), oil in all fingers [m³]."""
-        return self._call("Q", theta)
+        return self._call_theta("Q", theta)
 
     def reservoir_oil_volume(self, theta):
         """V(θ) = V0 − n a² π d θ [m³]."""
@@ -464,23 +510,45 @@ class StaticModel:
         """The masses (m_low, m_high) [kg] held at pressure P [Pa] and angle θ [rad]; NaN where none.
 
         The window can be two-sided: too light an object at a given pressure breaks the upper friction
-        bound (F_u > μ_f F_v).
+        bound (F_u > μ_f F_v). Exact (closed form): each bound μ_f F_v ± F_u ≥ 0 is affine in m.
         """
-        k0, k1 = self._call("payload_coeffs", theta, P)
-        return _interval(k0, k1, lo=0.0)
+        P, theta = np.broadcast_arrays(np.asarray(P, dtype=float), np.asarray(theta, dtype=float))
+        k0_0, k0_P, k1 = self._call_theta("payload_theta", theta)
+        return _interval(k0_0 + k0_P * P, k1, lo=0.0)
 
     def max_payload(self, P, theta):
         """Largest mass held without slip at (P [Pa], θ [rad]) [kg]; NaN where no mass is held."""
         return self.payload_window(P, theta)[1]
 
+    def payload_map(self, theta_grid, P_grid):
+        """Payload window on the tensor grid θ × P: (m_low, m_high) [kg], each of shape (len θ, len P).
+
+        Identical to ``payload_window(P_grid[None, :], theta_grid[:, None])``; the θ-only terms are
+        evaluated once per θ of the grid.
+
+        Parameters
+        ----------
+        theta_grid : array_like, shape (Nθ,)
+            Bending angles [rad].
+        P_grid : array_like, shape (NP,)
+            Pump differential pressures [Pa].
+        """
+        th = np.asarray(theta_grid, dtype=float).ravel()
+        P = np.asarray(P_grid, dtype=float).ravel()
+        return self.payload_window(P[None, :], th[:, None])
+
     def grasp_window(self, m, theta):
-        """Pressure interval (P_low, P_high) [Pa] in which mass m [kg] is held at θ [rad]; NaN if none."""
-        k0, k1 = self._call("window_coeffs", theta, m)
-        return _interval(k0, k1, lo=0.0)
+        """Pressure interval (P_low, P_high) [Pa] in which mass m [kg] is held at θ [rad]; NaN if none.
+
+        Exact (closed form): each friction bound is affine in P at fixed (θ, m); P ≥ 0.
+        """
+        m, theta = np.broadcast_arrays(np.asarray(m, dtype=float), np.asarray(theta, dtype=float))
+        k0_0, k0_m, k1 = self._call_theta("window_theta", theta)
+        return _interval(k0_0 + k0_m * m, k1, lo=0.0)
 
     def tip(self, theta):
-        """Tip position and Jacobians at θ: (x, y, Jx, Jy) with Jx, Jy of shape (n_s, ...)."""
-        return self._call("tip", theta)
+        """Tip position and Jacobians at θ: (x, y, Jx, Jy) [m, m, m/rad, m/rad], Jx, Jy of shape (n_s, ...)."""
+        return self._call_theta("tip", theta)
 
     @cached_property
     def dQ_dtheta(self) -> float:

@@ -1,0 +1,50 @@
+"""The grasped object: its weight, an external vertical force, and a smooth unilateral contact.
+
+Levels
+------
+``none``
+    No object: F_x = F_y = 0.
+``weight-contact``
+    The object's weight m g plus a downward external force F_d(t) are shared equally by the n
+    fingertips (the paper's assumption): ``F_y = (m g + F_d)/n`` on every tip. The object sits on the
+    gripper axis; the tip touches its surface at the contact angle θ_c, and the penetration
+    ``δ = x_tip(θ_c) − x_tip(θ)`` gives the outward contact force
+    ``F_x = k_c ε softplus(δ/ε)`` (smooth, unilateral, C∞). An optional sideways force F_h on finger 1
+    (input of the n-finger rung) adds to that finger's F_x.
+
+Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
+(negative = slipping; eq. possibility).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .. import static_model as sm
+from ..parameters import ParamSet, param
+from .interfaces import softplus
+
+LEVELS = ("none", "weight-contact")
+
+
+@dataclass(frozen=True)
+class ObjectParams(ParamSet):
+    """Object and contact (defaults: the paper's 2 kg medicine ball, an assumed contact)."""
+
+    m: float = param(2.0, "kg", 0.0, 1000.0, "object mass", "paper: 2 kg medicine ball (closed-loop test)")
+    theta_c: float = param(math.radians(45.0), "rad", 0.0, math.pi, "total bend angle at which the tips touch the object",
+                           "assumed (object size)", estimate=True)
+    k_c: float = param(3e4, "N/m", 1.0, 1e8, "contact stiffness of tip and object surface", "estimate", estimate=True)
+    eps_c: float = param(2e-4, "m", 1e-7, 1e-2, "smoothing length of the unilateral contact", "numerics: smoothing", lo_open=True)
+
+
+def tip_forces(level: str, q, g, theta, w, F_d, F_extra=0.0):
+    """Forces of the object on one fingertip at total bend θ: returns (F_x, F_y, x, y, Jx, Jy)."""
+    x, y, Jx, Jy = sm.tip_kinematics(theta, w, g)
+    if level == "none":
+        return 0.0 + F_extra, 0.0, x, y, Jx, Jy
+    xc, _, _, _ = sm.tip_kinematics(q.theta_c, w, g)
+    Fx = q.k_c * q.eps_c * softplus((xc - x) / q.eps_c) + F_extra
+    Fy = (q.m * g.g + F_d) / g.n
+    return Fx, Fy, x, y, Jx, Jy

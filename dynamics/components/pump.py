@@ -1,0 +1,59 @@
+"""Fixed-displacement pump between the reservoir (low side, port a) and the fingers (high side, port b).
+
+Levels
+------
+``ideal``
+    ``Q = D_r ω`` from port a to port b, shaft torque ``τ = D_r Δp`` with ``Δp = p_b − p_a``.
+``leakage``
+    Internal laminar leakage from b back to a, ``Q = D_r ω − K_l Δp`` with ``K_l = K_leak ν_ref/ν``
+    (Hagen–Poiseuille: ∝ 1/viscosity), and the Wilson-type torque
+    ``τ = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|) tanh(ω/ω_s)`` (PARAMETERS.md §6).
+
+Losses: ``K_l Δp²`` (leakage) and ``(τ − D_r Δp) ω`` (friction), both ≥ 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..parameters import ParamSet, param
+from .interfaces import HydraulicPort, ModelBuilder, smooth_abs, smooth_sign
+
+LEVELS = ("ideal", "leakage")
+
+
+@dataclass(frozen=True)
+class PumpParams(ParamSet):
+    """Komagata et al. 2019 pump: not published; estimates of PARAMETERS.md §2 (class C)."""
+
+    D_r: float = param(0.2e-6 / (2 * 3.141592653589793), "m3/rad", 1e-10, 1e-4,
+                       "displacement per radian (0.2 cm³/rev)", "estimate: PARAMETERS.md §2", estimate=True, lo_open=True)
+    J_p: float = param(1e-6, "kg.m2", 0.0, 1.0, "pump rotor inertia", "estimate: PARAMETERS.md §2", estimate=True)
+    K_leak: float = param(2.5e-13, "m3/(s.Pa)", 0.0, 1e-9, "internal leakage coefficient at ν_ref",
+                          "estimate: η_v = 0.9 at 4 MPa, PARAMETERS.md §2", estimate=True)
+    nu_ref: float = param(32e-6, "m2/s", 1e-7, 1e-2, "viscosity at which K_leak is given", "ISO VG 32 at 40 °C", lo_open=True)
+    T_c: float = param(5e-3, "N.m", 0.0, 1.0, "pump Coulomb friction", "estimate: 20-sim 2 % rule, PARAMETERS.md §2", estimate=True)
+    b_p: float = param(2e-6, "N.m.s/rad", 0.0, 1.0, "pump viscous friction", "estimate: PARAMETERS.md §2", estimate=True)
+    C_f: float = param(0.176, "1", 0.0, 2.0, "pressure-proportional torque loss (η_m = 1/(1 + C_f) = 0.85)",
+                       "estimate: η_m = 0.85, PARAMETERS.md §2", estimate=True)
+    omega_s: float = param(1.0, "rad/s", 1e-4, 1e3, "speed scale of the smooth Coulomb friction", "numerics: smoothing", lo_open=True)
+    dp_s: float = param(1e3, "Pa", 1e-3, 1e6, "pressure scale of the smooth |Δp| in the torque loss", "numerics: smoothing", lo_open=True)
+
+
+def build(b: ModelBuilder, level: str, ps: PumpParams, omega, p_a, p_b, nu):
+    """Declare the pump; returns (port_a, port_b, tau_shaft) — the port flows are into the pump."""
+    q = b.params("pump", ps)
+    dp = p_b - p_a
+    if level == "ideal":
+        Q = q.D_r * omega
+        tau = q.D_r * dp
+    elif level == "leakage":
+        K_l = q.K_leak * q.nu_ref / nu
+        Q = q.D_r * omega - K_l * dp
+        tau_loss = q.b_p * omega + (q.T_c + q.C_f * q.D_r * smooth_abs(dp, q.dp_s)) * smooth_sign(omega, q.omega_s)
+        tau = q.D_r * dp + tau_loss
+        b.add_power("loss", K_l * dp * dp + tau_loss * omega)
+    else:
+        raise ValueError(level)
+    b.output("pump.flow", Q, "m3/s", "net pump delivery to the high side")
+    return HydraulicPort(p=p_a, q=Q), HydraulicPort(p=p_b, q=-Q), tau

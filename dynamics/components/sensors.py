@@ -1,0 +1,51 @@
+"""Sensors: bend (mean angle) and differential pressure.
+
+Levels
+------
+``ideal``
+    Measured = true value.
+``lag``
+    First-order lags ``τ dy/dt = x − y`` (bend: RC filter τ_θ; pressure: τ_p), states ``sensor.theta``,
+    ``sensor.dp``; optional quantisation of the outputs (step 0 = none).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..parameters import ParamSet, param
+from .interfaces import ModelBuilder
+
+LEVELS = ("ideal", "lag")
+
+
+@dataclass(frozen=True)
+class SensorParams(ParamSet):
+    """Sensor dynamics (PARAMETERS.md §7.2, §9.7; estimates)."""
+
+    tau_theta: float = param(15e-3, "s", 1e-6, 10.0, "bend-sensor filter time constant", "estimate: RC filter, PARAMETERS.md §7.2", estimate=True, lo_open=True)
+    tau_p: float = param(1e-3, "s", 1e-6, 10.0, "pressure-sensor time constant", "estimate: PARAMETERS.md §9.7", estimate=True, lo_open=True)
+    q_theta: float = param(0.0, "rad", 0.0, 0.1, "bend-sensor quantisation step (0 = none)", "assumed")
+    q_p: float = param(0.0, "Pa", 0.0, 1e6, "pressure-sensor quantisation step (0 = none)", "assumed")
+
+
+def _quantise(v, step):
+    return ca.if_else(step > 0, step * ca.floor(v / ca.fmax(step, 1e-300) + 0.5), v)
+
+
+def build(b: ModelBuilder, level: str, ps: SensorParams, theta, dp):
+    """Declare the sensors; outputs ``theta_meas`` [rad] and ``dp_meas`` [Pa]."""
+    q = b.params("sensor", ps)
+    if level == "ideal":
+        th_m, dp_m = theta, dp
+    elif level == "lag":
+        th_m = b.state("sensor.theta", "rad", "bend-sensor reading", 0.0)
+        dp_m = b.state("sensor.dp", "Pa", "differential-pressure reading", 0.0, nominal=1e6)
+        b.der(th_m, (theta - th_m) / q.tau_theta)
+        b.der(dp_m, (dp - dp_m) / q.tau_p)
+    else:
+        raise ValueError(level)
+    b.output("theta_meas", _quantise(th_m, q.q_theta), "rad", "measured mean bend angle")
+    b.output("dp_meas", _quantise(dp_m, q.q_p), "Pa", "measured differential pressure")
