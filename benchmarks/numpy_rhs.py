@@ -1,0 +1,241 @@
+"""An independent plain-numpy right-hand side of the hydrogrip plant (benchmark baseline only).
+
+This is the ONE deliberate second copy of the equations (DESIGN.md, "nothing re-implements the
+equations by hand ... the only exception is a deliberately independent baseline in benchmarks/").
+It is written from the component docstrings (dc_motor, pump, oil_volume, reservoir, finger, contact,
+sensors) and the static model's docstring, with every derivative taken by hand — it does not call
+CasADi. ``tests/dynamics/test_numpy_rhs.py`` checks it equals ``PlantModel.ode`` at random states to
+~1e-10 relative, so a scipy ``solve_ivp`` on it is a fair, independent baseline.
+
+Equations (SI; per finger ``A1 = a² π d``):
+
+* motor ``ideal``: ``i = clip(i_cmd, ±i_max)``, no friction; ``current-loop``: ``di/dt = (clip(i_cmd) − i)/τ_i``;
+  ``rl``: ``L di/dt = u − R i − K_t ω``; friction ``τ_f = b_m ω + T_c tanh(ω/ω_s)`` (not ideal);
+  shaft ``(J_m + J_p) dω/dt = K_t i − τ_f − τ_pump``.
+* pump ``leakage``: ``Q = D_r ω − K_l Δp``, ``K_l = K_leak ν_ref/ν``,
+  ``τ_pump = D_r Δp + b_p ω + (T_c + C_f D_r (√(Δp² + s²) − s)) tanh(ω/ω_s)``; ``ideal``: no leakage/friction.
+* reservoir ``membrane``: ``dV_r/dt = −Q``, ``p_low = dW_r/dV`` with
+  ``W_r = μ_sr/2 (2λ² + λ⁻⁴ − 3) π R² t``, ``λ = L(h)/(2R)``, ``h = 3V/(2πR²)``,
+  ``L = π/2 (3(R + h) − √((R + 3h)(h + 3R)))``; ``tank``: constant ``p_tank``.
+* high side (compressible): ``dV_oil/dt = Q``; ``ΔV = V_oil − V_h``, ``V_h = V_port + V_line + Σ a² π (l0 + d θ_j)``;
+  ``constant-bulk``: ``p = β ΔV / V_nom``; ``air``: ``c1 p + c2 p/(p_a + p) = ΔV`` (quadratic root),
+  ``c1 = V_nom/β_L + V_line/β_line``, ``c2 = α0 V_nom``, ``V_nom = V_port + V_line + n a² π l0``.
+* fingers: load ``L_j = F_x (dx/dθ) + F_y (dy/dθ)`` of the tip kinematics (base link at θ0, n_s links, link k at
+  ``θ0 + Σ_{i≤k} w_i θ``), ``F_x = k_c ε softplus((x(θ_c) − x(θ))/ε) (+F_h on finger 1)``, ``F_y = (m g + F_d)/n``;
+  ``lumped``/``n-fingers``: ``(J/n) θ̈ = A1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s)``;
+  ``quasi-static``: ``p_h = (μ_sf ζ_f − L)/A1`` and ``n A1 dθ/dt = Q``.
+  ``ζ_f(θ) = ∫∫ (λ − λ⁻³) ∂λ/∂θ l0 (a + r) dr dφ`` with ``λ = 1 + (d + (a + r) sin φ) θ / l0``.
+* sensors ``lag``: ``τ_θ ṡ_θ = θ̄ − s_θ``, ``τ_p ṡ_p = Δp − s_p``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _softplus(z):
+    return np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
+
+
+class NumpyPlant:
+    """Plain-numpy ODE of the plant for a :class:`~hydrogrip.dynamics.plant.Fidelity` and ``PlantParams``.
+
+    ``rhs(t, x, u)`` returns ẋ in the same state order as ``PlantModel(fidelity, params).state_names``
+    (checked by the test, from :attr:`state_names`); ``theta(x)`` and ``dp(x, u)`` give the two judged outputs.
+    """
+
+    def __init__(self, fidelity, params):
+        self.fid = fidelity
+        P = params
+        g = P.gripper
+        self.n = int(g.n)
+        self.ns = int(g.n_s)
+        self.g, self.mo, self.pu, self.oil, self.fi, self.ob, self.se = (
+            g, P.motor, P.pump, P.oil, P.finger, P.object, P.sensor)
+        self.w = np.asarray(P.w, dtype=float)
+        self.cw = np.cumsum(self.w)                       # Σ_{i≤k} w_i
+        L = np.full(self.ns, g.link_fraction * g.l0)
+        L[-1] *= g.contact_fraction
+        self.L0 = g.base_link_fraction * g.l0
+        self.L = L
+        self.phi0 = g.tilt_sign * g.theta0
+        self.A1 = g.a ** 2 * math.pi * g.d
+        # ζ_f quadrature: Gauss–Legendre across the wall × periodic trapezoid around the tube
+        xg, wg = np.polynomial.legendre.leggauss(int(g.n_r))
+        r = g.b * (xg + 1.0) / 2.0
+        wr = wg * g.b / 2.0
+        nphi = int(g.n_phi)
+        phi = 2.0 * math.pi * np.arange(nphi) / nphi
+        R_, PH = np.meshgrid(r, phi, indexing="ij")
+        self._dl = ((g.d + (g.a + R_) * np.sin(PH)) / g.l0).ravel()
+        self._wq = (np.outer(wr, np.full(nphi, 2.0 * math.pi / nphi)) * g.l0 * (g.a + R_)).ravel()
+        self.V_dead = self.oil.V_port + self.oil.V_line
+        self.V_nom = self.V_dead + self.n * g.a ** 2 * math.pi * g.l0
+        # state layout (same order as the CasADi assembly)
+        names = []
+        if fidelity.fingers == "n-fingers":
+            self.groups = [(1, f"finger{j + 1}.") for j in range(self.n)]
+        else:
+            self.groups = [(self.n, "finger.")]
+        for _, pre in self.groups:
+            names.append(pre + "theta")
+            if fidelity.fingers != "quasi-static":
+                names.append(pre + "omega")
+        if fidelity.oil != "incompressible":
+            names.append("high.V_oil")
+        names += ["reservoir.V", "motor.omega"]
+        if fidelity.motor != "ideal":
+            names.append("motor.i")
+        if fidelity.sensors == "lag":
+            names += ["sensor.theta", "sensor.dp"]
+        self.state_names = names
+        self._ix = {nm: k for k, nm in enumerate(names)}
+        self.input_names = ["u" if fidelity.motor == "rl" else "i_cmd", "F_d"] + (
+            ["F_h"] if fidelity.fingers == "n-fingers" else [])
+        self._xc = self._tip_x(self.ob.theta_c)
+        self.nfev = 0
+
+    # --- static-model pieces -------------------------------------------------------------------
+    def zeta_f(self, th):
+        lam = 1.0 + self._dl * th
+        return float(np.dot(self._wq, (lam - lam ** -3) * self._dl))
+
+    def _angles(self, th):
+        return self.phi0 + self.cw * th
+
+    def _tip_x(self, th):
+        return -self.L0 * math.sin(self.phi0) - float(np.dot(self.L, np.sin(self._angles(th))))
+
+    def _tip(self, th):
+        ph = self._angles(th)
+        s, c = np.sin(ph), np.cos(ph)
+        x = -self.L0 * math.sin(self.phi0) - float(np.dot(self.L, s))
+        dxdth = -float(np.dot(self.L * c, self.cw))
+        dydth = -float(np.dot(self.L * s, self.cw))
+        return x, dxdth, dydth
+
+    def membrane_pressure(self, V):
+        g = self.g
+        R = g.R
+        h = 3.0 * V / (2.0 * math.pi * R ** 2)
+        sq = math.sqrt((R + 3.0 * h) * (h + 3.0 * R))
+        Lh = math.pi / 2.0 * (3.0 * (R + h) - sq)
+        dL_dh = math.pi / 2.0 * (3.0 - (3.0 * h + 5.0 * R) / sq)
+        lam = Lh / (2.0 * R)
+        dW_dlam = g.mu_sr * (2.0 * lam - 2.0 * lam ** -5) * math.pi * R ** 2 * g.t
+        return dW_dlam * dL_dh / (2.0 * R) * 3.0 / (2.0 * math.pi * R ** 2)
+
+    def _load(self, th, F_d, F_extra):
+        x, dx, dy = self._tip(th)
+        if self.fid.object == "none":
+            Fx, Fy = F_extra, 0.0
+        else:
+            ob = self.ob
+            Fx = ob.k_c * ob.eps_c * _softplus((self._xc - x) / ob.eps_c) + F_extra
+            Fy = (ob.m * self.g.g + F_d) / self.n
+        return Fx * dx + Fy * dy
+
+    def _oil_pressure(self, dV):
+        o = self.oil
+        if self.fid.oil == "constant-bulk":
+            return dV * o.beta / self.V_nom
+        c1 = self.V_nom / o.beta_L + o.V_line / o.beta_line
+        c2 = o.alpha0 * self.V_nom
+        pa = o.p_atm
+        B = c1 * pa + c2 - dV
+        disc = math.sqrt(B * B + 4.0 * c1 * dV * pa)
+        return 2.0 * dV * pa / (B + disc) if B > 0 else (disc - B) / (2.0 * c1)
+
+    # --- the ODE ---------------------------------------------------------------------------------
+    def rhs(self, t, x, u):
+        """ẋ = f(x, u) (``t`` unused; inputs ``u`` in :attr:`input_names` order)."""
+        self.nfev += 1
+        fid, g, mo, pu, fi = self.fid, self.g, self.mo, self.pu, self.fi
+        ix = self._ix
+        xd = np.zeros(len(x))
+        act, F_d = u[0], u[1]
+        F_h = u[2] if len(u) > 2 else 0.0
+        n, A1 = self.n, self.A1
+        omega = x[ix["motor.omega"]]
+        V_r = x[ix["reservoir.V"]]
+        p_low = self.membrane_pressure(V_r) if fid.reservoir == "membrane" else self.res_p_tank
+        thetas = [x[ix[pre + "theta"]] for _, pre in self.groups]
+        loads = [self._load(th, F_d, F_h if k == 0 else 0.0) for k, th in enumerate(thetas)]
+        if fid.oil == "incompressible":
+            th = thetas[0]
+            p_h = (g.mu_sf * self.zeta_f(th) - loads[0]) / A1
+        else:
+            V_h = self.V_dead + sum(cnt * g.a ** 2 * math.pi * (g.l0 + g.d * th)
+                                    for (cnt, _), th in zip(self.groups, thetas))
+            p_h = self._oil_pressure(x[ix["high.V_oil"]] - V_h)
+        dp = p_h - p_low
+        # pump
+        if fid.pump == "leakage":
+            K_l = pu.K_leak * pu.nu_ref / self.oil.nu
+            Q = pu.D_r * omega - K_l * dp
+            sabs = math.sqrt(dp * dp + pu.dp_s ** 2) - pu.dp_s
+            tau_p = pu.D_r * dp + pu.b_p * omega + (pu.T_c + pu.C_f * pu.D_r * sabs) * math.tanh(omega / pu.omega_s)
+        else:
+            Q = pu.D_r * omega
+            tau_p = pu.D_r * dp
+        # motor
+        if fid.motor == "ideal":
+            i = min(max(act, -mo.i_max), mo.i_max)
+            tau_f = 0.0
+        else:
+            i = x[ix["motor.i"]]
+            if fid.motor == "current-loop":
+                xd[ix["motor.i"]] = (min(max(act, -mo.i_max), mo.i_max) - i) / mo.tau_i
+            else:
+                xd[ix["motor.i"]] = (act - mo.R * i - mo.K_t * omega) / mo.L
+            tau_f = mo.b_m * omega + mo.T_c * math.tanh(omega / mo.omega_s)
+        xd[ix["motor.omega"]] = (mo.K_t * i - tau_f - tau_p) / (mo.J_m + pu.J_p)
+        xd[ix["reservoir.V"]] = -Q
+        # fingers
+        if fid.fingers == "quasi-static":
+            xd[ix["finger.theta"]] = Q / (n * A1)
+        else:
+            J, damp, fric = fi.J_theta / n, fi.b_theta / n, fi.tau_c / n
+            for (cnt, pre), th, load in zip(self.groups, thetas, loads):
+                om = x[ix[pre + "omega"]]
+                xd[ix[pre + "theta"]] = om
+                xd[ix[pre + "omega"]] = (A1 * p_h - g.mu_sf * self.zeta_f(th) + load - damp * om
+                                         - fric * math.tanh(om / fi.thetadot_s)) / J
+            xd[ix["high.V_oil"]] = Q
+        if fid.sensors == "lag":
+            th_mean = sum(cnt * th for (cnt, _), th in zip(self.groups, thetas)) / n
+            xd[ix["sensor.theta"]] = (th_mean - x[ix["sensor.theta"]]) / self.se.tau_theta
+            xd[ix["sensor.dp"]] = (dp - x[ix["sensor.dp"]]) / self.se.tau_p
+        return xd
+
+    @property
+    def res_p_tank(self):
+        raise NotImplementedError("tank reservoir: pass ReservoirParams (not needed by the benchmarks)")
+
+    # --- judged outputs ----------------------------------------------------------------------------
+    def theta(self, x):
+        """Mean finger bend [rad] along a trajectory ``x`` (N × nx) or at one state."""
+        x = np.atleast_2d(x)
+        return sum(cnt * x[:, self._ix[pre + "theta"]] for cnt, pre in self.groups) / self.n
+
+    def dp(self, x, u):
+        """Pump differential pressure [Pa] at each row of ``x`` with inputs ``u`` (rows or one vector)."""
+        x = np.atleast_2d(x)
+        u = np.broadcast_to(np.atleast_2d(u), (x.shape[0], len(self.input_names)))
+        out = np.empty(x.shape[0])
+        g, ix = self.g, self._ix
+        for k in range(x.shape[0]):
+            xk = x[k]
+            p_low = self.membrane_pressure(xk[ix["reservoir.V"]])
+            thetas = [xk[ix[pre + "theta"]] for _, pre in self.groups]
+            if self.fid.oil == "incompressible":
+                load = self._load(thetas[0], u[k, 1], u[k, 2] if u.shape[1] > 2 else 0.0)
+                p_h = (g.mu_sf * self.zeta_f(thetas[0]) - load) / self.A1
+            else:
+                V_h = self.V_dead + sum(cnt * g.a ** 2 * math.pi * (g.l0 + g.d * th)
+                                        for (cnt, _), th in zip(self.groups, thetas))
+                p_h = self._oil_pressure(xk[ix["high.V_oil"]] - V_h)
+            out[k] = p_h - p_low
+        return out
