@@ -1,0 +1,43 @@
+"""``hydrogrip figures``: redraw the paper's static-model figures (PNG + the CSV behind each)."""
+
+from __future__ import annotations
+
+import argparse
+
+from hydrogrip.dynamics.errors import InputError
+
+
+def register(subparsers) -> None:
+    """Add the ``figures`` sub-command."""
+    p = subparsers.add_parser(
+        "figures",
+        help="draw f(θ), max payload vs P, and the graspable area (PNG + CSV with units)",
+        description="Draw the paper's static-model figures: (a) free_bending: f(θ) for θ = 0…120° for "
+                    "the paper and table1 sets; (b) max_payload: payload window vs pressure 0…4 MPa at "
+                    "θ = 40, 50, 60, 70° with uniform and FEM w; (c) grasp_area: graspable (θ, P) area "
+                    "for m = 2, 6, 10, 20 kg coloured by the grasp force F_v. Each is written as "
+                    "NAME.png and NAME.csv (headers carry units) in --out; the paths are printed.",
+    )
+    p.add_argument("--out", default="out", metavar="DIR",
+                   help="output directory, created if needed (default: out)")
+    p.add_argument("--params", default="paper", metavar="SET",
+                   help="parameter set for (b) and (c): 'paper' (default), 'table1', or a .toml/.json "
+                        "file; (a) always shows paper and table1 (and this set if it is neither)")
+    p.add_argument("--w", default="fem", metavar="W",
+                   help="joint weights for (c): 'fem' (default), 'uniform', or comma-separated numbers")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``hydrogrip figures``."""
+    from hydrogrip import figures
+    from hydrogrip.dynamics.static_model import joint_weights, resolve_params
+
+    joint_weights(args.w, resolve_params(args.params).n_s)  # validate before drawing anything
+    try:
+        paths = figures.make_all(args.out, args.params, args.w)
+    except OSError as e:
+        raise InputError(f"--out {args.out}: cannot write: {e.strerror or e}") from None
+    for path in paths:
+        print(path)
+    return 0
