@@ -393,10 +393,10 @@ class PlantModel:
             return self.operating_point(th, p=p, **inputs)[1][self.index("u", self.actuator)] - actuator
 
         lo, hi = theta_guess
-        grid = np.linspace(max(lo, 1e-4), hi, 26)
+        grid = np.linspace(lo, hi, 26)
         vals = [gap(t) for t in grid]
         for a, b_, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
-            if va == 0:
+            if va == 0:  # e.g. θ = 0 with an ideal tank: straight fingers need no current
                 return self.operating_point(a, p=p, **inputs)
             if va * vb < 0:
                 th = brentq(gap, a, b_, xtol=1e-13, rtol=1e-13)

@@ -194,22 +194,29 @@ def write_atomic(path, writer, mode="w"):
 class _Integrators:
     """Integrator factory for one model and options (scaled states, inputs and parameters as p)."""
 
-    def __init__(self, model: PlantModel, options: SimOptions):
+    def __init__(self, model: PlantModel, options: SimOptions, quad=None):
         self.model, self.options = model, options
         self.N = np.array([v.nominal for v in model.states], dtype=float)
         xs = ca.SX.sym("xs", model.n_states)
         self.pu = ca.vertcat(model.u, model.p)
         self.ode = ca.substitute(model.xdot, model.x, ca.DM(self.N) * xs) / ca.DM(self.N)
         self.xs = xs
+        # optional quadratures q(x, u, p) integrated along the trajectory (energy audit)
+        self.quad = None if quad is None else ca.substitute(quad, model.x, ca.DM(self.N) * xs)
         self._cache: dict = {}
         self.counts = {"steps": 0, "rhs": 0, "jac": 0, "calls": 0}
 
     def _dae(self):
         o = self.options
+        nq = 0 if self.quad is None else self.quad.numel()
+        quad = self.quad if nq else ca.SX(0, 1)
         if not o.compiled:
-            return {"x": self.xs, "p": self.pu, "ode": self.ode}
+            d = {"x": self.xs, "p": self.pu, "ode": self.ode}
+            if nq:
+                d["quad"] = quad
+            return d
         return ca.Function("dae", [ca.SX.sym("t"), self.xs, ca.SX(0, 1), self.pu, ca.SX(0, 1)],
-                           [self.ode, ca.SX(0, 1), ca.SX(0, 1), ca.SX(0, 1)],
+                           [self.ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
                            ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
                            {"jit": True, "compiler": "shell",
                             "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False}})
@@ -221,6 +228,8 @@ class _Integrators:
         opts: dict = {}
         if o.solver in ("cvodes", "idas"):
             opts.update(reltol=o.rtol, abstol=o.atol, max_num_steps=o.max_num_steps)
+            if self.quad is not None:
+                opts["quad_err_con"] = True  # the audit quadratures take part in the error test
             if o.max_step is not None:
                 opts["max_step_size"] = o.max_step
         else:
@@ -234,8 +243,12 @@ class _Integrators:
         self._cache[grid] = F
         return F
 
-    def run(self, grid, x0, pu, t0):
-        """Integrate over a relative grid; returns states (len(grid) × nx) or raises SolverError."""
+    def run(self, grid, x0, pu, t0, with_quad=False):
+        """Integrate over a relative grid; returns states (len(grid) × nx) or raises SolverError.
+
+        With ``with_quad`` returns ``(states, quadratures)``, the quadratures accumulated from the
+        start of this call (len(grid) × nq).
+        """
         F = self.get(tuple(grid))
         try:
             r = F(x0=x0 / self.N, p=pu)
@@ -252,6 +265,8 @@ class _Integrators:
         self.counts["rhs"] += int(st.get("nfevals", 0))
         self.counts["jac"] += int(st.get("njevals", 0) or st.get("nsetups", 0))
         xs = np.asarray(r["xf"]).T * self.N
+        if with_quad:
+            return xs, np.asarray(r["qf"]).T
         return xs
 
 
@@ -315,6 +330,11 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
     SimResult
         On the output grid ``0, dt_out, …, t_end`` plus every input breakpoint.
     """
+    return _integrate(model, x0, inputs, t_end, options, p)[0]
+
+
+def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
+    """The simulation loop; with ``quad`` (a CasADi column of x, u, p) also returns its running integral."""
     options = options or SimOptions()
     if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
         raise InputError(f"t_end = {t_end!r} s must be a finite number > 0")
@@ -323,11 +343,15 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (model.n_states,):
         raise InputError(f"x0 has {x0.size} values, the model has {model.n_states} states")
+    if not np.all(np.isfinite(x0)):
+        raise InputError("x0 contains NaN or inf")
     t_setup = time.perf_counter()
-    integ = _Integrators(model, options)
+    integ = _Integrators(model, options, quad=quad)
     setup = time.perf_counter() - t_setup
     cuts = [0.0] + [b for b in sched.breakpoints() if 0.0 < b < t_end] + [float(t_end)]
     ts, xs, us = [0.0], [x0], [sched.vector(model, 0.0)]
+    nq = 0 if quad is None else int(quad.numel())
+    qs, q_acc = [np.zeros(nq)], np.zeros(nq)
     solve_t0 = time.perf_counter()
     x = x0
     for a, b in zip(cuts[:-1], cuts[1:]):
@@ -337,7 +361,12 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
         t0 = time.perf_counter()
         integ.get(rel)
         setup += time.perf_counter() - t0
-        seg = integ.run(rel, x, np.concatenate([u, p]), a)
+        if quad is None:
+            seg = integ.run(rel, x, np.concatenate([u, p]), a)
+        else:
+            seg, qseg = integ.run(rel, x, np.concatenate([u, p]), a, with_quad=True)
+            qs.extend(q_acc + qseg)
+            q_acc = q_acc + qseg[-1]
         check_domain(model, seg, a + np.array(rel))
         ts.extend(a + np.array(rel))
         xs.extend(seg)
@@ -348,7 +377,57 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
     stats = dict(integ.counts, solver=options.solver, rtol=options.rtol, atol=options.atol,
                  compiled=options.compiled, n_states=model.n_states, wall_setup_s=setup,
                  wall_solve_s=max(time.perf_counter() - solve_t0 - setup, 0.0))
-    return SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, stats)
+    res = SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, stats)
+    return res, (np.array(qs) if quad is not None else None)
+
+
+@dataclass
+class EnergyAudit:
+    """Energy balance of a simulated trajectory (all arrays on ``result.t``, SI).
+
+    ``E_in``, ``E_loss``, ``E_object`` are the running integrals of the model's ``P_in``, ``P_loss``
+    and ``P_object`` [J], integrated as quadratures by the same integrator (with error control);
+    ``E_stored`` is the stored energy evaluated on the states [J]. The balance
+    ``E_in − E_loss − E_object = E_stored − E_stored(0)`` holds for a correct model to the
+    integration tolerance; :attr:`relative_error` divides its worst violation by the throughput
+    ``∫ (|P_in| + P_loss + |P_object|) dt``.
+    """
+
+    result: SimResult
+    E_in: np.ndarray
+    E_loss: np.ndarray
+    E_object: np.ndarray
+    E_stored: np.ndarray
+    throughput: float
+
+    @property
+    def residual(self) -> np.ndarray:
+        """E_in − E_loss − E_object − (E_stored − E_stored(0)) [J] over time."""
+        return self.E_in - self.E_loss - self.E_object - (self.E_stored - self.E_stored[0])
+
+    @property
+    def relative_error(self) -> float:
+        """max |residual| / throughput [1]."""
+        return float(np.max(np.abs(self.residual)) / self.throughput) if self.throughput > 0 else 0.0
+
+
+def energy_audit(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | None = None,
+                 p=None) -> EnergyAudit:
+    """Simulate like :func:`simulate` and integrate the model's power terms alongside (energy audit).
+
+    The quadratures ``∫P_in``, ``∫P_loss``, ``∫P_object`` and the throughput
+    ``∫(|P_in| + P_loss + |P_object|)`` ride on the integrator (CVODES/IDAS with quadrature error
+    control; fixed-step solvers use their own order), so the balance is checked to solver accuracy
+    rather than to the accuracy of a post-hoc quadrature on the output grid.
+    """
+    P_in, P_loss, P_obj, _ = model.energy_fn(model.x, model.u, model.p)
+    quad = ca.vertcat(P_in, P_loss, P_obj, ca.fabs(P_in) + P_loss + ca.fabs(P_obj))
+    res, Q = _integrate(model, x0, inputs, t_end, options, p, quad=quad)
+    pv = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    n = res.t.size
+    emap = model.energy_fn.map(n)
+    E_st = np.asarray(emap(res.x.T, res.u.T, np.tile(pv.reshape(-1, 1), (1, n)))[3]).ravel()
+    return EnergyAudit(res, Q[:, 0], Q[:, 1], Q[:, 2], E_st, float(Q[-1, 3]))
 
 
 class Stepper:
