@@ -3,24 +3,167 @@
 A :class:`Scene` names its inputs, outputs, horizon and what it requires of the model (``object``
 level, minimum component levels such as ``fingers=n-fingers``); :func:`build_model` assembles only
 those components. Open-loop scenes give an initial state and a piecewise-constant input schedule;
-closed-loop scenes (registered by :mod:`hydrogrip.controllers` users) give a ``run`` function.
+closed-loop scenes (registered by :mod:`hydrogrip.closed_loop`) give a ``run`` function.
+
+Scene arguments are SI values named by key (``current`` [A], ``theta_hold`` [rad] …). Their units,
+valid ranges and command-line flags are declared once, in :data:`ARGS` (a :class:`SceneArg` per key),
+so that ``hydrogrip simulate`` exposes every scene's arguments (closed-loop ones included) without
+knowing the scenes. Arguments with a ``param`` (``mass`` → ``object.m``, ``theta_c`` →
+``object.theta_c``) change the plant's parameters rather than the scene's inputs; they apply to any
+scene with an object.
+
+Metrics (:func:`open_loop_metrics` and each scene's own) are SI values; :data:`METRIC_UNITS` gives
+their display unit, and :meth:`SceneResult.metrics_display` converts them at the edge, with the unit
+in the key (``dp_final_mpa``).
 
 Register new scenes with :func:`register`; run any scene at any fidelity with :func:`run`.
+
+The open-loop scenes and their defaults (parameter set ``default``; numbers measured at the
+``standard`` rung, cvodes rtol 1e-8):
+
+``free-bending``
+    A 1.0 A current step at t = 0.1 s, no object. The pump over-shoots (rotor inertia) to about 94°
+    and then creeps back through the pump's friction band as the leakage drains the fingers; θ settles
+    (2 %) near 62° at about 29 s (about 38 s at the ``minimal`` rung, whose ideal motor has no
+    friction), so the horizon is 60 s. At steady state Δp equals the paper's no-load curve f(θ). The step keeps the reservoir away from empty: the overshoot uses at most ~8 of its
+    17.8 cm³ (1.5 A at the ``minimal`` rung, no motor friction, empties it: a clear SolverError).
+``pressure-step``
+    A step to the exact steady-state current for Δp = 1.0 MPa (solved on the model at the chosen rung,
+    so the final Δp is the target at any fidelity), no object; θ settles near 75° (2 % at
+    29–39 s), horizon 60 s.
+``payload-hold``
+    The 2 kg object (``object.m``) held at rest at θ_hold = 46°, 1° past the contact angle
+    θ_c = 45° (``object.theta_c``), with the current that holds it. The 1° of penetration gives
+    F_x ≈ 5.0 N per tip (contact stiffness 3·10⁴ N/m, smoothing 0.2 mm), F_v ≈ 6.5 N and a friction
+    margin of +2.0 N: the object is held. At 50° (the old default) F_x = 7.3 N squeezed too hard and
+    the margin was −0.24 N (the grasp window at 2 kg is narrow: 0.79–0.80 MPa at 50°).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
 
-from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics import units
+from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
 
 
+# ---------------------------------------------------------------------------------------------
+# Scene arguments: units, ranges, CLI flags
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SceneArg:
+    """One scene argument: its key (SI value), unit, valid range and command-line flag.
+
+    Attributes
+    ----------
+    name : str
+        Key in the scene's arguments (``Scene.defaults``).
+    unit : str
+        SI unit of the value.
+    flag : str
+        Command-line flag (``--current-a``); its value is in ``display``.
+    display : str
+        Unit of the flag's value (``deg`` for an angle in rad).
+    lo, hi : float
+        Valid range in SI (inclusive unless ``lo_open``).
+    description : str
+    param : str or None
+        ``"group.name"`` when the argument sets a plant parameter instead of a scene input.
+    """
+
+    name: str
+    unit: str
+    flag: str
+    display: str
+    lo: float
+    hi: float
+    description: str
+    lo_open: bool = False
+    param: str | None = None
+
+    def to_si(self, value: float) -> float:
+        """Convert a value given in the flag's display unit to SI."""
+        return float(value) if self.display == self.unit else units.to_si(value, self.display, self.unit)
+
+    def from_si(self, value: float) -> float:
+        return float(value) if self.display == self.unit else float(units.from_si(value, self.display))
+
+    def range_text(self) -> str:
+        lo, hi = self.from_si(self.lo), self.from_si(self.hi)
+        return f"{'(' if self.lo_open else '['}{lo:g}, {hi:g}] {self.display}"
+
+    def check(self, value, scene: str) -> float:
+        """``value`` (SI) if it is a finite number in range, else :class:`InputError` naming the flag."""
+        where = f"scene '{scene}': {self.name} ({self.flag}, {self.description})"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{where} = {value!r} must be a finite number; valid range {self.range_text()}")
+        bad_lo = value <= self.lo if self.lo_open else value < self.lo
+        if bad_lo or value > self.hi:
+            raise InputError(f"{where} = {self.from_si(value):g} {self.display} is outside its valid range "
+                             f"{self.range_text()}")
+        return float(value)
+
+
+_DEG = math.pi / 180.0
+
+#: Every known scene argument, by key. Closed-loop scenes (``hydrogrip.closed_loop``) use the keys
+#: ``kp``, ``ki``, ``theta_ref``, ``push``, ``push_start``, ``push_duration``, ``rate_hz``.
+ARGS: dict[str, SceneArg] = {a.name: a for a in (
+    SceneArg("current", "A", "--current-a", "A", 0.0, 100.0, "motor current command of the step"),
+    SceneArg("t_step", "s", "--t-step-s", "s", 0.0, 1e4, "time of the input step"),
+    SceneArg("dp_target", "Pa", "--dp-mpa", "MPa", 0.0, 20e6, "differential-pressure target", lo_open=True),
+    SceneArg("theta_hold", "rad", "--theta-hold-deg", "deg", 0.0, math.pi, "bend angle at which the object is held",
+             lo_open=True),
+    SceneArg("mass", "kg", "--mass-kg", "kg", 0.0, 1000.0, "object mass", param="object.m"),
+    SceneArg("theta_c", "rad", "--contact-angle-deg", "deg", 0.0, math.pi,
+             "bend angle at which the tips touch the object", lo_open=True, param="object.theta_c"),
+    SceneArg("kp", "Pa/rad", "--kp", "Pa/rad", 0.0, 1e12, "proportional gain K_P of the angle controller"),
+    SceneArg("ki", "Pa/(rad.s)", "--ki", "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I of the angle controller"),
+    SceneArg("theta_ref", "rad", "--theta-ref-deg", "deg", 0.0, math.pi, "reference bend angle θ_ref", lo_open=True),
+    SceneArg("push", "N", "--push-n", "N", -1e5, 1e5, "magnitude of the disturbance force"),
+    SceneArg("push_start", "s", "--push-start-s", "s", 0.0, 1e4, "start of the disturbance"),
+    SceneArg("push_duration", "s", "--push-duration-s", "s", 0.0, 1e4, "duration of the disturbance"),
+    SceneArg("rate_hz", "Hz", "--rate-hz", "Hz", 0.0, 1e7, "controller sample rate", lo_open=True),
+)}
+
+
+def register_arg(arg: SceneArg) -> SceneArg:
+    """Declare a new scene argument (key must be new). Its flag appears in ``hydrogrip simulate``
+    only if it is registered before the command line is built; ``--arg NAME=VALUE`` always works."""
+    if arg.name in ARGS:
+        raise InputError(f"scene argument '{arg.name}' is declared twice")
+    ARGS[arg.name] = arg
+    return arg
+
+
+#: Display unit of each metric key (metrics are SI; keys not listed here are shown as they are).
+METRIC_UNITS: dict[str, str] = {
+    "theta_final": "deg", "theta_peak": "deg", "theta_initial": "deg", "theta_hold": "deg",
+    "theta_drift": "deg", "theta_rate_final": "deg/s",
+    "dp_final": "MPa", "dp_peak": "MPa", "dp_static": "MPa", "dp_static_error": "MPa",
+    "dp_target": "MPa", "dp_error": "MPa",
+    "settling_time": "s", "min_slip_margin": "N", "omega_final": "rpm", "current_final": "A",
+    "min_reservoir_volume": "cm3", "contact_force": "N", "mass": "kg",
+}
+
+
+def unit_suffix(unit: str) -> str:
+    """Key suffix for a display unit: ``MPa`` → ``mpa``, ``deg/s`` → ``deg_per_s``, ``1`` → ``""``."""
+    if unit in ("1", ""):
+        return ""
+    return unit.replace("/", "_per_").replace(".", "").replace("(", "").replace(")", "").lower()
+
+
+# ---------------------------------------------------------------------------------------------
+# Scenes
+# ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Scene:
     """A named simulation scenario.
@@ -44,7 +187,16 @@ class Scene:
     run : callable or None
         Closed loop: ``run(model, args, options, t_end) -> SceneResult``; replaces ``setup``.
     defaults : dict
-        Default scene arguments (SI), e.g. ``{"current": 1.2}``.
+        Default scene arguments (SI), e.g. ``{"current": 1.0}``; the keys' units, ranges and flags
+        are in :data:`ARGS`.
+    validate : callable or None
+        ``validate(model, args)`` raises :class:`InputError` for argument combinations that make no
+        physical sense (called after the per-argument range checks).
+    metrics : callable or None
+        Open loop: ``metrics(model, args, result) -> dict`` of scene-specific metrics (SI), added to
+        :func:`open_loop_metrics`.
+    t_start : str or None
+        Key of the argument that gives the time of the scene's step (settling time is measured from it).
     """
 
     name: str
@@ -57,17 +209,59 @@ class Scene:
     setup: Callable | None = None
     run: Callable | None = None
     defaults: dict = field(default_factory=dict)
+    validate: Callable | None = None
+    metrics: Callable | None = None
+    t_start: str | None = None
+
+    def arguments(self) -> dict[str, SceneArg]:
+        """The arguments this scene takes (its defaults, plus the parameter arguments if it has an object)."""
+        out = {k: ARGS[k] for k in self.defaults if k in ARGS}
+        if self.object != "none":
+            out.update({k: a for k, a in ARGS.items() if a.param and k not in self.defaults})
+        return out
 
 
 @dataclass
 class SceneResult:
-    """A scene's trajectory plus its metrics (SI values, names with units in ``metrics_units``)."""
+    """A scene's trajectory plus its metrics (SI; :meth:`metrics_display` for display units)."""
 
     scene: Scene
     model: PlantModel
     result: SimResult
     metrics: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # e.g. controller signals (name -> array over result.t)
+
+    def metrics_display(self) -> dict:
+        """Metrics in display units with the unit in the key (``dp_final`` [Pa] → ``dp_final_mpa``).
+
+        Keys without an entry in :data:`METRIC_UNITS` (e.g. closed-loop metrics already named with
+        their unit, ``peak_dp_mpa``) are passed through unchanged.
+        """
+        out = {}
+        for k, v in self.metrics.items():
+            du = METRIC_UNITS.get(k)
+            if du is None or v is None or isinstance(v, (bool, str)):
+                out[k if du is None else f"{k}_{unit_suffix(du)}".rstrip("_")] = _plain(v)
+                continue
+            out[f"{k}_{unit_suffix(du)}".rstrip("_")] = float(units.from_si(float(v), du))
+        return out
+
+    def final_display(self) -> dict:
+        """Final values of the main outputs in display units (θ [deg], pressures [MPa], ω [rpm] …)."""
+        fin = self.result.final()
+        get = lambda k: fin.get(k, float("nan"))  # noqa: E731
+        return {"theta_deg": math.degrees(get("theta")), "dp_mpa": get("dp") / 1e6,
+                "p_high_mpa": get("p_high") / 1e6, "p_low_mpa": get("p_low") / 1e6,
+                "omega_rpm": float(units.from_si(get("omega"), "rpm")),
+                "current_a": get("motor.current"), "slip_margin_n": get("slip_margin")}
+
+
+def _plain(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
 
 
 REGISTRY: dict[str, Scene] = {}
@@ -82,6 +276,7 @@ def register(scene: Scene) -> Scene:
 
 
 def get(name: str) -> Scene:
+    """The registered scene ``name`` (clear error listing the known scenes)."""
     _load_plugins()
     if name not in REGISTRY:
         raise InputError(f"unknown scene '{name}' (known: {', '.join(sorted(REGISTRY))})")
@@ -89,6 +284,7 @@ def get(name: str) -> Scene:
 
 
 def names() -> list[str]:
+    """Names of all registered scenes, closed-loop ones included."""
     _load_plugins()
     return sorted(REGISTRY)
 
@@ -134,63 +330,271 @@ def build_model(scene: Scene | str, fidelity=None, overrides=None, params: Plant
     return PlantModel(fidelity_for(sc, fidelity, overrides), params or PlantParams())
 
 
-def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParams | None = None,
-        options: SimOptions | None = None, t_end: float | None = None, model: PlantModel | None = None,
-        **args) -> SceneResult:
-    """Run a scene. Scene arguments (SI) override the scene's defaults; unknown ones are an error."""
-    sc = get(scene) if isinstance(scene, str) else scene
-    unknown = set(args) - set(sc.defaults)
+def resolve_args(sc: Scene, args: dict, params: PlantParams | None = None) -> tuple[dict, PlantParams]:
+    """Split and check a scene's arguments: returns (scene arguments with defaults, plant parameters).
+
+    Unknown keys, values out of range and parameter arguments on a scene without object are
+    :class:`InputError`; parameter arguments (``mass``, ``theta_c``) are applied to ``params``.
+    """
+    params = params or PlantParams()
+    takes = sc.arguments()
+    unknown = [k for k in args if k not in sc.defaults and k not in takes]
     if unknown:
         raise InputError(f"scene '{sc.name}' has no argument(s) {', '.join(sorted(unknown))} "
-                         f"(it takes: {', '.join(sorted(sc.defaults)) or 'none'})")
-    a = dict(sc.defaults, **args)
-    model = model or build_model(sc, fidelity, overrides, params)
-    options = options or SimOptions()
+                         f"(it takes: {', '.join(sorted(set(sc.defaults) | set(takes))) or 'none'})")
+    a = dict(sc.defaults)
+    to_params = {}
+    for k, v in args.items():
+        if k in ARGS:
+            v = ARGS[k].check(v, sc.name)
+        if k in sc.defaults:
+            a[k] = v
+        else:
+            to_params[ARGS[k].param] = v
+    for k, v in a.items():
+        if k in ARGS and v is not None:
+            ARGS[k].check(v, sc.name)
+    if to_params:
+        params = params.with_overrides(to_params)
+    return a, params
+
+
+def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParams | None = None,
+        options: SimOptions | None = None, t_end: float | None = None, model: PlantModel | None = None,
+        progress: Callable | None = None, **args) -> SceneResult:
+    """Run a scene.
+
+    Parameters
+    ----------
+    scene : Scene or str
+    fidelity, overrides :
+        Rung name (or :class:`Fidelity`) and per-component overrides (``{"oil": "air"}``).
+    params : PlantParams
+    options : SimOptions
+    t_end : float
+        Horizon [s] (default: the scene's).
+    model : PlantModel
+        A model built already (its parameters then win over ``params`` and parameter arguments).
+    progress : callable
+        ``progress(t_done, t_end)`` [s], called about ten times during an open-loop run.
+    **args :
+        Scene arguments (SI) that override the scene's defaults; unknown ones are an error.
+    """
+    sc = get(scene) if isinstance(scene, str) else scene
     horizon = sc.t_end if t_end is None else t_end
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not (math.isfinite(horizon) and horizon > 0):
+        raise InputError(f"scene '{sc.name}': t_end = {horizon!r} s must be a finite number > 0")
+    a, params = resolve_args(sc, args, params)
+    model = model or build_model(sc, fidelity, overrides, params)
+    if sc.validate is not None:
+        sc.validate(model, a)
+    options = options or SimOptions()
     if sc.run is not None:
         return sc.run(model, a, options, horizon)
     x0, sched = sc.setup(model, a)
-    res = simulate(model, x0, sched, horizon, options)
-    return SceneResult(sc, model, res, metrics=open_loop_metrics(res))
+    res = simulate(model, x0, sched, horizon, options) if progress is None else \
+        _simulate_in_chunks(model, x0, sched, horizon, options, progress)
+    t0 = float(a.get(sc.t_start, 0.0)) if sc.t_start else 0.0
+    metrics = open_loop_metrics(res, t_start=t0, model=model)
+    if sc.metrics is not None:
+        metrics.update(sc.metrics(model, a, res))
+    return SceneResult(sc, model, res, metrics=metrics)
 
 
-def open_loop_metrics(res: SimResult) -> dict:
-    """Final values and extremes of the main outputs (SI)."""
-    th, dp = res.output("theta"), res.output("dp")
-    return {"theta_final": float(th[-1]), "dp_final": float(dp[-1]), "dp_peak": float(np.max(dp)),
-            "theta_peak": float(np.max(th)), "min_slip_margin": float(np.min(res.output("slip_margin")))}
+def _simulate_in_chunks(model, x0, sched: InputSchedule, t_end, options, progress, n_chunks: int = 10) -> SimResult:
+    """:func:`simulate` in ``n_chunks`` pieces, reporting progress after each (same result to solver
+    tolerance: the integrator restarts at the cuts, as it does at every input breakpoint)."""
+    edges = np.linspace(0.0, t_end, n_chunks + 1)
+    parts, x = [], np.asarray(x0, dtype=float)
+    for a, b in zip(edges[:-1], edges[1:]):
+        spec = {}
+        for k, pairs in sched.spec.items():
+            shifted = [(0.0, sched.value(k, a))] + [(t - a, v) for t, v in pairs if a < t < b]
+            spec[k] = shifted
+        r = simulate(model, x, InputSchedule(spec), float(b - a), options)
+        r.t = r.t + a
+        parts.append(r)
+        x = r.x[-1]
+        progress(float(b), float(t_end))
+    first = parts[0]
+    cat = lambda attr: np.concatenate([getattr(parts[0], attr)] + [getattr(p, attr)[1:] for p in parts[1:]])  # noqa: E731
+    stats = dict(first.stats)
+    for key in ("steps", "rhs", "jac", "calls", "wall_setup_s", "wall_solve_s"):
+        if key in stats:
+            stats[key] = sum(p.stats.get(key, 0) for p in parts)
+    return SimResult(first.model_states, first.model_inputs, first.model_outputs,
+                     cat("t"), cat("x"), cat("u"), cat("y"), stats)
+
+
+# ---------------------------------------------------------------------------------------------
+# Metrics
+# ---------------------------------------------------------------------------------------------
+def settling_time(t: np.ndarray, y: np.ndarray, t_start: float = 0.0, band: float = 0.02) -> float:
+    """Time after ``t_start`` from which ``y`` stays within ``band`` of its final value [s].
+
+    The band is relative to the size of the change ``|y_end − y(t_start)|`` (or to ``|y_end|`` when
+    the signal hardly moves, e.g. a hold). 0 when ``y`` never leaves the band.
+    """
+    k0 = int(np.searchsorted(t, t_start, side="left"))
+    y_end = y[-1]
+    ref = abs(y_end - y[min(k0, len(y) - 1)])
+    if ref < 1e-9 * max(abs(y_end), 1.0):
+        ref = abs(y_end)
+    tol = band * ref
+    outside = np.nonzero(np.abs(y[k0:] - y_end) > tol)[0]
+    if outside.size == 0:
+        return 0.0
+    k = k0 + int(outside[-1]) + 1
+    return float(t[min(k, len(t) - 1)] - t_start)
+
+
+def open_loop_metrics(res: SimResult, t_start: float = 0.0, model: PlantModel | None = None) -> dict:
+    """Final values and extremes of the main outputs (SI).
+
+    ``settling_time`` is the 2 % settling time of θ after ``t_start`` (to the final simulated value);
+    ``settled`` says whether θ settled within the first 90 % of the horizon after ``t_start`` and its
+    final rate is below 0.01 °/s — if not, the horizon was too short for a steady state.
+    """
+    t, th, dp = res.t, res.output("theta"), res.output("dp")
+    ts = settling_time(t, th, t_start)
+    n = max(1, min(10, len(t) - 1))
+    rate = float((th[-1] - th[-1 - n]) / (t[-1] - t[-1 - n])) if len(t) > 1 else 0.0
+    m = {"theta_initial": float(th[0]), "theta_final": float(th[-1]), "theta_peak": float(np.max(th)),
+         "dp_final": float(dp[-1]), "dp_peak": float(np.max(dp)),
+         "settling_time": ts,
+         "settled": bool(ts <= 0.9 * (t[-1] - t_start) and abs(rate) < math.radians(0.01)),
+         "theta_rate_final": rate,
+         "omega_final": float(res.output("omega")[-1]),
+         "current_final": float(res.output("motor.current")[-1])}
+    if model is None or model.fidelity.object != "none":
+        m["min_slip_margin"] = float(np.min(res.output("slip_margin")))
+    else:
+        m["min_slip_margin"] = None  # no object: no grasp to slip
+    if "reservoir.V" in [v.name for v in res.model_states]:
+        m["min_reservoir_volume"] = float(np.min(res.state("reservoir.V")))
+    return m
+
+
+@lru_cache(maxsize=8)
+def _static_model(gripper, w):
+    from hydrogrip.dynamics.static_model import StaticModel
+
+    return StaticModel(gripper, w)
+
+
+def static_model_for(model: PlantModel):
+    """The paper's static model with the plant's gripper parameters and joint weights (cached)."""
+    return _static_model(model.params.gripper, tuple(model.params.w))
 
 
 # ---------------------------------------------------------------------------------------------
 # Open-loop scenes
 # ---------------------------------------------------------------------------------------------
+def _steady_input_where(model: PlantModel, output: str, target: float, what: str,
+                        theta_range=(1e-3, math.radians(180.0)), n_grid: int = 25):
+    """Steady state (x, u) at which output ``output`` equals ``target``: bisection on θ over the
+    model's exact operating points (the output must be monotonic in θ on a bracket)."""
+    from scipy.optimize import brentq
+
+    def gap(th):
+        x, u = model.operating_point(th)
+        return model.outputs_at(x, u)[output] - target
+
+    grid = np.linspace(*theta_range, n_grid)
+    vals = []
+    for th in grid:
+        try:
+            vals.append(gap(th))
+        except (SolverError, InputError):
+            vals.append(np.nan)
+    for a, b, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
+        if np.isfinite(va) and np.isfinite(vb) and va * vb <= 0:
+            th = a if va == 0 else brentq(gap, a, b, xtol=1e-12, rtol=1e-12)
+            return model.operating_point(th)
+    finite = [v + target for v in vals if np.isfinite(v)]
+    rng = f" (reachable: {min(finite):.4g} … {max(finite):.4g})" if finite else ""
+    raise InputError(f"no steady state with {what} for θ in [0, 180] deg{rng}")
+
+
+def _check_current(model: PlantModel, i: float, scene: str):
+    i_max = model.params.motor.i_max
+    if i > i_max:
+        raise InputError(f"scene '{scene}': current = {i:g} A exceeds the drive's current limit "
+                         f"motor.i_max = {i_max:g} A (raise it with --set motor.i_max=…)")
+
+
 def _free_bending(model: PlantModel, a: dict):
-    """Start at rest (zero command), then a constant current command from t_step."""
+    """Start at rest (zero command), then a constant current command from t_step.
+
+    With a voltage-driven motor (``motor=rl``) the step is the voltage whose steady state draws
+    ``current`` (same end point, a different transient).
+    """
     x0, u0 = model.rest_state(0.0)
-    return x0, InputSchedule({model.actuator: [(0.0, 0.0), (a["t_step"], a["current"])]})
+    step = a["current"]
+    if model.actuator != "i_cmd":
+        _, u1 = _steady_input_where(model, "motor.current", a["current"], f"motor current {a['current']:g} A")
+        step = float(u1[model.index("u", model.actuator)])
+    return x0, InputSchedule({model.actuator: [(0.0, 0.0), (a["t_step"], step)]})
+
+
+def _free_bending_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
+    """Δp against the paper's no-load curve f(θ_final) (equal at steady state)."""
+    th = float(res.output("theta")[-1])
+    f = float(np.asarray(static_model_for(model).f(th)).ravel()[0])
+    return {"dp_static": f, "dp_static_error": float(res.output("dp")[-1]) - f}
+
+
+def _validate_free_bending(model: PlantModel, a: dict):
+    _check_current(model, a["current"], "free-bending")
 
 
 def _pressure_step(model: PlantModel, a: dict):
-    """Current step sized by the torque feedforward i = D_r Δp (1 + C_f)/K_t for a target Δp."""
-    P = model.params
+    """Step to the exact steady-state actuator input for Δp = dp_target (solved on this model)."""
     x0, u0 = model.rest_state(0.0)
-    i1 = P.pump.D_r * a["dp_target"] * (1.0 + P.pump.C_f) / P.motor.K_t
+    _, u1 = _steady_input_where(model, "dp", a["dp_target"], f"dp = {a['dp_target'] / 1e6:g} MPa")
+    i1 = float(u1[model.index("u", model.actuator)])
     return x0, InputSchedule({model.actuator: [(0.0, 0.0), (a["t_step"], i1)]})
+
+
+def _pressure_step_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
+    dp = float(res.output("dp")[-1])
+    return {"dp_target": float(a["dp_target"]), "dp_error": dp - float(a["dp_target"])}
 
 
 def _payload_hold(model: PlantModel, a: dict):
     """Hold the object at rest at bend θ_hold (beyond the contact angle), with the current that holds it."""
     x0, u0 = model.operating_point(a["theta_hold"])
     i_hold = u0[model.index("u", model.actuator)]
-    return x0, InputSchedule({model.actuator: i_hold, "F_d": 0.0})
+    return x0, InputSchedule({model.actuator: float(i_hold), "F_d": 0.0})
 
 
-register(Scene("free-bending", "constant current command, no object (the no-load curve f(θ) at steady state)",
-               object="none", t_end=10.0, setup=_free_bending, defaults={"current": 1.2, "t_step": 0.1},
-               outputs=("theta", "dp", "omega")))
-register(Scene("pressure-step", "current step sized for a differential-pressure target, no object",
-               object="none", t_end=5.0, setup=_pressure_step, defaults={"dp_target": 1.0e6, "t_step": 0.1},
-               outputs=("theta", "dp", "omega")))
-register(Scene("payload-hold", "object of mass m held at rest at a bend beyond the contact angle",
+def _validate_payload_hold(model: PlantModel, a: dict):
+    th, thc = a["theta_hold"], model.params.object.theta_c
+    if th < thc:
+        raise InputError(f"scene 'payload-hold': theta_hold = {math.degrees(th):g} deg is short of the contact "
+                         f"angle theta_c = {math.degrees(thc):g} deg: the fingertips do not reach the object "
+                         "(raise --theta-hold-deg or lower --contact-angle-deg)")
+
+
+def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
+    """Drift from the operating point and Δp against the paper's P(θ, m, F_x) at the final state."""
+    th = res.output("theta")
+    Fx = float(res.output("contact.F_x")[-1])
+    m = float(model.params.object.m)
+    P = float(np.asarray(static_model_for(model).pressure(float(th[-1]), m, Fx)).ravel()[0])
+    return {"theta_hold": float(a["theta_hold"]), "theta_drift": float(np.max(np.abs(th - a["theta_hold"]))),
+            "mass": m, "contact_force": Fx, "dp_static": P, "dp_static_error": float(res.output("dp")[-1]) - P,
+            "slipping": bool(np.min(res.output("slip_margin")) < 0.0)}
+
+
+register(Scene("free-bending", "constant current step, no object (the no-load curve f(θ) at steady state)",
+               object="none", t_end=60.0, setup=_free_bending, defaults={"current": 1.0, "t_step": 0.1},
+               outputs=("theta", "dp", "omega"), validate=_validate_free_bending,
+               metrics=_free_bending_metrics, t_start="t_step"))
+register(Scene("pressure-step", "step to the steady-state current for a differential-pressure target, no object",
+               object="none", t_end=60.0, setup=_pressure_step, defaults={"dp_target": 1.0e6, "t_step": 0.1},
+               outputs=("theta", "dp", "omega"), metrics=_pressure_step_metrics, t_start="t_step"))
+register(Scene("payload-hold", "the object (2 kg) held at rest 1° past the contact angle (46° vs 45°)",
                object="weight-contact", t_end=5.0, setup=_payload_hold,
-               defaults={"theta_hold": math.radians(50.0)}, outputs=("theta", "dp", "slip_margin")))
+               defaults={"theta_hold": math.radians(46.0)}, outputs=("theta", "dp", "slip_margin"),
+               validate=_validate_payload_hold, metrics=_payload_hold_metrics))
