@@ -1,0 +1,341 @@
+"""The gripper's controllers: the paper's 2-DOF angle loop around an inner pressure loop, in discrete time.
+
+Signal flow at each sample ``k`` (period ``T = 1/rate_hz``, the command held over the sample, ZOH)::
+
+    θ_ref ─► angle loop (2-DOF, eq. finger_control) ─► P_ref ─► pressure loop ─► i_cmd ─► plant
+               ▲ θ_meas (mean bend)                             ▲ Δp_meas, ω
+
+**Angle loop** (paper eq. finger_control): ``P_ref = f(θ_ref) + K_P θ_e + K_I ∫θ_e``, with
+``θ_e = θ_ref − θ_meas`` the error to the mean finger angle and ``f`` the no-load curve of the static
+model (eq. pressure_model), evaluated once per reference value (not per sample). ``P_ref`` is clamped
+to ``[p_min, p_limit]``; ``p_limit`` defaults to the FEM-safe 3.5 MPa (FEM table: 235 MPa in the A5052
+cap at 4 MPa against a 260 MPa strength) and a limit above 4.0 MPa needs ``allow_above_fem=True``.
+
+**Pressure loop**: torque feedforward ``i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω/ω_s) + b ω]/K_t``
+(pump torque at Δp = P_ref plus motor and pump friction, PARAMETERS.md §9.8) and PI on the measured
+differential pressure, ``i_cmd = clip(i_ff + K_pp e_p + K_ip ∫e_p, ±i_limit)``, ``e_p = P_ref − Δp_meas``.
+
+**Anti-windup** (both integrators): ``conditional`` integration (the integrator holds while the output
+is saturated and the error would drive it further), ``back-calculation`` (``ż = K_I e + (u_sat − u)/T_t``
+with ``T_t = K_P/K_I``, the integral time) or ``none``.
+
+The integrators are stored as their contribution to the output (``z_θ`` [Pa], ``z_p`` [A]), so a gain
+change does not bump the command. The update is one CasADi Function (:meth:`Controller.update`), used
+numerically by the Python stepping loop and symbolically by the fast fixed-step loop of
+:mod:`hydrogrip.controllers.loop`: one law, two consumers.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics import units
+from hydrogrip.dynamics.parameters import ParamSet
+from hydrogrip.dynamics.parameters import param as _unit_param
+from hydrogrip.dynamics.static_model import StaticModel
+
+#: FEM-safe differential pressure (paper's FEM table: 235 MPa von Mises in the A5052 cap at 4 MPa).
+FEM_SAFE_PRESSURE = 3.5e6
+#: Pressure the FEM table was computed for; a limit above it needs an explicit override.
+FEM_TABLE_PRESSURE = 4.0e6
+
+#: controller-gain units that the shared unit table does not define (yet); see :func:`param`
+GAIN_UNITS = ("Pa/rad", "Pa/(rad.s)", "A/Pa", "A/(Pa.s)")
+
+
+def param(default, unit, lo, hi, description, source, **kw):
+    """:func:`hydrogrip.dynamics.parameters.param`, also accepting the gain units :data:`GAIN_UNITS`."""
+    if unit in GAIN_UNITS and unit not in units.UNITS:
+        meta = dict(unit=unit, lo=lo, hi=hi, description=description, source=source,
+                    lo_open=kw.get("lo_open", False), integer=kw.get("integer", False),
+                    estimate=kw.get("estimate", False))
+        return field(default=default, metadata=meta)
+    return _unit_param(default, unit, lo, hi, description, source, **kw)
+
+
+ANTI_WINDUP = ("conditional", "back-calculation", "none")
+FEEDFORWARD = ("no-load", "none")
+
+
+@dataclass(frozen=True)
+class AngleGains(ParamSet):
+    """PI gains of the paper's angle loop (eq. finger_control)."""
+
+    kp: float = param(1.0e6, "Pa/rad", 0.0, 1e10, "proportional gain K_P", "tuned: hydrogrip tune")
+    ki: float = param(2.0e6, "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I", "tuned: hydrogrip tune")
+
+
+@dataclass(frozen=True)
+class PressureGains(ParamSet):
+    """PI gains of the inner pressure loop (Δp_ref → motor current)."""
+
+    kp: float = param(2.0e-7, "A/Pa", 0.0, 1e-3, "proportional gain on the Δp error", "tuned: hydrogrip tune")
+    ki: float = param(2.0e-5, "A/(Pa.s)", 0.0, 1.0, "integral gain on the Δp error", "tuned: hydrogrip tune")
+
+
+@dataclass(frozen=True)
+class ControllerParams(ParamSet):
+    """Sample rate and limits of the discrete controller."""
+
+    rate_hz: float = param(1000.0, "Hz", 1.0, 1e6, "controller sample rate (ZOH on the plant)", "assumed: 1 kHz")
+    p_limit: float = param(FEM_SAFE_PRESSURE, "Pa", 1e4, 5e7, "largest differential pressure commanded",
+                           "paper FEM table: 235 MPa in the A5052 cap at 4 MPa vs 260 MPa strength ⇒ 3.5 MPa")
+    p_min: float = param(0.0, "Pa", -5e7, 5e7, "smallest differential pressure commanded", "assumed: no suction")
+    i_limit: float = param(8.0, "A", 0.0, 1000.0, "current command limit of the controller",
+                           "motor drive setting, PARAMETERS.md §3", lo_open=True)
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """Angle-loop gains scheduled on θ_ref [rad] (linear interpolation, held beyond the ends)."""
+
+    theta: tuple
+    kp: tuple
+    ki: tuple
+
+    def __post_init__(self):
+        th, kp, ki = (np.asarray(v, dtype=float) for v in (self.theta, self.kp, self.ki))
+        if not (th.ndim == 1 and th.size >= 1 and th.shape == kp.shape == ki.shape):
+            raise InputError("GainSchedule: theta, kp and ki must be equal-length sequences")
+        if np.any(np.diff(th) <= 0):
+            raise InputError("GainSchedule: theta [rad] must increase strictly")
+        if np.any(kp < 0) or np.any(ki < 0) or not np.all(np.isfinite(np.r_[kp, ki])):
+            raise InputError("GainSchedule: gains kp [Pa/rad] and ki [Pa/(rad.s)] must be finite and >= 0")
+
+    def at(self, theta_ref) -> tuple[np.ndarray, np.ndarray]:
+        th = np.asarray(theta_ref, dtype=float)
+        return (np.interp(th, self.theta, self.kp), np.interp(th, self.theta, self.ki))
+
+
+@dataclass
+class ControllerState:
+    """The controller's memory between samples (SI)."""
+
+    z_theta: float = 0.0  #: angle-loop integrator, as its contribution to P_ref [Pa]
+    z_p: float = 0.0      #: pressure-loop integrator, as its contribution to i_cmd [A]
+    i_prev: float = 0.0   #: last current command [A]
+
+    UNITS = {"z_theta": "Pa", "z_p": "A", "i_prev": "A"}
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.z_theta, self.z_p, self.i_prev])
+
+    @classmethod
+    def from_vector(cls, v) -> "ControllerState":
+        v = np.asarray(v, dtype=float).ravel()
+        return cls(float(v[0]), float(v[1]), float(v[2]))
+
+
+#: names of the controller's logged signals (rows of the update's ``log`` output)
+LOG_NAMES = ("P_ref", "P_unsat", "i_cmd", "i_ff", "theta_e", "p_sat", "i_sat")
+LOG_UNITS = ("Pa", "Pa", "A", "A", "rad", "1", "1")
+
+
+def _check_limits(cp: ControllerParams, allow_above_fem: bool):
+    if cp.p_limit > FEM_TABLE_PRESSURE and not allow_above_fem:
+        raise InputError(f"pressure limit {cp.p_limit / 1e6:.3g} MPa is above the {FEM_TABLE_PRESSURE / 1e6:.1f} MPa "
+                         "the fingertip parts were checked for (FEM table: 235 MPa in the A5052 cap at 4 MPa vs "
+                         "260 MPa strength); pass allow_above_fem=True (CLI --allow-above-fem) to override")
+    if cp.p_min >= cp.p_limit:
+        raise InputError(f"p_min = {cp.p_min / 1e6:.3g} MPa must be below p_limit = {cp.p_limit / 1e6:.3g} MPa")
+
+
+class Controller:
+    """The cascaded discrete controller for one plant (its nominal parameters feed the feedforward).
+
+    Parameters
+    ----------
+    model : PlantModel
+        The plant whose *nominal* parameters (D_r, C_f, K_t, friction, static model) the feedforward
+        uses. The controller does not see the parameter spread of a robustness run.
+    angle : AngleGains or GainSchedule
+    pressure : PressureGains
+    params : ControllerParams
+    anti_windup : {"conditional", "back-calculation", "none"}
+    feedforward : {"no-load", "none"}
+        ``no-load``: the paper's f(θ_ref); ``none``: pure PI (for comparison).
+    friction_ff : bool
+        Add the motor and pump friction torque (from the measured speed) to the current feedforward.
+    allow_above_fem : bool
+        Permit ``p_limit`` above 4.0 MPa.
+    """
+
+    def __init__(self, model, angle: AngleGains | GainSchedule | None = None, pressure: PressureGains | None = None,
+                 params: ControllerParams | None = None, anti_windup: str = "conditional",
+                 feedforward: str = "no-load", friction_ff: bool = True, allow_above_fem: bool = False):
+        self.model = model
+        self.angle = angle if angle is not None else AngleGains()
+        self.pressure = pressure or PressureGains()
+        self.params = params or ControllerParams()
+        if anti_windup not in ANTI_WINDUP:
+            raise InputError(f"anti_windup '{anti_windup}' is unknown (valid: {', '.join(ANTI_WINDUP)})")
+        if feedforward not in FEEDFORWARD:
+            raise InputError(f"feedforward '{feedforward}' is unknown (valid: {', '.join(FEEDFORWARD)})")
+        _check_limits(self.params, allow_above_fem)
+        self.anti_windup, self.feedforward, self.friction_ff = anti_windup, feedforward, bool(friction_ff)
+        self.allow_above_fem = bool(allow_above_fem)
+        for name in ("theta_meas", "dp_meas", "omega"):
+            model.index("y", name)
+
+    # ------------------------------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.params.rate_hz
+
+    def replace(self, **kw) -> "Controller":
+        """A copy with some of the constructor arguments changed."""
+        args = dict(angle=self.angle, pressure=self.pressure, params=self.params, anti_windup=self.anti_windup,
+                    feedforward=self.feedforward, friction_ff=self.friction_ff,
+                    allow_above_fem=self.allow_above_fem)
+        args.update(kw)
+        return Controller(self.model, **args)
+
+    @cached_property
+    def static(self) -> StaticModel:
+        return StaticModel(self.model.params.gripper, self.model.params.w)
+
+    def f(self, theta_ref) -> np.ndarray:
+        """Feedforward pressure f(θ_ref) [Pa] (no-load curve; 0 for ``feedforward='none'``)."""
+        th = np.asarray(theta_ref, dtype=float)
+        if self.feedforward == "none":
+            return np.zeros_like(th)
+        return np.asarray(self.static.f(th), dtype=float)
+
+    def gains_at(self, theta_ref) -> tuple[np.ndarray, np.ndarray]:
+        """(K_P [Pa/rad], K_I [Pa/(rad·s)]) at θ_ref (scheduled or constant)."""
+        th = np.asarray(theta_ref, dtype=float)
+        if isinstance(self.angle, GainSchedule):
+            return self.angle.at(th)
+        return np.full(th.shape, self.angle.kp), np.full(th.shape, self.angle.ki)
+
+    def reference_table(self, theta_ref) -> np.ndarray:
+        """Rows ``[θ_ref, f(θ_ref), K_P, K_I]`` per sample; f and gains evaluated once per distinct θ_ref."""
+        th = np.asarray(theta_ref, dtype=float).ravel()
+        uniq, inv = np.unique(th, return_inverse=True)
+        ff = self.f(uniq)
+        kp, ki = self.gains_at(uniq)
+        return np.column_stack([th, ff[inv], kp[inv], ki[inv]])
+
+    @cached_property
+    def _ff_constants(self):
+        P = self.model.params
+        fid = self.model.fidelity
+        Tc = (P.motor.T_c if fid.motor != "ideal" else 0.0) + (P.pump.T_c if fid.pump == "leakage" else 0.0)
+        b = (P.motor.b_m if fid.motor != "ideal" else 0.0) + (P.pump.b_p if fid.pump == "leakage" else 0.0)
+        Cf = P.pump.C_f if fid.pump == "leakage" else 0.0
+        return dict(D_r=P.pump.D_r, C_f=Cf, K_t=P.motor.K_t, T_c=Tc, b=b, omega_s=P.pump.omega_s)
+
+    def current_feedforward(self, P_ref, omega):
+        """i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω/ω_s) + b ω]/K_t [A] (SX or numbers)."""
+        c = self._ff_constants
+        tau = c["D_r"] * P_ref * (1.0 + c["C_f"])
+        if self.friction_ff:
+            tau = tau + c["T_c"] * ca.tanh(omega / c["omega_s"]) + c["b"] * omega
+        return tau / c["K_t"]
+
+    # ------------------------------------------------------------------------------------------
+    @cached_property
+    def update(self) -> ca.Function:
+        """``update(xc, meas, ref) -> (xc_next, i_cmd, log)``.
+
+        ``xc = [z_θ, z_p, i_prev]``, ``meas = [θ_meas, Δp_meas, ω]``, ``ref = [θ_ref, f(θ_ref), K_P, K_I]``;
+        ``log`` rows are :data:`LOG_NAMES`.
+        """
+        T = self.dt
+        cp, pg = self.params, self.pressure
+        xc, meas, ref = ca.SX.sym("xc", 3), ca.SX.sym("meas", 3), ca.SX.sym("ref", 4)
+        z_th, z_p = xc[0], xc[1]
+        th_m, dp_m, om = meas[0], meas[1], meas[2]
+        th_ref, ff, kp, ki = ref[0], ref[1], ref[2], ref[3]
+        # --- angle loop
+        e = th_ref - th_m
+        P_u = ff + kp * e + z_th
+        P_ref = ca.fmin(ca.fmax(P_u, cp.p_min), cp.p_limit)
+        z_th_n = self._integrate(z_th, ki * e, P_u, P_ref, kp, ki, T, e)
+        # --- pressure loop
+        ep = P_ref - dp_m
+        i_ff = self.current_feedforward(P_ref, om)
+        i_u = i_ff + pg.kp * ep + z_p
+        i_cmd = ca.fmin(ca.fmax(i_u, -cp.i_limit), cp.i_limit)
+        z_p_n = self._integrate(z_p, pg.ki * ep, i_u, i_cmd, pg.kp, pg.ki, T, ep)
+        log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0)
+        return ca.Function("controller_update", [xc, meas, ref], [ca.vertcat(z_th_n, z_p_n, i_cmd), i_cmd, log],
+                           ["xc", "meas", "ref"], ["xc_next", "i_cmd", "log"])
+
+    def _integrate(self, z, rate, u_unsat, u_sat, kp, ki, T, e):
+        if self.anti_windup == "none":
+            return z + T * rate
+        if self.anti_windup == "conditional":
+            excess = u_unsat - u_sat
+            # hold while saturated and the error drives the output further into saturation
+            hold = ca.logic_or(ca.logic_and(excess > 0, e > 0), ca.logic_and(excess < 0, e < 0))
+            return ca.if_else(hold, z, z + T * rate)
+        # back-calculation with tracking time T_t = K_P/K_I (the integral time), at least one sample
+        Tt = ca.fmax(kp / ca.fmax(ki, 1e-300), T)
+        return z + T * rate + (u_sat - u_unsat) * T / Tt
+
+    # ------------------------------------------------------------------------------------------
+    def measure(self, y) -> np.ndarray:
+        """``[θ_meas, Δp_meas, ω]`` from a plant output vector."""
+        m = self.model
+        y = np.asarray(y).ravel()
+        return np.array([y[m.index("y", "theta_meas")], y[m.index("y", "dp_meas")], y[m.index("y", "omega")]])
+
+    def steady_state(self, x, u, theta_ref: float, p=None) -> ControllerState:
+        """Controller state that holds the plant at rest in ``(x, u)`` with θ_e = 0 and e_p = 0 (bumpless)."""
+        m = self.model
+        y = np.asarray(m.out(x, u, m.p_nominal if p is None else p)).ravel()
+        th, dp, om = self.measure(y)
+        ff = float(self.f(theta_ref))
+        P_ref = dp
+        if not (self.params.p_min <= P_ref <= self.params.p_limit):
+            raise InputError(f"holding θ_ref = {math.degrees(theta_ref):.1f} deg needs Δp = {dp / 1e6:.3f} MPa, "
+                             f"outside the controller's range [{self.params.p_min / 1e6:.3g}, "
+                             f"{self.params.p_limit / 1e6:.3g}] MPa")
+        i0 = float(u[m.index("u", m.actuator)])
+        i_ff = float(self.current_feedforward(P_ref, om))
+        return ControllerState(z_theta=P_ref - ff - 0.0 * (theta_ref - th), z_p=i0 - i_ff, i_prev=i0)
+
+    def describe(self) -> dict:
+        """Gains, limits and options with units (for reports and JSON)."""
+        d = {"rate_hz": self.params.rate_hz, "p_limit_pa": self.params.p_limit, "p_min_pa": self.params.p_min,
+             "i_limit_a": self.params.i_limit, "anti_windup": self.anti_windup, "feedforward": self.feedforward,
+             "pressure_kp_a_per_pa": self.pressure.kp, "pressure_ki_a_per_pa_s": self.pressure.ki}
+        if isinstance(self.angle, GainSchedule):
+            d["schedule"] = {"theta_rad": list(self.angle.theta), "kp": list(self.angle.kp), "ki": list(self.angle.ki)}
+        else:
+            d["kp"], d["ki"] = self.angle.kp, self.angle.ki
+        return d
+
+
+def check_rate(rate_hz: float, bandwidth_hz: float, what: str = "plant"):
+    """Error when the sample rate is below twice ``bandwidth_hz`` (Nyquist); warning below ten times."""
+    if rate_hz < 2.0 * bandwidth_hz:
+        raise InputError(f"controller rate {rate_hz:g} Hz is below twice the {what} bandwidth "
+                         f"({bandwidth_hz:.3g} Hz): the sampled loop cannot follow it")
+    if rate_hz < 10.0 * bandwidth_hz:
+        warnings.warn(f"controller rate {rate_hz:g} Hz is less than 10x the {what} bandwidth ({bandwidth_hz:.3g} Hz); "
+                      "expect sampling delay to eat phase margin", RuntimeWarning, stacklevel=2)
+
+
+def with_gains(ctrl: Controller, kp: float | None = None, ki: float | None = None) -> Controller:
+    """A copy of ``ctrl`` with constant angle-loop gains (validated, units Pa/rad and Pa/(rad·s))."""
+    base = ctrl.angle if isinstance(ctrl.angle, AngleGains) else AngleGains()
+    ch = {}
+    if kp is not None:
+        ch["kp"] = float(kp)
+    if ki is not None:
+        ch["ki"] = float(ki)
+    return ctrl.replace(angle=base.replace(**ch) if ch else base)
+
+
+__all__ = ["AngleGains", "PressureGains", "ControllerParams", "GainSchedule", "ControllerState", "Controller",
+           "check_rate", "with_gains", "FEM_SAFE_PRESSURE", "FEM_TABLE_PRESSURE", "LOG_NAMES", "LOG_UNITS",
+           "ANTI_WINDUP", "FEEDFORWARD"]

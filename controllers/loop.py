@@ -1,0 +1,341 @@
+"""Closed-loop simulation: the discrete controller of :mod:`.control_law` on the plant, ZOH between samples.
+
+Two engines, one controller law (the same CasADi ``update`` Function):
+
+``fixed`` (default)
+    One CasADi Function for one sample — measure, controller update, then the plant over the sample
+    with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon with
+    ``mapaccum``: the whole run is a single call, with no Python per sample. Its plant model is the
+    JIT-compiled ``ode`` (gcc; the CasADi virtual machine when no compiler is found). The number of
+    RK4 substeps comes from the spectral radius ρ of the plant Jacobian at the start, ``h ρ ≤ 1.7``
+    (RK4 is stable to 2.78; the fastest mode is the drive's current loop, which settles within a sample).
+    Outer angle gains and every reference/disturbance are run-time inputs, so a gain sweep reuses one
+    compiled Function and evaluates many gain pairs in one ``map`` call.
+``stepper``
+    A Python loop over samples with :class:`hydrogrip.dynamics.simulate.Stepper` (variable-step CVODES
+    with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
+
+Measured on the standard rung, 1 kHz, 5 s: ``fixed`` 0.1–0.2 s after a 0.6 s one-off compile,
+``stepper`` ≈ 2.6 s (0.5 ms per sample).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hydrogrip.dynamics.errors import InputError, SolverError
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, Stepper, check_domain
+
+from .control_law import LOG_NAMES, Controller, ControllerState
+
+ENGINES = ("fixed", "stepper")
+
+
+@dataclass(frozen=True)
+class LoopOptions:
+    """How a closed loop is integrated.
+
+    Attributes
+    ----------
+    engine : {"fixed", "stepper"}
+    substeps : int or None
+        RK4 steps per controller sample (``fixed``); None: from the spectral radius at the start.
+    compiled : {"auto", True, False}
+        JIT-compile the plant's ``ode`` with gcc (``fixed``); ``auto`` uses gcc when it is on PATH.
+    sim : SimOptions
+        Solver options of the ``stepper`` engine.
+    """
+
+    engine: str = "fixed"
+    substeps: int | None = None
+    compiled: object = "auto"
+    sim: SimOptions = field(default_factory=lambda: SimOptions(rtol=1e-8, atol=1e-10))
+
+    def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise InputError(f"closed-loop engine '{self.engine}' is unknown (valid: {', '.join(ENGINES)})")
+        if self.substeps is not None and not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10000):
+            raise InputError(f"substeps = {self.substeps!r} must be a whole number in [1, 10000]")
+        if self.compiled not in ("auto", True, False):
+            raise InputError(f"compiled = {self.compiled!r} must be 'auto', True or False")
+
+
+@dataclass
+class ClosedLoopResult:
+    """A closed-loop trajectory on the sample grid: the plant's :class:`SimResult` plus controller signals.
+
+    ``signals`` maps names to arrays over ``result.t``: ``theta_ref`` [rad], ``P_ff`` [Pa], ``kp``, ``ki``,
+    every controller log (:data:`~.control_law.LOG_NAMES`: ``P_ref`` [Pa], ``i_cmd`` [A], ...) and every
+    plant input other than the actuator (``F_d`` [N], ``F_h`` [N]).
+    """
+
+    result: SimResult
+    signals: dict
+    stats: dict
+
+
+# ---------------------------------------------------------------------------------------------
+_JIT: dict = {}
+_LOOPS: dict = {}
+
+
+def _want_compiled(flag) -> bool:
+    if flag == "auto":
+        return shutil.which("gcc") is not None
+    return bool(flag)
+
+
+def _ode_function(model, compiled: bool) -> ca.Function:
+    """The plant's ode, JIT-compiled once per model (cached)."""
+    if not compiled:
+        return model.ode
+    key = id(model)
+    hit = _JIT.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    f = ca.Function("ode_jit", [model.x, model.u, model.p], [model.xdot], ["x", "u", "p"], ["xdot"],
+                    {"jit": True, "compiler": "shell",
+                     "jit_options": {"compiler": "gcc", "flags": ["-O1"], "verbose": False}})
+    _JIT[key] = (model, f)
+    return f
+
+
+def auto_substeps(model, x0, u0, dt: float, p=None, z_max: float = 1.7) -> int:
+    """RK4 substeps per sample so that h·ρ(∂f/∂x) ≤ z_max at (x0, u0)."""
+    p = model.p_nominal if p is None else p
+    J = ca.Function("J", [model.x, model.u, model.p], [ca.jacobian(model.xdot, model.x)])
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(J(x0, u0, p))))))
+    return int(min(max(1, math.ceil(dt * rho / z_max)), 10000))
+
+
+def _other_inputs(model):
+    act = model.index("u", model.actuator)
+    return act, [n for i, n in enumerate(model.input_names) if i != act]
+
+
+def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
+    """One controller sample: ``(x, xc, ref, w, p) -> (x_next, xc_next, log, u)`` (MX, calls the ode)."""
+    nx, nu, npar = model.n_states, len(model.inputs), model.p.numel()
+    act, others = _other_inputs(model)
+    ode = _ode_function(model, compiled)
+    X, XC = ca.MX.sym("x", nx), ca.MX.sym("xc", 3)
+    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", npar)
+
+    def u_of(i):
+        parts, k = [], 0
+        for j in range(nu):
+            if j == act:
+                parts.append(i)
+            else:
+                parts.append(W[k])
+                k += 1
+        return ca.vertcat(*parts)
+
+    y = model.out(X, u_of(XC[2]), P)
+    meas = ca.vertcat(y[model.index("y", "theta_meas")], y[model.index("y", "dp_meas")], y[model.index("y", "omega")])
+    xc_n, i_cmd, log = ctrl.update(XC, meas, R)
+    u = u_of(i_cmd)
+    h = ctrl.dt / substeps
+    x = X
+    for _ in range(substeps):
+        k1 = ode(x, u, P)
+        k2 = ode(x + h / 2 * k1, u, P)
+        k3 = ode(x + h / 2 * k2, u, P)
+        k4 = ode(x + h * k3, u, P)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("sample", [X, XC, R, W, P], [x, xc_n, log, u], ["x", "xc", "ref", "w", "p"],
+                       ["x_next", "xc_next", "log", "u"])
+
+
+def _law_key(ctrl: Controller):
+    return (ctrl.pressure, ctrl.params, ctrl.anti_windup, ctrl.feedforward, ctrl.friction_ff)
+
+
+def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compiled: bool) -> ca.Function:
+    """``mapaccum`` of :func:`sample_function` over ``n_samples`` (cached per model and controller law)."""
+    key = (id(model), _law_key(ctrl), n_samples, substeps, compiled)
+    hit = _LOOPS.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    S = sample_function(model, ctrl, substeps, compiled)
+    F = S.mapaccum("closed_loop", n_samples, 2)
+    if len(_LOOPS) > 32:
+        _LOOPS.clear()
+    _LOOPS[key] = (model, F)
+    return F
+
+
+# ---------------------------------------------------------------------------------------------
+def sample_inputs(model, ctrl: Controller, schedule: InputSchedule, n_samples: int):
+    """Per-sample reference table (4 × N) and other plant inputs (n_w × N) from a schedule."""
+    act, others = _other_inputs(model)
+    allowed = set(others) | {"theta_ref"}
+    bad = set(schedule.spec) - allowed
+    if bad:
+        raise InputError(f"closed-loop schedule has unknown signal(s) {', '.join(sorted(bad))} "
+                         f"(known: {', '.join(sorted(allowed))}; the controller drives '{model.actuator}')")
+    if "theta_ref" not in schedule.spec:
+        raise InputError("closed-loop schedule needs 'theta_ref' [rad]")
+    t = np.arange(n_samples) * ctrl.dt
+    th = np.array([schedule.value("theta_ref", tk) for tk in t])
+    ref = ctrl.reference_table(th).T
+    W = np.array([[schedule.value(n, tk) for tk in t] for n in others]).reshape(len(others), n_samples)
+    return t, ref, W
+
+
+def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule, t_end: float,
+                    options: LoopOptions | None = None, p=None) -> ClosedLoopResult:
+    """Simulate the controller on the plant from ``(x0, xc0)`` over ``[0, t_end]``.
+
+    Parameters
+    ----------
+    model : PlantModel
+    ctrl : Controller
+    x0 : array
+        Initial plant state (SI).
+    xc0 : ControllerState
+        Initial controller state (:meth:`Controller.steady_state` for a bumpless start).
+    schedule : InputSchedule or dict
+        ``theta_ref`` [rad] and the plant's non-actuator inputs (``F_d`` [N], ``F_h`` [N]) as
+        piecewise-constant signals; they are sampled at the controller rate.
+    t_end : float
+        Horizon [s]; rounded to whole samples.
+    options : LoopOptions
+    p : array, optional
+        Plant parameter vector (the controller keeps its nominal feedforward).
+    """
+    options = options or LoopOptions()
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"t_end = {t_end!r} s must be a finite number > 0")
+    sched = schedule if isinstance(schedule, InputSchedule) else InputSchedule(schedule)
+    p = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    N = max(1, int(round(t_end / ctrl.dt)))
+    t_setup = time.perf_counter()
+    t, ref, W = sample_inputs(model, ctrl, sched, N)
+    xc = xc0.vector()
+    stats: dict = {"engine": options.engine, "rate_hz": ctrl.params.rate_hz, "n_samples": N}
+    if options.engine == "fixed":
+        compiled = _want_compiled(options.compiled)
+        act = model.index("u", model.actuator)
+        u_start = np.zeros(len(model.inputs))
+        u_start[act] = xc[2]
+        _, others = _other_inputs(model)
+        for k, n in enumerate(others):
+            u_start[model.index("u", n)] = W[k, 0]
+        nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
+        F = loop_function(model, ctrl, N, nsub, compiled)
+        setup = time.perf_counter() - t_setup
+        t0 = time.perf_counter()
+        Xn, XCn, LOG, U = F(x0, xc, ref, W, p)
+        solve = time.perf_counter() - t0
+        X = np.column_stack([x0, np.asarray(Xn)]).T
+        U = np.asarray(U).T
+        LOG = np.asarray(LOG).T
+        stats.update(substeps=nsub, compiled=compiled, rhs=4 * nsub * N)
+    else:
+        stepper = Stepper(model, ctrl.dt, options.sim, p=p)
+        setup = time.perf_counter() - t_setup
+        t0 = time.perf_counter()
+        X = np.empty((N + 1, model.n_states))
+        X[0] = x0
+        U = np.empty((N, len(model.inputs)))
+        LOG = np.empty((N, len(LOG_NAMES)))
+        act, others = _other_inputs(model)
+        wi = [model.index("u", n) for n in others]
+        u = np.zeros(len(model.inputs))
+        for k in range(N):
+            u[act] = xc[2]
+            u[wi] = W[:, k]
+            meas = ctrl.measure(model.out(X[k], u, p))
+            xc_n, i_cmd, log = ctrl.update(xc, meas, ref[:, k])
+            xc = np.asarray(xc_n).ravel()
+            u[act] = float(i_cmd)
+            U[k] = u
+            LOG[k] = np.asarray(log).ravel()
+            X[k + 1] = stepper.step(X[k], u, t[k])
+        solve = time.perf_counter() - t0
+        stats.update(stepper.counts, solver=options.sim.solver, rtol=options.sim.rtol)
+    T = np.arange(N + 1) * ctrl.dt
+    check_domain(model, X, T)
+    U = np.vstack([U, U[-1:]])
+    fmap = model.out.map(N + 1)
+    Y = np.asarray(fmap(X.T, U.T, np.tile(p.reshape(-1, 1), (1, N + 1)))).T
+    if not np.all(np.isfinite(Y)):
+        k = int(np.argmax(~np.all(np.isfinite(Y), axis=1)))
+        raise SolverError(f"the closed loop produced NaN at t = {T[k]:.6g} s", t=float(T[k]), reason="non-finite output")
+    stats.update(wall_setup_s=setup, wall_solve_s=solve)
+    res = SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, dict(stats))
+    sig = {"theta_ref": np.r_[ref[0], ref[0, -1]], "P_ff": np.r_[ref[1], ref[1, -1]],
+           "kp": np.r_[ref[2], ref[2, -1]], "ki": np.r_[ref[3], ref[3, -1]]}
+    LOG = np.vstack([LOG, LOG[-1:]])
+    for j, n in enumerate(LOG_NAMES):
+        sig[n] = LOG[:, j]
+    for n in _other_inputs(model)[1]:
+        sig[n] = res.input(n)
+    return ClosedLoopResult(res, sig, stats)
+
+
+def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, options: LoopOptions | None = None,
+              p=None) -> list[dict]:
+    """Run the ``fixed`` engine for many constant angle-gain pairs ``[(kp, ki), ...]`` in one CasADi call.
+
+    ``xc0s`` is one :class:`ControllerState` per pair (or one for all). Returns per pair a dict of arrays
+    ``t``, ``theta`` (mean bend, rad), ``dp`` [Pa], ``slip_margin`` [N], ``P_ref`` [Pa], ``p_sat``,
+    ``theta_ref`` [rad].
+    """
+    options = options or LoopOptions()
+    sched = schedule if isinstance(schedule, InputSchedule) else InputSchedule(schedule)
+    p = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    N = max(1, int(round(t_end / ctrl.dt)))
+    t, ref, W = sample_inputs(model, ctrl, sched, N)
+    gains = np.asarray(gains, dtype=float).reshape(-1, 2)
+    if np.any(gains < 0) or not np.all(np.isfinite(gains)):
+        raise InputError("gains kp [Pa/rad] and ki [Pa/(rad.s)] must be finite and >= 0")
+    B = gains.shape[0]
+    if isinstance(xc0s, ControllerState):
+        xc0s = [xc0s] * B
+    XC0 = np.column_stack([s.vector() for s in xc0s])
+    compiled = _want_compiled(options.compiled)
+    act = model.index("u", model.actuator)
+    u_start = np.zeros(len(model.inputs))
+    u_start[act] = XC0[2, 0]
+    nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
+    F = loop_function(model, ctrl, N, nsub, compiled)
+    refs = []
+    for kp, ki in gains:
+        r = ref.copy()
+        r[2, :], r[3, :] = kp, ki
+        refs.append(r)
+    FB = F.map(B)
+    Xn, XCn, LOG, U = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)), p)
+    Xn, LOG, U = np.asarray(Xn), np.asarray(LOG), np.asarray(U)
+    names = model.output_names
+    iy = [names.index(n) for n in ("theta", "dp", "slip_margin")]
+    out = []
+    Tg = np.arange(N + 1) * ctrl.dt
+    for b in range(B):
+        X = np.column_stack([x0, Xn[:, b * N:(b + 1) * N]])
+        Ub = U[:, b * N:(b + 1) * N]
+        Ub = np.column_stack([Ub, Ub[:, -1:]])
+        finite = np.all(np.isfinite(X))
+        if finite:
+            Y = np.asarray(model.out.map(N + 1)(X, Ub, np.tile(p.reshape(-1, 1), (1, N + 1))))
+        else:
+            Y = np.full((len(names), N + 1), np.nan)
+        lg = LOG[:, b * N:(b + 1) * N]
+        lg = np.column_stack([lg, lg[:, -1:]])
+        d = {"t": Tg, "theta": Y[iy[0]], "dp": Y[iy[1]], "slip_margin": Y[iy[2]],
+             "theta_ref": np.r_[ref[0], ref[0, -1]], "finite": bool(finite and np.all(np.isfinite(Y)))}
+        for j, n in enumerate(LOG_NAMES):
+            d[n] = lg[j]
+        if "reservoir.V" in model.state_names:
+            d["reservoir_min"] = float(np.nanmin(X[model.index("x", "reservoir.V")])) if finite else float("nan")
+        out.append(d)
+    return out
