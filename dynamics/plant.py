@@ -326,7 +326,7 @@ class PlantModel:
         uo = ca.SX.sym("uo", len(other_u))
         x = [None] * self.n_states
         for k, i in enumerate(free):
-            x[i] = z[k]
+            x[i] = z[k] * self.states[i].nominal  # unknowns scaled by the states' nominal values
         for i in theta_idx:
             x[i] = theta
         u = [None] * len(self.inputs)
@@ -345,10 +345,14 @@ class PlantModel:
         rows.append((f[1] - self._V_total) / 1e-5)
         rows += [f[0][i] for i in theta_idx]
         if rate_idx:
-            rows.append(f[0][rate_idx[0]])
+            # the first finger's balance as a torque [N·m] (θ̈ · J/n), so that its residual does not
+            # grow as 1/J for light fingers
+            J_per_finger = self.p[self.param_names.index("finger.J_theta")] / self.params.gripper.n
+            rows.append(f[0][rate_idx[0]] * J_per_finger)
         resid = ca.vertcat(*rows)
         G = ca.Function("op_residual", [z, ca.vertcat(theta, uo, self.p)], [resid])
-        rf = ca.rootfinder("op", "newton", G, {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False})
+        rf = ca.rootfinder("op", "newton", G, {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": 60,
+                                              "error_on_fail": False})
         return rf, G, free, theta_idx, act, other_u
 
     def operating_point(self, theta: float, p=None, **inputs) -> tuple[np.ndarray, np.ndarray]:
@@ -364,9 +368,10 @@ class PlantModel:
         for k, i in enumerate(free):
             nme = self.state_names[i]
             if nme == "high.V_oil":
-                z0[k] = self._V_h_guess(theta)
+                z0[k] = self._V_h_guess(theta) / self.states[i].nominal
             elif nme == "reservoir.V":
-                z0[k] = float(self.params.gripper.V0 - self.params.gripper.n * sm.finger_area(self.params.gripper) * theta)
+                z0[k] = float(self.params.gripper.V0 - self.params.gripper.n * sm.finger_area(self.params.gripper) * theta) \
+                    / self.states[i].nominal
         par = np.concatenate([[theta], uo, p])
         z = np.asarray(rf(z0, par)).ravel()
         res = np.asarray(G(z, par)).ravel()
@@ -374,7 +379,7 @@ class PlantModel:
             raise SolverError(f"no steady state found at theta = {np.degrees(theta):.3f} deg "
                               f"(residual {np.max(np.abs(res)):.3g})", t=None, reason="newton did not converge")
         x = np.zeros(self.n_states)
-        x[free] = z[: len(free)]
+        x[free] = z[: len(free)] * np.array([self.states[i].nominal for i in free])
         x[theta_idx] = theta
         u = np.zeros(len(self.inputs))
         u[act] = z[-1]
