@@ -490,7 +490,7 @@ def static_model_for(model: PlantModel):
 # ---------------------------------------------------------------------------------------------
 # Open-loop scenes
 # ---------------------------------------------------------------------------------------------
-def _steady_input_where(model: PlantModel, output: str, target: float, what: str,
+def _steady_input_where(model: PlantModel, output: str, target: float, what: str, display: str = "1",
                         theta_range=(1e-3, math.radians(180.0)), n_grid: int = 25):
     """Steady state (x, u) at which output ``output`` equals ``target``: bisection on θ over the
     model's exact operating points (the output must be monotonic in θ on a bracket)."""
@@ -511,8 +511,8 @@ def _steady_input_where(model: PlantModel, output: str, target: float, what: str
         if np.isfinite(va) and np.isfinite(vb) and va * vb <= 0:
             th = a if va == 0 else brentq(gap, a, b, xtol=1e-12, rtol=1e-12)
             return model.operating_point(th)
-    finite = [v + target for v in vals if np.isfinite(v)]
-    rng = f" (reachable: {min(finite):.4g} … {max(finite):.4g})" if finite else ""
+    finite = [float(units.from_si(v + target, display)) for v in vals if np.isfinite(v)]
+    rng = f" (reachable: {min(finite):.4g} … {max(finite):.4g} {display})" if finite else ""
     raise InputError(f"no steady state with {what} for θ in [0, 180] deg{rng}")
 
 
@@ -532,7 +532,7 @@ def _free_bending(model: PlantModel, a: dict):
     x0, u0 = model.rest_state(0.0)
     step = a["current"]
     if model.actuator != "i_cmd":
-        _, u1 = _steady_input_where(model, "motor.current", a["current"], f"motor current {a['current']:g} A")
+        _, u1 = _steady_input_where(model, "motor.current", a["current"], f"motor current {a['current']:g} A", "A")
         step = float(u1[model.index("u", model.actuator)])
     return x0, InputSchedule({model.actuator: [(0.0, 0.0), (a["t_step"], step)]})
 
@@ -551,7 +551,7 @@ def _validate_free_bending(model: PlantModel, a: dict):
 def _pressure_step(model: PlantModel, a: dict):
     """Step to the exact steady-state actuator input for Δp = dp_target (solved on this model)."""
     x0, u0 = model.rest_state(0.0)
-    _, u1 = _steady_input_where(model, "dp", a["dp_target"], f"dp = {a['dp_target'] / 1e6:g} MPa")
+    _, u1 = _steady_input_where(model, "dp", a["dp_target"], f"dp = {a['dp_target'] / 1e6:g} MPa", "MPa")
     i1 = float(u1[model.index("u", model.actuator)])
     return x0, InputSchedule({model.actuator: [(0.0, 0.0), (a["t_step"], i1)]})
 

@@ -1,0 +1,263 @@
+"""``hydrogrip simulate SCENE``: run a registered scene and write its trajectory, plot and metrics.
+
+Any scene of :mod:`hydrogrip.scenes` (closed-loop scenes of :mod:`hydrogrip.closed_loop` included)
+runs at any fidelity rung with per-component overrides, any solver and tolerance, any parameter set
+with ``--set GROUP.NAME=VALUE[UNIT]`` overrides. Scene arguments come from the table
+:data:`hydrogrip.scenes.ARGS` (one flag per argument, in its display unit: ``--current-a``,
+``--dp-mpa``, ``--theta-hold-deg`` …) or as ``--arg NAME=VALUE`` in SI.
+
+Output: a text summary (or one JSON object with ``--json``) on stdout, progress on stderr, the
+trajectory as CSV with units in the headers (``--out``) and a time-series figure (``--plot``); files
+are written atomically. Invalid input and solver failures print one line on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from hydrogrip.dynamics.errors import InputError
+
+_EPILOG = """\
+JSON (--json): one object with scene, fidelity (levels), n_states, solver, rtol, atol, wall_s,
+wall_setup_s, wall_solve_s, stats, final {theta_deg, dp_mpa, p_high_mpa, p_low_mpa, omega_rpm,
+current_a, slip_margin_n} and metrics (the unit is the key's suffix). Exit code 2 on invalid input
+or a failed simulation. Run `hydrogrip simulate --list` for the scenes and their arguments."""
+
+
+def register(subparsers) -> None:
+    """Add the ``simulate`` sub-command."""
+    from hydrogrip import scenes
+    from hydrogrip.dynamics.plant import COMPONENT_LEVELS, PRESETS
+    from hydrogrip.dynamics.simulate import SOLVERS
+
+    p = subparsers.add_parser(
+        "simulate", help="run a scene (open or closed loop) at a chosen fidelity; CSV, plot, metrics",
+        description="Simulate a registered scene of the gripper plant and report its metrics.",
+        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", nargs="?", metavar="SCENE", help="scene name (see --list)")
+    p.add_argument("--list", action="store_true", help="list the scenes, their defaults and flags, and exit")
+    p.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default: the scene's)")
+    p.add_argument("--fidelity", default=None, choices=list(PRESETS),
+                   help="fidelity rung (default: the scene's)")
+    p.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
+                   help="override one component's level; repeatable ("
+                        + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items() if c != "object")
+                        + ")")
+    p.add_argument("--solver", default="cvodes", choices=list(SOLVERS), help="integrator (default cvodes)")
+    p.add_argument("--rtol", type=float, default=1e-6, metavar="R", help="relative tolerance (default 1e-6)")
+    p.add_argument("--atol", type=float, default=1e-8, metavar="A",
+                   help="absolute tolerance on states scaled by their nominal values (default 1e-8)")
+    p.add_argument("--dt-out", type=float, default=None, metavar="S",
+                   help="output grid step [s] (default: horizon/2000, at most 10 ms)")
+    p.add_argument("--max-step", type=float, default=None, metavar="S", help="largest internal step [s]")
+    p.add_argument("--fixed-step", type=float, default=None, metavar="S",
+                   help="internal step of the fixed-step solvers rk/collocation [s] (default 1e-4)")
+    p.add_argument("--compiled", action="store_true", help="evaluate the model through JIT-compiled C (gcc)")
+    p.add_argument("--params", default="default", metavar="SET",
+                   help="parameter set: default, table1 or a FILE.toml/.json (default: default)")
+    p.add_argument("--w", default="fem", metavar="W", help="joint weights: fem (default), uniform or n_s numbers")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                   help="override one parameter, value in SI or with a unit (pump.K_leak=2e-13, "
+                        "gripper.a=5mm); repeatable")
+    g = p.add_argument_group("scene arguments (each applies to the scenes that take it; see --list)")
+    for a in scenes.ARGS.values():
+        g.add_argument(a.flag, dest=f"scene_arg_{a.name}", type=float, default=None, metavar=a.display.upper(),
+                       help=f"{a.description} [{a.display}], valid range {a.range_text()}"
+                            + (f"; sets parameter {a.param}" if a.param else ""))
+    g.add_argument("--arg", dest="scene_args_si", action="append", default=[], metavar="NAME=VALUE",
+                   help="any scene argument by its key, value in SI (e.g. --arg t_step=0.5)")
+    p.add_argument("--out", default=None, metavar="FILE.csv", help="write the trajectory (units in the headers)")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="write a time-series figure")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=handler)
+
+
+# ---------------------------------------------------------------------------------------------
+def _parse_pairs(items, what: str) -> dict:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"{what} '{item}' must be NAME=VALUE")
+        k, v = (s.strip() for s in item.split("=", 1))
+        if not k:
+            raise InputError(f"{what} '{item}' has no name")
+        out[k] = v
+    return out
+
+
+def _scene_args(args, sc) -> dict:
+    """Scene arguments (SI) from the flags, checked against what the scene takes."""
+    from hydrogrip import scenes
+
+    takes = sc.arguments()
+    known = set(sc.defaults) | set(takes)
+    out = {}
+    for a in scenes.ARGS.values():
+        v = getattr(args, f"scene_arg_{a.name}", None)
+        if v is None:
+            continue
+        if a.name not in known:
+            flags = ", ".join(sorted(scenes.ARGS[k].flag for k in known if k in scenes.ARGS)) or "none"
+            raise InputError(f"{a.flag} does not apply to scene '{sc.name}' (its flags: {flags})")
+        if not math.isfinite(v):
+            raise InputError(f"{a.flag} = {v} is not a finite number; valid range {a.range_text()}")
+        out[a.name] = a.to_si(v)
+    for k, raw in _parse_pairs(args.scene_args_si, "--arg").items():
+        try:
+            out[k] = float(raw)
+        except ValueError:
+            raise InputError(f"--arg {k}={raw}: '{raw}' is not a number (SI value expected)") from None
+    return out
+
+
+def _options(args, horizon: float):
+    from hydrogrip.dynamics.simulate import SimOptions
+
+    dt_out = args.dt_out if args.dt_out is not None else min(1e-2, horizon / 2000.0)
+    kw = dict(solver=args.solver, rtol=args.rtol, atol=args.atol, dt_out=dt_out, max_step=args.max_step,
+              compiled=args.compiled)
+    if args.fixed_step is not None:
+        kw["fixed_step"] = args.fixed_step
+    return SimOptions(**kw)
+
+
+def _list_scenes() -> str:
+    from hydrogrip import scenes
+
+    lines = []
+    for nme in scenes.names():
+        sc = scenes.get(nme)
+        kind = "closed loop" if sc.run is not None else "open loop"
+        lines.append(f"{nme}: {sc.description} [{kind}; object={sc.object}; default fidelity "
+                     f"{sc.default_fidelity}; t_end {sc.t_end:g} s]")
+        for k, a in sc.arguments().items():
+            if k in sc.defaults:
+                v = sc.defaults[k]
+                dv = "—" if v is None else f"{a.from_si(v):g} {a.display}"
+                lines.append(f"    {a.flag:<22} {a.description} (default {dv})")
+            else:
+                lines.append(f"    {a.flag:<22} {a.description} (sets {a.param})")
+        extra = [k for k in sc.defaults if k not in scenes.ARGS]
+        for k in extra:
+            lines.append(f"    --arg {k}=…{'':<13} (SI; default {sc.defaults[k]!r})")
+    return "\n".join(lines)
+
+
+class _Progress:
+    """Progress lines on stderr (only once a run has taken more than two seconds)."""
+
+    def __init__(self, enabled: bool, scene: str):
+        self.enabled, self.scene, self.t0 = enabled, scene, time.perf_counter()
+
+    def __call__(self, t_done: float, t_end: float):
+        el = time.perf_counter() - self.t0
+        if self.enabled and el > 2.0:
+            print(f"hydrogrip simulate {self.scene}: t = {t_done:.4g} / {t_end:.4g} s "
+                  f"({100.0 * t_done / t_end:3.0f} %), {el:.1f} s wall", file=sys.stderr, flush=True)
+
+
+def handler(args) -> int:
+    """Run the scene; print a summary or JSON; write CSV/plot."""
+    from hydrogrip import plotting, scenes
+    from hydrogrip.dynamics.plant import PlantParams
+
+    if args.list:
+        print(_list_scenes())
+        return 0
+    if not args.scene:
+        raise InputError("give a SCENE (one of: " + ", ".join(scenes.names()) + ")")
+    sc = scenes.get(args.scene)
+    if args.t_end is not None and not (math.isfinite(args.t_end) and args.t_end > 0):
+        raise InputError(f"--t-end = {args.t_end:g} s must be a finite number > 0")
+    for flag, path, ext in (("--out", args.out, (".csv",)), ("--plot", args.plot, (".png", ".pdf", ".svg"))):
+        if path is not None and not path.lower().endswith(ext):
+            raise InputError(f"{flag} {path}: the file name must end in {' or '.join(ext)}")
+    t_wall = time.perf_counter()
+    params = PlantParams.named(args.params, w=args.w)
+    sets = _parse_pairs(args.sets, "--set")
+    if sets:
+        params = params.with_overrides(sets)
+    overrides = _parse_pairs(args.component, "--component")
+    scene_args = _scene_args(args, sc)
+    horizon = sc.t_end if args.t_end is None else args.t_end
+    options = _options(args, horizon)
+    progress = _Progress(not args.quiet, sc.name)
+    sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
+                    options=options, t_end=horizon, progress=progress, **scene_args)
+    wall = time.perf_counter() - t_wall
+    res = sr.result
+    if args.out:
+        res.to_csv(args.out)
+    if args.plot:
+        plotting.plot_timeseries(sr, args.plot,
+                                 title=plotting.figure_title(sc.name, sr.model.fidelity.as_dict(), sr.metrics))
+    summary = _summary(sr, options, wall)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False, default=_json_default))
+    else:
+        print(_text(summary, args))
+    return 0
+
+
+def _json_default(v):
+    import numpy as np
+
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _finite_or_none(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _finite_or_none(x) for k, x in v.items()}
+    return v
+
+
+def _summary(sr, options, wall: float) -> dict:
+    st = dict(sr.result.stats)
+    keep = ("steps", "rhs", "jac", "calls", "compiled")
+    return _finite_or_none({
+        "scene": sr.scene.name,
+        "fidelity": sr.model.fidelity.as_dict(),
+        "n_states": sr.model.n_states,
+        "solver": options.solver,
+        "rtol": options.rtol,
+        "atol": options.atol,
+        "t_end_s": float(sr.result.t[-1]),
+        "wall_s": wall,
+        "wall_setup_s": float(st.get("wall_setup_s", float("nan"))),
+        "wall_solve_s": float(st.get("wall_solve_s", float("nan"))),
+        "stats": {k: st[k] for k in keep if k in st},
+        "final": sr.final_display(),
+        "metrics": sr.metrics_display(),
+    })
+
+
+def _text(s: dict, args) -> str:
+    f = s["final"]
+    fid = ", ".join(f"{k}={v}" for k, v in s["fidelity"].items())
+    lines = [f"scene {s['scene']}: {s['t_end_s']:g} s at {fid} ({s['n_states']} states), "
+             f"{s['solver']} rtol {s['rtol']:g}, {s['wall_s']:.2f} s wall "
+             f"(setup {s['wall_setup_s']:.2f} s, solve {s['wall_solve_s']:.2f} s, {s['stats'].get('steps', 0)} steps)",
+             f"final: θ = {f['theta_deg']:.4f} deg, Δp = {f['dp_mpa']:.6f} MPa (p_high {f['p_high_mpa']:.6f}, "
+             f"p_low {f['p_low_mpa']:.6f} MPa), ω = {f['omega_rpm']:.2f} rpm, i = {f['current_a']:.4f} A, "
+             f"slip margin {f['slip_margin_n']:.4f} N"]
+    m = " ".join(f"{k}={_fmt(v)}" for k, v in s["metrics"].items())
+    lines.append(f"metrics: {m}")
+    for flag, path in (("csv", args.out), ("plot", args.plot)):
+        if path:
+            lines.append(f"wrote {flag}: {path}")
+    return "\n".join(lines)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
