@@ -1,0 +1,222 @@
+"""Work-precision diagrams: error vs wall time for every hydrogrip solver and the external baselines.
+
+Declared parameters (see CONFIGS): scenes free-bending, payload-hold, disturbance; rungs minimal,
+standard, full; hydrogrip solvers cvodes/idas (rtol ladder, atol = rtol/100 on nominal-scaled
+states), rk/collocation (fixed-step ladder), interpreted and ``compiled=True``; baselines in the SAME
+run: scipy ``solve_ivp`` BDF/Radau/LSODA on the independent numpy RHS (``numpy_rhs.py``),
+python-control ``nlsys`` + ``input_output_response`` of the same CasADi model, and the FMU through fmpy
+when ``hydrogrip.fmu`` provides one. Reference per (scene, rung): hydrogrip cvodes at rtol 1e-12,
+checked against scipy Radau at 1e-12 on the numpy RHS (a different method and code).
+
+Fixed-step runs use ``dt_out = step`` because ``simulate`` passes CasADi's ``number_of_finite_elements``
+as if it were per output interval while CasADi 3.8 applies it over the whole grid (see
+results/extremes.md, silent failure SF-1): with dt_out = step the requested step is what is taken.
+
+Self-check: the reference pair agrees to 1e-8, and the tightest cvodes run reaches err ≤ 1e-6.
+Writes results/work_precision.csv, .png, .md.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import RESULTS, errors, log, make_case, reference, run_control, run_hydrogrip, run_scipy  # noqa: E402
+
+CONFIGS = {
+    "tiny": dict(scenes=["free-bending"], rungs=["minimal"], tols=[1e-4, 1e-7], steps=[1e-3], compiled_tols=[],
+                 scipy=["BDF"], control_tols=[1e-5], repeats=1, t_end={"free-bending": 1.0}, ref_tol=1e-11,
+                 compiled_steps=[], collocation=False),
+    "quick": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
+                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10], steps=[1e-3, 3e-4, 1e-4], compiled_tols=[1e-6, 1e-8],
+                  scipy=["BDF", "Radau", "LSODA"], control_tols=[1e-4, 1e-6, 1e-8], repeats=3,
+                  t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
+                  compiled_steps=[], collocation=True),
+    "full": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
+                 tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10], steps=[1e-3, 3e-4, 1e-4, 3e-5],
+                 compiled_tols=[1e-4, 1e-6, 1e-8, 1e-10], scipy=["BDF", "Radau", "LSODA"],
+                 control_tols=[1e-4, 1e-5, 1e-6, 1e-7, 1e-8], repeats=3,
+                 t_end={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 3.0}, ref_tol=1e-12,
+                 compiled_steps=[1e-4], collocation=True),
+}
+
+FIELDS = ["scene", "rung", "n_states", "method", "compiled", "tol", "err", "theta_max", "theta_rms", "theta_final",
+          "dp_max", "dp_rms", "dp_final", "setup_s", "solve_s", "total_s", "nfev", "njev", "nsteps", "status", "note"]
+
+
+def fmu_available():
+    try:
+        import hydrogrip.fmu as f  # noqa: F401
+        return hasattr(f, "build_fmu") or hasattr(f, "export")
+    except Exception:
+        return False
+
+
+def _row(case, r, e, note=""):
+    return dict(scene=case.name, rung=case.rung, n_states=case.model.n_states, method=r.method,
+                compiled=int(r.compiled), tol=r.tol, err=e.get("err", float("nan")),
+                **{k: e.get(k, float("nan")) for k in FIELDS[7:13]},
+                setup_s=r.setup_s, solve_s=r.solve_s, total_s=r.setup_s + r.solve_s, nfev=r.nfev, njev=r.njev,
+                nsteps=r.nsteps, status="ok" if r.ok else "error: " + r.error[:160], note=note)
+
+
+def run(mode="quick"):
+    cfg = CONFIGS[mode]
+    rows, refs = [], []
+    for scene in cfg["scenes"]:
+        for rung in cfg["rungs"]:
+            case = make_case(scene, rung, t_end=cfg["t_end"].get(scene))
+            log(f"[work-precision] {scene}/{rung}: {case.model.n_states} states, t_end {case.t_end:g} s {case.note}")
+            ref, agree = reference(case, tol=cfg["ref_tol"])
+            refs.append(dict(scene=scene, rung=rung, radau_vs_cvodes_err=agree["err"],
+                             theta_max=agree["theta_max"], dp_max=agree["dp_max"], note=case.note))
+            runs = []
+            for solver in ("cvodes", "idas"):
+                for tol in cfg["tols"]:
+                    runs.append(run_hydrogrip(case, solver, tol, repeats=cfg["repeats"]))
+                for tol in cfg["compiled_tols"]:
+                    runs.append(run_hydrogrip(case, solver, tol, compiled=True, repeats=1))
+            for solver in ("rk", "collocation") if cfg["collocation"] else ("rk",):
+                for h in cfg["steps"]:
+                    if solver == "collocation" and h < 1e-4:
+                        continue
+                    c2 = _fixed_case(case, h)
+                    runs.append(run_hydrogrip(c2, solver, h, repeats=cfg["repeats"]))
+                for h in cfg["compiled_steps"]:
+                    if solver == "rk":
+                        runs.append(run_hydrogrip(_fixed_case(case, h), solver, h, compiled=True, repeats=1))
+            for meth in cfg["scipy"]:
+                for tol in cfg["tols"]:
+                    if meth != "BDF" and tol < 1e-9:
+                        continue
+                    runs.append(run_scipy(case, meth, tol, repeats=cfg["repeats"]))
+            for tol in cfg["control_tols"]:
+                runs.append(run_control(case, tol))
+            for r in runs:
+                e = errors(r, ref)
+                rows.append(_row(case, r, e, case.note))
+            best = min((row["err"] for row in rows[-len(runs):] if row["method"] == "hydrogrip/cvodes"
+                        and row["status"] == "ok"), default=float("inf"))
+            assert best <= 1e-6, f"{scene}/{rung}: tightest cvodes run only reaches err {best:.3g}"
+    return rows, refs
+
+
+def _fixed_case(case, h):
+    return _Regrid(case, h)
+
+
+class _Regrid:
+    """The same case integrated with dt_out = h but judged on the case's own grid."""
+
+    def __init__(self, case, h):
+        self._c, self.dt_out = case, h
+
+    def __getattr__(self, k):
+        return getattr(self._c, k)
+
+    @property
+    def grid(self):
+        return self._c.grid
+
+
+def pareto(rows, levels=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), time_key="solve_s"):
+    """Per (scene, rung, level): cheapest hydrogrip run and cheapest other run with err ≤ level."""
+    out = []
+    keys = sorted({(r["scene"], r["rung"]) for r in rows})
+    for sc, rung in keys:
+        sub = [r for r in rows if r["scene"] == sc and r["rung"] == rung and r["status"] == "ok"
+               and math.isfinite(r["err"])]
+        for L in levels:
+            hg = [r for r in sub if r["method"].startswith("hydrogrip") and r["err"] <= L]
+            ot = [r for r in sub if not r["method"].startswith("hydrogrip") and r["err"] <= L]
+            bh = min(hg, key=lambda r: r[time_key]) if hg else None
+            bo = min(ot, key=lambda r: r[time_key]) if ot else None
+            out.append(dict(scene=sc, rung=rung, level=L,
+                            hydrogrip=f"{bh['method']}{'(C)' if bh['compiled'] else ''}@{bh['tol']:g}" if bh else "",
+                            hydrogrip_s=bh[time_key] if bh else float("nan"),
+                            other=f"{bo['method']}@{bo['tol']:g}" if bo else "",
+                            other_s=bo[time_key] if bo else float("nan"),
+                            on_front=bool(bh and (not bo or bh[time_key] <= bo[time_key]))))
+    return out
+
+
+def speedups(rows, scene="disturbance", rung="standard", level=1e-6, time_key="solve_s"):
+    """Ratio of the cheapest baseline run to the cheapest hydrogrip run, both with err ≤ level."""
+    sub = [r for r in rows if r["scene"] == scene and r["rung"] == rung and r["status"] == "ok" and r["err"] <= level]
+    hg = [r[time_key] for r in sub if r["method"].startswith("hydrogrip")]
+    res = {}
+    for name, pre in (("scipy_bdf", "scipy/BDF"), ("python_control", "control/"), ("scipy_radau", "scipy/Radau"),
+                      ("scipy_lsoda", "scipy/LSODA")):
+        b = [r[time_key] for r in sub if r["method"].startswith(pre)]
+        res[name] = (min(b) / min(hg)) if (b and hg) else float("nan")
+    return res
+
+
+def write(rows, refs, mode):
+    RESULTS.mkdir(exist_ok=True)
+    suffix = "" if mode != "tiny" else "_tiny"
+    path = RESULTS / f"work_precision{suffix}.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    with open(RESULTS / f"work_precision_refs{suffix}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(refs[0]))
+        w.writeheader()
+        w.writerows(refs)
+    if mode != "tiny":
+        plot(rows, RESULTS / "work_precision.png")
+    return path
+
+
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scs = sorted({r["scene"] for r in rows})
+    rungs = ["minimal", "standard", "full"]
+    fig, axes = plt.subplots(len(scs), 3, figsize=(15, 4.2 * len(scs)), squeeze=False)
+    styles = {}
+    for i, sc in enumerate(scs):
+        for j, rung in enumerate(rungs):
+            ax = axes[i][j]
+            sub = [r for r in rows if r["scene"] == sc and r["rung"] == rung and r["status"] == "ok"]
+            meths = sorted({(r["method"], r["compiled"]) for r in sub})
+            for m, c in meths:
+                pts = sorted([(r["tol"], r["solve_s"], max(r["err"], 1e-16)) for r in sub
+                              if r["method"] == m and r["compiled"] == c], reverse=True)
+                lab = m + (" (compiled)" if c else "")
+                if lab not in styles:
+                    styles[lab] = dict(marker="os^vDP*Xh<>"[len(styles) % 11],
+                                       ls="-" if m.startswith("hydrogrip") else "--")
+                ax.loglog([p[1] for p in pts], [p[2] for p in pts], label=lab, **styles[lab])
+            ax.set_title(f"{sc} / {rung}")
+            ax.set_xlabel("solve wall time [s] (median)")
+            ax.set_ylabel("rel. max error (θ, Δp)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.axhline(1e-6, color="k", lw=0.6)
+    handles, labels = [], []
+    for ax in axes.ravel():
+        for h, l in zip(*ax.get_legend_handles_labels()):
+            if l not in labels:
+                handles.append(h)
+                labels.append(l)
+    fig.legend(handles, labels, loc="lower center", ncol=6, fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
+    rows, refs = run(mode)
+    write(rows, refs, mode)
+    for k, v in speedups(rows).items():
+        log(f"speedup vs {k}: {v:.3g}")
