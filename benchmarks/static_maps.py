@@ -140,7 +140,11 @@ def machine_info() -> dict:
                     break
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+    try:
+        load = "{:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+    except OSError:
+        load = "unknown"
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "load": load,
             "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
             "casadi": casadi.__version__}
 
@@ -218,10 +222,11 @@ def main() -> int:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6.8, 4.8))
     pc = ax.pcolormesh(np.degrees(theta), P / 1e6, m_max.T, shading="nearest", cmap="viridis")
-    ax.contour(np.degrees(theta), P / 1e6, m_max.T, levels=[2, 6, 10, 20, 30, 40], colors="w",
-               linewidths=0.7)
+    cs = ax.contour(np.degrees(theta), P / 1e6, m_max.T, levels=[2, 6, 10, 20, 30, 40], colors="w",
+                    linewidths=0.7)
+    ax.clabel(cs, fmt="%g kg", fontsize=7)
     ax.plot(np.degrees(theta[it]), P[ip] / 1e6, "r.", ms=3, label=f"{N_SAMPLE} baseline points")
-    fig.colorbar(pc, ax=ax, label="maximum payload m_max [kg] (white contours: 2, 6, 10, 20, 30, 40 kg)")
+    fig.colorbar(pc, ax=ax, label="maximum payload m_max [kg]")
     ax.set_xlabel("bend angle θ [deg]")
     ax.set_ylabel("pump pressure P [MPa]")
     ax.set_title(f"{N_THETA}×{N_P} max-payload map ({PARAMS}, {W} w); blank: no mass held", fontsize=10)
@@ -240,21 +245,23 @@ P = {P_MPA[0]:g}…{P_MPA[1]:g} MPa ({N_P} points), {npts} points.
 |---|---:|---:|
 | `StaticModel.payload_map` (θ-only terms once per θ, best of {REPEAT}) | {t_fast:.4f} | {1e6 * t_fast / npts:.3f} |
 | `StaticModel` construction (once) | {t_build:.3f} | – |
-| `StaticModel` per-point (θ, P) Function (the old path) | {t_pp:.3f} | {1e6 * t_pp / npts:.2f} |
+| `StaticModel` per-point (θ, P) Function (no θ-only split, the old path) | {t_pp:.3f} | {1e6 * t_pp / npts:.2f} |
 | baseline: `dblquad` ζ_f (epsrel {BASELINE_EPSREL:g}) + hand ζ_r, J, bounds, per point | {t_base_map:.1f} (extrapolated) | {1e6 * t_base_point:.0f} |
 
 The baseline is timed on {N_SAMPLE} random grid points (seed {SEED}), {t_base_sample:.3f} s in all; its
 map time is {npts} × the measured time per point.
 
 * **Speed-up of `payload_map` over the baseline: {ratio:.0f}×** (goal ≥ 100×); including the one-time
-  construction of the CasADi Functions: {ratio_build:.0f}×. Over the old per-point path: {t_pp / t_fast:.0f}×.
+  construction of the CasADi Functions: {ratio_build:.0f}×. Over the per-point (θ, P) Function: {t_pp / t_fast:.0f}×.
 * **Accuracy check** (the benchmark only counts if it passes): on the {N_SAMPLE} sampled points the NaN
   pattern (no mass held) is {'identical' if same_nan else 'DIFFERENT'} ({int(both.sum())} points hold a mass),
   max relative difference of m_max = {max_rel:.2e} (required ≤ {RTOL:g}). `payload_map` equals the per-point
   StaticModel evaluation to < 1e-10 relative at all {npts} points.
 
 Machine: {info['cpu']}, {info['cores']} logical cores, {info['platform']}; Python {info['python']},
-numpy {info['numpy']}, scipy {info['scipy']}, CasADi {info['casadi']}. Single-threaded.
+numpy {info['numpy']}, scipy {info['scipy']}, CasADi {info['casadi']}. Single-threaded; load average
+at the end of the run {info['load']} (other jobs share the machine, so times vary by about 2× between runs;
+both sides of the ratio are measured in the same run).
 
 Files: `static_maps.csv` (timings), `static_maps_points.csv` (the compared points),
 `static_maps.png` (the map with the sampled points).

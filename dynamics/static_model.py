@@ -185,17 +185,32 @@ def _quadrature(q):
 
 
 def _finger_integral(theta, q, integrand):
-    """∫_0^{2π}∫_0^b integrand(λ, ∂λ/∂θ) l0 (a + r) dr dφ by Gauss–Legendre × trapezoid."""
+    """∫_0^{2π}∫_0^b integrand(λ, ∂λ/∂θ) l0 (a + r) dr dφ by Gauss–Legendre × trapezoid.
+
+    The n_r·n_phi nodes are handled as one vector (CasADi when θ or a parameter is symbolic, numpy
+    otherwise, with θ broadcast over the trailing axes), so building the SX graph costs a few vector
+    operations rather than one Python operation per node; a + r is formed once per r-node and shared.
+    """
     x, wx, phi, wphi = _quadrature(q)
-    total = 0
-    for xi, wi in zip(x, wx):
-        r = q.b * (xi + 1.0) / 2.0
-        wr = wi * q.b / 2.0
-        for ph in phi:
-            dl = (q.d + (q.a + r) * math.sin(ph)) / q.l0
-            lam = 1.0 + dl * theta
-            total = total + wr * wphi * integrand(lam, dl) * q.l0 * (q.a + r)
-    return total
+    nr, nphi = x.size, phi.size
+    half = (x + 1.0) / 2.0                            # r = b·half at the Gauss–Legendre nodes
+    sins = np.tile(np.sin(phi), nr)                   # node k = i·n_phi + j: r-node i, φ-node j
+    ws = np.repeat(wx, nphi) * (wphi / 2.0)           # includes the ½ of the map [−1, 1] → [0, b]
+    symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (theta, q.a, q.b, q.d, q.l0))
+    if symbolic:
+        ar = q.a + q.b * ca.DM(half)                  # a + r, one entry per r-node
+        ar = ar[np.repeat(np.arange(nr), nphi).tolist()]
+        sins, ws = ca.DM(sins), ca.DM(ws)
+    else:
+        theta = np.asarray(theta, dtype=float)
+        shape = (-1,) + (1,) * theta.ndim
+        ar = np.repeat(q.a + q.b * half, nphi).reshape(shape)
+        sins, ws = sins.reshape(shape), ws.reshape(shape)
+    dl = (q.d + ar * sins) / q.l0
+    lam = 1.0 + dl * theta
+    vals = ws * integrand(lam, dl) * ar
+    total = ca.sum1(vals) if symbolic else np.sum(vals, axis=0)
+    return q.b * q.l0 * total
 
 
 def zeta_f(theta, q):

@@ -64,7 +64,7 @@ def register(subparsers) -> None:
                     "and the contact forces and friction margin at (θ, P, m).",
         epilog="JSON output (--json): one object; masses in kg, pressures in MPa, forces in N, angles in "
                "deg (the unit is the key's suffix). A window is [low, high] or null when empty; a high "
-               "end of null means unbounded. Exit code 2 on invalid input.",
+               "end of null means unbounded (then max_payload_kg is null and max_payload_unbounded true). Exit code 2 on invalid input.",
     )
     p.add_argument("--angle-deg", type=float, required=True, metavar="DEG",
                    help="total bend angle θ of a finger [deg], valid range (0, 180]")
@@ -143,6 +143,7 @@ def evaluate(angle_deg: float, pressure_mpa: float, mass_kg=None, w="fem", param
         "tip_angle_deg": math.degrees(float(tip_angle(th, model.params))),
         "free_bending_pressure_mpa": float(model.f(th)) / 1e6,
         "max_payload_kg": _num(hi),
+        "max_payload_unbounded": bool(math.isinf(float(hi))),
         "payload_window_kg": _window(lo, hi),
     }
     if mass_kg is not None:
@@ -186,7 +187,8 @@ def format_table(r: dict) -> str:
         ("pump pressure P", _fmt(r["pressure_mpa"]), "MPa"),
         ("free-bending pressure f(θ)", _fmt(r["free_bending_pressure_mpa"]), "MPa"),
         ("payload window [m_low, m_high]", _fmt_window(r["payload_window_kg"], "kg"), ""),
-        ("max payload m_high", _fmt(r["max_payload_kg"]), "kg"),
+        ("max payload m_high", "∞ (unbounded)" if r["max_payload_unbounded"] else _fmt(r["max_payload_kg"]),
+         "" if r["max_payload_unbounded"] else "kg"),
     ]
     if r["mass_kg"] is not None:
         rows += [
