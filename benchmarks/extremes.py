@@ -1,0 +1,271 @@
+"""Extremes matrix: every case × solver is PASSED, FAILED (clear error) or SILENT (wrong result, no error).
+
+Declared cases (CASES below): bulk modulus 1e7…2e9 Pa (constant-bulk) and entrained air 0…2 % (air rung),
+dead volume oil.V_line 0.1…100 cm³, payload up to and past slip, θ near 0 and near the reservoir's limit,
+current limit saturating, low/high reservoir fill (the membrane p_m(V); see the note on its "peak"),
+horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, FMU when present), and the
+fixed-step honouring check (a fixed-step run must not depend on dt_out).
+
+Judging: a reference per case (hydrogrip cvodes at rtol 1e-10, checked against scipy Radau on the numpy RHS
+where it runs, else Radau alone); each solver's run is PASSED if its err (max of the relative max-abs errors
+of θ and Δp, see common.errors) is within the solver's bound, FAILED if it raised a clear HydrogripError
+(SolverError / InputError) — or, for scipy, returned a failure status — and SILENT otherwise (a result
+outside its bound, or non-finite, without an error). If the reference itself fails with a clear error (e.g.
+the reservoir runs empty), any solver that returns a result without error is SILENT.
+
+Only hydrogrip solvers count in ``silent_failures``; scipy-on-numpy is listed for information.
+Writes results/extremes.csv and results/extremes.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import RESULTS, Case, errors, log, make_case, run_hydrogrip, run_scipy  # noqa: E402
+
+from hydrogrip.dynamics.errors import HydrogripError  # noqa: E402
+from hydrogrip.dynamics.plant import PlantParams  # noqa: E402
+from hydrogrip.dynamics.simulate import SimOptions, Stepper  # noqa: E402
+
+#: solver → (tolerance or step, error bound on err)
+SOLVERS = {
+    "hydrogrip/cvodes": (1e-6, 1e-3),
+    "hydrogrip/idas": (1e-6, 1e-3),
+    "hydrogrip/rk": (1e-4, 1e-3),
+    "hydrogrip/collocation": (1e-3, 1e-2),
+    "scipy/BDF": (1e-6, 1e-3),
+}
+
+
+@dataclass
+class X:
+    name: str
+    scene: str
+    rung: str
+    overrides: dict
+    args: dict
+    t_end: float | None = None
+    dt_out: float | None = None
+    skip: tuple = ()
+    tiny: bool = False
+    quick: bool = True
+
+
+CASES = [
+    X("bulk beta=1e7 Pa", "free-bending", "standard", {"oil.beta": 1e7}, {}, 3.0, quick=True, tiny=True),
+    X("bulk beta=1e8 Pa", "free-bending", "standard", {"oil.beta": 1e8}, {}, 3.0),
+    X("bulk beta=2e9 Pa", "free-bending", "standard", {"oil.beta": 2e9}, {}, 3.0),
+    X("air alpha0=0", "free-bending", "full", {"oil.alpha0": 0.0}, {}, 2.0),
+    X("air alpha0=2%", "free-bending", "full", {"oil.alpha0": 0.02}, {}, 2.0),
+    X("dead volume 0.1 cm3", "free-bending", "standard", {"oil.V_line": 0.1e-6, "oil.V_port": 0.0}, {}, 3.0),
+    X("dead volume 100 cm3", "free-bending", "standard", {"oil.V_line": 100e-6}, {}, 3.0),
+    X("payload 10 kg + push", "disturbance", "standard", {"object.m": 10.0}, {}, 3.0),
+    X("payload 25 kg (near slip)", "disturbance", "standard", {"object.m": 25.0}, {}, 3.0),
+    X("payload 60 kg (past slip)", "disturbance", "standard", {"object.m": 60.0}, {}, 3.0),
+    X("theta near 0 (0.05 A)", "free-bending", "standard", {}, {"current": 0.05}, 3.0, tiny=True),
+    X("theta near max (1.9 A)", "free-bending", "standard", {}, {"current": 1.9}, 5.0),
+    X("reservoir runs empty (3 A)", "free-bending", "standard", {}, {"current": 3.0}, 5.0),
+    X("current limit saturating (50 A cmd)", "free-bending", "minimal", {}, {"current": 50.0}, 2.0),
+    X("current limit saturating, i_max=1 A", "free-bending", "standard", {"motor.i_max": 1.0}, {"current": 5.0}, 3.0),
+    X("membrane low fill V0=5 cm3 (lambda<1 side)", "free-bending", "standard", {"gripper.V0": 5e-6}, {"current": 0.6}, 3.0),
+    X("membrane high fill V0=60 cm3", "free-bending", "standard", {"gripper.V0": 60e-6}, {"current": 1.2}, 3.0),
+    X("horizon 600 s minimal", "free-bending", "minimal", {}, {}, 600.0, 0.5, skip=("hydrogrip/rk", "hydrogrip/collocation"),
+      quick=False),
+    X("horizon 600 s standard", "free-bending", "standard", {}, {}, 600.0, 0.5, skip=("hydrogrip/rk", "hydrogrip/collocation"),
+      quick=False),
+    X("horizon 120 s disturbance standard", "disturbance", "standard", {}, {}, 120.0, 0.1,
+      skip=("hydrogrip/rk", "hydrogrip/collocation")),
+]
+
+COSIM_STEPS = [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1]
+
+
+def _classify(run, ref, ref_err, bound):
+    if not run.ok:
+        return "FAILED", run.error, float("nan")
+    if ref_err:
+        return "SILENT", f"returned a result but the reference failed clearly: {ref_err}", float("nan")
+    e = errors(run, ref)
+    if not math.isfinite(e["err"]):
+        return "SILENT", "non-finite result without an error", e["err"]
+    if e["err"] > bound:
+        return "SILENT", f"err {e['err']:.3g} > bound {bound:g}", e["err"]
+    return "PASSED", "", e["err"]
+
+
+def _ref(case):
+    ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1)
+    if ref.ok:
+        if case.t_end <= 10.0:
+            chk = run_scipy(case, "Radau", 1e-10, repeats=1)
+            if chk.ok:
+                e = errors(chk, ref)["err"]
+                assert e < 1e-6, f"{case.name}: references disagree (err {e:.3g})"
+        return ref, ""
+    return ref, ref.error
+
+
+def run_cases(mode="quick"):
+    rows = []
+    for xc in CASES:
+        if (mode == "tiny" and not xc.tiny) or (mode == "quick" and not xc.quick):
+            continue
+        params = PlantParams().with_overrides(xc.overrides) if xc.overrides else PlantParams()
+        try:
+            case = make_case(xc.scene, xc.rung, params=params, t_end=xc.t_end, dt_out=xc.dt_out, **xc.args)
+        except HydrogripError as e:
+            rows.append(dict(case=xc.name, solver="(setup)", status="FAILED", err="", detail=f"{type(e).__name__}: {e}"))
+            continue
+        log(f"[extremes] {xc.name}")
+        ref, ref_err = _ref(case)
+        solvers = ["hydrogrip/cvodes", "scipy/BDF"] if mode == "tiny" else list(SOLVERS)
+        for s in solvers:
+            if s in xc.skip:
+                rows.append(dict(case=xc.name, solver=s, status="SKIPPED", err="", detail="cost (long horizon)"))
+                continue
+            tol, bound = SOLVERS[s]
+            if s.startswith("hydrogrip"):
+                solver = s.split("/")[1]
+                c = case if solver in ("cvodes", "idas") else _with_dt(case, tol)
+                r = run_hydrogrip(c, solver, tol, repeats=1)
+            else:
+                r = run_scipy(case, "BDF", tol, repeats=1)
+            st, det, e = _classify(r, ref, ref_err, bound)
+            rows.append(dict(case=xc.name, solver=s, status=st, err=e, detail=det[:200]))
+    rows += fixed_step_check(mode)
+    rows += cosim_steps(mode)
+    return rows
+
+
+def _with_dt(case, h):
+    return _Grid(case, h)
+
+
+class _Grid:
+    def __init__(self, case, h):
+        self._c, self.dt_out = case, h
+
+    def __getattr__(self, k):
+        return getattr(self._c, k)
+
+    @property
+    def grid(self):
+        return self._c.grid
+
+
+def fixed_step_check(mode):
+    """A fixed-step run's result must not depend on the output grid (same requested step, same steps)."""
+    rows = []
+    combos = [("rk", "free-bending", "minimal", 1e-4)] if mode == "tiny" else [
+        ("rk", "free-bending", "minimal", 1e-4), ("rk", "free-bending", "standard", 1e-4),
+        ("collocation", "free-bending", "minimal", 1e-3)]
+    for solver, scene, rung, h in combos:
+        case = make_case(scene, rung, t_end=0.3 if mode == "tiny" else 1.0, dt_out=1e-2)
+        a = run_hydrogrip(_with_dt(case, h), solver, h, repeats=1)    # dt_out = step
+        b = run_hydrogrip(case, solver, h, repeats=1)                 # dt_out = 100 steps
+        name = f"fixed step honoured: {solver} h={h:g} s, dt_out 1e-2 vs h ({scene}/{rung})"
+        if not b.ok:
+            # a clear error is still a failure of the requested configuration: the same request with
+            # dt_out = h succeeds, so the error comes from the step not being honoured
+            det = ("dt_out=h run succeeds, dt_out=1e-2 run raises: " + b.error[:120] +
+                   " (the error is real but its cause is the step actually taken: (segment length)/ceil(dt_out/h))")
+            rows.append(dict(case=name, solver=f"hydrogrip/{solver}", status="FAILED",
+                             err="", detail=det))
+            continue
+        e = errors(b, a)
+        st = "PASSED" if e["err"] <= 1e-9 else "SILENT"
+        rows.append(dict(case=name, solver=f"hydrogrip/{solver}", status=st, err=e["err"],
+                         detail="" if st == "PASSED" else
+                         f"results differ by {e['err']:.3g}: with dt_out=1e-2 CasADi takes steps of "
+                         "(segment length)/ceil(dt_out/h), not h (SF-1)"))
+    return rows
+
+
+def cosim_steps(mode):
+    """Discrete co-simulation steps (``Stepper``, ZOH) from 1e-6 to 0.1 s on the disturbance case: the state
+    after the last communication interval must match the continuous reference. Steps < 1 ms run a window
+    of at most 20 000 steps from t = 0.49 s (across the push at 0.5 s); the others the whole 3 s."""
+    rows = []
+    case = make_case("disturbance", "standard", t_end=3.0)
+    ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1)
+    steps = [1e-2] if mode == "tiny" else COSIM_STEPS
+    for dt in steps:
+        t_start = 0.0 if dt >= 1e-3 else 0.49
+        nsteps = min(int(round((case.t_end - t_start) / dt)), 20000)
+        t_end = t_start + nsteps * dt
+        name = f"co-sim step {dt:g} s (Stepper, {nsteps} steps, t = {t_start:g} to {t_end:.4g} s)"
+        try:
+            x = _state_at(case, t_start)
+            st = Stepper(case.model, dt, SimOptions(rtol=1e-9, atol=1e-11))
+            for k in range(nsteps):
+                t = t_start + k * dt
+                x = st.step(x, case.sched.vector(case.model, t), t)
+            y = case.model.outputs_at(x, case.sched.vector(case.model, t_end))
+        except HydrogripError as ex:
+            rows.append(dict(case=name, solver="hydrogrip/Stepper(cvodes)", status="FAILED", err="",
+                             detail=f"{type(ex).__name__}: {ex}"[:200]))
+            continue
+        k = int(round(t_end / case.dt_out))
+        assert abs(ref.t[k] - t_end) < 1e-9
+        e = max(abs(y["theta"] - ref.theta[k]) / np.ptp(ref.theta), abs(y["dp"] - ref.dp[k]) / np.ptp(ref.dp))
+        bound = 1e-5
+        status = "PASSED" if e <= bound else "SILENT"
+        rows.append(dict(case=name, solver="hydrogrip/Stepper(cvodes)", status=status, err=float(e),
+                         detail="" if status == "PASSED" else f"err {e:.3g} > {bound:g}"))
+    return rows
+
+
+def _divides(dt, times):
+    return all(abs(t / dt - round(t / dt)) < 1e-6 for t in times)
+
+
+def _state_at(case, t):
+    from hydrogrip.dynamics.simulate import simulate
+    if t <= 0:
+        return case.x0.copy()
+    r = simulate(case.model, case.x0, case.sched, t, SimOptions(rtol=1e-10, atol=1e-12, dt_out=t / 10))
+    return r.x[-1]
+
+
+def summarize(rows):
+    hg = [r for r in rows if r["solver"].startswith("hydrogrip")]
+    return dict(cases=len({r["case"] for r in rows}), runs=len(rows),
+                passed=sum(r["status"] == "PASSED" for r in rows),
+                failed_clear=sum(r["status"] == "FAILED" for r in rows),
+                silent_failures=sum(r["status"] == "SILENT" for r in hg),
+                baseline_silent=sum(r["status"] == "SILENT" for r in rows if not r["solver"].startswith("hydrogrip")))
+
+
+def write(rows, mode):
+    RESULTS.mkdir(exist_ok=True)
+    suffix = "_tiny" if mode == "tiny" else ""
+    with open(RESULTS / f"extremes{suffix}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["case", "solver", "status", "err", "detail"])
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in r.items()})
+    if mode == "tiny":
+        return
+    s = summarize(rows)
+    lines = [f"# Extremes matrix ({mode})", "",
+             f"{s['cases']} cases, {s['runs']} runs: {s['passed']} passed, {s['failed_clear']} failed with a clear error, "
+             f"**{s['silent_failures']} silent failures (hydrogrip)**, {s['baseline_silent']} silent (scipy baseline, "
+             "informational).", "", "| case | solver | status | err | detail |", "|---|---|---|---|---|"]
+    for r in rows:
+        e = f"{r['err']:.2g}" if isinstance(r["err"], float) and math.isfinite(r["err"]) else ""
+        lines.append(f"| {r['case']} | {r['solver']} | {r['status']} | {e} | {r['detail']} |")
+    (RESULTS / "extremes.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
+    rows = run_cases(mode)
+    write(rows, mode)
+    log(summarize(rows))
