@@ -11,8 +11,9 @@ model (eq. pressure_model), evaluated once per reference value (not per sample).
 to ``[p_min, p_limit]``; ``p_limit`` defaults to the FEM-safe 3.5 MPa (FEM table: 235 MPa in the A5052
 cap at 4 MPa against a 260 MPa strength) and a limit above 4.0 MPa needs ``allow_above_fem=True``.
 
-**Pressure loop**: torque feedforward ``i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω/ω_s) + b ω]/K_t``
-(pump torque at Δp = P_ref plus motor and pump friction, PARAMETERS.md §9.8) and PI on the measured
+**Pressure loop**: torque feedforward ``i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω_h/ω_s) + b ω_h]/K_t``
+(pump torque at Δp = P_ref plus motor and pump friction at the holding speed ω_h = K_l P_ref/D_r that
+replaces the leakage, PARAMETERS.md §9.8) and PI on the measured
 differential pressure, ``i_cmd = clip(i_ff + K_pp e_p + K_ip ∫e_p, ±i_limit)``, ``e_p = P_ref − Δp_meas``.
 
 **Anti-windup** (both integrators): ``conditional`` integration (the integrator holds while the output
@@ -162,7 +163,7 @@ class Controller:
     feedforward : {"no-load", "none"}
         ``no-load``: the paper's f(θ_ref); ``none``: pure PI (for comparison).
     friction_ff : bool
-        Add the motor and pump friction torque (from the measured speed) to the current feedforward.
+        Add the motor and pump friction torque expected while holding P_ref to the current feedforward.
     allow_above_fem : bool
         Permit ``p_limit`` above 4.0 MPa.
     """
@@ -230,14 +231,23 @@ class Controller:
         Tc = (P.motor.T_c if fid.motor != "ideal" else 0.0) + (P.pump.T_c if fid.pump == "leakage" else 0.0)
         b = (P.motor.b_m if fid.motor != "ideal" else 0.0) + (P.pump.b_p if fid.pump == "leakage" else 0.0)
         Cf = P.pump.C_f if fid.pump == "leakage" else 0.0
-        return dict(D_r=P.pump.D_r, C_f=Cf, K_t=P.motor.K_t, T_c=Tc, b=b, omega_s=P.pump.omega_s)
+        K_l = P.pump.K_leak * P.pump.nu_ref / P.oil.nu if fid.pump == "leakage" else 0.0
+        return dict(D_r=P.pump.D_r, C_f=Cf, K_t=P.motor.K_t, T_c=Tc, b=b, omega_s=P.pump.omega_s, K_l=K_l)
 
-    def current_feedforward(self, P_ref, omega):
-        """i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω/ω_s) + b ω]/K_t [A] (SX or numbers)."""
+    def current_feedforward(self, P_ref, omega=None):
+        """i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω_h/ω_s) + b ω_h]/K_t [A] (SX or numbers).
+
+        ω_h = K_l P_ref / D_r is the speed at which the pump's leakage is replaced while Δp = P_ref is
+        held, so the friction term is the *expected* holding friction: a function of the reference, not
+        of the measured speed (feeding the measured ω through the steep smooth Coulomb term would be a
+        positive speed feedback of up to T_c/(ω_s K_t) ≈ 0.2 A per rad/s near standstill).
+        ``omega`` is accepted for signature compatibility and not used.
+        """
         c = self._ff_constants
         tau = c["D_r"] * P_ref * (1.0 + c["C_f"])
         if self.friction_ff:
-            tau = tau + c["T_c"] * ca.tanh(omega / c["omega_s"]) + c["b"] * omega
+            w_h = c["K_l"] * P_ref / c["D_r"]
+            tau = tau + c["T_c"] * ca.tanh(w_h / c["omega_s"]) + c["b"] * w_h
         return tau / c["K_t"]
 
     # ------------------------------------------------------------------------------------------

@@ -1,0 +1,510 @@
+"""Gain tuning from the exact linearisation: phase margin ≥ 60°, gain margin ≥ 10 dB, fastest crossover.
+
+Method (loop shaping on frequency responses, robust over a set of plants):
+
+1. Linearise the plant (:func:`.linearize.linearize`) at every point of a :class:`RobustSet` — bend
+   angles θ, payloads m and a parameter spread (μ_sf, μ_sr ±20 %, K_leak ×0.5…2, bulk modulus
+   ×0.3…1) — discretise with ZOH at the controller rate and evaluate, once, the frequency responses
+   i_cmd → Δp_meas and i_cmd → θ_meas on a log grid up to Nyquist.
+2. **Pressure loop**: a PI ``C_p(z) = K_pp (1 + T ω_i/(z − 1))`` (the forward-Euler integrator of the
+   controller) is parametrised by its nominal crossover f_c (K_pp = 1/|C_p G|(f_c)) and the ratio
+   r = 2π f_c/ω_i. For a grid of (f_c, r) the margins of ``L_p = C_p G_{i→Δp}`` are found at every
+   plant of the set; the design is the largest f_c whose *worst* margins meet the specs.
+3. **Angle loop**, with the pressure loop closed:
+   ``G_θ = G_{i→θ} (g_ff + C_p)/(1 + C_p G_{i→Δp})`` (g_ff = ∂i_ff/∂P_ref, the torque feedforward), and the
+   paper's PI ``C_θ = K_P (1 + T ω_i/(z − 1))`` tuned the same way on ``L_θ = C_θ G_θ``.
+4. When no single (K_P, K_I) meets the specs over every θ, a :class:`GainSchedule` over θ_ref is tuned
+   (one pair per θ of the set, robust over the masses and the spread at that θ).
+
+The margins of the chosen design are then recomputed with python-control
+(:func:`control.stability_margins` on the interconnected discrete loops of
+:func:`.linearize.loops`) at every point, and the worst case is reported; the closed loop's
+eigenvalues are checked inside the unit circle.
+
+The same PI search works on any SISO plant (:func:`tune_siso`, used by the golden test on 1/(s + 1)³).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from hydrogrip.dynamics.errors import HydrogripError, InputError
+
+from .control_law import AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits
+from .linearize import discretize, linearize, loop_margins, loops, signal_name
+
+
+@dataclass(frozen=True)
+class Specs:
+    """Loop specifications: phase margin [deg] and gain margin [dB] (both minima)."""
+
+    phase_margin_deg: float = 60.0
+    gain_margin_db: float = 10.0
+
+    def __post_init__(self):
+        if not (0 < self.phase_margin_deg < 90):
+            raise InputError(f"phase margin spec {self.phase_margin_deg} deg must be in (0, 90)")
+        if not (0 < self.gain_margin_db < 60):
+            raise InputError(f"gain margin spec {self.gain_margin_db} dB must be in (0, 60)")
+
+
+#: parameter spread: (model parameter, factor) pairs applied one at a time
+DEFAULT_SPREAD = (
+    (),
+    (("gripper.mu_sf", 0.8),), (("gripper.mu_sf", 1.2),),
+    (("gripper.mu_sr", 0.8),), (("gripper.mu_sr", 1.2),),
+    (("pump.K_leak", 0.5),), (("pump.K_leak", 2.0),),
+    (("oil.beta", 0.3),),
+    (("gripper.mu_sf", 1.2), ("gripper.mu_sr", 1.2), ("pump.K_leak", 0.5), ("oil.beta", 0.3)),
+    (("gripper.mu_sf", 0.8), ("gripper.mu_sr", 0.8), ("pump.K_leak", 2.0), ("oil.beta", 0.3)),
+)
+
+
+@dataclass(frozen=True)
+class RobustSet:
+    """Operating points and parameter spread the design must hold over.
+
+    Attributes
+    ----------
+    theta_deg : tuple
+        Bend angles [deg].
+    mass_kg : tuple
+        Payloads [kg] (plant parameter ``object.m``).
+    spread : tuple
+        Parameter variants: each a tuple of ``(parameter, factor)`` pairs (``()`` is nominal).
+        ``oil.beta`` also scales ``oil.beta_L`` (the air rung's liquid modulus).
+    """
+
+    theta_deg: tuple = (30.0, 40.0, 50.0, 60.0, 70.0, 80.0)
+    mass_kg: tuple = (0.0, 2.0, 10.0, 20.0)
+    spread: tuple = DEFAULT_SPREAD
+
+    @classmethod
+    def small(cls) -> "RobustSet":
+        """A reduced set (corners only) for quick runs and tests."""
+        return cls(theta_deg=(30.0, 60.0, 80.0), mass_kg=(0.0, 20.0),
+                   spread=((), (("gripper.mu_sf", 0.8), ("pump.K_leak", 2.0), ("oil.beta", 0.3)),
+                           (("gripper.mu_sf", 1.2), ("gripper.mu_sr", 1.2), ("pump.K_leak", 0.5))))
+
+    @classmethod
+    def nominal_only(cls, theta_deg: float, mass_kg: float) -> "RobustSet":
+        return cls(theta_deg=(theta_deg,), mass_kg=(mass_kg,), spread=((),))
+
+    def size(self) -> int:
+        return len(self.theta_deg) * len(self.mass_kg) * len(self.spread)
+
+
+@dataclass
+class PlantPoint:
+    """One linearised plant of the robust set and its frequency responses."""
+
+    theta: float
+    mass: float
+    spread: tuple
+    p: np.ndarray
+    G_dp: np.ndarray        # i_cmd → Δp_meas  [Pa/A]
+    G_th: np.ndarray        # i_cmd → θ_meas   [rad/A]
+    g_ff: float             # ∂i_ff/∂P_ref [A/Pa]
+    dp_op: float            # Δp at the operating point [Pa]
+    Pd: object = None       # the discretised plant (control.StateSpace)
+    sys: object = None      # the continuous linearisation
+
+    def label(self) -> str:
+        sp = ", ".join(f"{k}×{f:g}" for k, f in self.spread) or "nominal"
+        return f"θ={math.degrees(self.theta):.0f}°, m={self.mass:g} kg, {sp}"
+
+
+@dataclass
+class LoopDesign:
+    """A PI design for one loop: gains, nominal crossover and worst-case margins over the set."""
+
+    kp: float
+    ki: float
+    crossover_hz: float            # nominal crossover
+    phase_margin_deg: float        # worst over the set
+    gain_margin_db: float          # worst over the set
+    crossover_range_hz: tuple      # (min, max) over the set
+    feasible: bool
+    worst_point: str = ""
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found. Gains SI: K_P [Pa/rad], K_I [Pa/(rad·s)], pressure K_pp [A/Pa], K_ip [A/(Pa·s)]."""
+
+    angle: LoopDesign
+    pressure: LoopDesign
+    schedule: GainSchedule | None
+    specs: Specs
+    rate_hz: float
+    n_points: int
+    skipped: list
+    verified: dict = field(default_factory=dict)   # python-control margins of the final design, worst case
+    per_point: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+    def controller(self, model, **kw) -> Controller:
+        """A :class:`Controller` with these gains (the schedule when one was needed)."""
+        angle = self.schedule if self.schedule is not None else AngleGains(kp=self.angle.kp, ki=self.angle.ki)
+        return Controller(model, angle, PressureGains(kp=self.pressure.kp, ki=self.pressure.ki),
+                          ControllerParams(rate_hz=self.rate_hz, **kw.pop("limits", {})), **kw)
+
+    def summary(self) -> dict:
+        """Flat dict for the CLI's JSON (SI gains, margins in deg/dB, frequencies in Hz)."""
+        v = self.verified or {}
+        d = {"kp": self.angle.kp, "ki": self.angle.ki,
+             "phase_margin_deg": v.get("phase_margin_deg", self.angle.phase_margin_deg),
+             "gain_margin_db": v.get("gain_margin_db", self.angle.gain_margin_db),
+             "crossover_hz": self.angle.crossover_hz,
+             "crossover_range_hz": list(self.angle.crossover_range_hz),
+             "worst_point": v.get("worst_point", self.angle.worst_point),
+             "feasible": bool(self.angle.feasible and self.pressure.feasible),
+             "pressure_kp": self.pressure.kp, "pressure_ki": self.pressure.ki,
+             "pressure_phase_margin_deg": v.get("pressure_phase_margin_deg", self.pressure.phase_margin_deg),
+             "pressure_gain_margin_db": v.get("pressure_gain_margin_db", self.pressure.gain_margin_db),
+             "pressure_crossover_hz": self.pressure.crossover_hz,
+             "rate_hz": self.rate_hz, "n_points": self.n_points, "n_skipped": len(self.skipped),
+             "spec_phase_margin_deg": self.specs.phase_margin_deg, "spec_gain_margin_db": self.specs.gain_margin_db,
+             "closed_loop_stable": v.get("stable"), "max_closed_loop_pole_radius": v.get("max_pole_radius"),
+             "wall_s": self.wall_s}
+        if self.schedule is not None:
+            d["schedule"] = {"theta_deg": [math.degrees(t) for t in self.schedule.theta],
+                             "kp": list(self.schedule.kp), "ki": list(self.schedule.ki)}
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+# Margins on frequency-response arrays (vectorised over plants)
+# ---------------------------------------------------------------------------------------------
+def margins_from_response(L: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Worst phase margin [deg], gain margin [dB] and the gain crossover [Hz] of loops ``L`` (rows) on
+    the frequency grid ``f`` [Hz] (log-spaced; linear interpolation in log f between grid points).
+
+    PM is the smallest over all gain crossovers (inf if |L| never crosses 1); GM the smallest over all
+    crossings of the phase through −180° (mod 360°; inf if none). The crossover reported is the highest.
+    Vectorised over the rows.
+    """
+    L = np.atleast_2d(L)
+    lf = np.log10(f)
+    lm = np.log10(np.abs(L) + 1e-300)
+    ph = np.degrees(np.unwrap(np.angle(L), axis=1))
+    P = L.shape[0]
+    pm = np.full(P, np.inf)
+    gm = np.full(P, np.inf)
+    wc = np.full(P, -np.inf)
+    i, k = np.nonzero(np.sign(lm[:, :-1]) * np.sign(lm[:, 1:]) < 0)
+    if i.size:
+        a = lm[i, k] / (lm[i, k] - lm[i, k + 1])
+        phase = ph[i, k] + a * (ph[i, k + 1] - ph[i, k])
+        m = (phase + 180.0) % 360.0
+        m = np.where(m > 180.0, m - 360.0, m)
+        np.minimum.at(pm, i, m)
+        np.maximum.at(wc, i, 10 ** (lf[k] + a * (lf[k + 1] - lf[k])))
+    q = (ph + 180.0) / 360.0
+    fq = np.floor(q)
+    i, k = np.nonzero(fq[:, :-1] != fq[:, 1:])
+    if i.size:
+        level = np.maximum(fq[i, k], fq[i, k + 1])
+        a = (level - q[i, k]) / (q[i, k + 1] - q[i, k])
+        mag = lm[i, k] + a * (lm[i, k + 1] - lm[i, k])
+        np.minimum.at(gm, i, -20.0 * mag)
+    wc = np.where(np.isfinite(wc), wc, np.nan)
+    return pm, gm, wc
+
+
+def freq_response(sys, f: np.ndarray) -> np.ndarray:
+    """Frequency response of a SISO state-space system at ``f`` [Hz] (batched linear solves;
+    z = e^{jωT} for a discrete system)."""
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    w = 2 * np.pi * np.asarray(f)
+    s = np.exp(1j * w * sys.dt) if sys.isdtime(strict=True) else 1j * w
+    n = A.shape[0]
+    if n == 0:
+        return np.full(len(f), D[0, 0], dtype=complex)
+    X = np.linalg.solve(s[:, None, None] * np.eye(n)[None] - A[None], np.broadcast_to(B[:, 0], (len(s), n))[..., None])
+    return X[..., 0] @ C[0] + D[0, 0]
+
+
+def pi_response(f: np.ndarray, dt: float | None, kp: float, wi: float) -> np.ndarray:
+    """Frequency response of ``kp (1 + T wi/(z − 1))`` (discrete, forward Euler) or ``kp (1 + wi/s)``."""
+    w = 2 * np.pi * f
+    if dt:
+        z = np.exp(1j * w * dt)
+        return kp * (1.0 + dt * wi / (z - 1.0))
+    return kp * (1.0 + wi / (1j * w))
+
+
+def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nominal: int = 0,
+              f_candidates=None, ratios=(2.0, 3.0, 5.0, 10.0, 20.0)) -> LoopDesign:
+    """Fastest PI for loops ``C G[i]`` (rows of G: plants; ``nominal`` row sets K_P) meeting ``specs``
+    at every plant: the largest nominal crossover f_c, and at that f_c the largest K_I (strongest
+    disturbance rejection). Without a feasible design, the one with the best worst-case margins
+    (``feasible=False``)."""
+    G = np.atleast_2d(G)
+    f_max = f[-1]
+    if f_candidates is None:
+        f_candidates = np.logspace(math.log10(f[0] * 30), math.log10(f_max / 3), 60)
+    best, fallback = None, None
+    for fc in f_candidates:
+        kfc = int(np.clip(np.searchsorted(f, fc), 1, len(f) - 1))
+        # interpolate |G_nom| at fc in log-log
+        a = (math.log10(fc) - math.log10(f[kfc - 1])) / (math.log10(f[kfc]) - math.log10(f[kfc - 1]))
+        g = G[nominal]
+        Gfc = 10 ** ((1 - a) * np.log10(abs(g[kfc - 1])) + a * np.log10(abs(g[kfc]))) * \
+            np.exp(1j * ((1 - a) * np.angle(g[kfc - 1]) + a * np.angle(g[kfc])))
+        for r in ratios:
+            wi = 2 * np.pi * fc / r
+            c1 = pi_response(np.array([fc]), dt, 1.0, wi)[0]
+            kp = 1.0 / abs(c1 * Gfc)
+            C = pi_response(f, dt, kp, wi)
+            pm, gm, wc = margins_from_response(C[None, :] * G, f)
+            wpm, wgm = float(np.min(pm)), float(np.min(gm))
+            ok = wpm >= specs.phase_margin_deg and wgm >= specs.gain_margin_db and np.all(np.isfinite(wc))
+            worst = int(np.argmin(pm)) if wpm < specs.phase_margin_deg else int(np.argmin(gm))
+            d = LoopDesign(kp=float(kp), ki=float(kp * wi), crossover_hz=float(fc), phase_margin_deg=wpm,
+                           gain_margin_db=wgm, crossover_range_hz=(float(np.nanmin(wc)), float(np.nanmax(wc))),
+                           feasible=bool(ok), worst_point=str(worst))
+            # fastest crossover first; at equal crossover the strongest integral action (largest K_I)
+            if ok and (best is None or fc > best.crossover_hz or
+                       (fc == best.crossover_hz and d.ki > best.ki)):
+                best = d
+            if fallback is None or (min(wpm, 90) + min(wgm, 30)) > (min(fallback.phase_margin_deg, 90) +
+                                                                  min(fallback.gain_margin_db, 30)):
+                fallback = d
+    return best if best is not None else fallback
+
+
+def tune_siso(G, specs: Specs | None = None, dt: float | None = None, f_range=(1e-3, None), n: int = 1200) -> LoopDesign:
+    """Fastest PI ``K_P (1 + ω_i/s)`` (or its forward-Euler discrete form) for one SISO LTI plant."""
+    specs = specs or Specs()
+    dt = dt if dt is not None else (G.dt if G.isdtime(strict=True) else None)
+    f_hi = f_range[1] or (0.999 / (2 * dt) if dt else 1e3)
+    f = np.logspace(math.log10(f_range[0]), math.log10(f_hi), n)
+    resp = np.asarray(control.frequency_response(G, 2 * np.pi * f).complex).reshape(-1)
+    return pi_search(resp[None, :], f, dt, specs)
+
+
+# ---------------------------------------------------------------------------------------------
+# The gripper
+# ---------------------------------------------------------------------------------------------
+def _p_variant(model, mass: float, spread: tuple) -> np.ndarray:
+    p = model.p_nominal.copy()
+    p[model.index("p", "object.m")] = mass
+    for name, factor in spread:
+        names = [name] + (["oil.beta_L"] if name == "oil.beta" else [])
+        for nm in names:
+            p[model.index("p", nm)] *= factor
+    return p
+
+
+def plant_points(model, ctrl: Controller, robust: RobustSet, f: np.ndarray, F_d: float = 0.0):
+    """Linearise and evaluate the frequency responses at every point of ``robust``.
+
+    Points without a steady state, or whose holding pressure is outside the controller's range, are
+    skipped (returned in the second list with the reason).
+    """
+    from .linearize import _ff_slopes
+
+    pts, skipped = [], []
+    z = np.exp(1j * 2 * np.pi * f * ctrl.dt)
+    act = signal_name(model.actuator)
+    for th_deg in robust.theta_deg:
+        th = math.radians(th_deg)
+        for m in robust.mass_kg:
+            for sp in robust.spread:
+                p = _p_variant(model, m, sp)
+                try:
+                    sys = linearize(model, th, p=p, F_d=F_d) if "F_d" in model.input_names else linearize(model, th, p=p)
+                except HydrogripError as e:
+                    skipped.append((th_deg, m, sp, f"no steady state: {e}"))
+                    continue
+                y = dict(zip(sys.output_labels, sys.y_op))
+                dp = float(y["dp"])
+                if not (ctrl.params.p_min <= dp <= ctrl.params.p_limit):
+                    skipped.append((th_deg, m, sp, f"holding Δp = {dp / 1e6:.3g} MPa is outside the pressure range"))
+                    continue
+                Pd = discretize(sys, ctrl.dt, sys.nominals)
+                iu = Pd.input_labels.index(act)
+                A, B, C, D = np.asarray(Pd.A), np.asarray(Pd.B)[:, iu], np.asarray(Pd.C), np.asarray(Pd.D)[:, iu]
+                n = A.shape[0]
+                M = z[:, None, None] * np.eye(n)[None] - A[None]
+                X = np.linalg.solve(M, np.broadcast_to(B, (len(z), n))[..., None])[..., 0]
+                rows = [Pd.output_labels.index("dp_meas"), Pd.output_labels.index("theta_meas")]
+                R = X @ C[rows].T + D[rows][None, :]
+                g_ff, _ = _ff_slopes(ctrl, dp, float(y["omega"]))
+                pts.append(PlantPoint(th, m, sp, p, R[:, 0], R[:, 1], g_ff, dp, Pd, sys))
+    return pts, skipped
+
+
+def _angle_plants(pts, f, dt, pressure: LoopDesign) -> np.ndarray:
+    Cp = pi_response(f, dt, pressure.kp, pressure.ki / pressure.kp if pressure.kp > 0 else 0.0) \
+        if pressure.kp > 0 else np.zeros_like(f, dtype=complex)
+    return np.array([pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp) for pt in pts])
+
+
+def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: RobustSet | None = None,
+         specs: Specs | None = None, rate_hz: float = 1000.0, schedule: str = "auto", verify: bool = True,
+         n_freq: int = 600, pressure: PressureGains | None = None) -> TuneResult:
+    """Tune the pressure loop and the paper's angle PI at (θ, m), robust over ``robust``.
+
+    Parameters
+    ----------
+    model : PlantModel
+        Any rung with an object (``object=weight-contact``).
+    theta, mass : float
+        Nominal design point [rad], [kg]: the crossover is placed on this plant.
+    robust : RobustSet
+        Default: θ 30–80°, m 0–20 kg, the parameter spread of :data:`DEFAULT_SPREAD`.
+    specs : Specs
+    rate_hz : float
+        Controller sample rate [Hz].
+    schedule : {"auto", "never", "always"}
+        Tune a gain schedule over θ when one pair does not meet the specs everywhere (``auto``).
+    verify : bool
+        Recompute the final margins with python-control on the interconnected loops at every point.
+    pressure : PressureGains, optional
+        Keep these pressure-loop gains instead of tuning them.
+    """
+    t0 = time.perf_counter()
+    specs = specs or Specs()
+    robust = robust or RobustSet()
+    if schedule not in ("auto", "never", "always"):
+        raise InputError(f"schedule '{schedule}' must be auto, never or always")
+    if model.fidelity.object == "none":
+        raise InputError("tune needs a plant with an object (object=weight-contact)")
+    ctrl = Controller(model, params=ControllerParams(rate_hz=rate_hz))
+    dt = ctrl.dt
+    f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n_freq)
+    # nominal point first so that it sets the gains
+    nom_set = RobustSet(theta_deg=(math.degrees(theta),), mass_kg=(mass,), spread=((),))
+    nom, sk = plant_points(model, ctrl, nom_set, f)
+    if not nom:
+        raise InputError(f"no operating point at θ = {math.degrees(theta):.1f} deg, m = {mass:g} kg: {sk[0][3]}")
+    pts, skipped = plant_points(model, ctrl, robust, f)
+    pts = nom + pts
+    # --- pressure loop
+    if pressure is None:
+        Gp = np.array([pt.G_dp for pt in pts])
+        pdesign = pi_search(Gp, f, dt, specs)
+    else:
+        pdesign = LoopDesign(pressure.kp, pressure.ki, float("nan"), float("nan"), float("nan"),
+                             (float("nan"), float("nan")), True)
+    # --- angle loop
+    Ga = _angle_plants(pts, f, dt, pdesign)
+    adesign = pi_search(Ga, f, dt, specs)
+    adesign.worst_point = pts[int(adesign.worst_point)].label() if adesign.worst_point.isdigit() else ""
+    pdesign.worst_point = pts[int(pdesign.worst_point)].label() if pdesign.worst_point.isdigit() else ""
+    sched = None
+    if schedule == "always" or (schedule == "auto" and not adesign.feasible and len(robust.theta_deg) > 1):
+        ths, kps, kis, feas = [], [], [], []
+        for th_deg in sorted(robust.theta_deg):
+            idx = [i for i, pt in enumerate(pts[1:], 1) if abs(math.degrees(pt.theta) - th_deg) < 1e-9]
+            if not idx:
+                continue
+            # nominal plant at this θ: first point there with the design mass if present
+            cand = [i for i in idx if abs(pts[i].mass - mass) < 1e-12 and pts[i].spread == ()] or idx
+            order = [cand[0]] + [i for i in idx if i != cand[0]]
+            d = pi_search(Ga[order], f, dt, specs)
+            ths.append(math.radians(th_deg))
+            kps.append(d.kp)
+            kis.append(d.ki)
+            feas.append(d.feasible)
+        if ths:
+            sched = GainSchedule(tuple(ths), tuple(kps), tuple(kis))
+            k_nom, i_nom = sched.at(theta)
+            adesign = LoopDesign(float(k_nom), float(i_nom), adesign.crossover_hz, adesign.phase_margin_deg,
+                                 adesign.gain_margin_db, adesign.crossover_range_hz, bool(all(feas)), "")
+    res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped)
+    if verify:
+        res.verified, res.per_point = verify_design(model, res, pts, f)
+        if sched is not None:
+            res.angle.phase_margin_deg = res.verified["phase_margin_deg"]
+            res.angle.gain_margin_db = res.verified["gain_margin_db"]
+            res.angle.feasible = bool(res.verified["phase_margin_deg"] >= specs.phase_margin_deg
+                                      and res.verified["gain_margin_db"] >= specs.gain_margin_db)
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float, kpp: float, kip: float) -> float:
+    """Largest |pole| of the discrete closed loop (plant + pressure PI + angle PI) at one point."""
+    Pd = pt.Pd
+    A, B, C = np.asarray(Pd.A), np.asarray(Pd.B)[:, Pd.input_labels.index(act)], np.asarray(Pd.C)
+    cth, cdp = C[Pd.output_labels.index("theta_meas")], C[Pd.output_labels.index("dp_meas")]
+    n = A.shape[0]
+    # states [x, z_theta, z_p]; P_ref = z_th − kp θ;  i = (g_ff + kpp) P_ref − kpp Δp + z_p
+    gP = pt.g_ff + kpp
+    i_x = -gP * kp * cth - kpp * cdp
+    M = np.zeros((n + 2, n + 2))
+    M[:n, :n] = A + np.outer(B, i_x)
+    M[:n, n] = B * gP
+    M[:n, n + 1] = B
+    M[n, :n] = -dt * ki * cth
+    M[n, n] = 1.0
+    M[n + 1, :n] = dt * kip * (-kp * cth - cdp)
+    M[n + 1, n] = dt * kip
+    M[n + 1, n + 1] = 1.0
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def verify_design(model, res: TuneResult, pts, f, n_check: int = 2) -> tuple[dict, list]:
+    """Margins and closed-loop poles of the final design at every plant point.
+
+    Every point: margins of ``C_θ G_θ`` and ``C_p G_{i→Δp}`` from the tuner's frequency responses and
+    the closed-loop eigenvalues (all inside the unit circle ⇔ stable). At the ``n_check`` worst points
+    (phase and gain margin, each loop) the loops are rebuilt independently by python-control
+    (:func:`.linearize.loops`, ``interconnect``) and their margins recomputed by
+    :func:`control.stability_margins`; the reported worst case uses those values.
+    """
+    ctrl = res.controller(model)
+    dt = ctrl.dt
+    act = signal_name(model.actuator)
+    kpp, kip = res.pressure.kp, res.pressure.ki
+    kps, kis = ctrl.gains_at(np.array([pt.theta for pt in pts]))
+    Cp = pi_response(f, dt, kpp, kip / kpp) if kpp > 0 else np.zeros(len(f), dtype=complex)
+    La, Lp = [], []
+    for j, pt in enumerate(pts):
+        Gth = pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp)
+        La.append(pi_response(f, dt, float(kps[j]), float(kis[j] / kps[j]) if kps[j] > 0 else 0.0) * Gth)
+        Lp.append(Cp * pt.G_dp)
+    pa, ga, wa = margins_from_response(np.array(La), f)
+    pp, gp, wp = margins_from_response(np.array(Lp), f)
+    radii = [closed_loop_radius(pt, act, dt, float(kps[j]), float(kis[j]), kpp, kip) for j, pt in enumerate(pts)]
+    rows = []
+    for j, pt in enumerate(pts):
+        rows.append(dict(point=pt.label(), theta_deg=math.degrees(pt.theta), mass_kg=pt.mass,
+                         phase_margin_deg=float(pa[j]), gain_margin_db=float(ga[j]), crossover_hz=float(wa[j]),
+                         pressure_phase_margin_deg=float(pp[j]), pressure_gain_margin_db=float(gp[j]),
+                         pressure_crossover_hz=float(wp[j]), max_pole_radius=radii[j]))
+    checks = {}
+    for key, arr in (("angle_pm", pa), ("angle_gm", ga), ("pressure_pm", pp), ("pressure_gm", gp)):
+        for j in np.argsort(arr)[:n_check]:
+            j = int(j)
+            if j not in checks:
+                pt = pts[j]
+                lp = loops(model, ctrl, pt.theta, p=pt.p, sys=pt.sys)
+                checks[j] = (loop_margins(lp.angle_loop, dt, f_min=f[0], n=len(f)),
+                             loop_margins(lp.pressure_loop, dt, f_min=f[0], n=len(f)))
+    for j, (ma, mp) in checks.items():
+        rows[j]["python_control"] = {"angle": ma, "pressure": mp}
+    jp = int(np.argmin(pa))
+    jg = int(np.argmin(ga))
+    worst = {"phase_margin_deg": min(c[0]["phase_margin_deg"] for c in checks.values()),
+             "gain_margin_db": min(c[0]["gain_margin_db"] for c in checks.values()),
+             "pressure_phase_margin_deg": min(c[1]["phase_margin_deg"] for c in checks.values()),
+             "pressure_gain_margin_db": min(c[1]["gain_margin_db"] for c in checks.values()),
+             "worst_point": pts[jp].label(), "worst_gain_point": pts[jg].label(),
+             "fast_phase_margin_deg": float(np.min(pa)), "fast_gain_margin_db": float(np.min(ga)),
+             "max_pole_radius": float(max(radii)), "n_checked_python_control": len(checks)}
+    worst["stable"] = bool(worst["max_pole_radius"] < 1.0)
+    return worst, rows
+
+
+__all__ = ["Specs", "RobustSet", "TuneResult", "LoopDesign", "tune", "tune_siso", "pi_search",
+           "margins_from_response", "pi_response", "freq_response", "closed_loop_radius", "plant_points", "verify_design", "DEFAULT_SPREAD",
+           "_check_limits"]

@@ -1,0 +1,205 @@
+"""Closed-loop scenes: the paper's 2-DOF angle controller (+ pressure loop) on the plant.
+
+Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` import this module):
+
+``disturbance``
+    The 2 kg ball held at θ_ref = 60° (past the contact angle, friction margin +2.2 N), then a downward
+    push ``F_d = push`` on the object for ``push_duration`` from ``push_start`` (default 20 N ≈ the ball's
+    weight, 1 s at t = 1 s): the controller raises the pressure to keep the angle and recovers it
+    (the paper's Fig. bend_dp).
+``horizontal-disturbance``
+    The same hold with a sideways (outward) push ``F_h`` on finger 1; needs ``fingers=n-fingers``.
+``step``
+    θ_ref steps from ``theta_start`` (30°) to ``theta_ref`` (60°) at ``t_step``: rise time, overshoot,
+    settling time, peak pressure.
+
+Every scene starts at the exact steady state with a bumpless controller state, and runs the discrete
+controller at ``rate_hz`` on the plant with ZOH (:mod:`hydrogrip.controllers.loop`, ``fixed`` engine:
+RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper", ...)`` to
+:func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
+chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
+
+Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
+|θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
+end), ``recovery_time_s`` (from the disturbance start / step until |θ − θ_ref| stays within
+``band`` = 0.5°; inf if it never does), ``peak_dp_mpa``, ``pressure_limit_hit`` (P_ref clamped at the
+limit at any sample), ``min_friction_margin_n``, plus ``ise_rad2_s`` (∫(θ − θ_ref)² dt after the start),
+``overshoot_deg`` and, for ``step``, ``rise_time_s``, ``overshoot_pct``, ``settling_time_s``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrogrip import scenes
+from hydrogrip.controllers.control_law import (AngleGains, Controller, ControllerParams, PressureGains,
+                                               check_rate)
+from hydrogrip.controllers.linearize import bandwidth_hz
+from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.simulate import SimOptions
+
+#: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2`` (default robustness set, standard rung, 1 kHz).
+TUNED = {"kp": 2.07e6, "ki": 4.2e5, "kp_p": 1.42e-6, "ki_p": 2.14e-7}
+
+#: recovery band [rad]
+BAND = math.radians(0.5)
+
+for _arg in (
+    scenes.SceneArg("kp_p", "A/Pa", "--pressure-kp", "A/Pa", 0.0, 1e-2, "proportional gain of the pressure loop"),
+    scenes.SceneArg("ki_p", "A/(Pa.s)", "--pressure-ki", "A/(Pa.s)", 0.0, 1.0, "integral gain of the pressure loop"),
+    scenes.SceneArg("p_limit", "Pa", "--p-limit-mpa", "MPa", 1e4, 5e7, "largest differential pressure commanded",
+                    lo_open=False),
+    scenes.SceneArg("allow_above_fem", "1", "--allow-above-fem", "1", 0.0, 1.0,
+                    "1 permits a pressure limit above the FEM-checked 4.0 MPa"),
+    scenes.SceneArg("theta_start", "rad", "--theta-start-deg", "deg", 0.0, math.pi, "initial reference of the step",
+                    lo_open=True),
+):
+    if _arg.name not in scenes.ARGS:
+        scenes.register_arg(_arg)
+
+
+def _loop_options(options) -> LoopOptions:
+    if isinstance(options, LoopOptions):
+        return options
+    if isinstance(options, SimOptions) and options.solver == "rk":
+        return LoopOptions(engine="fixed", substeps=None)
+    return LoopOptions(engine="fixed", sim=options if isinstance(options, SimOptions) else SimOptions())
+
+
+def make_controller(model, a: dict) -> Controller:
+    """The scene's controller from its arguments (gains, rate, pressure limit)."""
+    params = ControllerParams(rate_hz=float(a["rate_hz"]), p_limit=float(a["p_limit"]))
+    return Controller(model, AngleGains(kp=float(a["kp"]), ki=float(a["ki"])),
+                      PressureGains(kp=float(a["kp_p"]), ki=float(a["ki_p"])), params,
+                      allow_above_fem=bool(a.get("allow_above_fem", 0.0)))
+
+
+def _check_reference(model, ctrl: Controller, theta_ref: float, name="theta_ref"):
+    """The held steady state at θ_ref (error when it does not exist or needs more than the limit)."""
+    try:
+        x0, u0 = model.operating_point(theta_ref)
+    except Exception as e:  # SolverError, InputError
+        raise InputError(f"θ_ref = {math.degrees(theta_ref):.1f} deg cannot be held: {e}") from None
+    dp = model.outputs_at(x0, u0)["dp"]
+    if dp > ctrl.params.p_limit or dp < ctrl.params.p_min:
+        raise InputError(f"{name} = {math.degrees(theta_ref):.1f} deg is unreachable: holding it needs "
+                         f"Δp = {dp / 1e6:.3f} MPa, outside the pressure range [{ctrl.params.p_min / 1e6:.3g}, "
+                         f"{ctrl.params.p_limit / 1e6:.3g}] MPa")
+    i = float(u0[model.index("u", model.actuator)])
+    if abs(i) > ctrl.params.i_limit:
+        raise InputError(f"{name} = {math.degrees(theta_ref):.1f} deg needs {i:.3g} A, above the current limit "
+                         f"{ctrl.params.i_limit:g} A")
+    return x0, u0
+
+
+def _check_rate(model, ctrl: Controller, theta: float):
+    check_rate(ctrl.params.rate_hz, bandwidth_hz(model, theta), "plant")
+
+
+def _metrics(model, ctrl: Controller, cl, theta_ref: float, t0: float) -> dict:
+    res, sig = cl.result, cl.signals
+    t, th = res.t, res.output("theta")
+    ref = sig["theta_ref"]
+    err = ref - th
+    after = t >= t0 - 1e-12
+    dev = np.abs(err)
+    outside = np.nonzero(after & (dev > BAND))[0]
+    if outside.size == 0:
+        rec = 0.0
+    elif outside[-1] == len(t) - 1:
+        rec = float("inf")
+    else:
+        rec = float(t[outside[-1] + 1] - t0)
+    dt = np.diff(t, prepend=t[0])
+    dp = res.output("dp")
+    return {"theta_ref_deg": math.degrees(theta_ref),
+            "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),
+            "final_angle_error_deg": math.degrees(float(err[-1])),
+            "recovery_time_s": rec,
+            "peak_dp_mpa": float(np.max(dp)) / 1e6,
+            "p_limit_mpa": ctrl.params.p_limit / 1e6,
+            "pressure_limit_hit": bool(np.any(sig["P_unsat"] > ctrl.params.p_limit)),
+            "min_friction_margin_n": float(np.min(res.output("slip_margin"))),
+            "ise_rad2_s": float(np.sum(err[after] ** 2 * dt[after])),
+            "overshoot_deg": math.degrees(float(max(0.0, np.max(-err[after])))),
+            "wall_solve_s": float(cl.stats.get("wall_solve_s", float("nan")))}
+
+
+def _extra(cl) -> dict:
+    sig = cl.signals
+    ex = {"theta_ref": (sig["theta_ref"], "rad"), "P_ref": (sig["P_ref"], "Pa")}
+    for k in ("F_d", "F_h"):
+        if k in sig:
+            ex[k] = (sig[k], "N")
+    ex["i_cmd"] = (sig["i_cmd"], "A")
+    return ex
+
+
+def _hold_and_push(force: str):
+    def run(model, a, options, t_end):
+        ctrl = make_controller(model, a)
+        th = float(a["theta_ref"])
+        x0, u0 = _check_reference(model, ctrl, th)
+        _check_rate(model, ctrl, th)
+        xc0 = ctrl.steady_state(x0, u0, th)
+        t1, t2 = float(a["push_start"]), float(a["push_start"]) + float(a["push_duration"])
+        sched = {"theta_ref": th, force: [(0.0, 0.0), (t1, float(a["push"])), (t2, 0.0)]}
+        cl = run_closed_loop(model, ctrl, x0, xc0, sched, t_end, _loop_options(options))
+        m = _metrics(model, ctrl, cl, th, t1)
+        m["push_n"] = float(a["push"])
+        m["dp_before_push_mpa"] = float(np.interp(t1 - 1e-9, cl.result.t, cl.result.output("dp"))) / 1e6
+        m["engine"] = cl.stats["engine"]
+        return scenes.SceneResult(scenes.get(_NAMES[force]), model, cl.result, metrics=m, extra=_extra(cl))
+    return run
+
+
+def _step(model, a, options, t_end):
+    ctrl = make_controller(model, a)
+    th0, th1, ts = float(a["theta_start"]), float(a["theta_ref"]), float(a["t_step"])
+    x0, u0 = _check_reference(model, ctrl, th0, "theta_start")
+    _check_reference(model, ctrl, th1)
+    _check_rate(model, ctrl, th1)
+    xc0 = ctrl.steady_state(x0, u0, th0)
+    cl = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": [(0.0, th0), (ts, th1)]}, t_end, _loop_options(options))
+    m = _metrics(model, ctrl, cl, th1, ts)
+    t, th = cl.result.t, cl.result.output("theta")
+    after = t >= ts
+    span = th1 - th0
+    frac = (th - th0) / span
+    def first(level):
+        k = np.nonzero(after & (frac >= level))[0]
+        return float(t[k[0]]) if k.size else float("inf")
+    m["rise_time_s"] = first(0.9) - first(0.1)
+    m["overshoot_pct"] = float(max(0.0, (np.max(frac[after]) - 1.0) * 100.0))
+    band = 0.02 * abs(span)
+    out = np.nonzero(after & (np.abs(th - th1) > band))[0]
+    m["settling_time_s"] = float("inf") if (out.size and out[-1] == len(t) - 1) else \
+        (float(t[out[-1] + 1] - ts) if out.size else 0.0)
+    m["theta_start_deg"] = math.degrees(th0)
+    m["engine"] = cl.stats["engine"]
+    return scenes.SceneResult(scenes.get("step"), model, cl.result, metrics=m, extra=_extra(cl))
+
+
+_COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": TUNED["ki_p"],
+           "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0}
+_NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
+
+if "disturbance" not in scenes.REGISTRY:
+    scenes.register(scenes.Scene(
+        "disturbance", "closed loop: hold the 2 kg ball at θ_ref, then a downward push on the object",
+        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"),
+        defaults=dict(_COMMON, push=20.0, push_start=1.0, push_duration=1.0),
+        outputs=("theta", "dp", "slip_margin")))
+    scenes.register(scenes.Scene(
+        "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
+        object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
+        defaults=dict(_COMMON, push=5.0, push_start=1.0, push_duration=1.0),
+        outputs=("theta", "dp", "slip_margin")))
+    scenes.register(scenes.Scene(
+        "step", "closed loop: reference step θ_ref 30° → 60° with the object",
+        object="weight-contact", t_end=5.0, run=_step,
+        defaults=dict(_COMMON, theta_start=math.radians(30.0), t_step=0.5),
+        outputs=("theta", "dp", "slip_margin")))
