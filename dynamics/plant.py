@@ -209,6 +209,11 @@ class PlantModel:
             p_h = quasi.p
         else:
             p_h = oil_volume.pressure(fid.oil, q_oil, V_oil - V_h, V_nom)
+        # the high-side pressure that holds the fingers at rest (static balance of finger 1, no F_h) and
+        # the oil volumes it implies: the steady-state solver's starting point (exact for V_oil, V_r)
+        p_rest = p_h if fid.oil == "incompressible" else _QuasiStaticPressure(fingers, fid.object, q_obj, F_d).p
+        dV_rest = 0.0 if fid.oil == "incompressible" else oil_volume.compression(fid.oil, q_oil, p_rest, V_nom)
+        guess = {"high.V_oil": V_h + dV_rest, "reservoir.V": g.V0 + V_nom - V_h - dV_rest}
         # --- pump between low (a) and high (b)
         port_a, port_b, tau_pump = pump.build(b, fid.pump, P.pump, shaft.omega, port_low.p, p_h, q_oil.nu)
         Q = -port_b.q  # net delivery into the high node
@@ -231,6 +236,9 @@ class PlantModel:
         b.output("reservoir.volume", V_r, "m3", "oil volume in the reservoir")
         self._V_total = V_total
         self._finalise(b, oil_total)
+        names = [k for k in guess if k in self.state_names]
+        self._guess_names = names
+        self._guess_fn = ca.Function("op_guess", [self.x, self.u, self.p], [ca.vertcat(*[guess[k] for k in names])])
 
     # ------------------------------------------------------------------------------------------
     def _finalise(self, b: ModelBuilder, oil_total):
@@ -364,14 +372,18 @@ class PlantModel:
         rf, G, free, theta_idx, act, other_u = self._op_solver
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
         uo = np.array([inputs.get(self.input_names[i], 0.0) for i in other_u])
+        x_guess = np.zeros(self.n_states)
+        x_guess[theta_idx] = theta
+        u_guess = np.zeros(len(self.inputs))
+        u_guess[other_u] = uo
+        guess = dict(zip(self._guess_names, np.asarray(self._guess_fn(x_guess, u_guess, p)).ravel()))
         z0 = np.zeros(len(free) + 1)
         for k, i in enumerate(free):
             nme = self.state_names[i]
-            if nme == "high.V_oil":
-                z0[k] = self._V_h_guess(theta) / self.states[i].nominal
-            elif nme == "reservoir.V":
-                z0[k] = float(self.params.gripper.V0 - self.params.gripper.n * sm.finger_area(self.params.gripper) * theta) \
-                    / self.states[i].nominal
+            if nme in guess:
+                z0[k] = guess[nme] / self.states[i].nominal
+            elif nme == "sensor.theta":
+                z0[k] = theta / self.states[i].nominal
         par = np.concatenate([[theta], uo, p])
         z = np.asarray(rf(z0, par)).ravel()
         res = np.asarray(G(z, par)).ravel()
