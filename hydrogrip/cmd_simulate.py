@@ -14,9 +14,13 @@ are written atomically. Invalid input and solver failures print one line on stde
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import math
+import os
 import sys
+import tempfile
 import time
 
 from hydrogrip.dynamics.errors import InputError
@@ -34,6 +38,7 @@ def register(subparsers) -> None:
     from hydrogrip.dynamics.plant import COMPONENT_LEVELS, PRESETS
     from hydrogrip.dynamics.simulate import SOLVERS
 
+    scenes.names()  # import the plugins first: closed-loop scenes declare more arguments (flags)
     p = subparsers.add_parser(
         "simulate", help="run a scene (open or closed loop) at a chosen fidelity; CSV, plot, metrics",
         description="Simulate a registered scene of the gripper plant and report its metrics.",
@@ -138,27 +143,64 @@ def _list_scenes() -> str:
         for k, a in sc.arguments().items():
             if k in sc.defaults:
                 v = sc.defaults[k]
-                dv = "—" if v is None else f"{a.from_si(v):g} {a.display}"
+                unit = "" if a.display == "1" else f" {a.display}"
+                dv = "—" if v is None else f"{a.from_si(v):g}{unit}"
                 lines.append(f"    {a.flag:<22} {a.description} (default {dv})")
             else:
                 lines.append(f"    {a.flag:<22} {a.description} (sets {a.param})")
         extra = [k for k in sc.defaults if k not in scenes.ARGS]
         for k in extra:
             lines.append(f"    --arg {k}=…{'':<13} (SI; default {sc.defaults[k]!r})")
+    for mod, err in scenes.PLUGIN_ERRORS.items():
+        lines.append(f"(scenes of {mod} are unavailable: {err})")
     return "\n".join(lines)
 
 
 class _Progress:
     """Progress lines on stderr (only once a run has taken more than two seconds)."""
 
-    def __init__(self, enabled: bool, scene: str):
+    def __init__(self, enabled: bool, scene: str, stream=None):
         self.enabled, self.scene, self.t0 = enabled, scene, time.perf_counter()
+        self.stream = stream
 
     def __call__(self, t_done: float, t_end: float):
         el = time.perf_counter() - self.t0
         if self.enabled and el > 2.0:
             print(f"hydrogrip simulate {self.scene}: t = {t_done:.4g} / {t_end:.4g} s "
-                  f"({100.0 * t_done / t_end:3.0f} %), {el:.1f} s wall", file=sys.stderr, flush=True)
+                  f"({100.0 * t_done / t_end:3.0f} %), {el:.1f} s wall", file=self.stream or sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def _native_stderr_held():
+    """Hold back what native code (CasADi's C++ warnings, e.g. one "NaN detected" line per failed
+    step of a fixed-step integrator) writes to file descriptor 2 during a run: replayed after a
+    success, dropped after an error (which is reported as one line). Yields ``(stream, done)``:
+    a stream to the real stderr for progress, and a dict in which to set ``done["ok"] = True``."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, io.UnsupportedOperation, ValueError):
+        yield None, {}  # stderr is not a file (e.g. captured by a test): nothing to hold
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    held = tempfile.TemporaryFile()
+    os.dup2(held.fileno(), fd)
+    stream = os.fdopen(os.dup(saved), "w", buffering=1)
+    done = {"ok": False}
+    try:
+        yield stream, done
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
+        stream.close()
+        if done["ok"]:
+            held.seek(0)
+            text = held.read().decode(errors="replace")
+            if text:
+                sys.stderr.write(text)
+                sys.stderr.flush()
+        held.close()
 
 
 def handler(args) -> int:
@@ -186,21 +228,24 @@ def handler(args) -> int:
     scene_args = _scene_args(args, sc)
     horizon = sc.t_end if args.t_end is None else args.t_end
     options = _options(args, horizon)
-    progress = _Progress(not args.quiet, sc.name)
-    sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
-                    options=options, t_end=horizon, progress=progress, **scene_args)
+    with _native_stderr_held() as (stream, done):
+        progress = _Progress(not args.quiet, sc.name, stream)
+        sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
+                        options=options, t_end=horizon, progress=progress, **scene_args)
+        done["ok"] = True
     wall = time.perf_counter() - t_wall
     res = sr.result
     if args.out:
         res.to_csv(args.out)
     if args.plot:
         plotting.plot_timeseries(sr, args.plot,
-                                 title=plotting.figure_title(sc.name, sr.model.fidelity.as_dict(), sr.metrics))
+                                 title=plotting.figure_title(sc.name, sr.model.fidelity.as_dict(), sr.metrics, res))
     summary = _summary(sr, options, wall)
-    if args.json:
-        print(json.dumps(summary, allow_nan=False, default=_json_default))
-    else:
-        print(_text(summary, args))
+    text = json.dumps(summary, allow_nan=False, default=_json_default) if args.json else _text(summary, args)
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:  # `hydrogrip simulate … | head -1`: the reader left, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

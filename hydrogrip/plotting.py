@@ -193,10 +193,16 @@ def _min_span(ax, span: float):
         ax.set_ylim(mid - span, mid + span)
 
 
-def figure_title(scene_name: str, fidelity: dict, metrics: dict | None = None) -> str:
-    """A two-line title: scene and rung, then the main final values."""
+def figure_title(scene_name: str, fidelity: dict, metrics: dict | None = None, result=None) -> str:
+    """A two-line title: scene and rung, then the final θ and Δp (from the SI metrics
+    ``theta_final``/``dp_final``, else from the trajectory ``result``)."""
     rung = ", ".join(f"{k}={v}" for k, v in fidelity.items() if k in ("motor", "oil", "fingers", "object"))
     line2 = ""
+    metrics = dict(metrics or {})
+    if ("theta_final" not in metrics or "dp_final" not in metrics) and result is not None:
+        fin = result.final()
+        metrics.setdefault("theta_final", fin.get("theta"))
+        metrics.setdefault("dp_final", fin.get("dp"))
     if metrics:
         th, dp = metrics.get("theta_final"), metrics.get("dp_final")
         if th is not None and dp is not None and math.isfinite(th) and math.isfinite(dp):

@@ -42,6 +42,7 @@ The open-loop scenes and their defaults (parameter set ``default``; numbers meas
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
@@ -279,26 +280,40 @@ def get(name: str) -> Scene:
     """The registered scene ``name`` (clear error listing the known scenes)."""
     _load_plugins()
     if name not in REGISTRY:
-        raise InputError(f"unknown scene '{name}' (known: {', '.join(sorted(REGISTRY))})")
+        broken = "".join(f"; {mod} did not load: {err}" for mod, err in PLUGIN_ERRORS.items())
+        raise InputError(f"unknown scene '{name}' (known: {', '.join(sorted(REGISTRY))}){broken}")
     return REGISTRY[name]
 
 
 def names() -> list[str]:
-    """Names of all registered scenes, closed-loop ones included."""
+    """Names of all registered scenes, closed-loop ones included (see :data:`PLUGIN_ERRORS`)."""
     _load_plugins()
     return sorted(REGISTRY)
 
 
+#: modules that register more scenes (closed-loop scenes live with the controllers' users)
+PLUGINS = ("hydrogrip.closed_loop",)
+#: plugin module → one-line reason it failed to import. A broken plugin does not take the other
+#: scenes down; asking for one of its scenes names the failure (never a silent "unknown scene").
+PLUGIN_ERRORS: dict[str, str] = {}
+_LOADED: set = set()
+
+
 def _load_plugins():
-    """Import modules that register more scenes (closed-loop scenes live with the controllers' users)."""
+    """Import the plugin modules once; record (not raise) an import failure in :data:`PLUGIN_ERRORS`."""
     import importlib
 
-    for mod in ("hydrogrip.closed_loop",):
+    for mod in PLUGINS:
+        if mod in _LOADED:
+            continue
+        _LOADED.add(mod)
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as e:
             if e.name != mod:
-                raise
+                PLUGIN_ERRORS[mod] = f"{type(e).__name__}: {e}"
+        except Exception as e:  # noqa: BLE001 - reported by get() and `simulate --list`
+            PLUGIN_ERRORS[mod] = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
 
 
 def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides=None) -> Fidelity:
@@ -376,7 +391,8 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     model : PlantModel
         A model built already (its parameters then win over ``params`` and parameter arguments).
     progress : callable
-        ``progress(t_done, t_end)`` [s], called about ten times during an open-loop run.
+        ``progress(t_done, t_end)`` [s], called about ten times during an open-loop run (the run is
+        split into ten pieces; once at the end with ``options.compiled``).
     **args :
         Scene arguments (SI) that override the scene's defaults; unknown ones are an error.
     """
@@ -392,8 +408,13 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     if sc.run is not None:
         return sc.run(model, a, options, horizon)
     x0, sched = sc.setup(model, a)
-    res = simulate(model, x0, sched, horizon, options) if progress is None else \
-        _simulate_in_chunks(model, x0, sched, horizon, options, progress)
+    if progress is None or options.compiled:
+        # compiled: every simulate() call JIT-compiles its integrators again, so no chunks
+        res = simulate(model, x0, sched, horizon, options)
+        if progress is not None:
+            progress(float(horizon), float(horizon))
+    else:
+        res = _simulate_in_chunks(model, x0, sched, horizon, options, progress)
     t0 = float(a.get(sc.t_start, 0.0)) if sc.t_start else 0.0
     metrics = open_loop_metrics(res, t_start=t0, model=model)
     if sc.metrics is not None:
@@ -411,7 +432,14 @@ def _simulate_in_chunks(model, x0, sched: InputSchedule, t_end, options, progres
         for k, pairs in sched.spec.items():
             shifted = [(0.0, sched.value(k, a))] + [(t - a, v) for t, v in pairs if a < t < b]
             spec[k] = shifted
-        r = simulate(model, x, InputSchedule(spec), float(b - a), options)
+        try:
+            r = simulate(model, x, InputSchedule(spec), float(b - a), options)
+        except SolverError as e:  # report the failure at scene time, not chunk time
+            if e.t is None:
+                raise
+            t_abs = float(e.t) + float(a)
+            msg = re.sub(r"t = [-+0-9.eE]+ s", f"t = {t_abs:.6g} s", str(e), count=1)
+            raise SolverError(msg, t=t_abs, reason=e.reason) from None
         r.t = r.t + a
         parts.append(r)
         x = r.x[-1]

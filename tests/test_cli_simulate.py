@@ -150,13 +150,15 @@ def test_plot_is_written(capsys, tmp_path):
 @pytest.mark.parametrize("rung", ["minimal", "standard"])
 def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
     sc = scenes.get(scene)
-    d = run_json(capsys, scene, "--fidelity", rung, "--t-end", "0.2")
+    # closed-loop scenes: past their disturbance/step at 1 s / 0.5 s
+    t_end = 0.2 if sc.run is None else 1.5
+    d = run_json(capsys, scene, "--fidelity", rung, "--t-end", str(t_end))
     expected = scenes.build_model(sc, rung).n_states
     assert d["n_states"] == expected
     if not sc.requires:
         assert expected == {"minimal": 3, "standard": 6}[rung]
     assert d["final"]["theta_deg"] > 0 and math.isfinite(d["final"]["dp_mpa"])
-    assert d["t_end_s"] == pytest.approx(0.2)
+    assert d["t_end_s"] == pytest.approx(t_end)
 
 
 def test_component_override_and_solver(capsys):
@@ -219,7 +221,11 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
 def test_argparse_errors_and_a_real_process(tmp_path):
     """The installed entry point: exit code 2, one stderr line, no traceback (argparse and ours)."""
     for argv in (["simulate", "nope"], ["simulate", "payload-hold", "--rtol", "abc"],
-                 ["simulate", "payload-hold", "--fidelity", "huge"]):
+                 ["simulate", "payload-hold", "--fidelity", "huge"],
+                 # explicit RK4 on the stiff compressible rung diverges: CasADi's C++ prints a warning
+                 # per failed step on fd 2; the command holds those back and reports one line
+                 ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "1e-4", "--dt-out", "1e-3",
+                  "--t-end", "0.3"]):
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)
         assert p.returncode == 2 and p.stdout == ""
         assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
@@ -228,7 +234,7 @@ def test_argparse_errors_and_a_real_process(tmp_path):
 def test_list_names_every_scene_and_flag(capsys):
     rc, out, err = run_cli(capsys, "--list")
     assert rc == 0
-    for nme in scenes.names():
-        assert out.count(f"{nme}:") == 1
+    heads = [line.split(":")[0] for line in out.splitlines() if not line.startswith(" ")]
+    assert sorted(heads) == scenes.names()
     for flag in ("--current-a", "--dp-mpa", "--theta-hold-deg", "--mass-kg", "--contact-angle-deg"):
         assert flag in out

@@ -121,6 +121,12 @@ def test_free_bending_too_much_current_empties_the_reservoir_clearly():
     assert e.value.reason == "reservoir empty"
     assert 0.5 < e.value.t < 1.5
     assert "reservoir ran empty" in str(e.value) and "\n" not in str(e.value)
+    # the same failure, run in pieces for progress: reported at the same scene time
+    with pytest.raises(SolverError) as e2:
+        scenes.run("free-bending", fidelity="minimal", options=SimOptions(dt_out=1e-2), t_end=3.0, current=1.5,
+                   progress=lambda t, T: None)
+    assert e2.value.t == pytest.approx(e.value.t, abs=1e-9)
+    assert f"t = {e.value.t:.6g} s" in str(e2.value)
 
 
 # --- pressure step ----------------------------------------------------------------------------
