@@ -73,6 +73,8 @@ class SimOptions:
                 raise InputError(f"SimOptions.{name} = {v!r} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
         if self.max_step is not None and not (self.max_step > 0):
             raise InputError(f"SimOptions.max_step = {self.max_step!r} s must be > 0")
+        if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, int) or self.max_num_steps < 1:
+            raise InputError(f"SimOptions.max_num_steps = {self.max_num_steps!r} must be a whole number ≥ 1")
 
 
 class InputSchedule:
@@ -233,9 +235,9 @@ class _Integrators:
             if o.max_step is not None:
                 opts["max_step_size"] = o.max_step
         else:
-            # fixed step: number of internal steps per output interval
-            dt = grid[0] if len(grid) == 1 else grid[1] - grid[0]
-            opts["number_of_finite_elements"] = max(1, int(math.ceil(dt / o.fixed_step - 1e-9)))
+            # fixed step: CasADi's number_of_finite_elements counts the steps over the *whole* grid
+            # (it adds steps to hit every output time), so ask for horizon/fixed_step of them
+            opts["number_of_finite_elements"] = max(len(grid), int(math.ceil(grid[-1] / o.fixed_step - 1e-9)))
             if o.solver == "collocation":
                 opts.update(collocation_scheme="radau", interpolation_order=3,
                             rootfinder="newton", rootfinder_options={"error_on_fail": True})
@@ -254,20 +256,44 @@ class _Integrators:
             r = F(x0=x0 / self.N, p=pu)
         except RuntimeError as e:
             msg = str(e)
-            mt = re.search(r"[Aa]t t\s*=\s*([-+0-9.eE]+)", msg)
-            t_fail = t0 + float(mt.group(1)) if mt else t0
             reason = _solver_reason(msg)
-            raise SolverError(f"{self.options.solver} failed at t = {t_fail:.6g} s: {reason}",
+            mt = re.search(r"[Aa]t t\s*=\s*([-+0-9.eE]+)", msg)
+            if mt:
+                t_fail, where = t0 + float(mt.group(1)), ""
+            else:
+                # SUNDIALS prints the failure time to stderr only: find the output interval that fails
+                t_ok, t_bad = self._locate_failure(grid, x0, pu)
+                t_fail = t0 + t_ok
+                where = f" (last output time reached; the integration fails before t = {t0 + t_bad:.6g} s)"
+            raise SolverError(f"{self.options.solver} failed at t = {t_fail:.6g} s{where}: {reason}",
                               t=t_fail, reason=reason) from None
         st = F.stats()
         self.counts["calls"] += 1
-        self.counts["steps"] += int(st.get("nsteps", 0))
+        self.counts["steps"] += int(st.get("nsteps", st.get("n_call_step", 0)))
         self.counts["rhs"] += int(st.get("nfevals", 0))
         self.counts["jac"] += int(st.get("njevals", 0) or st.get("nsetups", 0))
         xs = np.asarray(r["xf"]).T * self.N
         if with_quad:
             return xs, np.asarray(r["qf"]).T
         return xs
+
+
+    def _locate_failure(self, grid, x0, pu):
+        """Re-integrate one output interval at a time: (last grid time reached, the time not reached)."""
+        grid = list(grid)
+        if len(grid) == 1:
+            return 0.0, grid[0]
+        F1 = self.get((grid[0],))  # the output grid is uniform (linspace)
+        t_prev, x = 0.0, np.asarray(x0, dtype=float)
+        for tg in grid:
+            try:
+                x = np.asarray(F1(x0=x / self.N, p=pu)["xf"]).ravel() * self.N
+            except RuntimeError:
+                return t_prev, tg
+            if not np.all(np.isfinite(x)):
+                return t_prev, tg
+            t_prev = tg
+        return t_prev, grid[-1]
 
 
 def _solver_reason(msg: str) -> str:

@@ -1,0 +1,195 @@
+"""Native simulation: solvers agree, stepping equals simulating, failures are clear errors (never NaN
+or a shortened result), inputs and options are validated, results carry names and units."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from hydrogrip.dynamics.errors import InputError, SolverError
+from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, Stepper, energy_audit, simulate
+
+STEP = {"i_cmd": [(0.0, 0.0), (0.05, 0.9)]}
+
+
+@pytest.fixture(scope="module")
+def standard():
+    m = PlantModel(Fidelity.named("standard", object="none"))
+    return m, m.rest_state(0.0)[0]
+
+
+@pytest.fixture(scope="module")
+def reference(standard):
+    m, x0 = standard
+    return simulate(m, x0, STEP, 1.0, SimOptions(rtol=1e-11, atol=1e-13, dt_out=0.01))
+
+
+@pytest.mark.parametrize("options, tol", [
+    (SimOptions(solver="cvodes", rtol=1e-6, atol=1e-8, dt_out=0.01), 1e-4),
+    (SimOptions(solver="idas", rtol=1e-8, atol=1e-10, dt_out=0.01), 1e-5),
+    (SimOptions(solver="collocation", fixed_step=5e-4, dt_out=0.01), 1e-4),
+    (SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01), 1e-4),
+])
+def test_solvers_agree_with_a_tight_reference(standard, reference, options, tol):
+    """θ [rad] and Δp (relative to its peak) of a current step, every solver against CVODES at 1e-11."""
+    m, x0 = standard
+    r = simulate(m, x0, STEP, 1.0, options)
+    np.testing.assert_array_equal(r.t, reference.t)
+    assert np.max(np.abs(r.output("theta") - reference.output("theta"))) < tol
+    dp_ref = reference.output("dp")
+    assert np.max(np.abs(r.output("dp") - dp_ref)) < 10 * tol * np.max(dp_ref)
+    assert np.ptp(reference.output("theta")) > 1.0
+
+
+def test_tighter_tolerance_converges(standard, reference):
+    m, x0 = standard
+    errs = []
+    for rtol in (1e-5, 1e-7, 1e-9):
+        r = simulate(m, x0, STEP, 1.0, SimOptions(rtol=rtol, atol=rtol * 1e-2, dt_out=0.01))
+        errs.append(np.max(np.abs(r.output("theta") - reference.output("theta"))))
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 1e-6
+
+
+def test_stepper_equals_simulate(standard):
+    """A discrete controller's zero-order hold: 100 Stepper steps of 10 ms = one simulate run."""
+    m, x0 = standard
+    opts = SimOptions(rtol=1e-10, atol=1e-12, dt_out=0.01)
+    st = Stepper(m, 0.01, opts)
+    x = x0.copy()
+    u = m.input_vector(i_cmd=0.9)
+    xs = [x]
+    for k in range(100):
+        x = st.step(x, u, 0.01 * k)
+        xs.append(x)
+    r = simulate(m, x0, {"i_cmd": 0.9}, 1.0, opts)
+    N = np.array([v.nominal for v in m.states])
+    assert np.max(np.abs((np.array(xs) - r.x) / N)) < 1e-7
+    assert st.counts["calls"] == 100
+    assert st.outputs(x, u)[m.index("y", "theta")] == pytest.approx(r.output("theta")[-1], abs=1e-7)
+
+
+def test_output_grid_contains_every_breakpoint(standard):
+    m, x0 = standard
+    r = simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.0123, 0.5), (0.05, 0.7)]}, 0.1, SimOptions(dt_out=0.02))
+    for tb in (0.0, 0.0123, 0.05, 0.1):
+        assert np.min(np.abs(r.t - tb)) < 1e-12
+    assert np.all(np.diff(r.t) > 0)
+    # a row at a breakpoint holds the input of the interval that ends there (the state is continuous)
+    i = r.input("i_cmd")
+    k = int(np.argmin(np.abs(r.t - 0.0123)))
+    assert (i[k], i[k + 1], i[-1]) == (0.0, 0.5, 0.7)
+
+
+def test_parameter_vector_equals_rebuilt_model():
+    """Overriding a parameter through p= gives the trajectory of a model built with that value."""
+    fid = Fidelity.named("minimal", object="none")
+    m0 = PlantModel(fid)
+    m1 = PlantModel(fid, PlantParams().with_overrides({"pump.K_leak": "5e-13"}))
+    x0, _ = m0.rest_state(0.0)
+    opts = SimOptions(rtol=1e-10, atol=1e-12, dt_out=0.05)
+    ra = simulate(m0, x0, {"i_cmd": 0.8}, 2.0, opts, p=m0.param_vector({"pump.K_leak": 5e-13}))
+    rb = simulate(m1, x0, {"i_cmd": 0.8}, 2.0, opts)
+    rc = simulate(m0, x0, {"i_cmd": 0.8}, 2.0, opts)
+    np.testing.assert_allclose(ra.output("theta"), rb.output("theta"), rtol=0, atol=1e-12)
+    assert abs(ra.output("theta")[-1] - rc.output("theta")[-1]) > 1e-3     # the leak matters
+
+
+def test_csv_has_units_in_headers_and_display_values(tmp_path, standard):
+    m, x0 = standard
+    r = simulate(m, x0, STEP, 0.2, SimOptions(dt_out=0.05))
+    path = tmp_path / "out.csv"
+    r.to_csv(path)
+    rows = list(csv.reader(path.open()))
+    head = rows[0]
+    assert head[0] == "t [s]" and "theta [deg]" in head and "dp [MPa]" in head and "i_cmd [A]" in head
+    last = rows[-1]
+    assert float(last[head.index("theta [deg]")]) == pytest.approx(math.degrees(r.output("theta")[-1]), rel=1e-9)
+    assert float(last[head.index("dp [MPa]")]) == pytest.approx(r.output("dp")[-1] / 1e6, rel=1e-9)
+    assert len(rows) == r.t.size + 1
+    assert not list(tmp_path.glob(".tmp-*"))                         # atomic write left nothing behind
+
+
+# ----------------------------------------------------------------------------------------------
+# failures: clear errors with time and reason
+# ----------------------------------------------------------------------------------------------
+def test_step_budget_exhausted_reports_time_and_reason(standard):
+    m, x0 = standard
+    with pytest.raises(SolverError) as e:
+        simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.1, 1.0)]}, 1.0, SimOptions(max_num_steps=20, dt_out=0.05))
+    err = e.value
+    assert "CV_TOO_MUCH_WORK" in err.reason
+    # the step at 0.1 s is where the work starts: the last output time reached is 0.1 s
+    assert err.t == pytest.approx(0.1, abs=1e-12)
+    assert "t = 0.1 s" in str(err) and "before t = 0.15 s" in str(err)
+
+
+def test_step_budget_in_the_stepper(standard):
+    m, x0 = standard
+    st = Stepper(m, 0.05, SimOptions(max_num_steps=3))
+    with pytest.raises(SolverError) as e:
+        st.step(x0, m.input_vector(i_cmd=1.0), t=2.0)
+    assert e.value.t == 2.0 and "too many steps" in e.value.reason
+
+
+def test_emptied_reservoir_is_an_error_with_its_time():
+    """1.5 A on the minimal rung (ideal motor, no friction) pumps all of V0 = 17.8 cm³ into the fingers."""
+    m = PlantModel(Fidelity.named("minimal", object="none"))
+    x0, _ = m.rest_state(0.0)
+    with pytest.raises(SolverError) as e:
+        simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.05, 1.5)]}, 3.0, SimOptions(dt_out=0.01))
+    assert e.value.reason in ("reservoir empty", "non-finite state") or "NaN" in e.value.reason \
+        or "RHSFUNC" in e.value.reason
+    assert 0.3 < e.value.t < 3.0
+    assert "t = " in str(e.value)
+
+
+def test_invalid_initial_state_is_rejected(standard):
+    m, x0 = standard
+    bad = x0.copy()
+    bad[m.index("x", "motor.omega")] = float("nan")
+    with pytest.raises(InputError, match="NaN"):
+        simulate(m, bad, STEP, 0.1)
+    with pytest.raises(InputError, match="states"):
+        simulate(m, x0[:-1], STEP, 0.1)
+    with pytest.raises(InputError, match="t_end"):
+        simulate(m, x0, STEP, 0.0)
+    with pytest.raises(InputError, match="t_end"):
+        simulate(m, x0, STEP, float("inf"))
+
+
+@pytest.mark.parametrize("kw, fragment", [
+    (dict(solver="euler"), "solver 'euler' is unknown"),
+    (dict(rtol=0.0), "SimOptions.rtol = 0.0 1 is outside its valid range"),
+    (dict(atol=-1e-9), "SimOptions.atol"),
+    (dict(dt_out=float("nan")), "SimOptions.dt_out"),
+    (dict(max_step=0.0), "max_step"),
+    (dict(max_num_steps=0), "max_num_steps"),
+    (dict(max_num_steps=2.5), "max_num_steps"),
+])
+def test_bad_options(kw, fragment):
+    with pytest.raises(InputError) as e:
+        SimOptions(**kw)
+    assert fragment in str(e.value)
+
+
+def test_bad_input_schedules(standard):
+    m, x0 = standard
+    with pytest.raises(InputError, match="sorted"):
+        InputSchedule({"i_cmd": [(0.2, 1.0), (0.1, 0.0)]})
+    with pytest.raises(InputError, match="finite"):
+        InputSchedule({"i_cmd": [(0.0, float("nan"))]})
+    with pytest.raises(InputError, match="no input 'u'"):
+        simulate(m, x0, {"u": 3.0}, 0.1)
+
+
+def test_energy_audit_on_a_fixed_step_solver(standard):
+    """The audit's quadratures ride on any integrator; RK4 at 1e-4 s closes the balance to ~1e-9."""
+    m, x0 = standard
+    a = energy_audit(m, x0, STEP, 0.5, SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01))
+    assert a.throughput > 1.0
+    assert a.relative_error < 1e-6
