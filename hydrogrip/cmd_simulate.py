@@ -226,6 +226,10 @@ def handler(args) -> int:
         params = params.with_overrides(sets)
     overrides = _parse_pairs(args.component, "--component")
     scene_args = _scene_args(args, sc)
+    for k in scene_args:
+        a = scenes.ARGS.get(k)
+        if a is not None and a.param and a.param in sets and k not in sc.defaults:
+            raise InputError(f"{a.flag} and --set {a.param}=… set the same parameter: give it once")
     horizon = sc.t_end if args.t_end is None else args.t_end
     options = _options(args, horizon)
     with _native_stderr_held() as (stream, done):

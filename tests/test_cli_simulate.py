@@ -121,6 +121,18 @@ def test_set_with_unit_and_mass_flag(capsys, hold_json):
     assert d["metrics"]["mass_kg"] == 3.0 and d["final"]["dp_mpa"] > base["dp_mpa"]
 
 
+def test_params_file_equals_set(capsys, tmp_path):
+    """A TOML parameter file with units gives the same run as the same overrides on the command line."""
+    f = tmp_path / "p.toml"
+    f.write_text('[pump]\nK_leak = "5e-13"\n[gripper]\na = "5.2 mm"\n')
+    a = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--t-end", "0.2", "--params", str(f))
+    b = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--t-end", "0.2",
+                 "--set", "pump.K_leak=5e-13", "--set", "gripper.a=5.2mm")
+    assert a["final"] == b["final"]
+    rc, out, err = run_cli(capsys, "payload-hold", "--mass-kg", "3", "--set", "object.m=4", "--quiet")
+    assert rc == 2 and "set the same parameter" in err
+
+
 def test_csv_headers_carry_units_and_match_json(capsys, tmp_path):
     path = tmp_path / "fb.csv"
     d = run_json(capsys, "free-bending", "--fidelity", "minimal", "--t-end", "1.0", "--dt-out", "0.01",
