@@ -91,6 +91,8 @@ class ControllerParams(ParamSet):
     p_min: float = param(0.0, "Pa", -5e7, 5e7, "smallest differential pressure commanded", "assumed: no suction")
     i_limit: float = param(8.0, "A", 0.0, 1000.0, "current command limit of the controller",
                            "motor drive setting, PARAMETERS.md §3", lo_open=True)
+    ref_tau: float = param(0.0, "s", 0.0, 100.0, "time constant of the first-order reference prefilter on θ_ref "
+                           "(0 = none, the paper's law)", "assumed: off")
 
 
 @dataclass(frozen=True)
@@ -216,9 +218,23 @@ class Controller:
             return self.angle.at(th)
         return np.full(th.shape, self.angle.kp), np.full(th.shape, self.angle.ki)
 
-    def reference_table(self, theta_ref) -> np.ndarray:
-        """Rows ``[θ_ref, f(θ_ref), K_P, K_I]`` per sample; f and gains evaluated once per distinct θ_ref."""
+    def prefilter(self, theta_ref) -> np.ndarray:
+        """θ_ref per sample through the reference prefilter (exact discretisation of 1/(τ s + 1), started at
+        the first sample's value); unchanged when ``ref_tau`` = 0."""
         th = np.asarray(theta_ref, dtype=float).ravel()
+        tau = self.params.ref_tau
+        if tau <= 0 or th.size < 2:
+            return th
+        a = math.exp(-self.dt / tau)
+        from scipy.signal import lfilter
+
+        y, _ = lfilter([1.0 - a], [1.0, -a], th[1:], zi=[a * th[0]])
+        return np.concatenate([th[:1], y])
+
+    def reference_table(self, theta_ref) -> np.ndarray:
+        """Rows ``[θ_ref, f(θ_ref), K_P, K_I]`` per sample (after the prefilter); f and the gains are
+        evaluated once per distinct θ_ref (one vectorised call)."""
+        th = self.prefilter(theta_ref)
         uniq, inv = np.unique(th, return_inverse=True)
         ff = self.f(uniq)
         kp, ki = self.gains_at(uniq)

@@ -145,7 +145,7 @@ class Loops:
     plant_d: control.StateSpace        # ZOH-discretised
     angle_loop: control.StateSpace     # L_θ(z): P_ref → (through inner loop, plant, angle PI) → P_c
     pressure_loop: control.StateSpace  # L_p(z): i_cmd → (plant, pressure PI + ω feedforward) → −i
-    closed: control.StateSpace         # (theta_ref, F_d) → (theta, dp, P_ref, i_cmd)
+    closed: control.StateSpace         # (theta_ref, d_P, F_d) → (theta, dp, P_ref, i_cmd, P_c), with f'(θ) feedforward
     dt: float
 
     def margins(self, which: str = "angle") -> dict:
@@ -208,9 +208,13 @@ def loops(model, ctrl: Controller, theta: float, p=None, kp: float | None = None
     # inner: i = g_P P_ref + g_w ω + kpp (P_ref − Δp_meas) + z_p,  z_p+ = z_p + T kip (P_ref − Δp_meas)
     Ci = control.ss([[1.0]], [[dt * pg.ki, -dt * pg.ki, 0.0]], [[1.0]], [[g_P + pg.kp, -pg.kp, g_w]], dt,
                     inputs=["P_ref", "dp_meas", "omega"], outputs=[act], states=["z_p"], name="pressure_pi")
-    s_ref = control.summing_junction(inputs=["P_c", "d_P"], output="P_ref", dt=dt, name="P_sum")
+    # feedforward slope f'(θ) (2-DOF path θ_ref → P_ref), central difference of the smooth static curve
+    h = 1e-5
+    g_f = float((ctrl.f(theta + h) - ctrl.f(theta - h)) / (2 * h))
+    Ff = control.ss([], [], [], [[g_f]], dt, inputs=["theta_ref"], outputs=["P_ff"], name="feedforward")
+    s_ref = control.summing_junction(inputs=["P_c", "P_ff", "d_P"], output="P_ref", dt=dt, name="P_sum")
     plant_outs = ["theta_meas", "dp_meas", "omega", "theta", "dp"]
-    closed = control.interconnect([Pd, Co, Ci, s_ref], inputs=["theta_ref", "d_P"] + dist,
+    closed = control.interconnect([Pd, Co, Ci, Ff, s_ref], inputs=["theta_ref", "d_P"] + dist,
                                   outputs=["theta", "dp", "P_ref", act, "P_c"], name="closed_loop", check_unused=False)
     # angle loop broken at P_ref: L = −(P_c / P_ref) with θ_ref = 0
     G_open = control.interconnect([Pd, Ci], inputs=["P_ref"], outputs=["theta_meas"], name="G_theta", check_unused=False)

@@ -38,14 +38,15 @@ from hydrogrip.controllers.control_law import (AngleGains, Controller, Controlle
                                                check_rate)
 from hydrogrip.controllers.linearize import bandwidth_hz
 from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
+from hydrogrip.controllers.metrics import BAND_RAD, response_metrics
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
 #: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2`` (default robustness set, standard rung, 1 kHz).
-TUNED = {"kp": 2.07e6, "ki": 4.2e5, "kp_p": 1.42e-6, "ki_p": 2.14e-7}
+TUNED = {"kp": 1.49e6, "ki": 1.96e5, "kp_p": 1.29e-6, "ki_p": 1.46e-7}
 
 #: recovery band [rad]
-BAND = math.radians(0.5)
+BAND = BAND_RAD
 
 for _arg in (
     scenes.SceneArg("kp_p", "A/Pa", "--pressure-kp", "A/Pa", 0.0, 1e-2, "proportional gain of the pressure loop"),
@@ -54,6 +55,8 @@ for _arg in (
                     lo_open=False),
     scenes.SceneArg("allow_above_fem", "1", "--allow-above-fem", "1", 0.0, 1.0,
                     "1 permits a pressure limit above the FEM-checked 4.0 MPa"),
+    scenes.SceneArg("ref_tau", "s", "--ref-tau-s", "s", 0.0, 100.0,
+                    "time constant of the reference prefilter (0 = none, the paper's law)"),
     scenes.SceneArg("theta_start", "rad", "--theta-start-deg", "deg", 0.0, math.pi, "initial reference of the step",
                     lo_open=True),
 ):
@@ -71,7 +74,8 @@ def _loop_options(options) -> LoopOptions:
 
 def make_controller(model, a: dict) -> Controller:
     """The scene's controller from its arguments (gains, rate, pressure limit)."""
-    params = ControllerParams(rate_hz=float(a["rate_hz"]), p_limit=float(a["p_limit"]))
+    params = ControllerParams(rate_hz=float(a["rate_hz"]), p_limit=float(a["p_limit"]),
+                              ref_tau=float(a.get("ref_tau", 0.0)))
     return Controller(model, AngleGains(kp=float(a["kp"]), ki=float(a["ki"])),
                       PressureGains(kp=float(a["kp_p"]), ki=float(a["ki_p"])), params,
                       allow_above_fem=bool(a.get("allow_above_fem", 0.0)))
@@ -101,31 +105,12 @@ def _check_rate(model, ctrl: Controller, theta: float):
 
 def _metrics(model, ctrl: Controller, cl, theta_ref: float, t0: float) -> dict:
     res, sig = cl.result, cl.signals
-    t, th = res.t, res.output("theta")
-    ref = sig["theta_ref"]
-    err = ref - th
-    after = t >= t0 - 1e-12
-    dev = np.abs(err)
-    outside = np.nonzero(after & (dev > BAND))[0]
-    if outside.size == 0:
-        rec = 0.0
-    elif outside[-1] == len(t) - 1:
-        rec = float("inf")
-    else:
-        rec = float(t[outside[-1] + 1] - t0)
-    dt = np.diff(t, prepend=t[0])
-    dp = res.output("dp")
-    return {"theta_ref_deg": math.degrees(theta_ref),
-            "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),
-            "final_angle_error_deg": math.degrees(float(err[-1])),
-            "recovery_time_s": rec,
-            "peak_dp_mpa": float(np.max(dp)) / 1e6,
-            "p_limit_mpa": ctrl.params.p_limit / 1e6,
-            "pressure_limit_hit": bool(np.any(sig["P_unsat"] > ctrl.params.p_limit)),
-            "min_friction_margin_n": float(np.min(res.output("slip_margin"))),
-            "ise_rad2_s": float(np.sum(err[after] ** 2 * dt[after])),
-            "overshoot_deg": math.degrees(float(max(0.0, np.max(-err[after])))),
-            "wall_solve_s": float(cl.stats.get("wall_solve_s", float("nan")))}
+    m = {"theta_ref_deg": math.degrees(theta_ref)}
+    m.update(response_metrics(res.t, res.output("theta"), sig["theta_ref"], res.output("dp"), sig["P_unsat"],
+                              res.output("slip_margin"), t0, ctrl.params.p_limit, band=BAND))
+    m["p_limit_mpa"] = ctrl.params.p_limit / 1e6
+    m["wall_solve_s"] = float(cl.stats.get("wall_solve_s", float("nan")))
+    return m
 
 
 def _extra(cl) -> dict:
@@ -184,7 +169,7 @@ def _step(model, a, options, t_end):
 
 
 _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": TUNED["ki_p"],
-           "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0}
+           "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0, "ref_tau": 0.0}
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
 if "disturbance" not in scenes.REGISTRY:
@@ -203,3 +188,34 @@ if "disturbance" not in scenes.REGISTRY:
         object="weight-contact", t_end=5.0, run=_step,
         defaults=dict(_COMMON, theta_start=math.radians(30.0), t_step=0.5),
         outputs=("theta", "dp", "slip_margin")))
+
+
+def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None, t_end=None, **args):
+    """A :class:`hydrogrip.controllers.sweep.SweepProblem` for a closed-loop scene with its arguments
+    (the swept ``kp``, ``ki`` of ``args`` are ignored)."""
+    from hydrogrip.controllers.sweep import SweepProblem
+
+    sc = scenes.get(scene_name)
+    if sc.run is None or scene_name not in ("disturbance", "horizontal-disturbance", "step"):
+        raise InputError(f"scene '{scene_name}' cannot be swept (closed-loop scenes: disturbance, "
+                         "horizontal-disturbance, step)")
+    a, params = scenes.resolve_args(sc, args, params)
+    model = scenes.build_model(sc, fidelity, overrides, params)
+    ctrl = make_controller(model, a)
+    th = float(a["theta_ref"])
+    if scene_name == "step":
+        th0 = float(a["theta_start"])
+        _check_reference(model, ctrl, th0, "theta_start")
+        _check_reference(model, ctrl, th)
+        sched = {"theta_ref": [(0.0, th0), (float(a["t_step"]), th)]}
+        t0 = float(a["t_step"])
+    else:
+        th0 = th
+        _check_reference(model, ctrl, th)
+        force = "F_d" if scene_name == "disturbance" else "F_h"
+        t1 = float(a["push_start"])
+        sched = {"theta_ref": th, force: [(0.0, 0.0), (t1, float(a["push"])), (t1 + float(a["push_duration"]), 0.0)]}
+        t0 = t1
+    _check_rate(model, ctrl, th)
+    return SweepProblem(model.fidelity, model.params, sched, th0, t0, float(sc.t_end if t_end is None else t_end),
+                        ctrl.pressure, ctrl.params, ctrl.anti_windup, None, scene_name)

@@ -1,0 +1,247 @@
+"""Gain sweeps over (K_P, K_I): serial, local processes, or a Dask cluster — identical tables.
+
+A :class:`SweepProblem` is plain picklable data (fidelity, plant parameters, schedule, controller
+settings); each worker process rebuilds the plant once (cached per process), compiles the closed loop
+once, and runs its whole chunk of gain pairs in **one** CasADi ``map`` call of the fixed-step closed
+loop (:func:`.loop.run_batch`), so a task is many simulations long — far above the scheduling overhead
+of a process pool or of Dask. Every pair is computed by the same compiled code whatever the chunking,
+and the substep count is fixed by the problem, so serial, process and Dask runs give identical rows.
+
+Rows (one per pair, in grid order ``kp`` major): ``kp`` [Pa/rad], ``ki`` [Pa/(rad·s)], and the metrics
+of :func:`.metrics.response_metrics`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+
+from .control_law import AngleGains, Controller, ControllerParams, PressureGains
+from .loop import LoopOptions, auto_substeps, run_batch
+from .metrics import response_metrics
+
+#: table columns: (key, header with unit)
+COLUMNS = (("kp", "kp [Pa/rad]"), ("ki", "ki [Pa/(rad.s)]"), ("stable", "stable"),
+           ("ise_rad2_s", "ise [rad2.s]"), ("overshoot_deg", "overshoot [deg]"),
+           ("peak_dp_mpa", "peak_dp [MPa]"), ("recovery_time_s", "recovery_time [s]"),
+           ("max_angle_deviation_deg", "max_angle_deviation [deg]"),
+           ("final_angle_error_deg", "final_angle_error [deg]"),
+           ("min_friction_margin_n", "min_friction_margin [N]"), ("pressure_limit_hit", "pressure_limit_hit"))
+
+
+@dataclass(frozen=True)
+class SweepProblem:
+    """One closed-loop scenario to sweep (SI; picklable)."""
+
+    fidelity: Fidelity
+    params: PlantParams
+    schedule: dict                 # InputSchedule spec with theta_ref [rad] and F_d/F_h [N]
+    theta_start: float             # steady state the run starts from [rad]
+    t0: float                      # metrics from here [s] (disturbance start / step time)
+    t_end: float                   # horizon [s]
+    pressure: PressureGains = field(default_factory=PressureGains)
+    limits: ControllerParams = field(default_factory=ControllerParams)
+    anti_windup: str = "conditional"
+    substeps: int | None = None
+    label: str = ""
+
+
+def parse_range(text: str, name: str) -> np.ndarray:
+    """``A:B:N`` → N values from A to B (log-spaced when both are > 0 and B/A ≥ 10, else linear);
+    a single number is a one-point range. Negative gains are an error."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            vals = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1:
+                raise ValueError
+            if a > 0 and b > 0 and b / a >= 10:
+                vals = np.logspace(math.log10(a), math.log10(b), n)
+            else:
+                vals = np.linspace(a, b, n)
+        else:
+            raise ValueError
+    except ValueError:
+        raise InputError(f"--{name} '{text}' must be A:B:N (from, to, count) or one number") from None
+    if np.any(vals < 0) or not np.all(np.isfinite(vals)):
+        raise InputError(f"--{name} '{text}': gains must be finite and >= 0")
+    return vals
+
+
+# ---------------------------------------------------------------------------------------------
+_MODELS: dict = {}
+
+
+def _setup(problem: SweepProblem):
+    key = (problem.fidelity, problem.params)
+    model = _MODELS.get(key)
+    if model is None:
+        model = PlantModel(problem.fidelity, problem.params)
+        _MODELS.clear()
+        _MODELS[key] = model
+    ctrl = Controller(model, AngleGains(), problem.pressure, problem.limits, anti_windup=problem.anti_windup)
+    x0, u0 = model.operating_point(problem.theta_start)
+    xc0 = ctrl.steady_state(x0, u0, problem.theta_start)
+    return model, ctrl, x0, u0, xc0
+
+
+def resolve_substeps(problem: SweepProblem) -> SweepProblem:
+    """Fix the RK4 substep count in the problem (so that every worker integrates alike)."""
+    if problem.substeps is not None:
+        return problem
+    model, ctrl, x0, u0, xc0 = _setup(problem)
+    import dataclasses
+
+    return dataclasses.replace(problem, substeps=auto_substeps(model, x0, u0, ctrl.dt))
+
+
+def run_chunk(problem: SweepProblem, gains: list) -> list[dict]:
+    """Simulate one chunk of ``[(kp, ki), ...]`` (one CasADi map call); returns its rows."""
+    model, ctrl, x0, u0, xc0 = _setup(problem)
+    runs = run_batch(model, ctrl, x0, xc0, problem.schedule, problem.t_end, gains,
+                     LoopOptions(engine="fixed", substeps=problem.substeps))
+    rows = []
+    for (kp, ki), r in zip(gains, runs):
+        m = response_metrics(r["t"], r["theta"], r["theta_ref"], r["dp"], r["P_unsat"], r["slip_margin"],
+                             problem.t0, ctrl.params.p_limit)
+        if not r["finite"] or r.get("reservoir_min", 1.0) <= 0:
+            m["stable"] = False
+        rows.append({"kp": float(kp), "ki": float(ki), **m})
+    return rows
+
+
+def _chunks(pairs: list, n_chunks: int) -> list[list]:
+    n_chunks = max(1, min(n_chunks, len(pairs)))
+    size = math.ceil(len(pairs) / n_chunks)
+    return [pairs[i:i + size] for i in range(0, len(pairs), size)]
+
+
+class Progress:
+    """A one-line progress bar on stderr (``sweep 3/8 [=====     ] 37%``)."""
+
+    def __init__(self, total: int, label: str = "sweep", stream=None, enabled: bool = True):
+        self.total, self.label, self.done = total, label, 0
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+
+    def update(self, n: int = 1):
+        self.done += n
+        if not self.enabled:
+            return
+        w = 30
+        k = int(w * self.done / max(self.total, 1))
+        el = time.perf_counter() - self.t0
+        self.stream.write(f"\r{self.label} {self.done}/{self.total} [{'=' * k}{' ' * (w - k)}] "
+                          f"{100 * self.done / max(self.total, 1):3.0f}% {el:6.1f} s")
+        if self.done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = None, dask_address=None,
+          chunk_size: int | None = None, progress: bool = True, stream=None) -> tuple[list[dict], dict]:
+    """Run the grid ``kp_values × ki_values``.
+
+    Parameters
+    ----------
+    workers : int or None
+        Local worker processes (default: all cores); 1 runs serially in this process.
+    dask_address : str, Client or LocalCluster, optional
+        Run on a Dask cluster instead (``tcp://127.0.0.1:8786``, or a ``distributed`` object).
+    chunk_size : int, optional
+        Gain pairs per task (default: the grid split into about 2 tasks per worker, ≥ 2 pairs each).
+
+    Returns
+    -------
+    rows, info
+        Rows in grid order; ``info`` has ``backend``, ``workers``, ``tasks``, ``wall_s``.
+    """
+    kp_values, ki_values = np.asarray(kp_values, dtype=float), np.asarray(ki_values, dtype=float)
+    if np.any(kp_values < 0) or np.any(ki_values < 0):
+        raise InputError("gains kp [Pa/rad] and ki [Pa/(rad.s)] must be >= 0")
+    pairs = [(float(kp), float(ki)) for kp in kp_values for ki in ki_values]
+    if not pairs:
+        raise InputError("empty gain grid")
+    problem = resolve_substeps(problem)
+    t0 = time.perf_counter()
+    if dask_address is not None:
+        backend = "dask"
+        from dask.distributed import Client
+
+        own = isinstance(dask_address, str)
+        client = Client(dask_address) if own else (dask_address if isinstance(dask_address, Client)
+                                                   else Client(dask_address))
+        try:
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+            chunks = _chunks(pairs, 2 * n_workers) if chunk_size is None else \
+                [pairs[i:i + chunk_size] for i in range(0, len(pairs), chunk_size)]
+            bar = Progress(len(chunks), "sweep (dask)", stream, progress)
+            from dask.distributed import as_completed
+
+            futs = client.map(run_chunk, [problem] * len(chunks), chunks, pure=False)
+            index = {f.key: i for i, f in enumerate(futs)}
+            results = [None] * len(chunks)
+            for fut in as_completed(futs):
+                results[index[fut.key]] = fut.result()
+                bar.update()
+        finally:
+            if own or not isinstance(dask_address, Client):
+                client.close()
+        workers_used = n_workers
+    else:
+        workers_used = workers or os.cpu_count() or 1
+        chunks = _chunks(pairs, 2 * workers_used) if chunk_size is None else \
+            [pairs[i:i + chunk_size] for i in range(0, len(pairs), chunk_size)]
+        bar = Progress(len(chunks), "sweep", stream, progress)
+        results = [None] * len(chunks)
+        if workers_used <= 1 or len(chunks) == 1:
+            backend = "serial"
+            workers_used = 1
+            for i, ch in enumerate(chunks):
+                results[i] = run_chunk(problem, ch)
+                bar.update()
+        else:
+            backend = "processes"
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            # fork: the workers inherit the plant built (and its closed loop compiled) by resolve_substeps,
+            # and nothing re-imports __main__; spawn where fork does not exist
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            with ProcessPoolExecutor(max_workers=min(workers_used, len(chunks)), mp_context=ctx) as ex:
+                futs = {ex.submit(run_chunk, problem, ch): i for i, ch in enumerate(chunks)}
+                for fut in as_completed(futs):
+                    results[futs[fut]] = fut.result()
+                    bar.update()
+    rows = [r for chunk in results for r in chunk]
+    info = {"backend": backend, "workers": workers_used, "tasks": len(chunks), "pairs": len(pairs),
+            "substeps": problem.substeps, "wall_s": time.perf_counter() - t0}
+    return rows, info
+
+
+def table_csv(rows: list[dict]) -> str:
+    """The sweep table as CSV text (headers with units; numbers to 10 significant digits)."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow([h for _, h in COLUMNS])
+    for r in rows:
+        out = []
+        for k, _ in COLUMNS:
+            v = r[k]
+            out.append(str(bool(v)).lower() if isinstance(v, (bool, np.bool_)) else f"{float(v):.10g}")
+        w.writerow(out)
+    return buf.getvalue()
