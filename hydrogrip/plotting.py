@@ -18,6 +18,9 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.simulate import write_atomic
 
+#: colours of extra series (distinct from the model's own lines, C0–C6)
+_EXTRA_COLORS = ("0.35", "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "darkmagenta", "black")
+
 #: panel of each SI unit for extra series
 _PANEL_OF_UNIT = {"rad": "theta", "Pa": "pressure", "rad/s": "speed", "A": "current", "N": "force"}
 
@@ -153,7 +156,7 @@ def plot_timeseries(result, path, extra=None, title=None, dpi: int = 120):
         if panel is None or panels[panel][0] is None:
             continue
         ax, conv = panels[panel]
-        ax.plot(te, conv(ye), lw=1.2, ls="--", color=f"C{(k + 7) % 10}", label=name)
+        ax.plot(te, conv(ye), lw=1.2, ls="--", color=_EXTRA_COLORS[k % len(_EXTRA_COLORS)], label=name)
 
     for ax, span in ((ax_th, 1.0), (ax_p, 0.01), (ax_w, 1.0), (ax_i, 0.01), (ax_f, 0.1)):
         if ax is not None:
