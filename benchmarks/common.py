@@ -55,6 +55,7 @@ class Case:
     dt_out: float
     params: PlantParams
     note: str = ""
+    scene_args: dict = field(default_factory=dict)
 
     @property
     def grid(self) -> np.ndarray:
@@ -80,38 +81,46 @@ def stand_in_disturbance(model: PlantModel, theta_hold=math.radians(50.0), push=
                               "F_d": [(0.0, 0.0), (start, push), (start + duration, 0.0)]})
 
 
-def replay_schedule(model: PlantModel, t: np.ndarray, u: np.ndarray) -> InputSchedule:
-    """A piecewise-constant schedule reproducing an input record (rows of ``u`` at times ``t``, ZOH)."""
+def replay_schedule(model: PlantModel, t: np.ndarray, u: np.ndarray, rel=1e-12) -> InputSchedule:
+    """A piecewise-constant schedule reproducing a closed-loop input record: row ``u[k]`` is held over
+    ``[t[k], t[k+1])`` (the controllers' ZOH convention). Changes smaller than ``rel`` × the input's range
+    (rounding noise of the controller, ~1e-15 A) are merged so that only real changes restart the solvers."""
     spec = {}
     for j, nm in enumerate(model.input_names):
-        pairs = [(float(t[0]), float(u[0, j]))]
-        for k in range(1, len(t)):
-            if u[k, j] != pairs[-1][1]:
-                pairs.append((float(t[k - 1]), float(u[k, j])))  # value held over (t[k-1], t[k]]
+        col = u[:, j]
+        tolj = rel * max(float(np.ptp(col)), float(np.max(np.abs(col))), 1e-300)
+        pairs = [(float(t[0]), float(col[0]))]
+        for k in range(1, len(t) - 1):
+            if abs(col[k] - pairs[-1][1]) > tolj:
+                pairs.append((float(t[k]), float(col[k])))
         spec[nm] = pairs
     return InputSchedule(spec)
 
 
 def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=None, dt_out=None,
-              overrides=None, **scene_args) -> Case:
+              overrides=None, open_loop=False, **scene_args) -> Case:
     """A benchmark case for a scene at a rung. ``disturbance`` uses the closed-loop scene (replayed) when
-    it is registered, else the open-loop stand-in (the case's ``note`` says which)."""
+    it is registered and ``open_loop`` is False, else the open-loop stand-in (the case's ``note`` says which;
+    the extremes matrix uses the stand-in: it tests the plant's solvers, not the controller)."""
     params = params or PlantParams()
     if scene == "disturbance":
-        if "disturbance" in scenes.names():
+        if "disturbance" in scenes.names() and not open_loop:
+            from hydrogrip.controllers.loop import LoopOptions
             sc = scenes.get("disturbance")
             model = scenes.build_model(sc, rung, overrides, params)
-            opts = SimOptions(rtol=1e-10, atol=1e-12)
+            # the input record of a tight closed-loop run (CVODES stepper at rtol 1e-10)
+            opts = LoopOptions(engine="stepper", sim=SimOptions(rtol=1e-10, atol=1e-12))
             res = scenes.run(sc, model=model, options=opts, t_end=t_end, **scene_args).result
             sched = replay_schedule(model, res.t, res.u)
             horizon = float(res.t[-1])
             return Case("disturbance", scene, rung, model, res.x[0].copy(), sched, horizon,
-                        dt_out or 1e-2, params, note="closed-loop scene, input record replayed open loop")
+                        dt_out or 1e-2, params, note="closed-loop scene; plant replayed open loop on its input record",
+                        scene_args=dict(scene_args))
         sc = scenes.get("payload-hold")
         model = scenes.build_model(sc, rung, overrides, params)
         x0, sched = stand_in_disturbance(model, **scene_args)
         return Case("disturbance", scene, rung, model, x0, sched, t_end or 3.0, dt_out or 1e-2, params,
-                    note="OPEN-LOOP STAND-IN: payload-hold + 20 N F_d pulse (closed-loop scene not registered)")
+                    note="open-loop stand-in: payload-hold + 20 N F_d pulse at 0.5-1.5 s")
     sc = scenes.get(scene)
     model = scenes.build_model(sc, rung, overrides, params)
     a = dict(sc.defaults, **scene_args)
@@ -165,6 +174,31 @@ def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3
     st = res.stats
     return Run(f"hydrogrip/{solver}", tol, compiled, case.grid, th, dp, _median(setups), _median(solves),
                st["rhs"], st["jac"], st["steps"])
+
+
+def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
+    """The closed-loop ``disturbance`` scene run natively by hydrogrip (controller in the loop):
+    ``engine="fixed"`` (RK4 mapaccum, ``tol`` = substeps per sample) or ``"stepper"`` (CVODES, rtol = tol).
+    Judged against the replayed reference like every other run (the record came from a tight stepper run)."""
+    from hydrogrip.controllers.loop import LoopOptions
+
+    if engine == "fixed":
+        opts = LoopOptions(engine="fixed", substeps=int(tol))
+    else:
+        opts = LoopOptions(engine="stepper", sim=SimOptions(rtol=tol, atol=tol * 1e-2))
+    setups, solves = [], []
+    try:
+        for _ in range(repeats):
+            res = scenes.run("disturbance", model=case.model, options=opts, t_end=case.t_end, **case.scene_args).result
+            setups.append(res.stats["wall_setup_s"])
+            solves.append(res.stats["wall_solve_s"])
+    except HydrogripError as e:
+        return Run(f"hydrogrip/closed-loop-{engine}", tol, engine == "fixed", None, None, None,
+                   error=f"{type(e).__name__}: {e}")
+    th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
+    st = res.stats
+    return Run(f"hydrogrip/closed-loop-{engine}", tol, bool(st.get("compiled", False)), case.grid, th, dp,
+               _median(setups), _median(solves), int(st.get("rhs", 0)), int(st.get("jac", 0)), int(st.get("steps", 0)))
 
 
 def _on_grid(case, t, *ys):
@@ -286,15 +320,18 @@ def errors(run: Run, ref: Run) -> dict:
     return e
 
 
-def reference(case: Case, tol=1e-12, check=1e-8) -> tuple[Run, dict]:
-    """Reference = hydrogrip cvodes at ``tol``, checked against a *different* method and code: scipy Radau at
-    ``tol`` on the numpy RHS. Raises AssertionError if they disagree by more than ``check`` (relative err)."""
+def reference(case: Case, tol=1e-12, check=1e-8, against="radau") -> tuple[Run, dict]:
+    """Reference = hydrogrip cvodes at ``tol``, checked against a *different* method: scipy Radau at ``tol``
+    on the numpy RHS (different method and code; ``against="radau"``) or hydrogrip idas (``"idas"``, a
+    different integrator on the same model, much cheaper). Raises AssertionError if they disagree by more
+    than ``check`` (relative err)."""
     ref = run_hydrogrip(case, "cvodes", tol, repeats=1)
     if not ref.ok:
         raise AssertionError(f"reference run failed for {case.name}/{case.rung}: {ref.error}")
-    other = run_scipy(case, "Radau", tol, repeats=1)
+    other = run_scipy(case, "Radau", tol, repeats=1) if against == "radau" else \
+        run_hydrogrip(case, "idas", tol, repeats=1)
     if not other.ok:
         raise AssertionError(f"Radau reference check failed for {case.name}/{case.rung}: {other.error}")
-    agree = errors(other, ref)
+    agree = dict(errors(other, ref), against=other.method)
     assert agree["err"] <= check, f"references disagree for {case.name}/{case.rung}: {agree}"
     return ref, agree

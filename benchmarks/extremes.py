@@ -1,13 +1,14 @@
 """Extremes matrix: every case × solver is PASSED, FAILED (clear error) or SILENT (wrong result, no error).
 
-Declared cases (CASES below): bulk modulus 1e7…2e9 Pa (constant-bulk) and entrained air 0…2 % (air rung),
+Declared cases (CASES below; "disturbance" cases here are the OPEN-LOOP push stand-in — payload-hold + F_d pulse —
+because the matrix tests the plant's solvers): bulk modulus 1e7…2e9 Pa (constant-bulk) and entrained air 0…2 % (air rung),
 dead volume oil.V_line 0.1…100 cm³, payload up to and past slip, θ near 0 and near the reservoir's limit,
 current limit saturating, low/high reservoir fill (the membrane p_m(V); see the note on its "peak"),
 horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, FMU when present), and the
 fixed-step honouring check (a fixed-step run must not depend on dt_out).
 
 Judging: a reference per case (hydrogrip cvodes at rtol 1e-10, checked against scipy Radau on the numpy RHS
-where it runs, else Radau alone); each solver's run is PASSED if its err (max of the relative max-abs errors
+a different integrator; the Radau-on-numpy cross-check is done in work_precision.py); each solver's run is PASSED if its err (max of the relative max-abs errors
 of θ and Δp, see common.errors) is within the solver's bound, FAILED if it raised a clear HydrogripError
 (SolverError / InputError) — or, for scipy, returned a failure status — and SILENT otherwise (a result
 outside its bound, or non-finite, without an error). If the reference itself fails with a clear error (e.g.
@@ -66,7 +67,7 @@ CASES = [
     X("air alpha0=2%", "free-bending", "full", {"oil.alpha0": 0.02}, {}, 2.0),
     X("dead volume 0.1 cm3", "free-bending", "standard", {"oil.V_line": 0.1e-6, "oil.V_port": 0.0}, {}, 3.0),
     X("dead volume 100 cm3", "free-bending", "standard", {"oil.V_line": 100e-6}, {}, 3.0),
-    X("payload 10 kg + push", "disturbance", "standard", {"object.m": 10.0}, {}, 3.0),
+    X("payload 10 kg + push (open loop)", "disturbance", "standard", {"object.m": 10.0}, {}, 3.0),
     X("payload 25 kg (near slip)", "disturbance", "standard", {"object.m": 25.0}, {}, 3.0),
     X("payload 60 kg (past slip)", "disturbance", "standard", {"object.m": 60.0}, {}, 3.0),
     X("theta near 0 (0.05 A)", "free-bending", "standard", {}, {"current": 0.05}, 3.0, tiny=True),
@@ -80,7 +81,7 @@ CASES = [
       quick=False),
     X("horizon 600 s standard", "free-bending", "standard", {}, {}, 600.0, 0.5, skip=("hydrogrip/rk", "hydrogrip/collocation"),
       quick=False),
-    X("horizon 120 s disturbance standard", "disturbance", "standard", {}, {}, 120.0, 0.1,
+    X("horizon 120 s push (open loop) standard", "disturbance", "standard", {}, {}, 120.0, 0.1,
       skip=("hydrogrip/rk", "hydrogrip/collocation")),
 ]
 
@@ -103,11 +104,10 @@ def _classify(run, ref, ref_err, bound):
 def _ref(case):
     ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1)
     if ref.ok:
-        if case.t_end <= 10.0:
-            chk = run_scipy(case, "Radau", 1e-10, repeats=1)
-            if chk.ok:
-                e = errors(chk, ref)["err"]
-                assert e < 1e-6, f"{case.name}: references disagree (err {e:.3g})"
+        chk = run_hydrogrip(case, "idas", 1e-10, repeats=1)
+        if chk.ok:
+            e = errors(chk, ref)["err"]
+            assert e < 1e-6, f"{case.name}: cvodes and idas references disagree (err {e:.3g})"
         return ref, ""
     return ref, ref.error
 
@@ -119,7 +119,8 @@ def run_cases(mode="quick"):
             continue
         params = PlantParams().with_overrides(xc.overrides) if xc.overrides else PlantParams()
         try:
-            case = make_case(xc.scene, xc.rung, params=params, t_end=xc.t_end, dt_out=xc.dt_out, **xc.args)
+            case = make_case(xc.scene, xc.rung, params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True,
+                             **xc.args)
         except HydrogripError as e:
             rows.append(dict(case=xc.name, solver="(setup)", status="FAILED", err="", detail=f"{type(e).__name__}: {e}"))
             continue
@@ -193,7 +194,7 @@ def cosim_steps(mode):
     after the last communication interval must match the continuous reference. Steps < 1 ms run a window
     of at most 20 000 steps from t = 0.49 s (across the push at 0.5 s); the others the whole 3 s."""
     rows = []
-    case = make_case("disturbance", "standard", t_end=3.0)
+    case = make_case("disturbance", "standard", t_end=3.0, open_loop=True)
     ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1)
     steps = [1e-2] if mode == "tiny" else COSIM_STEPS
     for dt in steps:

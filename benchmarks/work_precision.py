@@ -26,15 +26,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, errors, log, make_case, reference, run_control, run_hydrogrip, run_scipy  # noqa: E402
+from common import (RESULTS, errors, log, make_case, reference, run_closed_loop, run_control,  # noqa: E402
+                    run_hydrogrip, run_scipy)
 
 CONFIGS = {
     "tiny": dict(scenes=["free-bending"], rungs=["minimal"], tols=[1e-4, 1e-7], steps=[1e-3], compiled_tols=[],
                  scipy=["BDF"], control_tols=[1e-5], repeats=1, t_end={"free-bending": 1.0}, ref_tol=1e-11,
                  compiled_steps=[], collocation=False),
     "quick": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
-                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10], steps=[1e-3, 3e-4, 1e-4], compiled_tols=[1e-6, 1e-8],
+                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10], steps=[1e-3, 3e-4], compiled_tols=[1e-6, 1e-8],
                   scipy=["BDF", "Radau", "LSODA"], control_tols=[1e-4, 1e-6, 1e-8], repeats=3,
+                  scipy_tols=[1e-4, 1e-6, 1e-8],
                   t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
                   compiled_steps=[], collocation=True),
     "full": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
@@ -72,8 +74,9 @@ def run(mode="quick"):
         for rung in cfg["rungs"]:
             case = make_case(scene, rung, t_end=cfg["t_end"].get(scene))
             log(f"[work-precision] {scene}/{rung}: {case.model.n_states} states, t_end {case.t_end:g} s {case.note}")
-            ref, agree = reference(case, tol=cfg["ref_tol"])
-            refs.append(dict(scene=scene, rung=rung, radau_vs_cvodes_err=agree["err"],
+            against = "radau" if (rung != "full" or mode == "full") else "idas"
+            ref, agree = reference(case, tol=cfg["ref_tol"], against=against)
+            refs.append(dict(scene=scene, rung=rung, check_method=agree["against"], check_vs_cvodes_err=agree["err"],
                              theta_max=agree["theta_max"], dp_max=agree["dp_max"], note=case.note))
             runs = []
             for solver in ("cvodes", "idas"):
@@ -91,12 +94,17 @@ def run(mode="quick"):
                     if solver == "rk":
                         runs.append(run_hydrogrip(_fixed_case(case, h), solver, h, compiled=True, repeats=1))
             for meth in cfg["scipy"]:
-                for tol in cfg["tols"]:
+                for tol in cfg.get("scipy_tols", cfg["tols"]):
                     if meth != "BDF" and tol < 1e-9:
                         continue
                     runs.append(run_scipy(case, meth, tol, repeats=cfg["repeats"]))
             for tol in cfg["control_tols"]:
                 runs.append(run_control(case, tol))
+            if case.scene_args is not None and "closed-loop" in case.note:
+                for sub in cfg.get("substeps", [1, 2, 4, 8]):
+                    runs.append(run_closed_loop(case, "fixed", sub, repeats=cfg["repeats"]))
+                for tol in cfg.get("stepper_tols", [1e-6, 1e-8]):
+                    runs.append(run_closed_loop(case, "stepper", tol, repeats=1))
             for r in runs:
                 e = errors(r, ref)
                 rows.append(_row(case, r, e, case.note))
