@@ -1,0 +1,383 @@
+"""``hydrogrip tune``, ``hydrogrip sweep``, ``hydrogrip demo``: the controllers at the command line.
+
+``tune``  robust PI gains of the pressure loop and the paper's angle loop from the exact linearisation
+          (phase margin ≥ 60°, gain margin ≥ 10 dB, fastest crossover) at (θ, m), with the worst case
+          over θ 30–80°, m 0–20 kg and the parameter spread; ``--plot DIR`` writes Bode, Nyquist and
+          step-response figures.
+``sweep`` a (K_P, K_I) grid of a closed-loop scene on local processes or a Dask cluster: a CSV table
+          (ISE, overshoot, peak pressure, recovery time, stable) and a heat map.
+``demo``  tune, then the ``disturbance`` scene with the tuned gains: plot (θ, θ_ref, Δp, P_ref, F_d),
+          CSV and metrics.
+
+Display units at the edge (deg, MPa, Hz); gains in SI (K_P [Pa/rad], K_I [Pa/(rad·s)], pressure loop
+[A/Pa], [A/(Pa·s)]). Invalid input prints one line on stderr and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+
+from hydrogrip.dynamics.errors import InputError
+
+
+def register(subparsers) -> None:
+    """Add the ``tune``, ``sweep`` and ``demo`` sub-commands."""
+    t = subparsers.add_parser("tune", help="robust PI gains from the exact linearisation (margins, crossover)",
+                              description="Tune the pressure loop and the 2-DOF angle loop at (θ, m); report the "
+                                          "worst-case margins over the robustness set.")
+    t.add_argument("--angle-deg", type=float, default=60.0, help="design bend angle [deg] (default 60)")
+    t.add_argument("--mass-kg", type=float, default=2.0, help="design payload [kg] (default 2)")
+    t.add_argument("--rate-hz", type=float, default=1000.0, help="controller sample rate [Hz] (default 1000)")
+    t.add_argument("--pm-deg", type=float, default=60.0, help="phase-margin spec [deg] (default 60)")
+    t.add_argument("--gm-db", type=float, default=10.0, help="gain-margin spec [dB] (default 10)")
+    t.add_argument("--robust", choices=("default", "small", "none"), default="default",
+                   help="robustness set: default (θ 30–80°, m 0–20 kg, parameter spread), small (corners), "
+                        "none (the design point only)")
+    t.add_argument("--schedule", choices=("auto", "never", "always"), default="auto",
+                   help="gain schedule over θ when one pair cannot meet the specs everywhere (default auto)")
+    _common_plant(t)
+    t.add_argument("--plot", default=None, metavar="DIR", help="write bode.png, nyquist.png, step.png into DIR")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(func=_tune)
+
+    s = subparsers.add_parser("sweep", help="closed-loop (K_P, K_I) grid on processes or Dask: CSV + heat map",
+                              description="Sweep the angle-loop gains of a closed-loop scene.")
+    s.add_argument("--kp", required=True, metavar="A:B:N", help="K_P grid [Pa/rad] (log-spaced when B/A ≥ 10)")
+    s.add_argument("--ki", required=True, metavar="C:D:M", help="K_I grid [Pa/(rad.s)]")
+    s.add_argument("--scene", default="disturbance", help="closed-loop scene (default disturbance)")
+    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    s.add_argument("--dask", default=None, metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS")
+    s.add_argument("--chunk", type=int, default=None, help="gain pairs per task (default: ~2 tasks per worker)")
+    s.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default: the scene's)")
+    s.add_argument("--push-n", type=float, default=None, help="disturbance magnitude [N]")
+    s.add_argument("--theta-ref-deg", type=float, default=None, help="reference angle [deg]")
+    _common_plant(s)
+    s.add_argument("--out", required=True, metavar="DIR", help="output folder (sweep.csv, sweep.png, sweep.json)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_sweep)
+
+    d = subparsers.add_parser("demo", help="tune, then the disturbance scene with the tuned gains (plot, CSV)",
+                              description="Tune the gains and run the vertical-disturbance scene with them.")
+    d.add_argument("--out", default="hydrogrip-demo", metavar="DIR", help="output folder (default hydrogrip-demo)")
+    d.add_argument("--robust", choices=("default", "small", "none"), default="default",
+                   help="robustness set of the tuning (default: default)")
+    d.add_argument("--no-tune", action="store_true", help="use the recorded tuned gains instead of tuning")
+    d.add_argument("--push-n", type=float, default=None, help="push magnitude [N] (default 20)")
+    d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.set_defaults(func=_demo)
+
+
+def _common_plant(p):
+    from hydrogrip.dynamics.plant import PRESETS
+
+    p.add_argument("--fidelity", default="standard", choices=list(PRESETS), help="fidelity rung (default standard)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                   help="override one plant parameter (pump.K_leak=2e-13); repeatable")
+
+
+def _params(args):
+    from hydrogrip.dynamics.plant import PlantParams
+
+    P = PlantParams()
+    sets = {}
+    for item in args.sets:
+        if "=" not in item:
+            raise InputError(f"--set '{item}' must be GROUP.NAME=VALUE")
+        k, v = (x.strip() for x in item.split("=", 1))
+        sets[k] = v
+    return P.with_overrides(sets) if sets else P
+
+
+def _robust(name, angle_deg, mass):
+    from hydrogrip.controllers.tuning import RobustSet
+
+    return {"default": RobustSet(), "small": RobustSet.small(),
+            "none": RobustSet.nominal_only(angle_deg, mass)}[name]
+
+
+def _finite(name, v, lo, hi, unit):
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise InputError(f"{name} = {v:g} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------
+def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto", fidelity="standard",
+             params=None, pm=60.0, gm=10.0):
+    """Tune at (θ [deg], m [kg]); returns (model, TuneResult)."""
+    from hydrogrip.controllers.tuning import Specs, tune
+    from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+
+    _finite("--angle-deg", angle_deg, 1.0, 179.0, "deg")
+    _finite("--mass-kg", mass, 0.0, 1000.0, "kg")
+    _finite("--rate-hz", rate_hz, 1.0, 1e6, "Hz")
+    model = PlantModel(Fidelity.named(fidelity, object="weight-contact"), params or PlantParams())
+    res = tune(model, theta=math.radians(angle_deg), mass=mass, robust=_robust(robust, angle_deg, mass),
+               specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule)
+    return model, res
+
+
+def _tune(args) -> int:
+    model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
+                          _params(args), args.pm_deg, args.gm_db)
+    out = res.summary()
+    out.update(angle_deg=args.angle_deg, mass_kg=args.mass_kg, fidelity=args.fidelity, robust=args.robust)
+    if args.plot:
+        out["plots"] = tune_plots(model, res, math.radians(args.angle_deg), args.mass_kg, args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1, default=_json_default))
+    else:
+        print(_tune_text(out))
+    if not out["feasible"]:
+        print("hydrogrip tune: warning: no design meets the specs everywhere; showing the best compromise",
+              file=sys.stderr)
+    return 0
+
+
+def _json_default(v):
+    try:
+        return float(v)
+    except Exception:  # noqa: BLE001
+        return str(v)
+
+
+def _tune_text(o: dict) -> str:
+    lines = [f"design point      θ = {o['angle_deg']:g} deg, m = {o['mass_kg']:g} kg ({o['fidelity']} rung, "
+             f"{o['rate_hz']:g} Hz, robust set '{o['robust']}': {o['n_points']} plants, {o['n_skipped']} skipped)",
+             f"angle loop        kp = {o['kp']:.4g} Pa/rad, ki = {o['ki']:.4g} Pa/(rad.s)",
+             f"  worst case      phase margin {o['phase_margin_deg']:.1f} deg, gain margin {o['gain_margin_db']:.1f} dB "
+             f"(specs {o['spec_phase_margin_deg']:g} deg, {o['spec_gain_margin_db']:g} dB)",
+             f"  crossover       {o['crossover_hz']:.3g} Hz at the design point, "
+             f"{o['crossover_range_hz'][0]:.3g}–{o['crossover_range_hz'][1]:.3g} Hz over the set",
+             f"  worst point     {o['worst_point']}",
+             f"pressure loop     kp = {o['pressure_kp']:.4g} A/Pa, ki = {o['pressure_ki']:.4g} A/(Pa.s); "
+             f"worst PM {o['pressure_phase_margin_deg']:.1f} deg, GM {o['pressure_gain_margin_db']:.1f} dB, "
+             f"crossover {o['pressure_crossover_hz']:.3g} Hz",
+             f"closed loop       {'stable' if o['closed_loop_stable'] else 'UNSTABLE'} at every point "
+             f"(largest |pole| {o['max_closed_loop_pole_radius']:.6f}); specs met: {o['feasible']}",
+             f"wall time         {o['wall_s']:.1f} s"]
+    if "schedule" in o:
+        sch = o["schedule"]
+        lines.append("gain schedule     " + ", ".join(f"{t:.0f}°: kp {k:.3g}, ki {i:.3g}"
+                                                      for t, k, i in zip(sch["theta_deg"], sch["kp"], sch["ki"])))
+    if "plots" in o:
+        lines.append("plots             " + ", ".join(o["plots"]))
+    return "\n".join(lines)
+
+
+def tune_plots(model, res, theta, mass, folder) -> list[str]:
+    """Bode (angle and pressure loops, every plant of the set), Nyquist and step responses (design point)."""
+    import control
+    import numpy as np
+
+    from hydrogrip.controllers.linearize import loops
+    from hydrogrip.controllers.tuning import freq_response
+    from hydrogrip.plotting import _mpl
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    plt = _mpl()
+    os.makedirs(folder, exist_ok=True)
+    ctrl = res.controller(model)
+    p = model.param_vector({"object.m": mass})
+    lp = loops(model, ctrl, theta, p=p)
+    f = np.logspace(-3, math.log10(0.999 * ctrl.params.rate_hz / 2), 600)
+    paths = []
+
+    def save(fig, name):
+        path = os.path.join(folder, name)
+        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110), mode="wb")
+        plt.close(fig)
+        paths.append(path)
+
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for col, (L, name) in enumerate(((lp.angle_loop, "angle loop L_θ = C_θ G_θ"),
+                                     (lp.pressure_loop, "pressure loop L_p = C_p G_{i→Δp}"))):
+        H = freq_response(L, f)
+        ax[0, col].semilogx(f, 20 * np.log10(np.abs(H)), "C0")
+        ax[0, col].axhline(0, color="0.5", lw=0.8)
+        ax[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(H))), "C0")
+        ax[1, col].axhline(-180, color="0.5", lw=0.8)
+        ax[0, col].set_title(name)
+        ax[0, col].set_ylabel("|L| [dB]")
+        ax[1, col].set_ylabel("∠L [deg]")
+        ax[1, col].set_xlabel("frequency [Hz]")
+        for a in ax[:, col]:
+            a.grid(True, which="both", alpha=0.3)
+    s = res.summary()
+    fig.suptitle(f"θ = {math.degrees(theta):.0f}°, m = {mass:g} kg: kp = {s['kp']:.3g} Pa/rad, ki = {s['ki']:.3g} "
+                 f"Pa/(rad·s); worst PM {s['phase_margin_deg']:.1f}°, GM {s['gain_margin_db']:.1f} dB")
+    save(fig, "bode.png")
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    H = freq_response(lp.angle_loop, f)
+    ax.plot(H.real, H.imag, "C0", label="L_θ(e^{jωT})")
+    ax.plot(H.real, -H.imag, "C0", ls=":", lw=0.8)
+    ax.plot([-1], [0], "r+", ms=12)
+    circ = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
+    ax.plot(circ.real, circ.imag, color="0.7", lw=0.8)
+    ax.set_xlim(-3, 2)
+    ax.set_ylim(-3, 2)
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
+    ax.set_title("Nyquist, angle loop (design point)")
+    ax.legend()
+    save(fig, "nyquist.png")
+
+    T = np.arange(0, 5.0, ctrl.dt)
+    sysc = lp.closed
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for inp, lab in (("theta_ref", "θ_ref step (1 rad, linear)"), ("d_P", "P_ref disturbance (1 Pa)")):
+        r = control.step_response(sysc, T, input=sysc.input_labels.index(inp))
+        y = np.asarray(r.outputs)
+        th = y[sysc.output_labels.index("theta")].ravel()
+        dp = y[sysc.output_labels.index("dp")].ravel()
+        ax[0].plot(T, th, label=lab)
+        ax[1].plot(T, dp, label=lab)
+    ax[0].set_ylabel("θ [rad per unit]")
+    ax[1].set_ylabel("Δp [Pa per unit]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend()
+    ax[0].set_title("linear closed loop at the design point (discrete, ZOH)")
+    save(fig, "step.png")
+    return paths
+
+
+# ---------------------------------------------------------------------------------------------
+def _sweep(args) -> int:
+    import numpy as np
+
+    from hydrogrip.closed_loop import sweep_problem
+    from hydrogrip.controllers.sweep import parse_range, sweep, table_csv
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    kp = parse_range(args.kp, "kp")
+    ki = parse_range(args.ki, "ki")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers} must be >= 1")
+    extra = {}
+    if args.push_n is not None:
+        extra["push"] = args.push_n
+    if args.theta_ref_deg is not None:
+        extra["theta_ref"] = math.radians(args.theta_ref_deg)
+    problem = sweep_problem(args.scene, fidelity=args.fidelity, params=_params(args), t_end=args.t_end, **extra)
+    rows, info = sweep(problem, kp, ki, workers=args.workers, dask_address=args.dask, chunk_size=args.chunk,
+                       progress=not args.quiet)
+    os.makedirs(args.out, exist_ok=True)
+    text = table_csv(rows)
+    csv_path = os.path.join(args.out, "sweep.csv")
+    write_atomic(csv_path, lambda f: f.write(text))
+    png = os.path.join(args.out, "sweep.png")
+    sweep_heatmap(rows, kp, ki, png, title=f"{args.scene}: ISE of θ after the disturbance")
+    n_stable = sum(1 for r in rows if r["stable"])
+    best = min((r for r in rows if r["stable"]), key=lambda r: r["ise_rad2_s"], default=None)
+    summary = dict(info, scene=args.scene, csv=csv_path, png=png, n_stable=n_stable,
+                   best=None if best is None else {k: best[k] for k in ("kp", "ki", "ise_rad2_s", "recovery_time_s")})
+    write_atomic(os.path.join(args.out, "sweep.json"), lambda f: json.dump(summary, f, indent=1, default=_json_default))
+    print(f"{len(rows)} runs ({n_stable} stable) on {info['backend']} ({info['workers']} workers, {info['tasks']} tasks) "
+          f"in {info['wall_s']:.1f} s -> {csv_path}, {png}")
+    if best is not None:
+        print(f"lowest ISE: kp = {best['kp']:.4g} Pa/rad, ki = {best['ki']:.4g} Pa/(rad.s), "
+              f"ISE = {best['ise_rad2_s']:.3g} rad2.s, recovery {best['recovery_time_s']:.3g} s")
+    return 0
+
+
+def sweep_heatmap(rows, kp, ki, path, title=""):
+    """Heat map of log10(ISE) over (K_P, K_I); unstable cells crossed."""
+    import numpy as np
+
+    from hydrogrip.dynamics.simulate import write_atomic
+    from hydrogrip.plotting import _mpl
+
+    plt = _mpl()
+    Z = np.full((len(kp), len(ki)), np.nan)
+    bad = np.zeros_like(Z, dtype=bool)
+    for r in rows:
+        i = int(np.argmin(np.abs(kp - r["kp"])))
+        j = int(np.argmin(np.abs(ki - r["ki"])))
+        Z[i, j] = math.log10(r["ise_rad2_s"]) if (r["stable"] and r["ise_rad2_s"] > 0) else np.nan
+        bad[i, j] = not r["stable"]
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="log10 ISE [rad²·s]")
+    for i, j in zip(*np.nonzero(bad)):
+        ax.text(j, i, "×", ha="center", va="center", color="red", fontsize=14)
+    ax.set_xticks(range(len(ki)), [f"{v:.3g}" for v in ki], rotation=45)
+    ax.set_yticks(range(len(kp)), [f"{v:.3g}" for v in kp])
+    ax.set_xlabel("K_I [Pa/(rad·s)]")
+    ax.set_ylabel("K_P [Pa/rad]")
+    ax.set_title(title + ("  (× unstable)" if bad.any() else ""))
+    fig.tight_layout()
+    write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110), mode="wb")
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+def _demo(args) -> int:
+    from hydrogrip import scenes
+    from hydrogrip.closed_loop import TUNED
+    from hydrogrip.dynamics.simulate import write_atomic
+    from hydrogrip.plotting import plot_timeseries
+
+    t0 = time.perf_counter()
+    gains = dict(TUNED)
+    tuned = None
+    if not args.no_tune:
+        _, res = run_tune(60.0, 2.0, robust=args.robust)
+        tuned = res.summary()
+        if res.schedule is not None:
+            raise InputError("the tuner needed a gain schedule; the demo scene takes one pair (use --no-tune)")
+        gains = {"kp": res.angle.kp, "ki": res.angle.ki, "kp_p": res.pressure.kp, "ki_p": res.pressure.ki}
+    kw = dict(gains)
+    if args.push_n is not None:
+        kw["push"] = args.push_n
+    r = scenes.run("disturbance", **kw)
+    os.makedirs(args.out, exist_ok=True)
+    png = plot_timeseries(r, os.path.join(args.out, "disturbance.png"),
+                          title=f"disturbance: {r.metrics['push_n']:g} N push on the 2 kg ball at "
+                                f"{r.metrics['theta_ref_deg']:.0f}° (kp {gains['kp']:.3g}, ki {gains['ki']:.3g})")
+    csv_path = os.path.join(args.out, "disturbance.csv")
+    write_atomic(csv_path, lambda f: _write_csv(f, r))
+    out = {"gains": gains, "tuned": tuned, "metrics": r.metrics_display(), "plot": png, "csv": csv_path,
+           "wall_s": time.perf_counter() - t0}
+    if args.json:
+        print(json.dumps(out, indent=1, default=_json_default))
+    else:
+        m = r.metrics
+        print(f"gains             kp = {gains['kp']:.4g} Pa/rad, ki = {gains['ki']:.4g} Pa/(rad.s); pressure loop "
+              f"{gains['kp_p']:.3g} A/Pa, {gains['ki_p']:.3g} A/(Pa.s)" + ("" if tuned else " (recorded)"))
+        if tuned:
+            print(f"margins           PM {tuned['phase_margin_deg']:.1f} deg, GM {tuned['gain_margin_db']:.1f} dB "
+                  f"(worst case), crossover {tuned['crossover_hz']:.3g} Hz")
+        print(f"push              {m['push_n']:g} N from {scenes.get('disturbance').defaults['push_start']:g} s for "
+              f"{scenes.get('disturbance').defaults['push_duration']:g} s at θ_ref = {m['theta_ref_deg']:.1f} deg")
+        for k in ("max_angle_deviation_deg", "final_angle_error_deg", "recovery_time_s", "dp_before_push_mpa",
+                  "peak_dp_mpa", "pressure_limit_hit", "min_friction_margin_n", "ise_rad2_s"):
+            print(f"{k:<26}{m[k]:.4g}" if not isinstance(m[k], bool) else f"{k:<26}{m[k]}")
+        print(f"files             {png}, {csv_path}  ({out['wall_s']:.1f} s)")
+    return 0
+
+
+def _write_csv(f, r):
+    """Trajectory columns (display units) plus the controller's θ_ref, P_ref, i_cmd."""
+    import numpy as np
+
+    from hydrogrip.dynamics import units
+
+    cols = r.result.columns(display=True)
+    for name, (vals, unit) in r.extra.items():
+        du = units.display_unit(unit)
+        cols.append((f"ctrl.{name} [{du}]", units.from_si(np.asarray(vals), du)))
+    w = csv.writer(f)
+    w.writerow([h for h, _ in cols])
+    data = np.column_stack([c for _, c in cols])
+    for row in data:
+        w.writerow([f"{v:.10g}" for v in row])
