@@ -271,7 +271,9 @@ class _Integrators:
         self.counts["calls"] += 1
         self.counts["steps"] += int(st.get("nsteps", st.get("n_call_step", 0)))
         self.counts["rhs"] += int(st.get("nfevals", 0))
-        self.counts["jac"] += int(st.get("njevals", 0) or st.get("nsetups", 0))
+        # Jacobian evaluations: CasADi's CVODES/IDAS report them as calls of the Jacobian function
+        self.counts["jac"] += int(st.get("njevals", 0) or st.get("n_call_jacF", 0) or st.get("nlinsetups", 0)
+                                  or st.get("nsetups", 0))
         xs = np.asarray(r["xf"]).T * self.N
         if with_quad:
             return xs, np.asarray(r["qf"]).T
