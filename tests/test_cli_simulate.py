@@ -234,10 +234,11 @@ def test_argparse_errors_and_a_real_process(tmp_path):
     """The installed entry point: exit code 2, one stderr line, no traceback (argparse and ours)."""
     for argv in (["simulate", "nope"], ["simulate", "payload-hold", "--rtol", "abc"],
                  ["simulate", "payload-hold", "--fidelity", "huge"],
-                 # explicit RK4 on the stiff compressible rung diverges: CasADi's C++ prints a warning
-                 # per failed step on fd 2; the command holds those back and reports one line
-                 ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "1e-4", "--dt-out", "1e-3",
-                  "--t-end", "0.3"]):
+                 # explicit RK4 with h = 2 ms on the current loop (τ_i = 0.3 ms, hλ ≈ −6.7, outside RK4's
+                 # stability region) diverges; CasADi's C++ may print a warning per failed step on fd 2:
+                 # the command holds those back and reports one line
+                 ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "2e-3", "--dt-out", "2e-3",
+                  "--t-end", "1"]):
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)
         assert p.returncode == 2 and p.stdout == ""
         assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
