@@ -186,7 +186,8 @@ class Scene:
     setup : callable
         Open loop: ``setup(model, args) -> (x0, InputSchedule)``.
     run : callable or None
-        Closed loop: ``run(model, args, options, t_end) -> SceneResult``; replaces ``setup``.
+        Closed loop: ``run(model, args, options, t_end) -> SceneResult``; replaces ``setup``. If it
+        also takes a keyword ``progress``, it receives the ``progress(t_done, t_end)`` callback.
     defaults : dict
         Default scene arguments (SI), e.g. ``{"current": 1.0}``; the keys' units, ranges and flags
         are in :data:`ARGS`.
@@ -406,6 +407,8 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
         sc.validate(model, a)
     options = options or SimOptions()
     if sc.run is not None:
+        if progress is not None and _takes_progress(sc.run):
+            return sc.run(model, a, options, horizon, progress=progress)
         return sc.run(model, a, options, horizon)
     x0, sched = sc.setup(model, a)
     if progress is None or options.compiled:
@@ -420,6 +423,17 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     if sc.metrics is not None:
         metrics.update(sc.metrics(model, a, res))
     return SceneResult(sc, model, res, metrics=metrics)
+
+
+def _takes_progress(fn) -> bool:
+    """Whether a closed-loop ``run`` accepts ``progress=`` (optional: ``progress(t_done, t_end)``)."""
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return "progress" in sig.parameters or any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
 
 
 def _simulate_in_chunks(model, x0, sched: InputSchedule, t_end, options, progress, n_chunks: int = 10) -> SimResult:

@@ -204,8 +204,10 @@ def test_closed_loop_scene_gets_its_arguments_through_run():
     """A closed-loop scene (as hydrogrip.closed_loop registers them) receives SI arguments."""
     seen = {}
 
-    def run_fn(model, a, options, t_end):
+    def run_fn(model, a, options, t_end, progress=None):
         seen.update(a, t_end=t_end)
+        if progress is not None:
+            progress(t_end, t_end)
         x0, u0 = model.operating_point(a["theta_ref"])
         res = simulate(model, x0, {model.actuator: float(u0[model.index("u", model.actuator)])}, t_end, options)
         return scenes.SceneResult(scenes.REGISTRY["_test-closed"], model, res,
@@ -221,6 +223,9 @@ def test_closed_loop_scene_gets_its_arguments_through_run():
                         mass=2.5)
         assert seen["kp"] == 2e6 and seen["theta_ref"] == pytest.approx(math.radians(47.0)) and seen["push"] == 10.0
         assert sr.model.params.object.m == 2.5  # a parameter argument applies to any scene with an object
+        calls = []
+        scenes.run("_test-closed", fidelity="minimal", t_end=0.05, progress=lambda t, T: calls.append((t, T)))
+        assert calls == [(0.05, 0.05)]  # a closed-loop run that takes progress= gets the callback
         assert sr.metrics_display() == sr.metrics  # keys already carry their unit: passed through
         with pytest.raises(InputError, match="--theta-ref-deg"):
             scenes.run("_test-closed", fidelity="minimal", theta_ref=math.radians(200.0))
