@@ -1,0 +1,199 @@
+/* hg_solver.c -- see hg_solver.h. No dynamic memory: the caller passes hg_ros_work_size(nx) doubles. */
+#include "hg_solver.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* Shampine (1982) parameters, as in Numerical Recipes' stiff */
+#define GAM (1.0 / 2.0)
+#define A21 2.0
+#define A31 (48.0 / 25.0)
+#define A32 (6.0 / 25.0)
+#define C21 (-8.0)
+#define C31 (372.0 / 25.0)
+#define C32 (12.0 / 5.0)
+#define C41 (-112.0 / 125.0)
+#define C42 (-54.0 / 125.0)
+#define C43 (-2.0 / 5.0)
+#define B1 (19.0 / 9.0)
+#define B2 (1.0 / 2.0)
+#define B3 (25.0 / 108.0)
+#define B4 (125.0 / 108.0)
+#define E1 (17.0 / 54.0)
+#define E2 (7.0 / 36.0)
+#define E3 0.0
+#define E4 (125.0 / 108.0)
+
+#define SAFETY 0.9
+#define GROW 5.0
+#define SHRINK 0.2
+
+size_t hg_ros_work_size(int nx) {
+    size_t n = (size_t)(nx > 0 ? nx : 1);
+    /* J, A (n*n each); f0, g1..g4, xs, f3, xn, err (9 n); pivots stored as doubles' worth (n) */
+    return 2 * n * n + 10 * n;
+}
+
+int hg_lu_factor(int n, double *A, int *piv) {
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double amax = fabs(A[k + k * n]);
+        for (int i = k + 1; i < n; i++) {
+            double v = fabs(A[i + k * n]);
+            if (v > amax) { amax = v; p = i; }
+        }
+        piv[k] = p;
+        if (!(amax > 0.0) || !isfinite(amax)) return 1 + k;
+        if (p != k)
+            for (int j = 0; j < n; j++) { double t = A[k + j * n]; A[k + j * n] = A[p + j * n]; A[p + j * n] = t; }
+        double inv = 1.0 / A[k + k * n];
+        for (int i = k + 1; i < n; i++) A[i + k * n] *= inv;
+        for (int j = k + 1; j < n; j++) {
+            double akj = A[k + j * n];
+            if (akj != 0.0)
+                for (int i = k + 1; i < n; i++) A[i + j * n] -= A[i + k * n] * akj;
+        }
+    }
+    return 0;
+}
+
+void hg_lu_solve(int n, const double *LU, const int *piv, double *b) {
+    /* rows were swapped across the whole matrix (LAPACK getrf style): permute b first, then substitute */
+    for (int k = 0; k < n; k++) {
+        int p = piv[k];
+        if (p != k) { double t = b[k]; b[k] = b[p]; b[p] = t; }
+    }
+    for (int k = 0; k < n; k++)
+        for (int i = k + 1; i < n; i++) b[i] -= LU[i + k * n] * b[k];
+    for (int k = n - 1; k >= 0; k--) {
+        b[k] /= LU[k + k * n];
+        for (int i = 0; i < k; i++) b[i] -= LU[i + k * n] * b[k];
+    }
+}
+
+static int all_finite(int n, const double *v) {
+    for (int i = 0; i < n; i++) if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static int eval_f(const hg_model *m, const double *x, const double *u, const double *p, double *f, hg_ros_stats *st) {
+    st->f_evals++;
+    if (m->ode(x, u, p, f)) return 1;
+    return !all_finite(m->nx, f);
+}
+
+/* first step guess from the size of f relative to the tolerance scale */
+static double initial_step(int n, const double *x, const double *f, const double *nominal, const hg_ros_options *o,
+                           double span) {
+    double d = 0.0;
+    for (int i = 0; i < n; i++) {
+        double sc = o->atol * nominal[i] + o->rtol * fabs(x[i]);
+        double r = f[i] / sc;
+        d += r * r;
+    }
+    d = sqrt(d / (n > 0 ? n : 1));
+    double h = d > 0.0 ? 0.5 * pow(1.0 / d, 0.25) * 1e-2 : span;
+    if (h > span) h = span;
+    if (h < 1e-12 * span) h = 1e-12 * span;
+    return h;
+}
+
+int hg_ros_integrate(const hg_model *m, double *x, const double *u, const double *p, double t0, double t1,
+                     const hg_ros_options *o, double *h_io, double *work, hg_ros_stats *st,
+                     double *t_reached, char *msg, size_t msglen) {
+    const int n = m->nx;
+    double t = t0;
+    *t_reached = t0;
+    if (n == 0 || !(t1 > t0)) { *t_reached = t1 > t0 ? t1 : t0; return 0; }
+    const double span = t1 - t0;
+    double *J = work, *A = J + n * n, *f0 = A + n * n, *g1 = f0 + n, *g2 = g1 + n, *g3 = g2 + n, *g4 = g3 + n;
+    double *xs = g4 + n, *f3 = xs + n, *xn = f3 + n, *er = xn + n;
+    int *piv = (int *)(er + n); /* n ints fit in n doubles */
+    double h = *h_io;
+    double hmax = (o->max_step > 0.0 && o->max_step < span) ? o->max_step : span;
+
+    if (eval_f(m, x, u, p, f0, st)) {
+        snprintf(msg, msglen, "the model's derivatives are not finite at t = %.9g s", t);
+        return 1;
+    }
+    if (!(h > 0.0)) h = initial_step(n, x, f0, m->x_nominal, o, hmax);
+    long budget = o->max_steps;
+    int last_rejected = 0;
+    while (t < t1) {
+        if (budget-- <= 0) {
+            snprintf(msg, msglen, "more than %ld internal steps between t = %.9g s and %.9g s", o->max_steps, t0, t1);
+            return 2;
+        }
+        if (h > hmax) h = hmax;
+        int final = 0;
+        const double h_free = h;
+        if (t + h >= t1 - 1e-12 * span) { h = t1 - t; final = 1; }
+        if (h < 1e-14 * (fabs(t) + span)) {
+            snprintf(msg, msglen, "step size %.3g s too small at t = %.9g s (tolerance not met)", h, t);
+            return 3;
+        }
+        /* Jacobian and iteration matrix */
+        st->jac_evals++;
+        if (m->jac(x, u, p, J) || !all_finite(n * n, J)) {
+            snprintf(msg, msglen, "the model's Jacobian is not finite at t = %.9g s", t);
+            return 4;
+        }
+        for (int j = 0; j < n; j++)
+            for (int i = 0; i < n; i++) A[i + j * n] = (i == j ? 1.0 / (GAM * h) : 0.0) - J[i + j * n];
+        if (hg_lu_factor(n, A, piv)) { h *= 0.25; st->rejected++; last_rejected = 1; continue; }
+        int bad = 0;
+        memcpy(g1, f0, sizeof(double) * n);
+        hg_lu_solve(n, A, piv, g1);
+        for (int i = 0; i < n; i++) xs[i] = x[i] + A21 * g1[i];
+        bad |= eval_f(m, xs, u, p, g2, st);
+        for (int i = 0; i < n; i++) g2[i] += C21 * g1[i] / h;
+        hg_lu_solve(n, A, piv, g2);
+        for (int i = 0; i < n; i++) xs[i] = x[i] + A31 * g1[i] + A32 * g2[i];
+        bad |= eval_f(m, xs, u, p, f3, st);
+        for (int i = 0; i < n; i++) g3[i] = f3[i] + (C31 * g1[i] + C32 * g2[i]) / h;
+        hg_lu_solve(n, A, piv, g3);
+        for (int i = 0; i < n; i++) g4[i] = f3[i] + (C41 * g1[i] + C42 * g2[i] + C43 * g3[i]) / h;
+        hg_lu_solve(n, A, piv, g4);
+        double err = 0.0;
+        for (int i = 0; i < n; i++) {
+            xn[i] = x[i] + B1 * g1[i] + B2 * g2[i] + B3 * g3[i] + B4 * g4[i];
+            er[i] = E1 * g1[i] + E2 * g2[i] + E3 * g3[i] + E4 * g4[i];
+            double sc = o->atol * m->x_nominal[i] + o->rtol * fmax(fabs(x[i]), fabs(xn[i]));
+            double r = fabs(er[i]) / sc;
+            if (!(r <= err)) err = r; /* also catches NaN */
+        }
+        if (bad || !isfinite(err)) { h *= 0.25; st->rejected++; last_rejected = 1; continue; }
+        /* domain: states with a lower bound (e.g. the reservoir volume) must stay above it */
+        int out_of_domain = -1;
+        for (int i = 0; i < n; i++)
+            if (m->x_min_msg[i] && !(xn[i] > m->x_min[i])) { out_of_domain = i; break; }
+        double fac = err > 0.0 ? SAFETY * pow(err, -0.25) : GROW;
+        if (err <= 1.0 && out_of_domain < 0) {
+            t = final ? t1 : t + h;
+            memcpy(x, xn, sizeof(double) * n);
+            st->steps++;
+            *t_reached = t;
+            if (t < t1 && eval_f(m, x, u, p, f0, st)) {
+                snprintf(msg, msglen, "the model's derivatives are not finite at t = %.9g s", t);
+                return 1;
+            }
+            if (fac > GROW) fac = GROW;
+            if (last_rejected && fac > 1.0) fac = 1.0;
+            if (fac < SHRINK) fac = SHRINK;
+            h = (final && h < h_free) ? h_free * (fac < 1.0 ? fac : 1.0) : h * fac; /* a shortened final step does not shrink the next */
+            last_rejected = 0;
+        } else if (err <= 1.0 && out_of_domain >= 0 && h < 1e-9 * span) {
+            snprintf(msg, msglen, "%s at t = %.9g s", m->x_min_msg[out_of_domain], t);
+            return 5;
+        } else {
+            st->rejected++;
+            last_rejected = 1;
+            if (fac > 1.0 || out_of_domain >= 0) fac = out_of_domain >= 0 ? 0.5 : 1.0;
+            if (fac < SHRINK) fac = SHRINK;
+            h *= fac;
+        }
+    }
+    *h_io = h;
+    return 0;
+}

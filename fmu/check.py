@@ -1,0 +1,135 @@
+"""Checks of an exported FMU by tools that are not ours: fmpy's validator and simulator (model exchange
+with CVODE, co-simulation with the FMU's own Rosenbrock solver), compared with the native simulation
+of the same model, initial state and input schedule.
+
+Error measure (per output): ``max_t |y_fmu(t) − y_native(t)| / max_t |y_native(t)|`` on the native
+output grid (FMU results interpolated linearly onto it).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import zipfile
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from hydrogrip.dynamics.plant import PlantModel
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
+
+
+def validate(path) -> list[str]:
+    """Problems fmpy's validator finds (empty list: valid)."""
+    from fmpy.validation import validate_fmu
+
+    return list(validate_fmu(str(path)))
+
+
+def read_meta(path) -> dict:
+    """hydrogrip's vendor annotation (fidelity, kind, ...) and the FMI version of an FMU."""
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    meta = {"fmiVersion": root.get("fmiVersion"), "modelName": root.get("modelName")}
+    el = root.find("./VendorAnnotations/Tool[@name='hydrogrip']/hydrogrip")
+    if el is not None:
+        meta.update(json.loads(el.get("meta", "{}")))
+    ex = root.find("DefaultExperiment")
+    if ex is not None:
+        meta["experiment"] = {k: float(v) for k, v in ex.attrib.items()}
+    return meta
+
+
+def input_signal(input_names, sched: InputSchedule, t_end: float) -> np.ndarray:
+    """fmpy input table for a piecewise-constant schedule: each breakpoint appears twice (value before,
+    value after), which fmpy treats as a discontinuity (a time event in model exchange)."""
+    times = [0.0] + [b for b in sched.breakpoints() if 0.0 < b < t_end] + [float(t_end)]
+    rows = []
+    for k, t in enumerate(times):
+        if 0 < k < len(times) - 1:
+            rows.append((t, *[sched.value(n, t - 1e-9) for n in input_names]))
+        rows.append((t, *[sched.value(n, t) for n in input_names]))
+    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in input_names])
+
+
+@dataclass
+class RunComparison:
+    """One FMU run against the native trajectory."""
+
+    kind: str  # ModelExchange | CoSimulation
+    settings: dict
+    max_rel_error: dict = field(default_factory=dict)
+    max_abs_error: dict = field(default_factory=dict)
+    final_fmu: dict = field(default_factory=dict)
+    final_native: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def worst(self) -> float:
+        return max(self.max_rel_error.values()) if self.max_rel_error else float("nan")
+
+
+def run_fmu(path, kind: str, input_names, sched: InputSchedule, t_end: float, outputs, start_values=None,
+            rtol: float = 1e-10, step: float = 1e-3, output_interval: float = 1e-3):
+    """Simulate an FMU with fmpy; returns the structured result array and the wall time [s]."""
+    from fmpy import simulate_fmu
+
+    sig = input_signal(input_names, sched, t_end)
+    kw = dict(fmi_type=kind, stop_time=float(t_end), input=sig, output=list(outputs), output_interval=output_interval,
+              start_values=dict(start_values or {}))
+    if kind == "ModelExchange":
+        kw["relative_tolerance"] = rtol
+    else:
+        kw["step_size"] = step
+        kw["start_values"].setdefault("solver.rtol", rtol)
+    t0 = time.perf_counter()
+    res = simulate_fmu(str(path), **kw)
+    return res, time.perf_counter() - t0
+
+
+def errors(res, native: SimResult, outputs) -> tuple[dict, dict]:
+    rel, ab = {}, {}
+    for n in outputs:
+        yn = native.output(n)
+        yf = np.interp(native.t, res["time"], res[n])
+        ab[n] = float(np.max(np.abs(yf - yn)))
+        scale = float(np.max(np.abs(yn)))
+        rel[n] = ab[n] / scale if scale > 0 else ab[n]
+    return rel, ab
+
+
+def compare_with_native(path, model: PlantModel, x0, sched: InputSchedule, t_end: float, *,
+                        outputs=("theta", "dp", "omega"), native_options: SimOptions | None = None,
+                        me_rtol: float = 1e-10, cs_step: float = 1e-3, cs_rtol: float = 1e-8,
+                        kinds=("ModelExchange", "CoSimulation"), native: SimResult | None = None):
+    """Run the FMU (ME and/or CS) and the native model from the same state and inputs.
+
+    Returns ``(native_result, [RunComparison, ...])``. The FMU's states start at ``x0`` (set by name).
+    """
+    native_options = native_options or SimOptions(rtol=1e-10, atol=1e-12, dt_out=1e-3)
+    if native is None:
+        native = simulate(model, x0, sched, t_end, native_options)
+    starts = {n: float(v) for n, v in zip(model.state_names, x0)}
+    out = []
+    for kind in kinds:
+        if kind == "ModelExchange":
+            res, wall = run_fmu(path, kind, model.input_names, sched, t_end, outputs, starts, rtol=me_rtol,
+                                output_interval=native_options.dt_out)
+            settings = {"solver": "fmpy CVode (BDF)", "rtol": me_rtol}
+        else:
+            res, wall = run_fmu(path, kind, model.input_names, sched, t_end, outputs, starts, rtol=cs_rtol,
+                                step=cs_step, output_interval=cs_step)
+            settings = {"solver": "FMU Rosenbrock", "rtol": cs_rtol, "communication_step": cs_step}
+        rel, ab = errors(res, native, outputs)
+        out.append(RunComparison(kind, settings, rel, ab, {n: float(res[n][-1]) for n in outputs},
+                                 {n: float(native.output(n)[-1]) for n in outputs}, wall))
+    return native, out
+
+
+def report_dict(problems, comparisons, native: SimResult | None = None) -> dict:
+    d = {"valid": not problems, "problems": list(problems), "runs": [asdict(c) for c in comparisons]}
+    if native is not None:
+        d["native"] = {"solver": native.stats.get("solver"), "rtol": native.stats.get("rtol"),
+                       "wall_solve_s": native.stats.get("wall_solve_s")}
+    return d

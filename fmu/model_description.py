@@ -1,0 +1,196 @@
+"""modelDescription.xml (FMI 2.0 and 3.0) and buildDescription.xml, written from an FmuSpec.
+
+Units: every unit string comes from :mod:`hydrogrip.dynamics.units`; ``UnitDefinitions`` gives its SI
+base-unit exponents and the display units hydrogrip uses (deg, MPa, rpm, cm3) with FMI's
+``display = factor * value + offset`` convention.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from xml.sax.saxutils import quoteattr
+
+from hydrogrip import __version__
+from hydrogrip.dynamics import units
+
+from .spec import FmuSpec
+
+#: SI base-unit exponents (kg, m, s, A, rad) of the named derived units
+_DERIVED = {
+    "m": dict(m=1), "kg": dict(kg=1), "s": dict(s=1), "A": dict(A=1), "rad": dict(rad=1),
+    "Pa": dict(kg=1, m=-1, s=-2), "N": dict(kg=1, m=1, s=-2), "J": dict(kg=1, m=2, s=-2),
+    "W": dict(kg=1, m=2, s=-3), "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2),
+    "H": dict(kg=1, m=2, s=-2, A=-2), "Hz": dict(s=-1), "1": {},
+}
+
+
+def base_exponents(unit: str) -> dict:
+    """Exponents of the SI base units of a unit string like ``m3/(s.Pa)`` or ``N.m.s/rad``."""
+    def factor_list(s):
+        return [t for t in s.split(".") if t]
+
+    def term(tok, sign, acc):
+        m = re.fullmatch(r"([A-Za-z]+|1)(-?\d+)?", tok)
+        if not m or m.group(1) not in _DERIVED:
+            raise ValueError(f"cannot resolve unit '{unit}' (token '{tok}')")
+        e = int(m.group(2) or 1) * sign
+        for k, v in _DERIVED[m.group(1)].items():
+            acc[k] = acc.get(k, 0) + v * e
+
+    acc: dict = {}
+    num, _, den = unit.partition("/")
+    for tok in factor_list(num):
+        term(tok, 1, acc)
+    den = den.strip("()")
+    for tok in factor_list(den):
+        term(tok, -1, acc)
+    return {k: v for k, v in acc.items() if v}
+
+
+def _units_used(spec: FmuSpec) -> list[str]:
+    seen = []
+    for v in spec.variables:
+        if v.unit and v.unit not in seen:
+            seen.append(v.unit)
+    return seen
+
+
+def _unit_definitions(spec: FmuSpec) -> str:
+    out = ["  <UnitDefinitions>"]
+    for u in _units_used(spec):
+        exps = base_exponents(u)
+        attrs = " ".join(f'{k}="{v}"' for k, v in exps.items())
+        out.append(f"    <Unit name={quoteattr(u)}>")
+        out.append(f"      <BaseUnit {attrs}/>" if attrs else "      <BaseUnit/>")
+        d = units.display_unit(u)
+        if d != u:
+            out.append(f'      <DisplayUnit name={quoteattr(d)} factor="{1.0 / units.unit(d).factor!r}"/>')
+        out.append("    </Unit>")
+    out.append("  </UnitDefinitions>")
+    return "\n".join(out)
+
+
+def _attrs(**kw) -> str:
+    return " ".join(f"{k}={quoteattr(str(v))}" for k, v in kw.items() if v is not None)
+
+
+def _num(v):
+    return None if v is None else repr(float(v))
+
+
+def _var_attrs2(v) -> tuple[str, str]:
+    """(ScalarVariable attributes, Real attributes) for FMI 2."""
+    sv = _attrs(name=v.name, valueReference=v.vr, description=v.description or None, causality=v.causality,
+                variability=v.variability, initial=v.initial)
+    real = _attrs(declaredType=None, unit=v.unit, displayUnit=v.display_unit, min=_num(v.lo), max=_num(v.hi),
+                  nominal=_num(v.nominal), derivative=None, start=_num(v.start))
+    return sv, real
+
+
+def _deps_attr(deps: list[int], kinds=None) -> str:
+    return f'dependencies="{" ".join(str(d) for d in deps)}"'
+
+
+def model_description(spec: FmuSpec, fmi_version: int, sources: list[str]) -> str:
+    return _md2(spec, sources) if fmi_version == 2 else _md3(spec)
+
+
+def _header_common(spec: FmuSpec) -> dict:
+    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    return dict(modelName=spec.model_name, description=spec.description,
+                generationTool=f"hydrogrip {__version__} (CasADi C code + hydrogrip FMI layer)",
+                generationDateAndTime=now, variableNamingConvention="flat")
+
+
+def _vendor(spec: FmuSpec) -> str:
+    import json
+    return ('  <VendorAnnotations>\n    <Tool name="hydrogrip">\n      <hydrogrip '
+            f'{_attrs(meta=json.dumps(spec.meta, sort_keys=True, default=str))}/>\n    </Tool>\n  </VendorAnnotations>')
+
+
+def _md2(spec: FmuSpec, sources: list[str]) -> str:
+    index = {v.vr: k + 1 for k, v in enumerate(spec.variables)}  # FMI 2 refers to variables by 1-based index
+    head = _header_common(spec)
+    L = ['<?xml version="1.0" encoding="UTF-8"?>',
+         f'<fmiModelDescription fmiVersion="2.0" {_attrs(guid=spec.token, **head)} numberOfEventIndicators="0">']
+    files = "\n".join(f'      <File name="{s}"/>' for s in sources)
+    common = dict(modelIdentifier=spec.identifier, canNotUseMemoryManagementFunctions="true",
+                  canGetAndSetFMUstate="true", canSerializeFMUstate="true",
+                  providesDirectionalDerivative="true" if "dir" in spec.functions else "false")
+    if spec.me:
+        L.append(f"  <ModelExchange {_attrs(**common, completedIntegratorStepNotNeeded='false')}>")
+        L.append(f"    <SourceFiles>\n{files}\n    </SourceFiles>\n  </ModelExchange>")
+    L.append(f"  <CoSimulation {_attrs(**common, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder='0', canRunAsynchronuously='false')}>")
+    L.append(f"    <SourceFiles>\n{files}\n    </SourceFiles>\n  </CoSimulation>")
+    L.append(_unit_definitions(spec))
+    ex = spec.experiment
+    L.append(f"  <DefaultExperiment {_attrs(**{k: repr(float(v)) for k, v in ex.items()})}/>")
+    L.append(_vendor(spec))
+    L.append("  <ModelVariables>")
+    for k, v in enumerate(spec.variables):
+        sv, real = _var_attrs2(v)
+        if v.derivative_of is not None:
+            real = (real + " " if real else "") + f'derivative="{index[v.derivative_of]}"'
+        L.append(f"    <!-- {k + 1} -->")
+        L.append(f"    <ScalarVariable {sv}>\n      <Real {real}/>\n    </ScalarVariable>")
+    L.append("  </ModelVariables>")
+    L.append("  <ModelStructure>")
+
+    def unknowns(tag, deps):
+        L.append(f"    <{tag}>")
+        for vr, d in deps.items():
+            L.append(f'      <Unknown index="{index[vr]}" dependencies="{" ".join(str(index[x]) for x in d)}"/>')
+        L.append(f"    </{tag}>")
+
+    unknowns("Outputs", spec.output_deps)
+    if spec.derivative_deps:
+        unknowns("Derivatives", spec.derivative_deps)
+    unknowns("InitialUnknowns", dict(sorted(spec.initial_deps.items(), key=lambda kv: index[kv[0]])))
+    L.append("  </ModelStructure>")
+    L.append("</fmiModelDescription>")
+    return "\n".join(L) + "\n"
+
+
+def _md3(spec: FmuSpec) -> str:
+    head = _header_common(spec)
+    L = ['<?xml version="1.0" encoding="UTF-8"?>',
+         f'<fmiModelDescription fmiVersion="3.0" {_attrs(instantiationToken=spec.token, **head)}>']
+    common = dict(modelIdentifier=spec.identifier, canGetAndSetFMUState="true", canSerializeFMUState="true",
+                  providesDirectionalDerivatives="true" if "dir" in spec.functions else "false")
+    if spec.me:
+        L.append(f"  <ModelExchange {_attrs(**common, needsCompletedIntegratorStep='true')}/>")
+    L.append(f"  <CoSimulation {_attrs(**common, canHandleVariableCommunicationStepSize='true', hasEventMode='false', maxOutputDerivativeOrder='0')}/>")
+    L.append(_unit_definitions(spec))
+    L.append(f"  <DefaultExperiment {_attrs(**{k: repr(float(v)) for k, v in spec.experiment.items()})}/>")
+    L.append("  <ModelVariables>")
+    for v in spec.variables:
+        a = _attrs(name=v.name, valueReference=v.vr, description=v.description or None, causality=v.causality,
+                   variability=v.variability, initial=v.initial, unit=v.unit if v.kind != "time" else "s",
+                   displayUnit=v.display_unit, min=_num(v.lo), max=_num(v.hi), nominal=_num(v.nominal),
+                   derivative=v.derivative_of, start=_num(v.start))
+        L.append(f"    <Float64 {a}/>")
+    L.append("  </ModelVariables>")
+    L.append("  <ModelStructure>")
+    for vr, d in spec.output_deps.items():
+        L.append(f'    <Output valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+    for vr, d in spec.derivative_deps.items():
+        L.append(f'    <ContinuousStateDerivative valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+    for vr, d in sorted(spec.initial_deps.items()):
+        L.append(f'    <InitialUnknown valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+    L.append("  </ModelStructure>")
+    L.append("</fmiModelDescription>")
+    return "\n".join(L) + "\n"
+
+
+def build_description(spec: FmuSpec, sources: list[str]) -> str:
+    """FMI 3 ``sources/buildDescription.xml``."""
+    files = "\n".join(f'      <SourceFile name="{s}"/>' for s in sources)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{spec.identifier}">\n'
+            '    <SourceFileSet language="C99">\n'
+            f"{files}\n"
+            '      <PreprocessorDefinition name="_POSIX_C_SOURCE" value="200809L"/>\n'
+            "    </SourceFileSet>\n"
+            '    <Library name="m"/>\n'
+            "  </BuildConfiguration>\n</fmiBuildDescription>\n")
