@@ -33,6 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hydrogrip import scenes
+from hydrogrip.dynamics.plant import PlantModel
 from hydrogrip.dynamics.simulate import SimOptions, simulate
 
 SCENE = "free-bending"
@@ -98,10 +99,15 @@ class ScipyBDF:
 def main():
     rows = []
     for rung in RUNGS:
-        tb = time.perf_counter()
-        model = scenes.build_model(SCENE, rung)
-        build = time.perf_counter() - tb
         sc = scenes.get(SCENE)
+        fid = scenes.fidelity_for(sc, rung)
+        PlantModel(fid)                                   # warm-up (imports, CasADi first use)
+        builds = []
+        for _ in range(3):
+            tb = time.perf_counter()
+            model = PlantModel(fid)
+            builds.append(time.perf_counter() - tb)
+        build = statistics.median(builds)
         a, _ = scenes.resolve_args(sc, {}, None)
         x0, sched = sc.setup(model, a)
         ref = simulate(model, x0, sched, T_END, SimOptions(rtol=1e-10, atol=1e-12, dt_out=DT_OUT))
@@ -157,7 +163,10 @@ def write_md(rows):
         lines.append(f"| {r['rung']} | {r['n_states']} | {r['solver']} | {r['wall_median_s']:.3f} | "
                      f"{r['wall_min_s']:.3f}–{r['wall_max_s']:.3f} | {r['model_build_s']:.2f} | {r['steps'] or 'n/a'} | {r['rhs']} | "
                      f"{r['jac']} | {r['theta_final_deg']:.3f} | {r['err_theta_vs_ref_rad']:.1e} |")
-    lines += ["", "Speed-up of hydrogrip's CVODES over scipy BDF on the same model: " + ", ".join(
+    lines += ["", "The rungs do not simulate the same physics: `minimal` has an ideal motor (no motor friction), so "
+              "the same 1.0 A step bends it further (114° vs 81° at 10 s) along a longer path; it is not "
+              "cheaper than `standard` under CVODES here. `model build` is the median of 3 "
+              "`PlantModel(...)` constructions after a warm-up.", "", "Speed-up of hydrogrip's CVODES over scipy BDF on the same model: " + ", ".join(
         f"{rung} {sp['wall_median_s'] / hg['wall_median_s']:.1f}×"
         for rung in RUNGS
         for hg in [next(r for r in rows if r['rung'] == rung and r['solver'].startswith('hydrogrip'))]
