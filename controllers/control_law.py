@@ -16,6 +16,13 @@ cap at 4 MPa against a 260 MPa strength) and a limit above 4.0 MPa needs ``allow
 replaces the leakage, PARAMETERS.md §9.8) and PI on the measured
 differential pressure, ``i_cmd = clip(i_ff + K_pp e_p + K_ip ∫e_p, ±i_limit)``, ``e_p = P_ref − Δp_meas``.
 
+**Pressure relief**: the limit bounds the command P_ref; an external load can still push Δp above it
+(the pump is back-driven only through its friction and inertia), so the current is also capped at
+``i_b(p_limit) + k_relief (p_limit − Δp_meas)``, with ``i_b(p) = [D_r p (1 − C_f) − T_c]/K_t`` the
+current that balances a pump back-driven at Δp = p: above the limit the motor lets the pump turn
+backwards and the oil out, like a relief valve. (In a forward hold the cap binds
+``(i_ff − i_b)/k_relief`` ≈ 25 kPa below the limit.)
+
 **Anti-windup** (both integrators): ``conditional`` integration (the integrator holds while the output
 is saturated and the error would drive it further), ``back-calculation`` (``ż = K_I e + (u_sat − u)/T_t``
 with ``T_t = K_P/K_I``, the integral time) or ``none``.
@@ -91,6 +98,9 @@ class ControllerParams(ParamSet):
     p_min: float = param(0.0, "Pa", -5e7, 5e7, "smallest differential pressure commanded", "assumed: no suction")
     i_limit: float = param(8.0, "A", 0.0, 1000.0, "current command limit of the controller",
                            "motor drive setting, PARAMETERS.md §3", lo_open=True)
+    k_relief: float = param(3e-5, "A/Pa", 0.0, 1.0, "gain of the pressure relief: the current is held below "
+                            "i_b(p_limit) − k_relief (Δp_meas − p_limit)",
+                            "assumed: 30 A per MPa over the limit (back-drives the pump at once)")
     ref_tau: float = param(0.0, "s", 0.0, 100.0, "time constant of the first-order reference prefilter on θ_ref "
                            "(0 = none, the paper's law)", "assumed: off")
 
@@ -266,6 +276,12 @@ class Controller:
             tau = tau + c["T_c"] * ca.tanh(w_h / c["omega_s"]) + c["b"] * w_h
         return tau / c["K_t"]
 
+    def backdrive_current(self, dp):
+        """Current at which a pump back-driven by Δp = dp is in torque balance,
+        ``[D_r dp (1 − C_f) − T_c]/K_t`` [A] (friction then opposes the oil pushing the rotor backwards)."""
+        c = self._ff_constants
+        return (c["D_r"] * dp * (1.0 - c["C_f"]) - c["T_c"]) / c["K_t"]
+
     # ------------------------------------------------------------------------------------------
     @cached_property
     def update(self) -> ca.Function:
@@ -289,7 +305,10 @@ class Controller:
         ep = P_ref - dp_m
         i_ff = self.current_feedforward(P_ref, om)
         i_u = i_ff + pg.kp * ep + z_p
-        i_cmd = ca.fmin(ca.fmax(i_u, -cp.i_limit), cp.i_limit)
+        # pressure relief: when the measured Δp exceeds the limit (an external load pushes the fingers
+        # open), cap the current so that the pump is back-driven and lets the oil out
+        i_relief = self.backdrive_current(cp.p_limit) + cp.k_relief * (cp.p_limit - dp_m)
+        i_cmd = ca.fmin(ca.fmax(ca.fmin(i_u, i_relief), -cp.i_limit), cp.i_limit)
         z_p_n = self._integrate(z_p, pg.ki * ep, i_u, i_cmd, pg.kp, pg.ki, T, ep)
         log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0)
         return ca.Function("controller_update", [xc, meas, ref], [ca.vertcat(z_th_n, z_p_n, i_cmd), i_cmd, log],

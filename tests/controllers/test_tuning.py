@@ -1,0 +1,146 @@
+"""The PI tuner: golden plant 1/(s+1)³, margins against python-control, the gripper design, and the
+margins checked on the nonlinear closed loop with a small sinusoid at the crossover."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+
+from hydrogrip.controllers.control_law import AngleGains, Controller, PressureGains
+from hydrogrip.controllers.linearize import loop_margins, loops
+from hydrogrip.controllers.loop import _want_compiled, auto_substeps, loop_function
+from hydrogrip.controllers.tuning import (RobustSet, Specs, freq_response, margins_from_response, tune,
+                                          tune_siso)
+from hydrogrip.dynamics.plant import Fidelity, PlantModel
+
+THETA = math.radians(60.0)
+
+
+def test_golden_third_order_meets_the_margins_it_claims():
+    G = control.tf([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3
+    d = tune_siso(G)
+    assert d.feasible
+    L = control.tf([d.kp, d.ki], [1.0, 0.0]) * G
+    gm, pm, _, _, wgc, _ = control.stability_margins(L)
+    # what python-control measures is what the tuner claimed, and it meets the specs
+    assert pm == pytest.approx(d.phase_margin_deg, abs=0.05)
+    assert 20 * math.log10(gm) == pytest.approx(d.gain_margin_db, abs=0.05)
+    assert wgc / (2 * math.pi) == pytest.approx(d.crossover_hz, rel=2e-3)
+    assert pm >= 60.0 and 20 * math.log10(gm) >= 10.0
+    # the fastest such PI: a P-only loop at 60° PM crosses at tan(40°)… ; a PI must be slower than that
+    w180 = math.sqrt(3.0)  # phase −180° of the plant at ω = √3
+    assert wgc < w180
+    # the closed loop is stable
+    assert np.all(np.real(control.poles(control.feedback(L, 1))) < 0)
+
+
+def test_margins_from_response_agree_with_python_control():
+    G = control.tf([2.0, 1.0], [1.0, 2.0, 3.0, 1.0, 0.0]) * control.tf([5.0], [1.0, 5.0])
+    f = np.logspace(-3, 2, 4000)
+    H = np.asarray(control.frequency_response(G, 2 * np.pi * f).complex).ravel()
+    pm, gm, wc = margins_from_response(H[None, :], f)
+    gm_pc, pm_pc, _, _, wgc, _ = control.stability_margins(G)
+    assert pm[0] == pytest.approx(pm_pc, abs=0.02)
+    assert gm[0] == pytest.approx(20 * math.log10(gm_pc), abs=0.02)
+    assert wc[0] == pytest.approx(wgc / (2 * math.pi), rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def standard():
+    return PlantModel(Fidelity.named("standard", object="weight-contact"))
+
+
+@pytest.fixture(scope="module")
+def design(standard):
+    robust = RobustSet(theta_deg=(40.0, 80.0), mass_kg=(0.0, 10.0),
+                       spread=((), (("pump.K_leak", 2.0), ("oil.beta", 0.3))))
+    return tune(standard, theta=THETA, mass=2.0, robust=robust)
+
+
+def test_gripper_design_meets_specs_everywhere_and_python_control_agrees(standard, design):
+    s = design.summary()
+    assert s["feasible"] and s["closed_loop_stable"]
+    assert s["phase_margin_deg"] >= 60.0 - 1e-9 and s["gain_margin_db"] >= 10.0
+    assert s["pressure_phase_margin_deg"] >= 60.0 - 1e-9 and s["pressure_gain_margin_db"] >= 10.0
+    # the tuner's fast margins equal python-control's at the worst points it re-checked
+    v = design.verified
+    assert v["fast_phase_margin_deg"] == pytest.approx(v["phase_margin_deg"], abs=0.3)
+    checked = [r for r in design.per_point if "python_control" in r]
+    assert checked
+    for r in checked:
+        assert r["python_control"]["angle"]["phase_margin_deg"] == pytest.approx(r["phase_margin_deg"], abs=0.3)
+        assert r["python_control"]["angle"]["gain_margin_db"] == pytest.approx(r["gain_margin_db"], abs=0.3)
+    # every point of the set meets the specs
+    for r in design.per_point:
+        assert r["phase_margin_deg"] >= 60.0 - 0.3 and r["gain_margin_db"] >= 10.0 - 0.3
+        assert r["max_pole_radius"] < 1.0
+    assert design.angle.crossover_hz > 0.05
+
+
+def test_faster_design_would_violate_the_specs(standard, design):
+    """Scaling both angle gains by 1.5 (crossover up) breaks the phase or gain margin at some plant."""
+    ctrl = design.controller(standard)
+    fast = ctrl.replace(angle=AngleGains(kp=1.5 * design.angle.kp, ki=1.5 * design.angle.ki))
+    worst_pm = min(loop_margins(loops(standard, fast, math.radians(th), p=standard.param_vector({"object.m": m})).angle_loop,
+                                fast.dt)["phase_margin_deg"]
+                   for th in (40.0, 80.0) for m in (0.0, 10.0))
+    assert worst_pm < 60.0
+
+
+def test_margins_agree_with_a_nonlinear_sinusoid_at_crossover(standard, design):
+    """Inject a small sinusoid d into P_ref on the nonlinear closed loop at the design crossover; the
+    loop transfer measured as L = −P_c/(P_c + d) has |L| ≈ 1 and ∠L ≈ −180° + PM of the linear model."""
+    ctrl = design.controller(standard)
+    lp = loops(standard, ctrl, THETA)
+    m = lp.margins("angle")
+    fc, pm = m["crossover_hz"], m["phase_margin_deg"]
+    x0, u0 = standard.operating_point(THETA)
+    xc0 = ctrl.steady_state(x0, u0, THETA)
+    periods = 6
+    N = int(round(periods / fc / ctrl.dt))
+    t = np.arange(N) * ctrl.dt
+    amp = 2e3  # Pa (≈ 0.2 % of the holding pressure)
+    d = amp * np.sin(2 * np.pi * fc * t)
+    ref = ctrl.reference_table(np.full(N, THETA)).T
+    ref[1] += d  # the feedforward column adds to P_ref: an input disturbance at the loop's break point
+    nsub = auto_substeps(standard, x0, u0, ctrl.dt)
+    F = loop_function(standard, ctrl, N, nsub, _want_compiled("auto"))
+    _, _, LOG, _ = F(x0, xc0.vector(), ref, np.zeros((1, N)), standard.p_nominal)
+    LOG = np.asarray(LOG)
+    P_ref = LOG[0]
+    P_c = P_ref - ref[1]                     # the angle PI's own output (deviation + constant)
+    u = P_ref - ref[1] + d                   # what enters the pressure loop, minus the constant f(θ_ref)
+    keep = t >= t[-1] - 3.0 / fc             # last three periods
+    X = np.column_stack([np.sin(2 * np.pi * fc * t), np.cos(2 * np.pi * fc * t), np.ones_like(t), t])[keep]
+    cp = np.linalg.lstsq(X, P_c[keep], rcond=None)[0]
+    cu = np.linalg.lstsq(X, u[keep], rcond=None)[0]
+    Pc_hat = cp[0] + 1j * cp[1]
+    u_hat = cu[0] + 1j * cu[1]
+    L = -Pc_hat / u_hat
+    assert abs(L) == pytest.approx(1.0, abs=0.03)
+    phase = math.degrees(np.angle(L))
+    assert (phase + 180.0) == pytest.approx(pm, abs=2.0)
+
+
+def test_schedule_when_one_pair_cannot_meet_the_specs(standard):
+    """With a much tighter phase-margin spec over a wide θ range, ``always`` builds a θ schedule whose
+    gains differ with θ and meet the spec at each θ's own plants."""
+    robust = RobustSet(theta_deg=(40.0, 80.0), mass_kg=(2.0,), spread=((),))
+    res = tune(standard, theta=THETA, mass=2.0, robust=robust, schedule="always", specs=Specs(70.0, 12.0))
+    assert res.schedule is not None
+    assert len(res.schedule.theta) == 2 and res.schedule.kp[0] != res.schedule.kp[1]
+    ctrl = res.controller(standard)
+    for th in (40.0, 80.0):
+        lp = loops(standard, ctrl, math.radians(th))
+        m = lp.margins("angle")
+        assert m["phase_margin_deg"] >= 70.0 - 0.5 and m["gain_margin_db"] >= 12.0
+
+
+def test_freq_response_matches_python_control(standard):
+    ctrl = Controller(standard, AngleGains(kp=1e6, ki=2e5), PressureGains(kp=1e-6, ki=1e-7))
+    lp = loops(standard, ctrl, THETA)
+    f = np.array([0.01, 0.3, 7.0])
+    mine = freq_response(lp.angle_loop, f)
+    ref = np.asarray(control.frequency_response(lp.angle_loop, 2 * np.pi * f).complex).ravel()
+    assert np.allclose(mine, ref, rtol=1e-9)
