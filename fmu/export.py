@@ -141,7 +141,7 @@ def model_source(spec: FmuSpec) -> str:
     L.append("    u_start, u_min, u_max, u_names, y_names,")
     L.append("    p_start, p_min, p_max, p_lo_open, p_names,")
     L.append("    z_start,")
-    L.append(f"    {spec.p_Ts},")
+    L.append(f"    {spec.p_rate},")
     L.append(f"    {ptr.get('ode', 'NULL')}, {ptr.get('out', 'NULL')}, {ptr.get('jac', 'NULL')},")
     L.append(f"    {ptr.get('dir', 'NULL')},")
     L.append(f"    {ptr.get('update', 'NULL')},")

@@ -81,7 +81,7 @@ class FmuSpec:
     output_deps: dict  # vr of an output -> list of vr it depends on (states, inputs)
     derivative_deps: dict  # vr of a derivative -> list of vr (states, inputs)
     initial_deps: dict  # vr of an initial unknown -> list of vr (states, inputs, parameters)
-    p_Ts: int = -1
+    p_rate: int = -1
     x_domain: dict = field(default_factory=dict)  # state index -> (lower bound, message)
     experiment: dict = field(default_factory=lambda: dict(startTime=0.0, stopTime=10.0, tolerance=1e-6, stepSize=1e-3))
     meta: dict = field(default_factory=dict)  # written as a vendor annotation (fidelity, parameter set)

@@ -124,8 +124,9 @@ hg_status hg_reset(hg_instance *inst) {
     return HG_OK;
 }
 
+/* sample period [s] of a discrete model (1 / rate) */
 static double sample_time(const hg_instance *inst) {
-    return inst->m->p_Ts >= 0 ? inst->p[inst->m->p_Ts] : 0.0;
+    return inst->m->p_rate >= 0 && inst->p[inst->m->p_rate] > 0.0 ? 1.0 / inst->p[inst->m->p_rate] : 0.0;
 }
 
 static double tick_time(const hg_instance *inst, long k) { return inst->h.t_start + (double)k * sample_time(inst); }
@@ -210,7 +211,7 @@ hg_status hg_exit_init(hg_instance *inst) {
     if (st != HG_OK) return st;
     if (inst->m->nz > 0) {
         if (!(sample_time(inst) > 0.0)) {
-            hg_logf(inst, HG_ERROR, "logStatusError", "sample time must be > 0");
+            hg_logf(inst, HG_ERROR, "logStatusError", "sample rate must be > 0");
             return HG_ERROR;
         }
         inst->h.tick = 0;
@@ -308,7 +309,7 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
                         m->p_names[i], v[k], m->p_lo_open[i] ? "(" : "[", m->p_min[i], m->p_max[i]);
                 return HG_ERROR;
             }
-            if (i == m->p_Ts && !(s & before_init)) goto wrong_state;
+            if (i == m->p_rate && !(s & before_init)) goto wrong_state;
             break;
         case K_S:
             if (!(s & (before_init | HG_ST_STEP))) goto wrong_state;

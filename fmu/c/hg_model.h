@@ -5,7 +5,7 @@
  *
  *   continuous part (nx >= 0):  xdot = ode(x, u, p),  y = out(x, u, p),  J = d ode/dx (dense, column-major),
  *                               (dxdot, dy) = dir(x, u, p; dx, du, dp)  (forward directional derivative)
- *   discrete part  (nz >= 0):   (z+, y) = update(z, u, p), evaluated at t0 + k*Ts, Ts = p[p_Ts]
+ *   discrete part  (nz >= 0):   (z+, y) = update(z, u, p), evaluated at t0 + k/rate, rate = p[p_rate] [Hz]
  *
  * Value references are laid out by the generic layer from these sizes (see hg_core.h); the Python
  * exporter writes modelDescription.xml with the same layout.
@@ -33,7 +33,7 @@ typedef struct {
     const unsigned char *p_lo_open;
     const char *const *p_names;
     const double *z_start;
-    int p_Ts;                   /* index of the sample-time parameter of a discrete model, -1 if none */
+    int p_rate;                   /* index of the sample-rate parameter [Hz] of a discrete model, -1 if none */
     hg_fn_xup ode, out, jac;
     hg_fn_dir dir;
     hg_fn_update update;

@@ -1,0 +1,165 @@
+"""The controller FMU (co-simulation only): the discrete 2-DOF angle loop + inner pressure loop of
+:class:`hydrogrip.controllers.control_law.Controller`, the same law, exported to C.
+
+Interface: inputs ``theta`` [rad] (measured mean bend), ``dp`` [Pa] (measured differential pressure),
+``theta_ref`` [rad]; output ``i_cmd`` [A]; discrete states ``z_theta`` [Pa], ``z_p`` [A], ``i_prev`` [A]
+(the controller's memory, start values settable for a bumpless start); tunable parameters ``kp``
+[Pa/rad], ``ki`` [Pa/(rad·s)], ``pressure.kp`` [A/Pa], ``pressure.ki`` [A/(Pa·s)], ``p_limit``,
+``p_min`` [Pa], ``i_limit`` [A], ``k_relief`` [A/Pa]; fixed ``rate_hz`` [Hz].
+
+Timing (the same as the native loop of :mod:`hydrogrip.controllers.loop`): the law runs at
+``t_k = t_start + k / rate_hz`` on the inputs present at ``t_k`` and its command is held until
+``t_{k+1}``. At a sample instant the output has direct feedthrough from the inputs (set the inputs,
+then read ``i_cmd``); a Gauss–Seidel master (plant outputs → controller → plant input → step) therefore
+reproduces the native loop exactly, a Jacobi master (libcosim's fixed-step algorithm) adds one
+communication step of delay.
+
+The law's CasADi expressions are taken from :meth:`Controller.update` itself, built with symbolic
+gains and limits (see :func:`_law_expressions`), so that no equation is written twice; the no-load
+feedforward f(θ_ref) is the static model's CasADi Function ``f``, evaluated in C at every sample.
+"""
+
+from __future__ import annotations
+
+import copy
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from hydrogrip.controllers import control_law
+from hydrogrip.controllers.control_law import Controller, ControllerState, GainSchedule
+
+from .spec import FmuSpec, FmuVariable, solver_variables, vr_offsets
+
+#: tunable parameters: (FMU name, where in the Controller, unit, description)
+PARAMS = (
+    ("kp", "angle.kp", "Pa/rad", "angle-loop proportional gain K_P"),
+    ("ki", "angle.ki", "Pa/(rad.s)", "angle-loop integral gain K_I"),
+    ("pressure.kp", "pressure.kp", "A/Pa", "pressure-loop proportional gain"),
+    ("pressure.ki", "pressure.ki", "A/(Pa.s)", "pressure-loop integral gain"),
+    ("p_limit", "params.p_limit", "Pa", "largest differential pressure commanded (FEM-safe 3.5 MPa)"),
+    ("p_min", "params.p_min", "Pa", "smallest differential pressure commanded"),
+    ("i_limit", "params.i_limit", "A", "current command limit"),
+    ("k_relief", "params.k_relief", "A/Pa", "gain of the pressure relief cap"),
+    ("rate_hz", "params.rate_hz", "Hz", "controller sample rate"),
+)
+INPUTS = (("theta", "rad", "measured mean finger bend angle", 0.0, np.pi),
+          ("dp", "Pa", "measured pump differential pressure", -1e8, 1e8),
+          ("theta_ref", "rad", "reference bend angle", 0.0, np.pi))
+OUTPUTS = (("i_cmd", "A", "motor current command (held over the sample)"),
+           ("P_ref", "Pa", "differential-pressure reference of the inner loop"),
+           ("theta_e", "rad", "angle error θ_ref − θ at the last sample"))
+STATES = (("z_theta", "Pa", "angle-loop integrator (its contribution to P_ref)"),
+          ("z_p", "A", "pressure-loop integrator (its contribution to i_cmd)"),
+          ("i_prev", "A", "last current command"))
+
+
+class _CaptureFunction:
+    """Stands in for the ``casadi`` module inside control_law while :meth:`Controller.update` is built
+    with symbolic gains: ``Function(name, ins, outs, ...)`` records the expressions instead of making a
+    Function (whose free symbols, the gains, would be an error); everything else is casadi's."""
+
+    def __init__(self):
+        self.captured = None
+
+    def Function(self, name, ins, outs, *rest):  # noqa: N802 (casadi's name)
+        self.captured = (ins, outs)
+        return None
+
+    def __getattr__(self, name):
+        return getattr(ca, name)
+
+
+def _law_expressions(ctrl: Controller, sym: dict):
+    """``(xc, meas, ref), (xc_next, i_cmd, log)`` of the controller's own update, with gains and limits
+    replaced by the SX symbols in ``sym``."""
+    sc = copy.copy(ctrl)
+    sc.__dict__.pop("update", None)
+    sc.params = SimpleNamespace(**{**ctrl.params.values(), **{k.split(".")[1]: sym[n] for n, k, *_ in PARAMS
+                                                              if k.startswith("params.")}})
+    sc.pressure = SimpleNamespace(kp=sym["pressure.kp"], ki=sym["pressure.ki"])
+    shim = _CaptureFunction()
+    real = control_law.ca
+    control_law.ca = shim
+    try:
+        type(ctrl).update.func(sc)
+    finally:
+        control_law.ca = real
+    if shim.captured is None:
+        raise RuntimeError("internal: Controller.update did not build a CasADi Function")
+    return shim.captured
+
+
+def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
+                    identifier: str = "hydrogrip_controller", stop_time: float = 5.0, meta=None) -> FmuSpec:
+    """The FMU view of a :class:`Controller` (constant angle gains; no reference prefilter)."""
+    if isinstance(ctrl.angle, GainSchedule):
+        raise ValueError("the controller FMU takes constant angle gains (kp, ki), not a gain schedule")
+    if ctrl.params.ref_tau > 0:
+        raise ValueError("the controller FMU has no reference prefilter (ref_tau must be 0)")
+    xc0 = xc0 or ControllerState()
+    start = {"kp": ctrl.angle.kp, "ki": ctrl.angle.ki, "pressure.kp": ctrl.pressure.kp,
+             "pressure.ki": ctrl.pressure.ki, **{n: getattr(ctrl.params, k.split(".")[1]) for n, k, *_ in PARAMS
+                                                 if k.startswith("params.")}}
+    sym = {n: ca.SX.sym(n) for n, *_ in PARAMS}
+    (xc, meas, ref), (xc_next, i_cmd, log) = _law_expressions(ctrl, sym)
+    # FMU inputs → the law's measurement and reference vectors
+    u = ca.SX.sym("u", len(INPUTS))
+    theta, dp, theta_ref = u[0], u[1], u[2]
+    if ctrl.feedforward == "none":
+        ff = ca.SX(0)
+    else:
+        ff = ctrl.static.fn["f"](theta_ref, ctrl.static.p)
+    omega = ca.SX(0)  # the law takes ω for signature compatibility and does not use it (checked below)
+    p = ca.vertcat(*[sym[n] for n, *_ in PARAMS])
+    z = ca.SX.sym("z", len(STATES))
+    law_in, law_out = [xc, meas, ref], ca.vertcat(xc_next, i_cmd, log)
+    if ca.depends_on(law_out, meas[2]):
+        raise RuntimeError("internal: the control law uses ω, which the controller FMU does not take")
+    subst = ca.substitute([law_out], law_in, [z, ca.vertcat(theta, dp, omega), ca.vertcat(theta_ref, ff, sym["kp"], sym["ki"])])[0]
+    nz = len(STATES)
+    names = list(control_law.LOG_NAMES)
+    z_next = subst[:nz]
+    i_out = subst[nz]
+    log_v = subst[nz + 1:]
+    y = ca.vertcat(i_out, log_v[names.index("P_ref")], log_v[names.index("theta_e")])
+    update = ca.Function("update", [z, u, p], [z_next, y])
+
+    nu, ny, np_ = len(INPUTS), len(OUTPUTS), len(PARAMS)
+    off = vr_offsets(0, nu, ny, np_, nz)
+    V = [FmuVariable("time", 0, "time", 0, "independent", "continuous", "simulation time", "s")]
+    for i, (n, un, d, lo, hi) in enumerate(INPUTS):
+        V.append(FmuVariable(n, off["u"] + i, "u", i, "input", "continuous", d, un, start=0.0, lo=lo, hi=hi))
+    for i, (n, un, d) in enumerate(OUTPUTS):
+        V.append(FmuVariable(n, off["y"] + i, "y", i, "output" if n == "i_cmd" else "local", "discrete", d, un))
+    gain_units = set(control_law.GAIN_UNITS)
+    for i, (n, k, un, d) in enumerate(PARAMS):
+        lo, hi = _bounds(ctrl, k)
+        V.append(FmuVariable(n, off["p"] + i, "p", i, "parameter", "fixed" if n == "rate_hz" else "tunable", d,
+                             un if un not in gain_units else un, start=float(start[n]), initial="exact", lo=lo, hi=hi,
+                             lo_open=n in ("i_limit", "rate_hz")))
+    V += solver_variables(off)
+    for i, (n, un, d) in enumerate(STATES):
+        V.append(FmuVariable(n, off["z"] + i, "z", i, "local", "discrete", d, un, start=float(xc0.vector()[i]),
+                             initial="exact"))
+    # dependencies of the output at the initial time and at sample instants: the inputs
+    in_vrs = [off["u"] + i for i in range(nu)]
+    deps_y = [[in_vrs[c] for c in range(nu) if ca.depends_on(y[r], u[c])] for r in range(ny)]
+    out_vr = off["y"]
+    spec = FmuSpec("hydrogrip controller", identifier,
+                   "Discrete 2-DOF angle controller + pressure loop of the hydrogrip gripper (paper eq. finger_control), "
+                   f"{ctrl.params.rate_hz:g} Hz", 0, nu, ny, np_, nz, V, {"update": update},
+                   {out_vr: deps_y[0]}, {}, {out_vr: deps_y[0]},
+                   p_rate=[n for n, *_ in PARAMS].index("rate_hz"),
+                   experiment=dict(startTime=0.0, stopTime=float(stop_time), stepSize=1.0 / ctrl.params.rate_hz),
+                   meta=dict(meta or {}, what="controller", anti_windup=ctrl.anti_windup, feedforward=ctrl.feedforward,
+                             friction_ff=ctrl.friction_ff, fidelity=ctrl.model.fidelity.as_dict()), me=False)
+    return spec
+
+
+def _bounds(ctrl: Controller, key: str):
+    group, name = key.split(".")
+    ps = {"angle": ctrl.angle, "pressure": ctrl.pressure, "params": ctrl.params}[group]
+    m = type(ps).spec(name)
+    return float(m["lo"]), float(m["hi"])
