@@ -5,7 +5,8 @@ because the matrix tests the plant's solvers): bulk modulus 1e7…2e9 Pa (consta
 dead volume oil.V_line 0.1…100 cm³, payload up to and past slip, θ near 0 and near the reservoir's limit,
 current limit saturating, low/high reservoir fill (the membrane p_m(V); see the note on its "peak"),
 horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, FMU when present), and the
-fixed-step honouring check (a fixed-step run must not depend on dt_out).
+fixed-step honouring check (a fixed-step run must not depend on dt_out; regression check for SF-1, found
+by this matrix and fixed in simulate.py by 02b4f04).
 
 Judging: a reference per case (hydrogrip cvodes at rtol 1e-10, checked against scipy Radau on the numpy RHS
 a different integrator; the Radau-on-numpy cross-check is done in work_precision.py); each solver's run is PASSED if its err (max of the relative max-abs errors
@@ -127,6 +128,8 @@ def run_cases(mode="quick"):
         log(f"[extremes] {xc.name}")
         ref, ref_err = _ref(case)
         solvers = ["hydrogrip/cvodes", "scipy/BDF"] if mode == "tiny" else list(SOLVERS)
+        if mode == "quick":  # collocation costs ~14 s per case at h = 1 ms (CasADi VM): full mode only
+            solvers.remove("hydrogrip/collocation")
         for s in solvers:
             if s in xc.skip:
                 rows.append(dict(case=xc.name, solver=s, status="SKIPPED", err="", detail="cost (long horizon)"))
@@ -134,8 +137,7 @@ def run_cases(mode="quick"):
             tol, bound = SOLVERS[s]
             if s.startswith("hydrogrip"):
                 solver = s.split("/")[1]
-                c = case if solver in ("cvodes", "idas") else _with_dt(case, tol)
-                r = run_hydrogrip(c, solver, tol, repeats=1)
+                r = run_hydrogrip(case, solver, tol, repeats=1)
             else:
                 r = run_scipy(case, "BDF", tol, repeats=1)
             st, det, e = _classify(r, ref, ref_err, bound)
@@ -185,7 +187,7 @@ def fixed_step_check(mode):
         rows.append(dict(case=name, solver=f"hydrogrip/{solver}", status=st, err=e["err"],
                          detail="" if st == "PASSED" else
                          f"results differ by {e['err']:.3g}: with dt_out=1e-2 CasADi takes steps of "
-                         "(segment length)/ceil(dt_out/h), not h (SF-1)"))
+                         "(segment length)/ceil(dt_out/h), not h (SF-1, fixed in 02b4f04)"))
     return rows
 
 
@@ -244,10 +246,11 @@ def summarize(rows):
                 baseline_silent=sum(r["status"] == "SILENT" for r in rows if not r["solver"].startswith("hydrogrip")))
 
 
-def write(rows, mode):
-    RESULTS.mkdir(exist_ok=True)
+def write(rows, mode, outdir=None):
+    outdir = Path(outdir or RESULTS)
+    outdir.mkdir(parents=True, exist_ok=True)
     suffix = "_tiny" if mode == "tiny" else ""
-    with open(RESULTS / f"extremes{suffix}.csv", "w", newline="") as f:
+    with open(outdir / f"extremes{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=["case", "solver", "status", "err", "detail"])
         w.writeheader()
         for r in rows:
@@ -262,7 +265,7 @@ def write(rows, mode):
     for r in rows:
         e = f"{r['err']:.2g}" if isinstance(r["err"], float) and math.isfinite(r["err"]) else ""
         lines.append(f"| {r['case']} | {r['solver']} | {r['status']} | {e} | {r['detail']} |")
-    (RESULTS / "extremes.md").write_text("\n".join(lines) + "\n")
+    (outdir / "extremes.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -76,9 +76,10 @@ def run(mode="quick"):
     return rows, recs
 
 
-def write(rows, recs, mode):
+def write(rows, recs, mode, outdir=None):
+    outdir = Path(outdir or RESULTS)
     suffix = "_tiny" if mode == "tiny" else ""
-    with open(RESULTS / f"fidelity{suffix}.csv", "w", newline="") as f:
+    with open(outdir / f"fidelity{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
@@ -97,7 +98,7 @@ def write(rows, recs, mode):
               "| scene | recommended default_fidelity | err vs full | speedup vs full |", "|---|---|---|---|"]
     for sc, rec in recs.items():
         lines.append(f"| {sc} | **{rec['recommended']}** | {rec['err']:.2g} | {rec['speedup_vs_full']:.3g}× |")
-    (RESULTS / "fidelity.md").write_text("\n".join(lines) + "\n")
+    (outdir / "fidelity.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

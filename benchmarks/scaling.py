@@ -128,9 +128,10 @@ def run(mode="quick"):
             + sweep_scaling(cfg["sweep"]))
 
 
-def write(rows, mode):
+def write(rows, mode, outdir=None):
+    outdir = Path(outdir or RESULTS)
     suffix = "_tiny" if mode == "tiny" else ""
-    with open(RESULTS / f"scaling{suffix}.csv", "w", newline="") as f:
+    with open(outdir / f"scaling{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
@@ -143,7 +144,7 @@ def write(rows, mode):
         f = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)  # noqa: E731
         lines.append("| " + " | ".join(f(r[k]) for k in ("study", "x", "n_states", "solve_s", "setup_s", "nfev",
                                                           "nsteps", "check")) + " |")
-    (RESULTS / "scaling.md").write_text("\n".join(lines) + "\n")
+    (outdir / "scaling.md").write_text("\n".join(lines) + "\n")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -161,7 +162,7 @@ def write(rows, mode):
     for a in ax:
         a.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(RESULTS / "scaling.png", dpi=90)
+    fig.savefig(outdir / "scaling.png", dpi=90)
     plt.close(fig)
 
 

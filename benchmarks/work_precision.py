@@ -8,9 +8,9 @@ python-control ``nlsys`` + ``input_output_response`` of the same CasADi model, a
 when ``hydrogrip.fmu`` provides one. Reference per (scene, rung): hydrogrip cvodes at rtol 1e-12,
 checked against scipy Radau at 1e-12 on the numpy RHS (a different method and code).
 
-Fixed-step runs use ``dt_out = step`` because ``simulate`` passes CasADi's ``number_of_finite_elements``
-as if it were per output interval while CasADi 3.8 applies it over the whole grid (see
-results/extremes.md, silent failure SF-1): with dt_out = step the requested step is what is taken.
+Fixed-step runs use the case's output grid; ``simulate`` honours ``fixed_step`` over multi-point grids
+since commit 02b4f04 (before it, CasADi's grid-wide ``number_of_finite_elements`` made rk/collocation take
+one step per output interval — found here too; extremes.py keeps a regression check).
 
 Self-check: the reference pair agrees to 1e-8, and the tightest cvodes run reaches err ≤ 1e-6.
 Writes results/work_precision.csv, .png, .md.
@@ -32,19 +32,23 @@ from common import (RESULTS, errors, log, make_case, reference, run_closed_loop,
 CONFIGS = {
     "tiny": dict(scenes=["free-bending"], rungs=["minimal"], tols=[1e-4, 1e-7], steps=[1e-3], compiled_tols=[],
                  scipy=["BDF"], control_tols=[1e-5], repeats=1, t_end={"free-bending": 1.0}, ref_tol=1e-11,
-                 compiled_steps=[], collocation=False),
+                 compiled_steps=[], collocation=False, speedup_at=("free-bending", "minimal", 1e-4),
+                 substeps=[2], stepper_tols=[]),
     "quick": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
-                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10], steps=[1e-3, 3e-4], compiled_tols=[1e-6, 1e-8],
-                  scipy=["BDF", "Radau", "LSODA"], control_tols=[1e-4, 1e-6, 1e-8], repeats=3,
-                  scipy_tols=[1e-4, 1e-6, 1e-8],
-                  t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
-                  compiled_steps=[], collocation=True),
+                  rungs_for={"disturbance": ["standard"]},
+                  tols=[1e-3, 1e-4, 1e-6, 1e-8, 1e-10], steps=[1e-3, 3e-4, 1e-4], compiled_tols=[1e-6, 1e-8],
+                  scipy=["BDF", "Radau", "LSODA"], scipy_tols=[1e-4, 1e-6, 1e-8], control_tols=[1e-6, 1e-8],
+                  repeats=3, t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
+                  compiled_steps=[], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
+                  substeps=[1, 2, 4, 8], stepper_tols=[1e-6, 1e-8], base_repeats={"disturbance": 1},
+                  idas_check=("disturbance",)),
     "full": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10], steps=[1e-3, 3e-4, 1e-4, 3e-5],
-                 compiled_tols=[1e-4, 1e-6, 1e-8, 1e-10], scipy=["BDF", "Radau", "LSODA"],
+                 compiled_tols=[1e-4, 1e-6, 1e-8, 1e-10], scipy=["BDF", "Radau", "LSODA"], coll_steps=[1e-3, 3e-4],
                  control_tols=[1e-4, 1e-5, 1e-6, 1e-7, 1e-8], repeats=3,
                  t_end={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 3.0}, ref_tol=1e-12,
-                 compiled_steps=[1e-4], collocation=True),
+                 compiled_steps=[1e-4], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
+                 substeps=[1, 2, 4, 8, 16], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1}),
 }
 
 FIELDS = ["scene", "rung", "n_states", "method", "compiled", "tol", "err", "theta_max", "theta_rms", "theta_final",
@@ -71,36 +75,34 @@ def run(mode="quick"):
     cfg = CONFIGS[mode]
     rows, refs = [], []
     for scene in cfg["scenes"]:
-        for rung in cfg["rungs"]:
+        for rung in cfg.get("rungs_for", {}).get(scene, cfg["rungs"]):
             case = make_case(scene, rung, t_end=cfg["t_end"].get(scene))
             log(f"[work-precision] {scene}/{rung}: {case.model.n_states} states, t_end {case.t_end:g} s {case.note}")
-            against = "radau" if (rung != "full" or mode == "full") else "idas"
+            against = "radau" if (mode == "full" or (rung != "full" and scene not in cfg.get("idas_check", ()))) else "idas"
             ref, agree = reference(case, tol=cfg["ref_tol"], against=against)
             refs.append(dict(scene=scene, rung=rung, check_method=agree["against"], check_vs_cvodes_err=agree["err"],
                              theta_max=agree["theta_max"], dp_max=agree["dp_max"], note=case.note))
             runs = []
+            nrep = cfg.get("base_repeats", {}).get(scene, cfg["repeats"])
             for solver in ("cvodes", "idas"):
                 for tol in cfg["tols"]:
-                    runs.append(run_hydrogrip(case, solver, tol, repeats=cfg["repeats"]))
+                    runs.append(run_hydrogrip(case, solver, tol, repeats=nrep))
                 for tol in cfg["compiled_tols"]:
                     runs.append(run_hydrogrip(case, solver, tol, compiled=True, repeats=1))
             for solver in ("rk", "collocation") if cfg["collocation"] else ("rk",):
-                for h in cfg["steps"]:
-                    if solver == "collocation" and h < 1e-4:
-                        continue
-                    c2 = _fixed_case(case, h)
-                    runs.append(run_hydrogrip(c2, solver, h, repeats=cfg["repeats"]))
+                for h in (cfg["steps"] if solver == "rk" else cfg.get("coll_steps", [1e-3])):
+                    runs.append(run_hydrogrip(case, solver, h, repeats=cfg["repeats"]))
                 for h in cfg["compiled_steps"]:
                     if solver == "rk":
-                        runs.append(run_hydrogrip(_fixed_case(case, h), solver, h, compiled=True, repeats=1))
+                        runs.append(run_hydrogrip(case, solver, h, compiled=True, repeats=1))
             for meth in cfg["scipy"]:
                 for tol in cfg.get("scipy_tols", cfg["tols"]):
                     if meth != "BDF" and tol < 1e-9:
                         continue
-                    runs.append(run_scipy(case, meth, tol, repeats=cfg["repeats"]))
+                    runs.append(run_scipy(case, meth, tol, repeats=nrep))
             for tol in cfg["control_tols"]:
                 runs.append(run_control(case, tol))
-            if case.scene_args is not None and "closed-loop" in case.note:
+            if "closed-loop" in case.note:
                 for sub in cfg.get("substeps", [1, 2, 4, 8]):
                     runs.append(run_closed_loop(case, "fixed", sub, repeats=cfg["repeats"]))
                 for tol in cfg.get("stepper_tols", [1e-6, 1e-8]):
@@ -112,24 +114,6 @@ def run(mode="quick"):
                         and row["status"] == "ok"), default=float("inf"))
             assert best <= 1e-6, f"{scene}/{rung}: tightest cvodes run only reaches err {best:.3g}"
     return rows, refs
-
-
-def _fixed_case(case, h):
-    return _Regrid(case, h)
-
-
-class _Regrid:
-    """The same case integrated with dt_out = h but judged on the case's own grid."""
-
-    def __init__(self, case, h):
-        self._c, self.dt_out = case, h
-
-    def __getattr__(self, k):
-        return getattr(self._c, k)
-
-    @property
-    def grid(self):
-        return self._c.grid
 
 
 def pareto(rows, levels=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), time_key="solve_s"):
@@ -165,21 +149,22 @@ def speedups(rows, scene="disturbance", rung="standard", level=1e-6, time_key="s
     return res
 
 
-def write(rows, refs, mode):
-    RESULTS.mkdir(exist_ok=True)
+def write(rows, refs, mode, outdir=None):
+    outdir = Path(outdir or RESULTS)
+    outdir.mkdir(parents=True, exist_ok=True)
     suffix = "" if mode != "tiny" else "_tiny"
-    path = RESULTS / f"work_precision{suffix}.csv"
+    path = outdir / f"work_precision{suffix}.csv"
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS)
         w.writeheader()
         for r in rows:
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    with open(RESULTS / f"work_precision_refs{suffix}.csv", "w", newline="") as f:
+    with open(outdir / f"work_precision_refs{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(refs[0]))
         w.writeheader()
         w.writerows(refs)
     if mode != "tiny":
-        plot(rows, RESULTS / "work_precision.png")
+        plot(rows, outdir / "work_precision.png")
     return path
 
 

@@ -1,0 +1,158 @@
+"""Run the hydrogrip solver benchmarks (issue #6) and write a summary.
+
+Usage::
+
+    python benchmarks/run.py [--quick | --tiny | --full] [--json] [--out DIR] [--only work,extremes,fidelity,scaling,profile]
+
+``--quick`` (default) is sized to finish in under ~10 minutes on 2 cores; ``--full`` runs the whole
+declared matrix; ``--tiny`` (seconds; used by tests/test_benchmarks.py) runs a token version of every
+study and writes ``*_tiny`` files. ``--json`` prints one JSON object (also written to
+``DIR/summary.json``, or ``summary_tiny.json``) with ``speedup_vs_scipy_bdf``, ``speedup_vs_python_control``
+(ratios of solve wall time at matched error ≤ 1e-6 on the disturbance scene, standard rung, all in this
+run), ``silent_failures`` (hydrogrip, extremes matrix), ``fidelity_speedup`` (the smallest over the scenes of
+cost(full)/cost(recommended rung)) and more. Progress goes to stderr. Every study asserts its own
+correctness (reference agreement, steady states, identical sweep tables).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import math
+import platform
+import pstats
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
+import extremes  # noqa: E402
+import fidelity_study  # noqa: E402
+import scaling  # noqa: E402
+import work_precision  # noqa: E402
+from common import log  # noqa: E402
+
+
+def profile_summary(mode, outdir):
+    """Where the time goes: cProfile of the hydrogrip replay (cvodes), the native closed loop and scipy BDF."""
+    from common import make_case, run_closed_loop, run_hydrogrip, run_scipy
+    scene = "disturbance" if mode != "tiny" else "free-bending"
+    rung = "standard" if mode != "tiny" else "minimal"
+    case = make_case(scene, rung, t_end=3.0 if mode != "tiny" else 1.0)
+    jobs = [("hydrogrip cvodes rtol 1e-6 (replay)", lambda: run_hydrogrip(case, "cvodes", 1e-6, repeats=1)),
+            ("scipy BDF rtol 1e-6 on the numpy RHS", lambda: run_scipy(case, "BDF", 1e-6, repeats=1))]
+    if "closed-loop" in case.note:
+        jobs.insert(1, ("hydrogrip closed loop, fixed engine, 4 substeps",
+                        lambda: run_closed_loop(case, "fixed", 4, repeats=1)))
+    lines = [f"# Where the time goes ({scene}/{rung}, {case.t_end:g} s; {case.note})", ""]
+    for name, fn in jobs:
+        pr = cProfile.Profile()
+        t0 = time.perf_counter()
+        pr.enable()
+        fn()
+        pr.disable()
+        wall = time.perf_counter() - t0
+        s = io.StringIO()
+        pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(8)
+        body = [ln for ln in s.getvalue().splitlines() if ln.strip()]
+        start = next((i for i, ln in enumerate(body) if ln.strip().startswith("ncalls")), 0)
+        lines += [f"## {name}: {wall:.3g} s under the profiler", "", "```", *body[start:start + 9], "```", ""]
+    if mode != "tiny":
+        (Path(outdir) / "profile.md").write_text("\n".join(lines) + "\n")
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_const", dest="mode", const="quick")
+    g.add_argument("--full", action="store_const", dest="mode", const="full")
+    g.add_argument("--tiny", action="store_const", dest="mode", const="tiny")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    ap.add_argument("--out", default=str(common.RESULTS), help="results folder (default benchmarks/results)")
+    ap.add_argument("--only", default="work,extremes,fidelity,scaling,profile")
+    a = ap.parse_args(argv)
+    mode = a.mode or "quick"
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    only = set(a.only.split(","))
+    t_start = time.perf_counter()
+    summary = dict(mode=mode, machine=f"{platform.machine()} {platform.python_version()}",
+                   started=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    nan = float("nan")
+    if "work" in only:
+        log(f"== work-precision ({mode})")
+        rows, refs = work_precision.run(mode)
+        work_precision.write(rows, refs, mode, out)
+        sc, rung, level = work_precision.CONFIGS[mode]["speedup_at"]
+        sp = work_precision.speedups(rows, sc, rung, level)
+        sp_tot = work_precision.speedups(rows, sc, rung, level, time_key="total_s")
+        front = work_precision.pareto(rows)
+        summary.update(speedup_vs_scipy_bdf=sp["scipy_bdf"], speedup_vs_python_control=sp["python_control"],
+                       speedup_vs_scipy_radau=sp["scipy_radau"], speedup_vs_scipy_lsoda=sp["scipy_lsoda"],
+                       speedup_total_time=sp_tot, speedup_at=dict(scene=sc, rung=rung, err_level=level,
+                                                                 disturbance_note=_note(refs, sc, rung)),
+                       pareto_levels_on_front=sum(p["on_front"] for p in front if p["scene"] == sc and p["rung"] == rung),
+                       pareto_levels=sum(1 for p in front if p["scene"] == sc and p["rung"] == rung),
+                       pareto=[p for p in front if p["hydrogrip"] or p["other"]],
+                       reference_checks=refs)
+    else:
+        summary.update(speedup_vs_scipy_bdf=nan, speedup_vs_python_control=nan)
+    if "extremes" in only:
+        log(f"== extremes ({mode})")
+        xrows = extremes.run_cases(mode)
+        extremes.write(xrows, mode, out)
+        summary.update(extremes.summarize(xrows))
+        summary["silent_failure_list"] = [r for r in xrows if r["status"] == "SILENT"]
+    else:
+        summary["silent_failures"] = nan
+    if "fidelity" in only:
+        log(f"== fidelity ({mode})")
+        frows, recs = fidelity_study.run(mode)
+        fidelity_study.write(frows, recs, mode, out)
+        summary["fidelity"] = recs
+        summary["fidelity_speedup"] = min(r["speedup_vs_full"] for r in recs.values())
+    else:
+        summary["fidelity_speedup"] = nan
+    if "scaling" in only:
+        log(f"== scaling ({mode})")
+        srows = scaling.run(mode)
+        scaling.write(srows, mode, out)
+        summary["scaling"] = srows
+    if "profile" in only:
+        log(f"== profile ({mode})")
+        profile_summary(mode, out)
+    summary["wall_s"] = time.perf_counter() - t_start
+    name = "summary_tiny.json" if mode == "tiny" else "summary.json"
+    text = json.dumps(_clean(summary), indent=1, default=str)
+    (out / name).write_text(text + "\n")
+    if a.json:
+        print(json.dumps(_clean(summary), default=str))
+    log(f"done in {summary['wall_s']:.1f} s: speedup vs scipy BDF {summary['speedup_vs_scipy_bdf']:.3g}, "
+        f"vs python-control {summary['speedup_vs_python_control']:.3g}, silent failures {summary['silent_failures']}, "
+        f"fidelity speedup {summary['fidelity_speedup']:.3g}")
+    return 0
+
+
+def _note(refs, sc, rung):
+    return next((r["note"] for r in refs if r["scene"] == sc and r["rung"] == rung), "")
+
+
+def _clean(o):
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None if math.isnan(o) else ("inf" if o > 0 else "-inf")
+    if hasattr(o, "item"):
+        return o.item()
+    return o
+
+
+if __name__ == "__main__":
+    sys.exit(main())
