@@ -133,3 +133,39 @@ def report_dict(problems, comparisons, native: SimResult | None = None) -> dict:
         d["native"] = {"solver": native.stats.get("solver"), "rtol": native.stats.get("rtol"),
                        "wall_solve_s": native.stats.get("wall_solve_s")}
     return d
+
+
+def compare_controller(path, ctrl, scene_result) -> RunComparison:
+    """Replay a native closed-loop run through a controller FMU: at every sample feed the native
+    measurements (θ_meas, Δp_meas) and θ_ref, read ``i_cmd`` and compare it with the native command.
+
+    The FMU gets the controller's gains and limits and the bumpless start state of the run."""
+    from .cosim import FmuSlave
+
+    res = scene_result.result
+    theta_ref = np.asarray(scene_result.extra["theta_ref"][0], dtype=float)
+    x0, u0 = res.x[0], res.u[0]
+    xc0 = ctrl.steady_state(x0, u0, float(theta_ref[0]))
+    starts = {"kp": ctrl.angle.kp, "ki": ctrl.angle.ki, "pressure.kp": ctrl.pressure.kp,
+              "pressure.ki": ctrl.pressure.ki, "p_limit": ctrl.params.p_limit, "p_min": ctrl.params.p_min,
+              "i_limit": ctrl.params.i_limit, "k_relief": ctrl.params.k_relief, "rate_hz": ctrl.params.rate_hz,
+              "z_theta": xc0.z_theta, "z_p": xc0.z_p, "i_prev": xc0.i_prev}
+    th, dp, i_nat = res.output("theta_meas"), res.output("dp_meas"), res.input(ctrl.model.actuator)
+    n = len(res.t) - 1
+    h = ctrl.dt
+    t0 = time.perf_counter()
+    fmu = FmuSlave(path, "controller", starts, 0.0, n * h)
+    i_fmu = np.empty(n)
+    try:
+        for k in range(n):
+            fmu.set({"theta": th[k], "dp": dp[k], "theta_ref": theta_ref[k]})
+            i_fmu[k] = fmu.get(["i_cmd"])[0]
+            fmu.step(k * h, h)
+    finally:
+        fmu.close()
+    wall = time.perf_counter() - t0
+    err = float(np.max(np.abs(i_fmu - i_nat[:n])))
+    scale = float(np.max(np.abs(i_nat[:n]))) or 1.0
+    return RunComparison("CoSimulation", {"master": "replay of the native loop", "samples": n, "rate_hz": ctrl.params.rate_hz},
+                         {"i_cmd": err / scale}, {"i_cmd": err}, {"i_cmd": float(i_fmu[-1])},
+                         {"i_cmd": float(i_nat[n - 1])}, wall)

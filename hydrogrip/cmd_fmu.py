@@ -1,0 +1,259 @@
+"""``hydrogrip export-fmu`` and ``hydrogrip check-fmu``: FMUs of the plant and the controller.
+
+``export-fmu``  builds a self-contained FMU (FMI 2.0 or 3.0; model exchange + co-simulation for the
+                plant, co-simulation for the controller) from the assembled CasADi model: generated C,
+                hydrogrip's generic FMI layer, compiled by gcc, sources included. No Python at run time.
+``check-fmu``   validates an FMU with fmpy, simulates it (model exchange with fmpy's CVODE and
+                co-simulation with the FMU's own solver) and compares it with the native simulation of
+                the same scene; for a controller FMU it replays the native closed loop of the
+                ``disturbance`` scene through the FMU's law.
+
+Errors a user can fix print one line on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from hydrogrip.dynamics.errors import InputError
+
+_EXPORT_EPILOG = """\
+Plant FMU variables: inputs i_cmd [A] (u [V] with --component motor=rl), F_d [N] (F_h [N] with
+n fingers); outputs theta [rad], p_high, p_low, dp [Pa], omega [rad/s], slip_margin [N]; every model
+parameter as a tunable parameter (object.m is called m); solver.rtol/atol/max_step for co-simulation.
+Start values: the model's rest state at zero command (--start-theta-deg: the steady state holding that
+bend, with its holding current). Controller FMU (--what controller): inputs theta, dp, theta_ref;
+output i_cmd; gains and limits as parameters (defaults: the tuned gains of the closed-loop scenes)."""
+
+
+def register(subparsers) -> None:
+    """Add the ``export-fmu`` and ``check-fmu`` sub-commands."""
+    from hydrogrip.dynamics.plant import COMPONENT_LEVELS, PRESETS
+
+    e = subparsers.add_parser("export-fmu", help="export the plant or the controller as an FMU (FMI 2 or 3)",
+                              description="Build an FMU from the assembled CasADi model (C code + hydrogrip's FMI "
+                                          "layer, compiled with gcc).", epilog=_EXPORT_EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    e.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    e.add_argument("--what", choices=("plant", "controller"), default="plant", help="what to export (default plant)")
+    e.add_argument("--fidelity", choices=list(PRESETS), default="standard", help="fidelity rung (default standard)")
+    e.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
+                   help="override one component's level; repeatable ("
+                        + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items()) +
+                        "); default object=weight-contact")
+    e.add_argument("--params", default="default", metavar="SET", help="parameter set: default, table1 or FILE")
+    e.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                   help="override one parameter (value in SI or with a unit); repeatable")
+    e.add_argument("--start-theta-deg", type=float, default=None, metavar="DEG",
+                   help="start at the steady state holding this bend (default: rest at zero command)")
+    e.add_argument("--stop-time", type=float, default=None, metavar="S", help="DefaultExperiment stop time [s]")
+    g = e.add_argument_group("controller (--what controller); defaults: the closed-loop scenes' tuned gains")
+    g.add_argument("--kp", type=float, default=None, help="angle-loop K_P [Pa/rad]")
+    g.add_argument("--ki", type=float, default=None, help="angle-loop K_I [Pa/(rad.s)]")
+    g.add_argument("--pressure-kp", type=float, default=None, help="pressure-loop gain [A/Pa]")
+    g.add_argument("--pressure-ki", type=float, default=None, help="pressure-loop integral gain [A/(Pa.s)]")
+    g.add_argument("--rate-hz", type=float, default=None, help="sample rate [Hz] (default 1000)")
+    g.add_argument("--p-limit-mpa", type=float, default=None, help="pressure limit [MPa] (default 3.5)")
+    g.add_argument("--theta-ref-deg", type=float, default=None,
+                   help="bend at which the controller state starts bumpless (with --start-theta-deg semantics)")
+    e.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=export_handler)
+
+    c = subparsers.add_parser("check-fmu", help="validate an FMU and compare it with the native simulation",
+                              description="fmpy validation, fmpy model-exchange and co-simulation runs, and the "
+                                          "differences to the native simulation of the same scene.")
+    c.add_argument("fmu", metavar="FILE.fmu")
+    c.add_argument("--scene", default=None, help="scene to compare on (default: free-bending without object, "
+                                                 "payload-hold with object)")
+    c.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default 2)")
+    c.add_argument("--cs-step", type=float, default=1e-3, metavar="S", help="co-simulation step [s] (default 1e-3)")
+    c.add_argument("--cs-rtol", type=float, default=1e-8, help="co-simulation solver tolerance (default 1e-8)")
+    c.add_argument("--me-rtol", type=float, default=1e-10, help="fmpy CVODE tolerance (default 1e-10)")
+    c.add_argument("--tolerance", type=float, default=None,
+                   help="fail (exit 1) when a relative difference exceeds this (default: report only)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=check_handler)
+
+
+# ------------------------------------------------------------------------------------------------
+def _pairs(items, what):
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"{what} '{item}' must be NAME=VALUE")
+        k, v = (s.strip() for s in item.split("=", 1))
+        out[k] = v
+    return out
+
+
+def _model(args):
+    from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+
+    comps = _pairs(args.component, "--component")
+    comps.setdefault("object", "weight-contact")
+    fid = Fidelity.named(args.fidelity, comps)
+    params = PlantParams.named(args.params, w="fem")
+    sets = _pairs(args.sets, "--set")
+    if sets:
+        params = params.with_overrides(sets)
+    meta = {"what": args.what, "fidelity": fid.as_dict(), "params": {"set": args.params, "overrides": sets}}
+    return PlantModel(fid, params), meta
+
+
+def export_handler(args) -> int:
+    from hydrogrip.fmu.export import export_fmu
+
+    if not args.out.lower().endswith(".fmu"):
+        raise InputError(f"--out {args.out}: the file name must end in .fmu")
+    model, meta = _model(args)
+    for flag in ("start_theta_deg", "stop_time", "kp", "ki", "pressure_kp", "pressure_ki", "rate_hz", "p_limit_mpa",
+                 "theta_ref_deg"):
+        v = getattr(args, flag)
+        if v is not None and not math.isfinite(v):
+            raise InputError(f"--{flag.replace('_', '-')} = {v} is not a finite number")
+    if args.what == "plant":
+        from hydrogrip.fmu.spec import plant_spec
+
+        if args.start_theta_deg is not None:
+            x0, u0 = model.operating_point(math.radians(args.start_theta_deg))
+        else:
+            x0, u0 = model.rest_state(0.0)
+        spec = plant_spec(model, x0, u0, stop_time=args.stop_time or 10.0, meta=meta)
+    else:
+        spec = _controller_spec(args, model, meta)
+    path = export_fmu(spec, args.out, args.fmi_version)
+    info = {"fmu": str(path), "fmi_version": args.fmi_version, "what": args.what, "identifier": spec.identifier,
+            "token": spec.token, "n_states": spec.nx, "n_discrete_states": spec.nz,
+            "inputs": [v.name for v in spec.by_kind("u")],
+            "outputs": [v.name for v in spec.variables if v.causality == "output"],
+            "n_parameters": spec.np, "fidelity": meta["fidelity"]}
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"wrote {path} (FMI {args.fmi_version}.0, {args.what}, {spec.nx} states, {spec.nz} discrete states, "
+              f"inputs {', '.join(info['inputs'])}; outputs {', '.join(info['outputs'])})")
+    return 0
+
+
+def _controller_spec(args, model, meta):
+    from hydrogrip import closed_loop  # noqa: F401  (registers the closed-loop scenes and their gains)
+    from hydrogrip.closed_loop import TUNED, make_controller
+    from hydrogrip.fmu.controller import controller_spec
+
+    a = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": TUNED["ki_p"], "rate_hz": 1000.0,
+         "p_limit": 3.5e6}
+    for flag, key, scale in (("kp", "kp", 1), ("ki", "ki", 1), ("pressure_kp", "kp_p", 1), ("pressure_ki", "ki_p", 1),
+                             ("rate_hz", "rate_hz", 1), ("p_limit_mpa", "p_limit", 1e6)):
+        v = getattr(args, flag)
+        if v is not None:
+            a[key] = v * scale
+    ctrl = make_controller(model, a)
+    xc0 = None
+    th = args.theta_ref_deg if args.theta_ref_deg is not None else args.start_theta_deg
+    if th is not None:
+        x0, u0 = model.operating_point(math.radians(th))
+        xc0 = ctrl.steady_state(x0, u0, math.radians(th))
+    return controller_spec(ctrl, xc0, stop_time=args.stop_time or 5.0, meta=meta)
+
+
+# ------------------------------------------------------------------------------------------------
+def check_handler(args) -> int:
+    import os
+
+    from hydrogrip.fmu import check
+
+    if not os.path.isfile(args.fmu):
+        raise InputError(f"{args.fmu}: no such file")
+    try:
+        meta = check.read_meta(args.fmu)
+    except Exception as e:  # not a zip / no modelDescription
+        raise InputError(f"{args.fmu} is not an FMU ({e})") from None
+    problems = check.validate(args.fmu)
+    if "fidelity" not in meta:
+        raise InputError(f"{args.fmu} was not exported by hydrogrip (no hydrogrip vendor annotation); "
+                         f"validation: {'ok' if not problems else '; '.join(problems)}")
+    t_end = args.t_end if args.t_end is not None else 2.0
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"--t-end = {t_end:g} s must be a finite number > 0")
+    if meta.get("what") == "controller":
+        report = _check_controller(args, meta, problems, t_end)
+    else:
+        report = _check_plant(args, meta, problems, t_end)
+    worst = max((r["worst"] for r in report["runs"]), default=0.0)
+    failed = bool(problems) or (args.tolerance is not None and not worst <= args.tolerance)
+    report["passed"] = not failed
+    if args.json:
+        print(json.dumps(report, default=float))
+    else:
+        print(_text(report))
+    return 1 if failed else 0
+
+
+def _native_model(meta):
+    from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+
+    pm = meta.get("params", {})
+    params = PlantParams.named(pm.get("set", "default"), w="fem")
+    if pm.get("overrides"):
+        params = params.with_overrides(pm["overrides"])
+    return PlantModel(Fidelity(**meta["fidelity"]), params)
+
+
+def _check_plant(args, meta, problems, t_end):
+    from hydrogrip import scenes
+    from hydrogrip.fmu import check
+
+    model = _native_model(meta)
+    obj = model.fidelity.object
+    name = args.scene or ("free-bending" if obj == "none" else "payload-hold")
+    sc = scenes.get(name)
+    if sc.setup is None:
+        raise InputError(f"scene '{name}' is closed loop; check-fmu compares a plant FMU on an open-loop scene "
+                         "(free-bending, pressure-step, payload-hold)")
+    if sc.object != obj:
+        raise InputError(f"scene '{name}' needs object={sc.object}, the FMU was exported with object={obj}")
+    a, _ = scenes.resolve_args(sc, {}, model.params)
+    x0, sched = sc.setup(model, a)
+    native, runs = check.compare_with_native(args.fmu, model, x0, sched, t_end, me_rtol=args.me_rtol,
+                                             cs_step=args.cs_step, cs_rtol=args.cs_rtol,
+                                             outputs=tuple(o for o in sc.outputs if o in model.output_names))
+    rep = check.report_dict(problems, runs, native)
+    rep.update(fmu=args.fmu, scene=name, t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    for r, c in zip(rep["runs"], runs):
+        r["worst"] = c.worst
+    return rep
+
+
+def _check_controller(args, meta, problems, t_end):
+    from hydrogrip import closed_loop, scenes
+    from hydrogrip.fmu import check
+
+    model = _native_model(meta)
+    sc = scenes.get("disturbance")
+    a, _ = scenes.resolve_args(sc, {}, model.params)
+    ctrl = closed_loop.make_controller(model, a)
+    sr = scenes.run(sc, model=model, t_end=t_end)
+    cmp = check.compare_controller(args.fmu, ctrl, sr)
+    rep = check.report_dict(problems, [cmp])
+    rep.update(fmu=args.fmu, scene="disturbance (native closed loop replayed through the controller FMU)",
+               t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    rep["runs"][0]["worst"] = cmp.worst
+    return rep
+
+
+def _text(rep) -> str:
+    lines = [f"{rep['fmu']}: FMI {rep.get('fmi_version')}, fmpy validation: "
+             + ("ok" if rep["valid"] else f"{len(rep['problems'])} problem(s)")]
+    lines += [f"  problem: {p}" for p in rep["problems"]]
+    lines.append(f"compared with the native simulation of {rep['scene']} over {rep['t_end']:g} s "
+                 "(max |FMU − native| / max |native|):")
+    for r in rep["runs"]:
+        s = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in r["settings"].items())
+        errs = ", ".join(f"{k} {v:.2e}" for k, v in r["max_rel_error"].items())
+        lines.append(f"  {r['kind']:<14} ({s}): {errs}   [{r['wall_s']:.2f} s]")
+    lines.append("PASSED" if rep["passed"] else "FAILED")
+    return "\n".join(lines)
