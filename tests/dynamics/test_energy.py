@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -88,3 +89,28 @@ def test_energy_terms_have_physical_signs_at_a_hold():
     K_l = pp.K_leak * pp.nu_ref / m.params.oil.nu
     assert y["omega"] == pytest.approx(K_l * y["dp"] / pp.D_r, rel=1e-9)
     assert P_loss > K_l * y["dp"] ** 2
+
+
+def test_the_audit_sees_a_missing_loss_term():
+    """The check can fail: the same run audited with the finger friction loss left out (a typical
+    assembly bug) violates the balance by orders of magnitude more than the tolerance."""
+    m, x0, spec = _scene("standard", {}, "weight-contact")
+    good = energy_audit(m, x0, spec, T_END, OPTS)
+    F = m.params.finger
+    i_rate = m.index("x", "finger.omega")
+    rate = m.x[i_rate]
+    b, c = (m.p[m.index("p", k)] for k in ("finger.b_theta", "finger.tau_c"))
+    s = m.p[m.index("p", "finger.thetadot_s")]
+    fin_loss = b * rate * rate + c * ca.tanh(rate / s) * rate          # total over the n fingers
+    P_in, P_loss, P_obj, E = m.energy_fn(m.x, m.u, m.p)
+    broken = ca.Function("energy", [m.x, m.u, m.p], [P_in, P_loss - fin_loss, P_obj, E],
+                         ["x", "u", "p"], ["P_in", "P_loss", "P_object", "E_stored"])
+    saved = m.energy_fn
+    try:
+        m.energy_fn = broken
+        bad = energy_audit(m, x0, spec, T_END, OPTS)
+    finally:
+        m.energy_fn = saved
+    assert good.relative_error <= 1e-6
+    assert bad.relative_error > 1e-3
+    assert F.b_theta > 0 and F.tau_c > 0

@@ -120,8 +120,9 @@ def test_compression_shift_scales_as_one_over_beta(models):
     assert shifts[2] / shifts[0] == pytest.approx(1.35e9 / 1e11, rel=2e-3)
 
 
-def test_free_bending_settles_on_the_no_load_curve():
-    """free-bending at 1.0 A for 120 s on the standard rung ends on Δp = f(θ) (plus the low-side shift).
+@pytest.mark.parametrize("rung", ["standard", "full"])
+def test_free_bending_settles_on_the_no_load_curve(rung):
+    """free-bending at 1.0 A for 120 s (standard and full rungs) ends on Δp = f(θ) (plus the low-side shift).
 
     Settling is slow, and that is physics: when the pump overshoots, Δp above the holding value
     back-drives it, the pump's Coulomb + pressure-proportional friction (T_c + C_f D_r |Δp|) holds the
@@ -130,12 +131,13 @@ def test_free_bending_settles_on_the_no_load_curve():
     τ_c/θ̇_s = 1.6 N·m·s/rad near rest. Both vanish at rest, so the residual of the balance is bounded
     by (b_θ|θ̇| + τ_c|tanh(θ̇/θ̇_s)| + J_θ|θ̈|)/(n a²π d), evaluated on the final state.
     """
-    r = scenes.run("free-bending", fidelity="standard", t_end=120.0,
+    r = scenes.run("free-bending", fidelity=rung, t_end=120.0,
                    options=SimOptions(rtol=1e-9, atol=1e-11, dt_out=1.0), current=1.0)
     m, res = r.model, r.result
     x, u = res.x[-1], res.u[-1]
     xd = m.derivatives(x, u)
-    rate, acc = x[m.index("x", "finger.omega")], xd[m.index("x", "finger.omega")]
+    w_name = "finger.omega" if rung == "standard" else "finger1.omega"
+    rate, acc = x[m.index("x", w_name)], xd[m.index("x", w_name)]
     assert abs(rate) < 1e-7                                     # settled
     th = res.output("theta")[-1]
     # the same steady state that rest_state finds directly
