@@ -31,7 +31,7 @@ def reference(standard):
 @pytest.mark.parametrize("options, tol", [
     (SimOptions(solver="cvodes", rtol=1e-6, atol=1e-8, dt_out=0.01), 1e-4),
     (SimOptions(solver="idas", rtol=1e-8, atol=1e-10, dt_out=0.01), 1e-5),
-    (SimOptions(solver="collocation", fixed_step=5e-4, dt_out=0.01), 1e-4),
+    (SimOptions(solver="collocation", fixed_step=2e-3, dt_out=0.01), 1e-4),
     (SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01), 1e-4),
 ])
 def test_solvers_agree_with_a_tight_reference(standard, reference, options, tol):
@@ -193,3 +193,13 @@ def test_energy_audit_on_a_fixed_step_solver(standard):
     a = energy_audit(m, x0, STEP, 0.5, SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01))
     assert a.throughput > 1.0
     assert a.relative_error < 1e-6
+
+
+def test_collocation_newton_failure_is_a_clear_error(standard):
+    """Radau collocation with a 5 ms step cannot follow the pump spin-up: its Newton iteration fails;
+    the error names the last output time reached and the reason."""
+    m, x0 = standard
+    with pytest.raises(SolverError) as e:
+        simulate(m, x0, STEP, 1.0, SimOptions(solver="collocation", fixed_step=5e-3, dt_out=0.01))
+    assert "Newton" in e.value.reason
+    assert 0.0 < e.value.t < 1.0
