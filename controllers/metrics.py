@@ -1,6 +1,7 @@
 """Closed-loop response metrics, one definition for the scenes and the gain sweeps (SI in, named units out).
 
-All metrics are measured from ``t0`` (the disturbance start or the reference step) on the sample grid:
+All metrics are measured from ``t0`` (the disturbance start or the reference step; the whole run when the
+horizon ends before it) on the sample grid:
 
 * ``max_angle_deviation_deg`` — max |θ − θ_ref|;
 * ``final_angle_error_deg`` — θ_ref − θ at the end (signed);
@@ -36,6 +37,8 @@ def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit:
                 "pressure_limit_hit": bool(np.any(np.asarray(P_unsat) > p_limit)), "min_friction_margin_n": nan}
     err = theta_ref - theta
     after = t >= t0 - 1e-12
+    if not np.any(after):  # the horizon ends before t0: measure the whole run
+        after = np.ones_like(t, dtype=bool)
     dev = np.abs(err)
     outside = np.nonzero(after & (dev > band))[0]
     if outside.size == 0:

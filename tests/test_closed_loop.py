@@ -1,0 +1,134 @@
+"""Closed-loop scenes (disturbance, horizontal-disturbance, step) and the tune/sweep/demo commands."""
+
+import json
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from hydrogrip import scenes
+from hydrogrip.cli import main
+from hydrogrip.dynamics.errors import InputError
+
+THETA = math.radians(60.0)
+
+
+@pytest.fixture(scope="module")
+def dist():
+    return scenes.run("disturbance")
+
+
+def test_disturbance_pressure_rises_and_angle_recovers(dist):
+    r, m = dist.result, dist.metrics
+    t, th, dp = r.t, r.output("theta"), r.output("dp")
+    a = dist.scene.defaults
+    t1, t2 = a["push_start"], a["push_start"] + a["push_duration"]
+    before = (t > t1 - 0.2) & (t < t1)
+    during = (t > t1 + 0.05) & (t < t2)
+    # the push opens the fingers a little and the pressure rises to carry it (paper Fig. bend_dp)
+    assert np.mean(dp[during]) > np.mean(dp[before]) + 0.08e6
+    assert m["max_angle_deviation_deg"] > 0.3
+    # during the push the hold is quasi-static: Δp equals the plant's steady state at (θ, F_d)
+    k = int(np.searchsorted(t, t2 - 0.01))
+    x, u = dist.model.operating_point(float(th[k]), F_d=a["push"])
+    assert dp[k] == pytest.approx(dist.model.outputs_at(x, u)["dp"], rel=0.02)
+    # the angle comes back within 0.5° of θ_ref after the push and stays there
+    assert abs(m["final_angle_error_deg"]) < 0.5
+    assert math.isfinite(m["recovery_time_s"]) and m["recovery_time_s"] < a["push_duration"] + 1.0
+    assert np.all(np.abs(th[t > t1 + m["recovery_time_s"]] - THETA) <= math.radians(0.5) + 1e-12)
+    # the pressure limit is never exceeded, neither commanded nor measured
+    assert not m["pressure_limit_hit"]
+    assert np.max(dist.extra["P_ref"][0]) <= 3.5e6 and m["peak_dp_mpa"] < 3.5
+    assert m["min_friction_margin_n"] > 0  # the ball is held throughout
+    assert m["theta_ref_deg"] == pytest.approx(60.0)
+    for key in ("theta_ref", "P_ref", "F_d"):
+        vals, unit = dist.extra[key]
+        assert len(vals) == len(t)
+    assert np.max(dist.extra["F_d"][0]) == pytest.approx(a["push"])
+
+
+def test_disturbance_display_metrics_and_defaults():
+    sc = scenes.get("disturbance")
+    for k in ("kp", "ki", "theta_ref", "push", "push_start", "push_duration", "rate_hz"):
+        assert k in sc.defaults and k in scenes.ARGS
+    assert sc.defaults["theta_ref"] == pytest.approx(THETA)
+
+
+def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
+    r = scenes.run("horizontal-disturbance", t_end=2.5)
+    assert r.model.fidelity.fingers == "n-fingers"
+    res = r.result
+    dev = {j: np.max(np.abs(res.output(f"finger{j}.angle") - THETA)) for j in (1, 2, 3, 4)}
+    # the sideways push opens finger 1 most; the mean angle is what the loop holds
+    assert dev[1] > 2 * max(dev[2], dev[3], dev[4])
+    assert abs(r.metrics["final_angle_error_deg"]) < 0.5
+    assert np.max(r.extra["F_h"][0]) == pytest.approx(scenes.get("horizontal-disturbance").defaults["push"])
+
+
+def test_step_metrics_and_the_reference_prefilter():
+    raw = scenes.run("step", t_end=3.0)
+    m = raw.metrics
+    assert m["theta_start_deg"] == pytest.approx(30.0) and m["theta_ref_deg"] == pytest.approx(60.0)
+    assert 0 < m["rise_time_s"] < 1.0
+    assert m["peak_dp_mpa"] > 0.47  # above the 30° hold (0.48 MPa at 2 kg)
+    # the paper's law on a 30° step overshoots (pump inertia, large signal); a 0.5 s prefilter does not
+    assert m["overshoot_pct"] > 20
+    shaped = scenes.run("step", t_end=3.0, ref_tau=0.5).metrics
+    assert shaped["overshoot_pct"] < 5.0
+    assert shaped["peak_dp_mpa"] < m["peak_dp_mpa"]
+
+
+def test_bad_inputs_are_clear_errors():
+    with pytest.raises(InputError, match="unreachable"):
+        scenes.run("disturbance", theta_ref=math.radians(60.0), p_limit=0.5e6, t_end=0.1)
+    with pytest.raises(InputError, match="above the 4.0 MPa"):
+        scenes.run("disturbance", p_limit=4.5e6, t_end=0.1)
+    ok = scenes.run("disturbance", p_limit=4.5e6, allow_above_fem=1.0, t_end=0.1)
+    assert ok.metrics["p_limit_mpa"] == pytest.approx(4.5)
+    with pytest.raises(InputError, match="kp"):
+        scenes.run("disturbance", kp=-1.0, t_end=0.1)
+    with pytest.raises(InputError, match="below twice the plant bandwidth"):
+        scenes.run("disturbance", rate_hz=50.0, t_end=0.1)
+    with pytest.warns(RuntimeWarning, match="less than 10x"):
+        scenes.run("disturbance", rate_hz=300.0, t_end=0.1)
+
+
+# ---------------------------------------------------------------------------------------------
+def test_cli_tune_json(capsys):
+    rc = main(["tune", "--angle-deg", "60", "--mass-kg", "2", "--robust", "none", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in ("kp", "ki", "phase_margin_deg", "gain_margin_db", "crossover_hz"):
+        assert k in out
+    assert out["phase_margin_deg"] >= 60.0 - 1e-6 and out["gain_margin_db"] >= 10.0
+    assert out["kp"] > 0 and out["ki"] > 0 and out["closed_loop_stable"]
+
+
+def test_cli_sweep_writes_table_and_heatmap(tmp_path, capsys):
+    rc = main(["sweep", "--kp", "1e6:3e6:2", "--ki", "2e5", "--scene", "disturbance", "--workers", "1",
+               "--t-end", "1.2", "--out", str(tmp_path), "--quiet"])
+    assert rc == 0
+    text = (tmp_path / "sweep.csv").read_text().splitlines()
+    assert text[0].startswith("kp [Pa/rad],ki [Pa/(rad.s)],stable,ise [rad2.s]")
+    assert len(text) == 3
+    assert (tmp_path / "sweep.png").stat().st_size > 1000
+    assert "2 runs (2 stable)" in capsys.readouterr().out
+
+
+def test_cli_errors_exit_2_with_one_line(capsys):
+    rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", "/tmp/unused-sweep"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "must be finite and >= 0" in err
+
+
+def test_cli_demo(tmp_path, capsys):
+    rc = main(["demo", "--no-tune", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    m = out["metrics"]
+    assert abs(m["final_angle_error_deg"]) < 0.5 and m["peak_dp_mpa"] > m["dp_before_push_mpa"]
+    assert os.path.getsize(out["plot"]) > 1000
+    header = open(out["csv"]).readline()
+    assert "ctrl.theta_ref [deg]" in header and "ctrl.P_ref [MPa]" in header and "F_d [N]" in header
