@@ -396,6 +396,19 @@ class PlantModel:
         u = np.zeros(len(self.inputs))
         u[act] = z[-1]
         u[other_u] = uo
+        # the solve balances finger 1 only (the others are the same equation under symmetric loads);
+        # an asymmetric input such as F_h has no steady state with every finger at θ: say so
+        rates = [i for i, nme in enumerate(self.state_names) if nme.startswith("finger") and nme.endswith(".omega")]
+        if len(rates) > 1:
+            xd = self.derivatives(x, u, p)
+            J_per_finger = p[self.index("p", "finger.J_theta")] / self.params.gripper.n
+            torque = np.abs(xd[rates]) * J_per_finger
+            if np.max(torque) > 1e-9:
+                j = int(np.argmax(torque))
+                raise InputError(f"no steady state with every finger at theta = {np.degrees(theta):.3f} deg: "
+                                 f"{self.state_names[rates[j]].split('.')[0]} is out of balance by "
+                                 f"{torque[j]:.3g} N.m (asymmetric inputs such as F_h = "
+                                 f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")
         return x, u
 
     def _V_h_guess(self, theta):

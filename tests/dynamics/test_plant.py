@@ -298,6 +298,16 @@ def test_sideways_force_makes_finger_one_differ():
     np.testing.assert_allclose(res.output("finger3.angle"), a2, atol=1e-9)
 
 
+def test_operating_point_refuses_an_asymmetric_load():
+    """With F_h on finger 1 no steady state has every finger at the same θ: a clear error, not a state
+    in which fingers 2–4 still accelerate."""
+    m = PlantModel(Fidelity.named("full", object="none"))
+    with pytest.raises(InputError, match="finger2 is out of balance.*F_h = 5 N"):
+        m.operating_point(math.radians(40.0), F_h=5.0)
+    x, u = m.operating_point(math.radians(40.0), F_h=0.0)
+    assert _scaled_residual(m, x, u, m.p_nominal) < 1e-8
+
+
 def test_zero_input_from_rest_stays_at_rest():
     for rung in ("minimal", "standard", "full"):
         m = PlantModel(Fidelity.named(rung, object="none"))
