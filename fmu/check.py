@@ -32,7 +32,9 @@ def read_meta(path) -> dict:
     with zipfile.ZipFile(path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     meta = {"fmiVersion": root.get("fmiVersion"), "modelName": root.get("modelName")}
-    el = root.find("./VendorAnnotations/Tool[@name='hydrogrip']/hydrogrip")
+    el = root.find("./VendorAnnotations/Tool[@name='hydrogrip']/hydrogrip")  # FMI 2
+    if el is None:
+        el = root.find("./Annotations/Annotation[@type='org.hydrogrip']/hydrogrip")  # FMI 3
     if el is not None:
         meta.update(json.loads(el.get("meta", "{}")))
     ex = root.find("DefaultExperiment")

@@ -179,6 +179,9 @@ def _md3(spec: FmuSpec) -> str:
     for vr, d in sorted(spec.initial_deps.items()):
         L.append(f'    <InitialUnknown valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
     L.append("  </ModelStructure>")
+    import json
+    L.append('  <Annotations>\n    <Annotation type="org.hydrogrip">\n      <hydrogrip '
+             f'{_attrs(meta=json.dumps(spec.meta, sort_keys=True, default=str))}/>\n    </Annotation>\n  </Annotations>')
     L.append("</fmiModelDescription>")
     return "\n".join(L) + "\n"
 

@@ -143,7 +143,7 @@ hg_status hg_setup(hg_instance *inst, int tol_defined, double tol, double t0, in
             hg_logf(inst, HG_ERROR, "logStatusError", "tolerance %g is outside [%g, %g]", tol, SOLVER_MIN[0], SOLVER_MAX[0]);
             return HG_ERROR;
         }
-        inst->solver[0] = tol;
+        inst->h.tol_exp = tol; /* the solver uses the tighter of this and the solver.rtol parameter */
     }
     inst->h.time = inst->h.t_start = t0;
     inst->h.stop_defined = stop_defined;
@@ -431,7 +431,8 @@ hg_status hg_do_step(hg_instance *inst, double t, double h) {
         hg_logf(inst, HG_ERROR, "logStatusError", "do step: t + h = %.12g s is past the stop time %.12g s", t_end, inst->h.t_stop);
         return HG_ERROR;
     }
-    hg_ros_options o = {inst->solver[0], inst->solver[1], inst->solver[2], HG_MAX_STEPS};
+    const double rtol = inst->h.tol_exp > 0.0 && inst->h.tol_exp < inst->solver[0] ? inst->h.tol_exp : inst->solver[0];
+    hg_ros_options o = {rtol, inst->solver[1], inst->solver[2], HG_MAX_STEPS};
     double tc = inst->h.time;
     while (tc < t_end && !near(tc, t_end, fabs(t_end))) {
         double tn = t_end;

@@ -45,6 +45,7 @@ typedef struct {
     int stop_defined;
     long tick;           /* index of the next tick (time t_start + tick*Ts) */
     double time, t_start, t_stop, h_est, last_ok_time;
+    double tol_exp;      /* tolerance of the experiment (setup / enterInitializationMode), 0 = not given */
     hg_ros_stats stats;
 } hg_dynamic_header;
 
