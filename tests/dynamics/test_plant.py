@@ -2,12 +2,12 @@
 
 Bounds used here (derivations in docs/model.md, "Equilibrium and the static model"):
 
-* incompressible rung: Δp = P(θ, m, F_x) exactly (≤ 1e-9 relative; measured ≤ 4e-16);
+* incompressible rung: Δp = P(θ, m, F_x) exactly (≤ 1e-9 relative; measured ≤ 6e-16);
 * compressible rungs: the compression volume G(p_h) of the high side comes out of the reservoir, so
   at rest V_r = V0 − n a²π d θ − G(p_h) instead of the static V0 − n a²π d θ, and
   Δp = P(θ, m, F_x) + p_m(V0 − n a²π d θ) − p_m(V0 − n a²π d θ − G(p_h)) *exactly* (checked to 1e-9).
   The size of that shift is about p_m'·G(p_h) = (dp_m/dV)(V/β) p_h: measured 3.2–3.7e-4 of Δp for
-  constant bulk (β = 1.35 GPa) and 1.3–4.0e-3 for entrained air (β_e ≈ 0.1–1.5 GPa at low pressure);
+  constant bulk (β = 1.35 GPa) and 1.3–4.5e-3 for entrained air (β_e ≈ 0.1–1.5 GPa at low pressure);
   asserted ≤ 5e-4 and ≤ 6e-3.
 """
 
