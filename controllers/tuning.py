@@ -35,8 +35,9 @@ import numpy as np
 
 from hydrogrip.dynamics.errors import HydrogripError, InputError
 
-from .control_law import AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits
-from .linearize import discretize, linearize, loop_margins, loops, signal_name
+from .control_law import (AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits,
+                          check_rate)
+from .linearize import bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,7 @@ class TuneResult:
     verified: dict = field(default_factory=dict)   # python-control margins of the final design, worst case
     per_point: list = field(default_factory=list)
     wall_s: float = 0.0
+    objective: str = "crossover"
 
     def controller(self, model, **kw) -> Controller:
         """A :class:`Controller` with these gains (the schedule when one was needed)."""
@@ -168,7 +170,7 @@ class TuneResult:
              "pressure_phase_margin_deg": v.get("pressure_phase_margin_deg", self.pressure.phase_margin_deg),
              "pressure_gain_margin_db": v.get("pressure_gain_margin_db", self.pressure.gain_margin_db),
              "pressure_crossover_hz": self.pressure.crossover_hz,
-             "rate_hz": self.rate_hz, "n_points": self.n_points, "n_skipped": len(self.skipped),
+             "rate_hz": self.rate_hz, "objective": self.objective, "n_points": self.n_points, "n_skipped": len(self.skipped),
              "spec_phase_margin_deg": self.specs.phase_margin_deg, "spec_gain_margin_db": self.specs.gain_margin_db,
              "closed_loop_stable": v.get("stable"), "max_closed_loop_pole_radius": v.get("max_pole_radius"),
              "wall_s": self.wall_s}
@@ -239,12 +241,17 @@ def pi_response(f: np.ndarray, dt: float | None, kp: float, wi: float) -> np.nda
     return kp * (1.0 + wi / (1j * w))
 
 
+OBJECTIVES = ("crossover", "integral")
+
+
 def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nominal: int = 0,
-              f_candidates=None, ratios=(2.0, 3.0, 5.0, 10.0, 20.0)) -> LoopDesign:
+              f_candidates=None, ratios=(2.0, 3.0, 5.0, 10.0, 20.0), objective: str = "crossover") -> LoopDesign:
     """Fastest PI for loops ``C G[i]`` (rows of G: plants; ``nominal`` row sets K_P) meeting ``specs``
-    at every plant: the largest nominal crossover f_c, and at that f_c the largest K_I (strongest
-    disturbance rejection). Without a feasible design, the one with the best worst-case margins
-    (``feasible=False``)."""
+    at every plant. ``objective="crossover"``: the largest nominal crossover f_c, and at that f_c the
+    largest K_I; ``"integral"``: the largest K_I (fastest rejection of a constant load), then f_c.
+    Without a feasible design, the one with the best worst-case margins (``feasible=False``)."""
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective '{objective}' must be one of {', '.join(OBJECTIVES)}")
     G = np.atleast_2d(G)
     f_max = f[-1]
     if f_candidates is None:
@@ -269,9 +276,14 @@ def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nomi
             d = LoopDesign(kp=float(kp), ki=float(kp * wi), crossover_hz=float(fc), phase_margin_deg=wpm,
                            gain_margin_db=wgm, crossover_range_hz=(float(np.nanmin(wc)), float(np.nanmax(wc))),
                            feasible=bool(ok), worst_point=str(worst))
-            # fastest crossover first; at equal crossover the strongest integral action (largest K_I)
-            if ok and (best is None or fc > best.crossover_hz or
-                       (fc == best.crossover_hz and d.ki > best.ki)):
+            # "crossover": fastest crossover first, at equal crossover the strongest integral action;
+            # "integral": the largest K_I (load-disturbance rejection), then the fastest crossover
+            if ok and best is not None:
+                key_new = (fc, d.ki) if objective == "crossover" else (d.ki, fc)
+                key_old = (best.crossover_hz, best.ki) if objective == "crossover" else (best.ki, best.crossover_hz)
+                if key_new > key_old:
+                    best = d
+            elif ok:
                 best = d
             if fallback is None or (min(wpm, 90) + min(wgm, 30)) > (min(fallback.phase_margin_deg, 90) +
                                                                   min(fallback.gain_margin_db, 30)):
@@ -349,7 +361,7 @@ def _angle_plants(pts, f, dt, pressure: LoopDesign) -> np.ndarray:
 
 def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: RobustSet | None = None,
          specs: Specs | None = None, rate_hz: float = 1000.0, schedule: str = "auto", verify: bool = True,
-         n_freq: int = 600, pressure: PressureGains | None = None) -> TuneResult:
+         n_freq: int = 600, pressure: PressureGains | None = None, objective: str = "crossover") -> TuneResult:
     """Tune the pressure loop and the paper's angle PI at (θ, m), robust over ``robust``.
 
     Parameters
@@ -369,6 +381,9 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         Recompute the final margins with python-control on the interconnected loops at every point.
     pressure : PressureGains, optional
         Keep these pressure-loop gains instead of tuning them.
+    objective : {"crossover", "integral"}
+        What "best" means for the angle loop among the designs that meet the specs everywhere: the
+        fastest crossover (the issue's spec, default) or the largest K_I (load rejection).
     """
     t0 = time.perf_counter()
     specs = specs or Specs()
@@ -379,6 +394,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         raise InputError("tune needs a plant with an object (object=weight-contact)")
     ctrl = Controller(model, params=ControllerParams(rate_hz=rate_hz))
     dt = ctrl.dt
+    check_rate(rate_hz, bandwidth_hz(model, theta, p=_p_variant(model, mass, ())), "plant")
     f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n_freq)
     # nominal point first so that it sets the gains
     nom_set = RobustSet(theta_deg=(math.degrees(theta),), mass_kg=(mass,), spread=((),))
@@ -396,7 +412,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
                              (float("nan"), float("nan")), True)
     # --- angle loop
     Ga = _angle_plants(pts, f, dt, pdesign)
-    adesign = pi_search(Ga, f, dt, specs)
+    adesign = pi_search(Ga, f, dt, specs, objective=objective)
     adesign.worst_point = pts[int(adesign.worst_point)].label() if adesign.worst_point.isdigit() else ""
     pdesign.worst_point = pts[int(pdesign.worst_point)].label() if pdesign.worst_point.isdigit() else ""
     sched = None
@@ -409,7 +425,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
             # nominal plant at this θ: first point there with the design mass if present
             cand = [i for i in idx if abs(pts[i].mass - mass) < 1e-12 and pts[i].spread == ()] or idx
             order = [cand[0]] + [i for i in idx if i != cand[0]]
-            d = pi_search(Ga[order], f, dt, specs)
+            d = pi_search(Ga[order], f, dt, specs, objective=objective)
             ths.append(math.radians(th_deg))
             kps.append(d.kp)
             kis.append(d.ki)
@@ -419,7 +435,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
             k_nom, i_nom = sched.at(theta)
             adesign = LoopDesign(float(k_nom), float(i_nom), adesign.crossover_hz, adesign.phase_margin_deg,
                                  adesign.gain_margin_db, adesign.crossover_range_hz, bool(all(feas)), "")
-    res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped)
+    res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped, objective=objective)
     if verify:
         res.verified, res.per_point = verify_design(model, res, pts, f)
         if sched is not None:

@@ -39,6 +39,8 @@ def register(subparsers) -> None:
     t.add_argument("--robust", choices=("default", "small", "none"), default="default",
                    help="robustness set: default (θ 30–80°, m 0–20 kg, parameter spread), small (corners), "
                         "none (the design point only)")
+    t.add_argument("--objective", choices=("crossover", "integral"), default="crossover",
+                   help="among designs meeting the specs everywhere: fastest crossover (default) or largest K_I")
     t.add_argument("--schedule", choices=("auto", "never", "always"), default="auto",
                    help="gain schedule over θ when one pair cannot meet the specs everywhere (default auto)")
     _common_plant(t)
@@ -109,7 +111,7 @@ def _finite(name, v, lo, hi, unit):
 
 # ---------------------------------------------------------------------------------------------
 def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto", fidelity="standard",
-             params=None, pm=60.0, gm=10.0):
+             params=None, pm=60.0, gm=10.0, objective="crossover"):
     """Tune at (θ [deg], m [kg]); returns (model, TuneResult)."""
     from hydrogrip.controllers.tuning import Specs, tune
     from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
@@ -119,13 +121,13 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
     _finite("--rate-hz", rate_hz, 1.0, 1e6, "Hz")
     model = PlantModel(Fidelity.named(fidelity, object="weight-contact"), params or PlantParams())
     res = tune(model, theta=math.radians(angle_deg), mass=mass, robust=_robust(robust, angle_deg, mass),
-               specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule)
+               specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule, objective=objective)
     return model, res
 
 
 def _tune(args) -> int:
     model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
-                          _params(args), args.pm_deg, args.gm_db)
+                          _params(args), args.pm_deg, args.gm_db, args.objective)
     out = res.summary()
     out.update(angle_deg=args.angle_deg, mass_kg=args.mass_kg, fidelity=args.fidelity, robust=args.robust)
     if args.plot:

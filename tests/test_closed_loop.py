@@ -96,10 +96,12 @@ def test_bad_inputs_are_clear_errors():
 
 
 # ---------------------------------------------------------------------------------------------
-def test_cli_tune_json(capsys):
-    rc = main(["tune", "--angle-deg", "60", "--mass-kg", "2", "--robust", "none", "--json"])
+def test_cli_tune_json(capsys, tmp_path):
+    rc = main(["tune", "--angle-deg", "60", "--mass-kg", "2", "--robust", "none", "--json", "--plot", str(tmp_path)])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
+    for name in ("bode.png", "nyquist.png", "step.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
     for k in ("kp", "ki", "phase_margin_deg", "gain_margin_db", "crossover_hz"):
         assert k in out
     assert out["phase_margin_deg"] >= 60.0 - 1e-6 and out["gain_margin_db"] >= 10.0
@@ -121,6 +123,9 @@ def test_cli_errors_exit_2_with_one_line(capsys):
     rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", "/tmp/unused-sweep"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "must be finite and >= 0" in err
+    rc = main(["tune", "--rate-hz", "50", "--robust", "none"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "below twice the plant bandwidth" in err
 
 
 def test_cli_demo(tmp_path, capsys):
