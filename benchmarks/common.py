@@ -303,6 +303,51 @@ def run_control(case: Case, rtol: float, method="BDF", repeats=1) -> Run:
     return Run(f"control/{method}", rtol, False, grid, th, dp, setup, _median(solves), counter["n"], 0)
 
 
+def fmu_for(case: Case, folder) -> tuple[Path | None, float, str]:
+    """Export the case's plant as an FMI 2 FMU (ME + CS) with ``hydrogrip.fmu``; (path, export seconds, error)."""
+    try:
+        from hydrogrip.fmu.export import export_fmu
+        from hydrogrip.fmu.spec import plant_spec
+    except ImportError as e:
+        return None, 0.0, f"hydrogrip.fmu not available: {e}"
+    t0 = time.perf_counter()
+    try:
+        u0 = case.sched.vector(case.model, 0.0)
+        path = export_fmu(plant_spec(case.model, case.x0, u0, stop_time=case.t_end),
+                          Path(folder) / f"{case.name}_{case.rung}.fmu")
+    except Exception as e:  # noqa: BLE001 - report any export failure as a missing baseline
+        return None, 0.0, f"{type(e).__name__}: {e}"
+    return path, time.perf_counter() - t0, ""
+
+
+def run_fmu(case: Case, path, kind: str, tol: float, export_s: float, repeats=1) -> Run:
+    """The FMU through fmpy: ``ModelExchange`` (fmpy's CVode, rtol = tol) or ``CoSimulation`` (the FMU's own
+    Rosenbrock solver, internal rtol = tol, communication step 1 ms). Setup = the export (one-off)."""
+    from hydrogrip.fmu.check import run_fmu as _run
+
+    starts = {n: float(v) for n, v in zip(case.model.state_names, case.x0)}
+    walls = []
+    try:
+        for _ in range(repeats):
+            if kind == "ModelExchange":
+                res, wall = _run(path, kind, case.model.input_names, case.sched, case.t_end, ["theta", "dp"], starts,
+                                 rtol=tol, output_interval=case.dt_out)
+            else:
+                res, wall = _run(path, kind, case.model.input_names, case.sched, case.t_end, ["theta", "dp"], starts,
+                                 rtol=tol, step=1e-3, output_interval=case.dt_out)
+            walls.append(wall)
+    except Exception as e:  # noqa: BLE001 - fmpy raises plain exceptions on solver failure
+        return Run(f"fmpy/{'ME-CVode' if kind == 'ModelExchange' else 'CS'}", tol, True, None, None, None,
+                   error=f"{type(e).__name__}: {e}"[:300])
+    t = np.asarray(res["time"])
+    # fmpy repeats event times; keep the last sample at each time
+    keep = np.r_[np.diff(t) > 0, True]
+    th, dp = np.asarray(res["theta"])[keep], np.asarray(res["dp"])[keep]
+    th, dp = _on_grid(case, t[keep], th, dp)
+    return Run(f"fmpy/{'ME-CVode' if kind == 'ModelExchange' else 'CS'}", tol, True, case.grid, th, dp,
+               export_s, _median(walls))
+
+
 # ---------------------------------------------------------------------------------------------
 def errors(run: Run, ref: Run) -> dict:
     """max-abs, RMS and final-time errors of θ [rad] and Δp [Pa] vs the reference; ``err`` = the larger

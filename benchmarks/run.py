@@ -130,12 +130,47 @@ def main(argv=None):
     name = "summary_tiny.json" if mode == "tiny" else "summary.json"
     text = json.dumps(_clean(summary), indent=1, default=str)
     (out / name).write_text(text + "\n")
+    if mode != "tiny":
+        (out / "summary.md").write_text(summary_md(summary))
     if a.json:
         print(json.dumps(_clean(summary), default=str))
     log(f"done in {summary['wall_s']:.1f} s: speedup vs scipy BDF {summary['speedup_vs_scipy_bdf']:.3g}, "
         f"vs python-control {summary['speedup_vs_python_control']:.3g}, silent failures {summary['silent_failures']}, "
         f"fidelity speedup {summary['fidelity_speedup']:.3g}")
     return 0
+
+
+def summary_md(s):
+    f = lambda v: "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"  # noqa: E731
+    at = s.get("speedup_at", {})
+    L = [f"# Benchmark summary ({s['mode']}, {s['started']}, {s['machine']}, {s['wall_s']:.0f} s)", "",
+         f"Matched error ≤ {at.get('err_level')} on {at.get('scene')}/{at.get('rung')} ({at.get('disturbance_note')}), "
+         "ratio of the cheapest run of the baseline to the cheapest hydrogrip run reaching it, solve wall time "
+         "(median of repeats; same run):", "",
+         "| baseline | speedup (solve) | speedup (setup + solve) | goal |", "|---|---|---|---|",
+         f"| scipy BDF, numpy RHS | {f(s['speedup_vs_scipy_bdf'])}× | {f(s['speedup_total_time']['scipy_bdf'])}× | ≥ 50× |",
+         f"| python-control nlsys | {f(s['speedup_vs_python_control'])}× | {f(s['speedup_total_time']['python_control'])}× | ≥ 100× |",
+         f"| scipy Radau | {f(s['speedup_vs_scipy_radau'])}× | {f(s['speedup_total_time']['scipy_radau'])}× | |",
+         f"| scipy LSODA | {f(s['speedup_vs_scipy_lsoda'])}× | {f(s['speedup_total_time']['scipy_lsoda'])}× | |", "",
+         f"Pareto front ({at.get('scene')}/{at.get('rung')}): hydrogrip cheapest at {s.get('pareto_levels_on_front')} of "
+         f"{s.get('pareto_levels')} error levels 1e-2…1e-8.", "",
+         "| scene | rung | err ≤ | cheapest hydrogrip | [s] | cheapest other | [s] | hydrogrip on front |",
+         "|---|---|---|---|---|---|---|---|"]
+    for p in s.get("pareto", []):
+        L.append(f"| {p['scene']} | {p['rung']} | {p['level']:g} | {p['hydrogrip'] or '—'} | {f(p['hydrogrip_s'])} | "
+                 f"{p['other'] or '—'} | {f(p['other_s'])} | {'yes' if p['on_front'] else 'NO'} |")
+    L += ["", f"Extremes: {s.get('cases')} cases, {s.get('runs')} runs: {s.get('passed')} passed, "
+          f"{s.get('failed_clear')} failed with a clear error, **{s.get('silent_failures')} silent failures** "
+          f"(hydrogrip); scipy baseline silent: {s.get('baseline_silent')}. See extremes.md.", "",
+          "Fidelity (cheapest rung within 1 % of full; see fidelity.md):", "",
+          "| scene | recommended | err vs full | speedup vs full |", "|---|---|---|---|"]
+    for sc, r in (s.get("fidelity") or {}).items():
+        L.append(f"| {sc} | {r['recommended']} | {f(r['err'])} | {f(r['speedup_vs_full'])}× |")
+    L += ["", "Reference checks (cvodes at the reference tolerance vs an independent method):", "",
+          "| scene | rung | check method | err |", "|---|---|---|---|"]
+    for r in s.get("reference_checks", []):
+        L.append(f"| {r['scene']} | {r['rung']} | {r['check_method']} | {f(r['check_vs_cvodes_err'])} |")
+    return "\n".join(L) + "\n"
 
 
 def _note(refs, sc, rung):

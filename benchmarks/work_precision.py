@@ -4,8 +4,9 @@ Declared parameters (see CONFIGS): scenes free-bending, payload-hold, disturbanc
 standard, full; hydrogrip solvers cvodes/idas (rtol ladder, atol = rtol/100 on nominal-scaled
 states), rk/collocation (fixed-step ladder), interpreted and ``compiled=True``; baselines in the SAME
 run: scipy ``solve_ivp`` BDF/Radau/LSODA on the independent numpy RHS (``numpy_rhs.py``),
-python-control ``nlsys`` + ``input_output_response`` of the same CasADi model, and the FMU through fmpy
-when ``hydrogrip.fmu`` provides one. Reference per (scene, rung): hydrogrip cvodes at rtol 1e-12,
+python-control ``nlsys`` + ``input_output_response`` of the same CasADi model, and the plant FMU exported by
+``hydrogrip.fmu`` run through fmpy (model exchange with fmpy's CVode; co-simulation with the FMU's own
+Rosenbrock solver at a 1 ms communication step; setup = export + gcc). Reference per (scene, rung): hydrogrip cvodes at rtol 1e-12,
 checked against scipy Radau at 1e-12 on the numpy RHS (a different method and code).
 
 Fixed-step runs use the case's output grid; ``simulate`` honours ``fixed_step`` over multi-point grids
@@ -26,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import (RESULTS, errors, log, make_case, reference, run_closed_loop, run_control,  # noqa: E402
-                    run_hydrogrip, run_scipy)
+from common import (RESULTS, errors, fmu_for, log, make_case, reference, run_closed_loop,  # noqa: E402
+                    run_control, run_fmu, run_hydrogrip, run_scipy)
 
 CONFIGS = {
     "tiny": dict(scenes=["free-bending"], rungs=["minimal"], tols=[1e-4, 1e-7], steps=[1e-3], compiled_tols=[],
@@ -41,26 +42,20 @@ CONFIGS = {
                   repeats=3, t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
                   compiled_steps=[], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
                   substeps=[1, 2, 4, 8], stepper_tols=[1e-6, 1e-8], base_repeats={"disturbance": 1},
-                  idas_check=("disturbance",)),
+                  idas_check=("disturbance",), fmu_rungs=("standard",), fixed_repeats=1,
+                  compiled_solvers=("cvodes",), collocation_rungs=("minimal", "standard")),
     "full": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10], steps=[1e-3, 3e-4, 1e-4, 3e-5],
                  compiled_tols=[1e-4, 1e-6, 1e-8, 1e-10], scipy=["BDF", "Radau", "LSODA"], coll_steps=[1e-3, 3e-4],
                  control_tols=[1e-4, 1e-5, 1e-6, 1e-7, 1e-8], repeats=3,
                  t_end={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 3.0}, ref_tol=1e-12,
                  compiled_steps=[1e-4], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
-                 substeps=[1, 2, 4, 8, 16], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1}),
+                 substeps=[1, 2, 4, 8, 16], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1},
+                 fmu_rungs=("minimal", "standard", "full"), fmu_me_tols=[1e-4, 1e-6, 1e-8, 1e-10]),
 }
 
 FIELDS = ["scene", "rung", "n_states", "method", "compiled", "tol", "err", "theta_max", "theta_rms", "theta_final",
           "dp_max", "dp_rms", "dp_final", "setup_s", "solve_s", "total_s", "nfev", "njev", "nsteps", "status", "note"]
-
-
-def fmu_available():
-    try:
-        import hydrogrip.fmu as f  # noqa: F401
-        return hasattr(f, "build_fmu") or hasattr(f, "export")
-    except Exception:
-        return False
 
 
 def _row(case, r, e, note=""):
@@ -72,8 +67,10 @@ def _row(case, r, e, note=""):
 
 
 def run(mode="quick"):
+    import tempfile
     cfg = CONFIGS[mode]
     rows, refs = [], []
+    tmp = tempfile.mkdtemp(prefix="hydrogrip_bench_fmu_")
     for scene in cfg["scenes"]:
         for rung in cfg.get("rungs_for", {}).get(scene, cfg["rungs"]):
             case = make_case(scene, rung, t_end=cfg["t_end"].get(scene))
@@ -87,11 +84,12 @@ def run(mode="quick"):
             for solver in ("cvodes", "idas"):
                 for tol in cfg["tols"]:
                     runs.append(run_hydrogrip(case, solver, tol, repeats=nrep))
-                for tol in cfg["compiled_tols"]:
+                for tol in (cfg["compiled_tols"] if solver in cfg.get("compiled_solvers", ("cvodes", "idas")) else []):
                     runs.append(run_hydrogrip(case, solver, tol, compiled=True, repeats=1))
-            for solver in ("rk", "collocation") if cfg["collocation"] else ("rk",):
+            coll = cfg["collocation"] and rung in cfg.get("collocation_rungs", ("minimal", "standard", "full"))
+            for solver in ("rk", "collocation") if coll else ("rk",):
                 for h in (cfg["steps"] if solver == "rk" else cfg.get("coll_steps", [1e-3])):
-                    runs.append(run_hydrogrip(case, solver, h, repeats=cfg["repeats"]))
+                    runs.append(run_hydrogrip(case, solver, h, repeats=cfg.get("fixed_repeats", cfg["repeats"])))
                 for h in cfg["compiled_steps"]:
                     if solver == "rk":
                         runs.append(run_hydrogrip(case, solver, h, compiled=True, repeats=1))
@@ -102,6 +100,15 @@ def run(mode="quick"):
                     runs.append(run_scipy(case, meth, tol, repeats=nrep))
             for tol in cfg["control_tols"]:
                 runs.append(run_control(case, tol))
+            if rung in cfg.get("fmu_rungs", ()):
+                path, export_s, why = fmu_for(case, tmp)
+                if path is None:
+                    log(f"[work-precision] no FMU baseline: {why}")
+                else:
+                    for tol in cfg.get("fmu_me_tols", [1e-6, 1e-8]):
+                        runs.append(run_fmu(case, path, "ModelExchange", tol, export_s, repeats=nrep))
+                    for tol in cfg.get("fmu_cs_tols", [1e-4, 1e-6, 1e-8]):
+                        runs.append(run_fmu(case, path, "CoSimulation", tol, export_s, repeats=nrep))
             if "closed-loop" in case.note:
                 for sub in cfg.get("substeps", [1, 2, 4, 8]):
                     runs.append(run_closed_loop(case, "fixed", sub, repeats=cfg["repeats"]))
