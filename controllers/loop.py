@@ -15,8 +15,10 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     A Python loop over samples with :class:`hydrogrip.dynamics.simulate.Stepper` (variable-step CVODES
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
-Measured on the standard rung, 1 kHz, 5 s: ``fixed`` 0.1–0.2 s after a 0.6 s one-off compile,
-``stepper`` ≈ 2.6 s (0.5 ms per sample).
+Measured (standard rung, 6 states, 1 kHz, the ``disturbance`` scene's 5 s = 5000 samples, 2 RK4
+substeps per sample; 2-core machine shared with other jobs): ``fixed`` 0.12–0.26 s per run after a
+one-off 0.6 s gcc compile of the ode (about 1 s without gcc, CasADi's virtual machine); ``stepper``
+≈ 0.5 ms per sample, 2.5–5 s per run. The two agree to 1e-4 of the response (1.3e-5 measured).
 """
 
 from __future__ import annotations
@@ -102,6 +104,8 @@ def _ode_function(model, compiled: bool) -> ca.Function:
     f = ca.Function("ode_jit", [model.x, model.u, model.p], [model.xdot], ["x", "u", "p"], ["xdot"],
                     {"jit": True, "compiler": "shell",
                      "jit_options": {"compiler": "gcc", "flags": ["-O1"], "verbose": False}})
+    if len(_JIT) > 16:
+        _JIT.clear()
     _JIT[key] = (model, f)
     return f
 
