@@ -7,8 +7,9 @@ loop (:func:`.loop.run_batch`), so a task is many simulations long — far above
 of a process pool or of Dask. Every pair is computed by the same compiled code whatever the chunking,
 and the substep count is fixed by the problem, so serial, process and Dask runs give identical rows.
 
-Rows (one per pair, in grid order ``kp`` major): ``kp`` [Pa/rad], ``ki`` [Pa/(rad·s)], and the metrics
-of :func:`.metrics.response_metrics`.
+Rows (one per pair, in grid order ``kp`` major): ``kp`` [Pa/rad], ``ki`` [Pa/(rad·s)], the metrics
+of :func:`.metrics.response_metrics` of the nonlinear run, and the linear prediction at the nominal plant
+(:func:`linear_columns`: angle-loop margins and the closed loop's largest pole radius).
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ COLUMNS = (("kp", "kp [Pa/rad]"), ("ki", "ki [Pa/(rad.s)]"), ("stable", "stable"
            ("peak_dp_mpa", "peak_dp [MPa]"), ("recovery_time_s", "recovery_time [s]"),
            ("max_angle_deviation_deg", "max_angle_deviation [deg]"),
            ("final_angle_error_deg", "final_angle_error [deg]"),
-           ("min_friction_margin_n", "min_friction_margin [N]"), ("pressure_limit_hit", "pressure_limit_hit"))
+           ("min_friction_margin_n", "min_friction_margin [N]"), ("pressure_limit_hit", "pressure_limit_hit"),
+           ("lin_phase_margin_deg", "lin_phase_margin [deg]"), ("lin_gain_margin_db", "lin_gain_margin [dB]"),
+           ("lin_max_pole_radius", "lin_max_pole_radius [1]"))
 
 
 @dataclass(frozen=True)
@@ -228,9 +231,44 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
                     results[futs[fut]] = fut.result()
                     bar.update()
     rows = [r for chunk in results for r in chunk]
+    linear_columns(problem, rows)
     info = {"backend": backend, "workers": workers_used, "tasks": len(chunks), "pairs": len(pairs),
             "substeps": problem.substeps, "wall_s": time.perf_counter() - t0}
     return rows, info
+
+
+def linear_columns(problem: SweepProblem, rows: list[dict]) -> None:
+    """Add the linear prediction at the final reference (nominal plant) to each row, in place:
+    ``lin_phase_margin_deg``, ``lin_gain_margin_db`` of the angle loop and ``lin_max_pole_radius`` of
+    the discrete closed loop (< 1: stable). Computed once in the calling process (identical for every
+    backend)."""
+    from .linearize import signal_name
+    from .tuning import RobustSet, closed_loop_radius, margins_from_response, pi_response, plant_points
+
+    model, ctrl, _, _, _ = _setup(problem)
+    spec = problem.schedule["theta_ref"]
+    th = float(spec if isinstance(spec, (int, float)) else spec[-1][1])
+    f = np.logspace(-3, math.log10(0.999 / (2 * ctrl.dt)), 600)
+    mass = float(model.params.object.m)
+    pts, _ = plant_points(model, ctrl, RobustSet.nominal_only(math.degrees(th), mass), f)
+    if not pts:
+        for r in rows:
+            r.update(lin_phase_margin_deg=float("nan"), lin_gain_margin_db=float("nan"),
+                     lin_max_pole_radius=float("nan"))
+        return
+    pt = pts[0]
+    kpp, kip = ctrl.pressure.kp, ctrl.pressure.ki
+    Cp = pi_response(f, ctrl.dt, kpp, kip / kpp) if kpp > 0 else np.zeros(len(f), dtype=complex)
+    Gth = pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp)
+    L = np.array([pi_response(f, ctrl.dt, r["kp"], r["ki"] / r["kp"] if r["kp"] > 0 else 0.0) * Gth
+                  if r["kp"] > 0 else (ctrl.dt * r["ki"] / (np.exp(2j * np.pi * f * ctrl.dt) - 1.0)) * Gth
+                  for r in rows])
+    pm, gm, _ = margins_from_response(L, f)
+    act = signal_name(model.actuator)
+    for j, r in enumerate(rows):
+        r["lin_phase_margin_deg"] = float(pm[j])
+        r["lin_gain_margin_db"] = float(gm[j])
+        r["lin_max_pole_radius"] = closed_loop_radius(pt, act, ctrl.dt, r["kp"], r["ki"], kpp, kip)
 
 
 def table_csv(rows: list[dict]) -> str:

@@ -34,7 +34,12 @@ def test_serial_table_is_physical(serial):
         assert r["peak_dp_mpa"] > 0.925 + 0.05          # the push raised the pressure above the hold's
         assert r["peak_dp_mpa"] < 3.5                    # below the limit
         assert r["max_angle_deviation_deg"] > 0.1 and r["ise_rad2_s"] > 0
+        # the linear prediction at the nominal plant agrees: stable, with finite margins
+        assert r["lin_max_pole_radius"] < 1.0 and r["lin_phase_margin_deg"] > 0 and r["lin_gain_margin_db"] > 0
     by = {(r["kp"], r["ki"]): r for r in rows}
+    # more integral gain at the same K_P costs phase margin (the PI zero moves up towards crossover)
+    for kp in KP:
+        assert by[(kp, KI[1])]["lin_phase_margin_deg"] < by[(kp, KI[0])]["lin_phase_margin_deg"]
     # at each K_P the stronger integral action holds the angle better during the push
     for kp in KP:
         assert by[(kp, KI[1])]["max_angle_deviation_deg"] < by[(kp, KI[0])]["max_angle_deviation_deg"]
