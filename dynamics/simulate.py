@@ -12,6 +12,7 @@ For discrete-time controllers, :class:`Stepper` advances the plant over one samp
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -193,6 +194,28 @@ def write_atomic(path, writer, mode="w"):
 
 
 # ---------------------------------------------------------------------------------------------
+_JIT_DIR: list[str] = []
+
+
+def _jit_dir() -> str:
+    """A private temporary folder for JIT-compiled model code (removed at exit), so that
+    ``compiled=True`` never writes into the user's working directory."""
+    if not _JIT_DIR:
+        import atexit
+        import shutil
+
+        d = tempfile.mkdtemp(prefix="hydrogrip-jit-")
+        # CasADi removes its files when the Functions are destroyed; the empty folder goes at exit
+        atexit.register(lambda: os.path.isdir(d) and not os.listdir(d) and shutil.rmtree(d, ignore_errors=True))
+        _JIT_DIR.append(d)
+    return _JIT_DIR[0]
+
+
+def model_jit_cache(model) -> dict:
+    """Per-model cache of compiled Functions, so a model is compiled once per process."""
+    return model.__dict__.setdefault("_jit_cache", {})
+
+
 class _Integrators:
     """Integrator factory for one model and options (scaled states, inputs and parameters as p)."""
 
@@ -217,15 +240,29 @@ class _Integrators:
             if nq:
                 d["quad"] = quad
             return d
-        return ca.Function("dae", [ca.SX.sym("t"), self.xs, ca.SX(0, 1), self.pu, ca.SX(0, 1)],
-                           [self.ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
-                           ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
-                           {"jit": True, "compiler": "shell",
-                            "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False}})
+        cache = model_jit_cache(self.model) if nq == 0 else {}
+        if "dae" not in cache:
+            cache["dae"] = ca.Function(
+                "dae", [ca.SX.sym("t"), self.xs, ca.SX(0, 1), self.pu, ca.SX(0, 1)],
+                [self.ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
+                ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
+                {"jit": True, "compiler": "shell", "jit_name": "hydrogrip_dae", "jit_cleanup": True,
+                 "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False,
+                                 "directory": _jit_dir() + os.sep, "cleanup": True}})
+        return cache["dae"]
+
+    def _where(self):
+        """Where CasADi may write JIT files: our private folder when compiled (derivative Functions
+        that CasADi JIT-compiles on its own use the working directory), else nowhere special."""
+        return contextlib.chdir(_jit_dir()) if self.options.compiled else contextlib.nullcontext()
 
     def get(self, grid: tuple):
         if grid in self._cache:
             return self._cache[grid]
+        with self._where():
+            return self._get(grid)
+
+    def _get(self, grid: tuple):
         o = self.options
         opts: dict = {}
         if o.solver in ("cvodes", "idas"):
@@ -253,7 +290,8 @@ class _Integrators:
         """
         F = self.get(tuple(grid))
         try:
-            r = F(x0=x0 / self.N, p=pu)
+            with self._where():
+                r = F(x0=x0 / self.N, p=pu)
         except RuntimeError as e:
             msg = str(e)
             reason = _solver_reason(msg)
