@@ -15,9 +15,19 @@
         if (!hg_allowed(INST, fn, (mask))) return fmi2Error;           \
     } while (0)
 
+/* The message is passed as the format string with '%' doubled: printf-style loggers print it as is,
+ * and loggers that cannot read C varargs (ctypes hosts such as fmpy) still get the text. */
 static void hg_fmi2_log(hg_instance *inst, hg_status st, const char *category, const char *msg) {
     const fmi2CallbackFunctions *cb = inst->cb;
-    if (cb && cb->logger) cb->logger(cb->componentEnvironment, inst->name, (fmi2Status)st, category, "%s", msg);
+    if (!cb || !cb->logger) return;
+    char fmt[2048];
+    size_t k = 0;
+    for (const char *c = msg; *c && k + 2 < sizeof fmt; c++) {
+        if (*c == '%') fmt[k++] = '%';
+        fmt[k++] = *c;
+    }
+    fmt[k] = 0;
+    cb->logger(cb->componentEnvironment, inst->name, (fmi2Status)st, category, fmt);
 }
 
 typedef struct {
