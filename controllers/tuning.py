@@ -192,10 +192,15 @@ def margins_from_response(L: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.
     Vectorised over the rows.
     """
     L = np.atleast_2d(L)
-    lf = np.log10(f)
     lm = np.log10(np.abs(L) + 1e-300)
     ph = np.degrees(np.unwrap(np.angle(L), axis=1))
-    P = L.shape[0]
+    return _margins_logphase(lm, ph, f)
+
+
+def _margins_logphase(lm: np.ndarray, ph: np.ndarray, f: np.ndarray):
+    """:func:`margins_from_response` from log10|L| and the unwrapped phase [deg] (rows: loops)."""
+    lf = np.log10(f)
+    P = lm.shape[0]
     pm = np.full(P, np.inf)
     gm = np.full(P, np.inf)
     wc = np.full(P, -np.inf)
@@ -257,6 +262,8 @@ def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nomi
     if f_candidates is None:
         f_candidates = np.logspace(math.log10(f[0] * 30), math.log10(f_max / 3), 60)
     best, fallback = None, None
+    lmG = np.log10(np.abs(G) + 1e-300)
+    phG = np.degrees(np.unwrap(np.angle(G), axis=1))
     for fc in f_candidates:
         kfc = int(np.clip(np.searchsorted(f, fc), 1, len(f) - 1))
         # interpolate |G_nom| at fc in log-log
@@ -269,7 +276,9 @@ def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nomi
             c1 = pi_response(np.array([fc]), dt, 1.0, wi)[0]
             kp = 1.0 / abs(c1 * Gfc)
             C = pi_response(f, dt, kp, wi)
-            pm, gm, wc = margins_from_response(C[None, :] * G, f)
+            # |C G| and ∠(C G) from G's precomputed log-magnitude and unwrapped phase (∠C ∈ (−90°, 0])
+            pm, gm, wc = _margins_logphase(lmG + np.log10(np.abs(C))[None, :],
+                                           phG + np.degrees(np.angle(C))[None, :], f)
             wpm, wgm = float(np.min(pm)), float(np.min(gm))
             ok = wpm >= specs.phase_margin_deg and wgm >= specs.gain_margin_db and np.all(np.isfinite(wc))
             worst = int(np.argmin(pm)) if wpm < specs.phase_margin_deg else int(np.argmin(gm))

@@ -55,8 +55,8 @@ def test_dask_local_cluster_gives_the_identical_table(problem, serial):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
-            rows, info = sweep(problem, KP, KI, dask_address=client, chunk_size=1, progress=False)
+        # by address, as the CLI's --dask ADDRESS does (sweep opens and closes its own Client)
+        rows, info = sweep(problem, KP, KI, dask_address=cluster.scheduler_address, chunk_size=1, progress=False)
     assert info["backend"] == "dask" and info["tasks"] == 4
     assert table_csv(rows) == table_csv(serial[0])
 
