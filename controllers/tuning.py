@@ -250,7 +250,8 @@ OBJECTIVES = ("crossover", "integral")
 
 
 def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nominal: int = 0,
-              f_candidates=None, ratios=(2.0, 3.0, 5.0, 10.0, 20.0), objective: str = "crossover") -> LoopDesign:
+              f_candidates=None, ratios=(0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0),
+              objective: str = "crossover") -> LoopDesign:
     """Fastest PI for loops ``C G[i]`` (rows of G: plants; ``nominal`` row sets K_P) meeting ``specs``
     at every plant. ``objective="crossover"``: the largest nominal crossover f_c, and at that f_c the
     largest K_I; ``"integral"``: the largest K_I (fastest rejection of a constant load), then f_c.
@@ -260,7 +261,7 @@ def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nomi
     G = np.atleast_2d(G)
     f_max = f[-1]
     if f_candidates is None:
-        f_candidates = np.logspace(math.log10(f[0] * 30), math.log10(f_max / 3), 60)
+        f_candidates = np.logspace(math.log10(f[0] * 10), math.log10(f_max / 3), 70)
     best, fallback = None, None
     lmG = np.log10(np.abs(G) + 1e-300)
     phG = np.degrees(np.unwrap(np.angle(G), axis=1))

@@ -43,7 +43,7 @@ from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
 #: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2`` (default robustness set, standard rung, 1 kHz).
-TUNED = {"kp": 1.49e6, "ki": 1.96e5, "kp_p": 1.29e-6, "ki_p": 1.46e-7}
+TUNED = {"kp": 1.57e6, "ki": 2.21e5, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
 
 #: recovery band [rad]
 BAND = BAND_RAD
