@@ -334,7 +334,8 @@ class Controller:
         return np.array([y[m.index("y", "theta_meas")], y[m.index("y", "dp_meas")], y[m.index("y", "omega")]])
 
     def steady_state(self, x, u, theta_ref: float, p=None) -> ControllerState:
-        """Controller state that holds the plant at rest in ``(x, u)`` with θ_e = 0 and e_p = 0 (bumpless)."""
+        """Controller state that reproduces the plant's held input at rest in ``(x, u)`` (bumpless start):
+        P_ref equals the measured Δp and i_cmd the held current, whatever the error θ_ref − θ."""
         m = self.model
         y = np.asarray(m.out(x, u, m.p_nominal if p is None else p)).ravel()
         th, dp, om = self.measure(y)
@@ -346,7 +347,10 @@ class Controller:
                              f"{self.params.p_limit / 1e6:.3g}] MPa")
         i0 = float(u[m.index("u", m.actuator)])
         i_ff = float(self.current_feedforward(P_ref, om))
-        return ControllerState(z_theta=P_ref - ff - 0.0 * (theta_ref - th), z_p=i0 - i_ff, i_prev=i0)
+        kp, _ = self.gains_at(theta_ref)
+        # bumpless: P_ref = f(θ_ref) + K_P (θ_ref − θ) + z_θ equals the held Δp, and i_cmd the held current
+        return ControllerState(z_theta=float(P_ref - ff - float(kp) * (theta_ref - th)), z_p=float(i0 - i_ff),
+                               i_prev=i0)
 
     def describe(self) -> dict:
         """Gains, limits and options with units (for reports and JSON)."""

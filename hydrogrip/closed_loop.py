@@ -19,6 +19,15 @@ RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper
 :func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
 chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
 
+Measured with the defaults (standard rung, 1 kHz, tuned gains K_P = 1.57e6 Pa/rad, K_I = 2.21e5
+Pa/(rad·s)): ``disturbance`` — Δp rises from 0.925 MPa (hold) to a 1.125 MPa peak as the push lands, θ
+dips by 1.31° while the pump sits in its friction band and the fingers leak open, and is back within
+0.5° of θ_ref 0.18 s after the release (1.18 s after the push starts), final error 0.04°, friction
+margin ≥ 1.47 N (held). ``step`` — rise 0.13 s but 70 % overshoot: the response is amplitude dependent
+(0.1° step: none, as the linear model predicts; 1°: 10 %; 5°: 58 %) and set by the light finger
+damping and the rotor inertia (b_θ ×10 → 7 %; rotor inertia ÷10 → 37 %); a reference prefilter
+``ref_tau`` = 0.5 s keeps it below 5 %.
+
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
 end), ``recovery_time_s`` (from the disturbance start / step until |θ − θ_ref| stays within
