@@ -23,10 +23,10 @@ Measured with the defaults (standard rung, 1 kHz, tuned gains K_P = 1.57e6 Pa/ra
 Pa/(rad·s)): ``disturbance`` — Δp rises from 0.925 MPa (hold) to a 1.125 MPa peak as the push lands, θ
 dips by 1.31° while the pump sits in its friction band and the fingers leak open, and is back within
 0.5° of θ_ref 0.18 s after the release (1.18 s after the push starts), final error 0.04°, friction
-margin ≥ 1.47 N (held). ``step`` — rise 0.13 s but 70 % overshoot: the response is amplitude dependent
-(0.1° step: none, as the linear model predicts; 1°: 10 %; 5°: 58 %) and set by the light finger
-damping and the rotor inertia (b_θ ×10 → 7 %; rotor inertia ÷10 → 37 %); a reference prefilter
-``ref_tau`` = 0.5 s keeps it below 5 %.
+margin ≥ 1.47 N (held). ``step`` — rise 0.13 s but 71 % overshoot: the response is amplitude dependent
+(0.1° step: none, as the linear model predicts; 1°: 12 %; 5°: 59 %) and set by the light finger
+damping and the rotor inertia (b_θ ×10 → 9 %; rotor inertia ÷10 → 38 %); a reference prefilter
+``ref_tau`` = 0.5 s removes it (0 %, rise 1.06 s).
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
