@@ -133,11 +133,10 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
         V.append(FmuVariable(n, off["u"] + i, "u", i, "input", "continuous", d, un, start=0.0, lo=lo, hi=hi))
     for i, (n, un, d) in enumerate(OUTPUTS):
         V.append(FmuVariable(n, off["y"] + i, "y", i, "output" if n == "i_cmd" else "local", "discrete", d, un))
-    gain_units = set(control_law.GAIN_UNITS)
     for i, (n, k, un, d) in enumerate(PARAMS):
         lo, hi = _bounds(ctrl, k)
         V.append(FmuVariable(n, off["p"] + i, "p", i, "parameter", "fixed" if n == "rate_hz" else "tunable", d,
-                             un if un not in gain_units else un, start=float(start[n]), initial="exact", lo=lo, hi=hi,
+                             un, start=float(start[n]), initial="exact", lo=lo, hi=hi,
                              lo_open=n in ("i_limit", "rate_hz")))
     V += solver_variables(off)
     for i, (n, un, d) in enumerate(STATES):
