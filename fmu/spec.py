@@ -149,10 +149,13 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     x0, u0 : array, optional
         Start values of the states and inputs (default: the rest state at zero actuator input).
     outputs : tuple of str
-        Model outputs that become FMU outputs (the others are local variables).
+        Model outputs that become FMU outputs (the others are local variables); with lagging sensors
+        ``theta_meas`` and ``dp_meas`` are outputs too.
     """
     if x0 is None or u0 is None:
         x0, u0 = model.rest_state(0.0)
+    if model.fidelity.sensors != "ideal":  # what a controller should read when the sensors lag
+        outputs = tuple(outputs) + tuple(n for n in ("theta_meas", "dp_meas") if n not in outputs)
     x0, u0 = np.asarray(x0, float), np.asarray(u0, float)
     missing = [o for o in outputs if o not in model.output_names]
     if missing:

@@ -99,3 +99,34 @@ def test_libcosim_runs_plant_and_controller_fmus(hold_plant2, ctrl2, hold_setup,
         assert np.max(np.abs(yl - yn)) <= 0.02 * excursion, n
     # and the loop recovers the angle after the push, as the native one does
     assert abs(lc["theta"][-1] - a["theta_ref"]) < 0.2 * np.max(np.abs(res.output("theta") - a["theta_ref"]))
+
+
+def test_sample_clock_is_independent_of_the_communication_step(ctrl2, hold_setup):
+    """With held inputs the law runs at t_k = k/rate whatever the communication steps are: 2.5 ms steps
+    (ticks inside a step use the held inputs) end on the same controller state as 0.5 ms steps, and the
+    same as iterating the Python law 10 times."""
+    h = hold_setup
+    ref = h["args"]["theta_ref"]
+    inputs = {"theta": ref - 0.02, "dp": 1.2e6, "theta_ref": ref}
+    z_names = ["z_theta", "z_p", "i_prev"]
+
+    def run(step, n):
+        s = cosim.FmuSlave(ctrl2.path, "c", inputs, 0.0, None)
+        try:
+            for k in range(n):
+                s.step(k * step, step)
+            return np.array(s.get(z_names))
+        finally:
+            s.close()
+
+    a = run(2.5e-3, 4)   # t = 10 ms: ticks 0..9 done, tick 10 pending
+    b = run(0.5e-3, 20)
+    np.testing.assert_array_equal(a, b)
+    ctrl = h["ctrl"]
+    xc = h["xc0"].vector()
+    meas = np.array([inputs["theta"], inputs["dp"], 0.0])
+    refv = np.array([ref, float(ctrl.f(ref)), ctrl.angle.kp, ctrl.angle.ki])
+    for _ in range(10):
+        xc = np.asarray(ctrl.update(xc, meas, refv)[0]).ravel()
+    np.testing.assert_allclose(a, xc, rtol=1e-13, atol=1e-15)
+    assert abs(xc[0] - h["xc0"].z_theta) > 1.0  # the integrator moved (θ_e = 0.02 rad for 10 ms)

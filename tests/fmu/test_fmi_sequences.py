@@ -19,15 +19,25 @@ from fmpy import read_model_description
 DRIVER = Path(__file__).with_name("fmi_fuzz_driver.py")
 
 
+def _binary(built, tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzz")
+    with zipfile.ZipFile(built.path) as z:
+        z.extractall(d)
+    md = read_model_description(built.path)
+    vr_end = max(v.valueReference for v in md.modelVariables) + 1
+    ident = md.coSimulation.modelIdentifier
+    return dict(lib=str(d / "binaries" / "linux64" / f"{ident}.so"), guid=md.guid, vr_end=vr_end,
+                nx=len(md.derivatives), dir=d)
+
+
 @pytest.fixture(scope="module")
 def binary(plant2, tmp_path_factory):
-    d = tmp_path_factory.mktemp("fuzz")
-    with zipfile.ZipFile(plant2.path) as z:
-        z.extractall(d)
-    md = read_model_description(plant2.path)
-    vr_end = max(v.valueReference for v in md.modelVariables) + 1
-    return dict(lib=str(d / "binaries" / "linux64" / "hydrogrip_plant.so"), guid=md.guid, vr_end=vr_end,
-                nx=len(md.derivatives), dir=d)
+    return _binary(plant2, tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def controller_binary(ctrl2, tmp_path_factory):
+    return _binary(ctrl2, tmp_path_factory)
 
 
 values = st.one_of(st.sampled_from([0.0, 1.0, -1.0, 1e-3, 2.0, 8.0, 1e300, -1e300, math.nan, math.inf, -math.inf]),
@@ -56,8 +66,10 @@ def calls(vr_end, nx):
     ), min_size=1, max_size=40)
 
 
-@pytest.mark.parametrize("kind", [0, 1], ids=["model-exchange", "co-simulation"])
-def test_random_call_sequences_never_crash(binary, kind, tmp_path_factory):
+@pytest.mark.parametrize("which, kind", [("binary", 0), ("binary", 1), ("controller_binary", 1)],
+                         ids=["plant-model-exchange", "plant-co-simulation", "controller-co-simulation"])
+def test_random_call_sequences_never_crash(which, kind, request, tmp_path_factory):
+    binary = request.getfixturevalue(which)
     d = tmp_path_factory.mktemp(f"seq{kind}")
     counter = {"n": 0}
 

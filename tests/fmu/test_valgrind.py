@@ -15,12 +15,14 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
-def test_memcheck_clean(plant2, tmp_path):
-    with zipfile.ZipFile(plant2.path) as z:
+@pytest.mark.parametrize("which, input_name", [("plant2", "i_cmd"), ("ctrl2", "theta")])
+def test_memcheck_clean(which, input_name, request, tmp_path):
+    built = request.getfixturevalue(which)
+    with zipfile.ZipFile(built.path) as z:
         z.extractall(tmp_path)
     src = tmp_path / "sources"
-    md = read_model_description(plant2.path)
-    vr_in = {v.name: v.valueReference for v in md.modelVariables}["i_cmd"]
+    md = read_model_description(built.path)
+    vr_in = {v.name: v.valueReference for v in md.modelVariables}[input_name]
     nx = len(md.derivatives)
     units = ["model.c", "hg_casadi.c", "hg_core.c", "hg_solver.c", "fmi2Functions.c"]
     harness = __file__.replace("test_valgrind.py", "valgrind_harness.c")
@@ -29,7 +31,8 @@ def test_memcheck_clean(plant2, tmp_path):
                         harness, *[str(src / u) for u in units], "-lm"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     r = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
-                        "--show-leak-kinds=all", str(exe), md.guid, str(vr_in), str(nx)],
+                        "--show-leak-kinds=all", str(exe), md.guid, str(vr_in), str(nx),
+                        "cs-only" if md.modelExchange is None else "both"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-4000:]
     assert "ERROR SUMMARY: 0 errors" in r.stderr

@@ -53,6 +53,7 @@ int main(int argc, char **argv) {
         fmi2Terminate(c);
         fmi2FreeInstance(c);
 
+        if (argc > 4 && strcmp(argv[4], "cs-only") == 0) continue;
         fmi2Component me = fmi2Instantiate("me", fmi2ModelExchange, guid, "file:///tmp", &cb, fmi2False, fmi2False);
         if (!me) return 5;
         fmi2SetupExperiment(me, fmi2False, 0.0, 0.0, fmi2False, 0.0);
