@@ -11,8 +11,9 @@ horizon ends before it) on the sample grid:
 * ``overshoot_deg`` — max (θ − θ_ref), ≥ 0 (the excursion past the reference, on the closing side);
 * ``peak_dp_mpa``, ``pressure_limit_hit`` (the angle loop asked for more than the limit),
   ``min_friction_margin_n``;
-* ``stable`` — the run stayed finite and within ``stable_band`` (1°) of θ_ref over the last 20 % of the
-  horizon.
+* ``stable`` — the run stayed finite and, over the last 20 % of the horizon, either within ``stable_band``
+  (1°) of θ_ref or drifting without oscillating (peak-to-peak of θ about a straight-line fit ≤ 0.1°:
+  a horizon that ends during a push is not called unstable; a limit cycle or a growing oscillation is).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 BAND_RAD = math.radians(0.5)
 STABLE_BAND_RAD = math.radians(1.0)
+OSCILLATION_RAD = math.radians(0.1)
 
 
 def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit: float,
@@ -49,7 +51,14 @@ def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit:
         rec = float(t[outside[-1] + 1] - t0)
     dt = np.diff(t, prepend=t[0])
     tail = t >= t[0] + 0.8 * (t[-1] - t[0])
-    return {"stable": bool(np.max(dev[tail]) <= stable_band),
+    settled = bool(np.max(dev[tail]) <= stable_band)
+    if settled or np.count_nonzero(tail) < 3:
+        stable = settled
+    else:  # still away from θ_ref at the end: stable if it is a drift, not an oscillation
+        tt, yy = t[tail], theta[tail]
+        resid = yy - np.polyval(np.polyfit(tt - tt[0], yy, 1), tt - tt[0])
+        stable = bool(np.ptp(resid) <= OSCILLATION_RAD)
+    return {"stable": stable,
             "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),
             "final_angle_error_deg": math.degrees(float(err[-1])),
             "recovery_time_s": rec,

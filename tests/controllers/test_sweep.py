@@ -72,3 +72,10 @@ def test_ranges_and_bad_input(problem):
         sweep(problem, [-1.0], [1.0], workers=1, progress=False)
     with pytest.raises(InputError, match="cannot be swept"):
         sweep_problem("payload-hold")
+
+
+def test_a_too_high_gain_is_unstable_in_both_the_nonlinear_run_and_the_linear_model(problem):
+    rows, _ = sweep(problem, [1e9], [1e5], workers=1, progress=False)
+    r = rows[0]
+    assert not r["stable"]
+    assert r["lin_max_pole_radius"] > 1.0 and r["lin_phase_margin_deg"] < 0
