@@ -211,6 +211,19 @@ def _jit_dir() -> str:
     return _JIT_DIR[0]
 
 
+def jit_options(name: str = "hydrogrip_jit", flags=("-O2",)) -> dict:
+    """CasADi Function options for JIT compilation with gcc into hydrogrip's private temp folder."""
+    return {"jit": True, "compiler": "shell", "jit_name": name, "jit_cleanup": True,
+            "jit_options": {"compiler": "gcc", "flags": list(flags), "verbose": False,
+                            "directory": _jit_dir() + os.sep, "cleanup": True}}
+
+
+def jit_workdir():
+    """Context in which CasADi may JIT-compile derived Functions (it writes those into the working
+    directory): our private temp folder."""
+    return contextlib.chdir(_jit_dir())
+
+
 def model_jit_cache(model) -> dict:
     """Per-model cache of compiled Functions, so a model is compiled once per process."""
     return model.__dict__.setdefault("_jit_cache", {})
@@ -246,15 +259,13 @@ class _Integrators:
                 "dae", [ca.SX.sym("t"), self.xs, ca.SX(0, 1), self.pu, ca.SX(0, 1)],
                 [self.ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
                 ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
-                {"jit": True, "compiler": "shell", "jit_name": "hydrogrip_dae", "jit_cleanup": True,
-                 "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False,
-                                 "directory": _jit_dir() + os.sep, "cleanup": True}})
+                jit_options("hydrogrip_dae"))
         return cache["dae"]
 
     def _where(self):
         """Where CasADi may write JIT files: our private folder when compiled (derivative Functions
         that CasADi JIT-compiles on its own use the working directory), else nowhere special."""
-        return contextlib.chdir(_jit_dir()) if self.options.compiled else contextlib.nullcontext()
+        return jit_workdir() if self.options.compiled else contextlib.nullcontext()
 
     def get(self, grid: tuple):
         if grid in self._cache:
