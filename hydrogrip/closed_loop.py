@@ -8,7 +8,8 @@ Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` impo
     weight, 1 s at t = 1 s): the controller raises the pressure to keep the angle and recovers it
     (the paper's Fig. bend_dp).
 ``horizontal-disturbance``
-    The same hold with a sideways (outward) push ``F_h`` on finger 1; needs ``fingers=n-fingers``.
+    The same hold with a sideways (outward) push ``F_h`` on finger 1 (default 2 N, friction margin stays
+    +0.5 N; 5 N makes finger 1's tip slip, margin −2.1 N); needs ``fingers=n-fingers``.
 ``step``
     θ_ref steps from ``theta_start`` (30°) to ``theta_ref`` (60°) at ``t_step``: rise time, overshoot,
     settling time, peak pressure.
@@ -190,7 +191,7 @@ if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
         object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
-        defaults=dict(_COMMON, push=5.0, push_start=1.0, push_duration=1.0),
+        defaults=dict(_COMMON, push=2.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin")))
     scenes.register(scenes.Scene(
         "step", "closed loop: reference step θ_ref 30° → 60° with the object",

@@ -64,6 +64,7 @@ def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
     # the sideways push opens finger 1 most; the mean angle is what the loop holds
     assert dev[1] > 2 * max(dev[2], dev[3], dev[4])
     assert abs(r.metrics["final_angle_error_deg"]) < 0.5
+    assert r.metrics["min_friction_margin_n"] > 0  # the default 2 N push does not make a tip slip
     assert np.max(r.extra["F_h"][0]) == pytest.approx(scenes.get("horizontal-disturbance").defaults["push"])
 
 
