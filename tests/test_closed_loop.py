@@ -138,3 +138,17 @@ def test_cli_demo(tmp_path, capsys):
     assert os.path.getsize(out["plot"]) > 1000
     header = open(out["csv"]).readline()
     assert "ctrl.theta_ref [deg]" in header and "ctrl.P_ref [MPa]" in header and "F_d [N]" in header
+
+
+def test_scene_defaults_are_what_tune_chooses():
+    """The closed-loop scenes' default gains are the tuner's design at (60°, 2 kg) over the default
+    robustness set (rounded to 3 digits), and that design meets the specs at every plant of the set."""
+    from hydrogrip.closed_loop import TUNED
+    from hydrogrip.cmd_control import run_tune
+
+    _, res = run_tune(60.0, 2.0)
+    s = res.summary()
+    assert s["feasible"] and s["closed_loop_stable"] and s["n_points"] >= 230
+    assert s["phase_margin_deg"] >= 60.0 and s["gain_margin_db"] >= 10.0
+    for key, val in (("kp", s["kp"]), ("ki", s["ki"]), ("kp_p", s["pressure_kp"]), ("ki_p", s["pressure_ki"])):
+        assert TUNED[key] == pytest.approx(val, rel=5e-3)
