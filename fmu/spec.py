@@ -32,6 +32,10 @@ SOLVER_PARAMS = (
     ("solver.atol", 1e-8, 1e-16, 1.0, "1", "absolute tolerance of the co-simulation solver, on states divided by their nominal"),
     ("solver.max_step", 0.0, 0.0, 1e3, "s", "largest internal step of the co-simulation solver (0: the communication step)"),
 )
+#: parameter groups that are ``fixed`` (set before initialization only): they define the geometry and
+#: the oil volumes of the circuit, whose bookkeeping (oil conservation) must not jump during a run;
+#: the others (object, finger damping, motor, pump, sensors) are ``tunable``
+FIXED_GROUPS = ("gripper", "oil", "reservoir")
 #: states that must stay above a bound, with the message when they do not
 STATE_DOMAIN = {"reservoir.V": (0.0, "the reservoir ran empty (its oil is all in the fingers); lower the command")}
 
@@ -176,7 +180,8 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
         V.append(FmuVariable(s.name, off["y"] + i, "y", i, "output" if s.name in outputs else "local",
                              "continuous", s.description, s.unit))
     for i, (n, meta_p, val) in enumerate(zip(model.param_names, model.param_meta, model.p_nominal)):
-        V.append(FmuVariable(PARAM_ALIASES.get(n, n), off["p"] + i, "p", i, "parameter", "tunable",
+        V.append(FmuVariable(PARAM_ALIASES.get(n, n), off["p"] + i, "p", i, "parameter",
+                             "fixed" if n.split(".")[0] in FIXED_GROUPS else "tunable",
                              f"{meta_p['description']} [{meta_p['source']}]", meta_p["unit"], start=float(val),
                              initial="exact", lo=_finite(meta_p["lo"]), hi=_finite(meta_p["hi"]),
                              lo_open=bool(meta_p["lo_open"])))

@@ -309,7 +309,7 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
                         m->p_names[i], v[k], m->p_lo_open[i] ? "(" : "[", m->p_min[i], m->p_max[i]);
                 return HG_ERROR;
             }
-            if (i == m->p_rate && !(s & before_init)) goto wrong_state;
+            if (!m->p_tunable[i] && !(s & before_init)) goto wrong_state; /* fixed parameter */
             break;
         case K_S:
             if (!(s & (before_init | HG_ST_STEP))) goto wrong_state;

@@ -31,6 +31,7 @@ typedef struct {
     const char *const *y_names;
     const double *p_start, *p_min, *p_max;
     const unsigned char *p_lo_open;
+    const unsigned char *p_tunable; /* 1: may change between steps / in event mode; 0: fixed after initialization */
     const char *const *p_names;
     const double *z_start;
     int p_rate;                   /* index of the sample-rate parameter [Hz] of a discrete model, -1 if none */

@@ -190,8 +190,12 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         assert inst.status_of(f.doStep, 0.5, H) == 3  # not the FMU's time
         assert inst.status_of(f.doStep, 0.0, -H) == 3
         assert inst.status_of(f.doStep, 0.0, float("nan")) == 3
+        # geometry is fixed after initialization (it defines the oil volumes); leakage stays tunable
+        assert inst.status_of(f.setReal, [inst.vr["gripper.a"]], [5.5e-3]) == 3
+        assert inst.status_of(f.setReal, [inst.vr["pump.K_leak"]], [2e-13]) == 0
         msgs = [m for *_, m in inst.messages[n:]]
-        assert len(msgs) == 9 and all(msgs)
+        assert len(msgs) == 10 and all(msgs)
+        assert any("must not be set" in m for m in msgs)
         assert any("i_cmd" in m and "not finite" in m for m in msgs)
         assert any("parameter m" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)

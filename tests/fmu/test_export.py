@@ -51,6 +51,7 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
     assert float(v["m"].start) == pytest.approx(free_model.params.object.m, rel=0, abs=0)
     assert v["m"].unit == "kg" and v["m"].causality == "parameter" and v["m"].variability == "tunable"
     assert float(v["pump.K_leak"].start) == free_model.params.pump.K_leak
+    assert v["gripper.a"].variability == "fixed" and v["pump.K_leak"].variability == "tunable"
     # start values: the rest state at zero command (a steady state: the model's derivatives vanish)
     x0, u0 = free_model.rest_state(0.0)
     starts = np.array([float(v[n].start) for n in free_model.state_names])
