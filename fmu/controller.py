@@ -44,7 +44,7 @@ PARAMS = (
     ("k_relief", "params.k_relief", "A/Pa", "gain of the pressure relief cap"),
     ("rate_hz", "params.rate_hz", "Hz", "controller sample rate"),
 )
-INPUTS = (("theta", "rad", "measured mean finger bend angle", 0.0, np.pi),
+INPUTS = (("theta", "rad", "measured mean finger bend angle", -np.pi, 2 * np.pi),
           ("dp", "Pa", "measured pump differential pressure", -1e8, 1e8),
           ("theta_ref", "rad", "reference bend angle", 0.0, np.pi))
 OUTPUTS = (("i_cmd", "A", "motor current command (held over the sample)"),
