@@ -171,3 +171,27 @@ def compare_controller(path, ctrl, scene_result) -> RunComparison:
     return RunComparison("CoSimulation", {"master": "replay of the native loop", "samples": n, "rate_hz": ctrl.params.rate_hz},
                          {"i_cmd": err / scale}, {"i_cmd": err}, {"i_cmd": float(i_fmu[-1])},
                          {"i_cmd": float(i_nat[n - 1])}, wall)
+
+
+def compare_closed_loop(plant_path, ctrl_path, native: SimResult, theta_ref: float, inputs: dict, plant_start: dict,
+                        ctrl_start: dict | None = None, h: float = 1e-3, rtol: float = 1e-10,
+                        outputs=("theta", "dp", "slip_margin")) -> RunComparison:
+    """Plant FMU + controller FMU in the Gauss–Seidel master (:func:`hydrogrip.fmu.cosim.closed_loop`)
+    against a native closed-loop trajectory on the same sample grid."""
+    from .cosim import closed_loop
+
+    starts = dict(plant_start, **{"solver.rtol": rtol})
+    t_end = float(native.t[-1])
+    r = closed_loop(plant_path, ctrl_path, t_end, h, theta_ref, inputs, plant_start=starts, ctrl_start=ctrl_start,
+                    record=tuple(dict.fromkeys(("theta", "dp", *outputs))))
+    rel, ab = {}, {}
+    for n in outputs:
+        yn = native.output(n)
+        yf = np.interp(native.t, r.t, r.signals[n])
+        ab[n] = float(np.max(np.abs(yf - yn)))
+        scale = float(np.max(np.abs(yn)))
+        rel[n] = ab[n] / scale if scale > 0 else ab[n]
+    return RunComparison("CoSimulation", {"master": "Gauss-Seidel over fmpy, plant + controller FMUs",
+                                          "communication_step": h, "rtol": rtol}, rel, ab,
+                         {n: float(r.signals[n][-1]) for n in outputs}, {n: float(native.output(n)[-1]) for n in outputs},
+                         r.wall_s)

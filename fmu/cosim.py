@@ -95,11 +95,11 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     try:
         for k in range(n + 1):
             t = k * h
-            y = plant.get(record)
-            th, dp = y[record.index("theta")], y[record.index("dp")]
+            th, dp = plant.get(["theta", "dp"])
             ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
             i_cmd = ctrl.get(["i_cmd"])[0]
             plant.set({"i_cmd": i_cmd, **{nme: f(t) for nme, f in ins.items()}})
+            y = plant.get(record)  # after the inputs of t_k: outputs with direct feedthrough (slip margin)
             for j, nme in enumerate(record):
                 rec[nme][k] = y[j]
             rec["i_cmd"][k], rec["theta_ref"][k] = i_cmd, ref(t)

@@ -210,9 +210,13 @@ def _check_plant(args, meta, problems, t_end):
     obj = model.fidelity.object
     name = args.scene or ("free-bending" if obj == "none" else "payload-hold")
     sc = scenes.get(name)
+    if sc.object != obj:
+        raise InputError(f"scene '{name}' needs object={sc.object}, the FMU was exported with object={obj}")
     if sc.setup is None:
-        raise InputError(f"scene '{name}' is closed loop; check-fmu compares a plant FMU on an open-loop scene "
-                         "(free-bending, pressure-step, payload-hold)")
+        if name != "disturbance":
+            raise InputError(f"scene '{name}' is closed loop; check-fmu runs the closed loop for 'disturbance' "
+                             "and open-loop scenes (free-bending, pressure-step, payload-hold)")
+        return _check_plant_closed_loop(args, meta, problems, t_end, model, sc)
     if sc.object != obj:
         raise InputError(f"scene '{name}' needs object={sc.object}, the FMU was exported with object={obj}")
     a, _ = scenes.resolve_args(sc, {}, model.params)
@@ -224,6 +228,40 @@ def _check_plant(args, meta, problems, t_end):
     rep.update(fmu=args.fmu, scene=name, t_end=t_end, fmi_version=meta.get("fmiVersion"))
     for r, c in zip(rep["runs"], runs):
         r["worst"] = c.worst
+    return rep
+
+
+def _check_plant_closed_loop(args, meta, problems, t_end, model, sc):
+    """The plant FMU in the scene's closed loop: a controller FMU is exported from the scene's controller
+    and both run in the Gauss–Seidel master; the native run is the fixed-step engine with 40 substeps."""
+    import tempfile
+    from pathlib import Path
+
+    from hydrogrip import closed_loop, scenes
+    from hydrogrip.controllers.loop import LoopOptions
+    from hydrogrip.fmu import check
+    from hydrogrip.fmu.controller import controller_spec
+    from hydrogrip.fmu.export import export_fmu
+
+    a, _ = scenes.resolve_args(sc, {}, model.params)
+    ctrl = closed_loop.make_controller(model, a)
+    th = float(a["theta_ref"])
+    x0, u0 = model.operating_point(th)
+    xc0 = ctrl.steady_state(x0, u0, th)
+    native = scenes.run(sc, model=model, t_end=t_end, options=LoopOptions(engine="fixed", substeps=40)).result
+    t1, t2 = float(a["push_start"]), float(a["push_start"]) + float(a["push_duration"])
+    push = lambda t: a["push"] if t1 - 1e-12 <= t < t2 - 1e-12 else 0.0  # noqa: E731
+    starts = {n: float(v) for n, v in zip(model.state_names, x0)}
+    starts[model.actuator] = float(u0[model.index("u", model.actuator)])
+    version = 3 if str(meta.get("fmiVersion", "2")).startswith("3") else 2
+    with tempfile.TemporaryDirectory(prefix="hydrogrip_check_") as tmp:
+        cpath = export_fmu(controller_spec(ctrl, xc0), Path(tmp) / "controller.fmu", version)
+        cmp = check.compare_closed_loop(args.fmu, str(cpath), native, th, {"F_d": push}, starts, h=ctrl.dt,
+                                        rtol=min(args.cs_rtol, 1e-10))
+    rep = check.report_dict(problems, [cmp])
+    rep.update(fmu=args.fmu, scene="disturbance (closed loop: plant FMU + controller FMU vs native)", t_end=t_end,
+               fmi_version=meta.get("fmiVersion"))
+    rep["runs"][0]["worst"] = cmp.worst
     return rep
 
 

@@ -67,3 +67,15 @@ def test_check_fmu_on_a_file_that_is_not_an_fmu(tmp_path, capsys):
     p.write_bytes(b"not a zip")
     assert main(["check-fmu", str(p)]) == 2
     assert "is not an FMU" in capsys.readouterr().err
+
+
+def test_check_fmu_runs_a_plant_in_the_closed_loop_disturbance_scene(hold_plant2, capsys):
+    """check-fmu --scene disturbance: plant FMU + a controller FMU exported on the fly, against the
+    native closed loop (θ, Δp and the slip margin, which has direct feedthrough from F_d)."""
+    rc = main(["check-fmu", hold_plant2.path, "--scene", "disturbance", "--t-end", "1.5", "--json",
+               "--tolerance", "1e-8"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["passed"]
+    (run,) = rep["runs"]
+    assert set(run["max_rel_error"]) == {"theta", "dp", "slip_margin"}
+    assert max(run["max_rel_error"].values()) <= 1e-8
