@@ -154,11 +154,11 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
-def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3, p=None) -> Run:
-    """hydrogrip's own ``simulate`` (variable-step: rtol = tol, atol = tol/100 on scaled states;
+def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3, p=None, atol_factor=1e-2) -> Run:
+    """hydrogrip's own ``simulate`` (variable-step: rtol = tol, atol = tol·atol_factor on scaled states;
     fixed-step: step = tol)."""
     if solver in ("cvodes", "idas"):
-        opts = SimOptions(solver=solver, rtol=tol, atol=tol * 1e-2, dt_out=case.dt_out, compiled=compiled,
+        opts = SimOptions(solver=solver, rtol=tol, atol=tol * atol_factor, dt_out=case.dt_out, compiled=compiled,
                           max_num_steps=1_000_000)
     else:
         opts = SimOptions(solver=solver, fixed_step=tol, dt_out=case.dt_out, compiled=compiled)
@@ -211,13 +211,13 @@ def _on_grid(case, t, *ys):
     return tuple(np.asarray(y)[idx] for y in ys)
 
 
-def run_scipy(case: Case, method: str, rtol: float, repeats=3) -> Run:
+def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2) -> Run:
     """scipy ``solve_ivp`` on the independent numpy RHS, restarted at every input breakpoint; atol = rtol/100
     times each state's nominal value (the same scaling as hydrogrip)."""
     from scipy.integrate import solve_ivp
 
     npl = NumpyPlant(case.model.fidelity, case.params)
-    atol = rtol * 1e-2 * case.nominal
+    atol = rtol * atol_factor * case.nominal
     grid = case.grid
     solves = []
     out = None
@@ -370,11 +370,13 @@ def reference(case: Case, tol=1e-12, check=1e-8, against="radau") -> tuple[Run, 
     on the numpy RHS (different method and code; ``against="radau"``) or hydrogrip idas (``"idas"``, a
     different integrator on the same model, much cheaper). Raises AssertionError if they disagree by more
     than ``check`` (relative err)."""
-    ref = run_hydrogrip(case, "cvodes", tol, repeats=1)
+    # atol = tol on nominal-scaled states (not tol/100): at 1e-12 a tighter atol only chases rounding noise
+    # (a rest state then costs CVODES ~80 000 RHS calls)
+    ref = run_hydrogrip(case, "cvodes", tol, repeats=1, atol_factor=1.0)
     if not ref.ok:
         raise AssertionError(f"reference run failed for {case.name}/{case.rung}: {ref.error}")
-    other = run_scipy(case, "Radau", tol, repeats=1) if against == "radau" else \
-        run_hydrogrip(case, "idas", tol, repeats=1)
+    other = run_scipy(case, "Radau", tol, repeats=1, atol_factor=1.0) if against == "radau" else \
+        run_hydrogrip(case, "idas", tol, repeats=1, atol_factor=1.0)
     if not other.ok:
         raise AssertionError(f"Radau reference check failed for {case.name}/{case.rung}: {other.error}")
     agree = dict(errors(other, ref), against=other.method)

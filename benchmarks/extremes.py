@@ -103,9 +103,9 @@ def _classify(run, ref, ref_err, bound):
 
 
 def _ref(case):
-    ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1)
+    ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1, atol_factor=1.0)
     if ref.ok:
-        chk = run_hydrogrip(case, "idas", 1e-10, repeats=1)
+        chk = run_hydrogrip(case, "idas", 1e-10, repeats=1, atol_factor=1.0)
         if chk.ok:
             e = errors(chk, ref)["err"]
             assert e < 1e-6, f"{case.name}: cvodes and idas references disagree (err {e:.3g})"
