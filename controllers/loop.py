@@ -32,7 +32,8 @@ import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
-from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, Stepper, check_domain
+from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, jit_options,
+                                         jit_workdir)
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
@@ -101,9 +102,10 @@ def _ode_function(model, compiled: bool) -> ca.Function:
     hit = _JIT.get(key)
     if hit is not None and hit[0] is model:
         return hit[1]
-    f = ca.Function("ode_jit", [model.x, model.u, model.p], [model.xdot], ["x", "u", "p"], ["xdot"],
-                    {"jit": True, "compiler": "shell",
-                     "jit_options": {"compiler": "gcc", "flags": ["-O1"], "verbose": False}})
+    # compiled into hydrogrip's private temp folder (never the working directory)
+    with jit_workdir():
+        f = ca.Function("ode_jit", [model.x, model.u, model.p], [model.xdot], ["x", "u", "p"], ["xdot"],
+                        jit_options("hydrogrip_loop_ode", flags=("-O1",)))
     if len(_JIT) > 16:
         _JIT.clear()
     _JIT[key] = (model, f)
