@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import csv
 import math
-import statistics
 import sys
 import tempfile
 import time
@@ -55,12 +54,14 @@ def log(*a):
 
 
 def median_run(fn):
-    walls, out = [], None
+    """(median wall time, the output of that run)."""
+    runs = []
     for _ in range(REPEATS):
         t0 = time.perf_counter()
         out = fn()
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), out
+        runs.append((time.perf_counter() - t0, out))
+    runs.sort(key=lambda r: r[0])
+    return runs[len(runs) // 2]
 
 
 def main() -> int:

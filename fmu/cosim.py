@@ -9,6 +9,7 @@ tolerance.
 
 from __future__ import annotations
 
+import ctypes
 import time
 from dataclasses import dataclass, field
 
@@ -32,6 +33,7 @@ class FmuSlave:
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
 
+        self._cache: dict = {}
         self.md = read_model_description(str(path))
         self.dir = extract(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
@@ -54,17 +56,32 @@ class FmuSlave:
             self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
 
+    def _refs(self, names):
+        """ctypes arrays (value references, values) for a tuple of names, made once."""
+        key = tuple(names)
+        r = self._cache.get(key)
+        if r is None:
+            n = len(key)
+            r = ((ctypes.c_uint32 * n)(*[self.vr[k] for k in key]), (ctypes.c_double * n)(), n)
+            self._cache[key] = r
+        return r
+
     def set(self, values: dict):
-        names = list(values)
-        vals = [float(values[n]) for n in names]
+        vr, buf, n = self._refs(values.keys())
+        for i, v in enumerate(values.values()):
+            buf[i] = float(v)
         if self.fmi3:
-            self.fmu.setFloat64([self.vr[n] for n in names], vals)
+            self.fmu.fmi3SetFloat64(self.fmu.component, vr, n, buf, n)
         else:
-            self.fmu.setReal([self.vr[n] for n in names], vals)
+            self.fmu.fmi2SetReal(self.fmu.component, vr, n, buf)
 
     def get(self, names) -> list[float]:
-        vrs = [self.vr[n] for n in names]
-        return list(self.fmu.getFloat64(vrs) if self.fmi3 else self.fmu.getReal(vrs))
+        vr, buf, n = self._refs(names)
+        if self.fmi3:
+            self.fmu.fmi3GetFloat64(self.fmu.component, vr, n, buf, n)
+        else:
+            self.fmu.fmi2GetReal(self.fmu.component, vr, n, buf)
+        return list(buf)
 
     def step(self, t: float, h: float):
         return self.fmu.doStep(t, h)
