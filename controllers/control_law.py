@@ -37,16 +37,15 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError
-from hydrogrip.dynamics import units
 from hydrogrip.dynamics.parameters import ParamSet
-from hydrogrip.dynamics.parameters import param as _unit_param
+from hydrogrip.dynamics.parameters import param
 from hydrogrip.dynamics.static_model import StaticModel
 
 #: FEM-safe differential pressure (paper's FEM table: 235 MPa von Mises in the A5052 cap at 4 MPa).
@@ -55,17 +54,8 @@ FEM_SAFE_PRESSURE = 3.5e6
 FEM_TABLE_PRESSURE = 4.0e6
 
 #: controller-gain units that the shared unit table does not define (yet); see :func:`param`
+#: units of the controller gains (defined in :mod:`hydrogrip.dynamics.units`)
 GAIN_UNITS = ("Pa/rad", "Pa/(rad.s)", "A/Pa", "A/(Pa.s)")
-
-
-def param(default, unit, lo, hi, description, source, **kw):
-    """:func:`hydrogrip.dynamics.parameters.param`, also accepting the gain units :data:`GAIN_UNITS`."""
-    if unit in GAIN_UNITS and unit not in units.UNITS:
-        meta = dict(unit=unit, lo=lo, hi=hi, description=description, source=source,
-                    lo_open=kw.get("lo_open", False), integer=kw.get("integer", False),
-                    estimate=kw.get("estimate", False))
-        return field(default=default, metadata=meta)
-    return _unit_param(default, unit, lo, hi, description, source, **kw)
 
 
 ANTI_WINDUP = ("conditional", "back-calculation", "none")

@@ -213,7 +213,6 @@ def loops(model, ctrl: Controller, theta: float, p=None, kp: float | None = None
     g_f = float((ctrl.f(theta + h) - ctrl.f(theta - h)) / (2 * h))
     Ff = control.ss([], [], [], [[g_f]], dt, inputs=["theta_ref"], outputs=["P_ff"], name="feedforward")
     s_ref = control.summing_junction(inputs=["P_c", "P_ff", "d_P"], output="P_ref", dt=dt, name="P_sum")
-    plant_outs = ["theta_meas", "dp_meas", "omega", "theta", "dp"]
     closed = control.interconnect([Pd, Co, Ci, Ff, s_ref], inputs=["theta_ref", "d_P"] + dist,
                                   outputs=["theta", "dp", "P_ref", act, "P_c"], name="closed_loop", check_unused=False)
     # angle loop broken at P_ref: L = −(P_c / P_ref) with θ_ref = 0

@@ -55,6 +55,10 @@ _UNITS = [
     Unit("kg/m3", "kg/m3", 1.0),
     Unit("m2/s", "m2/s", 1.0),
     Unit("Hz", "Hz", 1.0),
+    Unit("Pa/rad", "Pa/rad", 1.0),
+    Unit("Pa/(rad.s)", "Pa/(rad.s)", 1.0),
+    Unit("A/Pa", "A/Pa", 1.0),
+    Unit("A/(Pa.s)", "A/(Pa.s)", 1.0),
     # display units
     Unit("mm", "m", 1e-3),
     Unit("cm", "m", 1e-2),
@@ -74,6 +78,8 @@ _UNITS = [
     Unit("cm3/rev", "m3/rad", 1e-6 / (2.0 * math.pi)),
     Unit("cSt", "m2/s", 1e-6),
     Unit("kHz", "Hz", 1e3),
+    Unit("MPa/rad", "Pa/rad", 1e6),
+    Unit("MPa/(rad.s)", "Pa/(rad.s)", 1e6),
 ]
 
 UNITS: dict[str, Unit] = {u.name: u for u in _UNITS}

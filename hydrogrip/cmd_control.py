@@ -15,7 +15,6 @@ Display units at the edge (deg, MPa, Hz); gains in SI (K_P [Pa/rad], K_I [Pa/(ra
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -254,7 +253,6 @@ def tune_plots(model, res, theta, mass, folder) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------
 def _sweep(args) -> int:
-    import numpy as np
 
     from hydrogrip.closed_loop import sweep_problem
     from hydrogrip.controllers.sweep import parse_range, sweep, table_csv

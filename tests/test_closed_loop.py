@@ -3,7 +3,6 @@
 import json
 import math
 import os
-import warnings
 
 import numpy as np
 import pytest

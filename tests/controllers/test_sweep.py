@@ -1,7 +1,6 @@
 """Gain sweeps: serial, local processes and a real dask.distributed LocalCluster give identical tables;
 the metrics are physical (a stronger integral gain clears the push faster); bad ranges are errors."""
 
-import math
 
 import numpy as np
 import pytest
