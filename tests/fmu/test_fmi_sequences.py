@@ -107,3 +107,50 @@ def test_the_sensible_sequence_is_all_ok(binary, tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["statuses"] == [0] * len(body)
+
+
+DRIVER3 = Path(__file__).with_name("fmi3_fuzz_driver.py")
+
+
+def calls3(vr_end, nx):
+    vr = st.integers(0, vr_end + 3)
+    return st.lists(st.one_of(
+        st.tuples(st.just("enter_init"), st.booleans(), st.sampled_from([1e-6, 0.0, math.nan]),
+                  st.sampled_from([0.0, 0.0, math.nan]), st.booleans(), st.sampled_from([1.0, 10.0, -1.0])),
+        st.just(("exit_init",)), st.just(("terminate",)), st.just(("reset",)),
+        st.tuples(st.just("do_step"), st.one_of(st.none(), st.none(), st.sampled_from([0.0, 1.0, math.nan])), steps),
+        st.tuples(st.just("set"), vr, values, st.sampled_from([1, 1, 0, 2])),
+        st.tuples(st.just("get"), vr),
+        st.just(("get_state",)), st.just(("set_state",)),
+        st.tuples(st.just("dir"), vr, vr, values),
+        st.just(("enter_cont",)), st.just(("enter_event",)), st.just(("update",)), st.just(("enter_step",)),
+        st.tuples(st.just("set_time"), values),
+        st.tuples(st.just("set_states"), values, st.sampled_from([nx, nx, 0, nx + 1])),
+        st.tuples(st.just("get_derivatives"), st.sampled_from([nx, nx, 0])),
+    ), min_size=1, max_size=30)
+
+
+@pytest.mark.parametrize("kind", ["me", "cs"])
+def test_random_fmi3_call_sequences_never_crash(plant3, kind, tmp_path_factory):
+    md = read_model_description(plant3.path)
+    vr_end = max(v.valueReference for v in md.modelVariables) + 1
+    nx = len(md.derivatives)
+    d = tmp_path_factory.mktemp(f"seq3{kind}")
+    counter = {"n": 0}
+
+    @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+    @given(seq=calls3(vr_end, nx))
+    def check(seq):
+        prefix = [("enter_init", False, 0.0, 0.0, False, 0.0), ("exit_init",)]
+        body = prefix + list(seq) if counter["n"] % 2 == 0 else list(seq)
+        counter["n"] += 1
+        f = d / f"s{counter['n']}.json"
+        f.write_text(json.dumps({"fmu": plant3.path, "kind": kind, "nx": nx, "calls": body}, allow_nan=True))
+        r = subprocess.run([sys.executable, str(DRIVER3), str(f)], capture_output=True, text=True)
+        assert r.returncode == 0, f"FMU crashed (rc {r.returncode}) on {body}: {r.stderr[-1500:]}"
+        out = json.loads(r.stdout.strip().splitlines()[-1])  # fmpy prints the FMU's log messages before
+        assert len(out["statuses"]) == len(body)
+        assert all(s in (0, 1, 2, 3, 4) for s in out["statuses"]), out["statuses"]
+        assert out["nonfinite_outputs"] == [], out["nonfinite_outputs"]
+
+    check()
