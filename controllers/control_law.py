@@ -280,8 +280,20 @@ class Controller:
         ``xc = [z_θ, z_p, i_prev]``, ``meas = [θ_meas, Δp_meas, ω]``, ``ref = [θ_ref, f(θ_ref), K_P, K_I]``;
         ``log`` rows are :data:`LOG_NAMES`.
         """
+        (xc, meas, ref), outs = self.update_expressions()
+        return ca.Function("controller_update", [xc, meas, ref], list(outs),
+                           ["xc", "meas", "ref"], ["xc_next", "i_cmd", "log"])
+
+    def update_expressions(self, params=None, pressure=None):
+        """The control law as SX expressions: ``((xc, meas, ref), (xc_next, i_cmd, log))``.
+
+        ``params`` (fields of :class:`ControllerParams`) and ``pressure`` (``kp``, ``ki``) default to this
+        controller's own values; pass namespaces of SX symbols to keep limits and gains free (the
+        controller FMU does, so that they are FMU parameters).
+        """
         T = self.dt
-        cp, pg = self.params, self.pressure
+        cp = self.params if params is None else params
+        pg = self.pressure if pressure is None else pressure
         xc, meas, ref = ca.SX.sym("xc", 3), ca.SX.sym("meas", 3), ca.SX.sym("ref", 4)
         z_th, z_p = xc[0], xc[1]
         th_m, dp_m, om = meas[0], meas[1], meas[2]
@@ -301,8 +313,7 @@ class Controller:
         i_cmd = ca.fmin(ca.fmax(ca.fmin(i_u, i_relief), -cp.i_limit), cp.i_limit)
         z_p_n = self._integrate(z_p, pg.ki * ep, i_u, i_cmd, pg.kp, pg.ki, T, ep)
         log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0)
-        return ca.Function("controller_update", [xc, meas, ref], [ca.vertcat(z_th_n, z_p_n, i_cmd), i_cmd, log],
-                           ["xc", "meas", "ref"], ["xc_next", "i_cmd", "log"])
+        return (xc, meas, ref), (ca.vertcat(z_th_n, z_p_n, i_cmd), i_cmd, log)
 
     def _integrate(self, z, rate, u_unsat, u_sat, kp, ki, T, e):
         if self.anti_windup == "none":

@@ -21,7 +21,6 @@ feedforward f(θ_ref) is the static model's CasADi Function ``f``, evaluated in 
 
 from __future__ import annotations
 
-import copy
 from types import SimpleNamespace
 
 import casadi as ca
@@ -55,40 +54,13 @@ STATES = (("z_theta", "Pa", "angle-loop integrator (its contribution to P_ref)")
           ("i_prev", "A", "last current command"))
 
 
-class _CaptureFunction:
-    """Stands in for the ``casadi`` module inside control_law while :meth:`Controller.update` is built
-    with symbolic gains: ``Function(name, ins, outs, ...)`` records the expressions instead of making a
-    Function (whose free symbols, the gains, would be an error); everything else is casadi's."""
-
-    def __init__(self):
-        self.captured = None
-
-    def Function(self, name, ins, outs, *rest):  # noqa: N802 (casadi's name)
-        self.captured = (ins, outs)
-        return None
-
-    def __getattr__(self, name):
-        return getattr(ca, name)
-
-
 def _law_expressions(ctrl: Controller, sym: dict):
-    """``(xc, meas, ref), (xc_next, i_cmd, log)`` of the controller's own update, with gains and limits
-    replaced by the SX symbols in ``sym``."""
-    sc = copy.copy(ctrl)
-    sc.__dict__.pop("update", None)
-    sc.params = SimpleNamespace(**{**ctrl.params.values(), **{k.split(".")[1]: sym[n] for n, k, *_ in PARAMS
-                                                              if k.startswith("params.")}})
-    sc.pressure = SimpleNamespace(kp=sym["pressure.kp"], ki=sym["pressure.ki"])
-    shim = _CaptureFunction()
-    real = control_law.ca
-    control_law.ca = shim
-    try:
-        type(ctrl).update.func(sc)
-    finally:
-        control_law.ca = real
-    if shim.captured is None:
-        raise RuntimeError("internal: Controller.update did not build a CasADi Function")
-    return shim.captured
+    """``(xc, meas, ref), (xc_next, i_cmd, log)`` of the controller's own law, with gains and limits
+    replaced by the SX symbols in ``sym`` (so they become FMU parameters)."""
+    params = SimpleNamespace(**{**ctrl.params.values(), **{k.split(".")[1]: sym[n] for n, k, *_ in PARAMS
+                                                           if k.startswith("params.")}})
+    pressure = SimpleNamespace(kp=sym["pressure.kp"], ki=sym["pressure.ki"])
+    return ctrl.update_expressions(params, pressure)
 
 
 def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
