@@ -1,0 +1,184 @@
+"""Native simulation, the plant FMU and the closed loop against the reference trajectories in tests/reference/.
+
+The references (STYLE.md item 10) are produced by ``tests/reference/generate.py`` with a DIFFERENT
+method: open loop, scipy Radau at rtol 1e-12 on the independent numpy RHS of ``benchmarks/numpy_rhs.py``;
+closed loop (``disturbance``), the CVODES ``stepper`` engine at rtol 1e-10. Each comparison is on the
+reference's own grid (10 ms open loop, 20 ms closed loop) and is the largest difference over the run:
+absolute for θ [rad], relative to the largest |value| of the reference for Δp, ω, p_high, p_low.
+
+Bands (measured on this machine; the band is about 10× the measured value, so that a different BLAS or
+compiler does not trip it but a real change in the equations or the integrator does — a change of any
+parameter by 1e-6 relative moves these trajectories by far more):
+
+=====================================  =========================  =========================================
+run                                    band                       measured (worst case)
+=====================================  =========================  =========================================
+native cvodes rtol 1e-10, atol 1e-12   θ 2e-8 rad, rest 3e-7      θ 1.2e-9 rad; Δp 2.4e-8 (standard rung)
+native cvodes defaults (rtol 1e-6)     θ 3e-5 rad, rest 5e-4      θ 2.8e-6 rad; Δp 3.6e-5 (standard rung)
+FMU 2 model exchange, CVode rtol 1e-10 θ 1e-7 rad, rest 1e-6      see REPORT below
+FMU 2 co-simulation, 1 ms, rtol 1e-8   θ 1e-7 rad, rest 1e-6
+closed loop, ``fixed`` RK4 engine      θ 1e-5 rad, rest 1e-4
+=====================================  =========================  =========================================
+
+Why Δp is looser than θ at the compressible (standard/full) rungs: there Δp = β ΔV / V_nom is the
+difference of two nearly equal oil volumes times the oil stiffness, so a state error of 1e-10 of the
+oil volume is ~1e-8 of Δp. Native CVODES converges onto the reference as rtol is tightened
+(rtol 1e-12: Δp 5e-10, θ 6e-12 rad), which is what shows the reference, not the native run, is the
+accurate one.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hydrogrip import scenes
+from hydrogrip.dynamics.simulate import SimOptions, simulate
+
+HERE = Path(__file__).resolve().parent
+REF = HERE / "reference"
+sys.path.insert(0, str(REF))
+import generate as G  # noqa: E402
+
+
+def _load_fmu_fixtures():
+    spec = importlib.util.spec_from_file_location("_fmu_conftest_for_reference", HERE / "fmu" / "conftest.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod          # dataclasses look their module up while the class is made
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_fx = _load_fmu_fixtures()
+# session fixtures of tests/fmu/conftest.py (plant FMUs built once), reused here
+fmu_dir, free_model, plant2, hold_setup, hold_plant2 = (_fx.fmu_dir, _fx.free_model, _fx.plant2, _fx.hold_setup,
+                                                        _fx.hold_plant2)
+
+SIGNALS = (("theta", "theta [rad]"), ("dp", "dp [Pa]"), ("omega", "omega [rad/s]"),
+           ("p_high", "p_high [Pa]"), ("p_low", "p_low [Pa]"))
+#: (θ absolute [rad], the rest relative to max |reference|)
+TIGHT = (2e-8, 3e-7)
+DEFAULT = (3e-5, 5e-4)
+FMU_BAND = (1e-7, 1e-6)
+LOOP_BAND = (1e-5, 1e-4)
+
+
+def load(stem: str) -> pd.DataFrame:
+    path = REF / f"{stem}.csv"
+    header = [ln for ln in path.read_text().splitlines() if ln.startswith("#")]
+    assert any("method:" in ln for ln in header) and any("tolerance:" in ln for ln in header)
+    return pd.read_csv(path, comment="#")
+
+
+def deviations(ref: pd.DataFrame, t, get) -> dict:
+    """Largest deviation per signal on the reference grid: θ absolute, the rest relative."""
+    tr = ref["t [s]"].to_numpy()
+    out = {}
+    for name, col in SIGNALS:
+        y = np.interp(tr, t, get(name))
+        r = ref[col].to_numpy()
+        d = float(np.max(np.abs(y - r)))
+        out[name] = d if name == "theta" else d / float(np.max(np.abs(r)))
+    return out
+
+
+def within(dev: dict, band, what: str):
+    th, rest = band
+    assert dev["theta"] <= th, (what, dev)
+    for k, v in dev.items():
+        if k != "theta":
+            assert v <= rest, (what, k, dev)
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return {stem: (G.scene_setup(*sr), load(stem)) for stem, sr in G.OPEN_LOOP.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("stem", list(G.OPEN_LOOP))
+def test_native_matches_reference(stem, cases):
+    (model, x0, sched), ref = cases[stem]
+    # the reference starts where the scene starts and the step really moved the plant
+    assert ref["theta [rad]"].iloc[0] == pytest.approx(float(model.outputs_at(x0, sched.vector(model, 0.0))["theta"]),
+                                                       abs=1e-12)
+    tight = simulate(model, x0, sched, G.T_END, SimOptions(rtol=1e-10, atol=1e-12, dt_out=G.DT))
+    assert np.allclose(tight.t, ref["t [s]"], atol=1e-12, rtol=0)
+    d_tight = deviations(ref, tight.t, tight.output)
+    within(d_tight, TIGHT, f"{stem} rtol 1e-10")
+    loose = simulate(model, x0, sched, G.T_END, SimOptions(dt_out=G.DT))
+    d_loose = deviations(ref, loose.t, loose.output)
+    within(d_loose, DEFAULT, f"{stem} default tolerance")
+    # the tolerance is real: 1e-10 is closer to the reference than 1e-6 by orders of magnitude
+    assert d_tight["theta"] < 1e-2 * d_loose["theta"]
+    assert d_tight["dp"] < 1e-2 * d_loose["dp"]
+
+
+def test_references_hold_their_physics(cases):
+    """The references themselves: payload held at rest until the push, then pushed down; the
+    free-bending overshoot; Δp = p_high − p_low."""
+    (model, x0, sched), ref = cases["payload-hold_standard"]
+    t, th = ref["t [s]"].to_numpy(), ref["theta [rad]"].to_numpy()
+    th_hold = math.radians(46.0)
+    before = t <= G.T_PULSE[0]
+    assert np.max(np.abs(th[before] - th_hold)) < 1e-9          # an exact steady state until the push
+    during = (t > G.T_PULSE[0]) & (t <= G.T_PULSE[1])
+    assert np.max(ref["dp [Pa]"].to_numpy()[during]) > ref["dp [Pa]"].iloc[0]   # the push raises the pressure
+    for stem in G.OPEN_LOOP:
+        r = cases[stem][1]
+        np.testing.assert_allclose(r["p_high [Pa]"] - r["p_low [Pa]"], r["dp [Pa]"], rtol=0,
+                                   atol=1e-9 * np.max(np.abs(r["p_high [Pa]"])))
+    fb = cases["free-bending_standard"][1]
+    assert fb["theta [rad]"].max() - fb["theta [rad]"].iloc[0] > math.radians(30.0)
+
+
+# ---------------------------------------------------------------------------------------------
+FMU_CASES = {"free-bending_standard": "plant2", "pressure-step_standard": "plant2",
+             "payload-hold_standard": "hold_plant2"}
+
+
+@pytest.mark.parametrize("stem", list(FMU_CASES))
+def test_plant_fmu_matches_reference(stem, cases, request):
+    from hydrogrip.fmu import check
+
+    built = request.getfixturevalue(FMU_CASES[stem])
+    (model, x0, sched), ref = cases[stem]
+    # the FMU was built from a model with the same states and parameters as this scene's
+    assert built.model.state_names == model.state_names
+    assert built.model.fidelity == model.fidelity
+    np.testing.assert_array_equal(built.model.p_nominal, model.p_nominal)
+    starts = {n: float(v) for n, v in zip(model.state_names, x0)}
+    outs = [n for n, _ in SIGNALS]
+    me, _ = check.run_fmu(built.path, "ModelExchange", model.input_names, sched, G.T_END, outs, starts,
+                          rtol=1e-10, output_interval=G.DT)
+    cs, _ = check.run_fmu(built.path, "CoSimulation", model.input_names, sched, G.T_END, outs, starts,
+                          rtol=1e-8, step=1e-3, output_interval=1e-3)
+    for kind, r in (("ModelExchange", me), ("CoSimulation", cs)):
+        t = r["time"]
+        keep = np.r_[np.diff(t) > 0, True]       # event instants appear twice: keep the later row
+        dev = deviations(ref, t[keep], lambda n: r[n][keep])
+        within(dev, FMU_BAND, f"{stem} {kind}")
+
+
+# ---------------------------------------------------------------------------------------------
+def test_closed_loop_default_engine_matches_stepper_reference():
+    ref = load("disturbance_standard")
+    r = scenes.run("disturbance", fidelity="standard", t_end=G.CL_T_END)
+    assert r.metrics["engine"] == "fixed"
+    res = r.result
+    k = np.arange(0, len(res.t), G.CL_EVERY)
+    assert np.allclose(res.t[k], ref["t [s]"], atol=1e-12, rtol=0)
+    dev = deviations(ref, res.t[k], lambda n: res.output(n)[k])
+    within(dev, LOOP_BAND, "disturbance fixed engine")
+    i = res.input(r.model.actuator)[k]
+    assert np.max(np.abs(i - ref["i_cmd [A]"])) <= LOOP_BAND[1] * np.max(np.abs(ref["i_cmd [A]"]))
+    # the push moved the loop (θ dips by about a degree and comes back)
+    th = ref["theta [rad]"].to_numpy()
+    assert math.radians(0.5) < th[0] - th.min() < math.radians(3.0)
+    assert abs(th[-1] - th[0]) < math.radians(0.1)
