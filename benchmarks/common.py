@@ -230,8 +230,12 @@ def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2)
             te = grid[(grid > a + 1e-12) & (grid <= b + 1e-12)]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                sol = solve_ivp(npl.rhs, (a, b), x, method=method, t_eval=te if te.size else None, args=(u,),
-                                rtol=rtol, atol=atol, dense_output=False)
+                try:
+                    sol = solve_ivp(npl.rhs, (a, b), x, method=method, t_eval=te if te.size else None, args=(u,),
+                                    rtol=rtol, atol=atol, dense_output=False)
+                except (ValueError, ArithmeticError) as e:   # the plain RHS left its domain (e.g. V_r < 0)
+                    return Run(f"scipy/{method}", rtol, False, None, None, None,
+                               error=f"the numpy RHS raised {type(e).__name__}: {e} in [{a:g}, {b:g}] s")
             if sol.status != 0 or not np.all(np.isfinite(sol.y)):
                 return Run(f"scipy/{method}", rtol, False, None, None, None,
                            error=f"solve_ivp failed at t = {sol.t[-1]:.6g} s: {sol.message}")

@@ -83,6 +83,11 @@ def main(argv=None):
     t_start = time.perf_counter()
     summary = dict(mode=mode, machine=f"{platform.machine()} {platform.python_version()}",
                    started=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    name = "summary_tiny.json" if mode == "tiny" else "summary.json"
+    if only != {"work", "extremes", "fidelity", "scaling", "profile"} and (out / name).exists():
+        old = json.loads((out / name).read_text())   # a partial re-run keeps the other studies' numbers
+        if old.get("mode") == mode:
+            summary = dict(old, **{k: v for k, v in summary.items() if k != "started"})
     nan = float("nan")
     if "work" in only:
         log(f"== work-precision ({mode})")
@@ -101,7 +106,8 @@ def main(argv=None):
                        pareto=[p for p in front if p["hydrogrip"] or p["other"]],
                        reference_checks=refs)
     else:
-        summary.update(speedup_vs_scipy_bdf=nan, speedup_vs_python_control=nan)
+        summary.setdefault("speedup_vs_scipy_bdf", nan)
+        summary.setdefault("speedup_vs_python_control", nan)
     if "extremes" in only:
         log(f"== extremes ({mode})")
         xrows = extremes.run_cases(mode)
@@ -109,7 +115,7 @@ def main(argv=None):
         summary.update(extremes.summarize(xrows))
         summary["silent_failure_list"] = [r for r in xrows if r["status"] == "SILENT"]
     else:
-        summary["silent_failures"] = nan
+        summary.setdefault("silent_failures", nan)
     if "fidelity" in only:
         log(f"== fidelity ({mode})")
         frows, recs = fidelity_study.run(mode)
@@ -117,7 +123,7 @@ def main(argv=None):
         summary["fidelity"] = recs
         summary["fidelity_speedup"] = min(r["speedup_vs_full"] for r in recs.values())
     else:
-        summary["fidelity_speedup"] = nan
+        summary.setdefault("fidelity_speedup", nan)
     if "scaling" in only:
         log(f"== scaling ({mode})")
         srows = scaling.run(mode)
@@ -126,8 +132,8 @@ def main(argv=None):
     if "profile" in only:
         log(f"== profile ({mode})")
         profile_summary(mode, out)
-    summary["wall_s"] = time.perf_counter() - t_start
-    name = "summary_tiny.json" if mode == "tiny" else "summary.json"
+    summary["wall_s"] = summary.get("wall_s", 0.0) + time.perf_counter() - t_start if len(only) < 5 else \
+        time.perf_counter() - t_start
     text = json.dumps(_clean(summary), indent=1, default=str)
     (out / name).write_text(text + "\n")
     if mode != "tiny":
