@@ -180,41 +180,51 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scs = sorted({r["scene"] for r in rows})
-    rungs = ["minimal", "standard", "full"]
-    fig, axes = plt.subplots(len(scs), 3, figsize=(15, 4.2 * len(scs)), squeeze=False)
-    styles = {}
-    for i, sc in enumerate(scs):
-        for j, rung in enumerate(rungs):
-            ax = axes[i][j]
-            sub = [r for r in rows if r["scene"] == sc and r["rung"] == rung and r["status"] == "ok"]
-            meths = sorted({(r["method"], r["compiled"]) for r in sub})
-            for m, c in meths:
-                pts = sorted([(r["tol"], r["solve_s"], max(r["err"], 1e-16)) for r in sub
-                              if r["method"] == m and r["compiled"] == c], reverse=True)
-                lab = m + (" (compiled)" if c else "")
-                if lab not in styles:
-                    styles[lab] = dict(marker="os^vDP*Xh<>"[len(styles) % 11],
-                                       ls="-" if m.startswith("hydrogrip") else "--")
-                ax.loglog([p[1] for p in pts], [p[2] for p in pts], label=lab, **styles[lab])
-            ax.set_title(f"{sc} / {rung}")
-            ax.set_xlabel("solve wall time [s] (median)")
-            ax.set_ylabel("rel. max error (θ, Δp)")
-            ax.grid(True, which="both", alpha=0.3)
-            ax.axhline(1e-6, color="k", lw=0.6)
-    handles, labels = [], []
-    for ax in axes.ravel():
-        for h, l in zip(*ax.get_legend_handles_labels()):
-            if l not in labels:
-                handles.append(h)
-                labels.append(l)
-    fig.legend(handles, labels, loc="lower center", ncol=6, fontsize=8)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
-    fig.savefig(path, dpi=90)
+    panels = sorted({(r["scene"], r["rung"]) for r in rows},
+                    key=lambda k: (k[0], ["minimal", "standard", "full"].index(k[1])))
+    labels = sorted({r["method"] + (" (compiled)" if int(r["compiled"]) else "") for r in rows})
+    cmap = plt.get_cmap("tab20")
+    style = {lab: dict(color=cmap(i % 20), marker="os^vDP*Xh<>p"[i % 12],
+                       ls="-" if lab.startswith("hydrogrip") else "--") for i, lab in enumerate(labels)}
+    ncol = 3
+    nrow = (len(panels) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(15, 4.2 * nrow), squeeze=False)
+    for ax, (sc, rung) in zip(axes.ravel(), panels):
+        sub = [r for r in rows if r["scene"] == sc and r["rung"] == rung and r["status"] == "ok"]
+        for lab in labels:
+            pts = sorted([(r["tol"], r["solve_s"], max(r["err"], 1e-16)) for r in sub
+                          if r["method"] + (" (compiled)" if int(r["compiled"]) else "") == lab], reverse=True)
+            if pts:
+                ax.loglog([p[1] for p in pts], [p[2] for p in pts], label=lab, **style[lab])
+        ax.set_title(f"{sc} / {rung}")
+        ax.set_xlabel("solve wall time [s] (median)")
+        ax.set_ylabel("rel. max error (θ, Δp)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.axhline(1e-6, color="k", lw=0.6)
+    for ax in axes.ravel()[len(panels):]:
+        ax.axis("off")
+    handles = [plt.Line2D([], [], **style[lab]) for lab in labels]
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=8)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
+def read_csv(path):
+    rows = []
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            for k in ("tol", "err", "setup_s", "solve_s", "total_s", "theta_max", "dp_max"):
+                r[k] = float(r[k]) if r[k] not in ("", "nan") else float("nan")
+            r["compiled"] = int(r["compiled"])
+            rows.append(r)
+    return rows
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 2 and sys.argv[1] == "--plot":   # re-draw from a CSV: --plot CSV PNG
+        plot(read_csv(sys.argv[2]), sys.argv[3])
+        sys.exit(0)
     mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
     rows, refs = run(mode)
     write(rows, refs, mode)
