@@ -115,6 +115,24 @@ class ParamSet:
         return self.replace(**changes)
 
 
+def parse_assignments(items, what: str = "assignment", form: str = "NAME=VALUE") -> dict[str, str]:
+    """``NAME=VALUE`` items (a list, or one comma-separated string) as a dict of stripped strings.
+
+    ``what`` names the flag or option in the error (``"--set"``, ``"fidelity override"``).
+    """
+    if isinstance(items, str):
+        items = [s for s in items.split(",") if s.strip()]
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise InputError(f"{what} '{item}' must be {form}")
+        k, v = (s.strip() for s in item.split("=", 1))
+        if not k:
+            raise InputError(f"{what} '{item}' has no name")
+        out[k] = v
+    return out
+
+
 _VALUE_RE = re.compile(r"^\s*([-+0-9.eEinfaINFA]+)\s*(\S*)\s*$")
 
 

@@ -26,7 +26,7 @@ from . import static_model as sm
 from .components import contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
 from .components.interfaces import ModelBuilder
 from .errors import InputError, SolverError
-from .parameters import ParameterError, ParamSet, read_table
+from .parameters import ParameterError, ParamSet, parse_assignments, read_table
 
 COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {
     "motor": dc_motor.LEVELS,
@@ -86,13 +86,7 @@ class Fidelity:
             raise InputError(f"fidelity: unknown rung '{name}' (valid: {', '.join(PRESETS)})")
         levels = dict(PRESETS[name], **kw)
         if isinstance(overrides, str):
-            items = [s for s in overrides.split(",") if s.strip()]
-            overrides = {}
-            for item in items:
-                if "=" not in item:
-                    raise InputError(f"fidelity override '{item}' must be COMPONENT=LEVEL")
-                k, v = (s.strip() for s in item.split("=", 1))
-                overrides[k] = v
+            overrides = parse_assignments(overrides, "fidelity override", "COMPONENT=LEVEL")
         for k, v in (overrides or {}).items():
             if k not in COMPONENT_LEVELS:
                 raise InputError(f"fidelity: unknown component '{k}' (valid: {', '.join(COMPONENT_LEVELS)})")

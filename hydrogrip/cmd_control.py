@@ -23,6 +23,7 @@ import sys
 import time
 
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.parameters import parse_assignments
 
 
 def register(subparsers) -> None:
@@ -86,12 +87,7 @@ def _params(args):
     from hydrogrip.dynamics.plant import PlantParams
 
     P = PlantParams()
-    sets = {}
-    for item in args.sets:
-        if "=" not in item:
-            raise InputError(f"--set '{item}' must be GROUP.NAME=VALUE")
-        k, v = (x.strip() for x in item.split("=", 1))
-        sets[k] = v
+    sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     return P.with_overrides(sets) if sets else P
 
 

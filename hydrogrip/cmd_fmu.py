@@ -18,6 +18,7 @@ import json
 import math
 
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.parameters import parse_assignments
 
 _EXPORT_EPILOG = """\
 Plant FMU variables: inputs i_cmd [A] (u [V] with --component motor=rl), F_d [N] (F_h [N] with
@@ -79,24 +80,14 @@ def register(subparsers) -> None:
 
 
 # ------------------------------------------------------------------------------------------------
-def _pairs(items, what):
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise InputError(f"{what} '{item}' must be NAME=VALUE")
-        k, v = (s.strip() for s in item.split("=", 1))
-        out[k] = v
-    return out
-
-
 def _model(args):
     from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
-    comps = _pairs(args.component, "--component")
+    comps = parse_assignments(args.component, "--component")
     comps.setdefault("object", "weight-contact")
     fid = Fidelity.named(args.fidelity, comps)
     params = PlantParams.named(args.params, w="fem")
-    sets = _pairs(args.sets, "--set")
+    sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     if sets:
         params = params.with_overrides(sets)
     meta = {"what": args.what, "fidelity": fid.as_dict(), "params": {"set": args.params, "overrides": sets}}

@@ -24,6 +24,7 @@ import tempfile
 import time
 
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.parameters import parse_assignments
 
 _EPILOG = """\
 JSON (--json): one object with scene, fidelity (levels), n_states, solver, rtol, atol, wall_s,
@@ -83,18 +84,6 @@ def register(subparsers) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-def _parse_pairs(items, what: str) -> dict:
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise InputError(f"{what} '{item}' must be NAME=VALUE")
-        k, v = (s.strip() for s in item.split("=", 1))
-        if not k:
-            raise InputError(f"{what} '{item}' has no name")
-        out[k] = v
-    return out
-
-
 def _scene_args(args, sc) -> dict:
     """Scene arguments (SI) from the flags, checked against what the scene takes."""
     from hydrogrip import scenes
@@ -112,7 +101,7 @@ def _scene_args(args, sc) -> dict:
         if not math.isfinite(v):
             raise InputError(f"{a.flag} = {v} is not a finite number; valid range {a.range_text()}")
         out[a.name] = a.to_si(v)
-    for k, raw in _parse_pairs(args.scene_args_si, "--arg").items():
+    for k, raw in parse_assignments(args.scene_args_si, "--arg").items():
         try:
             out[k] = float(raw)
         except ValueError:
@@ -221,10 +210,10 @@ def handler(args) -> int:
             raise InputError(f"{flag} {path}: the file name must end in {' or '.join(ext)}")
     t_wall = time.perf_counter()
     params = PlantParams.named(args.params, w=args.w)
-    sets = _parse_pairs(args.sets, "--set")
+    sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     if sets:
         params = params.with_overrides(sets)
-    overrides = _parse_pairs(args.component, "--component")
+    overrides = parse_assignments(args.component, "--component")
     scene_args = _scene_args(args, sc)
     for k in scene_args:
         a = scenes.ARGS.get(k)

@@ -51,6 +51,7 @@ import numpy as np
 
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
+from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
 
@@ -333,11 +334,8 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
 
 
 def _apply(fid: Fidelity, overrides) -> Fidelity:
-    if isinstance(overrides, str):
-        pairs = dict(item.split("=", 1) for item in overrides.split(",") if item.strip())
-    else:
-        pairs = dict(overrides)
-    return Fidelity(**{**fid.as_dict(), **{k.strip(): v.strip() for k, v in pairs.items()}})
+    pairs = parse_assignments(overrides, "fidelity override", "COMPONENT=LEVEL") if isinstance(overrides, str) else dict(overrides)
+    return Fidelity(**{**fid.as_dict(), **pairs})
 
 
 def build_model(scene: Scene | str, fidelity=None, overrides=None, params: PlantParams | None = None) -> PlantModel:
