@@ -7,18 +7,26 @@ reference's own grid (10 ms open loop, 20 ms closed loop) and is the largest dif
 absolute for θ [rad], relative to the largest |value| of the reference for Δp, ω, p_high, p_low.
 
 Bands (measured on this machine; the band is about 10× the measured value, so that a different BLAS or
-compiler does not trip it but a real change in the equations or the integrator does — a change of any
-parameter by 1e-6 relative moves these trajectories by far more):
+compiler does not trip it but a real change in the equations or the integrator does: a change by 1e-5
+relative of the leakage K_leak, finger damping b_θ, oil β, torque constant K_t, displacement D_r or
+finger modulus μ_sf trips the tight band (free-bending, standard: θ moves 6e-7 … 2e-5 rad, Δp 4e-7 …
+2e-5; the test checks K_leak and β); at 1e-6 all but β do):
 
-=====================================  =========================  =========================================
-run                                    band                       measured (worst case)
-=====================================  =========================  =========================================
-native cvodes rtol 1e-10, atol 1e-12   θ 2e-8 rad, rest 3e-7      θ 1.2e-9 rad; Δp 2.4e-8 (standard rung)
-native cvodes defaults (rtol 1e-6)     θ 3e-5 rad, rest 5e-4      θ 2.8e-6 rad; Δp 3.6e-5 (standard rung)
-FMU 2 model exchange, CVode rtol 1e-10 θ 1e-7 rad, rest 1e-6      see REPORT below
-FMU 2 co-simulation, 1 ms, rtol 1e-8   θ 1e-7 rad, rest 1e-6
-closed loop, ``fixed`` RK4 engine      θ 1e-5 rad, rest 1e-4
-=====================================  =========================  =========================================
+==========================================  ===================  =============================================
+run                                         band (θ; the rest)   measured, worst case over the cases
+==========================================  ===================  =============================================
+native cvodes rtol 1e-10, atol 1e-12        2e-8 rad; 3e-7       θ 1.2e-9 rad (minimal); Δp 2.4e-8 (standard)
+native cvodes defaults (rtol 1e-6, 1e-8)    3e-5 rad; 5e-4       θ 2.8e-6 rad (minimal); Δp 4.0e-5 (pressure-step)
+FMU 2 model exchange, fmpy CVode rtol 1e-10 1e-8 rad; 5e-7       θ 7.9e-10 rad; Δp 3.9e-8 (pressure-step)
+FMU 2 co-simulation, 1 ms, FMU rtol 1e-8    1e-8 rad; 5e-7       θ 4.8e-10 rad; Δp 3.6e-8 (pressure-step)
+closed loop, default ``fixed`` RK4 engine   3e-7 rad; 5e-5       θ 2.3e-8 rad; ω 3.8e-6, Δp 2.3e-6, i_cmd 2.7e-6
+==========================================  ===================  =============================================
+
+Native and FMU cases: free-bending (minimal, standard, full), pressure-step, payload-hold with a 10 N
+push on [0.5, 1.5) s (standard; FMU only at the standard rung). ω of payload-hold is relative to a
+small largest speed (the pump only creeps), so it is its worst signal there (4.9e-6 at default
+tolerance). The closed loop is 5 s of ``disturbance`` (1 kHz, 2 RK4 substeps per sample; the
+``stepper`` engine at its own default rtol 1e-8 is 1.6e-7 from the rtol-1e-10 reference).
 
 Why Δp is looser than θ at the compressible (standard/full) rungs: there Δp = β ΔV / V_nom is the
 difference of two nearly equal oil volumes times the oil stiffness, so a state error of 1e-10 of the
@@ -65,8 +73,8 @@ SIGNALS = (("theta", "theta [rad]"), ("dp", "dp [Pa]"), ("omega", "omega [rad/s]
 #: (θ absolute [rad], the rest relative to max |reference|)
 TIGHT = (2e-8, 3e-7)
 DEFAULT = (3e-5, 5e-4)
-FMU_BAND = (1e-7, 1e-6)
-LOOP_BAND = (1e-5, 1e-4)
+FMU_BAND = (1e-8, 5e-7)
+LOOP_BAND = (3e-7, 5e-5)
 
 
 def load(stem: str) -> pd.DataFrame:
@@ -118,6 +126,16 @@ def test_native_matches_reference(stem, cases):
     # the tolerance is real: 1e-10 is closer to the reference than 1e-6 by orders of magnitude
     assert d_tight["theta"] < 1e-2 * d_loose["theta"]
     assert d_tight["dp"] < 1e-2 * d_loose["dp"]
+
+
+@pytest.mark.parametrize("name", ["pump.K_leak", "oil.beta"])
+def test_tight_band_detects_a_1e5_parameter_change(name, cases):
+    """The tight band is not a rubber stamp: the weakest-felt parameters, changed by 1e-5, leave it."""
+    (model, x0, sched), ref = cases["free-bending_standard"]
+    p = model.param_vector({name: float(model.p_nominal[model.param_names.index(name)]) * (1 + 1e-5)})
+    r = simulate(model, x0, sched, G.T_END, SimOptions(rtol=1e-10, atol=1e-12, dt_out=G.DT), p=p)
+    dev = deviations(ref, r.t, r.output)
+    assert dev["theta"] > TIGHT[0] or max(v for k, v in dev.items() if k != "theta") > TIGHT[1], dev
 
 
 def test_references_hold_their_physics(cases):

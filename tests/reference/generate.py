@@ -23,7 +23,7 @@ Columns (SI, units in the header): ``t [s]``, ``theta [rad]`` (mean finger bend)
 from __future__ import annotations
 
 import datetime as _dt
-import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -148,7 +148,9 @@ def write(stem: str, cols: dict, header: list[str]):
         for row in data:
             f.write(",".join(f"{v:.17g}" for v in row) + "\n")
 
-    write_atomic(HERE / f"{stem}.csv", writer)
+    path = HERE / f"{stem}.csv"
+    write_atomic(path, writer)
+    os.chmod(path, 0o644)             # write_atomic's temporary file is private (0600)
 
 
 def main(argv):
