@@ -109,7 +109,10 @@ class ParamSet:
         changes = {}
         for k, raw in assignments.items():
             m = self.spec(k)
-            changes[k] = parse_value(raw, m["unit"], f"{type(self).__name__}.{k}")
+            try:
+                changes[k] = parse_value(raw, m["unit"], f"{type(self).__name__}.{k}")
+            except ParameterError as e:
+                raise ParameterError(f"{e}; valid range {_fmt_range(m)}") from None
             if m["integer"]:
                 changes[k] = int(round(changes[k])) if float(changes[k]).is_integer() else changes[k]
         return self.replace(**changes)
@@ -152,7 +155,7 @@ def parse_value(raw: Any, si_unit: str, where: str) -> float:
     try:
         val = float(val)
     except (TypeError, ValueError):
-        raise ParameterError(f"{where}: '{val}' is not a number") from None
+        raise ParameterError(f"{where}: '{raw}' is not a number (with an optional unit of {si_unit})") from None
     try:
         return units.to_si(val, u, si_unit)
     except units.UnitError as e:
