@@ -55,7 +55,8 @@ class GripperParams(ParamSet):
     d: float = param(15e-3, "m", 0.0, 0.1, "distance between hinge plate and rubber tube", "paper Table 1")
     R: float = param(24e-3, "m", 1e-3, 0.5, "radius of the reservoir sheet", "paper Table 1")
     t: float = param(1e-3, "m", 0.05e-3, 20e-3, "thickness of the reservoir sheet", "paper Table 1")
-    V0: float = param(17.8e-6, "m3", 0.0, 1e-3, "initial oil volume stored in the reservoir", "paper Table 1")
+    V0: float = param(17.8e-6, "m3", 0.0, 1e-3, "initial oil volume stored in the reservoir", "paper Table 1",
+                    lo_open=True)
     mu_sf: float = param(1.15e6, "Pa", 1e4, 1e8, "initial shear modulus of the finger tube (neo-Hookean)",
                          "paper Table 1", lo_open=True)
     mu_sr: float = param(1.15e6, "Pa", 0.0, 1e8, "initial shear modulus of the reservoir sheet (neo-Hookean)",
