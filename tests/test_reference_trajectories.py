@@ -51,19 +51,19 @@ from hydrogrip.dynamics.simulate import SimOptions, simulate
 
 HERE = Path(__file__).resolve().parent
 REF = HERE / "reference"
-sys.path.insert(0, str(REF))
-import generate as G  # noqa: E402
 
 
-def _load_fmu_fixtures():
-    spec = importlib.util.spec_from_file_location("_fmu_conftest_for_reference", HERE / "fmu" / "conftest.py")
+def _load(name: str, path: Path):
+    """Import a file by path under a private module name (no sys.path entry, no clash of names)."""
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod          # dataclasses look their module up while the class is made
     spec.loader.exec_module(mod)
     return mod
 
 
-_fx = _load_fmu_fixtures()
+G = _load("_hydrogrip_reference_generate", REF / "generate.py")
+_fx = _load("_fmu_conftest_for_reference", HERE / "fmu" / "conftest.py")
 # session fixtures of tests/fmu/conftest.py (plant FMUs built once), reused here
 fmu_dir, free_model, plant2, hold_setup, hold_plant2 = (_fx.fmu_dir, _fx.free_model, _fx.plant2, _fx.hold_setup,
                                                         _fx.hold_plant2)
@@ -141,7 +141,7 @@ def test_tight_band_detects_a_1e5_parameter_change(name, cases):
 def test_references_hold_their_physics(cases):
     """The references themselves: payload held at rest until the push, then pushed down; the
     free-bending overshoot; Δp = p_high − p_low."""
-    (model, x0, sched), ref = cases["payload-hold_standard"]
+    ref = cases["payload-hold_standard"][1]
     t, th = ref["t [s]"].to_numpy(), ref["theta [rad]"].to_numpy()
     th_hold = math.radians(46.0)
     before = t <= G.T_PULSE[0]
@@ -180,7 +180,7 @@ def test_plant_fmu_matches_reference(stem, cases, request):
     for kind, r in (("ModelExchange", me), ("CoSimulation", cs)):
         t = r["time"]
         keep = np.r_[np.diff(t) > 0, True]       # event instants appear twice: keep the later row
-        dev = deviations(ref, t[keep], lambda n: r[n][keep])
+        dev = deviations(ref, t[keep], lambda n, r=r, keep=keep: r[n][keep])
         within(dev, FMU_BAND, f"{stem} {kind}")
 
 

@@ -23,6 +23,7 @@ Columns (SI, units in the header): ``t [s]``, ``theta [rad]`` (mean finger bend)
 from __future__ import annotations
 
 import datetime as _dt
+import importlib.util
 import os
 import sys
 import time
@@ -31,13 +32,23 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hydrogrip import scenes
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-from numpy_rhs import NumpyPlant  # noqa: E402
 
-from hydrogrip import scenes  # noqa: E402
-from hydrogrip.dynamics.simulate import InputSchedule, SimOptions  # noqa: E402
+
+def _numpy_plant_class():
+    """``NumpyPlant`` of benchmarks/numpy_rhs.py, imported by path (benchmarks/ is not a package)."""
+    spec = importlib.util.spec_from_file_location("_hydrogrip_numpy_rhs", ROOT / "benchmarks" / "numpy_rhs.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod.NumpyPlant
+
+
+NumpyPlant = _numpy_plant_class()
 
 RTOL = 1e-12
 ATOL_SCALED = 1e-12          # × state nominal
@@ -101,7 +112,7 @@ def reference_open_loop(scene: str, rung: str):
         u = sched.vector(model, a)
         ts = grid[(grid > a + 1e-12) & (grid < b + 1e-12)]
         ts[-1] = b
-        sol = solve_ivp(lambda t, y: npl.rhs(t, y, u), (a, b), x, method="Radau", t_eval=ts,
+        sol = solve_ivp(lambda t, y, u=u: npl.rhs(t, y, u), (a, b), x, method="Radau", t_eval=ts,
                         rtol=RTOL, atol=atol, dense_output=False)
         if not sol.success:
             raise RuntimeError(f"{scene}/{rung}: Radau failed on [{a}, {b}]: {sol.message}")
@@ -163,8 +174,8 @@ def main(argv):
             cols, st = reference_open_loop(scene, rung)
             inputs = "scene defaults" + (f"; F_d pulse {F_PULSE:g} N on [{T_PULSE[0]:g}, {T_PULSE[1]:g}) s"
                                          if scene == "payload-hold" else "")
-            method = (f"scipy solve_ivp Radau on benchmarks/numpy_rhs.py (independent numpy RHS), "
-                      f"segment by segment between input breakpoints")
+            method = ("scipy solve_ivp Radau on benchmarks/numpy_rhs.py (independent numpy RHS), "
+                      "segment by segment between input breakpoints")
             tol = f"rtol={RTOL:g}, atol={ATOL_SCALED:g} x state nominal"
             horizon = T_END
         elif stem in CLOSED_LOOP:
@@ -177,11 +188,11 @@ def main(argv):
         else:
             raise SystemExit(f"unknown case '{stem}' (known: {', '.join(list(OPEN_LOOP) + list(CLOSED_LOOP))})")
         wall = time.perf_counter() - t0
-        header = [f"hydrogrip reference trajectory: scene={scene}, rung={rung}, horizon={horizon:g} s, "
-                  f"inputs: {inputs}",
+        header = [(f"hydrogrip reference trajectory: scene={scene}, rung={rung}, horizon={horizon:g} s, "
+                   f"inputs: {inputs}"),
                   f"method: {method}",
                   f"tolerance: {tol}",
-                  f"stats: {st}, wall {wall:.1f} s",
+                  f"stats: {st}",
                   f"generated {today} by: /tmp/venv/bin/python tests/reference/generate.py {stem}",
                   "parameter set: default; SI units in the column headers"]
         write(stem, cols, header)
