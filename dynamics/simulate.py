@@ -186,6 +186,9 @@ def write_atomic(path, writer, mode="w"):
     try:
         with os.fdopen(fd, mode, newline="" if "b" not in mode else None) as f:
             writer(f)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

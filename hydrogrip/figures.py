@@ -19,12 +19,11 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from hydrogrip.dynamics.simulate import write_atomic
 from hydrogrip.dynamics.static_model import PARAMETER_SETS, StaticModel, resolve_params
 
 #: bend angles of the payload curves [deg]
@@ -39,29 +38,13 @@ PAPER_UNIFORM_POINT = (3.5, 20.0)
 MPA = 1e6
 
 
-def _umask() -> int:
-    old = os.umask(0)
-    os.umask(old)
-    return old
-
-
 # --------------------------------------------------------------------------------------------
 # atomic writers
 # --------------------------------------------------------------------------------------------
 def _atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file in the same directory and ``os.replace``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``data`` to ``path`` atomically (:func:`hydrogrip.dynamics.simulate.write_atomic`)."""
+    write_atomic(path, lambda fh: fh.write(data), mode="wb")
+    return Path(path)
 
 
 def write_csv(path: Path, header: list[str], rows) -> Path:
