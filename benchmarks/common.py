@@ -211,17 +211,30 @@ def _on_grid(case, t, *ys):
     return tuple(np.asarray(y)[idx] for y in ys)
 
 
-def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2) -> Run:
+class _TooMuchWork(ArithmeticError):
+    pass
+
+
+def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2, max_nfev=2_000_000) -> Run:
     """scipy ``solve_ivp`` on the independent numpy RHS, restarted at every input breakpoint; atol = rtol/100
     times each state's nominal value (the same scaling as hydrogrip)."""
     from scipy.integrate import solve_ivp
 
     npl = NumpyPlant(case.model.fidelity, case.params)
+    budget = {"left": max_nfev}
+
+    def rhs(t, x, u):
+        budget["left"] -= 1
+        if budget["left"] < 0:
+            raise _TooMuchWork(f"more than {max_nfev} RHS evaluations (too much work)")
+        return npl.rhs(t, x, u)
+
     atol = rtol * atol_factor * case.nominal
     grid = case.grid
     solves = []
     out = None
     for _ in range(repeats):
+        budget["left"] = max_nfev
         t0 = time.perf_counter()
         x = case.x0.copy()
         ts, xs, us = [grid[:1]], [x[None, :]], [case.sched.vector(case.model, 0.0)[None, :]]
@@ -231,7 +244,7 @@ def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 try:
-                    sol = solve_ivp(npl.rhs, (a, b), x, method=method, t_eval=te if te.size else None, args=(u,),
+                    sol = solve_ivp(rhs, (a, b), x, method=method, t_eval=te if te.size else None, args=(u,),
                                     rtol=rtol, atol=atol, dense_output=False)
                 except (ValueError, ArithmeticError) as e:   # the plain RHS left its domain (e.g. V_r < 0)
                     return Run(f"scipy/{method}", rtol, False, None, None, None,

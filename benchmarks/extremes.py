@@ -8,6 +8,9 @@ horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, FM
 fixed-step honouring check (a fixed-step run must not depend on dt_out; regression check for SF-1, found
 by this matrix and fixed in simulate.py by 02b4f04).
 
+A fourth outcome, HANG, is recorded when a case's setup never returns (checked in a forked child with a
+60 s limit; a hang inside CasADi's C code cannot be interrupted from Python).
+
 Judging: a reference per case (hydrogrip cvodes at rtol 1e-10, checked against scipy Radau on the numpy RHS
 a different integrator; the Radau-on-numpy cross-check is done in work_precision.py); each solver's run is PASSED if its err (max of the relative max-abs errors
 of θ and Δp, see common.errors) is within the solver's bound, FAILED if it raised a clear HydrogripError
@@ -76,6 +79,7 @@ CASES = [
     X("reservoir runs empty (3 A)", "free-bending", "standard", {}, {"current": 3.0}, 5.0),
     X("current limit saturating (50 A cmd)", "free-bending", "minimal", {}, {"current": 50.0}, 2.0),
     X("current limit saturating, i_max=1 A", "free-bending", "standard", {"motor.i_max": 1.0}, {"current": 5.0}, 3.0),
+    X("current limit saturating (50 A cmd), standard", "free-bending", "standard", {}, {"current": 50.0}, 2.0),
     X("membrane low fill V0=5 cm3 (lambda<1 side)", "free-bending", "standard", {"gripper.V0": 5e-6}, {"current": 0.6}, 3.0),
     X("membrane high fill V0=60 cm3", "free-bending", "standard", {"gripper.V0": 60e-6}, {"current": 1.2}, 3.0),
     X("horizon 600 s minimal", "free-bending", "minimal", {}, {}, 600.0, 0.5, skip=("hydrogrip/rk", "hydrogrip/collocation"),
@@ -87,6 +91,24 @@ CASES = [
 ]
 
 COSIM_STEPS = [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1]
+HANG_S = 60.0
+
+
+def _setup_returns(xc, params) -> bool:
+    """Build the case's initial state in a forked child first: a setup that never returns (a hang in C code,
+    where no Python signal can interrupt it) is recorded as HANG instead of stalling the matrix."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    p = ctx.Process(target=make_case, args=(xc.scene, xc.rung),
+                    kwargs=dict(params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True, **xc.args))
+    p.start()
+    p.join(HANG_S)
+    if p.is_alive():
+        p.kill()
+        p.join()
+        return False
+    return True
 
 
 def _classify(run, ref, ref_err, bound):
@@ -119,6 +141,13 @@ def run_cases(mode="quick"):
         if (mode == "tiny" and not xc.tiny) or (mode == "quick" and not xc.quick):
             continue
         params = PlantParams().with_overrides(xc.overrides) if xc.overrides else PlantParams()
+        if not _setup_returns(xc, params):
+            rows.append(dict(case=xc.name, solver="(setup: scene initial state)", status="HANG", err="",
+                             detail=f"make_case did not return within {HANG_S:g} s (PlantModel.rest_state → "
+                                    "operating_point Newton never returns when the holding current exceeds "
+                                    "motor.i_max; bug reported to the dynamics owner)"))
+            log(f"[extremes] {xc.name}: setup HANG")
+            continue
         try:
             case = make_case(xc.scene, xc.rung, params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True,
                              **xc.args)
@@ -243,6 +272,7 @@ def summarize(rows):
                 passed=sum(r["status"] == "PASSED" for r in rows),
                 failed_clear=sum(r["status"] == "FAILED" for r in rows),
                 silent_failures=sum(r["status"] == "SILENT" for r in hg),
+                hangs=sum(r["status"] == "HANG" for r in rows),
                 baseline_silent=sum(r["status"] == "SILENT" for r in rows if not r["solver"].startswith("hydrogrip")))
 
 
@@ -260,6 +290,7 @@ def write(rows, mode, outdir=None):
     s = summarize(rows)
     lines = [f"# Extremes matrix ({mode})", "",
              f"{s['cases']} cases, {s['runs']} runs: {s['passed']} passed, {s['failed_clear']} failed with a clear error, "
+             f"{s['hangs']} HANG (no result, no error: a bug), "
              f"**{s['silent_failures']} silent failures (hydrogrip)**, {s['baseline_silent']} silent (scipy baseline, "
              "informational).", "", "| case | solver | status | err | detail |", "|---|---|---|---|---|"]
     for r in rows:
