@@ -4,7 +4,8 @@ Declared parameters: scenes free-bending (10 s), payload-hold (5 s), disturbance
 scene's own engine); rungs minimal, standard, full; solver cvodes rtol 1e-8 for the open-loop scenes
 (median of 3 solves); error on each scene's judged outputs (``Scene.outputs``) on a 10 ms grid:
 ``max |y_rung − y_full| / max |y_full|`` per output, the worst output counts. The recommended default is
-the cheapest rung within 1 %; speedup = cost(full) / cost(recommended) (solve time; setup listed too).
+the cheapest rung within 1 %; cost = setup + solve wall time (what a user waits for; a rest state's solve
+alone can round to 0), speedup = cost(full) / cost(recommended); the solve-only ratio is listed too.
 
 Self-check: the full rung's error against itself is 0 and every error is finite (the steady-state
 agreement of the rungs with the static model is tested in tests/dynamics; free-bending's slowest mode has a
@@ -69,8 +70,10 @@ def run(mode="quick"):
                              per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items())))
         assert rows[-1]["err_vs_full"] == 0.0
         cands = [row for row in rows[-3:] if row["err_vs_full"] <= 0.01]
-        best = min(cands, key=lambda row: row["solve_s"])
-        recs[scene] = dict(recommended=best["rung"], speedup_vs_full=rows[-1]["solve_s"] / best["solve_s"],
+        cost = lambda row: row["setup_s"] + row["solve_s"]  # noqa: E731 - what a user waits for
+        best = min(cands, key=cost)
+        recs[scene] = dict(recommended=best["rung"], speedup_vs_full=cost(rows[-1]) / max(cost(best), 1e-9),
+                           speedup_solve_only=rows[-1]["solve_s"] / max(best["solve_s"], 1e-9),
                            err=best["err_vs_full"])
         assert all(np.isfinite(row["err_vs_full"]) for row in rows[-3:])
     return rows, recs
@@ -95,9 +98,11 @@ def write(rows, recs, mode, outdir=None):
         lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {r['setup_s']:.3g} | "
                      f"{r['solve_s']:.3g} | {r['err_vs_full']:.2g} | {r['per_output']} |")
     lines += ["", "## Recommendation (cheapest rung within 1 % of full)", "",
-              "| scene | recommended default_fidelity | err vs full | speedup vs full |", "|---|---|---|---|"]
+              "| scene | recommended default_fidelity | err vs full | speedup vs full (setup+solve) | solve only |",
+              "|---|---|---|---|---|"]
     for sc, rec in recs.items():
-        lines.append(f"| {sc} | **{rec['recommended']}** | {rec['err']:.2g} | {rec['speedup_vs_full']:.3g}× |")
+        lines.append(f"| {sc} | **{rec['recommended']}** | {rec['err']:.2g} | {rec['speedup_vs_full']:.3g}× | "
+                     f"{rec['speedup_solve_only']:.3g}× |")
     (outdir / "fidelity.md").write_text("\n".join(lines) + "\n")
 
 
