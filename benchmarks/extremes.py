@@ -4,7 +4,7 @@ Declared cases (CASES below; "disturbance" cases here are the OPEN-LOOP push sta
 because the matrix tests the plant's solvers): bulk modulus 1e7…2e9 Pa (constant-bulk) and entrained air 0…2 % (air rung),
 dead volume oil.V_line 0.1…100 cm³, payload up to and past slip, θ near 0 and near the reservoir's limit,
 current limit saturating, low/high reservoir fill (the membrane p_m(V); see the note on its "peak"),
-horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, FMU when present), and the
+horizons up to 600 s, discrete co-simulation steps 1e-6…0.1 s (``Stepper``, and the plant FMU through fmpy), and the
 fixed-step honouring check (a fixed-step run must not depend on dt_out; regression check for SF-1, found
 by this matrix and fixed in simulate.py by 02b4f04).
 
@@ -173,6 +173,8 @@ def run_cases(mode="quick"):
             rows.append(dict(case=xc.name, solver=s, status=st, err=e, detail=det[:200]))
     rows += fixed_step_check(mode)
     rows += cosim_steps(mode)
+    if mode != "tiny":
+        rows += fmu_cosim_steps()
     return rows
 
 
@@ -254,6 +256,47 @@ def cosim_steps(mode):
     return rows
 
 
+FMU_STEPS = [(0.1, 3.0), (1e-2, 3.0), (1e-3, 3.0), (1e-4, 1.0), (1e-5, 0.6), (1e-6, 0.52)]
+
+
+def fmu_cosim_steps():
+    """The plant FMU (``hydrogrip.fmu``, FMI 2 co-simulation, its own Rosenbrock solver at rtol 1e-8) through
+    fmpy at communication steps 1e-6…0.1 s on the open-loop push case (standard rung); horizons shortened for
+    the small steps (≤ 520 000 steps) but always past the push start at 0.5 s. The state at the horizon must
+    match the continuous reference within 1e-5 of the output ranges."""
+    import tempfile
+
+    from common import fmu_for
+    rows = []
+    case = make_case("disturbance", "standard", t_end=3.0, open_loop=True)
+    ref = run_hydrogrip(case, "cvodes", 1e-10, repeats=1, atol_factor=1.0)
+    path, _, why = fmu_for(case, tempfile.mkdtemp(prefix="hydrogrip_extremes_fmu_"))
+    if path is None:
+        return [dict(case="FMU co-simulation steps", solver="fmpy/CS", status="SKIPPED", err="", detail=why[:200])]
+    from hydrogrip.fmu.check import run_fmu as _run
+    starts = {n: float(v) for n, v in zip(case.model.state_names, case.x0)}
+    for h, T in FMU_STEPS:
+        name = f"FMU co-sim step {h:g} s (fmpy CS, to t = {T:g} s, {int(round(T / h))} steps)"
+        try:
+            res, wall = _run(path, "CoSimulation", case.model.input_names, case.sched, T, ["theta", "dp"], starts,
+                             rtol=1e-8, step=h, output_interval=h)
+        except Exception as ex:  # noqa: BLE001 - fmpy raises plain exceptions with the FMU's status
+            rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status="FAILED", err="",
+                             detail=f"{type(ex).__name__}: {ex}"[:200]))
+            continue
+        k = int(round(T / case.dt_out))
+        th, dp = float(res["theta"][-1]), float(res["dp"][-1])
+        if not (np.isfinite(th) and np.isfinite(dp)):
+            rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status="SILENT", err=float("nan"),
+                             detail="non-finite outputs without an error"))
+            continue
+        e = max(abs(th - ref.theta[k]) / np.ptp(ref.theta), abs(dp - ref.dp[k]) / np.ptp(ref.dp))
+        st = "PASSED" if e <= 1e-5 else "SILENT"
+        rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status=st, err=float(e),
+                         detail=f"{wall:.3g} s wall" if st == "PASSED" else f"err {e:.3g} > 1e-5"))
+    return rows
+
+
 def _divides(dt, times):
     return all(abs(t / dt - round(t / dt)) < 1e-6 for t in times)
 
@@ -267,7 +310,7 @@ def _state_at(case, t):
 
 
 def summarize(rows):
-    hg = [r for r in rows if r["solver"].startswith("hydrogrip")]
+    hg = [r for r in rows if r["solver"].startswith("hydrogrip") or "hydrogrip FMU" in r["solver"]]
     return dict(cases=len({r["case"] for r in rows}), runs=len(rows),
                 passed=sum(r["status"] == "PASSED" for r in rows),
                 failed_clear=sum(r["status"] == "FAILED" for r in rows),
