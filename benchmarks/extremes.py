@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, Case, errors, log, make_case, run_hydrogrip, run_scipy  # noqa: E402
+from common import RESULTS, errors, log, make_case, run_hydrogrip, run_scipy  # noqa: E402
 
 from hydrogrip.dynamics.errors import HydrogripError  # noqa: E402
 from hydrogrip.dynamics.plant import PlantParams  # noqa: E402

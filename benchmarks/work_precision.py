@@ -24,7 +24,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (RESULTS, errors, fmu_for, log, make_case, reference, run_closed_loop,  # noqa: E402
