@@ -363,8 +363,20 @@ class PlantModel:
         Other inputs (``F_d`` …) are given by name. Returns ``(x, u)``. Raises :class:`SolverError`
         if no steady state is found, and :class:`InputError` if the actuator would exceed its limit.
         """
+        return self._operating_point(theta, p, True, **inputs)
+
+    def _operating_point(self, theta: float, p, check_limit: bool, **inputs):
         rf, G, free, theta_idx, act, other_u = self._op_solver
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        p_true = p
+        # solve with the drive's current limit lifted: a clipped actuator has zero slope, which makes
+        # the Newton matrix singular; whether the limit allows the result is checked afterwards
+        limit = None
+        if "motor.i_max" in self.param_names and self.actuator == "i_cmd":
+            k = self.index("p", "motor.i_max")
+            limit = float(p[k])
+            p = p.copy()
+            p[k] = 1e12
         uo = np.array([inputs.get(self.input_names[i], 0.0) for i in other_u])
         x_guess = np.zeros(self.n_states)
         x_guess[theta_idx] = theta
@@ -390,6 +402,10 @@ class PlantModel:
         u = np.zeros(len(self.inputs))
         u[act] = z[-1]
         u[other_u] = uo
+        if check_limit and limit is not None and abs(u[act]) > limit:
+            raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs i_cmd = {u[act]:.4g} A, "
+                             f"beyond the drive's limit motor.i_max = {limit:g} A")
+        p = p_true
         # the solve balances finger 1 only (the others are the same equation under symmetric loads);
         # an asymmetric input such as F_h has no steady state with every finger at θ: say so
         rates = [i for i, nme in enumerate(self.state_names) if nme.startswith("finger") and nme.endswith(".omega")]
@@ -413,8 +429,8 @@ class PlantModel:
         """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ."""
         from scipy.optimize import brentq
 
-        def gap(th):
-            return self.operating_point(th, p=p, **inputs)[1][self.index("u", self.actuator)] - actuator
+        def gap(th):  # the current needed at θ (limit not applied while searching)
+            return self._operating_point(th, p, False, **inputs)[1][self.index("u", self.actuator)] - actuator
 
         lo, hi = theta_guess
         grid = np.linspace(lo, hi, 26)

@@ -324,7 +324,7 @@ def test_zero_input_from_rest_stays_at_rest():
 # bad input: a clear error, never NaN
 # ----------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("key, value, unit, rng", [
-    ("gripper.V0", "-1 cm3", "m3", "[0, 0.001] m3"),
+    ("gripper.V0", "-1 cm3", "m3", "(0, 0.001] m3"),
     ("oil.V_line", -1e-6, "m3", "[0, 0.001] m3"),
     ("oil.V_port", "-0.5 cm3", "m3", "[0, 0.001] m3"),
     ("oil.beta", 0.0, "Pa", "(100000, 1e+11] Pa"),
@@ -371,3 +371,21 @@ def test_operating_point_failure_is_an_error_not_nan():
         m.operating_point(math.radians(-80.0))          # membrane would need ~−1 bar on the fingers
     with pytest.raises(InputError, match="no steady state for i_cmd = 50 A"):
         m.rest_state(50.0)
+
+
+def test_operating_point_beyond_the_current_limit_is_a_clear_error():
+    """A hold that needs more current than motor.i_max is an InputError naming the limit; below the
+    limit the steady state is unchanged by the limit (the solve lifts the clip, then checks it)."""
+    low = PlantParams().with_overrides({"motor.i_max": "1 A"})
+    m = PlantModel(Fidelity.named("standard", object="none"), low)
+    ref = PlantModel(Fidelity.named("standard", object="none"))
+    x, u = m.operating_point(1.0)
+    x_ref, u_ref = ref.operating_point(1.0)
+    assert abs(u[0]) < 1.0
+    np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-15)
+    with pytest.raises(InputError, match=r"motor\.i_max = 1 A"):
+        m.operating_point(1.5)
+    # the rest state for a command inside the limit is found although θ beyond it needs more current
+    x9, u9 = m.rest_state(0.9)
+    assert u9[m.index("u", "i_cmd")] == pytest.approx(0.9, rel=1e-9)
+    assert np.max(np.abs(m.derivatives(x9, u9) / np.array([v.nominal for v in m.states]))) < 1e-8
