@@ -12,6 +12,7 @@ For discrete-time controllers, :class:`Stepper` advances the plant over one samp
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import csv
 import math
@@ -96,16 +97,17 @@ class InputSchedule:
             if any(b[0] < a[0] for a, b in zip(pairs, pairs[1:])):
                 raise InputError(f"input '{k}': breakpoints must be sorted by time")
             self.spec[k] = pairs
+        self._times = {k: [t for t, _ in pairs] for k, pairs in self.spec.items()}
 
     def value(self, name: str, t: float) -> float:
         pairs = self.spec.get(name)
         if not pairs:
             return 0.0
-        val = pairs[0][1]
-        for tb, vb in pairs:
-            if tb <= t + 1e-12:
-                val = vb
-        return val
+        times = self._times.get(name)
+        if times is None or len(times) != len(pairs):
+            times = self._times[name] = [tb for tb, _ in pairs]
+        k = bisect.bisect_right(times, t + 1e-12) - 1
+        return pairs[max(k, 0)][1]
 
     def breakpoints(self) -> list[float]:
         return sorted({t for pairs in self.spec.values() for t, _ in pairs})
@@ -372,6 +374,15 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
     if np.any(bad):
         k = int(np.argmax(bad))
         raise SolverError(f"the solution became NaN/inf at t = {t[k]:.6g} s", t=float(t[k]), reason="non-finite state")
+    nominal = np.array([v.nominal for v in model.states])
+    wild = np.abs(x) > 1e8 * nominal  # far beyond any physical value: the integration diverged
+    if np.any(wild):
+        k = int(np.argmax(np.any(wild, axis=1)))
+        j = int(np.argmax(wild[k]))
+        v = model.states[j]
+        raise SolverError(f"the solution diverged at t = {t[k]:.6g} s ({v.name} = {x[k, j]:.3g} {v.unit}); "
+                          "the step is too large for this stiff model: use a smaller fixed_step or an "
+                          "implicit solver (cvodes, idas, collocation)", t=float(t[k]), reason="diverged")
     if "reservoir.V" in model.state_names:
         V = x[:, model.index("x", "reservoir.V")]
         if np.any(V <= 0):
