@@ -128,7 +128,8 @@ def _list_scenes() -> str:
         sc = scenes.get(nme)
         kind = "closed loop" if sc.run is not None else "open loop"
         lines.append(f"{nme}: {sc.description} [{kind}; object={sc.object}; default fidelity "
-                     f"{sc.default_fidelity}; t_end {sc.t_end:g} s]")
+                     f"{sc.default_fidelity}{' + ' + sc.default_overrides if sc.default_overrides else ''}; "
+                     f"t_end {sc.t_end:g} s]")
         for k, a in sc.arguments().items():
             if k in sc.defaults:
                 v = sc.defaults[k]

@@ -52,7 +52,7 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.parameters import parse_assignments
-from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
 
 
@@ -180,6 +180,10 @@ class Scene:
         top of any requested fidelity.
     default_fidelity : str
         Rung used when the user does not ask for one.
+    default_overrides : str
+        Component levels applied on top of ``default_fidelity`` when the user asks for no rung
+        (``"oil=air"``): the cheapest model within 1 % of the full one on the scene's outputs (see
+        ``benchmarks/fidelity_study.py``).
     t_end : float
         Default horizon [s].
     outputs : tuple
@@ -207,6 +211,7 @@ class Scene:
     object: str = "none"
     requires: dict = field(default_factory=dict)
     default_fidelity: str = "standard"
+    default_overrides: str = ""
     t_end: float = 5.0
     outputs: tuple = ("theta", "dp")
     setup: Callable | None = None
@@ -322,8 +327,10 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
     """The fidelity a scene runs at: requested rung (or the scene's default) + overrides + requirements."""
     if isinstance(fidelity, Fidelity):
         fid = _apply(fidelity, overrides) if overrides else fidelity
+    elif fidelity is None:
+        fid = _apply(Fidelity.named(scene.default_fidelity, scene.default_overrides or None), overrides or {})
     else:
-        fid = Fidelity.named(fidelity or scene.default_fidelity, overrides)
+        fid = Fidelity.named(fidelity, overrides)
     levels = fid.as_dict()
     levels["object"] = scene.object
     levels.update(scene.requires)
@@ -335,6 +342,9 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
 
 def _apply(fid: Fidelity, overrides) -> Fidelity:
     pairs = parse_assignments(overrides, "fidelity override", "COMPONENT=LEVEL") if isinstance(overrides, str) else dict(overrides)
+    unknown = sorted(set(pairs) - set(COMPONENT_LEVELS))
+    if unknown:
+        raise InputError(f"fidelity: unknown component '{unknown[0]}' (valid: {', '.join(COMPONENT_LEVELS)})")
     return Fidelity(**{**fid.as_dict(), **pairs})
 
 
@@ -629,10 +639,12 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
 
 register(Scene("free-bending", "constant current step, no object (the no-load curve f(θ) at steady state)",
                object="none", t_end=60.0, setup=_free_bending, defaults={"current": 1.0, "t_step": 0.1},
+               default_overrides="oil=air",
                outputs=("theta", "dp", "omega"), validate=_validate_free_bending,
                metrics=_free_bending_metrics, t_start="t_step"))
 register(Scene("pressure-step", "step to the steady-state current for a differential-pressure target, no object",
                object="none", t_end=60.0, setup=_pressure_step, defaults={"dp_target": 1.0e6, "t_step": 0.1},
+               default_overrides="oil=air",
                outputs=("theta", "dp", "omega"), metrics=_pressure_step_metrics, t_start="t_step"))
 register(Scene("payload-hold", "the object (2 kg) held at rest 1° past the contact angle (46° vs 45°)",
                object="weight-contact", t_end=5.0, setup=_payload_hold,
