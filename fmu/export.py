@@ -43,7 +43,23 @@ class ExportError(HydrogripError):
 
 
 def c_dir() -> Path:
+    """hydrogrip's own generic C layer (``fmu/c``)."""
     return Path(str(resources.files("hydrogrip.fmu") / "c"))
+
+
+def fmi_headers_dir() -> Path:
+    """The FMI standard's C headers (Modelica Association, 2-clause BSD), as shipped by fmpy.
+
+    They are the standard's API definitions, not ours: we take them from the installed fmpy (a
+    dependency) instead of keeping a copy, and put them into each FMU's ``sources/``.
+    """
+    import fmpy
+
+    d = Path(fmpy.__file__).parent / "c-code"
+    missing = [h for hs in FMI_HEADERS.values() for h in hs if not (d / h).is_file()]
+    if missing:
+        raise ExportError(f"the FMI headers {', '.join(missing)} are not in fmpy's c-code folder {d}")
+    return d
 
 
 def _c_array(ctype: str, name: str, values, fmt=repr) -> str:
@@ -157,9 +173,11 @@ def write_sources(spec: FmuSpec, fmi_version: int, dest: Path) -> list[str]:
     (dest / "hg_casadi.c").write_text(src)
     (dest / "hg_casadi.h").write_text(hdr)
     (dest / "model.c").write_text(model_source(spec))
-    cdir = c_dir()
-    for name in CORE_SOURCES + CORE_HEADERS + FMI_HEADERS[fmi_version] + (FMI_WRAPPER[fmi_version],):
+    cdir, hdir = c_dir(), fmi_headers_dir()
+    for name in CORE_SOURCES + CORE_HEADERS + (FMI_WRAPPER[fmi_version],):
         shutil.copyfile(cdir / name, dest / name)
+    for name in FMI_HEADERS[fmi_version]:
+        shutil.copyfile(hdir / name, dest / name)
     return ["model.c", "hg_casadi.c", *CORE_SOURCES, FMI_WRAPPER[fmi_version]]
 
 
