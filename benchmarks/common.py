@@ -97,14 +97,20 @@ def replay_schedule(model: PlantModel, t: np.ndarray, u: np.ndarray, rel=1e-12) 
     return InputSchedule(spec)
 
 
+_CLOSED_LOOP_CASES: dict = {}
+
+
 def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=None, dt_out=None,
               overrides=None, open_loop=False, **scene_args) -> Case:
     """A benchmark case for a scene at a rung. ``disturbance`` uses the closed-loop scene (replayed) when
     it is registered and ``open_loop`` is False, else the open-loop stand-in (the case's ``note`` says which;
     the extremes matrix uses the stand-in: it tests the plant's solvers, not the controller)."""
+    key = (rung, t_end, dt_out, tuple(sorted(scene_args.items()))) if params is None and overrides is None else None
     params = params or PlantParams()
     if scene == "disturbance":
         if "disturbance" in scenes.names() and not open_loop:
+            if key in _CLOSED_LOOP_CASES:   # the recording run costs seconds; work-precision and profile share it
+                return _CLOSED_LOOP_CASES[key]
             from hydrogrip.controllers.loop import LoopOptions
             sc = scenes.get("disturbance")
             model = scenes.build_model(sc, rung, overrides, params)
@@ -113,9 +119,12 @@ def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=No
             res = scenes.run(sc, model=model, options=opts, t_end=t_end, **scene_args).result
             sched = replay_schedule(model, res.t, res.u)
             horizon = float(res.t[-1])
-            return Case("disturbance", scene, rung, model, res.x[0].copy(), sched, horizon,
+            case = Case("disturbance", scene, rung, model, res.x[0].copy(), sched, horizon,
                         dt_out or 1e-2, params, note="closed-loop scene; plant replayed open loop on its input record",
                         scene_args=dict(scene_args))
+            if key is not None:
+                _CLOSED_LOOP_CASES[key] = case
+            return case
         sc = scenes.get("payload-hold")
         model = scenes.build_model(sc, rung, overrides, params)
         x0, sched = stand_in_disturbance(model, **scene_args)
@@ -154,9 +163,16 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
-def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3, p=None, atol_factor=1e-2) -> Run:
+def _enough(solves, budget_s):
+    """Stop repeating once the solves so far took ``budget_s`` (None: always run all repeats). A run that
+    takes seconds is timed once; the median of repeats matters for the millisecond runs."""
+    return budget_s is not None and sum(solves) >= budget_s
+
+
+def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3, p=None, atol_factor=1e-2,
+                  budget_s=None) -> Run:
     """hydrogrip's own ``simulate`` (variable-step: rtol = tol, atol = tol·atol_factor on scaled states;
-    fixed-step: step = tol)."""
+    fixed-step: step = tol). ``budget_s``: stop repeating once the solves took that long (see _enough)."""
     if solver in ("cvodes", "idas"):
         opts = SimOptions(solver=solver, rtol=tol, atol=tol * atol_factor, dt_out=case.dt_out, compiled=compiled,
                           max_num_steps=1_000_000)
@@ -168,6 +184,8 @@ def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3
             res = simulate(case.model, case.x0, case.sched, case.t_end, opts, p=p)
             setups.append(res.stats["wall_setup_s"])
             solves.append(res.stats["wall_solve_s"])
+            if _enough(solves, budget_s):
+                break
     except HydrogripError as e:
         return Run(f"hydrogrip/{solver}", tol, compiled, None, None, None, error=f"{type(e).__name__}: {e}")
     th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
@@ -215,7 +233,8 @@ class _TooMuchWork(ArithmeticError):
     pass
 
 
-def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2, max_nfev=2_000_000) -> Run:
+def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2, max_nfev=2_000_000,
+              budget_s=None) -> Run:
     """scipy ``solve_ivp`` on the independent numpy RHS, restarted at every input breakpoint; atol = rtol/100
     times each state's nominal value (the same scaling as hydrogrip)."""
     from scipy.integrate import solve_ivp
@@ -261,6 +280,8 @@ def run_scipy(case: Case, method: str, rtol: float, repeats=3, atol_factor=1e-2,
                 us.append(np.tile(u, (te.size, 1)))
         solves.append(time.perf_counter() - t0)
         out = (np.concatenate(ts), np.vstack(xs), np.vstack(us), nfev, njev)
+        if _enough(solves, budget_s):
+            break
     t, X, U, nfev, njev = out
     th, dp = npl.theta(X), npl.dp(X, U)
     th, dp = _on_grid(case, t, th, dp)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,10 +92,13 @@ CASES = [
 ]
 
 COSIM_STEPS = [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1]
+#: --quick: shorter windows for the small steps, still across the push at 0.5 s and ending on the 10 ms grid
+COSIM_WINDOWS_QUICK = {1e-6: (0.499, 0.51), 1e-5: (0.49, 0.51), 1e-4: (0.49, 0.69)}
 HANG_S = 60.0
+HANG_S_QUICK = 30.0   # --quick: a normal setup returns in ~1 s; 30 s still separates a hang from a slow setup
 
 
-def _setup_returns(xc, params) -> bool:
+def _setup_returns(xc, params, limit=HANG_S) -> bool:
     """Build the case's initial state in a forked child first: a setup that never returns (a hang in C code,
     where no Python signal can interrupt it) is recorded as HANG instead of stalling the matrix."""
     import multiprocessing as mp
@@ -103,7 +107,7 @@ def _setup_returns(xc, params) -> bool:
     p = ctx.Process(target=make_case, args=(xc.scene, xc.rung),
                     kwargs=dict(params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True, **xc.args))
     p.start()
-    p.join(HANG_S)
+    p.join(limit)
     if p.is_alive():
         p.kill()
         p.join()
@@ -141,9 +145,11 @@ def run_cases(mode="quick"):
         if (mode == "tiny" and not xc.tiny) or (mode == "quick" and not xc.quick):
             continue
         params = PlantParams().with_overrides(xc.overrides) if xc.overrides else PlantParams()
-        if not _setup_returns(xc, params):
+        limit = HANG_S_QUICK if mode == "quick" else HANG_S
+        t0 = time.perf_counter()
+        if not _setup_returns(xc, params, limit):
             rows.append(dict(case=xc.name, solver="(setup: scene initial state)", status="HANG", err="",
-                             detail=f"make_case did not return within {HANG_S:g} s (PlantModel.rest_state → "
+                             detail=f"make_case did not return within {limit:g} s (PlantModel.rest_state → "
                                     "operating_point Newton never returns when the holding current exceeds "
                                     "motor.i_max; bug reported to the dynamics owner)"))
             log(f"[extremes] {xc.name}: setup HANG")
@@ -171,10 +177,14 @@ def run_cases(mode="quick"):
                 r = run_scipy(case, "BDF", tol, repeats=1)
             st, det, e = _classify(r, ref, ref_err, bound)
             rows.append(dict(case=xc.name, solver=s, status=st, err=e, detail=det[:200]))
-    rows += fixed_step_check(mode)
-    rows += cosim_steps(mode)
-    if mode != "tiny":
-        rows += fmu_cosim_steps()
+        log(f"[extremes] {xc.name}: {time.perf_counter() - t0:.1f} s")
+    for name, fn in (("fixed-step check", fixed_step_check), ("Stepper co-sim steps", cosim_steps),
+                     ("FMU co-sim steps", fmu_cosim_steps)):
+        if mode == "tiny" and fn is fmu_cosim_steps:
+            continue
+        t0 = time.perf_counter()
+        rows += fn(mode)
+        log(f"[extremes] {name}: {time.perf_counter() - t0:.1f} s")
     return rows
 
 
@@ -233,6 +243,9 @@ def cosim_steps(mode):
     for dt in steps:
         t_start = 0.0 if dt >= 1e-3 else 0.49
         nsteps = min(int(round((case.t_end - t_start) / dt)), 20000)
+        if mode == "quick" and dt in COSIM_WINDOWS_QUICK:   # ~1 ms per Stepper step: 63 000 steps were 60 s
+            a, b = COSIM_WINDOWS_QUICK[dt]
+            t_start, nsteps = a, int(round((b - a) / dt))
         t_end = t_start + nsteps * dt
         name = f"co-sim step {dt:g} s (Stepper, {nsteps} steps, t = {t_start:g} to {t_end:.4g} s)"
         try:
@@ -257,9 +270,12 @@ def cosim_steps(mode):
 
 
 FMU_STEPS = [(0.1, 3.0), (1e-2, 3.0), (1e-3, 3.0), (1e-4, 1.0), (1e-5, 0.6), (1e-6, 0.52)]
+#: --quick: the 1 µs step runs 30 000 steps on the same push moved to t = 0.01 s (the state before the push is
+#: the hold rest state, so this is the same transient as 0.49…0.52 s), not 520 000 steps from t = 0 (40 s)
+FMU_STEPS_QUICK = [(0.1, 3.0), (1e-2, 3.0), (1e-3, 3.0), (1e-4, 1.0), (1e-5, 0.6), (1e-6, 0.03)]
 
 
-def fmu_cosim_steps():
+def fmu_cosim_steps(mode="full"):
     """The plant FMU (``hydrogrip.fmu``, FMI 2 co-simulation, its own Rosenbrock solver at rtol 1e-8) through
     fmpy at communication steps 1e-6…0.1 s on the open-loop push case (standard rung); horizons shortened for
     the small steps (≤ 520 000 steps) but always past the push start at 0.5 s. The state at the horizon must
@@ -275,10 +291,19 @@ def fmu_cosim_steps():
         return [dict(case="FMU co-simulation steps", solver="fmpy/CS", status="SKIPPED", err="", detail=why[:200])]
     from hydrogrip.fmu.check import run_fmu as _run
     starts = {n: float(v) for n, v in zip(case.model.state_names, case.x0)}
-    for h, T in FMU_STEPS:
-        name = f"FMU co-sim step {h:g} s (fmpy CS, to t = {T:g} s, {int(round(T / h))} steps)"
+    early = None   # the push moved to t = 0.01 s (quick, 1 µs step only); judged on the 3 s case's output ranges
+    for h, T in (FMU_STEPS_QUICK if mode == "quick" else FMU_STEPS):
+        c, r = case, ref
+        if T < 0.5:
+            if early is None:
+                ce = make_case("disturbance", "standard", t_end=0.1, open_loop=True, start=0.01)
+                assert np.allclose(ce.x0, case.x0)
+                early = (ce, run_hydrogrip(ce, "cvodes", 1e-10, repeats=1, atol_factor=1.0))
+            c, r = early
+        name = (f"FMU co-sim step {h:g} s (fmpy CS, to t = {T:g} s, {int(round(T / h))} steps"
+                + (", push at 0.01 s)" if c is not case else ")"))
         try:
-            res, wall = _run(path, "CoSimulation", case.model.input_names, case.sched, T, ["theta", "dp"], starts,
+            res, wall = _run(path, "CoSimulation", case.model.input_names, c.sched, T, ["theta", "dp"], starts,
                              rtol=1e-8, step=h, output_interval=h)
         except Exception as ex:  # noqa: BLE001 - fmpy raises plain exceptions with the FMU's status
             rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status="FAILED", err="",
@@ -290,7 +315,7 @@ def fmu_cosim_steps():
             rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status="SILENT", err=float("nan"),
                              detail="non-finite outputs without an error"))
             continue
-        e = max(abs(th - ref.theta[k]) / np.ptp(ref.theta), abs(dp - ref.dp[k]) / np.ptp(ref.dp))
+        e = max(abs(th - r.theta[k]) / np.ptp(ref.theta), abs(dp - r.dp[k]) / np.ptp(ref.dp))
         st = "PASSED" if e <= 1e-5 else "SILENT"
         rows.append(dict(case=name, solver="fmpy/CS (hydrogrip FMU)", status=st, err=float(e),
                          detail=f"{wall:.3g} s wall" if st == "PASSED" else f"err {e:.3g} > 1e-5"))

@@ -149,6 +149,10 @@ def main(argv=None):
 def summary_md(s):
     f = lambda v: "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"  # noqa: E731
     at = s.get("speedup_at", {})
+    tot = s.get("speedup_total_time") or {}
+    s = dict({k: float("nan") for k in ("speedup_vs_scipy_radau", "speedup_vs_scipy_lsoda")}, **s)
+    s["speedup_total_time"] = {k: tot.get(k, float("nan")) for k in ("scipy_bdf", "python_control", "scipy_radau",
+                                                                     "scipy_lsoda")}
     L = [f"# Benchmark summary ({s['mode']}, {s['started']}, {s['machine']}, {s['wall_s']:.0f} s)", "",
          f"Matched error ≤ {at.get('err_level')} on {at.get('scene')}/{at.get('rung')} ({at.get('disturbance_note')}), "
          "ratio of the cheapest run of the baseline to the cheapest hydrogrip run reaching it, solve wall time "

@@ -34,15 +34,34 @@ CONFIGS = {
                  scipy=["BDF"], control_tols=[1e-5], repeats=1, t_end={"free-bending": 1.0}, ref_tol=1e-11,
                  compiled_steps=[], collocation=False, speedup_at=("free-bending", "minimal", 1e-4),
                  substeps=[2], stepper_tols=[]),
+    # quick: sized for < 10 min on 2 cores (issue #6). Cuts against the earlier ~20-min grid, each chosen so
+    # that no headline number depends on what was dropped (see README, runner section):
+    # * repeats stop once a run's solves took `repeat_budget_s` (median of 3 for ms runs, one timing for
+    #   runs of seconds; the baselines on free-bending/full were 30 s of repeats);
+    # * disturbance (the matched-error scene): cvodes at 1e-4/1e-6/1e-8 (1e-8 is the tightest needed:
+    #   err 1.5e-7 ≤ 1e-6), idas at 1e-6 (err 6e-7), compiled cvodes at 1e-6, the closed-loop stepper engine at 1e-6
+    #   (1e-8: 4.6 s, never the cheapest); each baseline only at the tolerances that can reach err ≤ 1e-6 there
+    #   (BDF/LSODA/python-control at 1e-6 give 1e-5: not matched; Radau reaches it at 1e-4 already, so its
+    #   1e-6/1e-8 runs cannot be its cheapest matched run);
+    # * no rk 1e-4 (3e-4 already gives err ≤ 7e-7; 1e-4 cost 27 s over the scenes, 10 s on free-bending/full,
+    #   and on disturbance its 1.8e-8 is beaten by the fixed engine at 8 substeps, 4.5e-8 in 0.2 s);
+    #   collocation on free-bending/minimal only (4-7 s per panel at h = 1 ms; payload-hold is a rest state
+    #   where every solver is exact; on disturbance it took 8 s at err 2.5e-5); no FMU on payload-hold (rest
+    #   state, same ~ms as on free-bending, 5 s export). --full is unchanged.
     "quick": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
                   rungs_for={"disturbance": ["standard"]},
-                  tols=[1e-3, 1e-4, 1e-6, 1e-8, 1e-10], steps=[1e-3, 3e-4, 1e-4], compiled_tols=[1e-6, 1e-8],
+                  tols=[1e-3, 1e-4, 1e-6, 1e-8, 1e-10], steps=[1e-3, 3e-4], compiled_tols=[1e-6, 1e-8],
                   scipy=["BDF", "Radau", "LSODA"], scipy_tols=[1e-4, 1e-6, 1e-8], control_tols=[1e-6, 1e-8],
                   repeats=3, t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
                   compiled_steps=[], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
                   substeps=[1, 2, 4, 8], stepper_tols=[1e-6, 1e-8], base_repeats={"disturbance": 1},
                   idas_check=("disturbance",), fmu_rungs=("standard",), fixed_repeats=1,
-                  compiled_solvers=("cvodes",), collocation_rungs=("minimal", "standard")),
+                  compiled_solvers=("cvodes",), collocation_rungs=("minimal",),
+                  repeat_budget_s=0.5, collocation_scenes=("free-bending",), fmu_scenes=("free-bending", "disturbance"),
+                  per_scene={"disturbance": dict(tols=[1e-4, 1e-6, 1e-8], solver_tols={"idas": [1e-6]},
+                                                 steps=[1e-3, 3e-4], stepper_tols=[1e-6],
+                                                 compiled_tols=[1e-6], control_tols=[1e-8],
+                                                 scipy_tols_by={"BDF": [1e-8], "Radau": [1e-4], "LSODA": [1e-8]})}),
     "full": dict(scenes=["free-bending", "payload-hold", "disturbance"], rungs=["minimal", "standard", "full"],
                  tols=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10], steps=[1e-3, 3e-4, 1e-4, 3e-5],
                  compiled_tols=[1e-4, 1e-6, 1e-8, 1e-10], scipy=["BDF", "Radau", "LSODA"], coll_steps=[1e-3, 3e-4],
@@ -70,7 +89,10 @@ def run(mode="quick"):
     cfg = CONFIGS[mode]
     rows, refs = [], []
     tmp = tempfile.mkdtemp(prefix="hydrogrip_bench_fmu_")
-    for scene in cfg["scenes"]:
+    base = cfg
+    for scene in base["scenes"]:
+        cfg = dict(base, **base.get("per_scene", {}).get(scene, {}))
+        budget = cfg.get("repeat_budget_s")
         for rung in cfg.get("rungs_for", {}).get(scene, cfg["rungs"]):
             case = make_case(scene, rung, t_end=cfg["t_end"].get(scene))
             log(f"[work-precision] {scene}/{rung}: {case.model.n_states} states, t_end {case.t_end:g} s {case.note}")
@@ -81,11 +103,12 @@ def run(mode="quick"):
             runs = []
             nrep = cfg.get("base_repeats", {}).get(scene, cfg["repeats"])
             for solver in ("cvodes", "idas"):
-                for tol in cfg["tols"]:
-                    runs.append(run_hydrogrip(case, solver, tol, repeats=nrep))
+                for tol in cfg.get("solver_tols", {}).get(solver, cfg["tols"]):
+                    runs.append(run_hydrogrip(case, solver, tol, repeats=nrep, budget_s=budget))
                 for tol in (cfg["compiled_tols"] if solver in cfg.get("compiled_solvers", ("cvodes", "idas")) else []):
                     runs.append(run_hydrogrip(case, solver, tol, compiled=True, repeats=1))
-            coll = cfg["collocation"] and rung in cfg.get("collocation_rungs", ("minimal", "standard", "full"))
+            coll = (cfg["collocation"] and rung in cfg.get("collocation_rungs", ("minimal", "standard", "full"))
+                    and scene in cfg.get("collocation_scenes", cfg["scenes"]))
             for solver in ("rk", "collocation") if coll else ("rk",):
                 for h in (cfg["steps"] if solver == "rk" else cfg.get("coll_steps", [1e-3])):
                     runs.append(run_hydrogrip(case, solver, h, repeats=cfg.get("fixed_repeats", cfg["repeats"])))
@@ -93,13 +116,13 @@ def run(mode="quick"):
                     if solver == "rk":
                         runs.append(run_hydrogrip(case, solver, h, compiled=True, repeats=1))
             for meth in cfg["scipy"]:
-                for tol in cfg.get("scipy_tols", cfg["tols"]):
+                for tol in cfg.get("scipy_tols_by", {}).get(meth, cfg.get("scipy_tols", cfg["tols"])):
                     if meth != "BDF" and tol < 1e-9:
                         continue
-                    runs.append(run_scipy(case, meth, tol, repeats=nrep))
+                    runs.append(run_scipy(case, meth, tol, repeats=nrep, budget_s=budget))
             for tol in cfg["control_tols"]:
                 runs.append(run_control(case, tol))
-            if rung in cfg.get("fmu_rungs", ()):
+            if rung in cfg.get("fmu_rungs", ()) and scene in cfg.get("fmu_scenes", cfg["scenes"]):
                 path, export_s, why = fmu_for(case, tmp)
                 if path is None:
                     log(f"[work-precision] no FMU baseline: {why}")
