@@ -28,7 +28,9 @@ from common import RESULTS, log  # noqa: E402
 from hydrogrip import scenes  # noqa: E402
 from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
 
-RUNGS = ("minimal", "standard", "full")
+#: the named rungs, and "default": the scene registry's own default (rung + per-component overrides);
+#: "full" stays last (the reference)
+RUNGS = ("minimal", "standard", "default", "full")
 CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
            "quick": dict(scenes={"free-bending": 5.0, "payload-hold": 2.0, "disturbance": 3.0}, repeats=3),
            "full": dict(scenes={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 5.0}, repeats=3)}
@@ -36,7 +38,7 @@ CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
 
 def _run(scene, rung, t_end, repeats):
     sc = scenes.get(scene)
-    model = scenes.build_model(sc, rung)
+    model = scenes.build_model(sc, None if rung == "default" else rung)
     opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-2)
     solves, setups = [], []
     for _ in range(repeats):
@@ -47,7 +49,9 @@ def _run(scene, rung, t_end, repeats):
     g = np.round(np.arange(0.0, t_end + 1e-9, 1e-2), 9)
     idx = np.searchsorted(np.round(res.t, 9), g)
     out = {name: np.asarray(res.output(name))[np.minimum(idx, len(res.t) - 1)] for name in sc.outputs}
-    return dict(model=model, out=out, solve=statistics.median(solves), setup=statistics.median(setups),
+    fid = model.fidelity.as_dict()
+    label = rung if rung != "default" else "default (" + ",".join(f"{k}={v}" for k, v in fid.items() if k != "object") + ")"
+    return dict(model=model, out=out, solve=statistics.median(solves), setup=statistics.median(setups), label=label,
                 n_states=model.n_states, engine=res.stats.get("engine", res.stats.get("solver")))
 
 
@@ -65,17 +69,20 @@ def run(mode="quick"):
             errs = {k: float(np.max(np.abs(r["out"][k] - full["out"][k])) / max(np.max(np.abs(full["out"][k])), 1e-300))
                     for k in full["out"]}
             worst = max(errs.values())
-            rows.append(dict(scene=scene, rung=rung, n_states=r["n_states"], engine=r["engine"],
+            rows.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine"],
                              setup_s=r["setup"], solve_s=r["solve"], err_vs_full=worst,
                              per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items())))
         assert rows[-1]["err_vs_full"] == 0.0
-        cands = [row for row in rows[-3:] if row["err_vs_full"] <= 0.01]
+        mine = rows[-len(RUNGS):]
+        # the registry's default must itself be within 1 % of the full model (what the scene promises)
+        assert mine[RUNGS.index("default")]["err_vs_full"] <= 0.01, f"{scene}: registry default is not within 1 %"
+        cands = [row for row in mine if row["err_vs_full"] <= 0.01]
         cost = lambda row: row["setup_s"] + row["solve_s"]  # noqa: E731 - what a user waits for
         best = min(cands, key=cost)
         recs[scene] = dict(recommended=best["rung"], speedup_vs_full=cost(rows[-1]) / max(cost(best), 1e-9),
                            speedup_solve_only=rows[-1]["solve_s"] / max(best["solve_s"], 1e-9),
                            err=best["err_vs_full"])
-        assert all(np.isfinite(row["err_vs_full"]) for row in rows[-3:])
+        assert all(np.isfinite(row["err_vs_full"]) for row in mine)
     return rows, recs
 
 
@@ -97,7 +104,7 @@ def write(rows, recs, mode, outdir=None):
     for r in rows:
         lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {r['setup_s']:.3g} | "
                      f"{r['solve_s']:.3g} | {r['err_vs_full']:.2g} | {r['per_output']} |")
-    lines += ["", "## Recommendation (cheapest rung within 1 % of full)", "",
+    lines += ["", "## Recommendation (cheapest model within 1 % of full; `default` is the scene registry's own default)", "",
               "| scene | recommended default_fidelity | err vs full | speedup vs full (setup+solve) | solve only |",
               "|---|---|---|---|---|"]
     for sc, rec in recs.items():
