@@ -36,6 +36,17 @@ from numpy_rhs import NumpyPlant  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
+def write_rows(path, rows):
+    """Rows (dicts with the same keys) as CSV; floats with 4 significant digits."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
 def log(*a):
     print(*a, file=sys.stderr, flush=True)
 

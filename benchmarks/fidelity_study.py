@@ -15,7 +15,6 @@ Writes results/fidelity.csv and results/fidelity.md.
 
 from __future__ import annotations
 
-import csv
 import statistics
 import sys
 from pathlib import Path
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, log  # noqa: E402
+from common import RESULTS, log, write_rows  # noqa: E402
 
 from hydrogrip import scenes  # noqa: E402
 from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
@@ -89,11 +88,7 @@ def run(mode="quick"):
 def write(rows, recs, mode, outdir=None):
     outdir = Path(outdir or RESULTS)
     suffix = "_tiny" if mode == "tiny" else ""
-    with open(outdir / f"fidelity{suffix}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(outdir / f"fidelity{suffix}.csv", rows)
     if mode == "tiny":
         return
     lines = [f"# Fidelity study ({mode})", "",

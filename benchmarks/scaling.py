@@ -17,7 +17,6 @@ Writes results/scaling.csv, results/scaling.md and results/scaling.png.
 
 from __future__ import annotations
 
-import csv
 import statistics
 import sys
 import time
@@ -26,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, log  # noqa: E402
+from common import RESULTS, log, write_rows  # noqa: E402
 
 from hydrogrip import scenes  # noqa: E402
 from hydrogrip.dynamics.plant import PlantParams  # noqa: E402
@@ -131,11 +130,7 @@ def run(mode="quick"):
 def write(rows, mode, outdir=None):
     outdir = Path(outdir or RESULTS)
     suffix = "_tiny" if mode == "tiny" else ""
-    with open(outdir / f"scaling{suffix}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(outdir / f"scaling{suffix}.csv", rows)
     if mode == "tiny":
         return
     lines = [f"# Scaling ({mode})", "", "| study | x | states | solve [s] | setup [s] | RHS evals | steps | check |",
