@@ -32,8 +32,8 @@ import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
-from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, jit_options,
-                                         jit_workdir)
+from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon,
+                                         jit_options, jit_workdir)
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
@@ -217,8 +217,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         Plant parameter vector (the controller keeps its nominal feedforward).
     """
     options = options or LoopOptions()
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"t_end = {t_end!r} s must be a finite number > 0")
+    check_horizon(t_end)
     sched = schedule if isinstance(schedule, InputSchedule) else InputSchedule(schedule)
     p = model.p_nominal if p is None else np.asarray(p, dtype=float)
     x0 = np.asarray(x0, dtype=float)

@@ -79,6 +79,13 @@ class SimOptions:
             raise InputError(f"SimOptions.max_num_steps = {self.max_num_steps!r} must be a whole number ≥ 1")
 
 
+def check_horizon(t_end, name: str = "t_end") -> float:
+    """A simulation horizon [s]: a finite number > 0, else an InputError naming it."""
+    if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not (math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"{name} = {t_end!r} s must be a finite number > 0")
+    return float(t_end)
+
+
 class InputSchedule:
     """Piecewise-constant named inputs: ``{"i_cmd": [(0.0, 0.5), (0.1, 1.5)], "F_d": 0.0}``.
 
@@ -427,8 +434,7 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
 def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
     """The simulation loop; with ``quad`` (a CasADi column of x, u, p) also returns its running integral."""
     options = options or SimOptions()
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"t_end = {t_end!r} s must be a finite number > 0")
+    check_horizon(t_end)
     sched = inputs if isinstance(inputs, InputSchedule) else InputSchedule(inputs)
     p = model.p_nominal if p is None else np.asarray(p, dtype=float)
     x0 = np.asarray(x0, dtype=float)

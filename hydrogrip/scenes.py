@@ -53,7 +53,7 @@ from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, PlantParams
-from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, check_horizon, simulate
 
 
 # ---------------------------------------------------------------------------------------------
@@ -407,8 +407,7 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     """
     sc = get(scene) if isinstance(scene, str) else scene
     horizon = sc.t_end if t_end is None else t_end
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not (math.isfinite(horizon) and horizon > 0):
-        raise InputError(f"scene '{sc.name}': t_end = {horizon!r} s must be a finite number > 0")
+    check_horizon(horizon, f"scene '{sc.name}': t_end")
     a, params = resolve_args(sc, args, params)
     model = model or build_model(sc, fidelity, overrides, params)
     if sc.validate is not None:
