@@ -1,15 +1,22 @@
-"""Fidelity study: each rung's cost and its error against the full model, per scene.
+"""Fidelity study: each rung's cost and its error against the full model, for every registered scene.
 
-Declared parameters: scenes free-bending (10 s), payload-hold (5 s), disturbance (closed loop, 5 s, the
-scene's own engine); rungs minimal, standard, full; solver cvodes rtol 1e-8 for the open-loop scenes
-(median of 3 solves); error on each scene's judged outputs (``Scene.outputs``) on a 10 ms grid:
-``max |y_rung − y_full| / max |y_full|`` per output, the worst output counts. The recommended default is
-the cheapest rung within 1 %; cost = setup + solve wall time (what a user waits for; a rest state's solve
-alone can round to 0), speedup = cost(full) / cost(recommended); the solve-only ratio is listed too.
+Declared parameters: every scene of the registry over a shortened horizon (``CONFIGS``); rungs minimal,
+standard, the registry's own default (rung + per-component overrides) and full; open-loop scenes with
+cvodes rtol 1e-8 and a 1 ms output grid, closed-loop scenes with their own engine (1 kHz samples).
 
-Self-check: the full rung's error against itself is 0 and every error is finite (the steady-state
-agreement of the rungs with the static model is tested in tests/dynamics; free-bending's slowest mode has a
-~22 s time constant, so the scenes' horizons are transients).
+Error: on each scene's judged outputs (``Scene.outputs``) at **every output sample** (both runs share the
+grid), ``max |y_rung − y_full| / max |y_full|`` per output; the worst output counts. A coarser comparison
+grid hides fast transients: on ``disturbance`` a 10 ms grid saw 0.7 % for the standard rung where the
+1 ms grid sees 4.1 % (the Δp spike when the push ends), which is why the grid is the samples themselves.
+
+Cost: the median wall time of ``scenes.run`` — everything a user waits for (operating point, controller
+set-up, integration, outputs, metrics) — after one warm-up run that pays the one-off compilations (listed
+separately as ``first_run_s``). The engine's own set-up + solve time is listed too. The recommended default
+is the cheapest rung within 1 % of full; speedup = cost(full) / cost(recommended).
+
+Self-checks: the full rung's error against itself is 0, every error is finite, and the registry's default is
+within 1 % of the full model on its scene (the promise the registry makes). A rung a scene cannot use (its
+``requires`` contradicts the rung) is listed as not applicable.
 Writes results/fidelity.csv and results/fidelity.md.
 """
 
@@ -17,6 +24,7 @@ from __future__ import annotations
 
 import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,33 +33,52 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, log, write_rows  # noqa: E402
 
 from hydrogrip import scenes  # noqa: E402
+from hydrogrip.dynamics.errors import InputError  # noqa: E402
 from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
 
 #: the named rungs, and "default": the scene registry's own default (rung + per-component overrides);
 #: "full" stays last (the reference)
 RUNGS = ("minimal", "standard", "default", "full")
+TOL = 0.01
 CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
-           "quick": dict(scenes={"free-bending": 5.0, "payload-hold": 2.0, "disturbance": 3.0}, repeats=3),
-           "full": dict(scenes={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 5.0}, repeats=3)}
+           "quick": dict(scenes={"free-bending": 5.0, "pressure-step": 2.0, "payload-hold": 2.0,
+                                 "disturbance": 3.0, "horizontal-disturbance": 3.0, "step": 2.0}, repeats=3),
+           "full": dict(scenes={"free-bending": 10.0, "pressure-step": 5.0, "payload-hold": 5.0,
+                                "disturbance": 5.0, "horizontal-disturbance": 5.0, "step": 5.0}, repeats=5)}
+#: the scenes the issue names; ``fidelity_speedup`` in the summary is the smallest speedup over these
+HEADLINE = ("free-bending", "payload-hold", "disturbance")
 
 
 def _run(scene, rung, t_end, repeats):
     sc = scenes.get(scene)
-    model = scenes.build_model(sc, None if rung == "default" else rung)
-    opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-2)
-    solves, setups = [], []
+    try:
+        model = scenes.build_model(sc, None if rung == "default" else rung)
+    except InputError as e:
+        return dict(label=rung, na=str(e))
+    opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3)
+    t0 = time.perf_counter()
+    r = scenes.run(sc, model=model, options=opts, t_end=t_end)
+    first = time.perf_counter() - t0
+    walls, engine = [], []
     for _ in range(repeats):
+        t0 = time.perf_counter()
         r = scenes.run(sc, model=model, options=opts, t_end=t_end)
-        solves.append(r.result.stats["wall_solve_s"])
-        setups.append(r.result.stats["wall_setup_s"])
+        walls.append(time.perf_counter() - t0)
+        engine.append(r.result.stats["wall_solve_s"] + r.result.stats["wall_setup_s"])
     res = r.result
-    g = np.round(np.arange(0.0, t_end + 1e-9, 1e-2), 9)
-    idx = np.searchsorted(np.round(res.t, 9), g)
-    out = {name: np.asarray(res.output(name))[np.minimum(idx, len(res.t) - 1)] for name in sc.outputs}
+    out = {name: np.asarray(res.output(name)) for name in sc.outputs}
     fid = model.fidelity.as_dict()
     label = rung if rung != "default" else "default (" + ",".join(f"{k}={v}" for k, v in fid.items() if k != "object") + ")"
-    return dict(model=model, out=out, solve=statistics.median(solves), setup=statistics.median(setups), label=label,
-                n_states=model.n_states, engine=res.stats.get("engine", res.stats.get("solver")))
+    return dict(t=np.asarray(res.t), out=out, wall=statistics.median(walls), engine=statistics.median(engine),
+                first=first, label=label, n_states=model.n_states,
+                engine_name=res.stats.get("engine", res.stats.get("solver")))
+
+
+def _error(r, full):
+    if r["t"].shape != full["t"].shape or np.max(np.abs(r["t"] - full["t"])) > 1e-9:
+        raise AssertionError("fidelity: a rung's output grid differs from the full model's")
+    return {k: float(np.max(np.abs(r["out"][k] - full["out"][k])) / max(np.max(np.abs(full["out"][k])), 1e-300))
+            for k in full["out"]}
 
 
 def run(mode="quick"):
@@ -63,26 +90,38 @@ def run(mode="quick"):
             log(f"[fidelity] {scene}/{rung}")
             runs[rung] = _run(scene, rung, t_end, cfg["repeats"])
         full = runs["full"]
+        mine = []
         for rung in RUNGS:
             r = runs[rung]
-            errs = {k: float(np.max(np.abs(r["out"][k] - full["out"][k])) / max(np.max(np.abs(full["out"][k])), 1e-300))
-                    for k in full["out"]}
-            worst = max(errs.values())
-            rows.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine"],
-                             setup_s=r["setup"], solve_s=r["solve"], err_vs_full=worst,
+            if "na" in r:
+                mine.append(dict(scene=scene, rung=rung, n_states="", engine="", first_run_s=None, wall_s=None,
+                                 engine_s=None, err_vs_full=None, per_output="not applicable: " + r["na"]))
+                continue
+            errs = _error(r, full)
+            mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
+                             first_run_s=r["first"], wall_s=r["wall"], engine_s=r["engine"],
+                             err_vs_full=max(errs.values()),
                              per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items())))
-        assert rows[-1]["err_vs_full"] == 0.0
-        mine = rows[-len(RUNGS):]
+        rows += mine
+        assert mine[-1]["err_vs_full"] == 0.0
+        assert all(np.isfinite(row["err_vs_full"]) for row in mine if row["err_vs_full"] is not None)
         # the registry's default must itself be within 1 % of the full model (what the scene promises)
-        assert mine[RUNGS.index("default")]["err_vs_full"] <= 0.01, f"{scene}: registry default is not within 1 %"
-        cands = [row for row in mine if row["err_vs_full"] <= 0.01]
-        cost = lambda row: row["setup_s"] + row["solve_s"]  # noqa: E731 - what a user waits for
-        best = min(cands, key=cost)
-        recs[scene] = dict(recommended=best["rung"], speedup_vs_full=cost(rows[-1]) / max(cost(best), 1e-9),
-                           speedup_solve_only=rows[-1]["solve_s"] / max(best["solve_s"], 1e-9),
-                           err=best["err_vs_full"])
-        assert all(np.isfinite(row["err_vs_full"]) for row in mine)
+        default = mine[RUNGS.index("default")]
+        assert default["err_vs_full"] <= TOL, f"{scene}: registry default is {default['err_vs_full']:.3g} from full"
+        cands = [row for row in mine if row["err_vs_full"] is not None and row["err_vs_full"] <= TOL]
+        best = min(cands, key=lambda row: row["wall_s"])
+        recs[scene] = dict(recommended=best["rung"], registry_default=default["rung"],
+                           speedup_vs_full=mine[-1]["wall_s"] / best["wall_s"],
+                           default_speedup_vs_full=mine[-1]["wall_s"] / default["wall_s"],
+                           engine_speedup_vs_full=mine[-1]["engine_s"] / max(best["engine_s"], 1e-9),
+                           err=best["err_vs_full"], default_err=default["err_vs_full"])
     return rows, recs
+
+
+def headline(recs) -> float:
+    """The smallest end-to-end speedup of the registry default over the full model on the named scenes."""
+    vals = [recs[s]["default_speedup_vs_full"] for s in HEADLINE if s in recs]
+    return min(vals) if vals else float("nan")
 
 
 def write(rows, recs, mode, outdir=None):
@@ -91,20 +130,27 @@ def write(rows, recs, mode, outdir=None):
     write_rows(outdir / f"fidelity{suffix}.csv", rows)
     if mode == "tiny":
         return
+    g = lambda v, f=".3g": "–" if v is None else format(v, f)  # noqa: E731
     lines = [f"# Fidelity study ({mode})", "",
-             "Error = max over the scene's outputs of max|y_rung − y_full| / max|y_full| (10 ms grid); cost = "
-             "median solve wall time (open loop: cvodes rtol 1e-8; disturbance: the scene's closed-loop engine).", "",
-             "| scene | rung | states | engine | setup [s] | solve [s] | err vs full | per output |",
-             "|---|---|---|---|---|---|---|---|"]
+             "Error = max over the scene's outputs of max|y_rung − y_full| / max|y_full| at every output sample "
+             "(open loop: cvodes rtol 1e-8, 1 ms grid; closed loop: the scene's engine, 1 kHz). Cost = median wall "
+             "time of `scenes.run` after a warm-up run (`first run` includes one-off compilation); `engine` = the "
+             "integrator's own set-up + solve.", "",
+             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | per output |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {r['setup_s']:.3g} | "
-                     f"{r['solve_s']:.3g} | {r['err_vs_full']:.2g} | {r['per_output']} |")
-    lines += ["", "## Recommendation (cheapest model within 1 % of full; `default` is the scene registry's own default)", "",
-              "| scene | recommended default_fidelity | err vs full | speedup vs full (setup+solve) | solve only |",
-              "|---|---|---|---|---|"]
+        lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {g(r['first_run_s'])} | "
+                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | {r['per_output']} |")
+    lines += ["", f"## Recommendation (cheapest model within {TOL:.0%} of full, by wall time)", "",
+              "| scene | cheapest within 1 % | err | speedup vs full (wall) | engine only | registry default | "
+              "its err | its speedup (wall) |",
+              "|---|---|---|---|---|---|---|---|"]
     for sc, rec in recs.items():
         lines.append(f"| {sc} | **{rec['recommended']}** | {rec['err']:.2g} | {rec['speedup_vs_full']:.3g}× | "
-                     f"{rec['speedup_solve_only']:.3g}× |")
+                     f"{rec['engine_speedup_vs_full']:.3g}× | {rec['registry_default']} | {rec['default_err']:.2g} | "
+                     f"{rec['default_speedup_vs_full']:.3g}× |")
+    lines += ["", f"`fidelity_speedup` (summary) = smallest registry-default speedup over {', '.join(HEADLINE)}: "
+              f"{headline(recs):.3g}×."]
     (outdir / "fidelity.md").write_text("\n".join(lines) + "\n")
 
 

@@ -121,7 +121,7 @@ def main(argv=None):
         frows, recs = fidelity_study.run(mode)
         fidelity_study.write(frows, recs, mode, out)
         summary["fidelity"] = recs
-        summary["fidelity_speedup"] = min(r["speedup_vs_full"] for r in recs.values())
+        summary["fidelity_speedup"] = fidelity_study.headline(recs)
     else:
         summary.setdefault("fidelity_speedup", nan)
     if "scaling" in only:

@@ -202,7 +202,7 @@ class Controller:
 
     @cached_property
     def static(self) -> StaticModel:
-        return StaticModel(self.model.params.gripper, self.model.params.w)
+        return StaticModel.shared(self.model.params.gripper, self.model.params.w)
 
     def f(self, theta_ref) -> np.ndarray:
         """Feedforward pressure f(θ_ref) [Pa] (no-load curve; 0 for ``feedforward='none'``)."""

@@ -3,11 +3,12 @@
 Two engines, one controller law (the same CasADi ``update`` Function):
 
 ``fixed`` (default)
-    One CasADi Function for one sample — measure, controller update, then the plant over the sample
-    with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon with
-    ``mapaccum``: the whole run is a single call, with no Python per sample. Its plant model is the
-    JIT-compiled ``ode`` (gcc; the CasADi virtual machine when no compiler is found). The number of
-    RK4 substeps comes from the spectral radius ρ of the plant Jacobian at the start, ``h ρ ≤ 1.7``
+    One CasADi Function for one sample — measure, controller update, output row, then the plant over
+    the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
+    with ``mapaccum``: the whole run is a single call, with no Python per sample. Both pieces of the
+    sample (the control part and the RK4 step) are JIT-compiled C (gcc; the CasADi virtual machine when
+    no compiler is found), so the run costs what the model's arithmetic costs. The number of RK4
+    substeps comes from the spectral radius ρ of the plant Jacobian at the start, ``h ρ ≤ 1.7``
     (RK4 is stable to 2.78; the fastest mode is the drive's current loop, which settles within a sample).
     Outer angle gains and every reference/disturbance are run-time inputs, so a gain sweep reuses one
     compiled Function and evaluates many gain pairs in one ``map`` call.
@@ -15,10 +16,12 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     A Python loop over samples with :class:`hydrogrip.dynamics.simulate.Stepper` (variable-step CVODES
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
-Measured (standard rung, 6 states, 1 kHz, the ``disturbance`` scene's 5 s = 5000 samples, 2 RK4
-substeps per sample; 2-core machine shared with other jobs): ``fixed`` 0.12–0.26 s per run after a
-one-off 0.6 s gcc compile of the ode (about 1 s without gcc, CasADi's virtual machine); ``stepper``
-≈ 0.5 ms per sample, 2.5–5 s per run. The two agree to 1e-4 of the response (1.3e-5 measured).
+Measured (``disturbance`` scene, 3 s = 3000 samples, 2 RK4 substeps per sample, 2-core machine shared
+with other jobs): ``fixed`` 0.048 s per run on the standard rung + air (6 states), 0.147 s on the full rung
+(14 states), after one-off gcc compiles of the RK4 step (per model: 0.4 s standard, 1.8 s full) and of the
+control part (per controller law, 0.15–0.2 s). Compiling only the ode, with the rest of the sample in the
+interpreter, took 0.063 s / 0.17 s: a third of the standard rung's run was interpreter cost per sample.
+``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response (1.3e-5 measured).
 """
 
 from __future__ import annotations
@@ -94,29 +97,10 @@ def _want_compiled(flag) -> bool:
     return bool(flag)
 
 
-def _ode_function(model, compiled: bool) -> ca.Function:
-    """The plant's ode, JIT-compiled once per model (cached)."""
-    if not compiled:
-        return model.ode
-    key = id(model)
-    hit = _JIT.get(key)
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    # compiled into hydrogrip's private temp folder (never the working directory)
-    with jit_workdir():
-        f = ca.Function("ode_jit", [model.x, model.u, model.p], [model.xdot], ["x", "u", "p"], ["xdot"],
-                        jit_options("hydrogrip_loop_ode", flags=("-O1",)))
-    if len(_JIT) > 16:
-        _JIT.clear()
-    _JIT[key] = (model, f)
-    return f
-
-
 def auto_substeps(model, x0, u0, dt: float, p=None, z_max: float = 1.7) -> int:
     """RK4 substeps per sample so that h·ρ(∂f/∂x) ≤ z_max at (x0, u0)."""
     p = model.p_nominal if p is None else p
-    J = ca.Function("J", [model.x, model.u, model.p], [ca.jacobian(model.xdot, model.x)])
-    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(J(x0, u0, p))))))
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(model.state_jacobian(x0, u0, p))))))
     return int(min(max(1, math.ceil(dt * rho / z_max)), 10000))
 
 
@@ -125,38 +109,83 @@ def _other_inputs(model):
     return act, [n for i, n in enumerate(model.input_names) if i != act]
 
 
+def _jit(key, model, build):
+    """``build()`` compiled with gcc into hydrogrip's private temp folder, cached per ``key``."""
+    hit = _JIT.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    S = build()
+    with jit_workdir():
+        f = ca.Function(S.name() + "_jit", S.mx_in(), S.call(S.mx_in()), S.name_in(), S.name_out(),
+                        jit_options(f"hydrogrip_loop_{S.name()}", flags=("-O1",)))
+    if len(_JIT) > 32:
+        _JIT.clear()
+    _JIT[key] = (model, f)
+    return f
+
+
+def rk4_step_function(model, compiled: bool) -> ca.Function:
+    """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant (compiled once per model)."""
+    def build():
+        X, U, P, H = (ca.MX.sym(n, k) for n, k in (("x", model.n_states), ("u", len(model.inputs)),
+                                                  ("p", model.p.numel()), ("h", 1)))
+        k1 = model.ode(X, U, P)
+        k2 = model.ode(X + H / 2 * k1, U, P)
+        k3 = model.ode(X + H / 2 * k2, U, P)
+        k4 = model.ode(X + H * k3, U, P)
+        return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u", "p", "h"], ["x_next"])
+    return _jit(("rk4", id(model)), model, build) if compiled else build()
+
+
+def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
+    """Measurement, controller update and output row of one sample:
+    ``(x, xc, ref, w, p) -> (xc_next, log, u, y)`` (compiled once per model and controller law).
+
+    ``u`` is the plant input held over the sample (the new current command and the other inputs
+    ``w``); ``y`` is the plant's output at the sample's start with that input (the row of the result's
+    output table). The measurement that feeds the controller is taken with the previous command.
+    """
+    def build():
+        nu = len(model.inputs)
+        act, others = _other_inputs(model)
+        X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+        R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", model.p.numel())
+
+        def u_of(i):
+            parts, k = [], 0
+            for j in range(nu):
+                if j == act:
+                    parts.append(i)
+                else:
+                    parts.append(W[k])
+                    k += 1
+            return ca.vertcat(*parts)
+
+        y = model.out(X, u_of(XC[2]), P)
+        meas = ca.vertcat(*(y[model.index("y", n)] for n in ("theta_meas", "dp_meas", "omega")))
+        xc_n, i_cmd, log = ctrl.update(XC, meas, R)
+        u = u_of(i_cmd)
+        return ca.Function("control", [X, XC, R, W, P], [xc_n, log, u, model.out(X, u, P)],
+                           ["x", "xc", "ref", "w", "p"], ["xc_next", "log", "u", "y"])
+    return _jit(("control", id(model), _law_key(ctrl)), model, build) if compiled else build()
+
+
 def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
-    """One controller sample: ``(x, xc, ref, w, p) -> (x_next, xc_next, log, u)`` (MX, calls the ode)."""
-    nx, nu, npar = model.n_states, len(model.inputs), model.p.numel()
-    act, others = _other_inputs(model)
-    ode = _ode_function(model, compiled)
-    X, XC = ca.MX.sym("x", nx), ca.MX.sym("xc", 3)
-    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", npar)
-
-    def u_of(i):
-        parts, k = [], 0
-        for j in range(nu):
-            if j == act:
-                parts.append(i)
-            else:
-                parts.append(W[k])
-                k += 1
-        return ca.vertcat(*parts)
-
-    y = model.out(X, u_of(XC[2]), P)
-    meas = ca.vertcat(y[model.index("y", "theta_meas")], y[model.index("y", "dp_meas")], y[model.index("y", "omega")])
-    xc_n, i_cmd, log = ctrl.update(XC, meas, R)
-    u = u_of(i_cmd)
-    h = ctrl.dt / substeps
+    """One controller sample ``(x, xc, ref, w, p) -> (x_next, xc_next, log, u, y)``: the control
+    function, then ``substeps`` RK4 steps with the input held. With ``compiled`` both pieces are
+    gcc-compiled C (the RK4 step once per model, whatever the substeps; the control part once per
+    controller law), so a run pays almost no interpreter cost per sample."""
+    C = control_function(model, ctrl, compiled)
+    step = rk4_step_function(model, compiled)
+    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
+    xc_n, log, u, y = C(X, XC, R, W, P)
     x = X
     for _ in range(substeps):
-        k1 = ode(x, u, P)
-        k2 = ode(x + h / 2 * k1, u, P)
-        k3 = ode(x + h / 2 * k2, u, P)
-        k4 = ode(x + h * k3, u, P)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("sample", [X, XC, R, W, P], [x, xc_n, log, u], ["x", "xc", "ref", "w", "p"],
-                       ["x_next", "xc_next", "log", "u"])
+        x = step(x, u, P, ctrl.dt / substeps)
+    return ca.Function("sample", [X, XC, R, W, P], [x, xc_n, log, u, y],
+                       ["x", "xc", "ref", "w", "p"], ["x_next", "xc_next", "log", "u", "y"])
 
 
 def _law_key(ctrl: Controller):
@@ -170,7 +199,7 @@ def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compil
     if hit is not None and hit[0] is model:
         return hit[1]
     S = sample_function(model, ctrl, substeps, compiled)
-    F = S.mapaccum("closed_loop", n_samples, 2)
+    F = S.mapaccum("closed_loop", n_samples, 2)  # accumulates x and xc; log, u, y stacked per sample
     if len(_LOOPS) > 32:
         _LOOPS.clear()
     _LOOPS[key] = (model, F)
@@ -189,9 +218,8 @@ def sample_inputs(model, ctrl: Controller, schedule: InputSchedule, n_samples: i
     if "theta_ref" not in schedule.spec:
         raise InputError("closed-loop schedule needs 'theta_ref' [rad]")
     t = np.arange(n_samples) * ctrl.dt
-    th = np.array([schedule.value("theta_ref", tk) for tk in t])
-    ref = ctrl.reference_table(th).T
-    W = np.array([[schedule.value(n, tk) for tk in t] for n in others]).reshape(len(others), n_samples)
+    ref = ctrl.reference_table(schedule.values("theta_ref", t)).T
+    W = np.array([schedule.values(n, t) for n in others]).reshape(len(others), n_samples)
     return t, ref, W
 
 
@@ -238,11 +266,12 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         F = loop_function(model, ctrl, N, nsub, compiled)
         setup = time.perf_counter() - t_setup
         t0 = time.perf_counter()
-        Xn, XCn, LOG, U = F(x0, xc, ref, W, p)
+        Xn, XCn, LOG, U, Y = F(x0, xc, ref, W, p)
         solve = time.perf_counter() - t0
         X = np.column_stack([x0, np.asarray(Xn)]).T
         U = np.asarray(U).T
         LOG = np.asarray(LOG).T
+        Y = np.asarray(Y).T
         stats.update(substeps=nsub, compiled=compiled, rhs=4 * nsub * N)
     else:
         stepper = Stepper(model, ctrl.dt, options.sim, p=p)
@@ -252,6 +281,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         X[0] = x0
         U = np.empty((N, len(model.inputs)))
         LOG = np.empty((N, len(LOG_NAMES)))
+        Y = np.empty((N, len(model.outputs)))
         act, others = _other_inputs(model)
         wi = [model.index("u", n) for n in others]
         u = np.zeros(len(model.inputs))
@@ -263,6 +293,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
             xc = np.asarray(xc_n).ravel()
             u[act] = float(i_cmd)
             U[k] = u
+            Y[k] = np.asarray(model.out(X[k], u, p)).ravel()
             LOG[k] = np.asarray(log).ravel()
             X[k + 1] = stepper.step(X[k], u, t[k])
         solve = time.perf_counter() - t0
@@ -270,8 +301,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
     T = np.arange(N + 1) * ctrl.dt
     check_domain(model, X, T)
     U = np.vstack([U, U[-1:]])
-    fmap = model.out.map(N + 1)
-    Y = np.asarray(fmap(X.T, U.T, np.tile(p.reshape(-1, 1), (1, N + 1)))).T
+    Y = np.vstack([Y, np.asarray(model.out(X[-1], U[-1], p)).ravel()])
     if not np.all(np.isfinite(Y)):
         k = int(np.argmax(~np.all(np.isfinite(Y), axis=1)))
         raise SolverError(f"the closed loop produced NaN at t = {T[k]:.6g} s", t=float(T[k]), reason="non-finite output")
@@ -319,8 +349,8 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
         r[2, :], r[3, :] = kp, ki
         refs.append(r)
     FB = F.map(B)
-    Xn, XCn, LOG, U = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)), p)
-    Xn, LOG, U = np.asarray(Xn), np.asarray(LOG), np.asarray(U)
+    Xn, XCn, LOG, U, Yall = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)), p)
+    Xn, LOG, U, Yall = np.asarray(Xn), np.asarray(LOG), np.asarray(U), np.asarray(Yall)
     names = model.output_names
     iy = [names.index(n) for n in ("theta", "dp", "slip_margin")]
     out = []
@@ -331,7 +361,7 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
         Ub = np.column_stack([Ub, Ub[:, -1:]])
         finite = np.all(np.isfinite(X))
         if finite:
-            Y = np.asarray(model.out.map(N + 1)(X, Ub, np.tile(p.reshape(-1, 1), (1, N + 1))))
+            Y = np.column_stack([Yall[:, b * N:(b + 1) * N], np.asarray(model.out(X[:, -1], Ub[:, -1], p))])
         else:
             Y = np.full((len(names), N + 1), np.nan)
         lg = LOG[:, b * N:(b + 1) * N]

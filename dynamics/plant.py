@@ -315,6 +315,21 @@ class PlantModel:
         y = np.asarray(self.out(x, u, self.p_nominal if p is None else p)).ravel()
         return dict(zip(self.output_names, y))
 
+    @cached_property
+    def state_jacobian(self) -> ca.Function:
+        """``(x, u, p) -> ∂ẋ/∂x`` (exact, built once per model)."""
+        return ca.Function("ode_jac_x", [self.x, self.u, self.p], [ca.jacobian(self.xdot, self.x)], ["x", "u", "p"], ["A"])
+
+    def out_map(self, n: int) -> ca.Function:
+        """``out`` evaluated over ``n`` columns in one call (cached per ``n``)."""
+        cache = self.__dict__.setdefault("_out_maps", {})
+        f = cache.get(n)
+        if f is None:
+            if len(cache) > 8:
+                cache.clear()
+            f = cache[n] = self.out.map(n)
+        return f
+
     # --- steady state ------------------------------------------------------------------------------
     @cached_property
     def _op_solver(self):

@@ -116,6 +116,17 @@ class InputSchedule:
         k = bisect.bisect_right(times, t + 1e-12) - 1
         return pairs[max(k, 0)][1]
 
+    def values(self, name: str, t) -> np.ndarray:
+        """:meth:`value` at every time of an array (same rule, one vectorised lookup)."""
+        t = np.asarray(t, dtype=float)
+        pairs = self.spec.get(name)
+        if not pairs:
+            return np.zeros_like(t)
+        times = np.array([tb for tb, _ in pairs])
+        vals = np.array([v for _, v in pairs])
+        k = np.searchsorted(times, t + 1e-12, side="right") - 1
+        return vals[np.maximum(k, 0)]
+
     def breakpoints(self) -> list[float]:
         return sorted({t for pairs in self.spec.values() for t, _ in pairs})
 
@@ -401,7 +412,7 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
 
 def _outputs(model, x, u, p):
     n = x.shape[0]
-    fmap = model.out.map(n)
+    fmap = model.out_map(n)
     y = np.asarray(fmap(x.T, u.T, np.tile(p.reshape(-1, 1), (1, n)))).T
     return y
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -393,6 +393,13 @@ class StaticModel:
         Joint weights: ``"fem"``, ``"uniform"``, or n_s numbers summing to 1.
     """
 
+    @classmethod
+    def shared(cls, params, w) -> "StaticModel":
+        """One instance per (parameter set, joint weights), built once and shared (it is not changed after
+        construction). Building one takes ~50 ms of CasADi graph work, which callers that create many
+        controllers or scenes would otherwise repeat."""
+        return _shared_static_model(resolve_params(params), tuple(joint_weights(w, resolve_params(params).n_s)))
+
     def __init__(self, params="paper", w="fem"):
         self.params = resolve_params(params)
         self.w = joint_weights(w, self.params.n_s)
@@ -571,3 +578,8 @@ class StaticModel:
         """n a² π d [m³/rad]."""
         q = self.params
         return q.n * finger_area(q)
+
+
+@lru_cache(maxsize=16)
+def _shared_static_model(params, w: tuple) -> StaticModel:
+    return StaticModel(params, w)

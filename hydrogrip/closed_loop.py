@@ -185,7 +185,7 @@ _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "disturbance", "closed loop: hold the 2 kg ball at θ_ref, then a downward push on the object",
-        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"),
+        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air",
         defaults=dict(_COMMON, push=20.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin")))
     scenes.register(scenes.Scene(
@@ -195,7 +195,7 @@ if "disturbance" not in scenes.REGISTRY:
         outputs=("theta", "dp", "slip_margin")))
     scenes.register(scenes.Scene(
         "step", "closed loop: reference step θ_ref 30° → 60° with the object",
-        object="weight-contact", t_end=5.0, run=_step,
+        object="weight-contact", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
         defaults=dict(_COMMON, theta_start=math.radians(30.0), t_step=0.5),
         outputs=("theta", "dp", "slip_margin")))
 

@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -54,6 +53,7 @@ from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, check_horizon, simulate
+from hydrogrip.dynamics.static_model import StaticModel
 
 
 # ---------------------------------------------------------------------------------------------
@@ -524,16 +524,9 @@ def open_loop_metrics(res: SimResult, t_start: float = 0.0, model: PlantModel | 
     return m
 
 
-@lru_cache(maxsize=8)
-def _static_model(gripper, w):
-    from hydrogrip.dynamics.static_model import StaticModel
-
-    return StaticModel(gripper, w)
-
-
 def static_model_for(model: PlantModel):
     """The paper's static model with the plant's gripper parameters and joint weights (cached)."""
-    return _static_model(model.params.gripper, tuple(model.params.w))
+    return StaticModel.shared(model.params.gripper, model.params.w)
 
 
 # ---------------------------------------------------------------------------------------------

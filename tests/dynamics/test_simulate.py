@@ -187,6 +187,16 @@ def test_bad_input_schedules(standard):
         simulate(m, x0, {"u": 3.0}, 0.1)
 
 
+def test_schedule_values_equal_pointwise_lookup():
+    """The vectorised lookup follows the pointwise rule: the value holds from its breakpoint on,
+    before the first breakpoint the first value, an absent signal is 0."""
+    s = InputSchedule({"a": [(0.1, 1.0), (0.3, -2.0), (0.3, 5.0), (0.7, 4.0)], "b": 3.0})
+    t = np.r_[np.linspace(-0.2, 1.0, 601), 0.1, 0.3, 0.7, 0.7 - 1e-9]
+    for name in ("a", "b", "c"):
+        assert np.array_equal(s.values(name, t), [s.value(name, tk) for tk in t])
+    assert s.values("a", [0.0, 0.1, 0.3, 0.69, 0.7]).tolist() == [1.0, 1.0, 5.0, 5.0, 4.0]
+
+
 def test_energy_audit_on_a_fixed_step_solver(standard):
     """The audit's quadratures ride on any integrator; RK4 at 1e-4 s closes the balance to ~1e-9."""
     m, x0 = standard

@@ -30,7 +30,8 @@ T_END = 1.2
 
 @pytest.fixture(scope="module")
 def native_disturbance(hold_setup):
-    return scenes.run(hold_setup["scene"], t_end=T_END, options=LoopOptions(engine="fixed", substeps=40), **ARGS)
+    return scenes.run(hold_setup["scene"], model=hold_setup["model"], t_end=T_END,
+                      options=LoopOptions(engine="fixed", substeps=40), **ARGS)
 
 
 def _push(a):
