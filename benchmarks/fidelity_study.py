@@ -42,7 +42,7 @@ RUNGS = ("minimal", "standard", "default", "full")
 TOL = 0.01
 CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
            "quick": dict(scenes={"free-bending": 5.0, "pressure-step": 2.0, "payload-hold": 2.0,
-                                 "disturbance": 3.0, "horizontal-disturbance": 3.0, "step": 2.0}, repeats=3),
+                                 "disturbance": 3.0, "horizontal-disturbance": 3.0, "step": 2.0}, repeats=5),
            "full": dict(scenes={"free-bending": 10.0, "pressure-step": 5.0, "payload-hold": 5.0,
                                 "disturbance": 5.0, "horizontal-disturbance": 5.0, "step": 5.0}, repeats=5)}
 #: the scenes the issue names; ``fidelity_speedup`` in the summary is the smallest speedup over these
@@ -74,11 +74,16 @@ def _run(scene, rung, t_end, repeats):
                 engine_name=res.stats.get("engine", res.stats.get("solver")))
 
 
-def _error(r, full):
+def _error(r, full, scale="size"):
+    """Per output: max |y − y_full| over the samples, relative to the output's size (``max |y_full|``, the
+    criterion) or to its excursion (``ptp(y_full)``, how well the *response* is reproduced)."""
     if r["t"].shape != full["t"].shape or np.max(np.abs(r["t"] - full["t"])) > 1e-9:
         raise AssertionError("fidelity: a rung's output grid differs from the full model's")
-    return {k: float(np.max(np.abs(r["out"][k] - full["out"][k])) / max(np.max(np.abs(full["out"][k])), 1e-300))
-            for k in full["out"]}
+    out = {}
+    for k, yf in full["out"].items():
+        s = np.max(np.abs(yf)) if scale == "size" else np.ptp(yf)
+        out[k] = float(np.max(np.abs(r["out"][k] - yf)) / max(s, 1e-300))
+    return out
 
 
 def run(mode="quick"):
@@ -95,13 +100,15 @@ def run(mode="quick"):
             r = runs[rung]
             if "na" in r:
                 mine.append(dict(scene=scene, rung=rung, n_states="", engine="", first_run_s=None, wall_s=None,
-                                 engine_s=None, err_vs_full=None, per_output="not applicable: " + r["na"]))
+                                 engine_s=None, err_vs_full=None, per_output="not applicable: " + r["na"],
+                                 per_output_of_excursion=""))
                 continue
-            errs = _error(r, full)
+            errs, exc = _error(r, full), _error(r, full, "excursion")
             mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
                              first_run_s=r["first"], wall_s=r["wall"], engine_s=r["engine"],
                              err_vs_full=max(errs.values()),
-                             per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items())))
+                             per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items()),
+                             per_output_of_excursion=";".join(f"{k}={v:.3g}" for k, v in exc.items())))
         rows += mine
         assert mine[-1]["err_vs_full"] == 0.0
         assert all(np.isfinite(row["err_vs_full"]) for row in mine if row["err_vs_full"] is not None)
@@ -114,13 +121,15 @@ def run(mode="quick"):
                            speedup_vs_full=mine[-1]["wall_s"] / best["wall_s"],
                            default_speedup_vs_full=mine[-1]["wall_s"] / default["wall_s"],
                            engine_speedup_vs_full=mine[-1]["engine_s"] / max(best["engine_s"], 1e-9),
+                           default_engine_speedup_vs_full=mine[-1]["engine_s"] / max(default["engine_s"], 1e-9),
                            err=best["err_vs_full"], default_err=default["err_vs_full"])
     return rows, recs
 
 
-def headline(recs) -> float:
-    """The smallest end-to-end speedup of the registry default over the full model on the named scenes."""
-    vals = [recs[s]["default_speedup_vs_full"] for s in HEADLINE if s in recs]
+def headline(recs, key="default_speedup_vs_full") -> float:
+    """The smallest speedup of the registry default over the full model on the named scenes (end to end;
+    ``key="default_engine_speedup_vs_full"``: the integrator's set-up + solve only)."""
+    vals = [recs[s][key] for s in HEADLINE if s in recs]
     return min(vals) if vals else float("nan")
 
 
@@ -136,11 +145,17 @@ def write(rows, recs, mode, outdir=None):
              "(open loop: cvodes rtol 1e-8, 1 ms grid; closed loop: the scene's engine, 1 kHz). Cost = median wall "
              "time of `scenes.run` after a warm-up run (`first run` includes one-off compilation); `engine` = the "
              "integrator's own set-up + solve.", "",
-             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | per output |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "The last column divides the same error by the output's excursion (peak-to-peak of the full model's "
+             "trajectory) instead of its size: how well the *response* is reproduced. On the hold-and-push scenes θ "
+             "moves ~1.3° on 60°, so 1 % of θ is a lenient bound on the dip; every rung without the sensors' lags "
+             "reproduces the dip only to ~5 % of itself.", "",
+             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | per output "
+             "(of its size) | per output (of its excursion) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {g(r['first_run_s'])} | "
-                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | {r['per_output']} |")
+                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | {r['per_output']} | "
+                     f"{r['per_output_of_excursion']} |")
     lines += ["", f"## Recommendation (cheapest model within {TOL:.0%} of full, by wall time)", "",
               "| scene | cheapest within 1 % | err | speedup vs full (wall) | engine only | registry default | "
               "its err | its speedup (wall) |",

@@ -9,8 +9,9 @@ declared matrix; ``--tiny`` (seconds; used by tests/test_benchmarks.py) runs a t
 study and writes ``*_tiny`` files. ``--json`` prints one JSON object (also written to
 ``DIR/summary.json``, or ``summary_tiny.json``) with ``speedup_vs_scipy_bdf``, ``speedup_vs_python_control``
 (ratios of solve wall time at matched error ≤ 1e-6 on the disturbance scene, standard rung, all in this
-run), ``silent_failures`` (hydrogrip, extremes matrix), ``fidelity_speedup`` (the smallest over the scenes of
-cost(full)/cost(recommended rung)) and more. Progress goes to stderr. Every study asserts its own
+run), ``silent_failures`` (hydrogrip, extremes matrix), ``fidelity_speedup`` (the smallest over free-bending,
+payload-hold and disturbance of wall(full)/wall(registry default), end to end; ``fidelity_speedup_engine``: the
+same on the integrator's set-up + solve time) and more. Progress goes to stderr. Every study asserts its own
 correctness (reference agreement, steady states, identical sweep tables).
 """
 
@@ -122,6 +123,7 @@ def main(argv=None):
         fidelity_study.write(frows, recs, mode, out)
         summary["fidelity"] = recs
         summary["fidelity_speedup"] = fidelity_study.headline(recs)
+        summary["fidelity_speedup_engine"] = fidelity_study.headline(recs, "default_engine_speedup_vs_full")
     else:
         summary.setdefault("fidelity_speedup", nan)
     if "scaling" in only:
@@ -172,10 +174,13 @@ def summary_md(s):
     L += ["", f"Extremes: {s.get('cases')} cases, {s.get('runs')} runs: {s.get('passed')} passed, "
           f"{s.get('failed_clear')} failed with a clear error, **{s.get('silent_failures')} silent failures** "
           f"(hydrogrip); scipy baseline silent: {s.get('baseline_silent')}. See extremes.md.", "",
-          "Fidelity (cheapest rung within 1 % of full; see fidelity.md):", "",
-          "| scene | recommended | err vs full | speedup vs full |", "|---|---|---|---|"]
+          "Fidelity (the registry's default and the cheapest rung within 1 % of full; see fidelity.md):", "",
+          "| scene | registry default | err vs full | speedup vs full (wall) | (engine) | cheapest within 1 % | speedup |",
+          "|---|---|---|---|---|---|---|"]
     for sc, r in (s.get("fidelity") or {}).items():
-        L.append(f"| {sc} | {r['recommended']} | {f(r['err'])} | {f(r['speedup_vs_full'])}× |")
+        L.append(f"| {sc} | {r.get('registry_default', '')} | {f(r.get('default_err'))} | "
+                 f"{f(r.get('default_speedup_vs_full'))}× | {f(r.get('default_engine_speedup_vs_full'))}× | "
+                 f"{r['recommended']} | {f(r['speedup_vs_full'])}× |")
     L += ["", "Reference checks (cvodes at the reference tolerance vs an independent method):", "",
           "| scene | rung | check method | err |", "|---|---|---|---|"]
     for r in s.get("reference_checks", []):

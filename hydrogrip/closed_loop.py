@@ -182,15 +182,23 @@ _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": 
            "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0, "ref_tau": 0.0}
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
+# Default fidelities: the cheapest model found within 1 % of the full one on each scene's outputs at
+# every 1 kHz sample (benchmarks/fidelity_study.py; tests/test_scene_defaults.py keeps the promise):
+# * disturbance: entrained-air oil (constant-bulk oil misses the Δp spike when the push ends by 4 %) and the
+#   ideal motor (the drive's current loop settles within a sample; dropping it also halves the RK4 substeps);
+# * horizontal-disturbance: n fingers (required) with the ideal motor;
+# * step: entrained-air oil and the sensors' lags (with ideal sensors the large-signal step's slip margin
+#   is 50 % off; with the ideal motor on top 120 %).
 if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "disturbance", "closed loop: hold the 2 kg ball at θ_ref, then a downward push on the object",
-        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air",
+        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air,motor=ideal",
         defaults=dict(_COMMON, push=20.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin")))
     scenes.register(scenes.Scene(
         "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
         object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
+        default_overrides="motor=ideal",
         defaults=dict(_COMMON, push=2.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin")))
     scenes.register(scenes.Scene(
