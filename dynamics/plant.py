@@ -321,13 +321,15 @@ class PlantModel:
         return ca.Function("ode_jac_x", [self.x, self.u, self.p], [ca.jacobian(self.xdot, self.x)], ["x", "u", "p"], ["A"])
 
     def out_map(self, n: int) -> ca.Function:
-        """``out`` evaluated over ``n`` columns in one call (cached per ``n``)."""
+        """``(X [n_x × n], U [n_u × n], p) -> Y [n_y × n]``: ``out`` over ``n`` columns in one call, with one
+        parameter column for all (cached per ``n``). Passing p once rather than tiled matters: converting a
+        tiled 55 × n parameter matrix cost three times the evaluation itself."""
         cache = self.__dict__.setdefault("_out_maps", {})
         f = cache.get(n)
         if f is None:
             if len(cache) > 8:
                 cache.clear()
-            f = cache[n] = self.out.map(n)
+            f = cache[n] = self.out.map("out_map", "serial", n, [2], [])
         return f
 
     # --- steady state ------------------------------------------------------------------------------
@@ -380,37 +382,63 @@ class PlantModel:
         """
         return self._operating_point(theta, p, True, **inputs)
 
-    def _operating_point(self, theta: float, p, check_limit: bool, **inputs):
+    def _mapped(self, name: str, f: ca.Function, n: int) -> ca.Function:
+        cache = self.__dict__.setdefault("_op_maps", {})
+        g = cache.get((name, n))
+        if g is None:
+            if len(cache) > 16:
+                cache.clear()
+            g = cache[(name, n)] = f if n == 1 else f.map(n)
+        return g
+
+    def _op_columns(self, thetas: np.ndarray, p: np.ndarray, uo: np.ndarray):
+        """Newton solves at every θ of ``thetas`` in one call: scaled unknowns Z (one column per θ) and
+        the largest residual per column."""
         rf, G, free, theta_idx, act, other_u = self._op_solver
-        p = self.p_nominal if p is None else np.asarray(p, dtype=float)
-        p_true = p
-        # solve with the drive's current limit lifted: a clipped actuator has zero slope, which makes
-        # the Newton matrix singular; whether the limit allows the result is checked afterwards
-        limit = None
-        if "motor.i_max" in self.param_names and self.actuator == "i_cmd":
-            k = self.index("p", "motor.i_max")
-            limit = float(p[k])
-            p = p.copy()
-            p[k] = 1e12
-        uo = np.array([inputs.get(self.input_names[i], 0.0) for i in other_u])
-        x_guess = np.zeros(self.n_states)
-        x_guess[theta_idx] = theta
-        u_guess = np.zeros(len(self.inputs))
-        u_guess[other_u] = uo
-        guess = dict(zip(self._guess_names, np.asarray(self._guess_fn(x_guess, u_guess, p)).ravel()))
-        z0 = np.zeros(len(free) + 1)
+        n = thetas.size
+        Xg = np.zeros((self.n_states, n))
+        Xg[theta_idx, :] = thetas
+        Ug = np.zeros((len(self.inputs), n))
+        Ug[other_u, :] = uo[:, None]
+        guess = np.asarray(self._mapped("guess", self._guess_fn, n)(Xg, Ug, p)).reshape(len(self._guess_names), n)
+        Z0 = np.zeros((len(free) + 1, n))
         for k, i in enumerate(free):
             nme = self.state_names[i]
-            if nme in guess:
-                z0[k] = guess[nme] / self.states[i].nominal
+            if nme in self._guess_names:
+                Z0[k] = guess[self._guess_names.index(nme)] / self.states[i].nominal
             elif nme == "sensor.theta":
-                z0[k] = theta / self.states[i].nominal
-        par = np.concatenate([[theta], uo, p])
-        z = np.asarray(rf(z0, par)).ravel()
-        res = np.asarray(G(z, par)).ravel()
-        if not np.all(np.isfinite(z)) or np.max(np.abs(res)) > 1e-6:
+                Z0[k] = thetas / self.states[i].nominal
+        par = np.vstack([thetas[None, :], np.repeat(uo[:, None], n, axis=1), np.repeat(p[:, None], n, axis=1)])
+        Z = np.asarray(self._mapped("rf", rf, n)(Z0, par)).reshape(len(free) + 1, n)
+        res = np.asarray(self._mapped("G", G, n)(Z, par)).reshape(-1, n)
+        return Z, np.max(np.abs(res), axis=0)
+
+    def _lifted(self, p):
+        """(parameters with the drive's current limit lifted, the limit or None): a clipped actuator has
+        zero slope, which makes the Newton matrix singular; whether the limit allows the result is
+        checked afterwards."""
+        p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        if "motor.i_max" in self.param_names and self.actuator == "i_cmd":
+            k = self.index("p", "motor.i_max")
+            q = p.copy()
+            q[k] = 1e12
+            return q, float(p[k])
+        return p, None
+
+    def _other_inputs(self, inputs) -> np.ndarray:
+        _, _, _, _, _, other_u = self._op_solver
+        return np.array([inputs.get(self.input_names[i], 0.0) for i in other_u], dtype=float)
+
+    def _operating_point(self, theta: float, p, check_limit: bool, **inputs):
+        rf, G, free, theta_idx, act, other_u = self._op_solver
+        p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        p, limit = self._lifted(p)
+        uo = self._other_inputs(inputs)
+        Z, res = self._op_columns(np.array([float(theta)]), p, uo)
+        z = Z[:, 0]
+        if not np.all(np.isfinite(z)) or res[0] > 1e-6:
             raise SolverError(f"no steady state found at theta = {np.degrees(theta):.3f} deg "
-                              f"(residual {np.max(np.abs(res)):.3g})", t=None, reason="newton did not converge")
+                              f"(residual {res[0]:.3g})", t=None, reason="newton did not converge")
         x = np.zeros(self.n_states)
         x[free] = z[: len(free)] * np.array([self.states[i].nominal for i in free])
         x[theta_idx] = theta
@@ -449,7 +477,9 @@ class PlantModel:
 
         lo, hi = theta_guess
         grid = np.linspace(lo, hi, 26)
-        vals = [gap(t) for t in grid]
+        # the scan: every grid point's Newton solve in one call (a point that does not converge is skipped)
+        Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_inputs(inputs))
+        vals = np.where(np.isfinite(Z[-1]) & (res <= 1e-6), Z[-1] - actuator, np.nan)
         for a, b_, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
             if va == 0:  # e.g. θ = 0 with an ideal tank: straight fingers need no current
                 return self.operating_point(a, p=p, **inputs)

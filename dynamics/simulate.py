@@ -290,9 +290,24 @@ class _Integrators:
         that CasADi JIT-compiles on its own use the working directory), else nowhere special."""
         return jit_workdir() if self.options.compiled else contextlib.nullcontext()
 
+    @classmethod
+    def for_model(cls, model: PlantModel, options: SimOptions) -> "_Integrators":
+        """The factory of ``(model, options)``, kept on the model so that repeated simulations reuse its
+        integrators (creating one costs ~7 ms); its counters start again at zero."""
+        cache = model_jit_cache(model).setdefault("integrators", {})
+        f = cache.get(options)
+        if f is None:
+            if len(cache) > 16:
+                cache.clear()
+            f = cache[options] = cls(model, options)
+        f.counts = dict.fromkeys(f.counts, 0)
+        return f
+
     def get(self, grid: tuple):
         if grid in self._cache:
             return self._cache[grid]
+        if len(self._cache) > 64:
+            self._cache.clear()
         with self._where():
             return self._get(grid)
 
@@ -413,7 +428,7 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
 def _outputs(model, x, u, p):
     n = x.shape[0]
     fmap = model.out_map(n)
-    y = np.asarray(fmap(x.T, u.T, np.tile(p.reshape(-1, 1), (1, n)))).T
+    y = np.asarray(fmap(x.T, u.T, p)).T
     return y
 
 
@@ -454,13 +469,14 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
     if not np.all(np.isfinite(x0)):
         raise InputError("x0 contains NaN or inf")
     t_setup = time.perf_counter()
-    integ = _Integrators(model, options, quad=quad)
+    integ = _Integrators.for_model(model, options) if quad is None else _Integrators(model, options, quad=quad)
     setup = time.perf_counter() - t_setup
     cuts = [0.0] + [b for b in sched.breakpoints() if 0.0 < b < t_end] + [float(t_end)]
     ts, xs, us = [0.0], [x0], [sched.vector(model, 0.0)]
     nq = 0 if quad is None else int(quad.numel())
     qs, q_acc = [np.zeros(nq)], np.zeros(nq)
     solve_t0 = time.perf_counter()
+    grid_setup = 0.0  # integrator creation inside the loop (a new segment grid): set-up, not solve
     x = x0
     for a, b in zip(cuts[:-1], cuts[1:]):
         u = sched.vector(model, a)
@@ -468,7 +484,7 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
         rel = tuple(float(v) for v in np.linspace(0.0, b - a, n + 1)[1:])
         t0 = time.perf_counter()
         integ.get(rel)
-        setup += time.perf_counter() - t0
+        grid_setup += time.perf_counter() - t0
         if quad is None:
             seg = integ.run(rel, x, np.concatenate([u, p]), a)
         else:
@@ -483,8 +499,8 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
     X, U, T = np.array(xs), np.array(us), np.array(ts)
     Y = _outputs(model, X, U, p)
     stats = dict(integ.counts, solver=options.solver, rtol=options.rtol, atol=options.atol,
-                 compiled=options.compiled, n_states=model.n_states, wall_setup_s=setup,
-                 wall_solve_s=max(time.perf_counter() - solve_t0 - setup, 0.0))
+                 compiled=options.compiled, n_states=model.n_states, wall_setup_s=setup + grid_setup,
+                 wall_solve_s=time.perf_counter() - solve_t0 - grid_setup)
     res = SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, stats)
     return res, (np.array(qs) if quad is not None else None)
 
@@ -533,8 +549,8 @@ def energy_audit(model: PlantModel, x0, inputs, t_end: float, options: SimOption
     res, Q = _integrate(model, x0, inputs, t_end, options, p, quad=quad)
     pv = model.p_nominal if p is None else np.asarray(p, dtype=float)
     n = res.t.size
-    emap = model.energy_fn.map(n)
-    E_st = np.asarray(emap(res.x.T, res.u.T, np.tile(pv.reshape(-1, 1), (1, n)))[3]).ravel()
+    emap = model.energy_fn.map("energy_map", "serial", n, [2], [])
+    E_st = np.asarray(emap(res.x.T, res.u.T, pv)[3]).ravel()
     return EnergyAudit(res, Q[:, 0], Q[:, 1], Q[:, 2], E_st, float(Q[-1, 3]))
 
 

@@ -252,8 +252,9 @@ def _derivative(fun, x, q):
 def membrane_pressure(V, q):
     """Gauge pressure of the low side set by the membrane, p_m(V) = dW_r/dV [Pa].
 
-    Positive when the sheet is stretched (it pushes oil into the pump's low side). Not monotonic in V:
-    like a rubber balloon it has a pressure peak.
+    Positive when the sheet is stretched (it pushes oil into the pump's low side). With this model it rises
+    monotonically with V (checked to 1000·V0; there is no balloon-like pressure peak), apart from a −0.32 kPa
+    dip near V = 0.08 cm³ that comes from Ramanujan's λ_r(0) = 0.996.
     """
     return _derivative(reservoir_strain_energy, V, q)
 

@@ -187,6 +187,20 @@ def test_bad_input_schedules(standard):
         simulate(m, x0, {"u": 3.0}, 0.1)
 
 
+def test_wall_times_split_the_run(standard):
+    """Set-up and solve times are disjoint parts of the call: both positive, summing to no more than the
+    call's own wall time (a set-up counted twice once made rest-state solves read 0 s)."""
+    import time
+
+    m, x0 = standard
+    t0 = time.perf_counter()
+    r = simulate(m, x0, STEP, 0.5, SimOptions(dt_out=1e-2))
+    wall = time.perf_counter() - t0
+    st = r.stats
+    assert st["wall_setup_s"] > 0 and st["wall_solve_s"] > 0
+    assert st["wall_setup_s"] + st["wall_solve_s"] <= wall
+
+
 def test_schedule_values_equal_pointwise_lookup():
     """The vectorised lookup follows the pointwise rule: the value holds from its breakpoint on,
     before the first breakpoint the first value, an absent signal is 0."""
