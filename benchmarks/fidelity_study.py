@@ -8,11 +8,14 @@ Error: on each scene's judged outputs (``Scene.outputs``) at **every output samp
 grid), ``max |y_rung − y_full| / max |y_full|`` per output; the worst output counts. A coarser comparison
 grid hides fast transients: on ``disturbance`` a 10 ms grid saw 0.7 % for the standard rung where the
 1 ms grid sees 4.1 % (the Δp spike when the push ends), which is why the grid is the samples themselves.
+Key metrics (``Scene.key_metrics``: the θ dip, peak Δp, friction margin, overshoot, ...): ``|m − m_full| /
+|m_full|``. Both must be within 1 %: 1 % of θ's size is a lenient bound on a 1.3° dip (the ideal motor passes
+it on ``disturbance`` with a dip 6 % too deep), the metrics catch that.
 
 Cost: the median wall time of ``scenes.run`` — everything a user waits for (operating point, controller
 set-up, integration, outputs, metrics) — after one warm-up run that pays the one-off compilations (listed
 separately as ``first_run_s``). The engine's own set-up + solve time is listed too. The recommended default
-is the cheapest rung within 1 % of full; speedup = cost(full) / cost(recommended).
+is the cheapest rung within 1 % of full on both; speedup = cost(full) / cost(recommended).
 
 Self-checks: the full rung's error against itself is 0, every error is finite, and the registry's default is
 within 1 % of the full model on its scene (the promise the registry makes). A rung a scene cannot use (its
@@ -67,9 +70,10 @@ def _run(scene, rung, t_end, repeats):
         engine.append(r.result.stats["wall_solve_s"] + r.result.stats["wall_setup_s"])
     res = r.result
     out = {name: np.asarray(res.output(name)) for name in sc.outputs}
+    metrics = {k: r.metrics[k] for k in sc.key_metrics}
     fid = model.fidelity.as_dict()
     label = rung if rung != "default" else "default (" + ",".join(f"{k}={v}" for k, v in fid.items() if k != "object") + ")"
-    return dict(t=np.asarray(res.t), out=out, wall=statistics.median(walls), engine=statistics.median(engine),
+    return dict(t=np.asarray(res.t), out=out, metrics=metrics, wall=statistics.median(walls), engine=statistics.median(engine),
                 first=first, label=label, n_states=model.n_states,
                 engine_name=res.stats.get("engine", res.stats.get("solver")))
 
@@ -100,13 +104,16 @@ def run(mode="quick"):
             r = runs[rung]
             if "na" in r:
                 mine.append(dict(scene=scene, rung=rung, n_states="", engine="", first_run_s=None, wall_s=None,
-                                 engine_s=None, err_vs_full=None, per_output="not applicable: " + r["na"],
+                                 engine_s=None, err_vs_full=None, metric_err=None, per_metric="",
+                                 per_output="not applicable: " + r["na"],
                                  per_output_of_excursion=""))
                 continue
             errs, exc = _error(r, full), _error(r, full, "excursion")
+            merr = {k: abs(v - full["metrics"][k]) / max(abs(full["metrics"][k]), 1e-300) for k, v in r["metrics"].items()}
             mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
                              first_run_s=r["first"], wall_s=r["wall"], engine_s=r["engine"],
-                             err_vs_full=max(errs.values()),
+                             err_vs_full=max(errs.values()), metric_err=max(merr.values(), default=0.0),
+                             per_metric=";".join(f"{k}={v:.3g}" for k, v in merr.items()),
                              per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items()),
                              per_output_of_excursion=";".join(f"{k}={v:.3g}" for k, v in exc.items())))
         rows += mine
@@ -114,15 +121,18 @@ def run(mode="quick"):
         assert all(np.isfinite(row["err_vs_full"]) for row in mine if row["err_vs_full"] is not None)
         # the registry's default must itself be within 1 % of the full model (what the scene promises)
         default = mine[RUNGS.index("default")]
-        assert default["err_vs_full"] <= TOL, f"{scene}: registry default is {default['err_vs_full']:.3g} from full"
-        cands = [row for row in mine if row["err_vs_full"] is not None and row["err_vs_full"] <= TOL]
+        assert default["err_vs_full"] <= TOL and default["metric_err"] <= TOL, \
+            f"{scene}: registry default is {default['err_vs_full']:.3g} / {default['metric_err']:.3g} from full"
+        cands = [row for row in mine if row["err_vs_full"] is not None and row["err_vs_full"] <= TOL
+                 and row["metric_err"] <= TOL]
         best = min(cands, key=lambda row: row["wall_s"])
         recs[scene] = dict(recommended=best["rung"], registry_default=default["rung"],
                            speedup_vs_full=mine[-1]["wall_s"] / best["wall_s"],
                            default_speedup_vs_full=mine[-1]["wall_s"] / default["wall_s"],
                            engine_speedup_vs_full=mine[-1]["engine_s"] / max(best["engine_s"], 1e-9),
                            default_engine_speedup_vs_full=mine[-1]["engine_s"] / max(default["engine_s"], 1e-9),
-                           err=best["err_vs_full"], default_err=default["err_vs_full"])
+                           err=best["err_vs_full"], default_err=default["err_vs_full"],
+                           default_metric_err=default["metric_err"])
     return rows, recs
 
 
@@ -145,18 +155,21 @@ def write(rows, recs, mode, outdir=None):
              "(open loop: cvodes rtol 1e-8, 1 ms grid; closed loop: the scene's engine, 1 kHz). Cost = median wall "
              "time of `scenes.run` after a warm-up run (`first run` includes one-off compilation); `engine` = the "
              "integrator's own set-up + solve.", "",
-             "The last column divides the same error by the output's excursion (peak-to-peak of the full model's "
-             "trajectory) instead of its size: how well the *response* is reproduced. On the hold-and-push scenes θ "
-             "moves ~1.3° on 60°, so 1 % of θ is a lenient bound on the dip; every rung without the sensors' lags "
-             "reproduces the dip only to ~5 % of itself.", "",
-             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | per output "
-             "(of its size) | per output (of its excursion) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "Key metrics error = max over the scene's key metrics of |m − m_full| / |m_full|; a rung counts as within "
+             "1 % when both errors are. The column 'of its excursion' divides the output error by the output's "
+             "peak-to-peak instead of its size: pointwise, every rung without the sensors' lags is ~5 % of the θ dip "
+             "off on the hold-and-push scenes (a slight shift in time), while the dip itself (a key metric) agrees "
+             "to 0.1 % with entrained-air oil.", "",
+             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | key metrics "
+             "err | per output (of its size) | per output (of its excursion) | per key metric |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {g(r['first_run_s'])} | "
-                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | {r['per_output']} | "
-                     f"{r['per_output_of_excursion']} |")
-    lines += ["", f"## Recommendation (cheapest model within {TOL:.0%} of full, by wall time)", "",
+                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | "
+                     f"{g(r['metric_err'], '.2g')} | {r['per_output']} | {r['per_output_of_excursion']} | "
+                     f"{r['per_metric']} |")
+    lines += ["", f"## Recommendation (cheapest model within {TOL:.0%} of full on the outputs and on the scene's key "
+              "metrics, by wall time)", "",
               "| scene | cheapest within 1 % | err | speedup vs full (wall) | engine only | registry default | "
               "its err | its speedup (wall) |",
               "|---|---|---|---|---|---|---|---|"]

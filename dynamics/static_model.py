@@ -179,24 +179,29 @@ def finger_volume(theta, q):
 
 
 def _quadrature(q):
+    """Gauss–Legendre nodes/weights across the wall, and the periodic trapezoid around the tube reduced to
+    its distinct values of sin φ: the integrand depends on φ only through sin φ, and sin φ_j = sin(π − φ_j)
+    pairs up the nodes of an even n_phi, so their equal weights are summed (13 nodes instead of 24 for
+    n_phi = 24: an exact rewriting of the same sum, which nearly halves the cost of every ζ_f evaluation)."""
     x, wx = np.polynomial.legendre.leggauss(int(q.n_r))
     nphi = int(q.n_phi)
-    phi = 2.0 * math.pi * np.arange(nphi) / nphi
-    return x, wx, phi, 2.0 * math.pi / nphi
+    sin_phi = np.sin(2.0 * math.pi * np.arange(nphi) / nphi)
+    _, first, count = np.unique(np.round(sin_phi, 12), return_index=True, return_counts=True)
+    return x, wx, sin_phi[first], count * (2.0 * math.pi / nphi)
 
 
 def _finger_integral(theta, q, integrand):
     """∫_0^{2π}∫_0^b integrand(λ, ∂λ/∂θ) l0 (a + r) dr dφ by Gauss–Legendre × trapezoid.
 
-    The n_r·n_phi nodes are handled as one vector (CasADi when θ or a parameter is symbolic, numpy
+    The n_r × (distinct sin φ) nodes are handled as one vector (CasADi when θ or a parameter is symbolic, numpy
     otherwise, with θ broadcast over the trailing axes), so building the SX graph costs a few vector
     operations rather than one Python operation per node; a + r is formed once per r-node and shared.
     """
-    x, wx, phi, wphi = _quadrature(q)
-    nr, nphi = x.size, phi.size
+    x, wx, sin_phi, wphi = _quadrature(q)
+    nr, nphi = x.size, sin_phi.size
     half = (x + 1.0) / 2.0                            # r = b·half at the Gauss–Legendre nodes
-    sins = np.tile(np.sin(phi), nr)                   # node k = i·n_phi + j: r-node i, φ-node j
-    ws = np.repeat(wx, nphi) * (wphi / 2.0)           # includes the ½ of the map [−1, 1] → [0, b]
+    sins = np.tile(sin_phi, nr)                       # node k = i·n_phi + j: r-node i, φ-node j
+    ws = np.repeat(wx, nphi) * np.tile(wphi / 2.0, nr)  # includes the ½ of the map [−1, 1] → [0, b]
     symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (theta, q.a, q.b, q.d, q.l0))
     if symbolic:
         ar = q.a + q.b * ca.DM(half)                  # a + r, one entry per r-node

@@ -20,14 +20,17 @@ RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper
 :func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
 chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
 
-Measured with the defaults (standard rung, 1 kHz, tuned gains K_P = 1.57e6 Pa/rad, K_I = 2.21e5
-Pa/(rad·s)): ``disturbance`` — Δp rises from 0.925 MPa (hold) to a 1.125 MPa peak as the push lands, θ
-dips by 1.31° while the pump sits in its friction band and the fingers leak open, and is back within
-0.5° of θ_ref 0.18 s after the release (1.18 s after the push starts), final error 0.04°, friction
-margin ≥ 1.47 N (held). ``step`` — rise 0.13 s but 71 % overshoot: the response is amplitude dependent
-(0.1° step: none, as the linear model predicts; 1°: 12 %; 5°: 59 %) and set by the light finger
-damping and the rotor inertia (b_θ ×10 → 9 %; rotor inertia ÷10 → 38 %); a reference prefilter
-``ref_tau`` = 0.5 s removes it (0 %, rise 1.06 s).
+Measured with the defaults (each scene's default fidelity, 1 kHz, tuned gains K_P = 1.57e6 Pa/rad,
+K_I = 2.21e5 Pa/(rad·s)): ``disturbance`` (standard + entrained-air oil) — Δp rises from 0.927 MPa (hold) to
+a 1.127 MPa peak as the push lands, θ dips by 1.33° while the pump sits in its friction band and the fingers
+leak open, and is back within 0.5° of θ_ref 0.18 s after the release (1.18 s after the push starts), final
+error 0.04°, friction margin ≥ 1.45 N (held); the full model gives a 1.334° dip, 1.127 MPa, 1.45 N.
+``step`` (standard + air + sensor lags) — rise 0.13 s but 83 % overshoot; the friction margin is negative
+before contact (−0.52 N at 30°) and dips to −0.78 N near 53° on the way in, with or without the prefilter
+(the contact law's tip turns outward past 51.4°, docs/model.md); the response is amplitude dependent (at the
+standard rung: 0.1° step: no overshoot, as the linear model predicts; 1°: 12 %; 5°: 59 %; 30°: 71 %) and set
+by the light finger damping and the rotor inertia (b_θ ×10 → 9 %; rotor inertia ÷10 → 38 %); a reference
+prefilter ``ref_tau`` = 0.5 s removes it (0 %, rise 1.11 s).
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
@@ -183,29 +186,34 @@ _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": 
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
 # Default fidelities: the cheapest model found within 1 % of the full one on each scene's outputs at
-# every 1 kHz sample (benchmarks/fidelity_study.py; tests/test_scene_defaults.py keeps the promise):
-# * disturbance: entrained-air oil (constant-bulk oil misses the Δp spike when the push ends by 4 %) and the
-#   ideal motor (the drive's current loop settles within a sample; dropping it also halves the RK4 substeps);
-# * horizontal-disturbance: n fingers (required) with the ideal motor;
-# * step: entrained-air oil and the sensors' lags (with ideal sensors the large-signal step's slip margin
-#   is 50 % off; with the ideal motor on top 120 %).
+# every 1 kHz sample *and* on its key metrics (benchmarks/fidelity_study.py; tests/test_scene_defaults.py
+# keeps the promise):
+# * disturbance: entrained-air oil (constant-bulk oil misses the Δp spike when the push ends by 4 % and the
+#   dip by 2 %); the ideal motor would pass on the outputs (0.7 %) and be 4× cheaper than full, but its dip
+#   is 6 % deeper;
+# * horizontal-disturbance: n fingers (required) with the ideal motor (dip within 0.8 %);
+# * step: entrained-air oil and the sensors' lags (with ideal sensors the large-signal step's overshoot is
+#   13 % off and its slip-margin trajectory 50 %).
 if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "disturbance", "closed loop: hold the 2 kg ball at θ_ref, then a downward push on the object",
-        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air,motor=ideal",
+        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air",
         defaults=dict(_COMMON, push=20.0, push_start=1.0, push_duration=1.0),
-        outputs=("theta", "dp", "slip_margin")))
+        outputs=("theta", "dp", "slip_margin"),
+        key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
         "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
         object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
         default_overrides="motor=ideal",
         defaults=dict(_COMMON, push=2.0, push_start=1.0, push_duration=1.0),
-        outputs=("theta", "dp", "slip_margin")))
+        outputs=("theta", "dp", "slip_margin"),
+        key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
         "step", "closed loop: reference step θ_ref 30° → 60° with the object",
         object="weight-contact", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
         defaults=dict(_COMMON, theta_start=math.radians(30.0), t_step=0.5),
-        outputs=("theta", "dp", "slip_margin")))
+        outputs=("theta", "dp", "slip_margin"),
+        key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))
 
 
 def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None, t_end=None, **args):

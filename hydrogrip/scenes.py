@@ -188,6 +188,9 @@ class Scene:
         Default horizon [s].
     outputs : tuple
         Outputs the scene is judged on (accuracy of a rung is measured on these).
+    key_metrics : tuple
+        Metrics (keys of the run's metrics) a cheaper model must also reproduce to within 1 % of the full
+        model's value to count as "within 1 %": the numbers users read off the scene (θ dip, peak Δp, ...).
     setup : callable
         Open loop: ``setup(model, args) -> (x0, InputSchedule)``.
     run : callable or None
@@ -214,6 +217,7 @@ class Scene:
     default_overrides: str = ""
     t_end: float = 5.0
     outputs: tuple = ("theta", "dp")
+    key_metrics: tuple = ()
     setup: Callable | None = None
     run: Callable | None = None
     defaults: dict = field(default_factory=dict)
@@ -632,13 +636,16 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
 register(Scene("free-bending", "constant current step, no object (the no-load curve f(θ) at steady state)",
                object="none", t_end=60.0, setup=_free_bending, defaults={"current": 1.0, "t_step": 0.1},
                default_overrides="oil=air",
-               outputs=("theta", "dp", "omega"), validate=_validate_free_bending,
+               outputs=("theta", "dp", "omega"), key_metrics=("theta_peak", "dp_peak", "theta_final"),
+               validate=_validate_free_bending,
                metrics=_free_bending_metrics, t_start="t_step"))
 register(Scene("pressure-step", "step to the steady-state current for a differential-pressure target, no object",
                object="none", t_end=60.0, setup=_pressure_step, defaults={"dp_target": 1.0e6, "t_step": 0.1},
                default_overrides="oil=air",
-               outputs=("theta", "dp", "omega"), metrics=_pressure_step_metrics, t_start="t_step"))
+               outputs=("theta", "dp", "omega"), key_metrics=("theta_peak", "dp_peak", "theta_final"),
+               metrics=_pressure_step_metrics, t_start="t_step"))
 register(Scene("payload-hold", "the object (2 kg) held at rest 1° past the contact angle (46° vs 45°)",
                object="weight-contact", t_end=5.0, setup=_payload_hold,
                defaults={"theta_hold": math.radians(46.0)}, outputs=("theta", "dp", "slip_margin"),
+               key_metrics=("dp_final", "min_slip_margin"),
                validate=_validate_payload_hold, metrics=_payload_hold_metrics))

@@ -1,6 +1,7 @@
 """The scene registry's promise: each closed-loop scene's default fidelity is within 1 % of the full model
-on the scene's own outputs, at every controller sample (the benchmark's fidelity study measures the same
-over longer horizons; here a short push keeps the test cheap)."""
+on the scene's own outputs, at every controller sample, and on its key metrics — for the scene as registered
+(default arguments and horizon; a different push is a different question, and the benchmark's fidelity study
+shows the same numbers)."""
 
 from __future__ import annotations
 
@@ -9,21 +10,20 @@ import pytest
 
 from hydrogrip import scenes
 
-SHORT = dict(push_start=0.3, push_duration=0.4)
-CASES = {"disturbance": (1.2, SHORT), "horizontal-disturbance": (1.2, SHORT), "step": (1.5, dict(t_step=0.3))}
+CASES = ("disturbance", "horizontal-disturbance", "step")
 
 
-def _outputs(sc, rung, t_end, args):
-    r = scenes.run(sc, fidelity=rung, t_end=t_end, **args).result
-    return r, {k: np.asarray(r.output(k)) for k in sc.outputs}
+def _outputs(sc, rung):
+    run = scenes.run(sc, fidelity=rung)
+    r = run.result
+    return r, {k: np.asarray(r.output(k)) for k in sc.outputs}, run.metrics
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name", CASES)
 def test_default_fidelity_is_within_one_percent_of_full(name):
     sc = scenes.get(name)
-    t_end, args = CASES[name]
-    rd, yd = _outputs(sc, None, t_end, args)
-    rf, yf = _outputs(sc, "full", t_end, args)
+    rd, yd, md = _outputs(sc, None)
+    rf, yf, mf = _outputs(sc, "full")
     assert rd.model_states != rf.model_states            # a genuinely smaller model
     assert len(rd.model_states) < len(rf.model_states)
     np.testing.assert_array_equal(rd.t, rf.t)
@@ -31,3 +31,6 @@ def test_default_fidelity_is_within_one_percent_of_full(name):
     assert max(np.ptp(yf[k]) / np.max(np.abs(yf[k])) for k in sc.outputs) > 0.01
     for k in sc.outputs:
         assert np.max(np.abs(yd[k] - yf[k])) <= 0.01 * np.max(np.abs(yf[k])), f"{name}: {k}"
+    assert sc.key_metrics
+    for k in sc.key_metrics:                               # the numbers users read off the scene
+        assert md[k] == pytest.approx(mf[k], rel=0.01), f"{name}: {k}"

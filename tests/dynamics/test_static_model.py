@@ -172,6 +172,25 @@ def test_zeta_f_quadrature_against_adaptive_dblquad(fem, q, deg):
     assert abs(float(fem.zeta_f(th)) - ref) / abs(ref) < 1e-8
 
 
+@pytest.mark.parametrize("n_phi", [24, 25, 8])
+def test_zeta_f_node_merging_is_the_plain_product_rule(q, n_phi):
+    """Summing the weights of nodes with equal sin φ is an exact rewriting of the n_r × n_phi product rule:
+    compare with the plain double sum over every node (odd n_phi: nothing merges)."""
+    qq = numeric(PAPER.replace(n_phi=n_phi))
+    x, wx = np.polynomial.legendre.leggauss(int(qq.n_r))
+    for deg in (3.0, 45.0, 170.0):
+        th, total = deg * DEG, 0.0
+        for xi, wi in zip(x, wx):
+            r = qq.b * (xi + 1.0) / 2.0
+            for j in range(n_phi):
+                dl = (qq.d + (qq.a + r) * math.sin(2 * math.pi * j / n_phi)) / qq.l0
+                lam = 1.0 + dl * th
+                total += wi * (qq.b / 2.0) * (2 * math.pi / n_phi) * (lam - lam ** -3) * dl * qq.l0 * (qq.a + r)
+        assert float(smod.zeta_f(th, qq)) == pytest.approx(total, rel=1e-13)
+    n_sin = smod._quadrature(qq)[2].size
+    assert n_sin == (n_phi if n_phi % 2 else n_phi // 2 + 1)
+
+
 def test_zeta_f_quadrature_is_converged(fem):
     # doubling both quadrature orders (n_r = 16, n_phi = 48) changes ζ_f by rounding only
     fine = numeric(PAPER.replace(n_r=16, n_phi=48))
