@@ -17,11 +17,12 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
 Measured (``disturbance`` scene, 3 s = 3000 samples, 2 RK4 substeps per sample, 2-core machine shared
-with other jobs): ``fixed`` 0.048 s per run on the standard rung + air (6 states), 0.147 s on the full rung
-(14 states), after one-off gcc compiles of the RK4 step (per model: 0.4 s standard, 1.8 s full) and of the
-control part (per controller law, 0.15–0.2 s). Compiling only the ode, with the rest of the sample in the
-interpreter, took 0.063 s / 0.17 s: a third of the standard rung's run was interpreter cost per sample.
-``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response (1.3e-5 measured).
+with other jobs; ``benchmarks/results/fidelity.md``): ``fixed`` 0.037 s per run on the standard rung + air
+(6 states), 0.095 s on the full rung (14 states), after one-off gcc compiles of the RK4 step (per model:
+0.3 s standard, 1.2 s full) and of the control part (per controller law, 0.2 s). Compiling only the ode,
+with the rest of the sample in the interpreter, took 0.063 s / 0.17 s (before the cheaper ζ_f quadrature):
+a third of the standard rung's run was interpreter cost per sample. ``stepper`` ≈ 0.5 ms per sample. The
+two engines agree to 1e-4 of the response (1.3e-5 measured).
 """
 
 from __future__ import annotations
