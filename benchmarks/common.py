@@ -37,14 +37,43 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def write_rows(path, rows):
-    """Rows (dicts with the same keys) as CSV; floats with 4 significant digits."""
+    """Rows (dicts with the same keys) as CSV; floats with 4 significant digits. Written atomically (a
+    temporary file renamed over the target), so an interrupted run never leaves half a table."""
     import csv
+    import io
 
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_text_atomic(path, buf.getvalue())
+
+
+def write_text_atomic(path, text: str):
+    """``text`` to ``path`` via a temporary file in the same folder and a rename."""
+    import os
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cold_start(model):
+    """Forget every compiled or cached Function of ``model`` (integrators, JIT code, the closed loop's
+    compiled pieces), so that the next run's set-up time is what a fresh process pays."""
+    from hydrogrip.controllers import loop
+
+    model.__dict__.pop("_jit_cache", None)
+    loop._JIT.clear()
+    loop._LOOPS.clear()
 
 
 def log(*a):
@@ -190,6 +219,7 @@ def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3
     else:
         opts = SimOptions(solver=solver, fixed_step=tol, dt_out=case.dt_out, compiled=compiled)
     setups, solves, res = [], [], None
+    cold_start(case.model)
     try:
         for _ in range(repeats):
             res = simulate(case.model, case.x0, case.sched, case.t_end, opts, p=p)
@@ -201,7 +231,7 @@ def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3
         return Run(f"hydrogrip/{solver}", tol, compiled, None, None, None, error=f"{type(e).__name__}: {e}")
     th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
     st = res.stats
-    return Run(f"hydrogrip/{solver}", tol, compiled, case.grid, th, dp, _median(setups), _median(solves),
+    return Run(f"hydrogrip/{solver}", tol, compiled, case.grid, th, dp, setups[0], _median(solves),
                st["rhs"], st["jac"], st["steps"])
 
 
@@ -216,6 +246,7 @@ def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
     else:
         opts = LoopOptions(engine="stepper", sim=SimOptions(rtol=tol, atol=tol * 1e-2))
     setups, solves = [], []
+    cold_start(case.model)
     try:
         for _ in range(repeats):
             res = scenes.run("disturbance", model=case.model, options=opts, t_end=case.t_end, **case.scene_args).result
@@ -227,7 +258,7 @@ def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
     th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
     st = res.stats
     return Run(f"hydrogrip/closed-loop-{engine}", tol, bool(st.get("compiled", False)), case.grid, th, dp,
-               _median(setups), _median(solves), int(st.get("rhs", 0)), int(st.get("jac", 0)), int(st.get("steps", 0)))
+               setups[0], _median(solves), int(st.get("rhs", 0)), int(st.get("jac", 0)), int(st.get("steps", 0)))
 
 
 def _on_grid(case, t, *ys):

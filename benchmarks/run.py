@@ -85,15 +85,10 @@ def main(argv=None):
     summary = dict(mode=mode, machine=f"{platform.machine()} {platform.python_version()}",
                    started=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     name = "summary_tiny.json" if mode == "tiny" else "summary.json"
-    if only != {"work", "extremes", "fidelity", "scaling", "profile"} and (out / name).exists():
-        old = json.loads((out / name).read_text())   # a partial re-run keeps the other studies' numbers
-        if old.get("mode") == mode:
-            summary = dict(old, **{k: v for k, v in summary.items() if k != "started"})
     nan = float("nan")
     if "work" in only:
         log(f"== work-precision ({mode})")
-        rows, refs = work_precision.run(mode)
-        work_precision.write(rows, refs, mode, out)
+        rows, refs = work_precision.run(mode, on_case=lambda r, f: work_precision.write(r, f, mode, out))
         sc, rung, level = work_precision.CONFIGS[mode]["speedup_at"]
         sp = work_precision.speedups(rows, sc, rung, level)
         sp_tot = work_precision.speedups(rows, sc, rung, level, time_key="total_s")
@@ -134,17 +129,32 @@ def main(argv=None):
     if "profile" in only:
         log(f"== profile ({mode})")
         profile_summary(mode, out)
-    summary["wall_s"] = summary.get("wall_s", 0.0) + time.perf_counter() - t_start if len(only) < 5 else \
-        time.perf_counter() - t_start
+    wall = time.perf_counter() - t_start
+    if len(only) == 5:
+        summary["wall_s"] = wall
+    else:
+        # a partial run adds its studies to what is there (read now, not at the start, so that two partial
+        # runs of the same mode in parallel both land) and records its own wall time
+        part = dict(only=",".join(sorted(only)), started=summary.pop("started"), wall_s=wall)
+        old = json.loads((out / name).read_text()) if (out / name).exists() else {}
+        if old.get("mode") == mode:
+            mine = {k: v for k, v in summary.items() if not (isinstance(v, float) and math.isnan(v))}
+            summary = dict(old, **mine)
+        summary["partial_runs"] = [p for p in summary.get("partial_runs", []) if p["only"] != part["only"]] + [part]
+        summary.setdefault("started", part["started"])
+        for k in ("wall_s", "speedup_vs_scipy_bdf", "speedup_vs_python_control", "silent_failures", "fidelity_speedup"):
+            summary.setdefault(k, nan)
     text = json.dumps(_clean(summary), indent=1, default=str)
-    (out / name).write_text(text + "\n")
+    common.write_text_atomic(out / name, text + "\n")
     if mode != "tiny":
-        (out / "summary.md").write_text(summary_md(summary))
+        common.write_text_atomic(out / "summary.md", summary_md(summary))
     if a.json:
         print(json.dumps(_clean(summary), default=str))
-    log(f"done in {summary['wall_s']:.1f} s: speedup vs scipy BDF {summary['speedup_vs_scipy_bdf']:.3g}, "
-        f"vs python-control {summary['speedup_vs_python_control']:.3g}, silent failures {summary['silent_failures']}, "
-        f"fidelity speedup {summary['fidelity_speedup']:.3g}")
+    g = lambda k: "n/a" if not isinstance(summary.get(k), (int, float)) or not math.isfinite(summary[k]) \
+        else f"{summary[k]:.3g}"  # noqa: E731
+    log(f"done in {wall:.1f} s: speedup vs scipy BDF {g('speedup_vs_scipy_bdf')}, vs python-control "
+        f"{g('speedup_vs_python_control')}, silent failures {g('silent_failures')}, fidelity speedup "
+        f"{g('fidelity_speedup')}")
     return 0
 
 
@@ -155,7 +165,9 @@ def summary_md(s):
     s = dict({k: float("nan") for k in ("speedup_vs_scipy_radau", "speedup_vs_scipy_lsoda")}, **s)
     s["speedup_total_time"] = {k: tot.get(k, float("nan")) for k in ("scipy_bdf", "python_control", "scipy_radau",
                                                                      "scipy_lsoda")}
-    L = [f"# Benchmark summary ({s['mode']}, {s['started']}, {s['machine']}, {s['wall_s']:.0f} s)", "",
+    parts = "; ".join(f"{p['only']} from {p['started']}, {p['wall_s']:.0f} s" for p in s.get("partial_runs", []))
+    L = [f"# Benchmark summary ({s['mode']}, {s['started']}, {s['machine']}, "
+         f"{f(s.get('wall_s'))} s{'; partial runs: ' + parts if parts else ''})", "",
          f"Matched error ≤ {at.get('err_level')} on {at.get('scene')}/{at.get('rung')} ({at.get('disturbance_note')}), "
          "ratio of the cheapest run of the baseline to the cheapest hydrogrip run reaching it, solve wall time "
          "(median of repeats; same run):", "",

@@ -69,7 +69,10 @@ CONFIGS = {
                  t_end={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 3.0}, ref_tol=1e-12,
                  compiled_steps=[1e-4], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
                  substeps=[1, 2, 4, 8, 16, 32], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1},
-                 fmu_rungs=("minimal", "standard", "full"), fmu_me_tols=[1e-4, 1e-6, 1e-8, 1e-10]),
+                 fmu_rungs=("minimal", "standard", "full"), fmu_me_tols=[1e-4, 1e-6, 1e-8, 1e-10],
+                 # a run that took over a second is timed once (the median of 3 matters for ms runs; timing
+                 # scipy's 1e-10 runs on the full rung three times made --full a multi-hour job)
+                 repeat_budget_s=1.0),
 }
 
 FIELDS = ["scene", "rung", "n_states", "method", "compiled", "tol", "err", "theta_max", "theta_rms", "theta_final",
@@ -84,7 +87,9 @@ def _row(case, r, e, note=""):
                 nsteps=r.nsteps, status="ok" if r.ok else "error: " + r.error[:160], note=note)
 
 
-def run(mode="quick"):
+def run(mode="quick", on_case=None):
+    """All cases of ``mode``; ``on_case(rows, refs)`` is called after each (scene, rung) case with the rows
+    so far (the runner writes them, so that an interrupted --full run keeps what it measured)."""
     import tempfile
     cfg = CONFIGS[mode]
     rows, refs = [], []
@@ -142,6 +147,8 @@ def run(mode="quick"):
             best = min((row["err"] for row in rows[-len(runs):] if row["method"] == "hydrogrip/cvodes"
                         and row["status"] == "ok"), default=float("inf"))
             assert best <= 1e-6, f"{scene}/{rung}: tightest cvodes run only reaches err {best:.3g}"
+            if on_case is not None:
+                on_case(rows, refs)
     return rows, refs
 
 
