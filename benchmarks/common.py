@@ -68,7 +68,10 @@ def write_text_atomic(path, text: str):
 
 def cold_start(model):
     """Forget every compiled or cached Function of ``model`` (integrators, JIT code, the closed loop's
-    compiled pieces), so that the next run's set-up time is what a fresh process pays."""
+    compiled pieces), so that the next run's set-up time is what a fresh process pays on a machine that has
+    run hydrogrip before: the on-disk cache of compiled code (``simulate.compile_function``) stays, so the
+    closed loop's set-up is code generation + loading (~0.06 s), not the first-ever gcc compile (~0.5 s,
+    listed in the README)."""
     from hydrogrip.controllers import loop
 
     model.__dict__.pop("_jit_cache", None)

@@ -37,7 +37,7 @@ import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon,
-                                         jit_options, jit_workdir)
+                                         compile_function)
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
@@ -116,9 +116,8 @@ def _jit(key, model, build):
     if hit is not None and hit[0] is model:
         return hit[1]
     S = build()
-    with jit_workdir():
-        f = ca.Function(S.name() + "_jit", S.mx_in(), S.call(S.mx_in()), S.name_in(), S.name_out(),
-                        jit_options(f"hydrogrip_loop_{S.name()}", flags=("-O1",)))
+    f = compile_function(ca.Function(f"hydrogrip_loop_{S.name()}", S.mx_in(), S.call(S.mx_in()), S.name_in(),
+                                     S.name_out()), flags=("-O1",))
     if len(_JIT) > 32:
         _JIT.clear()
     _JIT[key] = (model, f)

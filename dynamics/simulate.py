@@ -247,6 +247,58 @@ def jit_workdir():
     return contextlib.chdir(_jit_dir())
 
 
+def _disk_cache_dir() -> str | None:
+    """Where compiled code is kept between processes: ``$HYDROGRIP_JIT_CACHE`` (``off`` disables it), else
+    ``$XDG_CACHE_HOME/hydrogrip/jit`` or ``~/.cache/hydrogrip/jit``; None when it cannot be created."""
+    env = os.environ.get("HYDROGRIP_JIT_CACHE")
+    if env is not None and env.strip().lower() in ("off", "0", "no", ""):
+        return None
+    base = env or os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrogrip", "jit")
+    try:
+        os.makedirs(base, exist_ok=True)
+    except OSError:
+        return None
+    return base if os.access(base, os.W_OK) else None
+
+
+def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
+    """``f`` as gcc-compiled C, loaded with :func:`casadi.external`.
+
+    The compiled library is kept on disk under the hash of its generated source, the flags and the
+    CasADi version (:func:`_disk_cache_dir`), so a later process — the next CLI call, each worker of a
+    sweep — loads it in milliseconds instead of compiling again (0.2–1.2 s for the plant's RK4 step).
+    Different source is a different file: a changed model can never load stale code. Writes go through a
+    temporary file and a rename, so concurrent processes are safe. Without a usable cache folder it
+    compiles into hydrogrip's private temp folder.
+    """
+    import hashlib
+    import subprocess
+
+    name = f.name()
+    work = tempfile.mkdtemp(prefix="gen-", dir=_jit_dir())
+    try:
+        with contextlib.chdir(work):
+            f.generate(name + ".c", {"with_header": False})
+        src = os.path.join(work, name + ".c")
+        with open(src, "rb") as fh:
+            key = hashlib.sha256(fh.read() + repr((flags, ca.__version__)).encode()).hexdigest()[:24]
+        cache = _disk_cache_dir() or _jit_dir()
+        lib = os.path.join(cache, f"{name}_{key}.so")
+        if not os.path.exists(lib):
+            tmp = os.path.join(work, name + ".so")
+            r = subprocess.run(["gcc", "-shared", "-fPIC", *flags, src, "-o", tmp, "-lm"],
+                               capture_output=True, text=True)
+            if r.returncode != 0:
+                raise SolverError(f"gcc could not compile '{name}': {r.stderr.strip()[:300]}", t=None,
+                                  reason="compile failed")
+            os.replace(tmp, lib)
+        return ca.external(name, lib)
+    finally:
+        import shutil
+
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def model_jit_cache(model) -> dict:
     """Per-model cache of compiled Functions, so a model is compiled once per process."""
     return model.__dict__.setdefault("_jit_cache", {})
