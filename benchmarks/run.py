@@ -76,6 +76,8 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     ap.add_argument("--out", default=str(common.RESULTS), help="results folder (default benchmarks/results)")
     ap.add_argument("--only", default="work,extremes,fidelity,scaling,profile")
+    ap.add_argument("--scenes", default=None,
+                    help="work-precision on these scenes only (comma-separated; default all of the mode)")
     a = ap.parse_args(argv)
     mode = a.mode or "quick"
     out = Path(a.out)
@@ -88,7 +90,8 @@ def main(argv=None):
     nan = float("nan")
     if "work" in only:
         log(f"== work-precision ({mode})")
-        rows, refs = work_precision.run(mode, on_case=lambda r, f: work_precision.write(r, f, mode, out))
+        rows, refs = work_precision.run(mode, on_case=lambda r, f: work_precision.write(r, f, mode, out),
+                                        scenes=a.scenes.split(",") if a.scenes else None)
         sc, rung, level = work_precision.CONFIGS[mode]["speedup_at"]
         sp = work_precision.speedups(rows, sc, rung, level)
         sp_tot = work_precision.speedups(rows, sc, rung, level, time_key="total_s")

@@ -87,11 +87,18 @@ def _row(case, r, e, note=""):
                 nsteps=r.nsteps, status="ok" if r.ok else "error: " + r.error[:160], note=note)
 
 
-def run(mode="quick", on_case=None):
-    """All cases of ``mode``; ``on_case(rows, refs)`` is called after each (scene, rung) case with the rows
-    so far (the runner writes them, so that an interrupted --full run keeps what it measured)."""
+def run(mode="quick", on_case=None, scenes=None):
+    """All cases of ``mode`` (or of the named ``scenes`` only); ``on_case(rows, refs)`` is called after each
+    (scene, rung) case with the rows so far (the runner writes them, so that an interrupted --full run keeps
+    what it measured)."""
     import tempfile
-    cfg = CONFIGS[mode]
+    cfg = dict(CONFIGS[mode])
+    if scenes:
+        unknown = set(scenes) - set(cfg["scenes"])
+        if unknown:
+            raise SystemExit(f"work-precision: unknown scene(s) {', '.join(sorted(unknown))} "
+                             f"(valid: {', '.join(cfg['scenes'])})")
+        cfg["scenes"] = [s for s in cfg["scenes"] if s in scenes]
     rows, refs = [], []
     tmp = tempfile.mkdtemp(prefix="hydrogrip_bench_fmu_")
     base = cfg
