@@ -28,7 +28,7 @@ import numpy as np
 from hydrogrip import scenes
 from hydrogrip.dynamics.errors import HydrogripError
 from hydrogrip.dynamics.plant import PlantModel, PlantParams
-from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate, write_atomic
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from numpy_rhs import NumpyPlant  # noqa: E402
@@ -51,19 +51,8 @@ def write_rows(path, rows):
 
 
 def write_text_atomic(path, text: str):
-    """``text`` to ``path`` via a temporary file in the same folder and a rename."""
-    import os
-    import tempfile
-
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """``text`` to ``path`` atomically (hydrogrip's own ``write_atomic``)."""
+    write_atomic(path, lambda f: f.write(text))
 
 
 def cold_start(model):
