@@ -324,13 +324,7 @@ class PlantModel:
         """``(X [n_x × n], U [n_u × n], p) -> Y [n_y × n]``: ``out`` over ``n`` columns in one call, with one
         parameter column for all (cached per ``n``). Passing p once rather than tiled matters: converting a
         tiled 55 × n parameter matrix cost three times the evaluation itself."""
-        cache = self.__dict__.setdefault("_out_maps", {})
-        f = cache.get(n)
-        if f is None:
-            if len(cache) > 8:
-                cache.clear()
-            f = cache[n] = self.out.map("out_map", "serial", n, [2], [])
-        return f
+        return self._mapped("out", self.out, n, reduce_in=(2,))
 
     # --- steady state ------------------------------------------------------------------------------
     @cached_property
@@ -382,13 +376,14 @@ class PlantModel:
         """
         return self._operating_point(theta, p, True, **inputs)
 
-    def _mapped(self, name: str, f: ca.Function, n: int) -> ca.Function:
-        cache = self.__dict__.setdefault("_op_maps", {})
+    def _mapped(self, name: str, f: ca.Function, n: int, reduce_in=()) -> ca.Function:
+        """``f`` mapped over ``n`` columns (inputs in ``reduce_in`` given once for all), cached per model."""
+        cache = self.__dict__.setdefault("_maps", {})
         g = cache.get((name, n))
         if g is None:
-            if len(cache) > 16:
+            if len(cache) > 24:
                 cache.clear()
-            g = cache[(name, n)] = f if n == 1 else f.map(n)
+            g = cache[(name, n)] = f if n == 1 else f.map(f"{name}_map", "serial", n, list(reduce_in), [])
         return g
 
     def _op_columns(self, thetas: np.ndarray, p: np.ndarray, uo: np.ndarray):
@@ -425,7 +420,7 @@ class PlantModel:
             return q, float(p[k])
         return p, None
 
-    def _other_inputs(self, inputs) -> np.ndarray:
+    def _other_input_values(self, inputs) -> np.ndarray:
         _, _, _, _, _, other_u = self._op_solver
         return np.array([inputs.get(self.input_names[i], 0.0) for i in other_u], dtype=float)
 
@@ -433,7 +428,7 @@ class PlantModel:
         rf, G, free, theta_idx, act, other_u = self._op_solver
         p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
         p, limit = self._lifted(p)
-        uo = self._other_inputs(inputs)
+        uo = self._other_input_values(inputs)
         Z, res = self._op_columns(np.array([float(theta)]), p, uo)
         z = Z[:, 0]
         if not np.all(np.isfinite(z)) or res[0] > 1e-6:
@@ -478,7 +473,7 @@ class PlantModel:
         lo, hi = theta_guess
         grid = np.linspace(lo, hi, 26)
         # the scan: every grid point's Newton solve in one call (a point that does not converge is skipped)
-        Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_inputs(inputs))
+        Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_input_values(inputs))
         vals = np.where(np.isfinite(Z[-1]) & (res <= 1e-6), Z[-1] - actuator, np.nan)
         for a, b_, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
             if va == 0:  # e.g. θ = 0 with an ideal tank: straight fingers need no current

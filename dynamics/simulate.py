@@ -15,9 +15,12 @@ from __future__ import annotations
 import bisect
 import contextlib
 import csv
+import hashlib
 import math
 import os
 import re
+import shutil
+import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -225,7 +228,6 @@ def _jit_dir() -> str:
     ``compiled=True`` never writes into the user's working directory."""
     if not _JIT_DIR:
         import atexit
-        import shutil
 
         d = tempfile.mkdtemp(prefix="hydrogrip-jit-")
         # CasADi removes its files when the Functions are destroyed; the empty folder goes at exit
@@ -271,9 +273,6 @@ def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
     temporary file and a rename, so concurrent processes are safe. Without a usable cache folder it
     compiles into hydrogrip's private temp folder.
     """
-    import hashlib
-    import subprocess
-
     name = f.name()
     work = tempfile.mkdtemp(prefix="gen-", dir=_jit_dir())
     try:
@@ -294,8 +293,6 @@ def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
             os.replace(tmp, lib)
         return ca.external(name, lib)
     finally:
-        import shutil
-
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -404,7 +404,8 @@ class StaticModel:
         """One instance per (parameter set, joint weights), built once and shared (it is not changed after
         construction). Building one takes ~50 ms of CasADi graph work, which callers that create many
         controllers or scenes would otherwise repeat."""
-        return _shared_static_model(resolve_params(params), tuple(joint_weights(w, resolve_params(params).n_s)))
+        params = resolve_params(params)
+        return _shared_static_model(params, tuple(joint_weights(w, params.n_s)))
 
     def __init__(self, params="paper", w="fem"):
         self.params = resolve_params(params)

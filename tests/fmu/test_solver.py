@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 import subprocess
 
-import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
