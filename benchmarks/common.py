@@ -247,14 +247,9 @@ def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
     except HydrogripError as e:
         return Run(f"hydrogrip/closed-loop-{engine}", tol, engine == "fixed", None, None, None,
                    error=f"{type(e).__name__}: {e}")
-    # outputs with the input held *before* each sample's new command (the left limit), as every replay of
-    # the record reports them: Δp has direct feedthrough from the current on the quasi-static rung, and the
-    # loop's own rows (input just after the change) then differ from the replays at single samples
-    X, U = np.asarray(res.x), np.asarray(res.u)
-    U_left = np.vstack([U[:1], U[:-1]])
-    Y = np.asarray(case.model.out_map(len(res.t))(X.T, U_left.T, case.model.p_nominal)).T
-    names = case.model.output_names
-    th, dp = _on_grid(case, res.t, Y[:, names.index("theta")], Y[:, names.index("dp")])
+    # the loop's rows are the outputs with the input held before each sample (the left limit), as every
+    # replay of the record reports them (it matters where Δp feeds through from the current: minimal rung)
+    th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
     st = res.stats
     return Run(f"hydrogrip/closed-loop-{engine}", tol, bool(st.get("compiled", False)), case.grid, th, dp,
                setups[0], _median(solves), int(st.get("rhs", 0)), int(st.get("jac", 0)), int(st.get("steps", 0)))
@@ -419,8 +414,9 @@ def run_fmu(case: Case, path, kind: str, tol: float, export_s: float, repeats=1)
         return Run(f"fmpy/{'ME-CVode' if kind == 'ModelExchange' else 'CS'}", tol, True, None, None, None,
                    error=f"{type(e).__name__}: {e}"[:300])
     t = np.asarray(res["time"])
-    # fmpy repeats event times; keep the last sample at each time
-    keep = np.r_[np.diff(t) > 0, True]
+    # fmpy repeats event times (before and after the event); keep the first, the left limit that the
+    # reference (simulate) reports at an input change
+    keep = np.r_[True, np.diff(t) > 0]
     th, dp = np.asarray(res["theta"])[keep], np.asarray(res["dp"])[keep]
     th, dp = _on_grid(case, t[keep], th, dp)
     return Run(f"fmpy/{'ME-CVode' if kind == 'ModelExchange' else 'CS'}", tol, True, case.grid, th, dp,

@@ -3,6 +3,10 @@
 Usage::
 
     python benchmarks/run.py [--quick | --tiny | --full] [--json] [--out DIR] [--only work,extremes,fidelity,scaling,profile]
+                             [--scenes free-bending,payload-hold,disturbance] [--rungs minimal,standard,full]
+
+``--scenes`` / ``--rungs`` restrict the work-precision study to some cases and keep the other cases' rows
+already in ``DIR`` (a re-run of one case replaces only that case).
 
 ``--quick`` (default) is sized to finish in under ~10 minutes on 2 cores; ``--full`` runs the whole
 declared matrix; ``--tiny`` (seconds; used by tests/test_benchmarks.py) runs a token version of every
@@ -77,7 +81,10 @@ def main(argv=None):
     ap.add_argument("--out", default=str(common.RESULTS), help="results folder (default benchmarks/results)")
     ap.add_argument("--only", default="work,extremes,fidelity,scaling,profile")
     ap.add_argument("--scenes", default=None,
-                    help="work-precision on these scenes only (comma-separated; default all of the mode)")
+                    help="work-precision on these scenes only (comma-separated; default all of the mode); the "
+                         "results of the other cases already in --out are kept")
+    ap.add_argument("--rungs", default=None,
+                    help="work-precision on these fidelity rungs only (minimal,standard,full); as --scenes")
     a = ap.parse_args(argv)
     mode = a.mode or "quick"
     out = Path(a.out)
@@ -90,8 +97,12 @@ def main(argv=None):
     nan = float("nan")
     if "work" in only:
         log(f"== work-precision ({mode})")
+        sfx = "_tiny" if mode == "tiny" else ""
+        keep = ((work_precision.read_csv(out / f"work_precision{sfx}.csv"),
+                 work_precision.read_refs(out / f"work_precision_refs{sfx}.csv")) if (a.scenes or a.rungs) else ((), ()))
         rows, refs = work_precision.run(mode, on_case=lambda r, f: work_precision.write(r, f, mode, out),
-                                        scenes=a.scenes.split(",") if a.scenes else None)
+                                        scenes=a.scenes.split(",") if a.scenes else None,
+                                        rungs=a.rungs.split(",") if a.rungs else None, keep=keep)
         sc, rung, level = work_precision.CONFIGS[mode]["speedup_at"]
         sp = work_precision.speedups(rows, sc, rung, level)
         sp_tot = work_precision.speedups(rows, sc, rung, level, time_key="total_s")

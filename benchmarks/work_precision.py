@@ -87,19 +87,25 @@ def _row(case, r, e, note=""):
                 nsteps=r.nsteps, status="ok" if r.ok else "error: " + r.error[:160], note=note)
 
 
-def run(mode="quick", on_case=None, scenes=None):
-    """All cases of ``mode`` (or of the named ``scenes`` only); ``on_case(rows, refs)`` is called after each
-    (scene, rung) case with the rows so far (the runner writes them, so that an interrupted --full run keeps
-    what it measured)."""
+def run(mode="quick", on_case=None, scenes=None, rungs=None, keep=((), ())):
+    """All cases of ``mode`` (or of the named ``scenes`` / ``rungs`` only); ``on_case(rows, refs)`` is called
+    after each (scene, rung) case with the rows so far (the runner writes them, so that an interrupted --full
+    run keeps what it measured). ``keep = (rows, refs)`` of earlier runs: those of the cases not run now are
+    carried over (a re-run of one case replaces only that case's rows)."""
     import tempfile
     cfg = dict(CONFIGS[mode])
-    if scenes:
-        unknown = set(scenes) - set(cfg["scenes"])
-        if unknown:
-            raise SystemExit(f"work-precision: unknown scene(s) {', '.join(sorted(unknown))} "
-                             f"(valid: {', '.join(cfg['scenes'])})")
-        cfg["scenes"] = [s for s in cfg["scenes"] if s in scenes]
-    rows, refs = [], []
+    for key, chosen in (("scenes", scenes), ("rungs", rungs)):
+        if chosen:
+            unknown = set(chosen) - set(cfg[key])
+            if unknown:
+                raise SystemExit(f"work-precision: unknown {key[:-1]}(s) {', '.join(sorted(unknown))} "
+                                 f"(valid: {', '.join(cfg[key])})")
+            cfg[key] = [s for s in cfg[key] if s in chosen]
+    if rungs:
+        cfg["rungs_for"] = {sc: [r for r in rs if r in rungs] for sc, rs in cfg.get("rungs_for", {}).items()}
+    planned = {(sc, r) for sc in cfg["scenes"] for r in cfg.get("rungs_for", {}).get(sc, cfg["rungs"])}
+    rows = [r for r in keep[0] if (r["scene"], r["rung"]) not in planned]
+    refs = [r for r in keep[1] if (r["scene"], r["rung"]) not in planned]
     tmp = tempfile.mkdtemp(prefix="hydrogrip_bench_fmu_")
     base = cfg
     for scene in base["scenes"]:
@@ -246,8 +252,22 @@ def plot(rows, path):
     plt.close(fig)
 
 
+def read_refs(path):
+    """Rows of a work_precision_refs CSV (strings; written back as they are)."""
+    if not Path(path).exists():
+        return []
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in ("check_vs_cvodes_err", "theta_max", "dp_max"):
+            r[k] = float(r[k]) if r.get(k) not in (None, "", "nan") else float("nan")
+    return rows
+
+
 def read_csv(path):
     rows = []
+    if not Path(path).exists():
+        return rows
     with open(path) as f:
         for r in csv.DictReader(f):
             for k in ("tol", "err", "setup_s", "solve_s", "total_s", "theta_max", "dp_max"):

@@ -80,6 +80,10 @@ class ClosedLoopResult:
     ``signals`` maps names to arrays over ``result.t``: ``theta_ref`` [rad], ``P_ff`` [Pa], ``kp``, ``ki``,
     every controller log (:data:`~.control_law.LOG_NAMES`: ``P_ref`` [Pa], ``i_cmd`` [A], ...) and every
     plant input other than the actuator (``F_d`` [N], ``F_h`` [N]).
+
+    Row k of ``result`` holds the state at ``t_k``, the input held over ``[t_k, t_k+1)`` and the outputs
+    at ``t_k`` with the input held before (row k − 1's; the controller's initial command at k = 0): the
+    outputs are what the controller measured, the left limit at each command change.
     """
 
     result: SimResult
@@ -140,19 +144,24 @@ def rk4_step_function(model, compiled: bool) -> ca.Function:
 
 def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
     """Measurement, controller update and output row of one sample:
-    ``(x, xc, ref, w, p) -> (xc_next, log, u, y)`` (compiled once per model and controller law).
+    ``(x, xc, ref, w, w_prev, p) -> (xc_next, log, u, y)`` (compiled once per model and controller law).
 
     ``u`` is the plant input held over the sample (the new current command and the other inputs
-    ``w``); ``y`` is the plant's output at the sample's start with that input (the row of the result's
-    output table). The measurement that feeds the controller is taken with the previous command.
+    ``w``); ``y`` is the plant's output at the sample's start with the input held *before* it (the
+    previous command and ``w_prev``) — the classical sampled-data order: sample, compute, then apply.
+    ``y`` is what the controller measures and the row of the result's output table: the left limit at an
+    input change, the convention of :func:`~hydrogrip.dynamics.simulate.simulate` at an input breakpoint,
+    so a replay of the loop's input record reports the same rows even where an output feeds through from
+    an input (Δp from the current and the push on the quasi-static rung, the contact forces from the push).
     """
     def build():
         nu = len(model.inputs)
         act, others = _other_inputs(model)
         X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
         R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", model.p.numel())
+        WP = ca.MX.sym("w_prev", len(others))
 
-        def u_of(i):
+        def u_of(i, W):
             parts, k = [], 0
             for j in range(nu):
                 if j == act:
@@ -162,17 +171,17 @@ def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
                     k += 1
             return ca.vertcat(*parts)
 
-        y = model.out(X, u_of(XC[2]), P)
+        y = model.out(X, u_of(XC[2], WP), P)
         meas = ca.vertcat(*(y[model.index("y", n)] for n in ("theta_meas", "dp_meas", "omega")))
         xc_n, i_cmd, log = ctrl.update(XC, meas, R)
-        u = u_of(i_cmd)
-        return ca.Function("control", [X, XC, R, W, P], [xc_n, log, u, model.out(X, u, P)],
-                           ["x", "xc", "ref", "w", "p"], ["xc_next", "log", "u", "y"])
+        u = u_of(i_cmd, W)
+        return ca.Function("control", [X, XC, R, W, WP, P], [xc_n, log, u, y],
+                           ["x", "xc", "ref", "w", "w_prev", "p"], ["xc_next", "log", "u", "y"])
     return _jit(("control", id(model), _law_key(ctrl)), model, build) if compiled else build()
 
 
 def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
-    """One controller sample ``(x, xc, ref, w, p) -> (x_next, xc_next, log, u, y)``: the control
+    """One controller sample ``(x, xc, ref, w, w_prev, p) -> (x_next, xc_next, log, u, y)``: the control
     function, then ``substeps`` RK4 steps with the input held. With ``compiled`` both pieces are
     gcc-compiled C (the RK4 step once per model, whatever the substeps; the control part once per
     controller law), so a run pays almost no interpreter cost per sample."""
@@ -180,12 +189,13 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> c
     step = rk4_step_function(model, compiled)
     X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
     R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
-    xc_n, log, u, y = C(X, XC, R, W, P)
+    WP = ca.MX.sym("w_prev", C.size1_in(3))
+    xc_n, log, u, y = C(X, XC, R, W, WP, P)
     x = X
     for _ in range(substeps):
         x = step(x, u, P, ctrl.dt / substeps)
-    return ca.Function("sample", [X, XC, R, W, P], [x, xc_n, log, u, y],
-                       ["x", "xc", "ref", "w", "p"], ["x_next", "xc_next", "log", "u", "y"])
+    return ca.Function("sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
+                       ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
 
 
 def _law_key(ctrl: Controller):
@@ -221,6 +231,12 @@ def sample_inputs(model, ctrl: Controller, schedule: InputSchedule, n_samples: i
     ref = ctrl.reference_table(schedule.values("theta_ref", t)).T
     W = np.array([schedule.values(n, t) for n in others]).reshape(len(others), n_samples)
     return t, ref, W
+
+
+def held_before(W) -> np.ndarray:
+    """The non-actuator inputs held before each sample (column k − 1; column 0 for the first sample)."""
+    W = np.asarray(W, dtype=float)
+    return np.column_stack([W[:, :1], W[:, :-1]]) if W.shape[1] else W
 
 
 def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule, t_end: float,
@@ -266,7 +282,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         F = loop_function(model, ctrl, N, nsub, compiled)
         setup = time.perf_counter() - t_setup
         t0 = time.perf_counter()
-        Xn, XCn, LOG, U, Y = F(x0, xc, ref, W, p)
+        Xn, XCn, LOG, U, Y = F(x0, xc, ref, W, held_before(W), p)
         solve = time.perf_counter() - t0
         X = np.column_stack([x0, np.asarray(Xn)]).T
         U = np.asarray(U).T
@@ -285,15 +301,16 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         act, others = _other_inputs(model)
         wi = [model.index("u", n) for n in others]
         u = np.zeros(len(model.inputs))
+        u[wi] = W[:, 0]
         for k in range(N):
             u[act] = xc[2]
+            Y[k] = np.asarray(model.out(X[k], u, p)).ravel()      # with the input held before (left limit)
             u[wi] = W[:, k]
-            meas = ctrl.measure(model.out(X[k], u, p))
+            meas = ctrl.measure(Y[k])
             xc_n, i_cmd, log = ctrl.update(xc, meas, ref[:, k])
             xc = np.asarray(xc_n).ravel()
             u[act] = float(i_cmd)
             U[k] = u
-            Y[k] = np.asarray(model.out(X[k], u, p)).ravel()
             LOG[k] = np.asarray(log).ravel()
             X[k + 1] = stepper.step(X[k], u, t[k])
         solve = time.perf_counter() - t0
@@ -349,7 +366,8 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
         r[2, :], r[3, :] = kp, ki
         refs.append(r)
     FB = F.map(B)
-    Xn, XCn, LOG, U, Yall = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)), p)
+    Xn, XCn, LOG, U, Yall = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)),
+                               np.tile(held_before(W), (1, B)), p)
     Xn, LOG, U, Yall = np.asarray(Xn), np.asarray(LOG), np.asarray(U), np.asarray(Yall)
     names = model.output_names
     iy = [names.index(n) for n in ("theta", "dp", "slip_margin")]

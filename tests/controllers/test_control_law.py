@@ -210,3 +210,33 @@ def test_emptied_reservoir_is_a_solver_error():
     xc0 = c.steady_state(x0, u0, th0)
     with pytest.raises(SolverError, match="reservoir ran empty"):
         run_closed_loop(m, c, x0, xc0, {"theta_ref": math.radians(80.0)}, 3.0)
+
+
+@pytest.mark.parametrize("engine", ["fixed", "stepper"])
+def test_loop_rows_are_the_left_limit_a_replay_reports(engine):
+    """Output rows of the closed loop are the plant's outputs with the command held before each sample
+    (what the controller measured). On the minimal rung Δp feeds straight through from the current, so a
+    loop that reported the row with the new command would differ from an open-loop replay of its own input
+    record by the whole one-sample command change; with the left limit the two agree to solver tolerance."""
+    from hydrogrip import scenes
+    from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
+
+    opts = LoopOptions(engine=engine, substeps=8) if engine == "fixed" else LoopOptions(engine="stepper")
+    sr = scenes.run("disturbance", fidelity="minimal", options=opts, t_end=0.4, push_start=0.1, push_duration=0.2)
+    res = sr.result
+    m = sr.model
+    sched = InputSchedule({n: [(float(t), float(v)) for t, v in zip(res.t[:-1], res.u[:-1, j])]
+                           for j, n in enumerate(m.input_names)})
+    rep = simulate(m, res.x[0], sched, float(res.t[-1]), SimOptions(rtol=1e-10, atol=1e-12, dt_out=1e-3))
+    idx = np.searchsorted(rep.t, res.t - 1e-12)
+    assert np.allclose(rep.t[idx], res.t, atol=1e-12)
+    dp_loop, dp_rep = res.output("dp"), rep.output("dp")[idx]
+    excursion = np.ptp(dp_rep)
+    # the command does change from sample to sample by a visible part of the excursion ...
+    i_cmd = res.u[:, m.index("u", m.actuator)]
+    assert np.max(np.abs(np.diff(i_cmd))) > 0.05    # A
+    # ... and the loop's rows still agree with the replay's at every sample (measured: fixed, 8 substeps
+    # 5.7e-9 of the excursion; stepper at its rtol 1e-8 5.6e-7 — the row with the new command would be
+    # ~1 of the excursion off at the push start)
+    assert np.max(np.abs(dp_loop - dp_rep)) < (1e-7 if engine == "fixed" else 1e-5) * excursion
+    assert np.max(np.abs(res.output("theta") - rep.output("theta")[idx])) < 1e-6

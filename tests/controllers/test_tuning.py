@@ -106,7 +106,7 @@ def test_margins_agree_with_a_nonlinear_sinusoid_at_crossover(standard, design):
     ref[1] += d  # the feedforward column adds to P_ref: an input disturbance at the loop's break point
     nsub = auto_substeps(standard, x0, u0, ctrl.dt)
     F = loop_function(standard, ctrl, N, nsub, _want_compiled("auto"))
-    LOG = F(x0, xc0.vector(), ref, np.zeros((1, N)), standard.p_nominal)[2]
+    LOG = F(x0, xc0.vector(), ref, np.zeros((1, N)), np.zeros((1, N)), standard.p_nominal)[2]
     LOG = np.asarray(LOG)
     P_ref = LOG[0]
     P_c = P_ref - ref[1]                     # the angle PI's own output (deviation + constant)
