@@ -5,9 +5,9 @@ Two engines, one controller law (the same CasADi ``update`` Function):
 ``fixed`` (default)
     One CasADi Function for one sample — measure, controller update, output row, then the plant over
     the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
-    with ``mapaccum``: the whole run is a single call, with no Python per sample. Both pieces of the
-    sample (the control part and the RK4 step) are JIT-compiled C (gcc; the CasADi virtual machine when
-    no compiler is found), so the run costs what the model's arithmetic costs. The number of RK4
+    with ``mapaccum``: the whole run is a single call, with no Python per sample. The sample is one
+    JIT-compiled C function (gcc; the CasADi virtual machine when no compiler is found), so the run costs
+    what the model's arithmetic costs. The number of RK4
     substeps comes from the spectral radius ρ of the plant Jacobian at the start, ``h ρ ≤ 1.7``
     (RK4 is stable to 2.78; the fastest mode is the drive's current loop, which settles within a sample).
     Outer angle gains and every reference/disturbance are run-time inputs, so a gain sweep reuses one
@@ -16,13 +16,13 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     A Python loop over samples with :class:`hydrogrip.dynamics.simulate.Stepper` (variable-step CVODES
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
-Measured (``disturbance`` scene, 3 s = 3000 samples, 2 RK4 substeps per sample, 2-core machine shared
-with other jobs; ``benchmarks/results/fidelity.md``): ``fixed`` 0.037 s per run on the standard rung + air
-(6 states), 0.095 s on the full rung (14 states), after one-off gcc compiles of the RK4 step (per model:
-0.3 s standard, 1.2 s full) and of the control part (per controller law, 0.2 s). Compiling only the ode,
-with the rest of the sample in the interpreter, took 0.063 s / 0.17 s (before the cheaper ζ_f quadrature):
-a third of the standard rung's run was interpreter cost per sample. ``stepper`` ≈ 0.5 ms per sample. The
-two engines agree to 1e-4 of the response (1.3e-5 measured).
+Measured (``disturbance`` scene, 2 RK4 substeps per sample, 2-core machine shared with other jobs):
+``fixed`` 10.4 µs per sample on the standard rung + air (6 states; 13 500 instructions per sample, of them
+2 × 6566 in the RK4 steps), 29 µs on the full rung (14 states, 49 600 instructions), after a one-off gcc
+compile of the sample (0.44 s standard, 1.1 s full; later processes load it from the disk cache). The
+sample composed in CasADi's MX virtual machine from separately compiled control part and RK4 step took
+11.9 / 31.5 µs; with only the ode compiled and the rest interpreted, a third of the run was interpreter
+cost. ``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response (1.3e-5 measured).
 """
 
 from __future__ import annotations
@@ -182,20 +182,25 @@ def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
 
 def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
     """One controller sample ``(x, xc, ref, w, w_prev, p) -> (x_next, xc_next, log, u, y)``: the control
-    function, then ``substeps`` RK4 steps with the input held. With ``compiled`` both pieces are
-    gcc-compiled C (the RK4 step once per model, whatever the substeps; the control part once per
-    controller law), so a run pays almost no interpreter cost per sample."""
-    C = control_function(model, ctrl, compiled)
-    step = rk4_step_function(model, compiled)
-    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
-    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
-    WP = ca.MX.sym("w_prev", C.size1_in(3))
-    xc_n, log, u, y = C(X, XC, R, W, WP, P)
-    x = X
-    for _ in range(substeps):
-        x = step(x, u, P, ctrl.dt / substeps)
-    return ca.Function("sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
-                       ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
+    function, then ``substeps`` RK4 steps with the input held.
+
+    With ``compiled`` the whole sample is one gcc-compiled C function (once per model, controller law and
+    substep count; the RK4 step is a C function called ``substeps`` times, so the code does not grow with
+    them). Compiling the pieces separately and composing them in CasADi's MX virtual machine cost ~4 µs
+    of interpreter work per sample, more than the standard rung's arithmetic (4 RK4 stages × 0.7 µs)."""
+    def build():
+        C = control_function(model, ctrl, False)
+        step = rk4_step_function(model, False)
+        X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+        R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
+        WP = ca.MX.sym("w_prev", C.size1_in(3))
+        xc_n, log, u, y = C(X, XC, R, W, WP, P)
+        x = X
+        for _ in range(substeps):
+            x = step(x, u, P, ctrl.dt / substeps)
+        return ca.Function("sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
+                           ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
+    return _jit(("sample", id(model), _law_key(ctrl), substeps), model, build) if compiled else build()
 
 
 def _law_key(ctrl: Controller):
