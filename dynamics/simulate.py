@@ -263,15 +263,14 @@ def _disk_cache_dir() -> str | None:
     return base if os.access(base, os.W_OK) else None
 
 
-def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
-    """``f`` as gcc-compiled C, loaded with :func:`casadi.external`.
+def _compiled_library(f: ca.Function, flags=("-O1",), extra: str = "") -> str:
+    """Path of a shared library of ``f``'s generated C (plus ``extra`` C source appended), compiled with gcc.
 
-    The compiled library is kept on disk under the hash of its generated source, the flags and the
-    CasADi version (:func:`_disk_cache_dir`), so a later process — the next CLI call, each worker of a
-    sweep — loads it in milliseconds instead of compiling again (0.2–1.2 s for the plant's RK4 step).
-    Different source is a different file: a changed model can never load stale code. Writes go through a
-    temporary file and a rename, so concurrent processes are safe. Without a usable cache folder it
-    compiles into hydrogrip's private temp folder.
+    The library is kept on disk under the hash of its source, the flags and the CasADi version
+    (:func:`_disk_cache_dir`), so a later process — the next CLI call, each worker of a sweep — loads it in
+    milliseconds instead of compiling again. Different source is a different file: a changed model can
+    never load stale code. Writes go through a temporary file and a rename, so concurrent processes are
+    safe. Without a usable cache folder it compiles into hydrogrip's private temp folder.
     """
     name = f.name()
     work = tempfile.mkdtemp(prefix="gen-", dir=_jit_dir())
@@ -279,6 +278,9 @@ def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
         with contextlib.chdir(work):
             f.generate(name + ".c", {"with_header": False})
         src = os.path.join(work, name + ".c")
+        if extra:
+            with open(src, "a") as fh:
+                fh.write(extra)
         with open(src, "rb") as fh:
             key = hashlib.sha256(fh.read() + repr((flags, ca.__version__)).encode()).hexdigest()[:24]
         cache = _disk_cache_dir() or _jit_dir()
@@ -291,9 +293,93 @@ def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
                 raise SolverError(f"gcc could not compile '{name}': {r.stderr.strip()[:300]}", t=None,
                                   reason="compile failed")
             os.replace(tmp, lib)
-        return ca.external(name, lib)
+        return lib
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
+    """``f`` as gcc-compiled C (:func:`_compiled_library`, 0.2–1.2 s for the plant's RK4 step the first
+    time, milliseconds from the disk cache), loaded with :func:`casadi.external`."""
+    return ca.external(f.name(), _compiled_library(f, flags))
+
+
+class ColumnMap:
+    """``f(x, u, p) -> y`` over the rows of ``X`` [n × n_x] and ``U`` [n × n_u] with one ``p``, as a C loop
+    over gcc-compiled ``f`` called through :mod:`ctypes` on the numpy buffers themselves.
+
+    Why: over a simulation's output grid, CasADi's interpreted ``map`` spent 2.2 µs per column on the
+    plant's output function (261 instructions) and converting the matrices to and from ``DM`` as much
+    again (~70 ns per element) — most of a rest-state run's cost. The loop's count is a run-time argument,
+    so one compile (kept in the disk cache) serves every grid. Inputs and the output must be dense.
+    """
+
+    _LOOP = """
+int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_real* P, casadi_real* Y,
+                      casadi_int n, casadi_int* iw, casadi_real* w) {{
+  const casadi_real* arg[{sz_arg}];
+  casadi_real* res[{sz_res}];
+  casadi_int k;
+  for (k = 0; k < n; ++k) {{
+    arg[0] = X + k * {nx}; arg[1] = U + k * {nu}; arg[2] = P; res[0] = Y + k * {ny};
+    if ({name}(arg, res, iw, w, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
+
+    def __init__(self, f: ca.Function, flags=("-O1",)):
+        import ctypes
+
+        if f.n_in() != 3 or f.n_out() != 1 or not all(f.sparsity_in(i).is_dense() for i in range(3)):
+            raise ValueError(f"ColumnMap needs a Function (x, u, p) -> y with dense inputs, got {f}")
+        if not f.sparsity_out(0).is_dense():
+            args = f.mx_in()
+            f = ca.Function(f.name() + "_dense", args, [ca.densify(f.call(args)[0])])
+        self.f = f
+        self.sizes = tuple(f.size1_in(i) for i in range(3)) + (f.size1_out(0),)
+        nx, nu, _, ny = self.sizes
+        lib = _compiled_library(f, flags, self._LOOP.format(sz_arg=max(f.sz_arg(), 3), sz_res=max(f.sz_res(), 1),
+                                                            nx=nx, nu=nu, ny=ny, name=f.name()))
+        self._lib = ctypes.CDLL(lib)
+        fn = self._lib.hydrogrip_columns
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong)
+        fn.argtypes = [dp, dp, dp, dp, ctypes.c_longlong, ip, dp]
+        fn.restype = ctypes.c_int
+        self._fn, self._dp, self._ip = fn, dp, ip
+        self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
+
+    def __call__(self, X, U, p) -> np.ndarray:
+        nx, nu, npar, ny = self.sizes
+        X = np.ascontiguousarray(X, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float)
+        p = np.ascontiguousarray(np.ravel(p), dtype=float)
+        n = X.shape[0]
+        if X.shape != (n, nx) or U.shape != (n, nu) or p.shape != (npar,):
+            raise ValueError(f"ColumnMap: shapes {X.shape}, {U.shape}, {p.shape} do not match "
+                             f"({n}, {nx}), ({n}, {nu}), ({npar},)")
+        Y = np.empty((n, ny))
+        w = np.empty(self._sz_w)
+        iw = np.zeros(self._sz_iw, dtype=np.int64)
+        c = lambda a, t: a.ctypes.data_as(t)  # noqa: E731
+        if self._fn(c(X, self._dp), c(U, self._dp), c(p, self._dp), c(Y, self._dp), n, c(iw, self._ip), c(w, self._dp)):
+            raise SolverError(f"evaluating '{self.f.name()}' failed", t=None, reason="evaluation failed")
+        return Y
+
+
+def column_map(model, name: str, f: ca.Function):
+    """A :class:`ColumnMap` of ``f`` cached on ``model`` (None without gcc or when it cannot be built)."""
+    cache = model_jit_cache(model)
+    key = ("columns", name)
+    if key not in cache:
+        cm = None
+        if shutil.which("gcc") is not None:
+            try:
+                cm = ColumnMap(f)
+            except (OSError, SolverError, ValueError):
+                cm = None
+        cache[key] = cm
+    return cache[key]
 
 
 def model_jit_cache(model) -> dict:
@@ -475,10 +561,12 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
 
 
 def _outputs(model, x, u, p):
-    n = x.shape[0]
-    fmap = model.out_map(n)
-    y = np.asarray(fmap(x.T, u.T, p)).T
-    return y
+    """``out`` on every row of ``x``, ``u`` [n × n_y]: compiled C on the numpy arrays where gcc is available
+    (:class:`ColumnMap`), else CasADi's mapped interpreter."""
+    cm = column_map(model, "out", model.out)
+    if cm is not None:
+        return cm(x, u, p)
+    return np.asarray(model.out_map(x.shape[0])(x.T, u.T, p)).T
 
 
 def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | None = None,
@@ -521,16 +609,16 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
     integ = _Integrators.for_model(model, options) if quad is None else _Integrators(model, options, quad=quad)
     setup = time.perf_counter() - t_setup
     cuts = [0.0] + [b for b in sched.breakpoints() if 0.0 < b < t_end] + [float(t_end)]
-    ts, xs, us = [0.0], [x0], [sched.vector(model, 0.0)]
+    ts, xs, us = [np.zeros(1)], [x0[None, :]], [sched.vector(model, 0.0)[None, :]]
     nq = 0 if quad is None else int(quad.numel())
-    qs, q_acc = [np.zeros(nq)], np.zeros(nq)
+    qs, q_acc = [np.zeros((1, nq))], np.zeros(nq)
     solve_t0 = time.perf_counter()
     grid_setup = 0.0  # integrator creation inside the loop (a new segment grid): set-up, not solve
     x = x0
     for a, b in zip(cuts[:-1], cuts[1:]):
         u = sched.vector(model, a)
         n = max(1, int(round((b - a) / options.dt_out)))
-        rel = tuple(float(v) for v in np.linspace(0.0, b - a, n + 1)[1:])
+        rel = tuple(np.linspace(0.0, b - a, n + 1)[1:].tolist())
         t0 = time.perf_counter()
         integ.get(rel)
         grid_setup += time.perf_counter() - t0
@@ -538,20 +626,21 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
             seg = integ.run(rel, x, np.concatenate([u, p]), a)
         else:
             seg, qseg = integ.run(rel, x, np.concatenate([u, p]), a, with_quad=True)
-            qs.extend(q_acc + qseg)
+            qs.append(q_acc + qseg)
             q_acc = q_acc + qseg[-1]
-        check_domain(model, seg, a + np.array(rel))
-        ts.extend(a + np.array(rel))
-        xs.extend(seg)
-        us.extend([u] * len(rel))
+        t_seg = a + np.array(rel)
+        check_domain(model, seg, t_seg)
+        ts.append(t_seg)
+        xs.append(seg)
+        us.append(np.broadcast_to(u, (len(rel), u.size)))
         x = seg[-1]
-    X, U, T = np.array(xs), np.array(us), np.array(ts)
+    X, U, T = np.concatenate(xs), np.concatenate(us), np.concatenate(ts)
     Y = _outputs(model, X, U, p)
     stats = dict(integ.counts, solver=options.solver, rtol=options.rtol, atol=options.atol,
                  compiled=options.compiled, n_states=model.n_states, wall_setup_s=setup + grid_setup,
                  wall_solve_s=time.perf_counter() - solve_t0 - grid_setup)
     res = SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, stats)
-    return res, (np.array(qs) if quad is not None else None)
+    return res, (np.concatenate(qs) if quad is not None else None)
 
 
 @dataclass

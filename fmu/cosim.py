@@ -103,6 +103,7 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     """
     fn = lambda v: v if callable(v) else (lambda t, c=float(v): c)  # noqa: E731
     ref = fn(theta_ref)
+    record = tuple(dict.fromkeys(("theta", "dp", *record)))
     ins = {k: fn(v) for k, v in (inputs or {}).items()}
     n = int(round(t_end / h))
     plant = FmuSlave(plant_path, "plant", plant_start, 0.0, n * h)
@@ -112,11 +113,13 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     try:
         for k in range(n + 1):
             t = k * h
-            th, dp = plant.get(["theta", "dp"])
+            # outputs at t_k with the inputs held before (the left limit): what the controller measures,
+            # and the native loop's row convention (it matters for direct feedthrough: the slip margin from F_d)
+            y = plant.get(record)
+            th, dp = y[record.index("theta")], y[record.index("dp")]
             ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
             i_cmd = ctrl.get(["i_cmd"])[0]
             plant.set({"i_cmd": i_cmd, **{nme: f(t) for nme, f in ins.items()}})
-            y = plant.get(record)  # after the inputs of t_k: outputs with direct feedthrough (slip margin)
             for j, nme in enumerate(record):
                 rec[nme][k] = y[j]
             rec["i_cmd"][k], rec["theta_ref"][k] = i_cmd, ref(t)
