@@ -50,3 +50,33 @@ def test_cache_off_compiles_privately(tmp_path, monkeypatch):
     g = sim.compile_function(_f(3.0))
     assert float(np.asarray(g(np.zeros(3))).ravel()[0]) == 0.0
     assert list(tmp_path.iterdir()) == []          # nothing written where the user works
+
+
+def test_column_map_equals_casadis_map_on_the_plant_outputs(monkeypatch):
+    """The compiled row loop (``ColumnMap``) on the numpy buffers gives CasADi's mapped ``out`` bit for bit,
+    on every row (a sparse output is densified; wrong shapes are a clear error)."""
+    from hydrogrip.dynamics.plant import Fidelity, PlantModel
+
+    m = PlantModel(Fidelity.named("full", object="weight-contact"))
+    rng = np.random.default_rng(3)
+    n = 257
+    x0, u0 = m.operating_point(0.9)
+    X = x0 * (1 + 0.01 * rng.standard_normal((n, m.n_states)))
+    U = u0 + 0.1 * rng.standard_normal((n, len(m.inputs)))
+    cm = sim.ColumnMap(m.out)
+    Y = cm(X, U, m.p_nominal)
+    ref = np.asarray(m.out_map(n)(X.T, U.T, m.p_nominal)).T
+    assert Y.shape == (n, len(m.outputs))
+    assert np.array_equal(Y, ref)
+    # the simulation's outputs take this path and still equal the interpreter on a run
+    res = sim.simulate(m, x0, {"F_d": [(0.0, 0.0), (0.01, 5.0)]}, 0.02)
+    assert np.array_equal(res.y, np.asarray(m.out_map(len(res.t))(res.x.T, res.u.T, m.p_nominal)).T)
+    with pytest.raises(ValueError, match="shapes"):
+        cm(X[:, :-1], U, m.p_nominal)
+    s = ca.SX.sym("s", 2)
+    y = ca.SX(3, 1)                       # structurally sparse: the middle entry is not stored
+    y[0], y[2] = s[0], s[1]
+    sparse = ca.Function("hg_sparse", [s, ca.SX.sym("u", 1), ca.SX.sym("p", 1)], [y])
+    assert not sparse.sparsity_out(0).is_dense()
+    out = sim.ColumnMap(sparse)(np.array([[1.0, 2.0], [3.0, 4.0]]), np.zeros((2, 1)), np.zeros(1))
+    assert np.array_equal(out, [[1.0, 0.0, 2.0], [3.0, 0.0, 4.0]])
