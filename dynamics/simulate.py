@@ -343,10 +343,10 @@ int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_r
                                                             nx=nx, nu=nu, ny=ny, name=f.name()))
         self._lib = ctypes.CDLL(lib)
         fn = self._lib.hydrogrip_columns
-        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong)
-        fn.argtypes = [dp, dp, dp, dp, ctypes.c_longlong, ip, dp]
+        vp = ctypes.c_void_p
+        fn.argtypes = [vp, vp, vp, vp, ctypes.c_longlong, vp, vp]
         fn.restype = ctypes.c_int
-        self._fn, self._dp, self._ip = fn, dp, ip
+        self._fn = fn
         self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
 
     def __call__(self, X, U, p) -> np.ndarray:
@@ -359,10 +359,9 @@ int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_r
             raise ValueError(f"ColumnMap: shapes {X.shape}, {U.shape}, {p.shape} do not match "
                              f"({n}, {nx}), ({n}, {nu}), ({npar},)")
         Y = np.empty((n, ny))
-        w = np.empty(self._sz_w)
+        w = np.empty(self._sz_w)                       # work vectors per call: safe from several threads
         iw = np.zeros(self._sz_iw, dtype=np.int64)
-        c = lambda a, t: a.ctypes.data_as(t)  # noqa: E731
-        if self._fn(c(X, self._dp), c(U, self._dp), c(p, self._dp), c(Y, self._dp), n, c(iw, self._ip), c(w, self._dp)):
+        if self._fn(X.ctypes.data, U.ctypes.data, p.ctypes.data, Y.ctypes.data, n, iw.ctypes.data, w.ctypes.data):
             raise SolverError(f"evaluating '{self.f.name()}' failed", t=None, reason="evaluation failed")
         return Y
 
@@ -536,13 +535,23 @@ def _solver_reason(msg: str) -> str:
     return msg.strip().splitlines()[-1][:200]
 
 
+def _nominal(model) -> np.ndarray:
+    cache = model_jit_cache(model)
+    if "nominal" not in cache:
+        cache["nominal"] = np.array([v.nominal for v in model.states], dtype=float)
+    return cache["nominal"]
+
+
 def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
     """Raise SolverError at the first time the trajectory is NaN or leaves the model's valid domain."""
+    nominal = _nominal(model)
+    if np.all(np.abs(x) <= 1e8 * nominal) and ("reservoir.V" not in model.state_names
+                                               or np.all(x[:, model.index("x", "reservoir.V")] > 0)):
+        return                                        # finite (NaN fails the comparison), bounded, oil left
     bad = ~np.all(np.isfinite(x), axis=1)
     if np.any(bad):
         k = int(np.argmax(bad))
         raise SolverError(f"the solution became NaN/inf at t = {t[k]:.6g} s", t=float(t[k]), reason="non-finite state")
-    nominal = np.array([v.nominal for v in model.states])
     wild = np.abs(x) > 1e8 * nominal  # far beyond any physical value: the integration diverged
     if np.any(wild):
         k = int(np.argmax(np.any(wild, axis=1)))
