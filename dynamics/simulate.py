@@ -263,7 +263,7 @@ def _disk_cache_dir() -> str | None:
     return base if os.access(base, os.W_OK) else None
 
 
-def _compiled_library(f: ca.Function, flags=("-O1",), extra: str = "") -> str:
+def compiled_library(f: ca.Function, flags=("-O1",), extra: str = "") -> str:
     """Path of a shared library of ``f``'s generated C (plus ``extra`` C source appended), compiled with gcc.
 
     The library is kept on disk under the hash of its source, the flags and the CasADi version
@@ -299,9 +299,9 @@ def _compiled_library(f: ca.Function, flags=("-O1",), extra: str = "") -> str:
 
 
 def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
-    """``f`` as gcc-compiled C (:func:`_compiled_library`, 0.2–1.2 s for the plant's RK4 step the first
+    """``f`` as gcc-compiled C (:func:`compiled_library`, 0.2–1.2 s for the plant's RK4 step the first
     time, milliseconds from the disk cache), loaded with :func:`casadi.external`."""
-    return ca.external(f.name(), _compiled_library(f, flags))
+    return ca.external(f.name(), compiled_library(f, flags))
 
 
 class ColumnMap:
@@ -339,7 +339,7 @@ int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_r
         self.f = f
         self.sizes = tuple(f.size1_in(i) for i in range(3)) + (f.size1_out(0),)
         nx, nu, _, ny = self.sizes
-        lib = _compiled_library(f, flags, self._LOOP.format(sz_arg=max(f.sz_arg(), 3), sz_res=max(f.sz_res(), 1),
+        lib = compiled_library(f, flags, self._LOOP.format(sz_arg=max(f.sz_arg(), 3), sz_res=max(f.sz_res(), 1),
                                                             nx=nx, nu=nu, ny=ny, name=f.name()))
         self._lib = ctypes.CDLL(lib)
         fn = self._lib.hydrogrip_columns

@@ -240,3 +240,25 @@ def test_loop_rows_are_the_left_limit_a_replay_reports(engine):
     # ~1 of the excursion off at the push start)
     assert np.max(np.abs(dp_loop - dp_rep)) < (1e-7 if engine == "fixed" else 1e-5) * excursion
     assert np.max(np.abs(res.output("theta") - rep.output("theta")[idx])) < 1e-6
+
+
+def test_compiled_horizon_loop_equals_the_mapaccum_bit_for_bit(model, ctrl):
+    """The C loop over samples (``HorizonLoop``) and CasADi's mapaccum of the same compiled sample give the
+    identical run: same states, controller logs, inputs and output rows."""
+    import shutil
+
+    from hydrogrip.controllers import loop
+
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    x0, u0 = model.operating_point(THETA)
+    xc0 = ctrl.steady_state(x0, u0, THETA)
+    sched = {"theta_ref": THETA, "F_d": [(0.0, 0.0), (0.05, 20.0)]}
+    N = 200
+    t, ref, W = loop.sample_inputs(model, ctrl, loop.InputSchedule(sched), N)
+    a = loop.loop_function(model, ctrl, N, 2, True)(x0, xc0.vector(), ref, W, loop.held_before(W), model.p_nominal)
+    b = loop.horizon_loop(model, ctrl, 2)(x0, xc0.vector(), ref, W, loop.held_before(W), model.p_nominal)
+    for ma, hb in zip(a, b):
+        assert np.array_equal(np.asarray(ma).T, hb)
+    r = run_closed_loop(model, ctrl, x0, xc0, sched, N * ctrl.dt, LoopOptions(substeps=2))
+    assert np.array_equal(r.result.x[1:], b[0]) and np.array_equal(r.result.y[:-1], b[4])
