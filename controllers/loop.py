@@ -446,16 +446,21 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
     u_start = np.zeros(len(model.inputs))
     u_start[act] = XC0[2, 0]
     nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
-    F = loop_function(model, ctrl, N, nsub, compiled)
     refs = []
     for kp, ki in gains:
         r = ref.copy()
         r[2, :], r[3, :] = kp, ki
         refs.append(r)
-    FB = F.map(B)
-    Xn, XCn, LOG, U, Yall = FB(np.asarray(x0, dtype=float), XC0, np.hstack(refs), np.tile(W, (1, B)),
-                               np.tile(held_before(W), (1, B)), p)
-    Xn, LOG, U, Yall = np.asarray(Xn), np.asarray(LOG), np.asarray(U), np.asarray(Yall)
+    x0 = np.asarray(x0, dtype=float)
+    if compiled:
+        # one C loop per gain pair (no per-horizon mapaccum to build, no DM conversions)
+        H = horizon_loop(model, ctrl, nsub)
+        runs = [H(x0, XC0[:, b], refs[b], W, held_before(W), p) for b in range(B)]
+        Xn, LOG, U, Yall = (np.hstack([r[j].T for r in runs]) for j in (0, 2, 3, 4))
+    else:
+        FB = loop_function(model, ctrl, N, nsub, compiled).map(B)
+        Xn, XCn, LOG, U, Yall = FB(x0, XC0, np.hstack(refs), np.tile(W, (1, B)), np.tile(held_before(W), (1, B)), p)
+        Xn, LOG, U, Yall = np.asarray(Xn), np.asarray(LOG), np.asarray(U), np.asarray(Yall)
     names = model.output_names
     iy = [names.index(n) for n in ("theta", "dp", "slip_margin")]
     out = []

@@ -262,3 +262,23 @@ def test_compiled_horizon_loop_equals_the_mapaccum_bit_for_bit(model, ctrl):
         assert np.array_equal(np.asarray(ma).T, hb)
     r = run_closed_loop(model, ctrl, x0, xc0, sched, N * ctrl.dt, LoopOptions(substeps=2))
     assert np.array_equal(r.result.x[1:], b[0]) and np.array_equal(r.result.y[:-1], b[4])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_batch_of_gain_pairs_equals_single_runs(model, ctrl, compiled):
+    """``run_batch`` (what gain sweeps use) gives, pair by pair, the trajectory of ``run_closed_loop`` with
+    those gains: the compiled C loop per pair and the interpreted batched map alike."""
+    from hydrogrip.controllers.loop import run_batch
+
+    x0, u0 = model.operating_point(THETA)
+    xc0 = ctrl.steady_state(x0, u0, THETA)
+    sched = {"theta_ref": THETA, "F_d": [(0.0, 0.0), (0.02, 20.0)]}
+    gains = [(1.49e6, 1.96e5), (0.6e6, 0.5e5)]
+    opts = LoopOptions(substeps=2, compiled=compiled)
+    batch = run_batch(model, ctrl, x0, xc0, sched, 0.08, gains, opts)
+    for (kp, ki), b in zip(gains, batch):
+        other = Controller(model, AngleGains(kp=kp, ki=ki), ctrl.pressure, ctrl.params)
+        single = run_closed_loop(model, other, x0, xc0, sched, 0.08, opts)
+        assert np.allclose(b["theta"], single.result.output("theta"), rtol=0, atol=1e-12)
+        assert np.allclose(b["dp"], single.result.output("dp"), rtol=1e-12, atol=0)
+    assert np.max(np.abs(batch[0]["theta"] - batch[1]["theta"])) > 1e-6   # the gains do change the response
