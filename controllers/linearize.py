@@ -23,12 +23,14 @@ import math
 from dataclasses import dataclass
 
 import casadi as ca
-import control
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError
 
+from ._lazy import lazy_module
 from .control_law import Controller
+
+control = lazy_module("control")  # python-control, imported when first used (~2.7 s)
 
 CONSERVED_OUTPUT = "oil.total"
 ELIMINATED_STATE = "reservoir.V"
@@ -235,9 +237,14 @@ def bandwidth_hz(model, theta: float, p=None, **inputs) -> float:
     At the standard rung this is the oil/pump-inertia mode (~56 Hz at 60°, 2 kg); a discrete controller
     must sample well above it (:func:`.control_law.check_rate`).
     """
-    sys = linearize(model, theta, p=p, **inputs)
-    A = np.asarray(sys.A)
-    fast = [i for i, n in enumerate(sys.state_labels) if n in ("motor_i", "sensor_theta", "sensor_dp")]
+    # the same matrices as linearize(), without building a python-control system (whose import costs ~2.7 s
+    # and which every closed-loop scene's rate check would otherwise pay)
+    p = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    x, u = model.operating_point(theta, p=p, **inputs)
+    A, B, C, D = jacobians(model, x, u, p)
+    A, _, _, _, snames, _ = reduce_conserved(model, A, B, C, D)
+    A = np.asarray(A)
+    fast = [i for i, n in enumerate(snames) if signal_name(n) in ("motor_i", "sensor_theta", "sensor_dp")]
     slow = [i for i in range(A.shape[0]) if i not in fast]
     if fast:
         Aff = A[np.ix_(fast, fast)]

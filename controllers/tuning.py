@@ -30,14 +30,16 @@ import math
 import time
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from hydrogrip.dynamics.errors import HydrogripError, InputError
 
+from ._lazy import lazy_module
 from .control_law import (AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits,
                           check_rate)
 from .linearize import bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name
+
+control = lazy_module("control")  # python-control, imported when first used
 
 
 @dataclass(frozen=True)

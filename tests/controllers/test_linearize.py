@@ -121,3 +121,27 @@ def test_bandwidth_is_the_oil_mode(standard, minimal):
     bw = bandwidth_hz(standard, THETA)
     assert 20.0 < bw < 150.0  # oil/pump-inertia mode (PARAMETERS.md: tens of Hz)
     assert bandwidth_hz(minimal, THETA) < bw  # no oil spring at the incompressible rung
+
+
+def test_bandwidth_equals_the_python_control_system_it_skips(standard):
+    """``bandwidth_hz`` works on the Jacobians directly; the same reduction through ``linearize`` (a
+    python-control system) gives the same number."""
+    sys_ = linearize(standard, THETA)
+    A = np.asarray(sys_.A)
+    fast = [i for i, n in enumerate(sys_.state_labels) if n in ("motor_i", "sensor_theta", "sensor_dp")]
+    slow = [i for i in range(A.shape[0]) if i not in fast]
+    Ar = A[np.ix_(slow, slow)] - A[np.ix_(slow, fast)] @ np.linalg.solve(A[np.ix_(fast, fast)], A[np.ix_(fast, slow)])
+    assert fast and bandwidth_hz(standard, THETA) == pytest.approx(np.max(np.abs(np.linalg.eigvals(Ar))) / (2 * np.pi),
+                                                                   rel=1e-12)
+
+
+def test_a_closed_loop_scene_does_not_import_python_control():
+    """python-control (and through it scipy.signal and matplotlib: ~2.7 s) loads only for linearisation and
+    tuning, not for simulating a closed-loop scene."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from hydrogrip import scenes; scenes.run('disturbance', t_end=0.02); "
+            "print('control.statesp' in sys.modules)")          # a submodule: loaded only when control runs
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[-1] == "False"
