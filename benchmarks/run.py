@@ -154,7 +154,12 @@ def main(argv=None):
         if old.get("mode") == mode:
             mine = {k: v for k, v in summary.items() if not (isinstance(v, float) and math.isnan(v))}
             summary = dict(old, **mine)
-        summary["partial_runs"] = [p for p in summary.get("partial_runs", []) if p["only"] != part["only"]] + [part]
+        # an earlier partial run whose studies this one re-ran in full is superseded (work-precision re-runs of
+        # some scenes only keep the earlier entry: the other scenes' rows came from it)
+        mine = set(part["only"].split(","))
+        narrowed = bool(a.scenes or a.rungs)
+        summary["partial_runs"] = [p for p in summary.get("partial_runs", [])
+                                   if (narrowed and p["only"] == "work") or not set(p["only"].split(",")) <= mine] + [part]
         summary.setdefault("started", part["started"])
         for k in ("wall_s", "speedup_vs_scipy_bdf", "speedup_vs_python_control", "silent_failures", "fidelity_speedup"):
             summary.setdefault(k, nan)
