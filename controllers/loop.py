@@ -16,13 +16,19 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     A Python loop over samples with :class:`hydrogrip.dynamics.simulate.Stepper` (variable-step CVODES
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
-Measured (``disturbance`` scene, 2 RK4 substeps per sample, 2-core machine shared with other jobs):
-``fixed`` 10.4 µs per sample on the standard rung + air (6 states; 13 500 instructions per sample, of them
-2 × 6566 in the RK4 steps), 29 µs on the full rung (14 states, 49 600 instructions), after a one-off gcc
-compile of the sample (0.44 s standard, 1.1 s full; later processes load it from the disk cache). The
-sample composed in CasADi's MX virtual machine from separately compiled control part and RK4 step took
-11.9 / 31.5 µs; with only the ode compiled and the rest interpreted, a third of the run was interpreter
-cost. ``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response (1.3e-5 measured).
+With gcc, the whole run is one C loop over samples (:class:`HorizonLoop`) around the compiled sample,
+called on the numpy arrays; CasADi's ``mapaccum`` of the same sample is the path without gcc and for
+batches without it.
+
+Measured (``disturbance`` scene, 3000 samples, 2 RK4 substeps per sample, 2-core machine;
+``benchmarks/results/fidelity.md``, engine set-up + solve): ``fixed`` 7.8 µs per sample on the standard
+rung + air (6 states; 13 500 instructions per sample, 2 × 6566 of them in the RK4 steps), 29 µs on the full
+rung (14 states, 49 600 instructions), after a one-off gcc compile (0.40 s standard, 1.1 s full; later
+processes load it from the disk cache in ~0.02 s). Earlier forms of the same loop, measured the same way
+under load: ``mapaccum`` of the compiled sample 10.4 / 29 µs; the control part and the RK4 step compiled
+separately and composed in CasADi's MX virtual machine 11.9 / 31.5 µs; only the ode compiled, a third of
+the run interpreter cost. ``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response
+(1.3e-5 measured).
 """
 
 from __future__ import annotations
