@@ -17,8 +17,8 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     with tolerances, ZOH input) — the reference that ``fixed`` is checked against in the tests.
 
 With gcc, the whole run is one C loop over samples (:class:`HorizonLoop`) around the compiled sample,
-called on the numpy arrays; CasADi's ``mapaccum`` of the same sample is the path without gcc and for
-batches without it.
+called on the numpy arrays (also per gain pair in :func:`run_batch`); without gcc, CasADi's ``mapaccum``
+of the interpreted sample.
 
 Measured (``disturbance`` scene, 3000 samples, 2 RK4 substeps per sample, 2-core machine;
 ``benchmarks/results/fidelity.md``, engine set-up + solve): ``fixed`` 7.8 µs per sample on the standard
