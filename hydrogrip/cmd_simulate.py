@@ -27,7 +27,8 @@ from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.parameters import parse_assignments
 
 _EPILOG = """\
-JSON (--json): one object with scene, fidelity (levels), n_states, solver, rtol, atol, wall_s,
+JSON (--json): one object with scene, fidelity (levels), n_states, solver (closed-loop scenes: their
+engine), rtol, atol (null for the fixed-step closed loop), wall_s,
 wall_setup_s, wall_solve_s, stats, final {theta_deg, dp_mpa, p_high_mpa, p_low_mpa, omega_rpm,
 current_a, slip_margin_n} and metrics (the unit is the key's suffix). Exit code 2 on invalid input
 or a failed simulation. Run `hydrogrip simulate --list` for the scenes and their arguments."""
@@ -53,10 +54,17 @@ def register(subparsers) -> None:
                    help="override one component's level; repeatable ("
                         + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items() if c != "object")
                         + ")")
-    p.add_argument("--solver", default="cvodes", choices=list(SOLVERS), help="integrator (default cvodes)")
-    p.add_argument("--rtol", type=float, default=1e-6, metavar="R", help="relative tolerance (default 1e-6)")
-    p.add_argument("--atol", type=float, default=1e-8, metavar="A",
+    p.add_argument("--solver", default=None, choices=list(SOLVERS),
+                   help="integrator of open-loop scenes and of --engine stepper (default cvodes)")
+    p.add_argument("--rtol", type=float, default=None, metavar="R", help="relative tolerance (default 1e-6)")
+    p.add_argument("--atol", type=float, default=None, metavar="A",
                    help="absolute tolerance on states scaled by their nominal values (default 1e-8)")
+    p.add_argument("--engine", default=None, choices=["fixed", "stepper"],
+                   help="closed-loop scenes: fixed = compiled RK4 substeps per controller sample (default), "
+                        "stepper = CVODES per sample with --solver/--rtol/--atol")
+    p.add_argument("--substeps", type=int, default=None, metavar="N",
+                   help="closed-loop fixed engine: RK4 steps per controller sample (default: from the plant's "
+                        "fastest mode at the start)")
     p.add_argument("--dt-out", type=float, default=None, metavar="S",
                    help="output grid step [s] (default: horizon/2000, at most 10 ms)")
     p.add_argument("--max-step", type=float, default=None, metavar="S", help="largest internal step [s]")
@@ -109,15 +117,38 @@ def _scene_args(args, sc) -> dict:
     return out
 
 
-def _options(args, horizon: float):
+def _options(args, horizon: float, closed_loop: bool = False):
+    """SimOptions for an open-loop scene; LoopOptions for a closed-loop one. Flags that the chosen engine
+    would not use are an error rather than silently ignored."""
     from hydrogrip.dynamics.simulate import SimOptions
 
     dt_out = args.dt_out if args.dt_out is not None else min(1e-2, horizon / 2000.0)
-    kw = dict(solver=args.solver, rtol=args.rtol, atol=args.atol, dt_out=dt_out, max_step=args.max_step,
+    kw = dict(solver=args.solver or "cvodes", rtol=1e-6 if args.rtol is None else args.rtol,
+              atol=1e-8 if args.atol is None else args.atol, dt_out=dt_out, max_step=args.max_step,
               compiled=args.compiled)
     if args.fixed_step is not None:
         kw["fixed_step"] = args.fixed_step
-    return SimOptions(**kw)
+    if not closed_loop:
+        for flag, v in (("--engine", args.engine), ("--substeps", args.substeps)):
+            if v is not None:
+                raise InputError(f"{flag} applies to the closed-loop scenes (disturbance, horizontal-disturbance, "
+                                 f"step), not to '{args.scene}'")
+        return SimOptions(**kw)
+    from hydrogrip.controllers.loop import LoopOptions
+
+    engine = args.engine or "fixed"
+    if engine == "fixed":
+        given = [f for f, v in (("--solver", args.solver), ("--rtol", args.rtol), ("--atol", args.atol),
+                                ("--max-step", args.max_step), ("--fixed-step", args.fixed_step)) if v is not None]
+        if given:
+            raise InputError(f"{', '.join(given)} would be ignored: the closed-loop scene '{args.scene}' runs the "
+                             "fixed RK4 engine (set --substeps N, or --engine stepper for CVODES with tolerances)")
+        if args.substeps is not None and not 1 <= args.substeps <= 10000:
+            raise InputError(f"--substeps = {args.substeps} must be a whole number in [1, 10000]")
+        return LoopOptions(engine="fixed", substeps=args.substeps)
+    if args.substeps is not None:
+        raise InputError("--substeps applies to --engine fixed, not to --engine stepper")
+    return LoopOptions(engine="stepper", sim=SimOptions(**kw))
 
 
 def _list_scenes() -> str:
@@ -221,7 +252,7 @@ def handler(args) -> int:
         if a is not None and a.param and a.param in sets and k not in sc.defaults:
             raise InputError(f"{a.flag} and --set {a.param}=… set the same parameter: give it once")
     horizon = sc.t_end if args.t_end is None else args.t_end
-    options = _options(args, horizon)
+    options = _options(args, horizon, closed_loop=sc.run is not None)
     with _native_stderr_held() as (stream, done):
         progress = _Progress(not args.quiet, sc.name, stream)
         sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
@@ -261,14 +292,20 @@ def _finite_or_none(v):
 
 def _summary(sr, options, wall: float) -> dict:
     st = dict(sr.result.stats)
-    keep = ("steps", "rhs", "jac", "calls", "compiled")
+    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples")
+    sim = getattr(options, "sim", options)
+    solver, rtol, atol = sim.solver, sim.rtol, sim.atol
+    if st.get("engine") == "fixed":        # a closed-loop scene: RK4 substeps per sample, no tolerances
+        solver, rtol, atol = f"closed-loop fixed (RK4, {st.get('substeps')} substeps per sample)", None, None
+    elif st.get("engine") == "stepper":
+        solver = f"closed-loop stepper ({sim.solver})"
     return _finite_or_none({
         "scene": sr.scene.name,
         "fidelity": sr.model.fidelity.as_dict(),
         "n_states": sr.model.n_states,
-        "solver": options.solver,
-        "rtol": options.rtol,
-        "atol": options.atol,
+        "solver": solver,
+        "rtol": rtol,
+        "atol": atol,
         "t_end_s": float(sr.result.t[-1]),
         "wall_s": wall,
         "wall_setup_s": float(st.get("wall_setup_s", float("nan"))),
@@ -283,8 +320,10 @@ def _text(s: dict, args) -> str:
     f = s["final"]
     fid = ", ".join(f"{k}={v}" for k, v in s["fidelity"].items())
     lines = [f"scene {s['scene']}: {s['t_end_s']:g} s at {fid} ({s['n_states']} states), "
-             f"{s['solver']} rtol {s['rtol']:g}, {s['wall_s']:.2f} s wall "
-             f"(setup {s['wall_setup_s']:.2f} s, solve {s['wall_solve_s']:.2f} s, {s['stats'].get('steps', 0)} steps)",
+             f"{s['solver']}" + (f" rtol {s['rtol']:g}" if s['rtol'] is not None else "") + f", {s['wall_s']:.2f} s wall "
+             f"(setup {s['wall_setup_s']:.2f} s, solve {s['wall_solve_s']:.2f} s"
+             + (f", {s['stats']['steps']} steps)" if "steps" in s["stats"] else
+                f", {s['stats'].get('n_samples', 0)} samples)"),
              f"final: θ = {f['theta_deg']:.4f} deg, Δp = {f['dp_mpa']:.6f} MPa (p_high {f['p_high_mpa']:.6f}, "
              f"p_low {f['p_low_mpa']:.6f} MPa), ω = {f['omega_rpm']:.2f} rpm, i = {f['current_a']:.4f} A, "
              f"slip margin {f['slip_margin_n']:.4f} N"]

@@ -196,6 +196,8 @@ class Scene:
     run : callable or None
         Closed loop: ``run(model, args, options, t_end) -> SceneResult``; replaces ``setup``. If it
         also takes a keyword ``progress``, it receives the ``progress(t_done, t_end)`` callback.
+        ``options`` is a :class:`~hydrogrip.controllers.loop.LoopOptions` (what ``hydrogrip simulate``
+        passes) or a :class:`SimOptions`; ``getattr(options, "sim", options)`` is the SimOptions in both.
     defaults : dict
         Default scene arguments (SI), e.g. ``{"current": 1.0}``; the keys' units, ranges and flags
         are in :data:`ARGS`.

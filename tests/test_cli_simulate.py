@@ -189,7 +189,8 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
         x0, u0 = model.operating_point(a["theta_ref"])
         from hydrogrip.dynamics.simulate import simulate
 
-        res = simulate(model, x0, {model.actuator: float(u0[model.index("u", model.actuator)])}, t_end, options)
+        res = simulate(model, x0, {model.actuator: float(u0[model.index("u", model.actuator)])}, t_end,
+                       getattr(options, "sim", options))
         return scenes.SceneResult(scenes.REGISTRY["_cli-closed"], model, res, metrics={"peak_dp_mpa": 0.7})
 
     scenes.register(scenes.Scene("_cli-closed", "test", object="weight-contact", run=run_fn,
@@ -251,3 +252,29 @@ def test_list_names_every_scene_and_flag(capsys):
     assert sorted(heads) == scenes.names()
     for flag in ("--current-a", "--dp-mpa", "--theta-hold-deg", "--mass-kg", "--contact-angle-deg"):
         assert flag in out
+
+
+def test_closed_loop_scene_reports_its_engine_not_unused_tolerances(capsys):
+    """A closed-loop scene runs the fixed RK4 engine: the summary names it and its substeps, and gives no
+    rtol/atol (the CVODES defaults were reported before, though nothing used them)."""
+    d = run_json(capsys, "disturbance", "--t-end", "0.05")
+    assert d["solver"].startswith("closed-loop fixed (RK4, ") and d["rtol"] is None and d["atol"] is None
+    assert d["stats"]["engine"] == "fixed" and d["stats"]["substeps"] >= 1 and d["stats"]["n_samples"] == 50
+    rc, out, err = run_cli(capsys, "disturbance", "--t-end", "0.05", "--quiet")
+    assert rc == 0 and "closed-loop fixed" in out and "50 samples" in out and "rtol" not in out.splitlines()[0]
+
+
+def test_closed_loop_engine_flags(capsys):
+    """--engine stepper takes the tolerances; with the fixed engine they would be ignored, so they are an
+    error; --engine/--substeps on an open-loop scene too."""
+    d = run_json(capsys, "disturbance", "--t-end", "0.02", "--engine", "stepper", "--rtol", "1e-7")
+    assert d["solver"] == "closed-loop stepper (cvodes)" and d["rtol"] == 1e-7 and d["stats"]["engine"] == "stepper"
+    d = run_json(capsys, "disturbance", "--t-end", "0.02", "--substeps", "3")
+    assert d["stats"]["substeps"] == 3
+    for argv, msg in ((("disturbance", "--rtol", "1e-9"), "--rtol would be ignored"),
+                      (("step", "--solver", "idas"), "--solver would be ignored"),
+                      (("free-bending", "--engine", "stepper"), "--engine applies to the closed-loop scenes"),
+                      (("disturbance", "--engine", "stepper", "--substeps", "2"), "--substeps applies to --engine fixed"),
+                      (("disturbance", "--substeps", "0"), "--substeps = 0")):
+        rc, out, err = run_cli(capsys, *argv, "--t-end", "0.02")
+        assert rc == 2 and msg in err and "\n" not in err.strip(), (argv, err)
