@@ -5,9 +5,8 @@ Two engines, one controller law (the same CasADi ``update`` Function):
 ``fixed`` (default)
     One CasADi Function for one sample — measure, controller update, output row, then the plant over
     the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
-    with ``mapaccum``: the whole run is a single call, with no Python per sample. The sample is one
-    JIT-compiled C function (gcc; the CasADi virtual machine when no compiler is found), so the run costs
-    what the model's arithmetic costs. The number of RK4
+    in a single call, with no Python per sample. The sample is one gcc-compiled C function, so the run
+    costs what the model's arithmetic costs (without gcc: CasADi's virtual machine). The number of RK4
     substeps comes from the spectral radius ρ of the plant Jacobian at the start, ``h ρ ≤ 1.7``
     (RK4 is stable to 2.78; the fastest mode is the drive's current loop, which settles within a sample).
     Outer angle gains and every reference/disturbance are run-time inputs, so a gain sweep reuses one
@@ -42,8 +41,8 @@ import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
-from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon,
-                                         compile_function, compiled_library)
+from hydrogrip.dynamics.simulate import (CLoop, InputSchedule, SimOptions, SimResult, Stepper, check_domain,
+                                         check_horizon)
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
@@ -120,45 +119,27 @@ def _other_inputs(model):
     return act, [n for i, n in enumerate(model.input_names) if i != act]
 
 
-def _jit(key, model, build, horizon_loop=False):
-    """``build()`` compiled with gcc (disk-cached), cached per ``key``. With ``horizon_loop`` the library also
-    holds the C loop over samples (:class:`HorizonLoop`) and the pair ``(Function, HorizonLoop)`` is returned."""
-    hit = _JIT.get(key)
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    S = build()
-    f = ca.Function(f"hydrogrip_loop_{S.name()}", S.mx_in(), S.call(S.mx_in()), S.name_in(), S.name_out())
-    if horizon_loop:
-        lib = compiled_library(f, ("-O1",), HorizonLoop.source(f))
-        out = (ca.external(f.name(), lib), HorizonLoop(f, lib))
-    else:
-        out = compile_function(f, flags=("-O1",))
-    if len(_JIT) > 32:
-        _JIT.clear()
-    _JIT[key] = (model, out)
-    return out
+class HorizonLoop(CLoop):
+    """The whole closed-loop run as one C loop over samples around the compiled sample function
+    (a :class:`~hydrogrip.dynamics.simulate.CLoop`): plant and controller state carried from sample to
+    sample in C. Against CasADi's ``mapaccum`` of the same compiled sample it saves building the accumulated
+    Function (46 ms for 3000 samples, per horizon and process) and converting the result matrices from
+    ``DM``; the arithmetic is the same code, so the results are bitwise equal
+    (``tests/controllers/test_control_law.py``)."""
 
+    def __init__(self, f: ca.Function):
+        self.sizes_in = [f.size1_in(i) for i in range(6)]
+        self.sizes_out = [f.size1_out(i) for i in range(5)]
+        nx, nxc, nref, nw = self.sizes_in[:4]
+        nlog, nu, ny = self.sizes_out[2:]
 
-class HorizonLoop:
-    """The whole closed-loop run as one C loop over samples around the compiled sample function, called
-    through :mod:`ctypes` on numpy buffers: state and controller state carried from sample to sample in C.
-
-    Against CasADi's ``mapaccum`` of the same compiled sample it saves building the accumulated Function
-    (46 ms for 3000 samples, per horizon and process) and converting the result matrices from ``DM``
-    (~70 ns per element); the arithmetic is the same code, so the results are bitwise equal
-    (``tests/controllers/test_control_law.py``).
-    """
-
-    @staticmethod
-    def source(f: ca.Function) -> str:
-        nx, nxc, nref, nw = (f.size1_in(i) for i in range(4))
-        nlog, nu, ny = (f.size1_out(i) for i in (2, 3, 4))
-        return f"""
+        def body(name, sz_arg, sz_res):
+            return f"""
 int hydrogrip_horizon(const casadi_real* x0, const casadi_real* xc0, const casadi_real* R, const casadi_real* W,
                       const casadi_real* WP, const casadi_real* P, casadi_real* X, casadi_real* XC, casadi_real* LOG,
                       casadi_real* U, casadi_real* Y, casadi_int n, casadi_int* iw, casadi_real* w) {{
-  const casadi_real* arg[{max(f.sz_arg(), 6)}];
-  casadi_real* res[{max(f.sz_res(), 5)}];
+  const casadi_real* arg[{max(sz_arg, 6)}];
+  casadi_real* res[{max(sz_res, 5)}];
   const casadi_real* x = x0;
   const casadi_real* xc = xc0;
   casadi_int k;
@@ -166,23 +147,13 @@ int hydrogrip_horizon(const casadi_real* x0, const casadi_real* xc0, const casad
     arg[0] = x; arg[1] = xc; arg[2] = R + k * {nref}; arg[3] = W + k * {nw}; arg[4] = WP + k * {nw}; arg[5] = P;
     res[0] = X + k * {nx}; res[1] = XC + k * {nxc}; res[2] = LOG + k * {nlog}; res[3] = U + k * {nu};
     res[4] = Y + k * {ny};
-    if ({f.name()}(arg, res, iw, w, 0)) return 1;
+    if ({name}(arg, res, iw, w, 0)) return 1;
     x = res[0]; xc = res[1];
   }}
   return 0;
 }}
 """
-
-    def __init__(self, f: ca.Function, lib: str):
-        import ctypes
-
-        self.sizes_in = [f.size1_in(i) for i in range(6)]
-        self.sizes_out = [f.size1_out(i) for i in range(5)]
-        self._lib = ctypes.CDLL(lib)
-        self._fn = self._lib.hydrogrip_horizon
-        self._fn.argtypes = [ctypes.c_void_p] * 11 + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p]
-        self._fn.restype = ctypes.c_int
-        self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
+        super().__init__(f, "horizon", 11, body)
 
     def __call__(self, x0, xc0, ref, W, WP, p):
         """Same arguments as the mapaccum (``ref`` 4 × N, ``W`` n_w × N); returns ``(X, XC, LOG, U, Y)``, each
@@ -194,29 +165,25 @@ int hydrogrip_horizon(const casadi_real* x0, const casadi_real* xc0, const casad
             if a.size != (n if a.ndim == 1 else n * N):
                 raise ValueError("HorizonLoop: input sizes do not match the sample function")
         outs = [np.empty((N, n)) for n in self.sizes_out]
-        w, iw = np.empty(self._sz_w), np.zeros(self._sz_iw, dtype=np.int64)
-        if self._fn(*(a.ctypes.data for a in ins), *(a.ctypes.data for a in outs), N, iw.ctypes.data, w.ctypes.data):
-            raise SolverError("the compiled closed loop failed to evaluate", t=None, reason="evaluation failed")
+        self._run(ins + outs, N, "the compiled closed loop")
         return tuple(outs)
 
 
-def rk4_step_function(model, compiled: bool) -> ca.Function:
-    """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant (compiled once per model)."""
-    def build():
-        X, U, P, H = (ca.MX.sym(n, k) for n, k in (("x", model.n_states), ("u", len(model.inputs)),
-                                                  ("p", model.p.numel()), ("h", 1)))
-        k1 = model.ode(X, U, P)
-        k2 = model.ode(X + H / 2 * k1, U, P)
-        k3 = model.ode(X + H / 2 * k2, U, P)
-        k4 = model.ode(X + H * k3, U, P)
-        return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                           ["x", "u", "p", "h"], ["x_next"])
-    return _jit(("rk4", id(model)), model, build) if compiled else build()
+def rk4_step_function(model) -> ca.Function:
+    """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant."""
+    X, U, P, H = (ca.MX.sym(n, k) for n, k in (("x", model.n_states), ("u", len(model.inputs)),
+                                              ("p", model.p.numel()), ("h", 1)))
+    k1 = model.ode(X, U, P)
+    k2 = model.ode(X + H / 2 * k1, U, P)
+    k3 = model.ode(X + H / 2 * k2, U, P)
+    k4 = model.ode(X + H * k3, U, P)
+    return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                       ["x", "u", "p", "h"], ["x_next"])
 
 
-def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
+def control_function(model, ctrl: Controller) -> ca.Function:
     """Measurement, controller update and output row of one sample:
-    ``(x, xc, ref, w, w_prev, p) -> (xc_next, log, u, y)`` (compiled once per model and controller law).
+    ``(x, xc, ref, w, w_prev, p) -> (xc_next, log, u, y)``.
 
     ``u`` is the plant input held over the sample (the new current command and the other inputs
     ``w``); ``y`` is the plant's output at the sample's start with the input held *before* it (the
@@ -226,30 +193,28 @@ def control_function(model, ctrl: Controller, compiled: bool) -> ca.Function:
     so a replay of the loop's input record reports the same rows even where an output feeds through from
     an input (Δp from the current and the push on the quasi-static rung, the contact forces from the push).
     """
-    def build():
-        nu = len(model.inputs)
-        act, others = _other_inputs(model)
-        X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
-        R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", model.p.numel())
-        WP = ca.MX.sym("w_prev", len(others))
+    nu = len(model.inputs)
+    act, others = _other_inputs(model)
+    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", model.p.numel())
+    WP = ca.MX.sym("w_prev", len(others))
 
-        def u_of(i, W):
-            parts, k = [], 0
-            for j in range(nu):
-                if j == act:
-                    parts.append(i)
-                else:
-                    parts.append(W[k])
-                    k += 1
-            return ca.vertcat(*parts)
+    def u_of(i, W):
+        parts, k = [], 0
+        for j in range(nu):
+            if j == act:
+                parts.append(i)
+            else:
+                parts.append(W[k])
+                k += 1
+        return ca.vertcat(*parts)
 
-        y = model.out(X, u_of(XC[2], WP), P)
-        meas = ca.vertcat(*(y[model.index("y", n)] for n in ("theta_meas", "dp_meas", "omega")))
-        xc_n, i_cmd, log = ctrl.update(XC, meas, R)
-        u = u_of(i_cmd, W)
-        return ca.Function("control", [X, XC, R, W, WP, P], [xc_n, log, u, y],
-                           ["x", "xc", "ref", "w", "w_prev", "p"], ["xc_next", "log", "u", "y"])
-    return _jit(("control", id(model), _law_key(ctrl)), model, build) if compiled else build()
+    y = model.out(X, u_of(XC[2], WP), P)
+    meas = ca.vertcat(*(y[model.index("y", n)] for n in ("theta_meas", "dp_meas", "omega")))
+    xc_n, i_cmd, log = ctrl.update(XC, meas, R)
+    u = u_of(i_cmd, W)
+    return ca.Function("control", [X, XC, R, W, WP, P], [xc_n, log, u, y],
+                       ["x", "xc", "ref", "w", "w_prev", "p"], ["xc_next", "log", "u", "y"])
 
 
 def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
@@ -260,27 +225,39 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> c
     substep count; the RK4 step is a C function called ``substeps`` times, so the code does not grow with
     them). Compiling the pieces separately and composing them in CasADi's MX virtual machine cost ~4 µs
     of interpreter work per sample, more than the standard rung's arithmetic (4 RK4 stages × 0.7 µs)."""
-    def build():
-        C = control_function(model, ctrl, False)
-        step = rk4_step_function(model, False)
-        X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
-        R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
-        WP = ca.MX.sym("w_prev", C.size1_in(3))
-        xc_n, log, u, y = C(X, XC, R, W, WP, P)
-        x = X
-        for _ in range(substeps):
-            x = step(x, u, P, ctrl.dt / substeps)
-        return ca.Function("sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
-                           ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
-    if not compiled:
-        return build()
-    return _jit(("sample", id(model), _law_key(ctrl), substeps), model, build, horizon_loop=True)[0]
+    if compiled:
+        return _compiled_sample(model, ctrl, substeps)[0]
+    C = control_function(model, ctrl)
+    step = rk4_step_function(model)
+    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+    R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
+    WP = ca.MX.sym("w_prev", C.size1_in(3))
+    xc_n, log, u, y = C(X, XC, R, W, WP, P)
+    x = X
+    for _ in range(substeps):
+        x = step(x, u, P, ctrl.dt / substeps)
+    return ca.Function("hydrogrip_loop_sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
+                       ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
 
 
-def horizon_loop(model, ctrl: Controller, substeps: int) -> "HorizonLoop":
+def _compiled_sample(model, ctrl: Controller, substeps: int):
+    """The sample compiled once per (model, controller law, substeps), with the horizon loop in the same
+    library: ``(casadi.external of the sample, HorizonLoop)``."""
+    key = ("sample", id(model), _law_key(ctrl), substeps)
+    hit = _JIT.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    H = HorizonLoop(sample_function(model, ctrl, substeps, False))
+    out = (ca.external(H.f.name(), H.lib_path), H)
+    if len(_JIT) > 32:
+        _JIT.clear()
+    _JIT[key] = (model, out)
+    return out
+
+
+def horizon_loop(model, ctrl: Controller, substeps: int) -> HorizonLoop:
     """The compiled C loop over a whole run (the same library as the compiled :func:`sample_function`)."""
-    return _jit(("sample", id(model), _law_key(ctrl), substeps), model, lambda: sample_function(model, ctrl, substeps,
-                                                                                               False), horizon_loop=True)[1]
+    return _compiled_sample(model, ctrl, substeps)[1]
 
 
 def _law_key(ctrl: Controller):

@@ -304,21 +304,58 @@ def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
     return ca.external(f.name(), compiled_library(f, flags))
 
 
-class ColumnMap:
-    """``f(x, u, p) -> y`` over the rows of ``X`` [n × n_x] and ``U`` [n × n_u] with one ``p``, as a C loop
-    over gcc-compiled ``f`` called through :mod:`ctypes` on the numpy buffers themselves.
+class CLoop:
+    """A C loop around calls of gcc-compiled ``f``, called through :mod:`ctypes` on numpy buffers.
 
-    Why: over a simulation's output grid, CasADi's interpreted ``map`` spent 2.2 µs per column on the
-    plant's output function (261 instructions) and converting the matrices to and from ``DM`` as much
-    again (~70 ns per element) — most of a rest-state run's cost. The loop's count is a run-time argument,
-    so one compile (kept in the disk cache) serves every grid. Inputs and the output must be dense.
+    ``body(name, sz_arg, sz_res)`` returns the C source of the entry point
+    ``int hydrogrip_<symbol>(<n_ptr> array pointers, casadi_int n, casadi_int* iw, casadi_real* w)``; it is
+    appended to ``f``'s generated C and compiled once (:func:`compiled_library`, disk-cached). Why not
+    CasADi's ``map``/``mapaccum``: their interpreted loop and the conversions of the result matrices from
+    ``DM`` (~70 ns per element) cost more than the arithmetic of the plant's output function or of a
+    compiled closed-loop sample; and the loop's count is a run-time argument here, so one compile serves
+    every grid and horizon. Work vectors are allocated per call, so one instance is safe from several threads.
     """
 
-    _LOOP = """
+    def __init__(self, f: ca.Function, symbol: str, n_ptr: int, body, flags=("-O1",)):
+        import ctypes
+
+        self.f = f
+        self.lib_path = compiled_library(f, flags, body(f.name(), f.sz_arg(), f.sz_res()))
+        self._fn = getattr(ctypes.CDLL(self.lib_path), "hydrogrip_" + symbol)
+        self._fn.argtypes = [ctypes.c_void_p] * n_ptr + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p]
+        self._fn.restype = ctypes.c_int
+        self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
+
+    def _run(self, arrays, n: int, what: str):
+        """Call the entry point on C-contiguous float arrays (in order) with count ``n``."""
+        w, iw = np.empty(self._sz_w), np.zeros(self._sz_iw, dtype=np.int64)
+        if self._fn(*(a.ctypes.data for a in arrays), n, iw.ctypes.data, w.ctypes.data):
+            raise SolverError(f"evaluating {what} failed", t=None, reason="evaluation failed")
+
+
+class ColumnMap(CLoop):
+    """``f(x, u, p) -> y`` over the rows of ``X`` [n × n_x] and ``U`` [n × n_u] with one ``p`` (a :class:`CLoop`).
+
+    Over a simulation's output grid, CasADi's interpreted ``map`` spent 2.2 µs per column on the plant's
+    output function (261 instructions) and converting the matrices to and from ``DM`` as much again — most
+    of a rest-state run's cost. Inputs must be dense; a sparse output is densified.
+    """
+
+    def __init__(self, f: ca.Function, flags=("-O1",)):
+        if f.n_in() != 3 or f.n_out() != 1 or not all(f.sparsity_in(i).is_dense() for i in range(3)):
+            raise ValueError(f"ColumnMap needs a Function (x, u, p) -> y with dense inputs, got {f}")
+        if not f.sparsity_out(0).is_dense():
+            args = f.mx_in()
+            f = ca.Function(f.name() + "_dense", args, [ca.densify(f.call(args)[0])])
+        self.sizes = tuple(f.size1_in(i) for i in range(3)) + (f.size1_out(0),)
+        nx, nu, _, ny = self.sizes
+
+        def body(name, sz_arg, sz_res):
+            return f"""
 int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_real* P, casadi_real* Y,
                       casadi_int n, casadi_int* iw, casadi_real* w) {{
-  const casadi_real* arg[{sz_arg}];
-  casadi_real* res[{sz_res}];
+  const casadi_real* arg[{max(sz_arg, 3)}];
+  casadi_real* res[{max(sz_res, 1)}];
   casadi_int k;
   for (k = 0; k < n; ++k) {{
     arg[0] = X + k * {nx}; arg[1] = U + k * {nu}; arg[2] = P; res[0] = Y + k * {ny};
@@ -327,27 +364,7 @@ int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_r
   return 0;
 }}
 """
-
-    def __init__(self, f: ca.Function, flags=("-O1",)):
-        import ctypes
-
-        if f.n_in() != 3 or f.n_out() != 1 or not all(f.sparsity_in(i).is_dense() for i in range(3)):
-            raise ValueError(f"ColumnMap needs a Function (x, u, p) -> y with dense inputs, got {f}")
-        if not f.sparsity_out(0).is_dense():
-            args = f.mx_in()
-            f = ca.Function(f.name() + "_dense", args, [ca.densify(f.call(args)[0])])
-        self.f = f
-        self.sizes = tuple(f.size1_in(i) for i in range(3)) + (f.size1_out(0),)
-        nx, nu, _, ny = self.sizes
-        lib = compiled_library(f, flags, self._LOOP.format(sz_arg=max(f.sz_arg(), 3), sz_res=max(f.sz_res(), 1),
-                                                            nx=nx, nu=nu, ny=ny, name=f.name()))
-        self._lib = ctypes.CDLL(lib)
-        fn = self._lib.hydrogrip_columns
-        vp = ctypes.c_void_p
-        fn.argtypes = [vp, vp, vp, vp, ctypes.c_longlong, vp, vp]
-        fn.restype = ctypes.c_int
-        self._fn = fn
-        self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
+        super().__init__(f, "columns", 4, body, flags)
 
     def __call__(self, X, U, p) -> np.ndarray:
         nx, nu, npar, ny = self.sizes
@@ -359,10 +376,7 @@ int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_r
             raise ValueError(f"ColumnMap: shapes {X.shape}, {U.shape}, {p.shape} do not match "
                              f"({n}, {nx}), ({n}, {nu}), ({npar},)")
         Y = np.empty((n, ny))
-        w = np.empty(self._sz_w)                       # work vectors per call: safe from several threads
-        iw = np.zeros(self._sz_iw, dtype=np.int64)
-        if self._fn(X.ctypes.data, U.ctypes.data, p.ctypes.data, Y.ctypes.data, n, iw.ctypes.data, w.ctypes.data):
-            raise SolverError(f"evaluating '{self.f.name()}' failed", t=None, reason="evaluation failed")
+        self._run((X, U, p, Y), n, f"'{self.f.name()}'")
         return Y
 
 
