@@ -5,7 +5,7 @@ as it is, with the lumped finger's ζ_f(θ) replaced by a degree-24 Chebyshev se
 geometry, exact to rounding on its interval: ~4e-15 relative), and the full rung as it is. The series cuts
 the default model's ode from ~1600 to ~300 CasADi instructions (the quadrature was ~80 % of it), so the
 ratio full / series is close to the largest speedup any cheaper finger could buy. Measured: free-bending
-3.5×, disturbance 3.2×, payload-hold 1.9× (a rest state: CVODES's per-output work and the run's fixed cost).
+3.5×, disturbance 5.3×, payload-hold 1.9× (a rest state: CVODES's per-output work and the run's fixed cost).
 
 Why the series is not the default: it fixes the geometry (a, b, d, l0) at build time, while the plant takes
 it in its parameter vector (the FMU exposes it; sweeps change it without rebuilding), and it is valid only on
