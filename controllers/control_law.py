@@ -60,6 +60,8 @@ GAIN_UNITS = ("Pa/rad", "Pa/(rad.s)", "A/Pa", "A/(Pa.s)")
 
 ANTI_WINDUP = ("conditional", "back-calculation", "none")
 FEEDFORWARD = ("no-load", "none")
+#: controller structures (see the module docstring and docs/control.md)
+STRUCTURES = ("load-ff", "pressure")
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,14 @@ class ControllerParams(ParamSet):
                             "assumed: 30 A per MPa over the limit (back-drives the pump at once)")
     ref_tau: float = param(0.0, "s", 0.0, 100.0, "time constant of the first-order reference prefilter on θ_ref "
                            "(0 = none, the paper's law)", "assumed: off")
+    v_supply: float = param(24.0, "V", 0.1, 1000.0, "drive supply voltage: the current is capped so that "
+                            "|R i + K_e ω| ≤ v_supply", "maxon EC 45 flat 70 W, 24 V winding (drive supply)")
+    omega_limit: float = param(1047.0, "rad/s", 1.0, 1e5, "largest pump shaft speed: above it the current is cut "
+                               "to the torque balance at the measured Δp", "assumed: 10 000 rpm")
+    k_omega: float = param(2e-3, "N.m.s/rad", 0.0, 10.0, "gain of the speed cap (motor torque cut per rad/s over "
+                           "the limit)", "assumed: 2 mN·m per rad/s (0.05 A per rad/s)")
+    d_tau: float = param(0.0, "s", 0.0, 10.0, "time constant of the first-order filter on the load-pressure "
+                         "estimate Δp_meas − f(θ_meas) of the load-ff structure (0 = unfiltered)", "assumed: unfiltered")
 
 
 @dataclass(frozen=True)
@@ -124,21 +134,23 @@ class ControllerState:
     z_theta: float = 0.0  #: angle-loop integrator, as its contribution to P_ref [Pa]
     z_p: float = 0.0      #: pressure-loop integrator, as its contribution to i_cmd [A]
     i_prev: float = 0.0   #: last current command [A]
+    d_hat: float = 0.0    #: filtered load-pressure estimate Δp_meas − f(θ_meas) [Pa] (load-ff with d_tau > 0)
 
-    UNITS = {"z_theta": "Pa", "z_p": "A", "i_prev": "A"}
+    UNITS = {"z_theta": "Pa", "z_p": "A", "i_prev": "A", "d_hat": "Pa"}
+    SIZE = 4
 
     def vector(self) -> np.ndarray:
-        return np.array([self.z_theta, self.z_p, self.i_prev])
+        return np.array([self.z_theta, self.z_p, self.i_prev, self.d_hat])
 
     @classmethod
     def from_vector(cls, v) -> "ControllerState":
         v = np.asarray(v, dtype=float).ravel()
-        return cls(float(v[0]), float(v[1]), float(v[2]))
+        return cls(*(float(a) for a in v[:cls.SIZE]))
 
 
 #: names of the controller's logged signals (rows of the update's ``log`` output)
-LOG_NAMES = ("P_ref", "P_unsat", "i_cmd", "i_ff", "theta_e", "p_sat", "i_sat")
-LOG_UNITS = ("Pa", "Pa", "A", "A", "rad", "1", "1")
+LOG_NAMES = ("P_ref", "P_unsat", "i_cmd", "i_ff", "theta_e", "p_sat", "i_sat", "d_load", "v_cap")
+LOG_UNITS = ("Pa", "Pa", "A", "A", "rad", "1", "1", "Pa", "1")
 
 
 def _check_limits(cp: ControllerParams, allow_above_fem: bool):
@@ -172,8 +184,12 @@ class Controller:
 
     def __init__(self, model, angle: AngleGains | GainSchedule | None = None, pressure: PressureGains | None = None,
                  params: ControllerParams | None = None, anti_windup: str = "conditional",
-                 feedforward: str = "no-load", friction_ff: bool = True, allow_above_fem: bool = False):
+                 feedforward: str = "no-load", friction_ff: bool = True, allow_above_fem: bool = False,
+                 structure: str = "pressure"):
         self.model = model
+        if structure not in STRUCTURES:
+            raise InputError(f"structure '{structure}' is unknown (valid: {', '.join(STRUCTURES)})")
+        self.structure = structure
         self.angle = angle if angle is not None else AngleGains()
         self.pressure = pressure or PressureGains()
         self.params = params or ControllerParams()
@@ -196,7 +212,7 @@ class Controller:
         """A copy with some of the constructor arguments changed."""
         args = dict(angle=self.angle, pressure=self.pressure, params=self.params, anti_windup=self.anti_windup,
                     feedforward=self.feedforward, friction_ff=self.friction_ff,
-                    allow_above_fem=self.allow_above_fem)
+                    allow_above_fem=self.allow_above_fem, structure=self.structure)
         args.update(kw)
         return Controller(self.model, **args)
 
@@ -248,7 +264,8 @@ class Controller:
         b = (P.motor.b_m if fid.motor != "ideal" else 0.0) + (P.pump.b_p if fid.pump == "leakage" else 0.0)
         Cf = P.pump.C_f if fid.pump == "leakage" else 0.0
         K_l = P.pump.K_leak * P.pump.nu_ref / P.oil.nu if fid.pump == "leakage" else 0.0
-        return dict(D_r=P.pump.D_r, C_f=Cf, K_t=P.motor.K_t, T_c=Tc, b=b, omega_s=P.pump.omega_s, K_l=K_l)
+        return dict(D_r=P.pump.D_r, C_f=Cf, K_t=P.motor.K_t, T_c=Tc, b=b, omega_s=P.pump.omega_s, K_l=K_l,
+                    R=P.motor.R)
 
     def current_feedforward(self, P_ref, omega=None):
         """i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω_h/ω_s) + b ω_h]/K_t [A] (SX or numbers).
@@ -294,15 +311,25 @@ class Controller:
         T = self.dt
         cp = self.params if params is None else params
         pg = self.pressure if pressure is None else pressure
-        xc, meas, ref = ca.SX.sym("xc", 3), ca.SX.sym("meas", 3), ca.SX.sym("ref", 4)
-        z_th, z_p = xc[0], xc[1]
+        c = self._ff_constants
+        xc, meas, ref = ca.SX.sym("xc", ControllerState.SIZE), ca.SX.sym("meas", 3), ca.SX.sym("ref", 4)
+        z_th, z_p, d_prev = xc[0], xc[1], xc[3]
         th_m, dp_m, om = meas[0], meas[1], meas[2]
         th_ref, ff, kp, ki = ref[0], ref[1], ref[2], ref[3]
+        # --- load-pressure estimate (load-ff): the measured Δp minus the no-load pressure at the measured angle
+        if self.structure == "load-ff":
+            d_raw = dp_m - self.f_symbolic(th_m)
+            if isinstance(cp.d_tau, (int, float)) and cp.d_tau == 0:
+                d_load = d_raw
+            else:
+                a = ca.exp(-T / ca.fmax(cp.d_tau, 1e-300))
+                d_load = a * d_prev + (1 - a) * d_raw
+        else:
+            d_load = ca.SX(0)
         # --- angle loop
         e = th_ref - th_m
-        P_u = ff + kp * e + z_th
+        P_u = ff + kp * e + z_th + d_load
         P_ref = ca.fmin(ca.fmax(P_u, cp.p_min), cp.p_limit)
-        z_th_n = self._integrate(z_th, ki * e, P_u, P_ref, kp, ki, T, e)
         # --- pressure loop
         ep = P_ref - dp_m
         i_ff = self.current_feedforward(P_ref, om)
@@ -310,18 +337,58 @@ class Controller:
         # pressure relief: when the measured Δp exceeds the limit (an external load pushes the fingers
         # open), cap the current so that the pump is back-driven and lets the oil out
         i_relief = self.backdrive_current(cp.p_limit) + cp.k_relief * (cp.p_limit - dp_m)
-        i_cmd = ca.fmin(ca.fmax(ca.fmin(i_u, i_relief), -cp.i_limit), cp.i_limit)
+        # speed limit: above omega_limit cut the current to the torque balance at the measured Δp
+        i_speed = (c["D_r"] * dp_m * (1.0 + c["C_f"]) + c["T_c"]) / c["K_t"] + cp.k_omega / c["K_t"] * (cp.omega_limit - om)
+        # drive voltage: |R i + K_e ω| ≤ V_supply (K_e = K_t in SI)
+        i_vhi = (cp.v_supply - c["K_t"] * om) / c["R"]
+        i_vlo = (-cp.v_supply - c["K_t"] * om) / c["R"]
+        i_hi = ca.fmin(ca.fmin(ca.fmin(i_relief, i_speed), i_vhi), cp.i_limit)
+        i_lo = ca.fmax(i_vlo, -cp.i_limit)
+        i_cmd = ca.fmin(ca.fmax(i_u, i_lo), i_hi)
         z_p_n = self._integrate(z_p, pg.ki * ep, i_u, i_cmd, pg.kp, pg.ki, T, ep)
-        log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0)
-        return (xc, meas, ref), (ca.vertcat(z_th_n, z_p_n, i_cmd), i_cmd, log)
+        # the angle integrator holds while P_ref is clamped, and also while the current is (cascade
+        # anti-windup: the inner loop cannot deliver what a larger P_ref would ask for)
+        z_th_n = self._integrate(z_th, ki * e, P_u, P_ref, kp, ki, T, e, inner=i_u - i_cmd)
+        v_cap = ca.logic_or(i_u > i_vhi, i_u < i_vlo)
+        log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0, d_load, v_cap)
+        return (xc, meas, ref), (ca.vertcat(z_th_n, z_p_n, i_cmd, d_load), i_cmd, log)
 
-    def _integrate(self, z, rate, u_unsat, u_sat, kp, ki, T, e):
+    @cached_property
+    def update_jacobian(self) -> ca.Function:
+        """Exact Jacobians of the law (CasADi): ``(xc, meas, ref) -> (A, Bm, Br, C, Dm, Dr)`` with
+        ``xc_next ≈ A xc + Bm meas + Br ref`` and ``i_cmd ≈ C xc + Dm meas + Dr ref`` about the point
+        (:func:`hydrogrip.controllers.linearize.linear_law` uses it: the tuner's linear controller is this
+        graph's linearisation, not a copy)."""
+        (xc, meas, ref), (xn, i, _) = self.update_expressions()
+        return ca.Function("law_jacobian", [xc, meas, ref],
+                           [ca.jacobian(xn, xc), ca.jacobian(xn, meas), ca.jacobian(xn, ref),
+                            ca.jacobian(i, xc), ca.jacobian(i, meas), ca.jacobian(i, ref)],
+                           ["xc", "meas", "ref"], ["A", "Bm", "Br", "C", "Dm", "Dr"])
+
+    @cached_property
+    def f_slope(self) -> ca.Function:
+        """df/dθ [Pa/rad] of the feedforward, exact (CasADi's derivative of the static model's f)."""
+        th = ca.SX.sym("theta")
+        return ca.Function("df_dtheta", [th], [ca.jacobian(self.f_symbolic(th), th)])
+
+    def f_symbolic(self, theta):
+        """f(θ) [Pa] of the no-load curve as a CasADi expression (0 for ``feedforward='none'``)."""
+        if self.feedforward == "none":
+            return ca.SX(0) * theta
+        return self.static.fn["f"](theta, self.static.p)
+
+    def _integrate(self, z, rate, u_unsat, u_sat, kp, ki, T, e, inner=None):
+        """One integrator step with the anti-windup; ``inner`` is the excess of a downstream saturation
+        (the current clamp seen by the angle loop), counted with the same sign as the output's."""
         if self.anti_windup == "none":
             return z + T * rate
         if self.anti_windup == "conditional":
             excess = u_unsat - u_sat
+            up, down = excess > 0, excess < 0
+            if inner is not None:
+                up, down = ca.logic_or(up, inner > 0), ca.logic_or(down, inner < 0)
             # hold while saturated and the error drives the output further into saturation
-            hold = ca.logic_or(ca.logic_and(excess > 0, e > 0), ca.logic_and(excess < 0, e < 0))
+            hold = ca.logic_or(ca.logic_and(up, e > 0), ca.logic_and(down, e < 0))
             return ca.if_else(hold, z, z + T * rate)
         # back-calculation with tracking time T_t = K_P/K_I (the integral time), at least one sample
         Tt = ca.fmax(kp / ca.fmax(ki, 1e-300), T)
@@ -349,14 +416,17 @@ class Controller:
         i0 = float(u[m.index("u", m.actuator)])
         i_ff = float(self.current_feedforward(P_ref, om))
         kp, _ = self.gains_at(theta_ref)
-        # bumpless: P_ref = f(θ_ref) + K_P (θ_ref − θ) + z_θ equals the held Δp, and i_cmd the held current
-        return ControllerState(z_theta=float(P_ref - ff - float(kp) * (theta_ref - th)), z_p=float(i0 - i_ff),
-                               i_prev=i0)
+        d = float(dp - float(self.f(th))) if self.structure == "load-ff" else 0.0
+        # bumpless: P_ref = f(θ_ref) + K_P (θ_ref − θ) + z_θ + d equals the held Δp, and i_cmd the held current
+        return ControllerState(z_theta=float(P_ref - ff - float(kp) * (theta_ref - th) - d), z_p=float(i0 - i_ff),
+                               i_prev=i0, d_hat=d)
 
     def describe(self) -> dict:
         """Gains, limits and options with units (for reports and JSON)."""
         d = {"rate_hz": self.params.rate_hz, "p_limit_pa": self.params.p_limit, "p_min_pa": self.params.p_min,
              "i_limit_a": self.params.i_limit, "anti_windup": self.anti_windup, "feedforward": self.feedforward,
+             "structure": self.structure, "v_supply_v": self.params.v_supply,
+             "omega_limit_rad_s": self.params.omega_limit, "ref_tau_s": self.params.ref_tau,
              "pressure_kp_a_per_pa": self.pressure.kp, "pressure_ki_a_per_pa_s": self.pressure.ki}
         if isinstance(self.angle, GainSchedule):
             d["schedule"] = {"theta_rad": list(self.angle.theta), "kp": list(self.angle.kp), "ki": list(self.angle.ki)}
@@ -388,4 +458,4 @@ def with_gains(ctrl: Controller, kp: float | None = None, ki: float | None = Non
 
 __all__ = ["AngleGains", "PressureGains", "ControllerParams", "GainSchedule", "ControllerState", "Controller",
            "check_rate", "with_gains", "FEM_SAFE_PRESSURE", "FEM_TABLE_PRESSURE", "LOG_NAMES", "LOG_UNITS",
-           "ANTI_WINDUP", "FEEDFORWARD"]
+           "ANTI_WINDUP", "FEEDFORWARD", "STRUCTURES"]

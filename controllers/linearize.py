@@ -147,7 +147,7 @@ class Loops:
     plant_d: control.StateSpace        # ZOH-discretised
     angle_loop: control.StateSpace     # L_θ(z): P_ref → (through inner loop, plant, angle PI) → P_c
     pressure_loop: control.StateSpace  # L_p(z): i_cmd → (plant, pressure PI + ω feedforward) → −i
-    closed: control.StateSpace         # (theta_ref, d_P, F_d) → (theta, dp, P_ref, i_cmd, P_c), with f'(θ) feedforward
+    closed: control.StateSpace         # (theta_ref, d_P, F_d) → (theta, dp, i_cmd), with the exact df/dθ feedforward
     dt: float
 
     def margins(self, which: str = "angle") -> dict:
@@ -178,19 +178,71 @@ def loop_margins(L, dt: float | None = None, f_min: float = 1e-4, n: int = 1500)
             "stability_margin": float(sm_)}
 
 
-def _ff_slopes(ctrl: Controller, P_ref: float, omega: float) -> tuple[float, float]:
-    Ps, ws = ca.SX.sym("P"), ca.SX.sym("w")
-    i = ctrl.current_feedforward(Ps, ws)
-    f = ca.Function("ff", [Ps, ws], [ca.jacobian(i, Ps), ca.jacobian(i, ws)])
-    a, b = f(P_ref, omega)
-    return float(a), float(b)
+@dataclass
+class LinearLaw:
+    """The control law linearised about an operating point (exact CasADi Jacobians of
+    :meth:`Controller.update`): ``xc⁺ = A xc + Bm meas + Br ref``, ``i_cmd = C xc + Dm meas + Dr ref``
+    (deviations; ``meas = [θ_meas, Δp_meas, ω]``, ``ref = [θ_ref, P_ff, K_P, K_I]``; ``P_ff`` enters the
+    law where f(θ_ref) does, so it doubles as an injection point at the angle loop's output)."""
+
+    A: np.ndarray
+    Bm: np.ndarray
+    Br: np.ndarray
+    C: np.ndarray
+    Dm: np.ndarray
+    Dr: np.ndarray
+    dt: float
+    f_slope: float          # df/dθ at θ_ref [Pa/rad], exact
+
+    def without(self, idx) -> "LinearLaw":
+        keep = [j for j in range(self.A.shape[0]) if j not in set(idx)]
+        return LinearLaw(self.A[np.ix_(keep, keep)], self.Bm[keep], self.Br[keep], self.C[:, keep], self.Dm,
+                         self.Dr, self.dt, self.f_slope)
+
+    def response(self, f) -> tuple[np.ndarray, np.ndarray]:
+        """Frequency responses at ``f`` [Hz]: ``K`` (n_f × 3, meas → i_cmd) and ``R`` (n_f × 4, ref → i_cmd)."""
+        z = np.exp(1j * 2 * np.pi * np.asarray(f) * self.dt)
+        n = self.A.shape[0]
+        M = z[:, None, None] * np.eye(n)[None] - self.A[None]
+        Xm = np.linalg.solve(M, np.broadcast_to(self.Bm, (len(z),) + self.Bm.shape))
+        Xr = np.linalg.solve(M, np.broadcast_to(self.Br, (len(z),) + self.Br.shape))
+        return self.C[0] @ Xm + self.Dm[0][None], self.C[0] @ Xr + self.Dr[0][None]
+
+    def ss(self, name="law"):
+        """python-control system: inputs ``theta_ref, d_P, theta_meas, dp_meas, omega`` → ``i_cmd`` (the
+        actuator's name is set by the caller); θ_ref drives both the reference and, through df/dθ, P_ff."""
+        Bref = np.column_stack([self.Br[:, 0] + self.f_slope * self.Br[:, 1], self.Br[:, 1], self.Bm])
+        Dref = np.column_stack([self.Dr[:, 0] + self.f_slope * self.Dr[:, 1], self.Dr[:, 1], self.Dm])
+        return Bref, Dref
+
+
+#: the law's state that is the angle integrator z_θ (dropped from the law with the angle PI open)
+Z_THETA = 0
+
+
+def linear_law(ctrl: Controller, x, u, theta_ref: float, p=None, kp=None, ki=None) -> LinearLaw:
+    """:class:`LinearLaw` of ``ctrl`` at the plant's steady state ``(x, u)`` held at ``theta_ref`` [rad]
+    with angle gains ``kp``, ``ki`` (default: the controller's, scheduled at θ_ref)."""
+    model = ctrl.model
+    p = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    y = np.asarray(model.out(x, u, p)).ravel()
+    meas = ctrl.measure(y)
+    k0, i0 = ctrl.gains_at(theta_ref)
+    kp = float(k0) if kp is None else float(kp)
+    ki = float(i0) if ki is None else float(ki)
+    xc = ctrl.steady_state(x, u, theta_ref, p=p).vector()
+    ref = np.array([theta_ref, float(ctrl.f(theta_ref)), kp, ki])
+    A, Bm, Br, C, Dm, Dr = (np.asarray(M, dtype=float) for M in ctrl.update_jacobian(xc, meas, ref))
+    return LinearLaw(A, Bm, Br, C, Dm, Dr, ctrl.dt, float(ctrl.f_slope(theta_ref)))
 
 
 def loops(model, ctrl: Controller, theta: float, p=None, kp: float | None = None, ki: float | None = None,
           sys: control.StateSpace | None = None, **inputs) -> Loops:
     """Linear discrete loops at the operating point θ (plant parameters ``p``, controller nominal).
 
-    ``kp``, ``ki`` override the angle gains (default: the controller's, scheduled at θ).
+    The controller block is :func:`linear_law`, the exact linearisation of the law the closed loop runs
+    (whatever its structure). ``kp``, ``ki`` override the angle gains (default: the controller's, scheduled
+    at θ).
     """
     dt = ctrl.dt
     sys = sys if sys is not None else linearize(model, theta, p=p, **inputs)
@@ -199,33 +251,32 @@ def loops(model, ctrl: Controller, theta: float, p=None, kp: float | None = None
         k0, i0 = ctrl.gains_at(theta)
         kp = float(k0) if kp is None else kp
         ki = float(i0) if ki is None else ki
-    pg = ctrl.pressure
-    yop = dict(zip(model.output_names, sys.y_op))
-    g_P, g_w = _ff_slopes(ctrl, yop["dp_meas"], yop["omega"])
     act = model.actuator
     dist = [n for n in model.input_names if n != act]
-    # outer PI:  z+ = z + T ki e,  P_c = z + kp e,  e = θ_ref − θ_meas
-    Co = control.ss([[1.0]], [[dt * ki, -dt * ki]], [[1.0]], [[kp, -kp]], dt,
-                    inputs=["theta_ref", "theta_meas"], outputs=["P_c"], states=["z_theta"], name="angle_pi")
-    # inner: i = g_P P_ref + g_w ω + kpp (P_ref − Δp_meas) + z_p,  z_p+ = z_p + T kip (P_ref − Δp_meas)
-    Ci = control.ss([[1.0]], [[dt * pg.ki, -dt * pg.ki, 0.0]], [[1.0]], [[g_P + pg.kp, -pg.kp, g_w]], dt,
-                    inputs=["P_ref", "dp_meas", "omega"], outputs=[act], states=["z_p"], name="pressure_pi")
-    # feedforward slope f'(θ) (2-DOF path θ_ref → P_ref), central difference of the smooth static curve
-    h = 1e-5
-    g_f = float((ctrl.f(theta + h) - ctrl.f(theta - h)) / (2 * h))
-    Ff = control.ss([], [], [], [[g_f]], dt, inputs=["theta_ref"], outputs=["P_ff"], name="feedforward")
-    s_ref = control.summing_junction(inputs=["P_c", "P_ff", "d_P"], output="P_ref", dt=dt, name="P_sum")
-    closed = control.interconnect([Pd, Co, Ci, Ff, s_ref], inputs=["theta_ref", "d_P"] + dist,
-                                  outputs=["theta", "dp", "P_ref", act, "P_c"], name="closed_loop", check_unused=False)
-    # angle loop broken at P_ref: L = −(P_c / P_ref) with θ_ref = 0
-    G_open = control.interconnect([Pd, Ci], inputs=["P_ref"], outputs=["theta_meas"], name="G_theta", check_unused=False)
-    C_theta = control.ss([[1.0]], [[-dt * ki]], [[1.0]], [[-kp]], dt, inputs=["theta_meas"], outputs=["P_c"],
+    law = linear_law(ctrl, sys.x_op, sys.u_op, theta, p=p, kp=kp, ki=ki)
+    nxc = law.A.shape[0]
+    xcn = [f"xc{j}" for j in range(nxc)]
+    B, D = law.ss()
+    law_sys = control.ss(law.A, B, law.C, D, dt, inputs=["theta_ref", "d_P", "theta_meas", "dp_meas", "omega"],
+                         outputs=[act], states=xcn, name="law")
+    closed = control.interconnect([Pd, law_sys], inputs=["theta_ref", "d_P"] + dist,
+                                  outputs=["theta", "dp", act], name="closed_loop", check_unused=False)
+    # angle loop broken at the angle PI's output: the law without the angle PI (K_P = K_I = 0, z_θ dropped)
+    # from the injection d_P to θ_meas, closed with the PI  P_c = K_P e + z_θ,  z_θ⁺ = z_θ + T K_I e
+    law0 = linear_law(ctrl, sys.x_op, sys.u_op, theta, p=p, kp=0.0, ki=0.0).without([Z_THETA])
+    B0, D0 = law0.ss()
+    law0_sys = control.ss(law0.A, B0, law0.C, D0, dt, inputs=["theta_ref", "P_c", "theta_meas", "dp_meas", "omega"],
+                          outputs=[act], states=xcn[1:], name="law0")
+    G_open = control.interconnect([Pd, law0_sys], inputs=["P_c"], outputs=["theta_meas"], name="G_theta",
+                                  check_unused=False)
+    C_theta = control.ss([[1.0]], [[-dt * ki]], [[1.0]], [[-kp]], dt, inputs=["theta_meas"], outputs=["P_out"],
                          name="angle_pi_fb")
-    L_theta = -control.interconnect([G_open, C_theta], inputs=["P_ref"], outputs=["P_c"], name="L_theta", check_unused=False)
-    # pressure loop broken at the current command (outer loop open, P_ref = 0)
-    Ci_fb = control.ss([[1.0]], [[-dt * pg.ki, 0.0]], [[1.0]], [[-pg.kp, g_w]], dt,
-                       inputs=["dp_meas", "omega"], outputs=["i_fb"], name="pressure_pi_fb")
-    L_p = -control.interconnect([Pd, Ci_fb], inputs=[act], outputs=["i_fb"], name="L_p", check_unused=False)
+    L_theta = -control.interconnect([G_open, C_theta], inputs=["P_c"], outputs=["P_out"], name="L_theta",
+                                    check_unused=False)
+    # inner loop broken at the current command (angle PI open): L = −(law0: meas → i) · (plant: i → meas)
+    fb = control.ss(law0.A, law0.Bm, law0.C, law0.Dm, dt, inputs=["theta_meas", "dp_meas", "omega"],
+                    outputs=["i_fb"], states=xcn[1:], name="law0_fb")
+    L_p = -control.interconnect([Pd, fb], inputs=[act], outputs=["i_fb"], name="L_p", check_unused=False)
     return Loops(sys, Pd, L_theta, L_p, closed, dt)
 
 

@@ -195,7 +195,7 @@ def control_function(model, ctrl: Controller) -> ca.Function:
     """
     nu = len(model.inputs)
     act, others = _other_inputs(model)
-    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", ControllerState.SIZE)
     R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", len(others)), ca.MX.sym("p", model.p.numel())
     WP = ca.MX.sym("w_prev", len(others))
 
@@ -229,7 +229,7 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> c
         return _compiled_sample(model, ctrl, substeps)[0]
     C = control_function(model, ctrl)
     step = rk4_step_function(model)
-    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
+    X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", ControllerState.SIZE)
     R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
     WP = ca.MX.sym("w_prev", C.size1_in(3))
     xc_n, log, u, y = C(X, XC, R, W, WP, P)
@@ -261,7 +261,7 @@ def horizon_loop(model, ctrl: Controller, substeps: int) -> HorizonLoop:
 
 
 def _law_key(ctrl: Controller):
-    return (ctrl.pressure, ctrl.params, ctrl.anti_windup, ctrl.feedforward, ctrl.friction_ff)
+    return (ctrl.pressure, ctrl.params, ctrl.anti_windup, ctrl.feedforward, ctrl.friction_ff, ctrl.structure)
 
 
 def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compiled: bool) -> ca.Function:

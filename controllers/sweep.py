@@ -258,8 +258,7 @@ def linear_columns(problem: SweepProblem, rows: list[dict]) -> None:
         return
     pt = pts[0]
     kpp, kip = ctrl.pressure.kp, ctrl.pressure.ki
-    Cp = pi_response(f, ctrl.dt, kpp, kip / kpp) if kpp > 0 else np.zeros(len(f), dtype=complex)
-    Gth = pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp)
+    Gth = pt.angle_plant(kpp, kip)
     L = np.array([pi_response(f, ctrl.dt, r["kp"], r["ki"] / r["kp"] if r["kp"] > 0 else 0.0) * Gth
                   if r["kp"] > 0 else (ctrl.dt * r["ki"] / (np.exp(2j * np.pi * f * ctrl.dt) - 1.0)) * Gth
                   for r in rows])

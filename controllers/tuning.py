@@ -102,9 +102,19 @@ class RobustSet:
         return len(self.theta_deg) * len(self.mass_kg) * len(self.spread)
 
 
+#: step of the pressure gains [A/Pa], [A/(Pa·s)] used to split the law into its parts (the law is linear in
+#: them, so the split is exact)
+_DK = 1e-6
+
+
 @dataclass
 class PlantPoint:
-    """One linearised plant of the robust set and its frequency responses."""
+    """One linearised plant of the robust set, its frequency responses and the law linearised there.
+
+    ``G_m`` (n_f × 3) is i_cmd → (θ_meas, Δp_meas, ω); ``laws`` are the control law's exact linearisations
+    (:func:`.linearize.linear_law`) with the angle PI open (K_P = K_I = 0, z_θ dropped) and the pressure
+    gains (0, 0), (δ, 0), (0, δ): the law is linear in those gains, so any pressure design follows exactly.
+    """
 
     theta: float
     mass: float
@@ -112,7 +122,9 @@ class PlantPoint:
     p: np.ndarray
     G_dp: np.ndarray        # i_cmd → Δp_meas  [Pa/A]
     G_th: np.ndarray        # i_cmd → θ_meas   [rad/A]
-    g_ff: float             # ∂i_ff/∂P_ref [A/Pa]
+    G_m: np.ndarray         # i_cmd → (θ_meas, Δp_meas, ω)
+    laws: tuple             # (base, d_kp, d_ki) LinearLaw
+    responses: tuple        # per law: (K (n_f × 3), R (n_f × 4)) on the tuner's grid
     dp_op: float            # Δp at the operating point [Pa]
     Pd: object = None       # the discretised plant (control.StateSpace)
     sys: object = None      # the continuous linearisation
@@ -120,6 +132,35 @@ class PlantPoint:
     def label(self) -> str:
         sp = ", ".join(f"{k}×{f:g}" for k, f in self.spread) or "nominal"
         return f"θ={math.degrees(self.theta):.0f}°, m={self.mass:g} kg, {sp}"
+
+    def _parts(self):
+        (K0, R0), (K1, R1), (K2, R2) = self.responses
+        return K0, R0[:, 1], (K1 - K0) / _DK, (R1[:, 1] - R0[:, 1]) / _DK, (K2 - K0) / _DK, (R2[:, 1] - R0[:, 1]) / _DK
+
+    def inner(self, kpp: float, kip: float):
+        """(K, R_P) of the law without the angle PI for pressure gains (kpp, kip): meas → i and the
+        angle PI's output → i."""
+        K0, R0, Kk, Rk, Ki, Ri = self._parts()
+        return K0 + kpp * Kk + kip * Ki, R0 + kpp * Rk + kip * Ri
+
+    def inner_loop(self, kpp: float, kip: float) -> np.ndarray:
+        """The loop broken at the current command (angle PI open): ``L = −K G``."""
+        K, _ = self.inner(kpp, kip)
+        return -np.sum(K * self.G_m, axis=1)
+
+    def angle_plant(self, kpp: float, kip: float) -> np.ndarray:
+        """What the angle PI sees: its output → θ_meas with the rest of the law and the plant closed."""
+        K, R = self.inner(kpp, kip)
+        return self.G_m[:, 0] * R / (1.0 - np.sum(K * self.G_m, axis=1))
+
+    def law(self, kpp: float, kip: float):
+        """The linearised law (angle PI open) for pressure gains (kpp, kip)."""
+        from .linearize import LinearLaw
+
+        b, k, i = self.laws
+        mix = lambda a, x, y: a + kpp / _DK * (x - a) + kip / _DK * (y - a)  # noqa: E731
+        return LinearLaw(*(mix(getattr(b, n), getattr(k, n), getattr(i, n)) for n in ("A", "Bm", "Br", "C", "Dm", "Dr")),
+                         b.dt, b.f_slope)
 
 
 @dataclass
@@ -151,10 +192,13 @@ class TuneResult:
     per_point: list = field(default_factory=list)
     wall_s: float = 0.0
     objective: str = "crossover"
+    structure: str = "pressure"
+    closed_loop: dict = field(default_factory=dict)  # nonlinear closed-loop figures (design point, worst corner)
 
     def controller(self, model, **kw) -> Controller:
         """A :class:`Controller` with these gains (the schedule when one was needed)."""
         angle = self.schedule if self.schedule is not None else AngleGains(kp=self.angle.kp, ki=self.angle.ki)
+        kw.setdefault("structure", self.structure)
         return Controller(model, angle, PressureGains(kp=self.pressure.kp, ki=self.pressure.ki),
                           ControllerParams(rate_hz=self.rate_hz, **kw.pop("limits", {})), **kw)
 
@@ -175,7 +219,9 @@ class TuneResult:
              "rate_hz": self.rate_hz, "objective": self.objective, "n_points": self.n_points, "n_skipped": len(self.skipped),
              "spec_phase_margin_deg": self.specs.phase_margin_deg, "spec_gain_margin_db": self.specs.gain_margin_db,
              "closed_loop_stable": v.get("stable"), "max_closed_loop_pole_radius": v.get("max_pole_radius"),
-             "wall_s": self.wall_s}
+             "structure": self.structure, "wall_s": self.wall_s}
+        if self.closed_loop:
+            d["closed_loop"] = self.closed_loop
         if self.schedule is not None:
             d["schedule"] = {"theta_deg": [math.degrees(t) for t in self.schedule.theta],
                              "kp": list(self.schedule.kp), "ki": list(self.schedule.ki)}
@@ -253,8 +299,8 @@ OBJECTIVES = ("crossover", "integral")
 
 def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nominal: int = 0,
               f_candidates=None, ratios=(0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0),
-              objective: str = "crossover") -> LoopDesign:
-    """Fastest PI for loops ``C G[i]`` (rows of G: plants; ``nominal`` row sets K_P) meeting ``specs``
+              objective: str = "crossover", L0=None) -> LoopDesign:
+    """Fastest PI for loops ``L0[i] + C G[i]`` (``L0`` default 0) (rows of G: plants; ``nominal`` row sets K_P) meeting ``specs``
     at every plant. ``objective="crossover"``: the largest nominal crossover f_c, and at that f_c the
     largest K_I; ``"integral"``: the largest K_I (fastest rejection of a constant load), then f_c.
     Without a feasible design, the one with the best worst-case margins (``feasible=False``)."""
@@ -280,8 +326,11 @@ def pi_search(G: np.ndarray, f: np.ndarray, dt: float | None, specs: Specs, nomi
             kp = 1.0 / abs(c1 * Gfc)
             C = pi_response(f, dt, kp, wi)
             # |C G| and ∠(C G) from G's precomputed log-magnitude and unwrapped phase (∠C ∈ (−90°, 0])
-            pm, gm, wc = _margins_logphase(lmG + np.log10(np.abs(C))[None, :],
-                                           phG + np.degrees(np.angle(C))[None, :], f)
+            if L0 is None:
+                pm, gm, wc = _margins_logphase(lmG + np.log10(np.abs(C))[None, :],
+                                               phG + np.degrees(np.angle(C))[None, :], f)
+            else:
+                pm, gm, wc = margins_from_response(L0 + C[None, :] * G, f)
             wpm, wgm = float(np.min(pm)), float(np.min(gm))
             ok = wpm >= specs.phase_margin_deg and wgm >= specs.gain_margin_db and np.all(np.isfinite(wc))
             worst = int(np.argmin(pm)) if wpm < specs.phase_margin_deg else int(np.argmin(gm))
@@ -327,16 +376,18 @@ def _p_variant(model, mass: float, spread: tuple) -> np.ndarray:
 
 
 def plant_points(model, ctrl: Controller, robust: RobustSet, f: np.ndarray, F_d: float = 0.0):
-    """Linearise and evaluate the frequency responses at every point of ``robust``.
+    """Linearise and evaluate the frequency responses at every point of ``robust``, and linearise the
+    control law of ``ctrl`` (its structure, limits and options; gains split as in :class:`PlantPoint`) there.
 
     Points without a steady state, or whose holding pressure is outside the controller's range, are
     skipped (returned in the second list with the reason).
     """
-    from .linearize import _ff_slopes
+    from .linearize import Z_THETA, linear_law
 
     pts, skipped = [], []
     z = np.exp(1j * 2 * np.pi * f * ctrl.dt)
     act = signal_name(model.actuator)
+    ctrls = [ctrl.replace(pressure=PressureGains(kp=a, ki=b)) for a, b in ((0.0, 0.0), (_DK, 0.0), (0.0, _DK))]
     for th_deg in robust.theta_deg:
         th = math.radians(th_deg)
         for m in robust.mass_kg:
@@ -358,22 +409,23 @@ def plant_points(model, ctrl: Controller, robust: RobustSet, f: np.ndarray, F_d:
                 n = A.shape[0]
                 M = z[:, None, None] * np.eye(n)[None] - A[None]
                 X = np.linalg.solve(M, np.broadcast_to(B, (len(z), n))[..., None])[..., 0]
-                rows = [Pd.output_labels.index("dp_meas"), Pd.output_labels.index("theta_meas")]
+                rows = [Pd.output_labels.index(k) for k in ("theta_meas", "dp_meas", "omega")]
                 R = X @ C[rows].T + D[rows][None, :]
-                g_ff, _ = _ff_slopes(ctrl, dp, float(y["omega"]))
-                pts.append(PlantPoint(th, m, sp, p, R[:, 0], R[:, 1], g_ff, dp, Pd, sys))
+                laws = tuple(linear_law(c, sys.x_op, sys.u_op, th, p=p, kp=0.0, ki=0.0).without([Z_THETA])
+                             for c in ctrls)
+                pts.append(PlantPoint(th, m, sp, p, R[:, 1], R[:, 0], R, laws, tuple(lw.response(f) for lw in laws),
+                                      dp, Pd, sys))
     return pts, skipped
 
 
 def _angle_plants(pts, f, dt, pressure: LoopDesign) -> np.ndarray:
-    Cp = pi_response(f, dt, pressure.kp, pressure.ki / pressure.kp if pressure.kp > 0 else 0.0) \
-        if pressure.kp > 0 else np.zeros_like(f, dtype=complex)
-    return np.array([pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp) for pt in pts])
+    return np.array([pt.angle_plant(pressure.kp, pressure.ki) for pt in pts])
 
 
 def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: RobustSet | None = None,
          specs: Specs | None = None, rate_hz: float = 1000.0, schedule: str = "auto", verify: bool = True,
-         n_freq: int = 600, pressure: PressureGains | None = None, objective: str = "crossover") -> TuneResult:
+         n_freq: int = 600, pressure: PressureGains | None = None, objective: str = "crossover",
+         structure: str = "pressure") -> TuneResult:
     """Tune the pressure loop and the paper's angle PI at (θ, m), robust over ``robust``.
 
     Parameters
@@ -396,6 +448,8 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
     objective : {"crossover", "integral"}
         What "best" means for the angle loop among the designs that meet the specs everywhere: the
         fastest crossover (the issue's spec, default) or the largest K_I (load rejection).
+    structure : {"load-ff", "pressure"}
+        The control law's structure (:data:`.control_law.STRUCTURES`); its exact linearisation is tuned.
     """
     t0 = time.perf_counter()
     specs = specs or Specs()
@@ -404,7 +458,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         raise InputError(f"schedule '{schedule}' must be auto, never or always")
     if model.fidelity.object == "none":
         raise InputError("tune needs a plant with an object (object=weight-contact)")
-    ctrl = Controller(model, params=ControllerParams(rate_hz=rate_hz))
+    ctrl = Controller(model, params=ControllerParams(rate_hz=rate_hz), structure=structure)
     dt = ctrl.dt
     check_rate(rate_hz, bandwidth_hz(model, theta, p=_p_variant(model, mass, ())), "plant")
     f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n_freq)
@@ -417,8 +471,11 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
     pts = nom + pts
     # --- pressure loop
     if pressure is None:
-        Gp = np.array([pt.G_dp for pt in pts])
-        pdesign = pi_search(Gp, f, dt, specs)
+        # the loop broken at the current command is affine in the pressure PI: L = L0 + C_p G_e (exact parts
+        # of the law's linearisation; for the pressure structure L0 = 0 and G_e = G_{i→Δp})
+        L0 = np.array([pt.inner_loop(0.0, 0.0) for pt in pts])
+        Ge = np.array([pt.inner_loop(1.0, 0.0) for pt in pts]) - L0
+        pdesign = pi_search(Ge, f, dt, specs, L0=None if np.max(np.abs(L0)) == 0 else L0)
     else:
         pdesign = LoopDesign(pressure.kp, pressure.ki, float("nan"), float("nan"), float("nan"),
                              (float("nan"), float("nan")), True)
@@ -447,7 +504,8 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
             k_nom, i_nom = sched.at(theta)
             adesign = LoopDesign(float(k_nom), float(i_nom), adesign.crossover_hz, adesign.phase_margin_deg,
                                  adesign.gain_margin_db, adesign.crossover_range_hz, bool(all(feas)), "")
-    res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped, objective=objective)
+    res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped, objective=objective,
+                     structure=structure)
     if verify:
         res.verified, res.per_point = verify_design(model, res, pts, f)
         if sched is not None:
@@ -460,23 +518,31 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
 
 
 def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float, kpp: float, kip: float) -> float:
-    """Largest |pole| of the discrete closed loop (plant + pressure PI + angle PI) at one point."""
+    """Largest |pole| of the discrete closed loop (plant + the law's exact linearisation, with the angle PI
+    ``P_c = K_P e + z_θ``, ``z_θ⁺ = z_θ + T K_I e`` at the injection point) at one point."""
     Pd = pt.Pd
     A, B, C = np.asarray(Pd.A), np.asarray(Pd.B)[:, Pd.input_labels.index(act)], np.asarray(Pd.C)
-    cth, cdp = C[Pd.output_labels.index("theta_meas")], C[Pd.output_labels.index("dp_meas")]
-    n = A.shape[0]
-    # states [x, z_theta, z_p]; P_ref = z_th − kp θ;  i = (g_ff + kpp) P_ref − kpp Δp + z_p
-    gP = pt.g_ff + kpp
-    i_x = -gP * kp * cth - kpp * cdp
-    M = np.zeros((n + 2, n + 2))
-    M[:n, :n] = A + np.outer(B, i_x)
-    M[:n, n] = B * gP
-    M[:n, n + 1] = B
-    M[n, :n] = -dt * ki * cth
-    M[n, n] = 1.0
-    M[n + 1, :n] = dt * kip * (-kp * cth - cdp)
-    M[n + 1, n] = dt * kip
-    M[n + 1, n + 1] = 1.0
+    D = np.asarray(Pd.D)[:, Pd.input_labels.index(act)]
+    rows = [Pd.output_labels.index(k) for k in ("theta_meas", "dp_meas", "omega")]
+    Cm, Dmi = C[rows], D[rows]
+    law = pt.law(kpp, kip)
+    Al, Bl, Cl, Dl = law.A, law.Bm, law.C[0], law.Dm[0]
+    bP, dP = law.Br[:, 1], law.Dr[0, 1]            # the angle PI's output enters where P_ff does
+    n, nl = A.shape[0], Al.shape[0]
+    # i = Dl (Cm x + Dmi i) + Cl xl + dP (z_θ − kp θ_meas),  θ_meas = cth (Cm x + Dmi i) row 0
+    # solve the algebraic loop through the plant's feedthrough:  i = g · [x; xl; z_θ]
+    cth = Cm[0]
+    denom = 1.0 - Dl @ Dmi + dP * kp * Dmi[0]
+    g = np.concatenate([Dl @ Cm - dP * kp * cth, Cl, [dP]]) / denom
+    ym = np.hstack([Cm, np.zeros((3, nl + 1))]) + np.outer(Dmi, g)      # meas as a function of the state
+    e = -ym[0]                                                           # e = −θ_meas (deviation)
+    M = np.zeros((n + nl + 1, n + nl + 1))
+    M[:n, :n] = A
+    M[:n] += np.outer(B, g)
+    M[n:n + nl, n:n + nl] = Al
+    M[n:n + nl] += Bl @ ym + np.outer(bP, kp * e + np.eye(n + nl + 1)[-1])
+    M[-1] = dt * ki * e
+    M[-1, -1] += 1.0
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
@@ -494,12 +560,11 @@ def verify_design(model, res: TuneResult, pts, f, n_check: int = 2) -> tuple[dic
     act = signal_name(model.actuator)
     kpp, kip = res.pressure.kp, res.pressure.ki
     kps, kis = ctrl.gains_at(np.array([pt.theta for pt in pts]))
-    Cp = pi_response(f, dt, kpp, kip / kpp) if kpp > 0 else np.zeros(len(f), dtype=complex)
     La, Lp = [], []
     for j, pt in enumerate(pts):
-        Gth = pt.G_th * (pt.g_ff + Cp) / (1.0 + Cp * pt.G_dp)
+        Gth = pt.angle_plant(kpp, kip)
         La.append(pi_response(f, dt, float(kps[j]), float(kis[j] / kps[j]) if kps[j] > 0 else 0.0) * Gth)
-        Lp.append(Cp * pt.G_dp)
+        Lp.append(pt.inner_loop(kpp, kip))
     pa, ga, wa = margins_from_response(np.array(La), f)
     pp, gp, wp = margins_from_response(np.array(Lp), f)
     radii = [closed_loop_radius(pt, act, dt, float(kps[j]), float(kis[j]), kpp, kip) for j, pt in enumerate(pts)]
