@@ -1,19 +1,31 @@
-"""Closed-loop response metrics, one definition for the scenes and the gain sweeps (SI in, named units out).
+"""Closed-loop response metrics, one definition for the scenes, the gain sweeps and the tuner (SI in,
+named units out).
+
+**One settling/recovery definition** (:func:`time_to_band`): the time from ``t0`` after which a signal
+stays within ``tol`` of a target to the end of the run; 0 if it never leaves the band, inf if it is
+outside at the last sample. The closed-loop recovery time (band 0.5° about θ_ref), the step's settling
+time (2 % of the step about θ_ref) and the open-loop scenes' settling time (2 % of the change about the
+final value, :func:`hydrogrip.scenes.settling_time`) are all this function.
 
 All metrics are measured from ``t0`` (the disturbance start or the reference step; the whole run when the
 horizon ends before it) on the sample grid:
 
 * ``max_angle_deviation_deg`` — max |θ − θ_ref|;
 * ``final_angle_error_deg`` — θ_ref − θ at the end (signed);
-* ``recovery_time_s`` — time from t0 until |θ − θ_ref| stays within ``band`` (0.5° default) to the end;
-  0 if it never leaves, inf if it is outside at the end;
+* ``recovery_time_s`` — :func:`time_to_band` of θ about θ_ref with ``band`` (0.5° default);
+  ``recovery_time_fine_s`` the same with ``fine_band`` (0.2°);
 * ``ise_rad2_s`` — ∫ (θ − θ_ref)² dt (rectangle rule on the samples);
 * ``overshoot_deg`` — max (θ − θ_ref), ≥ 0 (the excursion past the reference, on the closing side);
 * ``peak_dp_mpa``, ``pressure_limit_hit`` (the angle loop asked for more than the limit),
-  ``min_friction_margin_n``;
-* ``stable`` — the run stayed finite and, over the last 20 % of the horizon, either within ``stable_band``
-  (1°) of θ_ref or drifting without oscillating (peak-to-peak of θ about a straight-line fit ≤ 0.1°:
-  a horizon that ends during a push is not called unstable; a limit cycle or a growing oscillation is).
+  ``min_friction_margin_n``, ``peak_current_a``, ``peak_voltage_v`` (drive voltage R i + K_e ω, when given);
+* ``settled`` — the run stayed finite and, over the last 20 % of the horizon, either within
+  ``stable_band`` (1°) of θ_ref or drifting without oscillating (peak-to-peak of θ about a straight-line
+  fit ≤ 0.1°: a horizon that ends during a push is not called unstable; a limit cycle or a growing
+  oscillation is);
+* ``held`` — the friction margin stayed ≥ 0 at every sample (no fingertip slipped);
+* ``within_limits`` — Δp ≤ p_limit, |i| ≤ i_limit and |V| ≤ v_supply at every sample (limits given);
+* ``stable`` — the verdict: ``settled`` **and** ``held`` **and** ``within_limits``; ``verdict`` says
+  which failed, with the number and the time.
 """
 
 from __future__ import annotations
@@ -23,47 +35,103 @@ import math
 import numpy as np
 
 BAND_RAD = math.radians(0.5)
+FINE_BAND_RAD = math.radians(0.2)
 STABLE_BAND_RAD = math.radians(1.0)
 OSCILLATION_RAD = math.radians(0.1)
+#: relative slack on the limits: the controller caps the current from the speed measured at the sample's
+#: start, and the speed rises within the 1 ms sample (measured: 24.08 V for a 24 V cap on the 30° → 60°
+#: step, 0.3 %); the drive's own voltage limit is not in the plant yet
+LIMIT_SLACK = 1e-2
+
+
+def time_to_band(t, y, target, tol: float, t0: float = 0.0) -> float:
+    """Time [s] from ``t0`` after which ``|y − target| ≤ tol`` holds to the end of the samples.
+
+    0 if ``y`` never leaves the band after ``t0``; inf if it is outside at the last sample. ``target``
+    may be a number or an array over ``t``. The one settling/recovery definition of the package.
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    after = t >= t0 - 1e-12
+    if not np.any(after):
+        after = np.ones_like(t, dtype=bool)
+    dev = np.abs(y - np.broadcast_to(np.asarray(target, dtype=float), y.shape))
+    outside = np.nonzero(after & ~(dev <= tol))[0]
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == len(t) - 1:
+        return float("inf")
+    return float(t[outside[-1] + 1] - t0)
 
 
 def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit: float,
-                     band: float = BAND_RAD, stable_band: float = STABLE_BAND_RAD) -> dict:
-    """Metrics of one closed-loop run (arrays over the sample grid ``t`` [s]; angles rad, pressures Pa)."""
+                     band: float = BAND_RAD, stable_band: float = STABLE_BAND_RAD, current=None, voltage=None,
+                     i_limit: float | None = None, v_supply: float | None = None,
+                     fine_band: float = FINE_BAND_RAD) -> dict:
+    """Metrics of one closed-loop run (arrays over the sample grid ``t`` [s]; angles rad, pressures Pa,
+    current A, voltage V)."""
     t, theta, theta_ref = (np.asarray(a, dtype=float) for a in (t, theta, theta_ref))
+    dp, slip = np.asarray(dp, dtype=float), np.asarray(slip, dtype=float)
     finite = bool(np.all(np.isfinite(theta)) and np.all(np.isfinite(dp)))
     if not finite:
         nan = float("nan")
-        return {"stable": False, "max_angle_deviation_deg": nan, "final_angle_error_deg": nan,
-                "recovery_time_s": float("inf"), "ise_rad2_s": nan, "overshoot_deg": nan, "peak_dp_mpa": nan,
+        k = int(np.argmax(~(np.isfinite(theta) & np.isfinite(dp))))
+        return {"stable": False, "settled": False, "held": False, "within_limits": False,
+                "verdict": f"non-finite response at t = {t[k]:.4g} s",
+                "max_angle_deviation_deg": nan, "final_angle_error_deg": nan,
+                "recovery_time_s": float("inf"), "recovery_time_fine_s": float("inf"), "ise_rad2_s": nan,
+                "overshoot_deg": nan, "peak_dp_mpa": nan,
                 "pressure_limit_hit": bool(np.any(np.asarray(P_unsat) > p_limit)), "min_friction_margin_n": nan}
     err = theta_ref - theta
     after = t >= t0 - 1e-12
     if not np.any(after):  # the horizon ends before t0: measure the whole run
         after = np.ones_like(t, dtype=bool)
     dev = np.abs(err)
-    outside = np.nonzero(after & (dev > band))[0]
-    if outside.size == 0:
-        rec = 0.0
-    elif outside[-1] == len(t) - 1:
-        rec = float("inf")
-    else:
-        rec = float(t[outside[-1] + 1] - t0)
     dt = np.diff(t, prepend=t[0])
     tail = t >= t[0] + 0.8 * (t[-1] - t[0])
     settled = bool(np.max(dev[tail]) <= stable_band)
-    if settled or np.count_nonzero(tail) < 3:
-        stable = settled
-    else:  # still away from θ_ref at the end: stable if it is a drift, not an oscillation
+    if not settled and np.count_nonzero(tail) >= 3:  # away from θ_ref at the end: a drift, not an oscillation?
         tt, yy = t[tail], theta[tail]
         resid = yy - np.polyval(np.polyfit(tt - tt[0], yy, 1), tt - tt[0])
-        stable = bool(np.ptp(resid) <= OSCILLATION_RAD)
-    return {"stable": stable,
-            "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),
-            "final_angle_error_deg": math.degrees(float(err[-1])),
-            "recovery_time_s": rec,
-            "ise_rad2_s": float(np.sum(err[after] ** 2 * dt[after])),
-            "overshoot_deg": math.degrees(float(max(0.0, np.max(-err[after])))),
-            "peak_dp_mpa": float(np.max(dp)) / 1e6,
-            "pressure_limit_hit": bool(np.any(np.asarray(P_unsat) > p_limit)),
-            "min_friction_margin_n": float(np.min(slip))}
+        settled = bool(np.ptp(resid) <= OSCILLATION_RAD)
+    reasons = []
+    if not settled:
+        reasons.append(f"not settled: |θ − θ_ref| up to {math.degrees(float(np.max(dev[tail]))):.3g} deg, "
+                       "oscillating, over the last 20 % of the run")
+    k_slip = int(np.argmin(slip))
+    held = bool(slip[k_slip] >= 0.0)
+    if not held:
+        reasons.append(f"slip: friction margin {slip[k_slip]:.3g} N at t = {t[k_slip]:.4g} s")
+    within = True
+    k = int(np.argmax(dp))
+    if dp[k] > p_limit * (1 + LIMIT_SLACK):
+        within = False
+        reasons.append(f"pressure {dp[k] / 1e6:.4g} MPa above the {p_limit / 1e6:.4g} MPa limit at t = {t[k]:.4g} s")
+    out = {}
+    if current is not None:
+        current = np.asarray(current, dtype=float)
+        k = int(np.argmax(np.abs(current)))
+        out["peak_current_a"] = float(abs(current[k]))
+        if i_limit is not None and abs(current[k]) > i_limit * (1 + LIMIT_SLACK):
+            within = False
+            reasons.append(f"current {abs(current[k]):.4g} A above the {i_limit:g} A limit at t = {t[k]:.4g} s")
+    if voltage is not None:
+        voltage = np.asarray(voltage, dtype=float)
+        k = int(np.argmax(np.abs(voltage)))
+        out["peak_voltage_v"] = float(abs(voltage[k]))
+        if v_supply is not None and abs(voltage[k]) > v_supply * (1 + LIMIT_SLACK):
+            within = False
+            reasons.append(f"drive voltage {abs(voltage[k]):.4g} V above the {v_supply:g} V supply at "
+                           f"t = {t[k]:.4g} s")
+    res = {"stable": bool(settled and held and within), "settled": settled, "held": held, "within_limits": within,
+           "verdict": "; ".join(reasons) if reasons else "ok",
+           "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),
+           "final_angle_error_deg": math.degrees(float(err[-1])),
+           "recovery_time_s": time_to_band(t, theta, theta_ref, band, t0),
+           "recovery_time_fine_s": time_to_band(t, theta, theta_ref, fine_band, t0),
+           "ise_rad2_s": float(np.sum(err[after] ** 2 * dt[after])),
+           "overshoot_deg": math.degrees(float(max(0.0, np.max(-err[after])))),
+           "peak_dp_mpa": float(np.max(dp)) / 1e6,
+           "pressure_limit_hit": bool(np.any(np.asarray(P_unsat) > p_limit)),
+           "min_friction_margin_n": float(np.min(slip))}
+    res.update(out)
+    return res

@@ -51,7 +51,8 @@ OUTPUTS = (("i_cmd", "A", "motor current command (held over the sample)"),
            ("theta_e", "rad", "angle error θ_ref − θ at the last sample"))
 STATES = (("z_theta", "Pa", "angle-loop integrator (its contribution to P_ref)"),
           ("z_p", "A", "pressure-loop integrator (its contribution to i_cmd)"),
-          ("i_prev", "A", "last current command"))
+          ("i_prev", "A", "last current command"),
+          ("d_hat", "Pa", "load-pressure estimate Δp − f(θ) (structure load-ff)"))
 
 
 def _law_expressions(ctrl: Controller, sym: dict):

@@ -51,7 +51,7 @@ from hydrogrip.controllers.control_law import (AngleGains, Controller, Controlle
                                                check_rate)
 from hydrogrip.controllers.linearize import bandwidth_hz
 from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
-from hydrogrip.controllers.metrics import BAND_RAD, response_metrics
+from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_band
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
@@ -70,6 +70,9 @@ for _arg in (
                     "1 permits a pressure limit above the FEM-checked 4.0 MPa"),
     scenes.SceneArg("ref_tau", "s", "--ref-tau-s", "s", 0.0, 100.0,
                     "time constant of the reference prefilter (0 = none, the paper's law)"),
+    scenes.SceneArg("load_ff", "1", "--load-ff", "1", 0.0, 1.0,
+                    "1 = load-pressure feedforward structure (P_ref += Δp_meas − f(θ_meas)), 0 = the paper's "
+                    "2-DOF law over the pressure loop"),
     scenes.SceneArg("theta_start", "rad", "--theta-start-deg", "deg", 0.0, math.pi, "initial reference of the step",
                     lo_open=True),
 ):
@@ -91,7 +94,8 @@ def make_controller(model, a: dict) -> Controller:
                               ref_tau=float(a.get("ref_tau", 0.0)))
     return Controller(model, AngleGains(kp=float(a["kp"]), ki=float(a["ki"])),
                       PressureGains(kp=float(a["kp_p"]), ki=float(a["ki_p"])), params,
-                      allow_above_fem=bool(a.get("allow_above_fem", 0.0)))
+                      allow_above_fem=bool(a.get("allow_above_fem", 0.0)),
+                      structure="load-ff" if float(a.get("load_ff", 0.0)) >= 0.5 else "pressure")
 
 
 def _check_reference(model, ctrl: Controller, theta_ref: float, name="theta_ref"):
@@ -116,11 +120,21 @@ def _check_rate(model, ctrl: Controller, theta: float):
     check_rate(ctrl.params.rate_hz, bandwidth_hz(model, theta), "plant")
 
 
+def drive_voltage(model, res) -> np.ndarray:
+    """The drive's terminal voltage R i + K_e ω [V] over a run (K_e = K_t in SI), from the outputs."""
+    mp = model.params.motor
+    return mp.R * res.output("motor.current") + mp.K_t * res.output("omega")
+
+
 def _metrics(model, ctrl: Controller, cl, theta_ref: float, t0: float) -> dict:
     res, sig = cl.result, cl.signals
     m = {"theta_ref_deg": math.degrees(theta_ref)}
     m.update(response_metrics(res.t, res.output("theta"), sig["theta_ref"], res.output("dp"), sig["P_unsat"],
-                              res.output("slip_margin"), t0, ctrl.params.p_limit, band=BAND))
+                              res.output("slip_margin"), t0, ctrl.params.p_limit, band=BAND,
+                              current=res.output("motor.current"), voltage=drive_voltage(model, res),
+                              i_limit=min(ctrl.params.i_limit, model.params.motor.i_max),
+                              v_supply=ctrl.params.v_supply))
+    m["structure"] = ctrl.structure
     m["p_limit_mpa"] = ctrl.params.p_limit / 1e6
     m["wall_solve_s"] = float(cl.stats.get("wall_solve_s", float("nan")))
     return m
@@ -172,17 +186,15 @@ def _step(model, a, options, t_end):
         return float(t[k[0]]) if k.size else float("inf")
     m["rise_time_s"] = first(0.9) - first(0.1)
     m["overshoot_pct"] = float(max(0.0, (np.max(frac[after]) - 1.0) * 100.0))
-    band = 0.02 * abs(span)
-    out = np.nonzero(after & (np.abs(th - th1) > band))[0]
-    m["settling_time_s"] = float("inf") if (out.size and out[-1] == len(t) - 1) else \
-        (float(t[out[-1] + 1] - ts) if out.size else 0.0)
+    m["settling_time_s"] = time_to_band(t, th, th1, 0.02 * abs(span), ts)
     m["theta_start_deg"] = math.degrees(th0)
     m["engine"] = cl.stats["engine"]
     return scenes.SceneResult(scenes.get("step"), model, cl.result, metrics=m, extra=_extra(cl))
 
 
 _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": TUNED["ki_p"],
-           "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0, "ref_tau": 0.0}
+           "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0, "ref_tau": 0.0,
+           "load_ff": 0.0}
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
 # Default fidelities: the cheapest model found within 1 % of the full one on each scene's outputs at

@@ -490,17 +490,14 @@ def settling_time(t: np.ndarray, y: np.ndarray, t_start: float = 0.0, band: floa
     The band is relative to the size of the change ``|y_end − y(t_start)|`` (or to ``|y_end|`` when
     the signal hardly moves, e.g. a hold). 0 when ``y`` never leaves the band.
     """
+    from hydrogrip.controllers.metrics import time_to_band  # the one settling definition
+
     k0 = int(np.searchsorted(t, t_start, side="left"))
     y_end = y[-1]
     ref = abs(y_end - y[min(k0, len(y) - 1)])
     if ref < 1e-9 * max(abs(y_end), 1.0):
         ref = abs(y_end)
-    tol = band * ref
-    outside = np.nonzero(np.abs(y[k0:] - y_end) > tol)[0]
-    if outside.size == 0:
-        return 0.0
-    k = k0 + int(outside[-1]) + 1
-    return float(t[min(k, len(t) - 1)] - t_start)
+    return time_to_band(t, y, y_end, band * ref, t_start)
 
 
 def open_loop_metrics(res: SimResult, t_start: float = 0.0, model: PlantModel | None = None) -> dict:
