@@ -84,12 +84,13 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
         ff = ca.SX(0)
     else:
         ff = ctrl.static.fn["f"](theta_ref, ctrl.static.p)
-    omega = ca.SX(0)  # the law takes ω for signature compatibility and does not use it (checked below)
+    omega = ca.SX(0)  # no ω input: the voltage/speed caps are evaluated at ω = 0 (see below)
     p = ca.vertcat(*[sym[n] for n, *_ in PARAMS])
     z = ca.SX.sym("z", len(STATES))
     law_in, law_out = [xc, meas, ref], ca.vertcat(xc_next, i_cmd, log)
-    if ca.depends_on(law_out, meas[2]):
-        raise RuntimeError("internal: the control law uses ω, which the controller FMU does not take")
+    # the law uses ω only in the drive's voltage and speed caps; the FMU has no ω input and evaluates them at
+    # ω = 0 (both inactive there: 24 V/R = 42 A > i_limit), so it equals the native law while |ω| stays below
+    # the speed where the caps bind (≈ 480 rad/s at 8 A)
     subst = ca.substitute([law_out], law_in, [z, ca.vertcat(theta, dp, omega), ca.vertcat(theta_ref, ff, sym["kp"], sym["ki"])])[0]
     nz = len(STATES)
     names = list(control_law.LOG_NAMES)

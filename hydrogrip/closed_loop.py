@@ -37,7 +37,10 @@ Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg
 end), ``recovery_time_s`` (from the disturbance start / step until |θ − θ_ref| stays within
 ``band`` = 0.5°; inf if it never does), ``peak_dp_mpa``, ``pressure_limit_hit`` (P_ref clamped at the
 limit at any sample), ``min_friction_margin_n``, plus ``ise_rad2_s`` (∫(θ − θ_ref)² dt after the start),
-``overshoot_deg`` and, for ``step``, ``rise_time_s``, ``overshoot_pct``, ``settling_time_s``.
+``overshoot_deg`` and, for ``step``, ``rise_time_s``, ``overshoot_pct``, ``settling_time_s``; the verdict
+``stable`` = settled and ``held`` (friction margin ≥ 0 at every sample) and ``within_limits`` (Δp, current,
+drive voltage R i + K_e ω, ``peak_voltage_v``), with ``verdict`` naming what failed (:mod:`.controllers.metrics`).
+``--load-ff 1`` selects the load-pressure feedforward structure (docs/control.md).
 """
 
 from __future__ import annotations

@@ -78,13 +78,13 @@ def test_conditional_integration_holds_only_when_saturation_and_error_agree(mode
     c = Controller(model, AngleGains(kp=1e6, ki=1e6), PressureGains(kp=0.0, ki=0.0),
                    ControllerParams(p_limit=1.0e6))
     ref = np.array([THETA, 0.9e6, 1e6, 1e6])
-    xc = np.array([0.0, 0.0, 0.0])
+    xc = np.array([0.0, 0.0, 0.0, 0.0])
     T = c.dt
     # θ below the reference → P_u = 0.9 MPa + 1e6·0.2 > 1 MPa limit and e > 0: integrator holds
     xn, _, log = c.update(xc, np.array([THETA - 0.2, 0.0, 0.0]), ref)
     assert float(log[0]) == pytest.approx(1.0e6) and float(xn[0]) == 0.0
     # saturated but the error points back (θ above reference): it integrates
-    xc2 = np.array([0.5e6, 0.0, 0.0])
+    xc2 = np.array([0.5e6, 0.0, 0.0, 0.0])
     xn, _, log = c.update(xc2, np.array([THETA + 0.1, 0.0, 0.0]), ref)
     assert float(log[1]) > 1.0e6  # still saturated (0.9 + 0.5 − 0.1 MPa)
     assert float(xn[0]) == pytest.approx(0.5e6 + T * 1e6 * (-0.1))
@@ -99,7 +99,7 @@ def test_conditional_integration_holds_only_when_saturation_and_error_agree(mode
 
 def test_current_limit_clamps(model):
     c = Controller(model, AngleGains(kp=1e9, ki=0.0), PressureGains(kp=1e-3, ki=0.0), ControllerParams(i_limit=2.0))
-    _, i, log = c.update(np.zeros(3), np.array([0.0, 0.0, 0.0]), np.array([THETA, 0.0, 1e9, 0.0]))
+    _, i, log = c.update(np.zeros(4), np.array([0.0, 0.0, 0.0]), np.array([THETA, 0.0, 1e9, 0.0]))
     assert float(i) == pytest.approx(2.0) and float(log[6]) == 1.0
 
 

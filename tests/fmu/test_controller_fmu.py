@@ -109,7 +109,7 @@ def test_sample_clock_is_independent_of_the_communication_step(ctrl2, hold_setup
     h = hold_setup
     ref = h["args"]["theta_ref"]
     inputs = {"theta": ref - 0.02, "dp": 1.2e6, "theta_ref": ref}
-    z_names = ["z_theta", "z_p", "i_prev"]
+    z_names = ["z_theta", "z_p", "i_prev", "d_hat"]
 
     def run(step, n):
         s = cosim.FmuSlave(ctrl2.path, "c", inputs, 0.0, None)
