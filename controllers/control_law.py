@@ -101,6 +101,11 @@ class ControllerParams(ParamSet):
                                "to the torque balance at the measured Δp", "assumed: 10 000 rpm")
     k_omega: float = param(2e-3, "N.m.s/rad", 0.0, 10.0, "gain of the speed cap (motor torque cut per rad/s over "
                            "the limit)", "assumed: 2 mN·m per rad/s (0.05 A per rad/s)")
+    k_speed: float = param(0.0, "N.m.s/rad", 0.0, 10.0, "speed feedback of the inner loop: the current gets "
+                           "k_speed/K_t (ω_h(P_ref) − ω), ω_h the speed that replaces the leakage at P_ref",
+                           "assumed: off")
+    load_gain: float = param(1.0, "1", 0.0, 1.0, "share α of the load-pressure estimate fed forward by the "
+                             "load-ff structure (1 = all of it)", "assumed: 1")
     d_tau: float = param(0.0, "s", 0.0, 10.0, "time constant of the first-order filter on the load-pressure "
                          "estimate Δp_meas − f(θ_meas) of the load-ff structure (0 = unfiltered)", "assumed: unfiltered")
 
@@ -320,12 +325,13 @@ class Controller:
         if self.structure == "load-ff":
             d_raw = dp_m - self.f_symbolic(th_m)
             if isinstance(cp.d_tau, (int, float)) and cp.d_tau == 0:
-                d_load = d_raw
+                d_f = d_raw
             else:
                 a = ca.exp(-T / ca.fmax(cp.d_tau, 1e-300))
-                d_load = a * d_prev + (1 - a) * d_raw
+                d_f = a * d_prev + (1 - a) * d_raw
+            d_load = cp.load_gain * d_f
         else:
-            d_load = ca.SX(0)
+            d_f = d_load = ca.SX(0)
         # --- angle loop
         e = th_ref - th_m
         P_u = ff + kp * e + z_th + d_load
@@ -334,6 +340,9 @@ class Controller:
         ep = P_ref - dp_m
         i_ff = self.current_feedforward(P_ref, om)
         i_u = i_ff + pg.kp * ep + z_p
+        if not (isinstance(cp.k_speed, (int, float)) and cp.k_speed == 0):
+            # speed feedback: damps the rotor about the speed that replaces the leakage at P_ref
+            i_u = i_u + cp.k_speed / c["K_t"] * (c["K_l"] * P_ref / c["D_r"] - om)
         # pressure relief: when the measured Δp exceeds the limit (an external load pushes the fingers
         # open), cap the current so that the pump is back-driven and lets the oil out
         i_relief = self.backdrive_current(cp.p_limit) + cp.k_relief * (cp.p_limit - dp_m)
@@ -351,7 +360,7 @@ class Controller:
         z_th_n = self._integrate(z_th, ki * e, P_u, P_ref, kp, ki, T, e, inner=i_u - i_cmd)
         v_cap = ca.logic_or(i_u > i_vhi, i_u < i_vlo)
         log = ca.vertcat(P_ref, P_u, i_cmd, i_ff, e, ca.fabs(P_u - P_ref) > 0, ca.fabs(i_u - i_cmd) > 0, d_load, v_cap)
-        return (xc, meas, ref), (ca.vertcat(z_th_n, z_p_n, i_cmd, d_load), i_cmd, log)
+        return (xc, meas, ref), (ca.vertcat(z_th_n, z_p_n, i_cmd, d_f), i_cmd, log)
 
     @cached_property
     def update_jacobian(self) -> ca.Function:
@@ -417,9 +426,9 @@ class Controller:
         i_ff = float(self.current_feedforward(P_ref, om))
         kp, _ = self.gains_at(theta_ref)
         d = float(dp - float(self.f(th))) if self.structure == "load-ff" else 0.0
-        # bumpless: P_ref = f(θ_ref) + K_P (θ_ref − θ) + z_θ + d equals the held Δp, and i_cmd the held current
-        return ControllerState(z_theta=float(P_ref - ff - float(kp) * (theta_ref - th) - d), z_p=float(i0 - i_ff),
-                               i_prev=i0, d_hat=d)
+        # bumpless: P_ref = f(θ_ref) + K_P (θ_ref − θ) + z_θ + α d equals the held Δp, and i_cmd the held current
+        return ControllerState(z_theta=float(P_ref - ff - float(kp) * (theta_ref - th) - self.params.load_gain * d),
+                               z_p=float(i0 - i_ff), i_prev=i0, d_hat=d)
 
     def describe(self) -> dict:
         """Gains, limits and options with units (for reports and JSON)."""

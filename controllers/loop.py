@@ -82,7 +82,8 @@ class LoopOptions:
 class ClosedLoopResult:
     """A closed-loop trajectory on the sample grid: the plant's :class:`SimResult` plus controller signals.
 
-    ``signals`` maps names to arrays over ``result.t``: ``theta_ref`` [rad], ``P_ff`` [Pa], ``kp``, ``ki``,
+    ``signals`` maps names to arrays over ``result.t``: ``theta_ref`` [rad] (after the prefilter),
+    ``theta_ref_raw`` [rad] (the schedule's), ``P_ff`` [Pa], ``kp``, ``ki``,
     every controller log (:data:`~.control_law.LOG_NAMES`: ``P_ref`` [Pa], ``i_cmd`` [A], ...) and every
     plant input other than the actuator (``F_d`` [N], ``F_h`` [N]).
 
@@ -394,7 +395,8 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         raise SolverError(f"the closed loop produced NaN at t = {T[k]:.6g} s", t=float(T[k]), reason="non-finite output")
     stats.update(wall_setup_s=setup, wall_solve_s=solve)
     res = SimResult(model.states, model.inputs, model.outputs, T, X, U, Y, dict(stats))
-    sig = {"theta_ref": np.r_[ref[0], ref[0, -1]], "P_ff": np.r_[ref[1], ref[1, -1]],
+    raw = np.asarray(sched.values("theta_ref", t), dtype=float).ravel()
+    sig = {"theta_ref": np.r_[ref[0], ref[0, -1]], "theta_ref_raw": np.r_[raw, raw[-1]], "P_ff": np.r_[ref[1], ref[1, -1]],
            "kp": np.r_[ref[2], ref[2, -1]], "ki": np.r_[ref[3], ref[3, -1]]}
     LOG = np.vstack([LOG, LOG[-1:]])
     for j, n in enumerate(LOG_NAMES):

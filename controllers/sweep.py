@@ -57,6 +57,7 @@ class SweepProblem:
     anti_windup: str = "conditional"
     substeps: int | None = None
     label: str = ""
+    structure: str = "pressure"    # the control law's structure (control_law.STRUCTURES)
 
 
 def parse_range(text: str, name: str) -> np.ndarray:
@@ -94,7 +95,8 @@ def _setup(problem: SweepProblem):
         model = PlantModel(problem.fidelity, problem.params)
         _MODELS.clear()
         _MODELS[key] = model
-    ctrl = Controller(model, AngleGains(), problem.pressure, problem.limits, anti_windup=problem.anti_windup)
+    ctrl = Controller(model, AngleGains(), problem.pressure, problem.limits, anti_windup=problem.anti_windup,
+                      structure=problem.structure)
     x0, u0 = model.operating_point(problem.theta_start)
     xc0 = ctrl.steady_state(x0, u0, problem.theta_start)
     return model, ctrl, x0, u0, xc0

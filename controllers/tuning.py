@@ -193,14 +193,17 @@ class TuneResult:
     wall_s: float = 0.0
     objective: str = "crossover"
     structure: str = "pressure"
+    params: ControllerParams | None = None
     closed_loop: dict = field(default_factory=dict)  # nonlinear closed-loop figures (design point, worst corner)
 
     def controller(self, model, **kw) -> Controller:
         """A :class:`Controller` with these gains (the schedule when one was needed)."""
         angle = self.schedule if self.schedule is not None else AngleGains(kp=self.angle.kp, ki=self.angle.ki)
         kw.setdefault("structure", self.structure)
+        base = (self.params or ControllerParams()).replace(rate_hz=self.rate_hz)
+        limits = kw.pop("limits", {})
         return Controller(model, angle, PressureGains(kp=self.pressure.kp, ki=self.pressure.ki),
-                          ControllerParams(rate_hz=self.rate_hz, **kw.pop("limits", {})), **kw)
+                          base.replace(**limits) if limits else base, **kw)
 
     def summary(self) -> dict:
         """Flat dict for the CLI's JSON (SI gains, margins in deg/dB, frequencies in Hz)."""
@@ -425,7 +428,7 @@ def _angle_plants(pts, f, dt, pressure: LoopDesign) -> np.ndarray:
 def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: RobustSet | None = None,
          specs: Specs | None = None, rate_hz: float = 1000.0, schedule: str = "auto", verify: bool = True,
          n_freq: int = 600, pressure: PressureGains | None = None, objective: str = "crossover",
-         structure: str = "pressure") -> TuneResult:
+         structure: str = "pressure", params: ControllerParams | None = None) -> TuneResult:
     """Tune the pressure loop and the paper's angle PI at (θ, m), robust over ``robust``.
 
     Parameters
@@ -450,6 +453,8 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         fastest crossover (the issue's spec, default) or the largest K_I (load rejection).
     structure : {"load-ff", "pressure"}
         The control law's structure (:data:`.control_law.STRUCTURES`); its exact linearisation is tuned.
+    params : ControllerParams, optional
+        The law's limits and options (``k_speed``, ``load_gain`` …); ``rate_hz`` overrides its rate.
     """
     t0 = time.perf_counter()
     specs = specs or Specs()
@@ -458,7 +463,8 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         raise InputError(f"schedule '{schedule}' must be auto, never or always")
     if model.fidelity.object == "none":
         raise InputError("tune needs a plant with an object (object=weight-contact)")
-    ctrl = Controller(model, params=ControllerParams(rate_hz=rate_hz), structure=structure)
+    cparams = (params or ControllerParams()).replace(rate_hz=rate_hz)
+    ctrl = Controller(model, params=cparams, structure=structure)
     dt = ctrl.dt
     check_rate(rate_hz, bandwidth_hz(model, theta, p=_p_variant(model, mass, ())), "plant")
     f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n_freq)
@@ -473,9 +479,14 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
     if pressure is None:
         # the loop broken at the current command is affine in the pressure PI: L = L0 + C_p G_e (exact parts
         # of the law's linearisation; for the pressure structure L0 = 0 and G_e = G_{i→Δp})
-        L0 = np.array([pt.inner_loop(0.0, 0.0) for pt in pts])
-        Ge = np.array([pt.inner_loop(1.0, 0.0) for pt in pts]) - L0
-        pdesign = pi_search(Ge, f, dt, specs, L0=None if np.max(np.abs(L0)) == 0 else L0)
+        if structure == "pressure":
+            L0 = np.array([pt.inner_loop(0.0, 0.0) for pt in pts])
+            Ge = np.array([pt.inner_loop(1.0, 0.0) for pt in pts]) - L0
+            pdesign = pi_search(Ge, f, dt, specs, L0=None if np.max(np.abs(L0)) == 0 else L0)
+        else:
+            # the inner PI is designed on the pressure loop alone (i_cmd → Δp_meas, load feedforward off),
+            # then the angle loop on the whole law; verify_design checks every loop of the whole law
+            pdesign = pi_search(np.array([pt.G_dp for pt in pts]), f, dt, specs)
     else:
         pdesign = LoopDesign(pressure.kp, pressure.ki, float("nan"), float("nan"), float("nan"),
                              (float("nan"), float("nan")), True)
@@ -505,7 +516,7 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
             adesign = LoopDesign(float(k_nom), float(i_nom), adesign.crossover_hz, adesign.phase_margin_deg,
                                  adesign.gain_margin_db, adesign.crossover_range_hz, bool(all(feas)), "")
     res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped, objective=objective,
-                     structure=structure)
+                     structure=structure, params=cparams)
     if verify:
         res.verified, res.per_point = verify_design(model, res, pts, f)
         if sched is not None:
@@ -592,6 +603,7 @@ def verify_design(model, res: TuneResult, pts, f, n_check: int = 2) -> tuple[dic
              "pressure_phase_margin_deg": min(c[1]["phase_margin_deg"] for c in checks.values()),
              "pressure_gain_margin_db": min(c[1]["gain_margin_db"] for c in checks.values()),
              "worst_point": pts[jp].label(), "worst_gain_point": pts[jg].label(),
+             "worst": {"theta": pts[jp].theta, "mass": pts[jp].mass, "spread": [list(x) for x in pts[jp].spread]},
              "fast_phase_margin_deg": float(np.min(pa)), "fast_gain_margin_db": float(np.min(ga)),
              "max_pole_radius": float(max(radii)), "n_checked_python_control": len(checks)}
     worst["stable"] = bool(worst["max_pole_radius"] < 1.0)

@@ -145,14 +145,16 @@ def compare_controller(path, ctrl, scene_result) -> RunComparison:
     from .cosim import FmuSlave
 
     res = scene_result.result
-    theta_ref = np.asarray(scene_result.extra["theta_ref"][0], dtype=float)
+    # the reference as scheduled (the FMU applies the prefilter itself)
+    theta_ref = np.asarray(scene_result.extra.get("theta_ref_raw", scene_result.extra["theta_ref"])[0], dtype=float)
     x0, u0 = res.x[0], res.u[0]
     xc0 = ctrl.steady_state(x0, u0, float(theta_ref[0]))
     starts = {"kp": ctrl.angle.kp, "ki": ctrl.angle.ki, "pressure.kp": ctrl.pressure.kp,
               "pressure.ki": ctrl.pressure.ki, "p_limit": ctrl.params.p_limit, "p_min": ctrl.params.p_min,
               "i_limit": ctrl.params.i_limit, "k_relief": ctrl.params.k_relief, "rate_hz": ctrl.params.rate_hz,
-              "z_theta": xc0.z_theta, "z_p": xc0.z_p, "i_prev": xc0.i_prev}
+              "z_theta": xc0.z_theta, "z_p": xc0.z_p, "i_prev": xc0.i_prev, "d_hat": xc0.d_hat}
     th, dp, i_nat = res.output("theta_meas"), res.output("dp_meas"), res.input(ctrl.model.actuator)
+    om = res.output("omega")
     n = len(res.t) - 1
     h = ctrl.dt
     t0 = time.perf_counter()
@@ -160,7 +162,7 @@ def compare_controller(path, ctrl, scene_result) -> RunComparison:
     i_fmu = np.empty(n)
     try:
         for k in range(n):
-            fmu.set({"theta": th[k], "dp": dp[k], "theta_ref": theta_ref[k]})
+            fmu.set({"theta": th[k], "dp": dp[k], "theta_ref": theta_ref[k], "omega": om[k]})
             i_fmu[k] = fmu.get(["i_cmd"])[0]
             fmu.step(k * h, h)
     finally:

@@ -2,7 +2,8 @@
 :class:`hydrogrip.controllers.control_law.Controller`, the same law, exported to C.
 
 Interface: inputs ``theta`` [rad] (measured mean bend), ``dp`` [Pa] (measured differential pressure),
-``theta_ref`` [rad]; output ``i_cmd`` [A]; discrete states ``z_theta`` [Pa], ``z_p`` [A], ``i_prev`` [A]
+``theta_ref`` [rad], ``omega`` [rad/s] (measured pump speed: the speed feedback and the drive's voltage and
+speed caps use it); output ``i_cmd`` [A]; discrete states ``z_theta`` [Pa], ``z_p`` [A], ``i_prev`` [A]
 (the controller's memory, start values settable for a bumpless start); tunable parameters ``kp``
 [Pa/rad], ``ki`` [Pa/(rad·s)], ``pressure.kp`` [A/Pa], ``pressure.ki`` [A/(Pa·s)], ``p_limit``,
 ``p_min`` [Pa], ``i_limit`` [A], ``k_relief`` [A/Pa]; fixed ``rate_hz`` [Hz].
@@ -45,14 +46,19 @@ PARAMS = (
 )
 INPUTS = (("theta", "rad", "measured mean finger bend angle", -np.pi, 2 * np.pi),
           ("dp", "Pa", "measured pump differential pressure", -1e8, 1e8),
-          ("theta_ref", "rad", "reference bend angle", 0.0, np.pi))
+          ("theta_ref", "rad", "reference bend angle", 0.0, np.pi),
+          ("omega", "rad/s", "measured pump shaft speed (speed feedback, drive voltage and speed caps)", -1e5, 1e5))
 OUTPUTS = (("i_cmd", "A", "motor current command (held over the sample)"),
            ("P_ref", "Pa", "differential-pressure reference of the inner loop"),
            ("theta_e", "rad", "angle error θ_ref − θ at the last sample"))
 STATES = (("z_theta", "Pa", "angle-loop integrator (its contribution to P_ref)"),
           ("z_p", "A", "pressure-loop integrator (its contribution to i_cmd)"),
           ("i_prev", "A", "last current command"),
-          ("d_hat", "Pa", "load-pressure estimate Δp − f(θ) (structure load-ff)"))
+          ("d_hat", "Pa", "load-pressure estimate Δp − f(θ) (structure load-ff)"),
+          ("theta_f", "rad", "reference after the prefilter 1/(ref_tau s + 1) (the input itself when ref_tau = 0)"),
+          ("pf_started", "1", "1 once the prefilter has taken its first sample (it starts at that sample's value)"))
+#: how many of STATES are the law's own state (ControllerState); the rest are the prefilter's
+N_LAW_STATES = ControllerState.SIZE
 
 
 def _law_expressions(ctrl: Controller, sym: dict):
@@ -66,11 +72,10 @@ def _law_expressions(ctrl: Controller, sym: dict):
 
 def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
                     identifier: str = "hydrogrip_controller", stop_time: float = 5.0, meta=None) -> FmuSpec:
-    """The FMU view of a :class:`Controller` (constant angle gains; no reference prefilter)."""
+    """The FMU view of a :class:`Controller` (constant angle gains; the reference prefilter as in the native
+    loop: ``θ_f,k = a θ_f,k−1 + (1 − a) θ_ref,k``, ``a = exp(−T/ref_tau)``, started at the first sample's value)."""
     if isinstance(ctrl.angle, GainSchedule):
         raise ValueError("the controller FMU takes constant angle gains (kp, ki), not a gain schedule")
-    if ctrl.params.ref_tau > 0:
-        raise ValueError("the controller FMU has no reference prefilter (ref_tau must be 0)")
     xc0 = xc0 or ControllerState()
     start = {"kp": ctrl.angle.kp, "ki": ctrl.angle.ki, "pressure.kp": ctrl.pressure.kp,
              "pressure.ki": ctrl.pressure.ki, **{n: getattr(ctrl.params, k.split(".")[1]) for n, k, *_ in PARAMS
@@ -79,24 +84,27 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
     (xc, meas, ref), (xc_next, i_cmd, log) = _law_expressions(ctrl, sym)
     # FMU inputs → the law's measurement and reference vectors
     u = ca.SX.sym("u", len(INPUTS))
-    theta, dp, theta_ref = u[0], u[1], u[2]
+    theta, dp, theta_in, omega = u[0], u[1], u[2], u[3]
+    z = ca.SX.sym("z", len(STATES))
+    nl = N_LAW_STATES
+    if ctrl.params.ref_tau > 0:
+        a = float(np.exp(-ctrl.dt / ctrl.params.ref_tau))
+        theta_ref = ca.if_else(z[nl + 1] > 0.5, (1.0 - a) * theta_in + a * z[nl], theta_in)
+    else:
+        theta_ref = theta_in
     if ctrl.feedforward == "none":
         ff = ca.SX(0)
     else:
         ff = ctrl.static.fn["f"](theta_ref, ctrl.static.p)
-    omega = ca.SX(0)  # no ω input: the voltage/speed caps are evaluated at ω = 0 (see below)
     p = ca.vertcat(*[sym[n] for n, *_ in PARAMS])
-    z = ca.SX.sym("z", len(STATES))
     law_in, law_out = [xc, meas, ref], ca.vertcat(xc_next, i_cmd, log)
-    # the law uses ω only in the drive's voltage and speed caps; the FMU has no ω input and evaluates them at
-    # ω = 0 (both inactive there: 24 V/R = 42 A > i_limit), so it equals the native law while |ω| stays below
-    # the speed where the caps bind (≈ 480 rad/s at 8 A)
-    subst = ca.substitute([law_out], law_in, [z, ca.vertcat(theta, dp, omega), ca.vertcat(theta_ref, ff, sym["kp"], sym["ki"])])[0]
+    subst = ca.substitute([law_out], law_in, [z[:nl], ca.vertcat(theta, dp, omega),
+                                              ca.vertcat(theta_ref, ff, sym["kp"], sym["ki"])])[0]
     nz = len(STATES)
     names = list(control_law.LOG_NAMES)
-    z_next = subst[:nz]
-    i_out = subst[nz]
-    log_v = subst[nz + 1:]
+    z_next = ca.vertcat(subst[:nl], theta_ref, ca.SX(1.0))
+    i_out = subst[nl]
+    log_v = subst[nl + 1:]
     y = ca.vertcat(i_out, log_v[names.index("P_ref")], log_v[names.index("theta_e")])
     update = ca.Function("update", [z, u, p], [z_next, y])
 
@@ -114,8 +122,8 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
                              lo_open=n in ("i_limit", "rate_hz")))
     V += solver_variables(off)
     for i, (n, un, d) in enumerate(STATES):
-        V.append(FmuVariable(n, off["z"] + i, "z", i, "local", "discrete", d, un, start=float(xc0.vector()[i]),
-                             initial="exact"))
+        z0 = float(xc0.vector()[i]) if i < N_LAW_STATES else 0.0
+        V.append(FmuVariable(n, off["z"] + i, "z", i, "local", "discrete", d, un, start=z0, initial="exact"))
     # dependencies of the output at the initial time and at sample instants: the inputs
     in_vrs = [off["u"] + i for i in range(nu)]
     deps_y = [[in_vrs[c] for c in range(nu) if ca.depends_on(y[r], u[c])] for r in range(ny)]
@@ -127,6 +135,7 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
                    p_rate=[n for n, *_ in PARAMS].index("rate_hz"),
                    experiment=dict(startTime=0.0, stopTime=float(stop_time), stepSize=1.0 / ctrl.params.rate_hz),
                    meta=dict(meta or {}, what="controller", anti_windup=ctrl.anti_windup, feedforward=ctrl.feedforward,
+                             structure=ctrl.structure, ref_tau=ctrl.params.ref_tau, k_speed=ctrl.params.k_speed,
                              friction_ff=ctrl.friction_ff, fidelity=ctrl.model.fidelity.as_dict()), me=False)
     return spec
 

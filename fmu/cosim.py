@@ -103,7 +103,7 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     """
     fn = lambda v: v if callable(v) else (lambda t, c=float(v): c)  # noqa: E731
     ref = fn(theta_ref)
-    record = tuple(dict.fromkeys(("theta", "dp", *record)))
+    record = tuple(dict.fromkeys(("theta", "dp", "omega", *record)))
     ins = {k: fn(v) for k, v in (inputs or {}).items()}
     n = int(round(t_end / h))
     plant = FmuSlave(plant_path, "plant", plant_start, 0.0, n * h)
@@ -116,8 +116,8 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
             # outputs at t_k with the inputs held before (the left limit): what the controller measures,
             # and the native loop's row convention (it matters for direct feedthrough: the slip margin from F_d)
             y = plant.get(record)
-            th, dp = y[record.index("theta")], y[record.index("dp")]
-            ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
+            th, dp, om = y[record.index("theta")], y[record.index("dp")], y[record.index("omega")]
+            ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t), "omega": om})
             i_cmd = ctrl.get(["i_cmd"])[0]
             plant.set({"i_cmd": i_cmd, **{nme: f(t) for nme, f in ins.items()}})
             for j, nme in enumerate(record):

@@ -55,6 +55,7 @@ def run(cfg: dict) -> dict:
     ex.real_initial_value(ic, vc["theta_ref"], float(cfg["theta_ref"]))
     ex.connect_real_variables(ip, vp["theta"], ic, vc["theta"])
     ex.connect_real_variables(ip, vp["dp"], ic, vc["dp"])
+    ex.connect_real_variables(ip, vp["omega"], ic, vc["omega"])
     ex.connect_real_variables(ic, vc["i_cmd"], ip, vp["i_cmd"])
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)

@@ -59,7 +59,11 @@ from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
 #: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2`` (default robustness set, standard rung, 1 kHz).
-TUNED = {"kp": 1.57e6, "ki": 2.21e5, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
+TUNED = {"kp": 2.69e7, "ki": 2.05e7, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
+#: the default structure: load-pressure feedforward with speed feedback (docs/control.md)
+STRUCTURE = {"load_ff": 1.0, "k_speed": 1e-3}
+#: the paper's 2-DOF law over the pressure loop with the gains tune gives it (the comparison in docs/control.md)
+PAPER_LAW = {"load_ff": 0.0, "k_speed": 0.0, "kp": 1.57e6, "ki": 2.21e5}
 
 #: recovery band [rad]
 BAND = BAND_RAD
@@ -76,6 +80,8 @@ for _arg in (
     scenes.SceneArg("load_ff", "1", "--load-ff", "1", 0.0, 1.0,
                     "1 = load-pressure feedforward structure (P_ref += Δp_meas − f(θ_meas)), 0 = the paper's "
                     "2-DOF law over the pressure loop"),
+    scenes.SceneArg("k_speed", "N.m.s/rad", "--speed-feedback-nms-per-rad", "N.m.s/rad", 0.0, 10.0,
+                    "speed feedback of the inner loop (motor torque per rad/s below the leakage-replacing speed)"),
     scenes.SceneArg("theta_start", "rad", "--theta-start-deg", "deg", 0.0, math.pi, "initial reference of the step",
                     lo_open=True),
 ):
@@ -94,7 +100,7 @@ def _loop_options(options) -> LoopOptions:
 def make_controller(model, a: dict) -> Controller:
     """The scene's controller from its arguments (gains, rate, pressure limit)."""
     params = ControllerParams(rate_hz=float(a["rate_hz"]), p_limit=float(a["p_limit"]),
-                              ref_tau=float(a.get("ref_tau", 0.0)))
+                              ref_tau=float(a.get("ref_tau", 0.0)), k_speed=float(a.get("k_speed", 0.0)))
     return Controller(model, AngleGains(kp=float(a["kp"]), ki=float(a["ki"])),
                       PressureGains(kp=float(a["kp_p"]), ki=float(a["ki_p"])), params,
                       allow_above_fem=bool(a.get("allow_above_fem", 0.0)),
@@ -145,7 +151,8 @@ def _metrics(model, ctrl: Controller, cl, theta_ref: float, t0: float) -> dict:
 
 def _extra(cl) -> dict:
     sig = cl.signals
-    ex = {"theta_ref": (sig["theta_ref"], "rad"), "P_ref": (sig["P_ref"], "Pa")}
+    ex = {"theta_ref": (sig["theta_ref"], "rad"), "theta_ref_raw": (sig["theta_ref_raw"], "rad"),
+          "P_ref": (sig["P_ref"], "Pa")}
     for k in ("F_d", "F_h"):
         if k in sig:
             ex[k] = (sig[k], "N")
@@ -197,7 +204,7 @@ def _step(model, a, options, t_end):
 
 _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": TUNED["ki_p"],
            "theta_ref": math.radians(60.0), "rate_hz": 1000.0, "p_limit": 3.5e6, "allow_above_fem": 0.0, "ref_tau": 0.0,
-           "load_ff": 0.0}
+           **STRUCTURE}
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
 # Default fidelities: the cheapest model found within 1 % of the full one on each scene's outputs at
@@ -206,7 +213,8 @@ _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 # * disturbance: entrained-air oil (constant-bulk oil misses the Δp spike when the push ends by 4 % and the
 #   dip by 2 %); the ideal motor would pass on the outputs (0.7 %) and be 4× cheaper than full, but its dip
 #   is 6 % deeper;
-# * horizontal-disturbance: n fingers (required) with the ideal motor (dip within 0.8 %);
+# * horizontal-disturbance: n fingers (required) with the ideal motor and entrained-air oil (with the load-ff
+#   law the dip is 0.0018°: constant-bulk oil misses it by 32 %, the sensors' lags alone by 1.6 % = 3e-5°);
 # * step: entrained-air oil and the sensors' lags (with ideal sensors the large-signal step's overshoot is
 #   13 % off and its slip-margin trajectory 50 %).
 if "disturbance" not in scenes.REGISTRY:
@@ -219,14 +227,14 @@ if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
         object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
-        default_overrides="motor=ideal",
+        default_overrides="motor=ideal,oil=air",
         defaults=dict(_COMMON, push=2.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
-        "step", "closed loop: reference step θ_ref 30° → 60° with the object",
+        "step", "closed loop: reference step θ_ref 60° → 75° with the object (prefiltered, 0.3 s)",
         object="weight-contact", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
-        defaults=dict(_COMMON, theta_start=math.radians(30.0), t_step=0.5),
+        defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(75.0), t_step=0.5, ref_tau=0.3),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))
 
@@ -259,4 +267,4 @@ def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None
         t0 = t1
     _check_rate(model, ctrl, th)
     return SweepProblem(model.fidelity, model.params, sched, th0, t0, float(sc.t_end if t_end is None else t_end),
-                        ctrl.pressure, ctrl.params, ctrl.anti_windup, None, scene_name)
+                        ctrl.pressure, ctrl.params, ctrl.anti_windup, None, scene_name, structure=ctrl.structure)

@@ -44,6 +44,12 @@ def register(subparsers) -> None:
     t.add_argument("--schedule", choices=("auto", "never", "always"), default="auto",
                    help="gain schedule over θ when one pair cannot meet the specs everywhere (default auto)")
     _common_plant(t)
+    t.add_argument("--structure", choices=("load-ff", "pressure"), default="load-ff",
+                   help="control structure: load-ff (load-pressure feedforward + speed feedback, default) or "
+                        "pressure (the paper's 2-DOF law over the pressure loop); docs/control.md")
+    t.add_argument("--no-closed-loop", action="store_true",
+                   help="skip the nonlinear closed-loop figures (demo push and step at the design point and the "
+                        "worst corner)")
     t.add_argument("--plot", default=None, metavar="DIR", help="write bode.png, nyquist.png, step.png into DIR")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=_tune)
@@ -106,8 +112,10 @@ def _finite(name, v, lo, hi, unit):
 
 # ---------------------------------------------------------------------------------------------
 def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto", fidelity="standard",
-             params=None, pm=60.0, gm=10.0, objective="crossover"):
+             params=None, pm=60.0, gm=10.0, objective="crossover", structure="load-ff"):
     """Tune at (θ [deg], m [kg]); returns (model, TuneResult)."""
+    from hydrogrip.closed_loop import STRUCTURE
+    from hydrogrip.controllers.control_law import ControllerParams
     from hydrogrip.controllers.tuning import Specs, tune
     from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
@@ -115,14 +123,57 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
     _finite("--mass-kg", mass, 0.0, 1000.0, "kg")
     _finite("--rate-hz", rate_hz, 1.0, 1e6, "Hz")
     model = PlantModel(Fidelity.named(fidelity, object="weight-contact"), params or PlantParams())
+    cp = ControllerParams(k_speed=STRUCTURE["k_speed"] if structure == "load-ff" else 0.0)
     res = tune(model, theta=math.radians(angle_deg), mass=mass, robust=_robust(robust, angle_deg, mass),
-               specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule, objective=objective)
+               specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule, objective=objective, structure=structure,
+               params=cp)
     return model, res
+
+
+def closed_loop_figures(model, res, angle_deg: float, mass: float) -> dict:
+    """The nonlinear closed loop with the tuned gains at the design point and at the worst corner of the
+    robust set: the demo push (dip, recovery into 0.5° and 0.2°) and the shipped step (overshoot, peak
+    voltage), each with its verdict."""
+    from hydrogrip import scenes
+
+    if res.schedule is not None:
+        return {"skipped": "the design is a gain schedule; the scenes take one pair"}
+    a = {"kp": res.angle.kp, "ki": res.angle.ki, "kp_p": res.pressure.kp, "ki_p": res.pressure.ki,
+         "load_ff": 1.0 if res.structure == "load-ff" else 0.0, "k_speed": (res.params.k_speed if res.params else 0.0)}
+    corners = {"design_point": (math.radians(angle_deg), mass, ())}
+    w = res.verified.get("worst") if res.verified else None
+    if w:
+        corners["worst_corner"] = (w["theta"], w["mass"], tuple(w["spread"]))
+    out = {}
+    for name, (th, m, spread) in corners.items():
+        P = model.params
+        ov = {k: float(model.p_nominal[model.index("p", k)]) * fct for k, fct in spread}
+        if "oil.beta" in ov and "oil.beta_L" in model.param_names:
+            ov["oil.beta_L"] = float(model.p_nominal[model.index("p", "oil.beta_L")]) * dict(spread)["oil.beta"]
+        P = P.with_overrides(ov) if ov else P
+        row = {"theta_deg": math.degrees(th), "mass_kg": m, "spread": [list(x) for x in spread]}
+        try:
+            d = scenes.run("disturbance", params=P, mass=m, theta_ref=th, **a).metrics
+            row.update(dip_deg=d["max_angle_deviation_deg"], recovery_s=d["recovery_time_s"],
+                       recovery_fine_s=d["recovery_time_fine_s"], push_peak_voltage_v=d.get("peak_voltage_v"),
+                       push_verdict=d["verdict"])
+        except Exception as e:  # noqa: BLE001 - reported, not raised: a corner may have no held state
+            row["push_verdict"] = f"not run: {e}"
+        try:
+            s = scenes.run("step", params=P, mass=m, **a).metrics
+            row.update(step_overshoot_pct=s["overshoot_pct"], step_peak_voltage_v=s.get("peak_voltage_v"),
+                       step_min_friction_margin_n=s["min_friction_margin_n"], step_verdict=s["verdict"])
+        except Exception as e:  # noqa: BLE001
+            row["step_verdict"] = f"not run: {e}"
+        out[name] = row
+    return out
 
 
 def _tune(args) -> int:
     model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
-                          _params(args), args.pm_deg, args.gm_db, args.objective)
+                          _params(args), args.pm_deg, args.gm_db, args.objective, args.structure)
+    if not args.no_closed_loop:
+        res.closed_loop = closed_loop_figures(model, res, args.angle_deg, args.mass_kg)
     out = res.summary()
     out.update(angle_deg=args.angle_deg, mass_kg=args.mass_kg, fidelity=args.fidelity, robust=args.robust)
     if args.plot:
@@ -332,6 +383,7 @@ def _demo(args) -> int:
         if res.schedule is not None:
             raise InputError("the tuner needed a gain schedule; the demo scene takes one pair (use --no-tune)")
         gains = {"kp": res.angle.kp, "ki": res.angle.ki, "kp_p": res.pressure.kp, "ki_p": res.pressure.ki}
+        gains.update(load_ff=1.0 if res.structure == "load-ff" else 0.0, k_speed=res.params.k_speed)
     kw = dict(gains)
     if args.push_n is not None:
         kw["push"] = args.push_n

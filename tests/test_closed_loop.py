@@ -28,7 +28,8 @@ def test_disturbance_pressure_rises_and_angle_recovers(dist):
     during = (t > t1 + 0.05) & (t < t2)
     # the push opens the fingers a little and the pressure rises to carry it (paper Fig. bend_dp)
     assert np.mean(dp[during]) > np.mean(dp[before]) + 0.08e6
-    assert m["max_angle_deviation_deg"] > 0.3
+    # the push is felt, and the default law holds it within issue 13's goal (≤ 0.5°)
+    assert 0.01 < m["max_angle_deviation_deg"] <= 0.5
     # during the push the hold is quasi-static: Δp equals the plant's steady state at (θ, F_d)
     k = int(np.searchsorted(t, t2 - 0.01))
     x, u = dist.model.operating_point(float(th[k]), F_d=a["push"])
@@ -68,16 +69,19 @@ def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
 
 
 def test_step_metrics_and_the_reference_prefilter():
-    raw = scenes.run("step", t_end=3.0)
-    m = raw.metrics
-    assert m["theta_start_deg"] == pytest.approx(30.0) and m["theta_ref_deg"] == pytest.approx(60.0)
+    """The shipped step (60° → 75°, prefilter 0.3 s); the paper's law without the prefilter on the same step
+    overshoots (pump inertia, large signal: the docs' 80 %); the prefilter removes most of it."""
+    from hydrogrip.closed_loop import PAPER_LAW
+
+    m = scenes.run("step", t_end=3.0).metrics
+    assert m["theta_start_deg"] == pytest.approx(60.0) and m["theta_ref_deg"] == pytest.approx(75.0)
     assert 0 < m["rise_time_s"] < 1.0
-    assert m["peak_dp_mpa"] > 0.47  # above the 30° hold (0.48 MPa at 2 kg)
-    # the paper's law on a 30° step overshoots (pump inertia, large signal); a 0.5 s prefilter does not
-    assert m["overshoot_pct"] > 20
-    shaped = scenes.run("step", t_end=3.0, ref_tau=0.5).metrics
+    assert m["peak_dp_mpa"] > 0.927  # above the 60° hold (0.927 MPa at 2 kg)
+    raw = scenes.run("step", t_end=3.0, ref_tau=0.0, **PAPER_LAW).metrics
+    assert raw["overshoot_pct"] > 20
+    shaped = scenes.run("step", t_end=3.0, ref_tau=0.5, **PAPER_LAW).metrics
     assert shaped["overshoot_pct"] < 5.0
-    assert shaped["peak_dp_mpa"] < m["peak_dp_mpa"]
+    assert shaped["peak_dp_mpa"] < raw["peak_dp_mpa"]
 
 
 def test_bad_inputs_are_clear_errors():

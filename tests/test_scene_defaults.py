@@ -33,4 +33,7 @@ def test_default_fidelity_is_within_one_percent_of_full(name):
         assert np.max(np.abs(yd[k] - yf[k])) <= 0.01 * np.max(np.abs(yf[k])), f"{name}: {k}"
     assert sc.key_metrics
     for k in sc.key_metrics:                               # the numbers users read off the scene
-        assert md[k] == pytest.approx(mf[k], rel=0.01), f"{name}: {k}"
+        # angles within 1 % or 1e-4 deg: the load-ff law holds the sideways push to a 0.0018° dip, which the
+        # sensors' 1 ms lags alone move by 3e-5° (1.6 %)
+        floor = 1e-4 if k.endswith("_deg") else 0.0
+        assert md[k] == pytest.approx(mf[k], rel=0.01, abs=floor), f"{name}: {k}"

@@ -28,18 +28,44 @@ def _ctrl(model, structure="pressure", **params):
                       ControllerParams(**params), structure=structure)
 
 
-def test_load_ff_meets_the_issue_goal_on_the_demo_push():
+def test_default_law_meets_the_issue_goal_on_the_demo_push():
     """Issue 13's goal on the demo scene (20 N push on the 2 kg ball at 60°): max dip ≤ 0.5° and θ back
     within 0.2° of θ_ref before the push ends, friction margin ≥ 0, within 24 V and the current limit.
-    The paper's structure over the pressure loop misses it (dip > 1°: the pressure loop cuts the current
-    as the load raises Δp)."""
-    lff = scenes.run("disturbance", load_ff=1.0).metrics
+    The default law is load-ff + speed feedback; the paper's structure over the pressure loop misses it
+    (dip > 1°: the pressure loop cuts the current as the load raises Δp)."""
+    from hydrogrip.closed_loop import PAPER_LAW
+
+    sc = scenes.get("disturbance")
+    assert sc.defaults["load_ff"] == 1.0 and sc.defaults["k_speed"] > 0
+    lff = scenes.run("disturbance").metrics
     assert lff["max_angle_deviation_deg"] <= 0.5
-    assert lff["recovery_time_fine_s"] < scenes.get("disturbance").defaults["push_duration"]
+    assert lff["recovery_time_fine_s"] < sc.defaults["push_duration"]
     assert lff["held"] and lff["within_limits"] and lff["stable"]
     assert lff["peak_voltage_v"] <= 24.0
-    old = scenes.run("disturbance", load_ff=0.0).metrics
+    old = scenes.run("disturbance", **PAPER_LAW).metrics
     assert old["max_angle_deviation_deg"] > 1.0
+
+
+def test_shipped_step_meets_its_goal():
+    """Issue 13's goal for the shipped ``step``: overshoot ≤ 5 %, no slip at any sample (friction margin
+    ≥ 0), within the drive's limits (24 V, 8 A, 3.5 MPa)."""
+    m = scenes.run("step").metrics
+    assert m["overshoot_pct"] <= 5.0
+    assert m["min_friction_margin_n"] >= 0.0 and m["held"]
+    assert m["within_limits"] and m["peak_voltage_v"] <= 24.0 and m["peak_current_a"] <= 8.0
+    assert m["peak_dp_mpa"] <= 3.5 and m["stable"]
+
+
+def test_a_step_through_a_slipping_hold_is_not_a_success():
+    """The old default step 30° → 60° crosses angles where even the static hold slips (friction margin at
+    rest < 0 at 30° and near 53°, from the plant's own steady states): reported stable = False with the
+    slip in the verdict."""
+    model = scenes.build_model("step")
+    for deg in (30.0, 53.0):
+        x, u = model.operating_point(math.radians(deg))
+        assert model.outputs_at(x, u)["slip_margin"] < 0
+    m = scenes.run("step", theta_start=math.radians(30.0), theta_ref=math.radians(60.0)).metrics
+    assert not m["held"] and not m["stable"] and "slip" in m["verdict"]
 
 
 def test_conditional_anti_windup_holds_the_integrators_at_the_limits(model):

@@ -67,6 +67,9 @@ OPEN_LOOP = {
     "payload-hold_standard": ("payload-hold", "standard"),
 }
 CLOSED_LOOP = {"disturbance_standard": ("disturbance", "standard")}
+#: the closed-loop reference runs the paper's 2-DOF law over the pressure loop (the law it was generated with;
+#: the scene's default structure is load-ff since issue 13, docs/control.md)
+CL_ARGS = {"load_ff": 0.0, "k_speed": 0.0, "kp": 1.57e6, "ki": 2.21e5}
 CL_T_END = 5.0
 CL_EVERY = 20
 CL_RTOL = 1e-10
@@ -135,7 +138,7 @@ def reference_open_loop(scene: str, rung: str):
 
 
 def reference_closed_loop(scene: str, rung: str):
-    r = scenes.run(scene, fidelity=rung, options=closed_loop_options(), t_end=CL_T_END)
+    r = scenes.run(scene, fidelity=rung, options=closed_loop_options(), t_end=CL_T_END, **CL_ARGS)
     res = r.result
     k = np.arange(0, len(res.t), CL_EVERY)
     cols = {"t [s]": res.t[k]}
