@@ -303,3 +303,46 @@ def bandwidth_hz(model, theta: float, p=None, **inputs) -> float:
     if A.size == 0:
         return 0.0
     return float(np.max(np.abs(np.linalg.eigvals(A)))) / (2 * math.pi)
+
+
+def closed_loop_bandwidth_hz(model, ctrl: Controller, theta: float, p=None, n: int = 400) -> tuple[float, float]:
+    """``(bandwidth [Hz], largest closed-loop |pole|)`` of the sampled loop at the hold θ [rad]: the highest
+    gain crossover of the angle loop (broken at the angle PI's output) and of the loop broken at the current
+    command (angle PI open), both from the plant's ZOH discretisation at the controller's rate and the
+    law's exact linearisation (:func:`linear_law`). Plant poles that are fast and well damped do not count:
+    they have no crossover (a 10× sharper friction smoothing adds a stable pole near 750 Hz and no
+    crossover). numpy only (no python-control), so a closed-loop scene can call it cheaply."""
+    from scipy.linalg import expm
+
+    from .tuning import closed_loop_matrix, margins_from_response, pi_response
+
+    p = model.p_nominal if p is None else np.asarray(p, dtype=float)
+    x, u = model.operating_point(theta, p=p)
+    A, B, C, D = jacobians(model, x, u, p)
+    A, B, C, D, snames, ynames = reduce_conserved(model, A, B, C, D)
+    N = np.array([v.nominal for v in model.states if v.name in snames], dtype=float)
+    dt = ctrl.dt
+    iu = model.index("u", model.actuator)
+    As, Bs = A * (N[None, :] / N[:, None]), B[:, [iu]] / N[:, None]
+    nx = As.shape[0]
+    M = np.zeros((nx + 1, nx + 1))
+    M[:nx, :nx], M[:nx, nx:] = As * dt, Bs * dt
+    E = expm(M)
+    Ad = E[:nx, :nx] * (N[:, None] / N[None, :])
+    Bd = E[:nx, nx] * N
+    rows = [ynames.index(k) for k in ("theta_meas", "dp_meas", "omega")]
+    Cm, Dm = C[rows], D[rows, iu]
+    f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n)
+    z = np.exp(1j * 2 * np.pi * f * dt)
+    X = np.linalg.solve(z[:, None, None] * np.eye(nx)[None] - Ad[None], np.broadcast_to(Bd, (n, nx))[..., None])[..., 0]
+    G = X @ Cm.T + Dm[None, :]
+    kp, ki = (float(v) for v in ctrl.gains_at(theta))
+    law0 = linear_law(ctrl, x, u, theta, p=p, kp=0.0, ki=0.0).without([Z_THETA])
+    K, R = law0.response(f)
+    KG = np.sum(K * G, axis=1)
+    L_inner = -KG
+    L_angle = pi_response(f, dt, kp, ki / kp if kp > 0 else 0.0) * G[:, 0] * R[:, 1] / (1.0 - KG)
+    _, _, wc = margins_from_response(np.vstack([L_angle, L_inner]), f)
+    bw = float(np.nanmax(wc)) if np.any(np.isfinite(wc)) else 0.0
+    Mcl = closed_loop_matrix(Ad, Bd, Cm, Dm, law0, dt, kp, ki)
+    return bw, float(np.max(np.abs(np.linalg.eigvals(Mcl))))

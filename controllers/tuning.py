@@ -528,20 +528,14 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
     return res
 
 
-def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float, kpp: float, kip: float) -> float:
-    """Largest |pole| of the discrete closed loop (plant + the law's exact linearisation, with the angle PI
-    ``P_c = K_P e + z_θ``, ``z_θ⁺ = z_θ + T K_I e`` at the injection point) at one point."""
-    Pd = pt.Pd
-    A, B, C = np.asarray(Pd.A), np.asarray(Pd.B)[:, Pd.input_labels.index(act)], np.asarray(Pd.C)
-    D = np.asarray(Pd.D)[:, Pd.input_labels.index(act)]
-    rows = [Pd.output_labels.index(k) for k in ("theta_meas", "dp_meas", "omega")]
-    Cm, Dmi = C[rows], D[rows]
-    law = pt.law(kpp, kip)
+def closed_loop_matrix(A, B, Cm, Dmi, law, dt: float, kp: float, ki: float) -> np.ndarray:
+    """State matrix of the discrete closed loop: plant ``(A, B)`` with measurement rows ``Cm``, feedthrough
+    ``Dmi`` (θ_meas, Δp_meas, ω), the law's exact linearisation with the angle PI open (``law``), and the
+    angle PI ``P_c = K_P e + z_θ``, ``z_θ⁺ = z_θ + T K_I e`` at the injection point. States [x, xc, z_θ]."""
     Al, Bl, Cl, Dl = law.A, law.Bm, law.C[0], law.Dm[0]
     bP, dP = law.Br[:, 1], law.Dr[0, 1]            # the angle PI's output enters where P_ff does
     n, nl = A.shape[0], Al.shape[0]
-    # i = Dl (Cm x + Dmi i) + Cl xl + dP (z_θ − kp θ_meas),  θ_meas = cth (Cm x + Dmi i) row 0
-    # solve the algebraic loop through the plant's feedthrough:  i = g · [x; xl; z_θ]
+    # i = Dl (Cm x + Dmi i) + Cl xl + dP (z_θ − kp θ_meas): solve the algebraic loop through the feedthrough
     cth = Cm[0]
     denom = 1.0 - Dl @ Dmi + dP * kp * Dmi[0]
     g = np.concatenate([Dl @ Cm - dP * kp * cth, Cl, [dP]]) / denom
@@ -554,6 +548,16 @@ def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float
     M[n:n + nl] += Bl @ ym + np.outer(bP, kp * e + np.eye(n + nl + 1)[-1])
     M[-1] = dt * ki * e
     M[-1, -1] += 1.0
+    return M
+
+
+def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float, kpp: float, kip: float) -> float:
+    """Largest |pole| of the discrete closed loop (:func:`closed_loop_matrix`) at one point."""
+    Pd = pt.Pd
+    A, B, C = np.asarray(Pd.A), np.asarray(Pd.B)[:, Pd.input_labels.index(act)], np.asarray(Pd.C)
+    D = np.asarray(Pd.D)[:, Pd.input_labels.index(act)]
+    rows = [Pd.output_labels.index(k) for k in ("theta_meas", "dp_meas", "omega")]
+    M = closed_loop_matrix(A, B, C[rows], D[rows], pt.law(kpp, kip), dt, kp, ki)
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 

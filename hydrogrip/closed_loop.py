@@ -52,7 +52,7 @@ import numpy as np
 from hydrogrip import scenes
 from hydrogrip.controllers.control_law import (AngleGains, Controller, ControllerParams, PressureGains,
                                                check_rate)
-from hydrogrip.controllers.linearize import bandwidth_hz
+from hydrogrip.controllers.linearize import bandwidth_hz, closed_loop_bandwidth_hz
 from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
 from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_band
 from hydrogrip.dynamics.errors import InputError
@@ -126,7 +126,14 @@ def _check_reference(model, ctrl: Controller, theta_ref: float, name="theta_ref"
 
 
 def _check_rate(model, ctrl: Controller, theta: float):
-    check_rate(ctrl.params.rate_hz, bandwidth_hz(model, theta), "plant")
+    """The sample rate against the closed loop's bandwidth (the highest loop crossover, not the plant's
+    fastest pole: a stable fast pole needs no sampling), and the sampled loop's stability at that rate."""
+    bw, radius = closed_loop_bandwidth_hz(model, ctrl, theta)
+    if radius >= 1.0:
+        raise InputError(f"the sampled closed loop is unstable at {ctrl.params.rate_hz:g} Hz and θ_ref = "
+                         f"{math.degrees(theta):.1f} deg (largest |pole| {radius:.6f} ≥ 1; the plant's fastest mode "
+                         f"is {bandwidth_hz(model, theta):.3g} Hz): raise --rate-hz or lower the gains")
+    check_rate(ctrl.params.rate_hz, bw, "closed-loop")
 
 
 def drive_voltage(model, res) -> np.ndarray:

@@ -164,3 +164,20 @@ def test_a_negative_friction_margin_is_not_a_success():
     m = response_metrics(t, th, th, np.full(101, 1e6), np.full(101, 1e6), np.abs(slip), 0.0, 3.5e6,
                          voltage=np.full(101, 30.0), v_supply=24.0)
     assert m["held"] and not m["within_limits"] and not m["stable"] and "30 V" in m["verdict"]
+
+
+def test_rate_check_counts_crossovers_not_stable_fast_poles():
+    """10× sharper hinge-friction smoothing (finger.thetadot_s 0.05 → 0.005 rad/s) adds a stable plant pole
+    at ≈ 640 Hz (the old check refused 1 kHz: below 2 × 640 Hz). The closed loop's crossovers stay near
+    10 Hz and its poles inside the unit circle, so 1 kHz is accepted; independent check of stability: the
+    nonlinear run stays within 0.5° of the reference after the push."""
+    from hydrogrip.controllers.linearize import bandwidth_hz
+    from hydrogrip.dynamics.plant import PlantParams
+
+    P = PlantParams().with_overrides({"finger.thetadot_s": 0.005})
+    sc = scenes.get("disturbance")
+    a, params = scenes.resolve_args(sc, {}, P)
+    model = scenes.build_model(sc, None, None, params)
+    assert bandwidth_hz(model, THETA) > 500.0
+    r = scenes.run("disturbance", params=P, t_end=2.5)
+    assert r.metrics["stable"] and r.metrics["max_angle_deviation_deg"] < 0.5
