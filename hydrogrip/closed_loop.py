@@ -20,17 +20,13 @@ RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper
 :func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
 chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
 
-Measured with the defaults (each scene's default fidelity, 1 kHz, tuned gains K_P = 1.57e6 Pa/rad,
-K_I = 2.21e5 Pa/(rad·s)): ``disturbance`` (standard + entrained-air oil) — Δp rises from 0.927 MPa (hold) to
-a 1.127 MPa peak as the push lands, θ dips by 1.33° while the pump sits in its friction band and the fingers
-leak open, and is back within 0.5° of θ_ref 0.18 s after the release (1.18 s after the push starts), final
-error 0.04°, friction margin ≥ 1.45 N (held); the full model gives a 1.334° dip, 1.127 MPa, 1.45 N.
-``step`` (standard + air + sensor lags) — rise 0.13 s but 83 % overshoot; the friction margin is negative
-before contact (−0.52 N at 30°) and dips to −0.78 N near 53° on the way in, with or without the prefilter
-(the contact law's tip turns outward past 51.4°, docs/model.md); the response is amplitude dependent (at the
-standard rung: 0.1° step: no overshoot, as the linear model predicts; 1°: 12 %; 5°: 59 %; 30°: 71 %) and set
-by the light finger damping and the rotor inertia (b_θ ×10 → 9 %; rotor inertia ÷10 → 38 %); a reference
-prefilter ``ref_tau`` = 0.5 s removes it (0 %, rise 1.11 s).
+Measured with the defaults (each scene's default fidelity, 1 kHz; the default law is the load-pressure
+feedforward with speed feedback, ``load_ff`` = 1, ``k_speed`` = 1e-3 N·m·s/rad, gains K_P = 2.69e7 Pa/rad,
+K_I = 2.05e7 Pa/(rad·s) from ``hydrogrip tune``; docs/control.md): ``disturbance`` — θ dips 0.168° and never
+leaves 0.2° of θ_ref, Δp 0.927 → 1.133 MPa, friction margin ≥ 2.22 N, peak drive voltage 1.04 V (the paper's
+law, :data:`PAPER_LAW`: 1.333°, back within 0.5° 1.18 s after the push starts). ``step`` (60° → 75°, prefilter
+0.3 s) — overshoot 1.37 %, margin ≥ 2.22 N, peak 5.6 V. The old default 30° → 60° crosses angles where the
+object slips even at rest (friction margin −0.52 N at 30°, −0.67 N at 54°) and is reported ``stable: false``.
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
