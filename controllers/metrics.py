@@ -18,10 +18,10 @@ horizon ends before it) on the sample grid:
 * ``overshoot_deg`` — max (θ − θ_ref), ≥ 0 (the excursion past the reference, on the closing side);
 * ``peak_dp_mpa``, ``pressure_limit_hit`` (the angle loop asked for more than the limit),
   ``min_friction_margin_n``, ``peak_current_a``, ``peak_voltage_v`` (drive voltage R i + K_e ω, when given);
-* ``settled`` — the run stayed finite and, over the last 20 % of the horizon, either within
-  ``stable_band`` (1°) of θ_ref or drifting without oscillating (peak-to-peak of θ about a straight-line
-  fit ≤ 0.1°: a horizon that ends during a push is not called unstable; a limit cycle or a growing
-  oscillation is);
+* ``settled`` — the run stayed finite and, over the last 10 % of the horizon, θ swings ≤ 0.1°
+  peak-to-peak about a straight-line fit of the last 20 %, or less than half of what it swung in the 10 %
+  before (a dying transient), near θ_ref or drifting (a horizon that ends during a push is not called
+  unstable; a limit cycle — even one inside 1° of θ_ref — or a growing oscillation is);
 * ``held`` — the friction margin stayed ≥ 0 at every sample (no fingertip slipped);
 * ``within_limits`` — Δp ≤ p_limit, |i| ≤ i_limit and |V| ≤ v_supply at every sample (limits given);
 * ``stable`` — the verdict: ``settled`` **and** ``held`` **and** ``within_limits``; ``verdict`` says
@@ -88,15 +88,22 @@ def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit:
     dev = np.abs(err)
     dt = np.diff(t, prepend=t[0])
     tail = t >= t[0] + 0.8 * (t[-1] - t[0])
-    settled = bool(np.max(dev[tail]) <= stable_band)
-    if not settled and np.count_nonzero(tail) >= 3:  # away from θ_ref at the end: a drift, not an oscillation?
+    # settled: no oscillation over the last 20 % (θ within 0.1° peak-to-peak of a straight-line fit), whether
+    # within stable_band of θ_ref or drifting (a horizon that ends during a push); a limit cycle inside the
+    # band is not settled
+    osc, settled = 0.0, True
+    if np.count_nonzero(tail) >= 6:
         tt, yy = t[tail], theta[tail]
         resid = yy - np.polyval(np.polyfit(tt - tt[0], yy, 1), tt - tt[0])
-        settled = bool(np.ptp(resid) <= OSCILLATION_RAD)
+        h = len(resid) // 2
+        first, osc = float(np.ptp(resid[:h])), float(np.ptp(resid[h:]))
+        # sustained (a limit cycle) or growing: the second half of the tail swings as much as the first;
+        # a transient that dies out (a release just before the tail) does not
+        settled = bool(osc <= OSCILLATION_RAD or osc < 0.5 * first)
     reasons = []
     if not settled:
-        reasons.append(f"not settled: |θ − θ_ref| up to {math.degrees(float(np.max(dev[tail]))):.3g} deg, "
-                       "oscillating, over the last 20 % of the run")
+        reasons.append(f"not settled: θ oscillates {math.degrees(osc):.3g} deg peak-to-peak over the last 10 % of "
+                       f"the run, not dying out (|θ − θ_ref| up to {math.degrees(float(np.max(dev[tail]))):.3g} deg)")
     k_slip = int(np.argmin(slip))
     held = bool(slip[k_slip] >= 0.0)
     if not held:

@@ -42,6 +42,7 @@ drive voltage R i + K_e ω, ``peak_voltage_v``), with ``verdict`` naming what fa
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -123,13 +124,22 @@ def _check_reference(model, ctrl: Controller, theta_ref: float, name="theta_ref"
 
 def _check_rate(model, ctrl: Controller, theta: float):
     """The sample rate against the closed loop's bandwidth (the highest loop crossover, not the plant's
-    fastest pole: a stable fast pole needs no sampling), and the sampled loop's stability at that rate."""
+    fastest pole: a stable fast pole needs no sampling). When the linearised sampled loop is unstable at this
+    rate: an error if it is stable at 10× the rate (the sampling is too slow), else a warning (the gains
+    are; the run shows what that does)."""
+    rate = ctrl.params.rate_hz
     bw, radius = closed_loop_bandwidth_hz(model, ctrl, theta)
     if radius >= 1.0:
-        raise InputError(f"the sampled closed loop is unstable at {ctrl.params.rate_hz:g} Hz and θ_ref = "
-                         f"{math.degrees(theta):.1f} deg (largest |pole| {radius:.6f} ≥ 1; the plant's fastest mode "
-                         f"is {bandwidth_hz(model, theta):.3g} Hz): raise --rate-hz or lower the gains")
-    check_rate(ctrl.params.rate_hz, bw, "closed-loop")
+        fast = ctrl.replace(params=ctrl.params.replace(rate_hz=min(10 * rate, 1e6)))
+        if closed_loop_bandwidth_hz(model, fast, theta)[1] < 1.0:
+            raise InputError(f"controller rate {rate:g} Hz is too slow: the sampled closed loop is unstable at "
+                             f"θ_ref = {math.degrees(theta):.1f} deg (largest |pole| {radius:.4f} ≥ 1) and stable at "
+                             f"{10 * rate:g} Hz (the plant's fastest mode is {bandwidth_hz(model, theta):.3g} Hz)")
+        warnings.warn(f"the linearised closed loop is unstable at θ_ref = {math.degrees(theta):.1f} deg with these gains "
+                      f"(largest |pole| {radius:.4f} ≥ 1 at {rate:g} Hz and at {10 * rate:g} Hz)", RuntimeWarning,
+                      stacklevel=3)
+        return
+    check_rate(rate, bw, "closed-loop")
 
 
 def drive_voltage(model, res) -> np.ndarray:

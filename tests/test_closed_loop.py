@@ -95,7 +95,7 @@ def test_bad_inputs_are_clear_errors():
         scenes.run("disturbance", kp=-1.0, t_end=0.1)
     # the rate check uses the closed loop's bandwidth (≈ 7.5 Hz: its highest crossover), not the plant's
     # fastest pole (45 Hz oil mode)
-    with pytest.raises(InputError, match="closed loop is unstable at 10 Hz"):
+    with pytest.raises(InputError, match="rate 10 Hz is too slow"):
         scenes.run("disturbance", rate_hz=10.0, t_end=0.1)
     with pytest.warns(RuntimeWarning, match="less than 10x"):
         scenes.run("disturbance", rate_hz=50.0, t_end=0.1)
