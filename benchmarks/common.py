@@ -61,11 +61,7 @@ def cold_start(model):
     run hydrogrip before: the on-disk cache of compiled code (``simulate.compile_function``) stays, so the
     closed loop's set-up is code generation + loading (~0.06 s), not the first-ever gcc compile (~0.5 s,
     listed in the README)."""
-    from hydrogrip.controllers import loop
-
-    model.__dict__.pop("_jit_cache", None)
-    loop._JIT.clear()
-    loop._LOOPS.clear()
+    model.derived.clear()
 
 
 def log(*a):

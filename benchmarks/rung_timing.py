@@ -64,7 +64,7 @@ class ScipyBDF:
     def __init__(self, model):
         self.model = model
         self.f = model.ode
-        self.J = ca.Function("ode_jac", [model.x, model.u, model.p], [ca.jacobian(model.xdot, model.x)])
+        self.J = model.derived.state_jacobian      # the model's exact ∂ẋ/∂x
         self.theta = ca.Function("theta", [model.x, model.u, model.p], [model.y[model.index("y", "theta")]])
         self.N = np.array([v.nominal for v in model.states])
 

@@ -43,15 +43,8 @@ def signal_name(name: str) -> str:
 
 
 def _jacobian_function(model) -> ca.Function:
-    cached = getattr(model, "_hydrogrip_lin_fn", None)
-    if cached is not None:
-        return cached
-    f = ca.Function("lin", [model.x, model.u, model.p],
-                    [ca.jacobian(model.xdot, model.x), ca.jacobian(model.xdot, model.u),
-                     ca.jacobian(model.y, model.x), ca.jacobian(model.y, model.u)],
-                    ["x", "u", "p"], ["A", "B", "C", "D"])
-    model._hydrogrip_lin_fn = f
-    return f
+    """The model's exact (A, B, C, D) Function (built once, owned by the model: ``model.derived``)."""
+    return model.derived.jacobians
 
 
 def jacobians(model, x, u, p=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -41,8 +41,8 @@ import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
-from hydrogrip.dynamics.simulate import (CLoop, InputSchedule, SimOptions, SimResult, Stepper, check_domain,
-                                         check_horizon)
+from hydrogrip.dynamics.compiled import HorizonLoop  # noqa: F401  (the C loop over a horizon; was here)
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
@@ -97,10 +97,6 @@ class ClosedLoopResult:
 
 
 # ---------------------------------------------------------------------------------------------
-_JIT: dict = {}
-_LOOPS: dict = {}
-
-
 def _want_compiled(flag) -> bool:
     if flag == "auto":
         return shutil.which("gcc") is not None
@@ -110,7 +106,7 @@ def _want_compiled(flag) -> bool:
 def auto_substeps(model, x0, u0, dt: float, p=None, z_max: float = 1.7) -> int:
     """RK4 substeps per sample so that h·ρ(∂f/∂x) ≤ z_max at (x0, u0)."""
     p = model.p_nominal if p is None else p
-    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(model.state_jacobian(x0, u0, p))))))
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.asarray(model.derived.state_jacobian(x0, u0, p))))))
     return int(min(max(1, math.ceil(dt * rho / z_max)), 10000))
 
 
@@ -119,66 +115,9 @@ def _other_inputs(model):
     return act, [n for i, n in enumerate(model.input_names) if i != act]
 
 
-class HorizonLoop(CLoop):
-    """The whole closed-loop run as one C loop over samples around the compiled sample function
-    (a :class:`~hydrogrip.dynamics.simulate.CLoop`): plant and controller state carried from sample to
-    sample in C. Against CasADi's ``mapaccum`` of the same compiled sample it saves building the accumulated
-    Function (46 ms for 3000 samples, per horizon and process) and converting the result matrices from
-    ``DM``; the arithmetic is the same code, so the results are bitwise equal
-    (``tests/controllers/test_control_law.py``)."""
-
-    def __init__(self, f: ca.Function):
-        self.sizes_in = [f.size1_in(i) for i in range(6)]
-        self.sizes_out = [f.size1_out(i) for i in range(5)]
-        nx, nxc, nref, nw = self.sizes_in[:4]
-        nlog, nu, ny = self.sizes_out[2:]
-
-        def body(name, sz_arg, sz_res):
-            return f"""
-int hydrogrip_horizon(const casadi_real* x0, const casadi_real* xc0, const casadi_real* R, const casadi_real* W,
-                      const casadi_real* WP, const casadi_real* P, casadi_real* X, casadi_real* XC, casadi_real* LOG,
-                      casadi_real* U, casadi_real* Y, casadi_int n, casadi_int* iw, casadi_real* w) {{
-  const casadi_real* arg[{max(sz_arg, 6)}];
-  casadi_real* res[{max(sz_res, 5)}];
-  const casadi_real* x = x0;
-  const casadi_real* xc = xc0;
-  casadi_int k;
-  for (k = 0; k < n; ++k) {{
-    arg[0] = x; arg[1] = xc; arg[2] = R + k * {nref}; arg[3] = W + k * {nw}; arg[4] = WP + k * {nw}; arg[5] = P;
-    res[0] = X + k * {nx}; res[1] = XC + k * {nxc}; res[2] = LOG + k * {nlog}; res[3] = U + k * {nu};
-    res[4] = Y + k * {ny};
-    if ({name}(arg, res, iw, w, 0)) return 1;
-    x = res[0]; xc = res[1];
-  }}
-  return 0;
-}}
-"""
-        super().__init__(f, "horizon", 11, body)
-
-    def __call__(self, x0, xc0, ref, W, WP, p):
-        """Same arguments as the mapaccum (``ref`` 4 × N, ``W`` n_w × N); returns ``(X, XC, LOG, U, Y)``, each
-        N × size (row k: after sample k for X, XC; at sample k for the rest)."""
-        N = ref.shape[1]
-        c = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
-        ins = [c(x0), c(xc0), c(ref.T), c(W.T), c(WP.T), c(np.ravel(p))]
-        for a, n in zip(ins, self.sizes_in):
-            if a.size != (n if a.ndim == 1 else n * N):
-                raise ValueError("HorizonLoop: input sizes do not match the sample function")
-        outs = [np.empty((N, n)) for n in self.sizes_out]
-        self._run(ins + outs, N, "the compiled closed loop")
-        return tuple(outs)
-
-
 def rk4_step_function(model) -> ca.Function:
-    """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant."""
-    X, U, P, H = (ca.MX.sym(n, k) for n, k in (("x", model.n_states), ("u", len(model.inputs)),
-                                              ("p", model.p.numel()), ("h", 1)))
-    k1 = model.ode(X, U, P)
-    k2 = model.ode(X + H / 2 * k1, U, P)
-    k3 = model.ode(X + H / 2 * k2, U, P)
-    k4 = model.ode(X + H * k3, U, P)
-    return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                       ["x", "u", "p", "h"], ["x_next"])
+    """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant (the model's own, :attr:`derived`)."""
+    return model.derived.rk4_step
 
 
 def control_function(model, ctrl: Controller) -> ca.Function:
@@ -242,17 +181,11 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> c
 
 def _compiled_sample(model, ctrl: Controller, substeps: int):
     """The sample compiled once per (model, controller law, substeps), with the horizon loop in the same
-    library: ``(casadi.external of the sample, HorizonLoop)``."""
-    key = ("sample", id(model), _law_key(ctrl), substeps)
-    hit = _JIT.get(key)
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    H = HorizonLoop(sample_function(model, ctrl, substeps, False))
-    out = (ca.external(H.f.name(), H.lib_path), H)
-    if len(_JIT) > 32:
-        _JIT.clear()
-    _JIT[key] = (model, out)
-    return out
+    library: ``(casadi.external of the sample, HorizonLoop)``, cached on the model (:attr:`derived`)."""
+    def build():
+        H = HorizonLoop(sample_function(model, ctrl, substeps, False))
+        return ca.external(H.f.name(), H.lib_path), H
+    return model.derived.get(("closed_loop_sample", _law_key(ctrl), substeps), build)
 
 
 def horizon_loop(model, ctrl: Controller, substeps: int) -> HorizonLoop:
@@ -265,17 +198,11 @@ def _law_key(ctrl: Controller):
 
 
 def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compiled: bool) -> ca.Function:
-    """``mapaccum`` of :func:`sample_function` over ``n_samples`` (cached per model and controller law)."""
-    key = (id(model), _law_key(ctrl), n_samples, substeps, compiled)
-    hit = _LOOPS.get(key)
-    if hit is not None and hit[0] is model:
-        return hit[1]
-    S = sample_function(model, ctrl, substeps, compiled)
-    F = S.mapaccum("closed_loop", n_samples, 2)  # accumulates x and xc; log, u, y stacked per sample
-    if len(_LOOPS) > 32:
-        _LOOPS.clear()
-    _LOOPS[key] = (model, F)
-    return F
+    """``mapaccum`` of :func:`sample_function` over ``n_samples`` (cached on the model per controller law)."""
+    def build():
+        S = sample_function(model, ctrl, substeps, compiled)
+        return S.mapaccum("closed_loop", n_samples, 2)  # accumulates x and xc; log, u, y stacked per sample
+    return model.derived.get(("closed_loop", _law_key(ctrl), n_samples, substeps, compiled), build)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -321,6 +321,8 @@ def _p_variant(model, mass: float, spread: tuple) -> np.ndarray:
     p[model.index("p", "object.m")] = mass
     for name, factor in spread:
         names = [name] + (["oil.beta_L"] if name == "oil.beta" else [])
+        # only the parameters this model uses (the oil's stiffness is beta or beta_L, by oil level)
+        names = [nm for nm in names if nm in model.param_names] or [name]
         for nm in names:
             p[model.index("p", nm)] *= factor
     return p

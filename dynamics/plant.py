@@ -1,16 +1,14 @@
-"""Assembly of the gripper plant into one CasADi model, at a chosen fidelity.
+"""The gripper plant at a chosen fidelity: its components, their connections, and the one CasADi model.
 
-The chain (DESIGN.md): motor → pump (with leakage) → high-side oil (hose + fingers) ← low side
-(reservoir membrane); fingers carry the object. Components declare named states, inputs, parameters
-and outputs on a :class:`~.components.interfaces.ModelBuilder`; this module connects their ports:
+The chain: motor → pump (with leakage) → high-side oil (hose + fingers) ← low side (reservoir
+membrane); fingers carry the object. :data:`GRIPPER` lists the components and the connection list
+(Modelica-style ``connect``); :func:`~.assembly.assemble` builds them into one model, and
+:class:`PlantModel` holds it (``ode``, ``out``, ``energy`` CasADi Functions of ``(x, u, p)``) with every
+function derived from it (:class:`~.derived.DerivedFunctions`: Jacobians, RK4 step, maps, compiled
+variants), consumed by simulation, linearisation, the closed loop and the FMU's C code.
 
-* the **high node** joins pump port b and the fingers: ``dV_oil/dt = q_pump`` (uncompressed oil),
-  pressure from the oil component (compressible) or from the quasi-static fingers (incompressible);
-* the **low node** joins pump port a and the reservoir: ``dV_r/dt = −q_pump``, ``p_low = p_m(V_r)``;
-* the **shaft** joins motor and pump: the pump's torque is the motor's load.
-
-The result, :class:`PlantModel`, holds the single symbolic model (``ode``, ``out``, ``energy`` CasADi
-Functions of ``(x, u, p)``) consumed by simulation, linearisation and C code generation.
+A different plant (an extra hose, a valve, another object) is another :class:`~.assembly.System`:
+``GRIPPER.extend(components={...}, connections=[...], remove=[...])`` passed as ``system=``.
 """
 
 from __future__ import annotations
@@ -23,20 +21,30 @@ import casadi as ca
 import numpy as np
 
 from . import static_model as sm
+from .assembly import System, assemble
 from .components import contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
-from .components.interfaces import ModelBuilder
+from .derived import DerivedFunctions
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
 
-COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {
-    "motor": dc_motor.LEVELS,
-    "pump": pump.LEVELS,
-    "oil": oil_volume.LEVELS,
-    "reservoir": reservoir.LEVELS,
-    "fingers": finger.LEVELS,
-    "object": contact.LEVELS,
-    "sensors": sensors.LEVELS,
-}
+#: the gripper: components (instance name → class; this order is the order of the state, input and
+#: output vectors, nothing else) and the connection list
+GRIPPER = System(
+    components=(("fingers", finger.Fingers), ("oil", oil_volume.HighSideOil), ("reservoir", reservoir.Reservoir),
+                ("motor", dc_motor.Motor), ("pump", pump.Pump), ("object", contact.GraspedObject),
+                ("sensors", sensors.Sensors)),
+    connections=(
+        ("motor.flange", "pump.shaft"),        # shaft: speed from the motor, torque and rotor inertia from the pump
+        ("reservoir.port", "pump.a"),          # low side
+        ("pump.b", "oil.pump"),                # high side: pump outlet into the high-side oil
+        ("oil.fingers", "fingers.port"),       # the fingers' chambers on the high-side node
+        ("fingers.tip", "object.tip"),         # fingertips on the object
+        ("fingers.bend", "sensors.bend"),      # bend sensor
+        ("oil.sense", "sensors.p_high"),       # differential-pressure sensor, high tap
+        ("reservoir.sense", "sensors.p_low"),  # … low tap
+    ))
+
+COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {name: cls.LEVELS for name, cls in GRIPPER.components}
 
 #: Named fidelity rungs. ``object`` is set by the scene (what it needs), not by the rung.
 PRESETS: dict[str, dict[str, str]] = {
@@ -114,10 +122,20 @@ class PlantParams:
     object: contact.ObjectParams = field(default_factory=contact.ObjectParams)
     sensor: sensors.SensorParams = field(default_factory=sensors.SensorParams)
 
+    #: parameter sets of components beyond the gripper's own: ``(("hose", HoseParams()), ...)``
+    extra: tuple = ()
+
     GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "sensor")
 
     def __post_init__(self):
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
+
+    def with_group(self, name: str, ps: ParamSet) -> "PlantParams":
+        """A copy with the parameter set of an added component's group (replacing one of that name)."""
+        if name in self.GROUPS:
+            return dataclasses.replace(self, **{name: ps})
+        extra = tuple((g, v) for g, v in self.extra if g != name) + ((name, ps),)
+        return dataclasses.replace(self, extra=extra)
 
     @classmethod
     def named(cls, name: str = "default", w="fem") -> "PlantParams":
@@ -150,112 +168,95 @@ class PlantParams:
             if "." not in key:
                 raise ParameterError(f"parameter '{key}': use GROUP.NAME (groups: {', '.join(self.GROUPS)})")
             g, n = key.split(".", 1)
-            if g not in self.GROUPS:
-                raise ParameterError(f"parameter '{key}': unknown group '{g}' (groups: {', '.join(self.GROUPS)})")
+            groups = list(self.sets())
+            if g not in groups:
+                raise ParameterError(f"parameter '{key}': unknown group '{g}' (groups: {', '.join(groups)})")
             per_group.setdefault(g, {})[n] = val
-        changes = {g: getattr(self, g).with_strings(v) for g, v in per_group.items()}
-        return dataclasses.replace(self, **changes)
+        out = self
+        for g, v in per_group.items():
+            out = out.with_group(g, self.sets()[g].with_strings(v))
+        return out
 
     def sets(self) -> dict[str, ParamSet]:
-        return {g: getattr(self, g) for g in self.GROUPS}
+        d = {g: getattr(self, g) for g in self.GROUPS}
+        d.update(dict(self.extra))
+        return d
 
 
 class PlantModel:
     """The assembled plant: named states, inputs, outputs and parameters, and its CasADi Functions.
 
     Functions (all of ``(x, u, p)``): :attr:`ode` → ẋ, :attr:`out` → y, :attr:`energy_fn` →
-    ``(P_in, P_loss, P_object, E_stored)``. :meth:`operating_point` gives the steady state at a bend angle.
+    ``(P_in, P_loss, P_object, E_stored)``. Everything derived from them (Jacobians, directional
+    derivatives, the RK4 step, maps, compiled variants, the closed-loop sample) is built lazily, once, by
+    :attr:`derived` (:class:`~.derived.DerivedFunctions`), which the model owns. :meth:`operating_point`
+    gives the steady state at a bend angle.
 
     Parameters
     ----------
     fidelity : Fidelity
         Component levels; only the components and states those levels need are built.
     params : PlantParams
+    system : System, optional
+        Components and connections (default :data:`GRIPPER`).
     """
 
-    def __init__(self, fidelity: Fidelity | None = None, params: PlantParams | None = None):
+    def __init__(self, fidelity: Fidelity | None = None, params: PlantParams | None = None, *,
+                 system: System | None = None):
         self.fidelity = fidelity or Fidelity()
         self.params = params or PlantParams()
-        fid, P = self.fidelity, self.params
-        b = ModelBuilder()
-        g = b.params("gripper", P.gripper)
-        q_obj = b.params("object", P.object)
-        n = int(g.n)
-        w = P.w
-        # --- fingers (states first: the high-side volume depends on them)
-        fingers = finger.Fingers(b, fid.fingers, P.finger, g, w, theta_start=0.0)
-        # --- high-side oil
-        q_oil, V_oil = oil_volume.declare(b, fid.oil, P.oil, 0.0)
-        V_dead = q_oil.V_port + q_oil.V_line
-        V_h = V_dead + fingers.volume
-        V_nom = V_dead + n * g.a ** 2 * np.pi * g.l0
-        V_total = g.V0 + V_nom  # uncompressed oil in the circuit: reservoir V0 + straight fingers + dead volume
-        # --- low side
-        port_low, V_r, res_finish = reservoir.build(b, fid.reservoir, P.reservoir, g, 0.0)
-        # --- shaft
-        shaft, motor_finish = dc_motor.build(b, fid.motor, P.motor)
-        F_d = b.input("F_d", "N", "external downward force on the object", 0.0, -1e5, 1e5)
-        F_h = b.input("F_h", "N", "sideways (outward) force on finger 1's tip", 0.0, -1e5, 1e5) \
-            if fid.fingers == "n-fingers" else None
-        # --- high-side pressure
-        if fid.oil == "incompressible":
-            quasi = _QuasiStaticPressure(fingers, fid.object, q_obj, F_d)
-            p_h = quasi.p
-        else:
-            p_h = oil_volume.pressure(fid.oil, q_oil, V_oil - V_h, V_nom)
-        # the high-side pressure that holds the fingers at rest (static balance of finger 1, no F_h) and
-        # the oil volumes it implies: the steady-state solver's starting point (exact for V_oil, V_r)
-        p_rest = p_h if fid.oil == "incompressible" else _QuasiStaticPressure(fingers, fid.object, q_obj, F_d).p
-        dV_rest = 0.0 if fid.oil == "incompressible" else oil_volume.compression(fid.oil, q_oil, p_rest, V_nom)
-        guess = {"high.V_oil": V_h + dV_rest, "reservoir.V": g.V0 + V_nom - V_h - dV_rest}
-        # --- pump between low (a) and high (b)
-        port_a, port_b, tau_pump = pump.build(b, fid.pump, P.pump, shaft.omega, port_low.p, p_h, q_oil.nu)
-        Q = -port_b.q  # net delivery into the high node
-        # the pump's load torque and rotor inertia ride on the motor shaft
-        motor_finish(tau_pump, dict(zip(b.p_names, b.p_syms))["pump.J_p"])
-        res_finish(-Q)
-        if fid.oil == "incompressible":
-            quasi.finish(Q)
-        else:
-            oil_volume.finish(b, fid.oil, q_oil, V_oil, V_h, V_nom, Q)
-            fingers.finish(fid.object, q_obj, F_d, F_h, p_h=p_h)
-        dp = p_h - port_low.p
-        sensors.build(b, fid.sensors, P.sensor, fingers.theta_mean, dp)
-        b.output("p_high", p_h, "Pa", "high-side (finger) gauge pressure")
-        b.output("p_low", port_low.p, "Pa", "low-side (reservoir) gauge pressure")
-        b.output("dp", dp, "Pa", "pump differential pressure p_high − p_low")
-        b.output("omega", shaft.omega, "rad/s", "pump shaft speed")
-        oil_total = V_r + (V_h if V_oil is None else V_oil)
-        b.output("oil.total", oil_total, "m3", "uncompressed oil in the circuit (conserved)")
-        b.output("reservoir.volume", V_r, "m3", "oil volume in the reservoir")
-        self._V_total = V_total
-        self._finalise(b, oil_total)
-        names = [k for k in guess if k in self.state_names]
-        self._guess_names = names
-        self._guess_fn = ca.Function("op_guess", [self.x, self.u, self.p], [ca.vertcat(*[guess[k] for k in names])])
-
-    # ------------------------------------------------------------------------------------------
-    def _finalise(self, b: ModelBuilder, oil_total):
-        missing = [v.name for v in b.states if v.name not in b.xdot]
-        if missing:
-            raise RuntimeError(f"internal: no derivative for states {missing}")
+        self.system = system or GRIPPER
+        fid = self.fidelity
+        A = assemble(self.system, lambda name: getattr(fid, name) if name in COMPONENT_LEVELS else None, self.params)
+        b = A.builder
+        self.components = A.components
         self.states, self.inputs, self.outputs = b.states, b.inputs, b.outputs
         self.x = ca.vertcat(*b.x)
         self.u = ca.vertcat(*b.u)
-        self.p = ca.vertcat(*b.p_syms)
+        self.p = ca.vertcat(*A.param_syms) if A.param_syms else ca.SX(0, 1)
         self.xdot = ca.vertcat(*[b.xdot[v.name] for v in b.states])
         self.y = ca.vertcat(*b.y)
-        self.param_names = list(b.p_names)
-        self.param_meta = list(b.p_meta)
-        self.p_nominal = np.array(b.p_values, dtype=float)
+        self.param_names = list(A.param_names)
+        self.param_meta = list(A.param_meta)
+        self.p_nominal = np.array(A.param_values, dtype=float)
         en = b.energy
-        tot = lambda terms: sum(terms) if terms else ca.SX(0)  # noqa: E731
+
+        def tot(terms):
+            if not terms:
+                return ca.SX(0)
+            acc = terms[0]
+            for t in terms[1:]:
+                acc = acc + t
+            return acc
+
         self.ode = ca.Function("ode", [self.x, self.u, self.p], [self.xdot], ["x", "u", "p"], ["xdot"])
         self.out = ca.Function("out", [self.x, self.u, self.p], [self.y], ["x", "u", "p"], ["y"])
         self.energy_fn = ca.Function("energy", [self.x, self.u, self.p],
                                      [tot(en["in"]), tot(en["loss"]), tot(en["object"]), tot(en["stored"])],
                                      ["x", "u", "p"], ["P_in", "P_loss", "P_object", "E_stored"])
-        self._oil_total = oil_total
+        self._actuator = b.actuator
+        self._actuator_limit = b.actuator_limit
+        self._steady = dict(b.steady)
+        self._conserved = b.conserved
+        # steady-state starting values: declared guesses, and for a conserved quantity's balancing
+        # state what the others leave of its reference total
+        guess = dict(b.guesses)
+        gsyms = [self.x[self.state_names.index(k)] for k in guess]
+        for q, d in b.conserved.items():
+            if d["balance"] is None:
+                continue
+            k = self.state_names.index(d["balance"])
+            others = [h for h in d["held"] if not (h.is_symbolic() and ca.is_equal(h, self.x[k]))]
+            held = ca.substitute(others, gsyms, list(guess.values())) if guess else others
+            acc = held[0] if held else ca.SX(0)
+            for h in held[1:]:
+                acc = acc + h
+            guess[d["balance"]] = d["reference_total"] - acc
+        names = [k for k in guess if k in self.state_names]
+        self._guess_names = names
+        self._guess_fn = ca.Function("op_guess", [self.x, self.u, self.p], [ca.vertcat(*[guess[k] for k in names])])
+        #: owner of every function derived from ode/out/energy (built lazily, cached here)
+        self.derived = DerivedFunctions(self)
 
     # --- names ------------------------------------------------------------------------------------
     @property
@@ -290,8 +291,8 @@ class PlantModel:
 
     @property
     def actuator(self) -> str:
-        """The input that drives the motor: ``i_cmd`` [A] or ``u`` [V]."""
-        return "u" if self.fidelity.motor == "rl" else "i_cmd"
+        """The input that drives the motor: ``i_cmd`` [A] or ``u`` [V] (declared by the motor component)."""
+        return self._actuator
 
     def input_vector(self, **values) -> np.ndarray:
         """Input vector from named values (others 0)."""
@@ -301,11 +302,19 @@ class PlantModel:
         return u
 
     def param_vector(self, overrides: dict | None = None) -> np.ndarray:
-        """Nominal parameter vector, with ``{"group.name": SI value}`` overrides."""
+        """Nominal parameter vector, with ``{"group.name": SI value}`` overrides.
+
+        Only parameters this model uses are in the vector; overriding one it does not use (``oil.rho``,
+        ``motor.L`` at the current-loop motor) is an InputError naming it.
+        """
         p = self.p_nominal.copy()
         for k, v in (overrides or {}).items():
             p[self.index("p", k)] = float(v)
         return p
+
+    def has_param(self, name: str) -> bool:
+        """Whether parameter ``group.name`` reaches this model's equations."""
+        return name in self.param_names
 
     # --- evaluation ------------------------------------------------------------------------------
     def derivatives(self, x, u, p=None) -> np.ndarray:
@@ -315,22 +324,41 @@ class PlantModel:
         y = np.asarray(self.out(x, u, self.p_nominal if p is None else p)).ravel()
         return dict(zip(self.output_names, y))
 
-    @cached_property
+    @property
     def state_jacobian(self) -> ca.Function:
-        """``(x, u, p) -> ∂ẋ/∂x`` (exact, built once per model)."""
-        return ca.Function("ode_jac_x", [self.x, self.u, self.p], [ca.jacobian(self.xdot, self.x)], ["x", "u", "p"], ["A"])
+        """``(x, u, p) -> ∂ẋ/∂x`` (exact; :attr:`derived`)."""
+        return self.derived.state_jacobian
 
     def out_map(self, n: int) -> ca.Function:
-        """``(X [n_x × n], U [n_u × n], p) -> Y [n_y × n]``: ``out`` over ``n`` columns in one call, with one
-        parameter column for all (cached per ``n``). Passing p once rather than tiled matters: converting a
-        tiled 55 × n parameter matrix cost three times the evaluation itself."""
-        return self._mapped("out", self.out, n, reduce_in=(2,))
+        """``(X [n_x × n], U [n_u × n], p) -> Y [n_y × n]`` (:meth:`DerivedFunctions.map` of ``out``)."""
+        return self.derived.map("out", n, reduce_in=(2,))
+
+    # --- state bounds ------------------------------------------------------------------------------
+    @property
+    def bounded_states(self) -> list[tuple[int, object]]:
+        """``(index, Variable)`` of every state with a declared hard bound."""
+        return [(i, v) for i, v in enumerate(self.states) if v.bounded]
 
     # --- steady state ------------------------------------------------------------------------------
+    def _symmetric(self) -> list[int]:
+        return [i for i, v in enumerate(self.states)
+                if isinstance(self._steady.get(v.name), tuple) and self._steady[v.name][0] == "symmetric"]
+
+    @cached_property
+    def _symmetric_scale(self) -> ca.Function:
+        idx = self._symmetric()
+        return ca.Function("op_scale", [self.p], [ca.vertcat(*[self._steady[self.states[i].name][1] for i in idx])])
+
     @cached_property
     def _op_solver(self):
-        """Newton solver for the steady state at a given bend angle (all finger angles fixed)."""
-        theta_idx = [i for i, nme in enumerate(self.state_names) if nme.endswith(".theta") and nme.startswith("finger")]
+        """Newton solver for the steady state at a given bend angle (all bend states fixed).
+
+        Rows: the derivative of every free state (divided by its nominal value) except the balancing
+        state of each conserved quantity (replaced by its conservation constraint) and the symmetric
+        states (identical fingers: one residual, the first, as declared, e.g. a torque); then
+        ``d(bend)/dt = 0`` for each bend state.
+        """
+        theta_idx = [i for i, v in enumerate(self.states) if self._steady.get(v.name) == "bend"]
         free = [i for i in range(self.n_states) if i not in theta_idx]
         act = self.index("u", self.actuator)
         other_u = [i for i in range(len(self.inputs)) if i != act]
@@ -347,21 +375,17 @@ class PlantModel:
         for k, i in enumerate(other_u):
             u[i] = uo[k]
         xv, uv = ca.vertcat(*x), ca.vertcat(*u)
-        f = ca.substitute([self.xdot, self._oil_total], [self.x, self.u], [xv, uv])
-        # rows: every free state's derivative except the finger rates and the reservoir (whose
-        # balance duplicates the high side's), the oil-conservation constraint, θ̇_j = 0 for each
-        # finger, and the force balance of the first finger (the others are the same equation).
-        r_idx = self.index("x", "reservoir.V")
-        rate_idx = [i for i, nme in enumerate(self.state_names) if nme.startswith("finger") and nme.endswith(".omega")]
+        quantities = [d for d in self._conserved.values() if d["balance"] is not None]
+        f = ca.substitute([self.xdot] + [d["total"] for d in quantities], [self.x, self.u], [xv, uv])
+        balance_idx = [self.index("x", d["balance"]) for d in quantities]
+        sym_idx = self._symmetric()
         scale = [v.nominal for v in self.states]
-        rows = [f[0][i] / scale[i] for i in free if i != r_idx and i not in rate_idx]
-        rows.append((f[1] - self._V_total) / 1e-5)
+        rows = [f[0][i] / scale[i] for i in free if i not in balance_idx and i not in sym_idx]
+        for d, tot in zip(quantities, f[1:]):
+            rows.append((tot - d["reference_total"]) / d["nominal"])
         rows += [f[0][i] for i in theta_idx]
-        if rate_idx:
-            # the first finger's balance as a torque [N·m] (θ̈ · J/n), so that its residual does not
-            # grow as 1/J for light fingers
-            J_per_finger = self.p[self.param_names.index("finger.J_theta")] / self.params.gripper.n
-            rows.append(f[0][rate_idx[0]] * J_per_finger)
+        if sym_idx:
+            rows.append(f[0][sym_idx[0]] * self._steady[self.states[sym_idx[0]].name][1])
         resid = ca.vertcat(*rows)
         G = ca.Function("op_residual", [z, ca.vertcat(theta, uo, self.p)], [resid])
         rf = ca.rootfinder("op", "newton", G, {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": 60,
@@ -376,16 +400,6 @@ class PlantModel:
         """
         return self._operating_point(theta, p, True, **inputs)
 
-    def _mapped(self, name: str, f: ca.Function, n: int, reduce_in=()) -> ca.Function:
-        """``f`` mapped over ``n`` columns (inputs in ``reduce_in`` given once for all), cached per model."""
-        cache = self.__dict__.setdefault("_maps", {})
-        g = cache.get((name, n))
-        if g is None:
-            if len(cache) > 24:
-                cache.clear()
-            g = cache[(name, n)] = f if n == 1 else f.map(f"{name}_map", "serial", n, list(reduce_in), [])
-        return g
-
     def _op_columns(self, thetas: np.ndarray, p: np.ndarray, uo: np.ndarray):
         """Newton solves at every θ of ``thetas`` in one call: scaled unknowns Z (one column per θ) and
         the largest residual per column."""
@@ -395,26 +409,24 @@ class PlantModel:
         Xg[theta_idx, :] = thetas
         Ug = np.zeros((len(self.inputs), n))
         Ug[other_u, :] = uo[:, None]
-        guess = np.asarray(self._mapped("guess", self._guess_fn, n)(Xg, Ug, p)).reshape(len(self._guess_names), n)
+        guess = np.asarray(self.derived.map("guess", n, f=self._guess_fn)(Xg, Ug, p)).reshape(len(self._guess_names), n)
         Z0 = np.zeros((len(free) + 1, n))
         for k, i in enumerate(free):
             nme = self.state_names[i]
             if nme in self._guess_names:
                 Z0[k] = guess[self._guess_names.index(nme)] / self.states[i].nominal
-            elif nme == "sensor.theta":
-                Z0[k] = thetas / self.states[i].nominal
         par = np.vstack([thetas[None, :], np.repeat(uo[:, None], n, axis=1), np.repeat(p[:, None], n, axis=1)])
-        Z = np.asarray(self._mapped("rf", rf, n)(Z0, par)).reshape(len(free) + 1, n)
-        res = np.asarray(self._mapped("G", G, n)(Z, par)).reshape(-1, n)
+        Z = np.asarray(self.derived.map("rf", n, f=rf)(Z0, par)).reshape(len(free) + 1, n)
+        res = np.asarray(self.derived.map("G", n, f=G)(Z, par)).reshape(-1, n)
         return Z, np.max(np.abs(res), axis=0)
 
     def _lifted(self, p):
-        """(parameters with the drive's current limit lifted, the limit or None): a clipped actuator has
+        """(parameters with the actuator's limit lifted, the limit or None): a clipped actuator has
         zero slope, which makes the Newton matrix singular; whether the limit allows the result is
         checked afterwards."""
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
-        if "motor.i_max" in self.param_names and self.actuator == "i_cmd":
-            k = self.index("p", "motor.i_max")
+        if self._actuator_limit is not None and self._actuator_limit in self.param_names:
+            k = self.index("p", self._actuator_limit)
             q = p.copy()
             q[k] = 1e12
             return q, float(p[k])
@@ -441,27 +453,25 @@ class PlantModel:
         u[act] = z[-1]
         u[other_u] = uo
         if check_limit and limit is not None and abs(u[act]) > limit:
-            raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs i_cmd = {u[act]:.4g} A, "
-                             f"beyond the drive's limit motor.i_max = {limit:g} A")
+            unit = self.unit("u", self.actuator)
+            raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs {self.actuator} = {u[act]:.4g} {unit}, "
+                             f"beyond the drive's limit {self._actuator_limit} = {limit:g} {unit}")
         p = p_true
-        # the solve balances finger 1 only (the others are the same equation under symmetric loads);
+        # the solve balances the first symmetric state only (identical fingers under symmetric loads);
         # an asymmetric input such as F_h has no steady state with every finger at θ: say so
-        rates = [i for i, nme in enumerate(self.state_names) if nme.startswith("finger") and nme.endswith(".omega")]
+        rates = self._symmetric()
         if len(rates) > 1:
             xd = self.derivatives(x, u, p)
-            J_per_finger = p[self.index("p", "finger.J_theta")] / self.params.gripper.n
-            torque = np.abs(xd[rates]) * J_per_finger
+            scale = np.asarray(self._symmetric_scale(p)).ravel()
+            unit = self._steady[self.states[rates[0]].name][2]
+            torque = np.abs(xd[rates]) * scale
             if np.max(torque) > 1e-9:
                 j = int(np.argmax(torque))
                 raise InputError(f"no steady state with every finger at theta = {np.degrees(theta):.3f} deg: "
                                  f"{self.state_names[rates[j]].split('.')[0]} is out of balance by "
-                                 f"{torque[j]:.3g} N.m (asymmetric inputs such as F_h = "
+                                 f"{torque[j]:.3g} {unit} (asymmetric inputs such as F_h = "
                                  f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")
         return x, u
-
-    def _V_h_guess(self, theta):
-        g, o = self.params.gripper, self.params.oil
-        return o.V_port + o.V_line + g.n * g.a ** 2 * np.pi * (g.l0 + g.d * theta)
 
     def rest_state(self, actuator: float = 0.0, theta_guess=(0.0, 2.5), p=None, **inputs):
         """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ."""
@@ -482,21 +492,5 @@ class PlantModel:
                 th = brentq(gap, a, b_, xtol=1e-13, rtol=1e-13)
                 return self.operating_point(th, p=p, **inputs)
         raise InputError(f"no steady state for {self.actuator} = {actuator:g} "
-                         f"{'A' if self.actuator == 'i_cmd' else 'V'} with θ in "
+                         f"{self.unit('u', self.actuator)} with θ in "
                          f"[{np.degrees(lo):.0f}, {np.degrees(hi):.0f}] deg")
-
-
-class _QuasiStaticPressure:
-    """Helper for the incompressible rung: p_h from the quasi-static fingers, flow written later."""
-
-    def __init__(self, fingers, obj_level, q_obj, F_d):
-        self.fingers, self.obj_level, self.q_obj, self.F_d = fingers, obj_level, q_obj, F_d
-        g = fingers.g
-        th = fingers.theta[0]
-        Fx, Fy, x, y, Jx, Jy = contact.tip_forces(obj_level, q_obj, g, th, fingers.w, F_d)
-        wv = ca.DM(list(fingers.w))
-        self.p = (g.mu_sf * sm.zeta_f(th, g) - (Fx * ca.mtimes(Jx, wv) + Fy * ca.mtimes(Jy, wv))) / fingers.A1
-
-    def finish(self, Q):
-        """Write the fingers' continuity with the net pump flow Q [m³/s] into the high side."""
-        self.fingers.finish(self.obj_level, self.q_obj, self.F_d, None, q_in=Q)

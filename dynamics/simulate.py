@@ -15,12 +15,9 @@ from __future__ import annotations
 import bisect
 import contextlib
 import csv
-import hashlib
 import math
 import os
 import re
-import shutil
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -219,185 +216,9 @@ def write_atomic(path, writer, mode="w"):
         raise
 
 
-# ---------------------------------------------------------------------------------------------
-_JIT_DIR: list[str] = []
-
-
-def _jit_dir() -> str:
-    """A private temporary folder for JIT-compiled model code (removed at exit), so that
-    ``compiled=True`` never writes into the user's working directory."""
-    if not _JIT_DIR:
-        import atexit
-
-        d = tempfile.mkdtemp(prefix="hydrogrip-jit-")
-        # CasADi removes its files when the Functions are destroyed; the empty folder goes at exit
-        atexit.register(lambda: os.path.isdir(d) and not os.listdir(d) and shutil.rmtree(d, ignore_errors=True))
-        _JIT_DIR.append(d)
-    return _JIT_DIR[0]
-
-
-def jit_options(name: str = "hydrogrip_jit", flags=("-O2",)) -> dict:
-    """CasADi Function options for JIT compilation with gcc into hydrogrip's private temp folder."""
-    return {"jit": True, "compiler": "shell", "jit_name": name, "jit_cleanup": True,
-            "jit_options": {"compiler": "gcc", "flags": list(flags), "verbose": False,
-                            "directory": _jit_dir() + os.sep, "cleanup": True}}
-
-
-def jit_workdir():
-    """Context in which CasADi may JIT-compile derived Functions (it writes those into the working
-    directory): our private temp folder."""
-    return contextlib.chdir(_jit_dir())
-
-
-def _disk_cache_dir() -> str | None:
-    """Where compiled code is kept between processes: ``$HYDROGRIP_JIT_CACHE`` (``off`` disables it), else
-    ``$XDG_CACHE_HOME/hydrogrip/jit`` or ``~/.cache/hydrogrip/jit``; None when it cannot be created."""
-    env = os.environ.get("HYDROGRIP_JIT_CACHE")
-    if env is not None and env.strip().lower() in ("off", "0", "no", ""):
-        return None
-    base = env or os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hydrogrip", "jit")
-    try:
-        os.makedirs(base, exist_ok=True)
-    except OSError:
-        return None
-    return base if os.access(base, os.W_OK) else None
-
-
-def compiled_library(f: ca.Function, flags=("-O1",), extra: str = "") -> str:
-    """Path of a shared library of ``f``'s generated C (plus ``extra`` C source appended), compiled with gcc.
-
-    The library is kept on disk under the hash of its source, the flags and the CasADi version
-    (:func:`_disk_cache_dir`), so a later process — the next CLI call, each worker of a sweep — loads it in
-    milliseconds instead of compiling again. Different source is a different file: a changed model can
-    never load stale code. Writes go through a temporary file and a rename, so concurrent processes are
-    safe. Without a usable cache folder it compiles into hydrogrip's private temp folder.
-    """
-    name = f.name()
-    work = tempfile.mkdtemp(prefix="gen-", dir=_jit_dir())
-    try:
-        with contextlib.chdir(work):
-            f.generate(name + ".c", {"with_header": False})
-        src = os.path.join(work, name + ".c")
-        if extra:
-            with open(src, "a") as fh:
-                fh.write(extra)
-        with open(src, "rb") as fh:
-            key = hashlib.sha256(fh.read() + repr((flags, ca.__version__)).encode()).hexdigest()[:24]
-        cache = _disk_cache_dir() or _jit_dir()
-        lib = os.path.join(cache, f"{name}_{key}.so")
-        if not os.path.exists(lib):
-            tmp = os.path.join(work, name + ".so")
-            r = subprocess.run(["gcc", "-shared", "-fPIC", *flags, src, "-o", tmp, "-lm"],
-                               capture_output=True, text=True)
-            if r.returncode != 0:
-                raise SolverError(f"gcc could not compile '{name}': {r.stderr.strip()[:300]}", t=None,
-                                  reason="compile failed")
-            os.replace(tmp, lib)
-        return lib
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
-
-
-def compile_function(f: ca.Function, flags=("-O1",)) -> ca.Function:
-    """``f`` as gcc-compiled C (:func:`compiled_library`, 0.2–1.2 s for the plant's RK4 step the first
-    time, milliseconds from the disk cache), loaded with :func:`casadi.external`."""
-    return ca.external(f.name(), compiled_library(f, flags))
-
-
-class CLoop:
-    """A C loop around calls of gcc-compiled ``f``, called through :mod:`ctypes` on numpy buffers.
-
-    ``body(name, sz_arg, sz_res)`` returns the C source of the entry point
-    ``int hydrogrip_<symbol>(<n_ptr> array pointers, casadi_int n, casadi_int* iw, casadi_real* w)``; it is
-    appended to ``f``'s generated C and compiled once (:func:`compiled_library`, disk-cached). Why not
-    CasADi's ``map``/``mapaccum``: their interpreted loop and the conversions of the result matrices from
-    ``DM`` (~70 ns per element) cost more than the arithmetic of the plant's output function or of a
-    compiled closed-loop sample; and the loop's count is a run-time argument here, so one compile serves
-    every grid and horizon. Work vectors are allocated per call, so one instance is safe from several threads.
-    """
-
-    def __init__(self, f: ca.Function, symbol: str, n_ptr: int, body, flags=("-O1",)):
-        import ctypes
-
-        self.f = f
-        self.lib_path = compiled_library(f, flags, body(f.name(), f.sz_arg(), f.sz_res()))
-        self._fn = getattr(ctypes.CDLL(self.lib_path), "hydrogrip_" + symbol)
-        self._fn.argtypes = [ctypes.c_void_p] * n_ptr + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p]
-        self._fn.restype = ctypes.c_int
-        self._sz_w, self._sz_iw = max(f.sz_w(), 1), max(f.sz_iw(), 1)
-
-    def _run(self, arrays, n: int, what: str):
-        """Call the entry point on C-contiguous float arrays (in order) with count ``n``."""
-        w, iw = np.empty(self._sz_w), np.zeros(self._sz_iw, dtype=np.int64)
-        if self._fn(*(a.ctypes.data for a in arrays), n, iw.ctypes.data, w.ctypes.data):
-            raise SolverError(f"evaluating {what} failed", t=None, reason="evaluation failed")
-
-
-class ColumnMap(CLoop):
-    """``f(x, u, p) -> y`` over the rows of ``X`` [n × n_x] and ``U`` [n × n_u] with one ``p`` (a :class:`CLoop`).
-
-    Over a simulation's output grid, CasADi's interpreted ``map`` spent 2.2 µs per column on the plant's
-    output function (261 instructions) and converting the matrices to and from ``DM`` as much again — most
-    of a rest-state run's cost. Inputs must be dense; a sparse output is densified.
-    """
-
-    def __init__(self, f: ca.Function, flags=("-O1",)):
-        if f.n_in() != 3 or f.n_out() != 1 or not all(f.sparsity_in(i).is_dense() for i in range(3)):
-            raise ValueError(f"ColumnMap needs a Function (x, u, p) -> y with dense inputs, got {f}")
-        if not f.sparsity_out(0).is_dense():
-            args = f.mx_in()
-            f = ca.Function(f.name() + "_dense", args, [ca.densify(f.call(args)[0])])
-        self.sizes = tuple(f.size1_in(i) for i in range(3)) + (f.size1_out(0),)
-        nx, nu, _, ny = self.sizes
-
-        def body(name, sz_arg, sz_res):
-            return f"""
-int hydrogrip_columns(const casadi_real* X, const casadi_real* U, const casadi_real* P, casadi_real* Y,
-                      casadi_int n, casadi_int* iw, casadi_real* w) {{
-  const casadi_real* arg[{max(sz_arg, 3)}];
-  casadi_real* res[{max(sz_res, 1)}];
-  casadi_int k;
-  for (k = 0; k < n; ++k) {{
-    arg[0] = X + k * {nx}; arg[1] = U + k * {nu}; arg[2] = P; res[0] = Y + k * {ny};
-    if ({name}(arg, res, iw, w, 0)) return 1;
-  }}
-  return 0;
-}}
-"""
-        super().__init__(f, "columns", 4, body, flags)
-
-    def __call__(self, X, U, p) -> np.ndarray:
-        nx, nu, npar, ny = self.sizes
-        X = np.ascontiguousarray(X, dtype=float)
-        U = np.ascontiguousarray(U, dtype=float)
-        p = np.ascontiguousarray(np.ravel(p), dtype=float)
-        n = X.shape[0]
-        if X.shape != (n, nx) or U.shape != (n, nu) or p.shape != (npar,):
-            raise ValueError(f"ColumnMap: shapes {X.shape}, {U.shape}, {p.shape} do not match "
-                             f"({n}, {nx}), ({n}, {nu}), ({npar},)")
-        Y = np.empty((n, ny))
-        self._run((X, U, p, Y), n, f"'{self.f.name()}'")
-        return Y
-
-
-def column_map(model, name: str, f: ca.Function):
-    """A :class:`ColumnMap` of ``f`` cached on ``model`` (None without gcc or when it cannot be built)."""
-    cache = model_jit_cache(model)
-    key = ("columns", name)
-    if key not in cache:
-        cm = None
-        if shutil.which("gcc") is not None:
-            try:
-                cm = ColumnMap(f)
-            except (OSError, SolverError, ValueError):
-                cm = None
-        cache[key] = cm
-    return cache[key]
-
-
-def model_jit_cache(model) -> dict:
-    """Per-model cache of compiled Functions, so a model is compiled once per process."""
-    return model.__dict__.setdefault("_jit_cache", {})
+# compiled code lives in .compiled; these names are kept importable from here
+from .compiled import (CLoop, ColumnMap, _disk_cache_dir, _jit_dir, compile_function, compiled_library,  # noqa: E402,F401
+                       jit_options, jit_workdir)
 
 
 class _Integrators:
@@ -424,14 +245,14 @@ class _Integrators:
             if nq:
                 d["quad"] = quad
             return d
-        cache = model_jit_cache(self.model) if nq == 0 else {}
-        if "dae" not in cache:
-            cache["dae"] = ca.Function(
+        def build():
+            return ca.Function(
                 "dae", [ca.SX.sym("t"), self.xs, ca.SX(0, 1), self.pu, ca.SX(0, 1)],
                 [self.ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
                 ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
                 jit_options("hydrogrip_dae"))
-        return cache["dae"]
+        # the compiled scaled right-hand side, once per model (not with audit quadratures)
+        return self.model.derived.get(("compiled_dae",), build) if nq == 0 else build()
 
     def _where(self):
         """Where CasADi may write JIT files: our private folder when compiled (derivative Functions
@@ -442,12 +263,7 @@ class _Integrators:
     def for_model(cls, model: PlantModel, options: SimOptions) -> "_Integrators":
         """The factory of ``(model, options)``, kept on the model so that repeated simulations reuse its
         integrators (creating one costs ~7 ms); its counters start again at zero."""
-        cache = model_jit_cache(model).setdefault("integrators", {})
-        f = cache.get(options)
-        if f is None:
-            if len(cache) > 16:
-                cache.clear()
-            f = cache[options] = cls(model, options)
+        f = model.derived.get(("integrators", options), lambda: cls(model, options))
         f.counts = dict.fromkeys(f.counts, 0)
         return f
 
@@ -549,19 +365,17 @@ def _solver_reason(msg: str) -> str:
     return msg.strip().splitlines()[-1][:200]
 
 
-def _nominal(model) -> np.ndarray:
-    cache = model_jit_cache(model)
-    if "nominal" not in cache:
-        cache["nominal"] = np.array([v.nominal for v in model.states], dtype=float)
-    return cache["nominal"]
-
-
 def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
-    """Raise SolverError at the first time the trajectory is NaN or leaves the model's valid domain."""
-    nominal = _nominal(model)
-    if np.all(np.abs(x) <= 1e8 * nominal) and ("reservoir.V" not in model.state_names
-                                               or np.all(x[:, model.index("x", "reservoir.V")] > 0)):
-        return                                        # finite (NaN fails the comparison), bounded, oil left
+    """Raise SolverError at the first time the trajectory is NaN or leaves the model's valid domain.
+
+    The domain is declared with the states (their hard bounds and what leaving them means, e.g.
+    ``reservoir.V > 0``: the reservoir ran empty); far beyond any physical value (1e8 × nominal) the
+    integration has diverged.
+    """
+    nominal = model.derived.nominal
+    bounded = model.bounded_states
+    if np.all(np.abs(x) <= 1e8 * nominal) and not any(np.any(v.violated(x[:, i])) for i, v in bounded):
+        return                                        # finite (NaN fails the comparison), bounded, in the domain
     bad = ~np.all(np.isfinite(x), axis=1)
     if np.any(bad):
         k = int(np.argmax(bad))
@@ -574,19 +388,24 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
         raise SolverError(f"the solution diverged at t = {t[k]:.6g} s ({v.name} = {x[k, j]:.3g} {v.unit}); "
                           "the step is too large for this stiff model: use a smaller fixed_step or an "
                           "implicit solver (cvodes, idas, collocation)", t=float(t[k]), reason="diverged")
-    if "reservoir.V" in model.state_names:
-        V = x[:, model.index("x", "reservoir.V")]
-        if np.any(V <= 0):
-            k = int(np.argmax(V <= 0))
-            raise SolverError(f"the reservoir ran empty at t = {t[k]:.6g} s (V0 = "
-                              f"{model.params.gripper.V0 * 1e6:.3g} cm3 of oil is all in the fingers); "
-                              "lower the command", t=float(t[k]), reason="reservoir empty")
+    first = None
+    for i, v in bounded:
+        out = v.violated(x[:, i])
+        if np.any(out):
+            k = int(np.argmax(out))
+            if first is None or k < first[0]:
+                first = (k, i, v)
+    if first is not None:
+        k, i, v = first
+        what = v.bound_message or f"{v.name} left its valid range {v.bound_text()}"
+        raise SolverError(f"at t = {t[k]:.6g} s {what} ({v.name} = {x[k, i]:.4g} {v.unit}, must be {v.bound_text()})",
+                          t=float(t[k]), reason=v.bound_reason or f"{v.name} out of bounds")
 
 
 def _outputs(model, x, u, p):
     """``out`` on every row of ``x``, ``u`` [n × n_y]: compiled C on the numpy arrays where gcc is available
     (:class:`ColumnMap`), else CasADi's mapped interpreter."""
-    cm = column_map(model, "out", model.out)
+    cm = model.derived.columns("out")
     if cm is not None:
         return cm(x, u, p)
     return np.asarray(model.out_map(x.shape[0])(x.T, u.T, p)).T
@@ -710,7 +529,7 @@ def energy_audit(model: PlantModel, x0, inputs, t_end: float, options: SimOption
     res, Q = _integrate(model, x0, inputs, t_end, options, p, quad=quad)
     pv = model.p_nominal if p is None else np.asarray(p, dtype=float)
     n = res.t.size
-    emap = model.energy_fn.map("energy_map", "serial", n, [2], [])
+    emap = model.derived.map("energy", n, reduce_in=(2,))
     E_st = np.asarray(emap(res.x.T, res.u.T, pv)[3]).ravel()
     return EnergyAudit(res, Q[:, 0], Q[:, 1], Q[:, 2], E_st, float(Q[-1, 3]))
 

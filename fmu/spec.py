@@ -36,8 +36,6 @@ SOLVER_PARAMS = (
 #: the oil volumes of the circuit, whose bookkeeping (oil conservation) must not jump during a run;
 #: the others (object, finger damping, motor, pump, sensors) are ``tunable``
 FIXED_GROUPS = ("gripper", "oil", "reservoir")
-#: states that must stay above a bound, with the message when they do not
-STATE_DOMAIN = {"reservoir.V": (0.0, "the reservoir ran empty (its oil is all in the fingers); lower the command")}
 
 
 @dataclass
@@ -126,13 +124,15 @@ def _finite(v):
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-def _deps(expr, wrt_syms, wrt_vrs) -> list[list[int]]:
-    """For each row of expr, the value references of the symbols it structurally depends on."""
-    if expr.numel() == 0:
+def _deps(model, of: str, wrt: str, wrt_vrs) -> list[list[int]]:
+    """For each row of ``of`` (``xdot`` or ``y``), the value references of the variables (``wrt``: ``xu`` or
+    ``xup``) it structurally depends on (the model's Jacobian sparsity)."""
+    n = {"xdot": model.n_states, "y": len(model.outputs)}[of]
+    if n == 0:
         return []
-    sp = ca.jacobian(expr, ca.vertcat(*wrt_syms)).sparsity()
+    sp = model.derived.sparsity(of, wrt)
     rows, cols = sp.get_triplet()
-    out = [[] for _ in range(expr.numel())]
+    out = [[] for _ in range(n)]
     for r, c in zip(rows, cols):
         out[r].append(wrt_vrs[c])
     return [sorted(set(d)) for d in out]
@@ -188,29 +188,25 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     V += solver_variables(off)
 
     x, u, p = model.x, model.u, model.p
-    dx, du, dp = (ca.SX.sym("dx", nx), ca.SX.sym("du", nu), ca.SX.sym("dp", np_))
-    xup = ca.vertcat(x, u, p)
-    seed = ca.vertcat(dx, du, dp)
-    functions = {
+    functions = {  # the model's own Functions (model.derived: built once, the only Jacobians of the model)
         "ode": ca.Function("ode", [x, u, p], [model.xdot]),
         "out": ca.Function("out", [x, u, p], [model.y]),
-        "jac": ca.Function("jac_x", [x, u, p], [ca.densify(ca.jacobian(model.xdot, x))]),
-        "dir": ca.Function("dir", [x, u, p, dx, du, dp], [ca.jtimes(model.xdot, xup, seed), ca.jtimes(model.y, xup, seed)]),
+        "jac": model.derived.jac_x_dense,
+        "dir": model.derived.directional,
     }
-    xs = [x[i] for i in range(nx)]
-    us = [u[i] for i in range(nu)]
-    ps = [p[i] for i in range(np_)]
     xu_vrs = [off["x"] + i for i in range(nx)] + [off["u"] + i for i in range(nu)]
     xup_vrs = xu_vrs + [off["p"] + i for i in range(np_)]
-    dep_y = _deps(model.y, xs + us, xu_vrs)
-    dep_dx = _deps(model.xdot, xs + us, xu_vrs)
-    init_y = _deps(model.y, xs + us + ps, xup_vrs)
-    init_dx = _deps(model.xdot, xs + us + ps, xup_vrs)
+    dep_y = _deps(model, "y", "xu", xu_vrs)
+    dep_dx = _deps(model, "xdot", "xu", xu_vrs)
+    init_y = _deps(model, "y", "xup", xup_vrs)
+    init_dx = _deps(model, "xdot", "xup", xup_vrs)
     out_vrs = [v for v in V if v.kind == "y" and v.causality == "output"]
     output_deps = {v.vr: dep_y[v.index] for v in out_vrs}
     derivative_deps = {off["dx"] + i: dep_dx[i] for i in range(nx)}
     initial_deps = {**{v.vr: init_y[v.index] for v in out_vrs}, **{off["dx"] + i: init_dx[i] for i in range(nx)}}
-    domain = {model.index("x", n): b for n, b in STATE_DOMAIN.items() if n in model.state_names}
+    # the valid domain of the states, as declared with them (bound and what leaving it means)
+    domain = {i: (v.lo, v.bound_message or f"{v.name} left its valid range {v.bound_text()}")
+              for i, v in model.bounded_states if v.lo > -math.inf}
     meta = dict(meta or {})
     meta.setdefault("fidelity", model.fidelity.as_dict())
     return FmuSpec("hydrogrip plant", identifier,

@@ -12,6 +12,8 @@ Levels
     ``F_x = k_c ε softplus(δ/ε)`` (smooth, unilateral, C∞). An optional sideways force F_h on finger 1
     (input of the n-finger rung) adds to that finger's F_x.
 
+Port: ``tip`` (see :class:`GraspedObject`); :func:`tip_forces` is the same law for one tip.
+
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
 (negative = slipping; eq. possibility).
 """
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 
 from .. import static_model as sm
 from ..parameters import ParamSet, param
-from .interfaces import softplus
+from .interfaces import Component, Port, softplus
 
 LEVELS = ("none", "weight-contact")
 
@@ -48,3 +50,34 @@ def tip_forces(level: str, q, g, theta, w, F_d, F_extra=0.0):
     Fx = q.k_c * q.eps_c * softplus((xc - x) / q.eps_c) + F_extra
     Fy = (q.m * g.g + F_d) / g.n
     return Fx, Fy, x, y, Jx, Jy
+
+
+class GraspedObject(Component):
+    """Port ``tip`` (one entry per finger group, sized by the fingers it is connected to): reads the tips'
+    bend and position, defines the forces of the object on them. Inputs ``F_d`` [N] (external downward
+    force on the object) and, with more than one tip (n-finger rung), ``F_h`` [N] (sideways push on
+    finger 1's tip)."""
+
+    LEVELS = LEVELS
+    USES = {"none": (), "weight-contact": ("m", "theta_c", "k_c", "eps_c")}
+    #: the weight's share per tip and the tip position at contact (finger geometry of Table 1)
+    GRIPPER = ("n", "g", "n_s", "theta0", "l0", "base_link_fraction", "link_fraction", "contact_fraction", "tilt_sign")
+
+    def ports(self):
+        return {"tip": Port("tip", size=None, description="the fingertips")}
+
+    def build(self, c):
+        q = c.params("object", *self.USES[self.level])
+        tip = c.port("tip")
+        k = c.port_size("tip")
+        F_d = c.input("F_d", "N", "external downward force on the object", 0.0, -1e5, 1e5)
+        F_h = c.input("F_h", "N", "sideways (outward) force on finger 1's tip", 0.0, -1e5, 1e5) if k > 1 else None
+        extra = [F_h if (F_h is not None and j == 0) else 0.0 for j in range(k)]
+        if self.level == "none":
+            c.define("tip", "F_x", [0.0 + e for e in extra])
+            c.define("tip", "F_y", [0.0] * k)
+            return
+        g = c.params("gripper", *self.GRIPPER)
+        xc, _, _, _ = sm.tip_kinematics(q.theta_c, self.plant_params.w, g)
+        c.define("tip", "F_x", [q.k_c * q.eps_c * softplus((xc - tip.x[j]) / q.eps_c) + extra[j] for j in range(k)])
+        c.define("tip", "F_y", [(q.m * g.g + F_d) / g.n] * k)

@@ -11,8 +11,9 @@ Levels
 ``rl``
     Voltage-driven RL armature ``L di/dt = u − R i − K_e ω`` with friction as above. Input ``u`` [V].
 
-Mechanics (all levels): ``(J_m + J_p) dω/dt = K_t i − τ_f − τ_pump`` where ``τ_pump`` is the pump's
-load torque on the shaft (``flange.tau = −τ_pump``). States: ``motor.i`` (not ``ideal``), ``motor.omega``.
+Mechanics (all levels): ``(J_m + J) dω/dt = K_t i − τ_f + τ_flange`` on the rotational port ``flange``:
+the motor defines the speed ω, the driven side (the pump) defines the torque ``τ_flange = −τ_pump`` and
+its rotor inertia ``J``. States: ``motor.i`` (not ``ideal``), ``motor.omega``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..parameters import ParamSet, param
-from .interfaces import Flange, ModelBuilder, smooth_sign
+from .interfaces import Component, Port, smooth_sign
 
 LEVELS = ("ideal", "current-loop", "rl")
 
@@ -47,46 +48,47 @@ def clip(v, lim):
     return ca.fmin(ca.fmax(v, -lim), lim)
 
 
-def build(b: ModelBuilder, level: str, ps: MotorParams):
-    """Declare the motor on ``b``.
+class Motor(Component):
+    """The motor on its ``flange`` (rotational port: it reads the speed it defines, the load torque and the
+    inertia of what it drives)."""
 
-    Returns
-    -------
-    flange : Flange
-        The shaft (speed state ``motor.omega``); the caller sets ``flange.tau`` (pump load, on the motor).
-    finish : callable
-        ``finish(tau_load, J_load)`` writes the shaft equation once the load torque [N·m] and the
-        inertia of what the shaft drives (pump rotor) [kg·m²] are known.
-    """
-    q = b.params("motor", ps)
-    omega = b.state("motor.omega", "rad/s", "pump shaft speed", 0.0, nominal=100.0)
-    if level == "ideal":
-        i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
-        i = clip(i_cmd, q.i_max)
-        tau_f = 0.0
-        b.add_power("in", q.K_t * i * omega)
-    elif level in ("current-loop", "rl"):
-        i = b.state("motor.i", "A", "motor current", 0.0, nominal=1.0)
-        if level == "current-loop":
-            i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
-            b.der(i, (clip(i_cmd, q.i_max) - i) / q.tau_i)
-            b.add_power("in", q.K_t * i * omega)  # electromechanical power (the drive is not modelled)
+    LEVELS = LEVELS
+    USES = {"ideal": ("K_t", "J_m", "i_max"),
+            "current-loop": ("K_t", "J_m", "i_max", "tau_i", "T_c", "b_m", "omega_s"),
+            "rl": ("R", "L", "K_t", "J_m", "T_c", "b_m", "omega_s")}
+
+    def ports(self):
+        return {"flange": Port("rotational", description="the pump shaft")}
+
+    def build(self, c):
+        level = self.level
+        q = c.params("motor", *self.USES[level])
+        omega = c.state("motor.omega", "rad/s", "pump shaft speed", 0.0, nominal=100.0)
+        if level == "ideal":
+            i_cmd = c.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3, actuator=True, limit="motor.i_max")
+            i = clip(i_cmd, q.i_max)
+            tau_f = 0.0
+            c.power("in", q.K_t * i * omega)
         else:
-            u = b.input("u", "V", "motor terminal voltage", 0.0, -1e3, 1e3)
-            b.der(i, (u - q.R * i - q.K_t * omega) / q.L)
-            b.add_power("in", u * i)
-            b.add_power("loss", q.R * i * i)
-            b.add_power("stored", 0.5 * q.L * i * i)
-        tau_f = q.b_m * omega + q.T_c * smooth_sign(omega, q.omega_s)
-        b.add_power("loss", tau_f * omega)
-    else:
-        raise ValueError(level)
-    b.output("motor.current", i, "A", "motor current")
-    b.output("motor.torque", q.K_t * i, "N.m", "electromagnetic torque")
-
-    def finish(tau_load, J_load):
-        J = q.J_m + J_load
-        b.add_power("stored", 0.5 * J * omega * omega)
-        b.der(omega, (q.K_t * i - tau_f - tau_load) / J)
-
-    return Flange(omega=omega, tau=None), finish
+            i = c.state("motor.i", "A", "motor current", 0.0, nominal=1.0)
+            if level == "current-loop":
+                i_cmd = c.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3, actuator=True,
+                                limit="motor.i_max")
+                c.der(i, (clip(i_cmd, q.i_max) - i) / q.tau_i)
+                c.power("in", q.K_t * i * omega)  # electromechanical power (the drive is not modelled)
+            else:
+                u = c.input("u", "V", "motor terminal voltage", 0.0, -1e3, 1e3, actuator=True)
+                c.der(i, (u - q.R * i - q.K_t * omega) / q.L)
+                c.power("in", u * i)
+                c.power("loss", q.R * i * i)
+                c.power("stored", 0.5 * q.L * i * i)
+            tau_f = q.b_m * omega + q.T_c * smooth_sign(omega, q.omega_s)
+            c.power("loss", tau_f * omega)
+        c.output("motor.current", i, "A", "motor current")
+        c.output("motor.torque", q.K_t * i, "N.m", "electromagnetic torque")
+        c.output("omega", omega, "rad/s", "pump shaft speed")
+        f = c.port("flange")
+        c.define("flange", "omega", omega)
+        J = q.J_m + f.J                      # the driven rotor's inertia rides on the shaft
+        c.power("stored", 0.5 * J * omega * omega)
+        c.der(omega, (q.K_t * i - tau_f + f.tau) / J)   # flange.tau = −(the pump's load torque)

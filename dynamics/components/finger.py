@@ -26,13 +26,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from .. import static_model as sm
 from ..parameters import ParamSet, param
-from . import contact
-from .interfaces import ModelBuilder, smooth_sign
+from .interfaces import Component, Port, smooth_sign
 
 LEVELS = ("quasi-static", "lumped", "n-fingers")
+#: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
+GRIPPER_FIELDS = ("n", "n_s", "theta0", "l0", "a", "b", "d", "mu_sf", "mu_f", "base_link_fraction", "link_fraction",
+                  "contact_fraction", "tilt_sign", "tip_angle_sign", "n_r", "n_phi")
 
 
 @dataclass(frozen=True)
@@ -47,73 +50,90 @@ class FingerParams(ParamSet):
     thetadot_s: float = param(0.05, "rad/s", 1e-5, 10.0, "rate scale of the smooth hinge friction", "numerics: smoothing", lo_open=True)
 
 
-class Fingers:
-    """Declares the finger states on a builder; :meth:`finish` writes their equations."""
+class Fingers(Component):
+    """Ports: ``port`` (chamber, to the high-side node), ``tip`` (one entry per finger group, to the object)
+    and ``bend`` (angle signal: the mean bend, to the sensors).
 
-    def __init__(self, b: ModelBuilder, level: str, ps: FingerParams, g, w, theta_start: float):
-        self.b, self.level, self.g, self.w = b, level, g, w
-        self.q = b.params("finger", ps)
+    Dynamic levels read the chamber pressure and define the chamber's volume, flow and rest pressure;
+    ``quasi-static`` defines the pressure (its static balance) and reads the flow.
+    """
+
+    LEVELS = LEVELS
+    USES = {"quasi-static": (), "lumped": ("J_theta", "b_theta", "tau_c", "thetadot_s"),
+            "n-fingers": ("J_theta", "b_theta", "tau_c", "thetadot_s")}
+    #: the paper's finger geometry and materials this component reads (Table 1)
+    GRIPPER = GRIPPER_FIELDS
+
+    def __init__(self, name, level, params):
+        super().__init__(name, level, params)
+        n = int(params.gripper.n)
+        self.groups = [(1, f"finger{j + 1}.") for j in range(n)] if level == "n-fingers" else [(n, "finger.")]
+
+    def ports(self):
+        return {"port": Port("chamber", description="to the high-side node"),
+                "tip": Port("tip", size=len(self.groups), description="fingertips (one per finger group)"),
+                "bend": Port("angle", description="mean bend angle (to a sensor)")}
+
+    def build(self, c):
+        level, w = self.level, self.plant_params.w
+        q = c.params("finger", *self.USES[level])
+        g = c.params("gripper", *self.GRIPPER)
         n = int(g.n)
-        if level == "n-fingers":
-            self.groups = [(1, f"finger{j + 1}.") for j in range(n)]
-        elif level in ("lumped", "quasi-static"):
-            self.groups = [(n, "finger.")]
-        else:
-            raise ValueError(level)
-        self.theta, self.rate = [], []
+        theta, rates = [], []
         for count, pre in self.groups:
-            th = b.state(pre + "theta", "rad", "total bend angle of " + ("finger " + pre[6:-1] if count == 1 else "each finger"),
-                         theta_start, nominal=1.0)
-            self.theta.append(th)
+            th = c.state(pre + "theta", "rad", "total bend angle of " + ("finger " + pre[6:-1] if count == 1 else "each finger"),
+                         0.0, nominal=1.0, steady="bend")
+            theta.append(th)
             if level != "quasi-static":
-                self.rate.append(b.state(pre + "omega", "rad/s", "bend rate", 0.0, nominal=1.0))
-        self.A1 = sm.finger_area(g)
-        #: geometric oil volume of all fingers [m³]
-        self.volume = sum(count * sm.finger_volume(th, g) for (count, _), th in zip(self.groups, self.theta))
-        #: mean bend angle over the n fingers [rad]
-        self.theta_mean = sum(count * th for (count, _), th in zip(self.groups, self.theta)) / n
-
-    def finish(self, obj_level, obj_q, F_d, F_h=None, p_h=None, q_in=None):
-        """Write the finger equations.
-
-        Dynamic levels take the high-side pressure ``p_h`` and return the flow into the fingers [m³/s];
-        ``quasi-static`` takes the net flow ``q_in`` into the high side and returns ``p_h`` [Pa].
-        """
-        b, g, q, A1 = self.b, self.g, self.q, self.A1
-        n = int(g.n)
-        wv = ca.DM(list(self.w))
-        flow, margins, p_out = 0, [], None
-        for k, ((count, pre), th) in enumerate(zip(self.groups, self.theta)):
-            extra = F_h if (F_h is not None and k == 0) else 0.0
-            Fx, Fy, x, y, Jx, Jy = contact.tip_forces(obj_level, obj_q, g, th, self.w, F_d, extra)
+                rates.append(c.state(pre + "omega", "rad/s", "bend rate", 0.0, nominal=1.0,
+                                     steady=("symmetric", q.J_theta / n, "N.m")))   # residual as a torque
+        A1 = sm.finger_area(g)
+        ch, tip = c.port("port"), c.port("tip")
+        c.define("port", "V", sum(count * sm.finger_volume(th, g) for (count, _), th in zip(self.groups, theta)))
+        c.define("port", "V_nom", n * g.a ** 2 * np.pi * g.l0)   # straight fingers
+        theta_mean = sum(count * th for (count, _), th in zip(self.groups, theta)) / n
+        c.define("bend", "theta", theta_mean)
+        kin = [sm.tip_kinematics(th, w, g) for th in theta]
+        c.define("tip", "theta", theta)
+        c.define("tip", "x", [k[0] for k in kin])
+        c.define("tip", "y", [k[1] for k in kin])
+        wv = ca.DM(list(w))
+        flow, margins = 0, []
+        for k, ((count, pre), th) in enumerate(zip(self.groups, theta)):
+            Fx, Fy = tip.F_x[k], tip.F_y[k]
+            _, _, Jx, Jy = kin[k]
             jxw, jyw = ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
             load = Fx * jxw + Fy * jyw                      # generalised force of the object on the finger
             elastic = g.mu_sf * sm.zeta_f(th, g)
-            b.add_power("stored", count * sm.finger_strain_energy(th, g))
-            if self.level == "quasi-static":
-                p_out = (elastic - load) / A1
-                rate = q_in / (n * A1)
-                b.der(th, rate)
+            if k == 0:   # the pressure that holds finger 1 at rest here (static balance)
+                p_static = (elastic - load) / A1
+                c.define("port", "p_rest", p_static)
+            c.power("stored", count * sm.finger_strain_energy(th, g))
+            if level == "quasi-static":
+                c.define("port", "p", p_static)
+                rate = ch.q / (n * A1)
+                c.der(th, rate)
             else:
-                rate = self.rate[k]
+                rate = rates[k]
                 J, damp, fric = q.J_theta / n, q.b_theta / n, q.tau_c / n
                 friction = damp * rate + fric * smooth_sign(rate, q.thetadot_s)
-                b.der(th, rate)
-                b.der(rate, (A1 * p_h - elastic + load - friction) / J)
+                c.der(th, rate)
+                c.der(rate, (A1 * ch.p - elastic + load - friction) / J)
                 flow = flow + count * A1 * rate
-                b.add_power("stored", count * 0.5 * J * rate * rate)
-                b.add_power("loss", count * friction * rate)
-            b.add_power("object", -count * load * rate)   # power the tip delivers to the object/environment
+                c.power("stored", count * 0.5 * J * rate * rate)
+                c.power("loss", count * friction * rate)
+            c.power("object", -count * load * rate)   # power the tip delivers to the object/environment
             Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
             margins.append(g.mu_f * Fv - ca.fabs(Fu))
             if k == 0:
-                b.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
-                b.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")
-                b.output("contact.F_u", Fu, "N", "tangential force in the tip frame (finger 1)")
+                c.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
+                c.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")
+                c.output("contact.F_u", Fu, "N", "tangential force in the tip frame (finger 1)")
+        if level != "quasi-static":
+            c.define("port", "q", flow)
         margin = margins[0] if len(margins) == 1 else ca.mmin(ca.vertcat(*margins))
-        b.output("slip_margin", margin, "N", "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
-        b.output("theta", self.theta_mean, "rad", "mean finger bend angle")
+        c.output("slip_margin", margin, "N", "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
+        c.output("theta", theta_mean, "rad", "mean finger bend angle")
         if len(self.groups) > 1:
-            for (count, pre), th in zip(self.groups, self.theta):
-                b.output(pre + "angle", th, "rad", "bend angle of " + pre[:-1])
-        return p_out if self.level == "quasi-static" else flow
+            for (count, pre), th in zip(self.groups, theta):
+                c.output(pre + "angle", th, "rad", "bend angle of " + pre[:-1])

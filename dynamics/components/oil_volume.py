@@ -17,6 +17,8 @@ Levels
     ``c2 = α0 V_nom``, so ``β_e(p) = V_nom/G'(p)`` (PARAMETERS.md §5.2 with n = 1, no dissolution). The
     quadratic is inverted in closed form. Stored energy ``∫ p dG = p G − c1 p²/2 − c2 (p − p_a ln(1 + p/p_a))``.
 
+Ports: ``pump`` (hydraulic) and ``fingers`` (chamber); see :class:`HighSideOil`.
+
 The capacitance is taken at the nominal volume V_nom (fingers straight + dead volume), a documented
 simplification that keeps volume and energy balances exact.
 """
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..parameters import ParamSet, param
-from .interfaces import ModelBuilder
+from .interfaces import Component, Port
 
 LEVELS = ("incompressible", "constant-bulk", "air")
 
@@ -85,24 +87,48 @@ def energy(level, q, p, V_nom):
     return p * G - 0.5 * c1 * p * p - c2 * (p - q.p_atm * ca.log1p(p / q.p_atm))
 
 
-def declare(b: ModelBuilder, level: str, ps: OilParams, V_total0):
-    """Declare the oil volume's parameters and state.
+class HighSideOil(Component):
+    """The high-side node: port ``pump`` (hydraulic, the pump outlet) and port ``fingers`` (chamber).
 
-    ``V_total0`` is the uncompressed high-side volume at the start (used as the state's start value).
-    Returns ``(q, V_oil)`` with ``V_oil`` the state symbol (None for ``incompressible``).
+    Compressible levels: the node defines the pressure on both ports from its state and the chamber's
+    geometric volume; its oil includes the chamber's, so the balance is ``dV_oil/dt = q`` of the pump
+    port alone (the chamber's flow is not a flow out of the node). ``incompressible``: no state; the
+    pressure is the chamber's (the quasi-static fingers define it) and the pump's flow goes on into
+    the chamber.
     """
-    q = b.params("oil", ps)
-    if level == "incompressible":
-        return q, None
-    V_oil = b.state("high.V_oil", "m3", "high-side oil volume at zero gauge pressure", V_total0, nominal=1e-5)
-    return q, V_oil
 
+    LEVELS = LEVELS
+    USES = {"incompressible": ("V_port", "V_line"),
+            "constant-bulk": ("V_port", "V_line", "beta"),
+            "air": ("V_port", "V_line", "beta_L", "alpha0", "p_atm", "beta_line")}
 
-def finish(b: ModelBuilder, level: str, q, V_oil, V_h, V_nom, q_in):
-    """Write the node equation dV_oil/dt = q_in; returns p_h (None for ``incompressible``)."""
-    if level == "incompressible":
-        return None
-    b.der(V_oil, q_in)
-    p_h = pressure(level, q, V_oil - V_h, V_nom)
-    b.add_power("stored", energy(level, q, p_h, V_nom))
-    return p_h
+    def ports(self):
+        return {"pump": Port("hydraulic", description="from the pump outlet"),
+                "fingers": Port("chamber", description="to the fingers"),
+                "sense": Port("pressure", description="pressure tap (to a sensor)")}
+
+    def build(self, c):
+        level = self.level
+        q = c.params("oil", *self.USES[level])
+        inlet, ch = c.port("pump"), c.port("fingers")
+        V_dead = q.V_port + q.V_line
+        V_h = V_dead + ch.V             # geometric high-side volume [m³]
+        V_nom = V_dead + ch.V_nom
+        if level == "incompressible":
+            p_h = ch.p
+            c.define("pump", "p", p_h)
+            c.define("fingers", "q", -inlet.q)     # what comes in from the pump goes on into the chamber
+            held = V_h
+        else:
+            V_oil = c.state("high.V_oil", "m3", "high-side oil volume at zero gauge pressure", 0.0, nominal=1e-5)
+            p_h = pressure(level, q, V_oil - V_h, V_nom)
+            c.define("pump", "p", p_h)
+            c.define("fingers", "p", p_h)
+            c.der(V_oil, inlet.q)
+            c.power("stored", energy(level, q, p_h, V_nom))
+            # the oil volume that holds the chamber at rest: the steady-state solver's start (exact)
+            c.guess(V_oil, V_h + compression(level, q, ch.p_rest, V_nom))
+            held = V_oil
+        c.conserve("oil", held, V_nom, unit="m3", description="uncompressed oil in the circuit (conserved)")
+        c.output("p_high", p_h, "Pa", "high-side (finger) gauge pressure")
+        c.define("sense", "p", p_h)

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..parameters import ParamSet, param
-from .interfaces import HydraulicPort, ModelBuilder, smooth_abs, smooth_sign
+from .interfaces import Component, Port, smooth_abs, smooth_sign
 
 LEVELS = ("ideal", "leakage")
 
@@ -40,20 +40,37 @@ class PumpParams(ParamSet):
     dp_s: float = param(1e3, "Pa", 1e-3, 1e6, "pressure scale of the smooth |Δp| in the torque loss", "numerics: smoothing", lo_open=True)
 
 
-def build(b: ModelBuilder, level: str, ps: PumpParams, omega, p_a, p_b, nu):
-    """Declare the pump; returns (port_a, port_b, tau_shaft) — the port flows are into the pump."""
-    q = b.params("pump", ps)
-    dp = p_b - p_a
-    if level == "ideal":
-        Q = q.D_r * omega
-        tau = q.D_r * dp
-    elif level == "leakage":
-        K_l = q.K_leak * q.nu_ref / nu
-        Q = q.D_r * omega - K_l * dp
-        tau_loss = q.b_p * omega + (q.T_c + q.C_f * q.D_r * smooth_abs(dp, q.dp_s)) * smooth_sign(omega, q.omega_s)
-        tau = q.D_r * dp + tau_loss
-        b.add_power("loss", K_l * dp * dp + tau_loss * omega)
-    else:
-        raise ValueError(level)
-    b.output("pump.flow", Q, "m3/s", "net pump delivery to the high side")
-    return HydraulicPort(p=p_a, q=Q), HydraulicPort(p=p_b, q=-Q), tau
+class Pump(Component):
+    """Ports: ``a`` (low side, hydraulic), ``b`` (high side, hydraulic), ``shaft`` (rotational). The pump
+    defines the flows at a and b, the torque on its shaft and its rotor inertia ``J_p`` on the shaft; it
+    reads both pressures and the shaft speed. The leakage reads the oil's viscosity ν (shared table)."""
+
+    LEVELS = LEVELS
+    USES = {"ideal": ("D_r", "J_p"),
+            "leakage": ("D_r", "J_p", "K_leak", "nu_ref", "T_c", "b_p", "C_f", "omega_s", "dp_s")}
+
+    def ports(self):
+        return {"a": Port("hydraulic", description="inlet (low side)"),
+                "b": Port("hydraulic", description="outlet (high side)"),
+                "shaft": Port("rotational", description="drive shaft")}
+
+    def build(self, c):
+        q = c.params("pump", *self.USES[self.level])
+        a, b, shaft = c.port("a"), c.port("b"), c.port("shaft")
+        omega = shaft.omega
+        dp = b.p - a.p
+        if self.level == "ideal":
+            Q = q.D_r * omega
+            tau = q.D_r * dp
+        else:
+            nu = c.params("oil", "nu").nu
+            K_l = q.K_leak * q.nu_ref / nu
+            Q = q.D_r * omega - K_l * dp
+            tau_loss = q.b_p * omega + (q.T_c + q.C_f * q.D_r * smooth_abs(dp, q.dp_s)) * smooth_sign(omega, q.omega_s)
+            tau = q.D_r * dp + tau_loss
+            c.power("loss", K_l * dp * dp + tau_loss * omega)
+        c.output("pump.flow", Q, "m3/s", "net pump delivery to the high side")
+        c.define("a", "q", Q)          # drawn in at a …
+        c.define("b", "q", -Q)         # … delivered out of b
+        c.define("shaft", "tau", tau)  # the torque the shaft exerts on the pump
+        c.define("shaft", "J", q.J_p)  # the rotor inertia rides on the shaft

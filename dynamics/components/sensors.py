@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..parameters import ParamSet, param
-from .interfaces import ModelBuilder
+from .interfaces import Component, Port
 
 LEVELS = ("ideal", "lag")
 
@@ -35,17 +35,28 @@ def _quantise(v, step):
     return ca.if_else(step > 0, step * ca.floor(v / ca.fmax(step, 1e-300) + 0.5), v)
 
 
-def build(b: ModelBuilder, level: str, ps: SensorParams, theta, dp):
-    """Declare the sensors; outputs ``theta_meas`` [rad] and ``dp_meas`` [Pa]."""
-    q = b.params("sensor", ps)
-    if level == "ideal":
-        th_m, dp_m = theta, dp
-    elif level == "lag":
-        th_m = b.state("sensor.theta", "rad", "bend-sensor reading", 0.0)
-        dp_m = b.state("sensor.dp", "Pa", "differential-pressure reading", 0.0, nominal=1e6)
-        b.der(th_m, (theta - th_m) / q.tau_theta)
-        b.der(dp_m, (dp - dp_m) / q.tau_p)
-    else:
-        raise ValueError(level)
-    b.output("theta_meas", _quantise(th_m, q.q_theta), "rad", "measured mean bend angle")
-    b.output("dp_meas", _quantise(dp_m, q.q_p), "Pa", "measured differential pressure")
+class Sensors(Component):
+    """Ports ``bend`` (angle: the fingers' mean bend), ``p_high`` and ``p_low`` (pressure taps of the two
+    sides); outputs the true Δp and the measured ``theta_meas`` [rad], ``dp_meas`` [Pa]."""
+
+    LEVELS = LEVELS
+    USES = {"ideal": ("q_theta", "q_p"), "lag": ("tau_theta", "tau_p", "q_theta", "q_p")}
+
+    def ports(self):
+        return {"bend": Port("angle"), "p_high": Port("pressure"), "p_low": Port("pressure")}
+
+    def build(self, c):
+        q = c.params("sensor", *self.USES[self.level])
+        theta = c.port("bend").theta
+        dp = c.port("p_high").p - c.port("p_low").p
+        if self.level == "ideal":
+            th_m, dp_m = theta, dp
+        else:
+            th_m = c.state("sensor.theta", "rad", "bend-sensor reading", 0.0)
+            dp_m = c.state("sensor.dp", "Pa", "differential-pressure reading", 0.0, nominal=1e6)
+            c.guess(th_m, theta)   # at rest the reading is the bend
+            c.der(th_m, (theta - th_m) / q.tau_theta)
+            c.der(dp_m, (dp - dp_m) / q.tau_p)
+        c.output("theta_meas", _quantise(th_m, q.q_theta), "rad", "measured mean bend angle")
+        c.output("dp_meas", _quantise(dp_m, q.q_p), "Pa", "measured differential pressure")
+        c.output("dp", dp, "Pa", "pump differential pressure p_high − p_low")

@@ -1,8 +1,9 @@
 """Each component at a hand-computed state: derivatives, port flows, torques, pressures, energies.
 
-Components are built on a fresh :class:`ModelBuilder` with symbolic port variables and evaluated at
-their nominal parameters; the expected values are written out from the equations in the component
-docstrings (and docs/model.md) with the parameter values, independently of the CasADi expressions.
+Components are built alone (:func:`~hydrogrip.dynamics.assembly.build_alone`: a free symbol on every port
+variable) and evaluated at their nominal parameters; the expected values are written out from the
+equations in the component docstrings (and docs/model.md) with the parameter values, independently of the
+CasADi expressions.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ import numpy as np
 import pytest
 
 from hydrogrip.dynamics import static_model as sm
+from hydrogrip.dynamics.assembly import build_alone
 from hydrogrip.dynamics.components import contact, dc_motor, oil_volume, pump, reservoir
-from hydrogrip.dynamics.components.interfaces import ModelBuilder, smooth_abs, softplus
+from hydrogrip.dynamics.components.interfaces import smooth_abs, softplus
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.symbolic import numeric
 
@@ -25,23 +27,18 @@ OIL = oil_volume.OilParams()
 V_NOM = OIL.V_port + OIL.V_line + G.n * G.a ** 2 * math.pi * G.l0
 
 
-def _evaluate(b: ModelBuilder, syms, exprs, values):
-    """Evaluate CasADi expressions of (syms, model parameters) at values and the nominal parameters."""
-    f = ca.Function("f", [ca.vertcat(*syms), ca.vertcat(*b.p_syms)], [ca.vertcat(*exprs)])
-    return np.asarray(f(values, b.p_values)).ravel()
-
-
 # ----------------------------------------------------------------------------------------------
 # pump
 # ----------------------------------------------------------------------------------------------
 def test_pump_flow_torque_and_losses_at_a_hand_state():
     P = pump.PumpParams()
-    b = ModelBuilder()
-    omega, p_a, p_b, nu = (ca.SX.sym(s) for s in ("omega", "p_a", "p_b", "nu"))
-    port_a, port_b, tau = pump.build(b, "leakage", P, omega, p_a, p_b, nu)
-    loss = sum(b.energy["loss"])
+    c = build_alone(pump.Pump, "leakage", PlantParams())
+    omega, p_a, p_b = c.ports["shaft"].omega, c.ports["a"].p, c.ports["b"].p
+    loss = sum(c.builder.energy["loss"])
     w, pa, pb, nuv = 100.0, 1.0e5, 2.1e6, 70e-6
-    Q, qb, t, L = _evaluate(b, [omega, p_a, p_b, nu], [port_a.q, port_b.q, tau, loss], [w, pa, pb, nuv])
+    assert oil_volume.OilParams().nu == nuv                        # the leakage reads the oil's viscosity
+    d = c.defined
+    Q, qb, t, L = c.evaluate([omega, p_a, p_b], [d["a", "q"], d["b", "q"], d["shaft", "tau"], loss], [w, pa, pb])
     dp = pb - pa
     K_l = P.K_leak * P.nu_ref / nuv                              # 1.142857e-13 m³/(s·Pa)
     assert K_l == pytest.approx(2.5e-13 * 32 / 70, rel=1e-15)
@@ -55,19 +52,22 @@ def test_pump_flow_torque_and_losses_at_a_hand_state():
     assert L == pytest.approx(t * w - Q * dp, rel=1e-12)
     assert L > 0
     # mechanical efficiency tends to η_m = 1/(1 + C_f) = 0.85 (PARAMETERS.md §2) once Δp dominates T_c
-    (t_hi,) = _evaluate(b, [omega, p_a, p_b, nu], [tau], [w, 0.0, 1e9, nuv])
+    (t_hi,) = c.evaluate([omega, p_a, p_b], [d["shaft", "tau"]], [w, 0.0, 1e9])
+    # the rotor inertia rides on the shaft to the motor
+    assert c.evaluate([omega], [d["shaft", "J"]], [0.0])[0] == P.J_p
     assert P.D_r * 1e9 / t_hi == pytest.approx(1 / (1 + P.C_f), rel=1e-3)
 
 
 def test_pump_ideal_has_no_leakage_and_no_loss():
-    b = ModelBuilder()
-    omega, p_a, p_b = (ca.SX.sym(s) for s in ("omega", "p_a", "p_b"))
-    port_a, _, tau = pump.build(b, "ideal", pump.PumpParams(), omega, p_a, p_b, 70e-6)
-    Q, t = _evaluate(b, [omega, p_a, p_b], [port_a.q, tau], [-50.0, 3e4, 1.5e6])
+    c = build_alone(pump.Pump, "ideal", PlantParams())
+    omega, p_a, p_b = c.ports["shaft"].omega, c.ports["a"].p, c.ports["b"].p
+    Q, t = c.evaluate([omega, p_a, p_b], [c.defined["a", "q"], c.defined["shaft", "tau"]], [-50.0, 3e4, 1.5e6])
     D_r = pump.PumpParams().D_r
     assert Q == pytest.approx(-50.0 * D_r, rel=1e-15)
     assert t == pytest.approx(D_r * (1.5e6 - 3e4), rel=1e-15)
-    assert not b.energy["loss"]
+    assert not c.builder.energy["loss"]
+    # the ideal pump uses neither leakage nor friction parameters (nor the oil's viscosity)
+    assert sorted(c.builder.params) == ["pump.D_r", "pump.J_p"]
 
 
 def test_pump_volumetric_efficiency_of_the_estimate():
@@ -81,14 +81,27 @@ def test_pump_volumetric_efficiency_of_the_estimate():
 # ----------------------------------------------------------------------------------------------
 # motor
 # ----------------------------------------------------------------------------------------------
+class _MotorAlone:
+    """The motor built alone, its shaft loaded by a torque ``tau_load`` (the pump's, on the pump) and an
+    inertia of 1e-6 kg m² (the pump rotor): the flange sees ``tau = −tau_load``."""
+
+    def __init__(self, level):
+        self.c = build_alone(dc_motor.Motor, level, PlantParams())
+        f = self.c.ports["flange"]
+        self.x, self.u = self.c.builder.x, self.c.builder.u
+        self.tau_load = f.tau
+        self.xdot = [ca.substitute(e, f.J, ca.SX(1e-6)) for e in self.c.xdot()]
+        self.energy = {k: [ca.substitute(e, f.J, ca.SX(1e-6)) for e in v] for k, v in self.c.builder.energy.items()}
+
+    def evaluate(self, syms, exprs, values):
+        # syms end with the load torque on the pump; the flange carries minus that
+        vals = list(values[:-1]) + [-values[-1]]
+        return self.c.evaluate(syms, exprs, vals)
+
+
 def _motor(level):
-    b = ModelBuilder()
-    M = dc_motor.MotorParams()
-    flange, finish = dc_motor.build(b, level, M)
-    tau_load = ca.SX.sym("tau_load")
-    finish(tau_load, 1e-6)
-    xdot = [b.xdot[v.name] for v in b.states]
-    return b, M, tau_load, xdot
+    m = _MotorAlone(level)
+    return m, dc_motor.MotorParams(), m.tau_load, m.xdot
 
 
 @pytest.mark.parametrize("i_cmd, i_expected", [(3.0, 3.0), (10.0, 8.0), (-12.0, -8.0)])
@@ -97,7 +110,7 @@ def test_current_loop_first_order_lag_and_clip(i_cmd, i_expected):
     i, w = 2.0, 50.0
     vals = [w, i, i_cmd, 0.03]          # states motor.omega, motor.i; input i_cmd; load torque
     syms = b.x + b.u + [tau_load]
-    wdot, idot = _evaluate(b, syms, xdot, vals)
+    wdot, idot = b.evaluate(syms, xdot, vals)
     assert idot == pytest.approx((i_expected - i) / M.tau_i, rel=1e-14)
     tau_f = M.b_m * w + M.T_c * math.tanh(w / M.omega_s)
     assert wdot == pytest.approx((M.K_t * i - tau_f - 0.03) / (M.J_m + 1e-6), rel=1e-13)
@@ -107,23 +120,23 @@ def test_rl_armature_and_back_emf():
     b, M, tau_load, xdot = _motor("rl")
     i, w, u = 1.5, 200.0, 12.0
     syms = b.x + b.u + [tau_load]
-    wdot, idot = _evaluate(b, syms, xdot, [w, i, u, 0.0])
+    wdot, idot = b.evaluate(syms, xdot, [w, i, u, 0.0])
     assert idot == pytest.approx((u - M.R * i - M.K_t * w) / M.L, rel=1e-13)
     # stall: back-EMF zero, steady current u/R
-    _, idot0 = _evaluate(b, syms, xdot, [0.0, u / M.R, u, 0.0])
+    _, idot0 = b.evaluate(syms, xdot, [0.0, u / M.R, u, 0.0])
     assert abs(idot0) < 1e-9
     # no-load speed: u = K_e ω + R i with friction current
     P_in, P_loss = (sum(b.energy[k]) for k in ("in", "loss"))
-    pin, ploss = _evaluate(b, syms, [P_in, P_loss], [w, i, u, 0.0])
+    pin, ploss = b.evaluate(syms, [P_in, P_loss], [w, i, u, 0.0])
     assert pin == pytest.approx(u * i)
     assert ploss == pytest.approx(M.R * i * i + (M.b_m * w + M.T_c * math.tanh(w / M.omega_s)) * w)
 
 
 def test_ideal_motor_zero_input_is_a_rest_state():
     b, M, tau_load, xdot = _motor("ideal")
-    (wdot,) = _evaluate(b, b.x + b.u + [tau_load], xdot, [0.0, 0.0, 0.0])
+    (wdot,) = b.evaluate(b.x + b.u + [tau_load], xdot, [0.0, 0.0, 0.0])
     assert wdot == 0.0
-    (wdot,) = _evaluate(b, b.x + b.u + [tau_load], xdot, [0.0, 20.0, 0.0])   # clipped to 8 A
+    (wdot,) = b.evaluate(b.x + b.u + [tau_load], xdot, [0.0, 20.0, 0.0])   # clipped to 8 A
     assert wdot == pytest.approx(M.K_t * M.i_max / (M.J_m + 1e-6), rel=1e-14)
 
 
@@ -251,14 +264,15 @@ def test_membrane_pressure_consistent_with_zeta_r(theta_deg):
 
 
 def test_tank_reservoir_holds_its_pressure():
-    b = ModelBuilder()
-    gp = b.params("gripper", G)
-    port, V, finish = reservoir.build(b, "tank", reservoir.ReservoirParams(p_tank=2e4), gp, 1e-5)
-    q = ca.SX.sym("q")
-    finish(q)
-    dV, pt, Pobj = _evaluate(b, [V, q], [b.xdot["reservoir.V"], port.p, sum(b.energy["object"])], [1e-5, 3e-6])
+    c = build_alone(reservoir.Reservoir, "tank", PlantParams(reservoir=reservoir.ReservoirParams(p_tank=2e4)))
+    V, q = c.builder.x[0], c.ports["port"].q
+    dV, pt, Pobj = c.evaluate([V, q], [c.builder.xdot["reservoir.V"], c.defined["port", "p"],
+                                       sum(c.builder.energy["object"])], [1e-5, 3e-6])
     assert (dV, pt) == (3e-6, 2e4)
     assert Pobj == pytest.approx(2e4 * 3e-6)      # the tank receives p q
+    # its hard bound is declared with the state: V > 0
+    v = c.builder.states[0]
+    assert (v.lo, v.lo_open) == (0.0, True) and bool(v.violated(0.0)) and not bool(v.violated(1e-12))
 
 
 # ----------------------------------------------------------------------------------------------

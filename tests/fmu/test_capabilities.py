@@ -183,7 +183,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         n = len(inst.messages)
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [float("nan")]) == 3
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [1e9]) == 3  # outside [-1000, 1000] A
-        assert inst.status_of(f.setReal, [inst.vr["m"]], [-1.0]) == 3  # negative mass
+        assert inst.status_of(f.setReal, [inst.vr["pump.K_leak"]], [-1.0]) == 3  # negative leakage
         assert inst.status_of(f.getReal, [99999]) == 3  # unknown value reference
         assert inst.status_of(f.setReal, [inst.vr["theta"]], [0.5]) == 3  # an output
         assert inst.status_of(f.setReal, [inst.vr["finger.theta"]], [0.5]) == 3  # a state after init

@@ -46,10 +46,10 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
     assert (v["dp"].unit, v["dp"].displayUnit) == ("Pa", "MPa")
     assert (v["omega"].unit, v["omega"].displayUnit) == ("rad/s", "rpm")
     assert v["slip_margin"].unit == "N" and v["i_cmd"].unit == "A" and v["F_d"].unit == "N"
-    # the object mass is called m; every other model parameter keeps its dotted name
-    assert "m" in v and "object.m" not in v
-    assert float(v["m"].start) == pytest.approx(free_model.params.object.m, rel=0, abs=0)
-    assert v["m"].unit == "kg" and v["m"].causality == "parameter" and v["m"].variability == "tunable"
+    # free bending has no object: its parameters (the mass m, the contact) reach no equation and are not
+    # exported; every model parameter keeps its dotted name (the mass would be called m: test_cmd_fmu)
+    assert "m" not in v and "object.m" not in v and not any(n.startswith("object.") for n in v)
+    assert {x.name for x in md.modelVariables if x.causality == "parameter"} >= set(free_model.param_names) - {"object.m"}
     assert float(v["pump.K_leak"].start) == free_model.params.pump.K_leak
     assert v["gripper.a"].variability == "fixed" and v["pump.K_leak"].variability == "tunable"
     # start values: the rest state at zero command (a steady state: the model's derivatives vanish)

@@ -1,0 +1,145 @@
+"""The one owner of every function derived from a model's symbolic equations.
+
+A :class:`~.plant.PlantModel` holds one :class:`DerivedFunctions` (``model.derived``). Everything built
+from ``ode``/``out``/``energy`` — state and input Jacobians, directional derivatives, Jacobian sparsity,
+the RK4 step, column maps, compiled variants, integrator factories, the closed-loop sample — is built
+here on first use and cached on that object, so it is built once per model and dies with it. Simulation
+(:mod:`.simulate`), linearisation and tuning (:mod:`hydrogrip.controllers.linearize`), the closed loop
+(:mod:`hydrogrip.controllers.loop`), the FMU spec (:mod:`hydrogrip.fmu.spec`) and the benchmarks ask it;
+nothing else builds a Jacobian of the model.
+
+Callers that derive something of their own (the closed-loop sample needs the controller's law) use
+:meth:`DerivedFunctions.get` with a key and a builder: the result is cached here too, never in a module
+global keyed by ``id(model)``.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+
+from . import compiled as cc
+from .errors import SolverError
+
+
+class DerivedFunctions:
+    """Lazily built, cached functions of one model (see the module docstring)."""
+
+    #: most entries of the generic cache before it is emptied (keys such as grid sizes can grow without bound)
+    MAX_ENTRIES = 96
+
+    def __init__(self, model):
+        self._model = model
+        self._memo: dict = {}
+
+    # --- the generic cache ---------------------------------------------------------------------
+    def get(self, key, build):
+        """``build()`` on first request of ``key``, the cached result afterwards."""
+        try:
+            return self._memo[key]
+        except KeyError:
+            pass
+        if len(self._memo) >= self.MAX_ENTRIES:
+            keep = {k: v for k, v in self._memo.items() if not (isinstance(k, tuple) and k and k[0] == "map")}
+            self._memo = keep
+        v = self._memo[key] = build()
+        return v
+
+    def clear(self, keep_symbolic: bool = True):
+        """Forget what was derived (a benchmark's cold start): integrators, compiled code, closed-loop
+        samples. With ``keep_symbolic`` the symbolic Jacobians, RK4 step and maps stay (cheap to keep,
+        what a cold start in the benchmarks has always kept)."""
+        if keep_symbolic:
+            self._memo = {k: v for k, v in self._memo.items() if isinstance(k, tuple) and k[0] in ("map", "sparsity")}
+            return
+        self._memo.clear()
+        for name in ("state_jacobian", "jacobians", "jac_x_dense", "directional", "rk4_step", "nominal"):
+            self.__dict__.pop(name, None)
+
+    # --- Jacobians -------------------------------------------------------------------------------
+    @cached_property
+    def state_jacobian(self) -> ca.Function:
+        """``(x, u, p) -> A = ∂ẋ/∂x`` (exact, sparse)."""
+        m = self._model
+        return ca.Function("ode_jac_x", [m.x, m.u, m.p], [ca.jacobian(m.xdot, m.x)], ["x", "u", "p"], ["A"])
+
+    @cached_property
+    def jac_x_dense(self) -> ca.Function:
+        """``(x, u, p) -> ∂ẋ/∂x`` dense (the FMU's C)."""
+        m = self._model
+        return ca.Function("jac_x", [m.x, m.u, m.p], [ca.densify(ca.jacobian(m.xdot, m.x))])
+
+    @cached_property
+    def jacobians(self) -> ca.Function:
+        """``(x, u, p) -> (A, B, C, D)``: ∂ẋ/∂x, ∂ẋ/∂u, ∂y/∂x, ∂y/∂u (exact; the linearisation)."""
+        m = self._model
+        return ca.Function("lin", [m.x, m.u, m.p],
+                           [ca.jacobian(m.xdot, m.x), ca.jacobian(m.xdot, m.u),
+                            ca.jacobian(m.y, m.x), ca.jacobian(m.y, m.u)],
+                           ["x", "u", "p"], ["A", "B", "C", "D"])
+
+    @cached_property
+    def directional(self) -> ca.Function:
+        """``(x, u, p, dx, du, dp) -> (dẋ, dy)``: forward directional derivatives along the seed (dx, du, dp)."""
+        m = self._model
+        nx, nu, npar = m.x.numel(), m.u.numel(), m.p.numel()
+        dx, du, dp = ca.SX.sym("dx", nx), ca.SX.sym("du", nu), ca.SX.sym("dp", npar)
+        xup, seed = ca.vertcat(m.x, m.u, m.p), ca.vertcat(dx, du, dp)
+        return ca.Function("dir", [m.x, m.u, m.p, dx, du, dp], [ca.jtimes(m.xdot, xup, seed), ca.jtimes(m.y, xup, seed)])
+
+    def sparsity(self, of: str, wrt: str) -> ca.Sparsity:
+        """Structural dependence of ``of`` ∈ {"xdot", "y"} on ``wrt`` ∈ {"xu", "xup"} (rows × columns)."""
+        def build():
+            m = self._model
+            expr = {"xdot": m.xdot, "y": m.y}[of]
+            syms = {"xu": ca.vertcat(m.x, m.u), "xup": ca.vertcat(m.x, m.u, m.p)}[wrt]
+            return ca.jacobian(expr, syms).sparsity()
+        return self.get(("sparsity", of, wrt), build)
+
+    # --- steps and maps ----------------------------------------------------------------------------
+    @cached_property
+    def rk4_step(self) -> ca.Function:
+        """One classical RK4 step ``(x, u, p, h) -> x_next`` of the plant."""
+        m = self._model
+        X, U, P, H = (ca.MX.sym(n, k) for n, k in (("x", m.n_states), ("u", len(m.inputs)),
+                                                  ("p", m.p.numel()), ("h", 1)))
+        k1 = m.ode(X, U, P)
+        k2 = m.ode(X + H / 2 * k1, U, P)
+        k3 = m.ode(X + H / 2 * k2, U, P)
+        k4 = m.ode(X + H * k3, U, P)
+        return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u", "p", "h"], ["x_next"])
+
+    @cached_property
+    def nominal(self):
+        import numpy as np
+        return np.array([v.nominal for v in self._model.states], dtype=float)
+
+    def function(self, name: str) -> ca.Function:
+        """A model Function by name: ``ode``, ``out``, ``energy`` or one of the derived ones."""
+        m = self._model
+        base = {"ode": m.ode, "out": m.out, "energy": m.energy_fn}
+        return base[name] if name in base else getattr(self, name)
+
+    def map(self, name: str, n: int, reduce_in=(), f: ca.Function | None = None) -> ca.Function:
+        """Function ``name`` (or ``f`` under that name) over ``n`` columns in one call, inputs in
+        ``reduce_in`` given once for all (cached per name and ``n``). Passing p once rather than tiled
+        matters: converting a tiled 55 × n parameter matrix cost three times the evaluation itself."""
+        def build():
+            g = f if f is not None else self.function(name)
+            return g if n == 1 else g.map(f"{name}_map", "serial", n, list(reduce_in), [])
+        return self.get(("map", name, n, tuple(reduce_in)), build)
+
+    # --- compiled variants -------------------------------------------------------------------------------
+    def columns(self, name: str = "out"):
+        """A gcc-compiled :class:`~.compiled.ColumnMap` of Function ``name`` (None without gcc or when it
+        cannot be built)."""
+        def build():
+            if not cc.have_gcc():
+                return None
+            try:
+                return cc.ColumnMap(self.function(name))
+            except (OSError, ValueError, SolverError):
+                return None
+        return self.get(("columns", name), build)
