@@ -223,7 +223,7 @@ def assemble(system: System, level_of, params) -> Assembled:
     def key(name):
         g, f = name.split(".", 1)
         ps = params.sets().get(g)
-        field_pos = ps.names().index(f) if ps is not None else 0
+        field_pos = ps.names().index(f) if ps is not None and f in ps.names() else 0
         return (order.get(g, len(order)), min(first[k] for k in b.params if k.split(".")[0] == g), field_pos)
 
     pnames = sorted(b.params, key=key)

@@ -52,6 +52,7 @@ _UNITS = [
     Unit("m3/(s.Pa)", "m3/(s.Pa)", 1.0),
     Unit("m3/Pa", "m3/Pa", 1.0),
     Unit("Pa.s", "Pa.s", 1.0),
+    Unit("Pa.s/m3", "Pa.s/m3", 1.0),
     Unit("kg/m3", "kg/m3", 1.0),
     Unit("m2/s", "m2/s", 1.0),
     Unit("Hz", "Hz", 1.0),

@@ -136,6 +136,9 @@ class Component:
     """
 
     LEVELS: tuple[str, ...] = ()
+    #: parameter groups of its own with their default sets (``{"hose": HoseParams}``), used when the
+    #: plant's parameters have no set of that group (:meth:`PlantParams.with_group` adds one)
+    PARAMS: dict = {}
 
     def __init__(self, name: str, level: str, params):
         if level not in self.LEVELS:
@@ -231,7 +234,14 @@ class Context:
         Only these become model parameters (``group.name``); a declared parameter that reaches no
         equation is an error of the component (its declaration is stale).
         """
-        ps = self._comp.plant_params.sets()[group]
+        sets = self._comp.plant_params.sets()
+        if group in sets:
+            ps = sets[group]
+        elif group in self._comp.PARAMS:
+            ps = self._comp.PARAMS[group]()
+        else:
+            raise RuntimeError(f"component '{self._comp.name}': no parameter group '{group}' "
+                               f"(known: {', '.join(sets)}; declare a default in PARAMS)")
         ns = SimpleNamespace()
         for n in names:
             m = ps.spec(n)
