@@ -337,7 +337,8 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
 
     ``xc0s`` is one :class:`ControllerState` per pair (or one for all). Returns per pair a dict of arrays
     ``t``, ``theta`` (mean bend, rad), ``dp`` [Pa], ``slip_margin`` [N], ``P_ref`` [Pa], ``p_sat``,
-    ``theta_ref`` [rad].
+    ``theta_ref`` [rad], and ``finite`` / ``in_domain`` (no state left its declared bounds, e.g. the
+    reservoir did not run empty).
     """
     options = options or LoopOptions()
     sched = schedule if isinstance(schedule, InputSchedule) else InputSchedule(schedule)
@@ -390,7 +391,7 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
              "theta_ref": np.r_[ref[0], ref[0, -1]], "finite": bool(finite and np.all(np.isfinite(Y)))}
         for j, n in enumerate(LOG_NAMES):
             d[n] = lg[j]
-        if "reservoir.V" in model.state_names:
-            d["reservoir_min"] = float(np.nanmin(X[model.index("x", "reservoir.V")])) if finite else float("nan")
+        # inside the valid domain the states declare (e.g. reservoir.V > 0) over the whole run
+        d["in_domain"] = bool(finite and not any(np.any(v.violated(X[i])) for i, v in model.bounded_states))
         out.append(d)
     return out

@@ -119,7 +119,7 @@ def run_chunk(problem: SweepProblem, gains: list) -> list[dict]:
     for (kp, ki), r in zip(gains, runs):
         m = response_metrics(r["t"], r["theta"], r["theta_ref"], r["dp"], r["P_unsat"], r["slip_margin"],
                              problem.t0, ctrl.params.p_limit)
-        if not r["finite"] or r.get("reservoir_min", 1.0) <= 0:
+        if not r["finite"] or not r["in_domain"]:
             m["stable"] = False
         rows.append({"kp": float(kp), "ki": float(ki), **m})
     return rows
