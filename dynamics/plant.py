@@ -44,7 +44,10 @@ GRIPPER = System(
         ("reservoir.sense", "sensors.p_low"),  # … low tap
     ))
 
-COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {name: cls.LEVELS for name, cls in GRIPPER.components}
+_CLASSES = dict(GRIPPER.components)
+#: the levels of each component of the gripper, in the order of :class:`Fidelity`'s fields
+COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {name: _CLASSES[name].LEVELS for name in
+                                                ("motor", "pump", "oil", "reservoir", "fingers", "object", "sensors")}
 
 #: Named fidelity rungs. ``object`` is set by the scene (what it needs), not by the rung.
 PRESETS: dict[str, dict[str, str]] = {
