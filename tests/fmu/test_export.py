@@ -115,14 +115,15 @@ def test_controller_interface(ctrl2, hold_setup):
     md = read_model_description(ctrl2.path)
     assert md.modelExchange is None and md.coSimulation is not None
     v = {x.name: x for x in md.modelVariables}
-    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"theta", "dp", "theta_ref"}
+    # ω feeds the law's speed feedback and the drive's voltage/speed caps (docs/control.md)
+    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"theta", "dp", "theta_ref", "omega"}
     assert [x.name for x in md.modelVariables if x.causality == "output"] == ["i_cmd"]
     c = hold_setup["ctrl"]
     assert float(v["kp"].start) == c.angle.kp and float(v["pressure.ki"].start) == c.pressure.ki
     assert float(v["p_limit"].start) == c.params.p_limit and float(v["rate_hz"].start) == c.params.rate_hz
     assert v["rate_hz"].variability == "fixed" and v["kp"].variability == "tunable"
     # i_cmd depends on the measurements and the reference (direct feedthrough at sample instants)
-    assert {d.name for d in md.outputs[0].dependencies} == {"theta", "dp", "theta_ref"}
+    assert {d.name for d in md.outputs[0].dependencies} == {"theta", "dp", "theta_ref", "omega"}
     assert float(v["z_theta"].start) == hold_setup["xc0"].z_theta
 
 
