@@ -55,6 +55,7 @@ def hold_json():
 
 
 def test_json_fields_and_units(hold_json):
+    """Check: interface — simulate --json fields and units."""
     for rung, n in (("minimal", 3), ("standard", 6)):
         d = hold_json[rung]
         assert d["scene"] == "payload-hold" and d["n_states"] == n
@@ -79,6 +80,7 @@ def test_json_fields_and_units(hold_json):
 
 @pytest.mark.parametrize("rung,bound", [("minimal", 1e-9), ("standard", 1e-3)])
 def test_hold_dp_equals_static_model(hold_json, rung, bound):
+    """Source: paper — the held Δp equals the paper's balance, eq. (25)."""
     d = hold_json[rung]
     m = d["metrics"]
     assert m["theta_drift_deg"] < 1e-7  # stays at its operating point
@@ -89,7 +91,10 @@ def test_hold_dp_equals_static_model(hold_json, rung, bound):
 
 def test_hold_current_balances_the_pump_torque(hold_json):
     """Ideal motor (minimal): K_t i = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|_s) tanh(ω/ω_s), with the
-    model's smooth |Δp|_s = √(Δp² + dp_s²) − dp_s."""
+    model's smooth |Δp|_s = √(Δp² + dp_s²) − dp_s.
+
+    Source: analytic — K_t i = D Δp + friction, written out by hand.
+    """
     f = hold_json["minimal"]["final"]
     P = PlantParams()
     pp, K_t = P.pump, P.motor.K_t
@@ -100,7 +105,10 @@ def test_hold_current_balances_the_pump_torque(hold_json):
 
 
 def test_set_leakage_raises_the_hold_speed(capsys, hold_json):
-    """ω = K_l Δp / D_r at rest: 2× K_leak → 2× speed at the same Δp (the statics do not change)."""
+    """ω = K_l Δp / D_r at rest: 2× K_leak → 2× speed at the same Δp (the statics do not change).
+
+    Source: analytic — ω = K_l Δp/D at rest: doubling K_leak doubles the hold speed.
+    """
     base = hold_json["minimal"]["final"]
     k0 = PlantParams().pump.K_leak
     d = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--rtol", "1e-8", "--t-end", "0.5",
@@ -112,6 +120,7 @@ def test_set_leakage_raises_the_hold_speed(capsys, hold_json):
 
 
 def test_set_with_unit_and_mass_flag(capsys, hold_json):
+    """Check: interface — --set with units and --mass-kg."""
     base = hold_json["minimal"]["final"]
     # a bigger tube (a = 5.5 mm instead of 5 mm) needs less pressure for the same moment
     d = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--t-end", "0.2", "--set", "gripper.a=5.5mm")
@@ -122,7 +131,10 @@ def test_set_with_unit_and_mass_flag(capsys, hold_json):
 
 
 def test_params_file_equals_set(capsys, tmp_path):
-    """A TOML parameter file with units gives the same run as the same overrides on the command line."""
+    """A TOML parameter file with units gives the same run as the same overrides on the command line.
+
+    Check: interface — a TOML file equals the same --set overrides.
+    """
     f = tmp_path / "p.toml"
     f.write_text('[pump]\nK_leak = "5e-13"\n[gripper]\na = "5.2 mm"\n')
     a = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--t-end", "0.2", "--params", str(f))
@@ -134,6 +146,7 @@ def test_params_file_equals_set(capsys, tmp_path):
 
 
 def test_csv_headers_carry_units_and_match_json(capsys, tmp_path):
+    """Check: interface — CSV headers carry units and match the JSON."""
     path = tmp_path / "fb.csv"
     d = run_json(capsys, "free-bending", "--fidelity", "minimal", "--t-end", "1.0", "--dt-out", "0.01",
                  "--out", str(path))
@@ -152,6 +165,7 @@ def test_csv_headers_carry_units_and_match_json(capsys, tmp_path):
 
 
 def test_plot_is_written(capsys, tmp_path):
+    """Check: interface — the plot is a PNG."""
     path = tmp_path / "hold.png"
     rc, out, err = run_cli(capsys, "payload-hold", "--fidelity", "minimal", "--t-end", "0.2", "--plot", str(path))
     assert rc == 0 and f"wrote plot: {path}" in out
@@ -161,6 +175,7 @@ def test_plot_is_written(capsys, tmp_path):
 @pytest.mark.parametrize("scene", scenes.names())
 @pytest.mark.parametrize("rung", ["minimal", "standard"])
 def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
+    """Check: interface — every scene runs at the rung asked for, with its state count."""
     sc = scenes.get(scene)
     # closed-loop scenes: past their disturbance/step at 1 s / 0.5 s
     t_end = 0.2 if sc.run is None else 1.5
@@ -174,6 +189,7 @@ def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
 
 
 def test_component_override_and_solver(capsys):
+    """Check: interface — --component and --solver reach the run."""
     d = run_json(capsys, "payload-hold", "--fidelity", "standard", "--component", "oil=air",
                  "--solver", "idas", "--t-end", "0.2")
     assert d["fidelity"]["oil"] == "air" and d["solver"] == "idas"
@@ -181,7 +197,10 @@ def test_component_override_and_solver(capsys):
 
 
 def test_scene_flags_of_a_closed_loop_scene(capsys):
-    """Closed-loop scenes take --kp/--ki/--theta-ref-deg/--push-n through the same command."""
+    """Closed-loop scenes take --kp/--ki/--theta-ref-deg/--push-n through the same command.
+
+    Check: interface — closed-loop scene flags reach the scene in SI.
+    """
     seen = {}
 
     def run_fn(model, a, options, t_end):
@@ -225,6 +244,7 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
     (["free-bending", "--fidelity", "minimal", "--current-a", "1.5", "--t-end", "2"], "reservoir ran empty"),
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
+    """Check: interface — bad input is one line, exit 2."""
     rc, out, err = run_cli(capsys, *argv, "--quiet")
     assert rc == 2 and out == ""
     assert err.count("\n") == 1 and needle in err and "Traceback" not in err
@@ -232,7 +252,10 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
 
 
 def test_argparse_errors_and_a_real_process(tmp_path):
-    """The installed entry point: exit code 2, one stderr line, no traceback (argparse and ours)."""
+    """The installed entry point: exit code 2, one stderr line, no traceback (argparse and ours).
+
+    Check: interface — the installed entry point: exit 2, one line, no traceback.
+    """
     for argv in (["simulate", "nope"], ["simulate", "payload-hold", "--rtol", "abc"],
                  ["simulate", "payload-hold", "--fidelity", "huge"],
                  # explicit RK4 with h = 2 ms on the current loop (τ_i = 0.3 ms, hλ ≈ −6.7, outside RK4's
@@ -246,6 +269,7 @@ def test_argparse_errors_and_a_real_process(tmp_path):
 
 
 def test_list_names_every_scene_and_flag(capsys):
+    """Check: interface — --list names every scene and flag."""
     rc, out, err = run_cli(capsys, "--list")
     assert rc == 0
     heads = [line.split(":")[0] for line in out.splitlines() if not line.startswith(" ")]
@@ -256,7 +280,10 @@ def test_list_names_every_scene_and_flag(capsys):
 
 def test_closed_loop_scene_reports_its_engine_not_unused_tolerances(capsys):
     """A closed-loop scene runs the fixed RK4 engine: the summary names it and its substeps, and gives no
-    rtol/atol (the CVODES defaults were reported before, though nothing used them)."""
+    rtol/atol (the CVODES defaults were reported before, though nothing used them).
+
+    Check: interface — closed-loop summaries name the engine, not unused tolerances.
+    """
     d = run_json(capsys, "disturbance", "--t-end", "0.05")
     assert d["solver"].startswith("closed-loop fixed (RK4, ") and d["rtol"] is None and d["atol"] is None
     assert d["stats"]["engine"] == "fixed" and d["stats"]["substeps"] >= 1 and d["stats"]["n_samples"] == 50
@@ -266,7 +293,10 @@ def test_closed_loop_scene_reports_its_engine_not_unused_tolerances(capsys):
 
 def test_closed_loop_engine_flags(capsys):
     """--engine stepper takes the tolerances; with the fixed engine they would be ignored, so they are an
-    error; --engine/--substeps on an open-loop scene too."""
+    error; --engine/--substeps on an open-loop scene too.
+
+    Check: interface — engine flags and the tolerances they take.
+    """
     d = run_json(capsys, "disturbance", "--t-end", "0.02", "--engine", "stepper", "--rtol", "1e-7")
     assert d["solver"] == "closed-loop stepper (cvodes)" and d["rtol"] == 1e-7 and d["stats"]["engine"] == "stepper"
     d = run_json(capsys, "disturbance", "--t-end", "0.02", "--substeps", "3")

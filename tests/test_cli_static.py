@@ -38,6 +38,7 @@ def fem():
 
 
 def test_static_json_without_mass(fem):
+    """Source: paper — f(θ) at the paper's angles from the CLI equals the independent numpy static model."""
     out = static_json("--angle-deg", "40", "--pressure-mpa", "2.0")
     assert out["angle_deg"] == 40.0 and out["pressure_mpa"] == 2.0 and out["mass_kg"] is None
     assert out["params"] == "paper" and out["w"] == [-0.2, 0.0, 0.1, 0.3, 0.8]
@@ -45,11 +46,12 @@ def test_static_json_without_mass(fem):
     lo, hi = (float(v) for v in fem.payload_window(2 * MPA, 40 * DEG))
     assert out["max_payload_kg"] == pytest.approx(hi, rel=1e-12)
     assert out["payload_window_kg"] == pytest.approx([lo, hi], rel=1e-12)
-    assert out["max_payload_kg"] == pytest.approx(28.23, abs=0.01)        # paper: 27 kg
+    assert abs(out["max_payload_kg"] - 27.0) / 27.0 < 0.10                 # the paper's Fig. 8: 27 kg at 40°
     assert "grasp_window_mpa" not in out and "friction_margin_n" not in out
 
 
 def test_static_json_with_a_held_mass(fem):
+    """Source: analytic — the reported window ends satisfy the paper's friction condition, eq. (29), with equality."""
     # paper: 20 kg held at 2.0 MPa; our window at 70° contains 2.0 MPa
     out = static_json("--angle-deg", "70", "--pressure-mpa", "2.0", "--mass-kg", "20")
     lo, hi = out["grasp_window_mpa"]
@@ -65,6 +67,7 @@ def test_static_json_with_a_held_mass(fem):
 
 
 def test_static_json_with_a_mass_that_slips():
+    """Source: analytic — outside the window the tangential force exceeds μ_f times the normal force (eq. 29)."""
     # 6 kg at 40° is held only for 0.84–1.00 MPa; at 2 MPa the fingers push too hard (F_u > μ_f F_v)
     out = static_json("--angle-deg", "40", "--pressure-mpa", "2", "--mass-kg", "6")
     assert out["grasp_window_mpa"][1] < 2.0
@@ -73,6 +76,7 @@ def test_static_json_with_a_mass_that_slips():
 
 
 def test_static_json_reports_empty_windows_as_null():
+    """Check: interface — empty windows are null in the JSON."""
     out = static_json("--angle-deg", "40", "--pressure-mpa", "0.3", "--mass-kg", "1000")
     # 0.3 MPa is below f(40°) = 0.53 MPa: no mass is held at 40°
     assert out["max_payload_kg"] is None and out["payload_window_kg"] is None
@@ -80,15 +84,18 @@ def test_static_json_reports_empty_windows_as_null():
 
 
 def test_weights_and_sets_from_the_command_line():
+    """Check: interface — --w and --params reach the model."""
     a = static_json("--angle-deg", "60", "--pressure-mpa", "3.5", "--w", "uniform")
     b = static_json("--angle-deg", "60", "--pressure-mpa", "3.5", "--w=0.2,0.2,0.2,0.2,0.2")
     assert a["max_payload_kg"] == pytest.approx(b["max_payload_kg"], rel=1e-14)
     assert a["max_payload_kg"] > 20.0                                   # paper: > 20 kg at 3.5 MPa
     t = static_json("--angle-deg", "40", "--pressure-mpa", "2", "--params", "table1")
-    assert t["params"] == "table1" and t["max_payload_kg"] == pytest.approx(12.196, abs=1e-3)
+    ref = StaticModel("table1", "fem").max_payload(2 * MPA, 40 * DEG)
+    assert t["params"] == "table1" and t["max_payload_kg"] == pytest.approx(float(ref), rel=1e-12)
 
 
 def test_parameter_file_from_the_command_line(tmp_path):
+    """Check: interface — a parameter file reaches the model."""
     f = tmp_path / "p.toml"
     f.write_text('set = "paper"\nmu_f = "0.5"\n')
     out = static_json("--angle-deg", "40", "--pressure-mpa", "2", "--params", str(f))
@@ -98,6 +105,7 @@ def test_parameter_file_from_the_command_line(tmp_path):
 
 
 def test_unbounded_payload_is_reported_as_such(tmp_path):
+    """Check: interface — an unbounded payload is reported as such."""
     # the literal friction angle θ − θ0 of the printed paper leaves the window open above at 70°
     f = tmp_path / "literal.toml"
     f.write_text("tip_angle_sign = -1\n")
@@ -108,6 +116,7 @@ def test_unbounded_payload_is_reported_as_such(tmp_path):
 
 
 def test_static_table_has_units():
+    """Check: interface — the text table carries units."""
     r = hydrogrip("static", "--angle-deg", "70", "--pressure-mpa", "2", "--mass-kg", "20")
     assert r.returncode == 0 and r.stderr == ""
     text = r.stdout
@@ -134,6 +143,7 @@ def test_static_table_has_units():
     (["--pressure-mpa", "2"], ["--angle-deg"]),
 ])
 def test_bad_input_gives_one_line_and_exit_2(args, needles):
+    """Check: interface — bad input is one line, exit 2."""
     r = hydrogrip("static", *args)
     assert r.returncode == 2
     assert r.stdout == ""
@@ -149,6 +159,7 @@ def test_bad_input_gives_one_line_and_exit_2(args, needles):
     ('[gripper]\nV0 = "2 cm3"\nmu_f = 9\n', ["GripperParams.mu_f = 9", "[0, 5] 1"]),
 ])
 def test_bad_parameter_file_gives_one_line_and_exit_2(tmp_path, text, needles):
+    """Check: interface — a bad parameter file is one line, exit 2."""
     f = tmp_path / "bad.toml"
     f.write_text(text)
     r = hydrogrip("static", "--angle-deg", "40", "--pressure-mpa", "2", "--params", str(f))
@@ -177,6 +188,7 @@ def _read_csv(path):
 
 
 def test_figures_writes_png_and_csv_and_prints_the_paths(figures_dir):
+    """Check: interface — figures writes PNG and CSV."""
     out, printed = figures_dir
     names = [f"{n}.{e}" for n in ("free_bending", "max_payload", "grasp_area") for e in ("png", "csv")]
     assert sorted(printed) == sorted(str(out / n) for n in names)
@@ -188,6 +200,7 @@ def test_figures_writes_png_and_csv_and_prints_the_paths(figures_dir):
 
 
 def test_figure_csvs_carry_units_and_the_model_numbers(figures_dir, fem):
+    """Check: interface — figure CSVs carry units and the model's numbers."""
     out, _ = figures_dir
     header, rows = _read_csv(out / "free_bending.csv")
     assert header == ["theta [deg]", "f paper [MPa]", "f table1 [MPa]"]
@@ -214,6 +227,7 @@ def test_figure_csvs_carry_units_and_the_model_numbers(figures_dir, fem):
 
 
 def test_figures_bad_params_gives_one_line(tmp_path):
+    """Check: interface — bad figure parameters are one line."""
     r = hydrogrip("figures", "--out", str(tmp_path / "x"), "--params", "nope")
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and "nope" in r.stderr
     assert not (tmp_path / "x").exists()

@@ -20,6 +20,8 @@ def dist():
 
 
 def test_disturbance_pressure_rises_and_angle_recovers(dist):
+    """Source: paper — Fig. 13: under the push the pressure rises and the angle returns; during the push Δp equals the
+    plant's own steady state at (θ, F_d)."""
     r, m = dist.result, dist.metrics
     t, th, dp = r.t, r.output("theta"), r.output("dp")
     a = dist.scene.defaults
@@ -49,6 +51,7 @@ def test_disturbance_pressure_rises_and_angle_recovers(dist):
 
 
 def test_disturbance_display_metrics_and_defaults():
+    """Check: interface — the disturbance scene's defaults and display keys."""
     sc = scenes.get("disturbance")
     for k in ("kp", "ki", "theta_ref", "push", "push_start", "push_duration", "rate_hz"):
         assert k in sc.defaults and k in scenes.ARGS
@@ -56,6 +59,7 @@ def test_disturbance_display_metrics_and_defaults():
 
 
 def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
+    """Check: consistency — a sideways push on finger 1 moves finger 1 most."""
     r = scenes.run("horizontal-disturbance", t_end=2.5)
     assert r.model.fidelity.fingers == "n-fingers"
     res = r.result
@@ -68,6 +72,7 @@ def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
 
 
 def test_step_metrics_and_the_reference_prefilter():
+    """Check: consistency — the step scene's metrics and the prefilter's effect on overshoot."""
     raw = scenes.run("step", t_end=3.0)
     m = raw.metrics
     assert m["theta_start_deg"] == pytest.approx(30.0) and m["theta_ref_deg"] == pytest.approx(60.0)
@@ -81,6 +86,7 @@ def test_step_metrics_and_the_reference_prefilter():
 
 
 def test_bad_inputs_are_clear_errors():
+    """Check: interface — bad closed-loop inputs are clear errors."""
     with pytest.raises(InputError, match="unreachable"):
         scenes.run("disturbance", theta_ref=math.radians(60.0), p_limit=0.5e6, t_end=0.1)
     with pytest.raises(InputError, match="above the 4.0 MPa"):
@@ -97,6 +103,7 @@ def test_bad_inputs_are_clear_errors():
 
 # ---------------------------------------------------------------------------------------------
 def test_cli_tune_json(capsys, tmp_path):
+    """Check: interface — tune --json."""
     rc = main(["tune", "--angle-deg", "60", "--mass-kg", "2", "--robust", "none", "--json", "--plot", str(tmp_path)])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
@@ -109,6 +116,7 @@ def test_cli_tune_json(capsys, tmp_path):
 
 
 def test_cli_sweep_writes_table_and_heatmap(tmp_path, capsys):
+    """Check: interface — sweep writes its table and heat map."""
     rc = main(["sweep", "--kp", "1e6:3e6:2", "--ki", "2e5", "--scene", "disturbance", "--workers", "1",
                "--t-end", "1.2", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
@@ -120,6 +128,7 @@ def test_cli_sweep_writes_table_and_heatmap(tmp_path, capsys):
 
 
 def test_cli_errors_exit_2_with_one_line(capsys):
+    """Check: interface — CLI errors are one line, exit 2."""
     rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", "/tmp/unused-sweep"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "must be finite and >= 0" in err
@@ -129,6 +138,7 @@ def test_cli_errors_exit_2_with_one_line(capsys):
 
 
 def test_cli_demo(tmp_path, capsys):
+    """Check: interface — demo writes its plot and CSV."""
     rc = main(["demo", "--no-tune", "--out", str(tmp_path), "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
@@ -141,7 +151,10 @@ def test_cli_demo(tmp_path, capsys):
 
 def test_scene_defaults_are_what_tune_chooses():
     """The closed-loop scenes' default gains are the tuner's design at (60°, 2 kg) over the default
-    robustness set (rounded to 3 digits), and that design meets the specs at every plant of the set."""
+    robustness set (rounded to 3 digits), and that design meets the specs at every plant of the set.
+
+    Check: consistency — the scenes' default gains are the tuner's design.
+    """
     from hydrogrip.closed_loop import TUNED
     from hydrogrip.cmd_control import run_tune
 

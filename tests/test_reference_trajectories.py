@@ -112,6 +112,7 @@ def cases():
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("stem", list(G.OPEN_LOOP))
 def test_native_matches_reference(stem, cases):
+    """Check: consistency — native runs against the committed reference trajectories (regression band)."""
     (model, x0, sched), ref = cases[stem]
     # the reference starts where the scene starts and the step really moved the plant
     assert ref["theta [rad]"].iloc[0] == pytest.approx(float(model.outputs_at(x0, sched.vector(model, 0.0))["theta"]),
@@ -130,7 +131,10 @@ def test_native_matches_reference(stem, cases):
 
 @pytest.mark.parametrize("name", ["pump.K_leak", "oil.beta"])
 def test_tight_band_detects_a_1e5_parameter_change(name, cases):
-    """The tight band is not a rubber stamp: the weakest-felt parameters, changed by 1e-5, leave it."""
+    """The tight band is not a rubber stamp: the weakest-felt parameters, changed by 1e-5, leave it.
+
+    Check: consistency — the regression band detects a 1e-5 parameter change (the check can fail).
+    """
     (model, x0, sched), ref = cases["free-bending_standard"]
     p = model.param_vector({name: float(model.p_nominal[model.param_names.index(name)]) * (1 + 1e-5)})
     r = simulate(model, x0, sched, G.T_END, SimOptions(rtol=1e-10, atol=1e-12, dt_out=G.DT), p=p)
@@ -140,7 +144,11 @@ def test_tight_band_detects_a_1e5_parameter_change(name, cases):
 
 def test_references_hold_their_physics(cases):
     """The references themselves: payload held at rest until the push, then pushed down; the
-    free-bending overshoot; Δp = p_high − p_low."""
+    free-bending overshoot; Δp = p_high − p_low.
+
+    Source: analytic — the references: payload at rest until the push, the free-bending overshoot, Δp = p_high −
+    p_low.
+    """
     ref = cases["payload-hold_standard"][1]
     t, th = ref["t [s]"].to_numpy(), ref["theta [rad]"].to_numpy()
     th_hold = math.radians(46.0)
@@ -163,6 +171,7 @@ FMU_CASES = {"free-bending_standard": "plant2", "pressure-step_standard": "plant
 
 @pytest.mark.parametrize("stem", list(FMU_CASES))
 def test_plant_fmu_matches_reference(stem, cases, request):
+    """Source: tool — the plant FMU run by fmpy against the reference trajectories."""
     from hydrogrip.fmu import check
 
     built = request.getfixturevalue(FMU_CASES[stem])
@@ -186,6 +195,7 @@ def test_plant_fmu_matches_reference(stem, cases, request):
 
 # ---------------------------------------------------------------------------------------------
 def test_closed_loop_default_engine_matches_stepper_reference():
+    """Check: consistency — the fixed engine against the CVODES-stepper reference."""
     ref = load("disturbance_standard")
     r = scenes.run("disturbance", fidelity="standard", t_end=G.CL_T_END)
     assert r.metrics["engine"] == "fixed"

@@ -21,6 +21,7 @@ def _outputs(sc, rung):
 
 @pytest.mark.parametrize("name", CASES)
 def test_default_fidelity_is_within_one_percent_of_full(name):
+    """Check: consistency — each closed-loop scene's default rung is within 1 % of the full model."""
     sc = scenes.get(name)
     rd, yd, md = _outputs(sc, None)
     rf, yf, mf = _outputs(sc, "full")

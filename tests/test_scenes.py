@@ -38,6 +38,7 @@ def free_std():
 # --- payload hold -----------------------------------------------------------------------------
 @pytest.mark.parametrize("rung,bound", [("minimal", 1e-9), ("standard", COMPRESSIBLE_BOUND)])
 def test_payload_hold_stays_at_operating_point_and_matches_static_pressure(hold, rung, bound):
+    """Source: paper — the held Δp equals the paper's balance, eq. (25)."""
     sr = hold[rung]
     th = sr.result.output("theta")
     assert np.max(np.abs(th - math.radians(46.0))) < 1e-9
@@ -51,6 +52,7 @@ def test_payload_hold_stays_at_operating_point_and_matches_static_pressure(hold,
 
 
 def test_payload_hold_default_holds_the_2kg_object(hold):
+    """Source: analytic — the 2 kg ball's friction margin at the hold from the paper's eq. (29)."""
     for sr in hold.values():
         m = sr.metrics
         assert sr.model.params.object.m == 2.0
@@ -65,7 +67,10 @@ def test_payload_hold_default_holds_the_2kg_object(hold):
 
 def test_hold_speed_is_the_leakage_flow(hold):
     """At rest the pump turns only to replace the leakage: ω = K_l Δp / D_r (Q = 0), with the laminar
-    leakage K_l = K_leak ν_ref/ν scaled to the oil's viscosity."""
+    leakage K_l = K_leak ν_ref/ν scaled to the oil's viscosity.
+
+    Source: analytic — at rest the pump turns only to replace the leakage: ω = K_l Δp/D.
+    """
     sr = hold["minimal"]
     pp, nu = sr.model.params.pump, sr.model.params.oil.nu
     dp = sr.result.output("dp")[-1]
@@ -75,7 +80,11 @@ def test_hold_speed_is_the_leakage_flow(hold):
 
 def test_light_object_breaks_the_upper_friction_bound_and_mass_sets_the_parameter():
     """The window is two-sided (DESIGN.md): at the same squeeze F_x a light object slips (F_u beats
-    μ_f F_v), the 2 kg one is held; and Δp rises linearly with m (load term −F_y J_y·w)."""
+    μ_f F_v), the 2 kg one is held; and Δp rises linearly with m (load term −F_y J_y·w).
+
+    Source: analytic — the two-sided window of eq. (29): a light object slips at the same squeeze; Δp rises linearly
+    with m (load term −F_y J_y·w).
+    """
     m = scenes.build_model("payload-hold", "minimal")
     sc = scenes.get("payload-hold")
     a, params = scenes.resolve_args(sc, {"mass": 0.5})
@@ -96,6 +105,7 @@ def test_light_object_breaks_the_upper_friction_bound_and_mass_sets_the_paramete
 
 # --- free bending -----------------------------------------------------------------------------
 def test_free_bending_quasi_static_rung_follows_no_load_curve_at_every_instant():
+    """Source: paper — the quasi-static rung follows the paper's no-load curve f(θ), eq. (26)."""
     sr = scenes.run("free-bending", fidelity="minimal", options=OPTS, t_end=3.0)
     S = scenes.static_model_for(sr.model)
     th, dp = sr.result.output("theta")[::10], sr.result.output("dp")[::10]
@@ -105,6 +115,7 @@ def test_free_bending_quasi_static_rung_follows_no_load_curve_at_every_instant()
 
 
 def test_free_bending_standard_settles_on_the_no_load_curve(free_std):
+    """Source: paper — the settled state lies on the paper's f(θ), eq. (26), within the compression bound."""
     m = free_std.metrics
     assert m["settled"] and 0.0 < m["settling_time"] < 50.0
     assert abs(m["dp_static_error"]) < COMPRESSIBLE_BOUND * m["dp_static"]
@@ -116,6 +127,7 @@ def test_free_bending_standard_settles_on_the_no_load_curve(free_std):
 
 
 def test_free_bending_too_much_current_empties_the_reservoir_clearly():
+    """Check: interface — emptying the reservoir is a clear one-line error with its time."""
     with pytest.raises(SolverError) as e:
         scenes.run("free-bending", fidelity="minimal", options=SimOptions(dt_out=1e-2), t_end=3.0, current=1.5)
     assert e.value.reason == "reservoir empty"
@@ -132,6 +144,7 @@ def test_free_bending_too_much_current_empties_the_reservoir_clearly():
 # --- pressure step ----------------------------------------------------------------------------
 @pytest.mark.parametrize("rung", ["minimal", "standard"])
 def test_pressure_step_ends_at_its_target(rung):
+    """Check: consistency — the pressure step settles at its target."""
     sr = scenes.run("pressure-step", fidelity=rung, options=SimOptions(rtol=1e-8, dt_out=2e-2), dp_target=0.8e6)
     assert sr.metrics["settled"]
     assert sr.result.output("dp")[-1] == pytest.approx(0.8e6, rel=1e-5)
@@ -152,6 +165,7 @@ def test_pressure_step_ends_at_its_target(rung):
     ("pressure-step", {"dp_target": 8e6}, "no steady state"),
 ])
 def test_scene_validation_is_one_clear_line(scene, args, needle):
+    """Check: interface — scene validation is one clear line."""
     with pytest.raises(InputError) as e:
         scenes.run(scene, fidelity="minimal", t_end=0.1, **args)
     assert needle in str(e.value) and "\n" not in str(e.value)
@@ -159,12 +173,14 @@ def test_scene_validation_is_one_clear_line(scene, args, needle):
 
 @pytest.mark.parametrize("t_end", [-1.0, 0.0, float("inf")])
 def test_bad_horizon(t_end):
+    """Check: interface — bad horizons are refused."""
     with pytest.raises(InputError, match="t_end"):
         scenes.run("payload-hold", fidelity="minimal", t_end=t_end)
 
 
 # --- metrics, progress, registry, plots -------------------------------------------------------
 def test_settling_time_of_a_first_order_step():
+    """Source: analytic — a first-order step settles into 2 % at 4τ (ln 50 τ)."""
     tau, t = 0.5, np.linspace(0.0, 10.0, 100001)
     y = 2.0 * (1.0 - np.exp(-t / tau))
     # 2 % of the step: exp(−t/τ) = 0.02 (within the band to y_end, which is 2 (1 − e^-20))
@@ -175,6 +191,7 @@ def test_settling_time_of_a_first_order_step():
 
 
 def test_metrics_display_converts_units_into_the_keys(hold):
+    """Check: interface — display metrics carry their unit in the key."""
     sr = hold["standard"]
     d = sr.metrics_display()
     assert d["dp_final_mpa"] == pytest.approx(sr.metrics["dp_final"] / 1e6, rel=1e-15)
@@ -188,6 +205,7 @@ def test_metrics_display_converts_units_into_the_keys(hold):
 
 
 def test_progress_run_in_chunks_equals_one_run():
+    """Check: consistency — a run in chunks equals one run."""
     calls = []
     opts = SimOptions(rtol=1e-10, atol=1e-12, dt_out=1e-2)
     one = scenes.run("free-bending", fidelity="minimal", options=opts, t_end=2.0)
@@ -201,7 +219,10 @@ def test_progress_run_in_chunks_equals_one_run():
 
 
 def test_closed_loop_scene_gets_its_arguments_through_run():
-    """A closed-loop scene (as hydrogrip.closed_loop registers them) receives SI arguments."""
+    """A closed-loop scene (as hydrogrip.closed_loop registers them) receives SI arguments.
+
+    Check: interface — closed-loop scenes receive SI arguments.
+    """
     seen = {}
 
     def run_fn(model, a, options, t_end, progress=None):
@@ -234,6 +255,7 @@ def test_closed_loop_scene_gets_its_arguments_through_run():
 
 
 def test_plot_timeseries_writes_a_png_with_extras(hold, tmp_path):
+    """Check: interface — the time-series plot is a PNG."""
     sr = hold["standard"]
     t = sr.result.t
     path = tmp_path / "hold.png"

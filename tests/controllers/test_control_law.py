@@ -29,6 +29,7 @@ def ctrl(model):
 
 
 def test_gains_are_typed_with_units_and_bounds():
+    """Check: interface — gains carry units and bounds; bad ones are clear errors."""
     with pytest.raises(ParameterError, match=r"AngleGains.kp = -1 Pa/rad is outside"):
         AngleGains(kp=-1.0)
     with pytest.raises(ParameterError, match=r"PressureGains.ki"):
@@ -39,6 +40,7 @@ def test_gains_are_typed_with_units_and_bounds():
 
 
 def test_pressure_limit_above_fem_needs_override(model):
+    """Source: paper — Table 3's FEM check: the 4.0 MPa limit is refused without an explicit override."""
     with pytest.raises(InputError, match=r"4\.5 MPa is above the 4\.0 MPa.*allow_above_fem"):
         Controller(model, params=ControllerParams(p_limit=4.5e6))
     c = Controller(model, params=ControllerParams(p_limit=4.5e6), allow_above_fem=True)
@@ -47,6 +49,7 @@ def test_pressure_limit_above_fem_needs_override(model):
 
 
 def test_feedforward_is_the_pump_torque_plus_holding_friction(model, ctrl):
+    """Source: analytic — the current feedforward written out by hand from the pump torque and the holding friction."""
     P = model.params
     dp = 1.0e6
     K_l = P.pump.K_leak * P.pump.nu_ref / P.oil.nu
@@ -62,6 +65,8 @@ def test_feedforward_is_the_pump_torque_plus_holding_friction(model, ctrl):
 
 
 def test_update_at_the_steady_state_holds_the_command(model, ctrl):
+    """Source: paper — at the steady state the law of eq. (30) returns the held command with P_ref = f(θ_ref) of eq.
+    (26)."""
     x, u = model.operating_point(THETA)
     xc = ctrl.steady_state(x, u, THETA)
     meas = ctrl.measure(model.out(x, u, model.p_nominal))
@@ -75,6 +80,7 @@ def test_update_at_the_steady_state_holds_the_command(model, ctrl):
 
 
 def test_conditional_integration_holds_only_when_saturation_and_error_agree(model):
+    """Source: analytic — one update of the saturated integrator computed by hand (forward Euler, conditional hold)."""
     c = Controller(model, AngleGains(kp=1e6, ki=1e6), PressureGains(kp=0.0, ki=0.0),
                    ControllerParams(p_limit=1.0e6))
     ref = np.array([THETA, 0.9e6, 1e6, 1e6])
@@ -98,12 +104,14 @@ def test_conditional_integration_holds_only_when_saturation_and_error_agree(mode
 
 
 def test_current_limit_clamps(model):
+    """Source: analytic — the command is clipped at the drive's current limit."""
     c = Controller(model, AngleGains(kp=1e9, ki=0.0), PressureGains(kp=1e-3, ki=0.0), ControllerParams(i_limit=2.0))
     _, i, log = c.update(np.zeros(3), np.array([0.0, 0.0, 0.0]), np.array([THETA, 0.0, 1e9, 0.0]))
     assert float(i) == pytest.approx(2.0) and float(log[6]) == 1.0
 
 
 def test_sample_rate_check(model):
+    """Check: interface — the sample rate is refused below 2× and warned below 10× the bandwidth."""
     bw = bandwidth_hz(model, THETA)
     with pytest.raises(InputError, match="below twice the plant bandwidth"):
         check_rate(1.5 * bw, bw)
@@ -116,7 +124,10 @@ def test_sample_rate_check(model):
 
 # ---------------------------------------------------------------------------------------------
 def test_fixed_engine_matches_the_cvodes_stepper(model, ctrl):
-    """RK4 substeps in one mapaccum vs variable-step CVODES per sample: same sampled trajectory."""
+    """RK4 substeps in one mapaccum vs variable-step CVODES per sample: same sampled trajectory.
+
+    Check: consistency — the fixed RK4 engine against the CVODES stepper on the same loop.
+    """
     x0, u0 = model.operating_point(THETA)
     xc0 = ctrl.steady_state(x0, u0, THETA)
     sched = {"theta_ref": THETA, "F_d": [(0.0, 0.0), (0.05, 20.0)]}
@@ -130,6 +141,7 @@ def test_fixed_engine_matches_the_cvodes_stepper(model, ctrl):
 
 
 def test_hold_without_disturbance_stays_put(model, ctrl):
+    """Source: conservation — an undisturbed hold stays at rest and conserves the oil."""
     x0, u0 = model.operating_point(THETA)
     xc0 = ctrl.steady_state(x0, u0, THETA)
     r = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": THETA}, 1.0)
@@ -139,7 +151,11 @@ def test_hold_without_disturbance_stays_put(model, ctrl):
 
 def test_without_integral_action_the_push_leaves_the_static_error(model):
     """K_I = 0 and a constant push: θ settles where the proportional law and the plant's static balance
-    meet, Δp(θ, F_d) = P_0 + K_P (θ_ref − θ) (the inner PI drives Δp to P_ref) — a non-zero error."""
+    meet, Δp(θ, F_d) = P_0 + K_P (θ_ref − θ) (the inner PI drives Δp to P_ref) — a non-zero error.
+
+    Source: analytic — with K_I = 0 the push leaves the steady error where the proportional law meets the plant's
+    static balance (solved independently by brentq).
+    """
     from scipy.optimize import brentq
 
     kp, F = 1.49e6, 20.0
@@ -168,7 +184,11 @@ def test_without_integral_action_the_push_leaves_the_static_error(model):
 def test_anti_windup_after_a_long_saturation(model):
     """θ_ref = 80° under a 1 MPa limit (holding 80° needs 1.19 MPa) for 3 s, then back to 60°: without
     anti-windup the wound-up integrator keeps P_ref at the limit and θ far from the reference long
-    after the reference came back; conditional integration and back-calculation recover promptly."""
+    after the reference came back; conditional integration and back-calculation recover promptly.
+
+    Source: analytic — holding 80° needs 1.19 MPa > the 1 MPa limit: without anti-windup the integrator winds up
+    beyond the limit; with it, it does not.
+    """
     first_in, wound = {}, {}
     x0, u0 = model.operating_point(THETA)
     for aw in ("none", "conditional", "back-calculation"):
@@ -189,6 +209,7 @@ def test_anti_windup_after_a_long_saturation(model):
 
 
 def test_unknown_signals_and_bad_options(model, ctrl):
+    """Check: interface — unknown signals and options are clear errors."""
     x0, u0 = model.operating_point(THETA)
     xc0 = ctrl.steady_state(x0, u0, THETA)
     with pytest.raises(InputError, match="unknown signal"):
@@ -200,7 +221,10 @@ def test_unknown_signals_and_bad_options(model, ctrl):
 
 
 def test_emptied_reservoir_is_a_solver_error():
-    """With little oil (V0 = 4 cm³, empty at θ ≈ 49°) a reference of 80°: a clear SolverError, not NaNs."""
+    """With little oil (V0 = 4 cm³, empty at θ ≈ 49°) a reference of 80°: a clear SolverError, not NaNs.
+
+    Check: interface — a reference that empties the reservoir is a SolverError, not NaN.
+    """
     from hydrogrip.dynamics.plant import PlantParams
 
     m = PlantModel(Fidelity.named("standard", object="none"), PlantParams().with_overrides({"gripper.V0": 4e-6}))
@@ -217,7 +241,10 @@ def test_loop_rows_are_the_left_limit_a_replay_reports(engine):
     """Output rows of the closed loop are the plant's outputs with the command held before each sample
     (what the controller measured). On the minimal rung Δp feeds straight through from the current, so a
     loop that reported the row with the new command would differ from an open-loop replay of its own input
-    record by the whole one-sample command change; with the left limit the two agree to solver tolerance."""
+    record by the whole one-sample command change; with the left limit the two agree to solver tolerance.
+
+    Check: consistency — an open-loop replay of the loop's own input record gives the loop's rows.
+    """
     from hydrogrip import scenes
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
 
@@ -244,7 +271,10 @@ def test_loop_rows_are_the_left_limit_a_replay_reports(engine):
 
 def test_compiled_horizon_loop_equals_the_mapaccum_bit_for_bit(model, ctrl):
     """The C loop over samples (``HorizonLoop``) and CasADi's mapaccum of the same compiled sample give the
-    identical run: same states, controller logs, inputs and output rows."""
+    identical run: same states, controller logs, inputs and output rows.
+
+    Check: consistency — the C horizon loop equals CasADi's mapaccum bit for bit.
+    """
     import shutil
 
     from hydrogrip.controllers import loop
@@ -267,7 +297,10 @@ def test_compiled_horizon_loop_equals_the_mapaccum_bit_for_bit(model, ctrl):
 @pytest.mark.parametrize("compiled", [True, False])
 def test_batch_of_gain_pairs_equals_single_runs(model, ctrl, compiled):
     """``run_batch`` (what gain sweeps use) gives, pair by pair, the trajectory of ``run_closed_loop`` with
-    those gains: the compiled C loop per pair and the interpreted batched map alike."""
+    those gains: the compiled C loop per pair and the interpreted batched map alike.
+
+    Check: consistency — batch runs equal single runs pair by pair.
+    """
     from hydrogrip.controllers.loop import run_batch
 
     x0, u0 = model.operating_point(THETA)

@@ -35,6 +35,7 @@ def _central(fun, z, h):
 
 @pytest.mark.parametrize("rung", ["standard", "minimal"])
 def test_jacobians_match_central_differences(rung, standard, minimal):
+    """Source: independent — central differences of the ode."""
     m = standard if rung == "standard" else minimal
     x, u = m.operating_point(THETA, F_d=5.0)
     A, B, C, D = jacobians(m, x, u)
@@ -53,6 +54,7 @@ def test_jacobians_match_central_differences(rung, standard, minimal):
 
 
 def test_oil_invariant_gives_one_zero_eigenvalue_and_reduction_keeps_the_rest(standard):
+    """Source: conservation — the conserved oil volume gives exactly one zero eigenvalue; the reduction keeps the others."""
     x, u = standard.operating_point(THETA)
     A, B, C, D = jacobians(standard, x, u)
     c = C[standard.index("y", "oil.total")]
@@ -76,6 +78,7 @@ def test_oil_invariant_gives_one_zero_eigenvalue_and_reduction_keeps_the_rest(st
 
 
 def test_named_signals(standard):
+    """Check: interface — linear systems carry python-control-legal signal names."""
     sys = linearize(standard, THETA)
     assert sys.state_labels == ["finger_theta", "finger_omega", "high_V_oil", "motor_omega", "motor_i"]
     assert sys.input_labels == ["i_cmd", "F_d"]
@@ -83,6 +86,7 @@ def test_named_signals(standard):
 
 
 def test_discretisation_matches_control_c2d(standard):
+    """Source: independent — python-control's c2d."""
     sys = linearize(standard, THETA)
     dt = 1e-3
     mine = discretize(sys, dt, sys.nominals)
@@ -97,7 +101,10 @@ def test_discretisation_matches_control_c2d(standard):
 
 def test_linear_model_predicts_the_nonlinear_small_step(standard):
     """Current steps at the 60° hold: the linear θ(t) matches the nonlinear one, and the mismatch is
-    second order (10× smaller step → 10× smaller relative error)."""
+    second order (10× smaller step → 10× smaller relative error).
+
+    Source: analytic — the linearisation error is second order: 10× smaller step, 10× smaller relative error.
+    """
     x0, u0 = standard.operating_point(THETA)
     sys = linearize(standard, THETA)
     rel = []
@@ -118,6 +125,7 @@ def test_linear_model_predicts_the_nonlinear_small_step(standard):
 
 
 def test_bandwidth_is_the_oil_mode(standard, minimal):
+    """Check: consistency — the fastest mode is the oil spring (tens of Hz) and vanishes with incompressible oil."""
     bw = bandwidth_hz(standard, THETA)
     assert 20.0 < bw < 150.0  # oil/pump-inertia mode (PARAMETERS.md: tens of Hz)
     assert bandwidth_hz(minimal, THETA) < bw  # no oil spring at the incompressible rung
@@ -125,7 +133,10 @@ def test_bandwidth_is_the_oil_mode(standard, minimal):
 
 def test_bandwidth_equals_the_python_control_system_it_skips(standard):
     """``bandwidth_hz`` works on the Jacobians directly; the same reduction through ``linearize`` (a
-    python-control system) gives the same number."""
+    python-control system) gives the same number.
+
+    Source: independent — the same bandwidth through python-control.
+    """
     sys_ = linearize(standard, THETA)
     A = np.asarray(sys_.A)
     fast = [i for i, n in enumerate(sys_.state_labels) if n in ("motor_i", "sensor_theta", "sensor_dp")]
@@ -137,7 +148,10 @@ def test_bandwidth_equals_the_python_control_system_it_skips(standard):
 
 def test_a_closed_loop_scene_does_not_import_python_control():
     """python-control (and through it scipy.signal and matplotlib: ~2.7 s) loads only for linearisation and
-    tuning, not for simulating a closed-loop scene."""
+    tuning, not for simulating a closed-loop scene.
+
+    Check: interface — a closed-loop scene does not import python-control.
+    """
     import subprocess
     import sys
 

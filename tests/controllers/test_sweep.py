@@ -25,6 +25,7 @@ def serial(problem):
 
 
 def test_serial_table_is_physical(serial):
+    """Check: consistency — sweep rows are physical (dip, ISE, margins)."""
     rows, info = serial
     assert info["backend"] == "serial" and info["pairs"] == 4
     assert [(r["kp"], r["ki"]) for r in rows] == [(kp, ki) for kp in KP for ki in KI]
@@ -45,12 +46,14 @@ def test_serial_table_is_physical(serial):
 
 
 def test_processes_give_the_identical_table(problem, serial):
+    """Check: interface — processes give the identical table."""
     rows, info = sweep(problem, KP, KI, workers=2, progress=False)
     assert info["backend"] == "processes" and info["tasks"] >= 2
     assert table_csv(rows) == table_csv(serial[0])
 
 
 def test_dask_local_cluster_gives_the_identical_table(problem, serial):
+    """Check: interface — Dask gives the identical table."""
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
@@ -61,6 +64,7 @@ def test_dask_local_cluster_gives_the_identical_table(problem, serial):
 
 
 def test_ranges_and_bad_input(problem):
+    """Check: interface — sweep ranges and bad input."""
     assert np.allclose(parse_range("1e5:1e7:3", "kp"), [1e5, 1e6, 1e7])
     assert np.allclose(parse_range("0:2e6:3", "ki"), [0.0, 1e6, 2e6])
     with pytest.raises(InputError, match="must be finite and >= 0"):
@@ -74,6 +78,7 @@ def test_ranges_and_bad_input(problem):
 
 
 def test_a_too_high_gain_is_unstable_in_both_the_nonlinear_run_and_the_linear_model(problem):
+    """Source: independent — python-control's linear model and the nonlinear run agree on instability."""
     rows, _ = sweep(problem, [1e9], [1e5], workers=1, progress=False)
     r = rows[0]
     assert not r["stable"]

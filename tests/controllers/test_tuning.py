@@ -18,6 +18,7 @@ THETA = math.radians(60.0)
 
 
 def test_golden_third_order_meets_the_margins_it_claims():
+    """Source: independent — python-control's margins on a textbook third-order plant."""
     G = control.tf([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3
     d = tune_siso(G)
     assert d.feasible
@@ -36,6 +37,7 @@ def test_golden_third_order_meets_the_margins_it_claims():
 
 
 def test_margins_from_response_agree_with_python_control():
+    """Source: independent — python-control's stability_margins."""
     G = control.tf([2.0, 1.0], [1.0, 2.0, 3.0, 1.0, 0.0]) * control.tf([5.0], [1.0, 5.0])
     f = np.logspace(-3, 2, 4000)
     H = np.asarray(control.frequency_response(G, 2 * np.pi * f).complex).ravel()
@@ -59,6 +61,7 @@ def design(standard):
 
 
 def test_gripper_design_meets_specs_everywhere_and_python_control_agrees(standard, design):
+    """Source: independent — python-control's margins on every plant of the robustness set."""
     s = design.summary()
     assert s["feasible"] and s["closed_loop_stable"]
     assert s["phase_margin_deg"] >= 60.0 - 1e-9 and s["gain_margin_db"] >= 10.0
@@ -79,7 +82,10 @@ def test_gripper_design_meets_specs_everywhere_and_python_control_agrees(standar
 
 
 def test_faster_design_would_violate_the_specs(standard, design):
-    """Scaling both angle gains by 1.5 (crossover up) breaks the phase or gain margin at some plant."""
+    """Scaling both angle gains by 1.5 (crossover up) breaks the phase or gain margin at some plant.
+
+    Check: consistency — 1.5× gains break a margin (the design is at the edge).
+    """
     ctrl = design.controller(standard)
     fast = ctrl.replace(angle=AngleGains(kp=1.5 * design.angle.kp, ki=1.5 * design.angle.ki))
     worst_pm = min(loop_margins(loops(standard, fast, math.radians(th), p=standard.param_vector({"object.m": m})).angle_loop,
@@ -90,7 +96,10 @@ def test_faster_design_would_violate_the_specs(standard, design):
 
 def test_margins_agree_with_a_nonlinear_sinusoid_at_crossover(standard, design):
     """Inject a small sinusoid d into P_ref on the nonlinear closed loop at the design crossover; the
-    loop transfer measured as L = −P_c/(P_c + d) has |L| ≈ 1 and ∠L ≈ −180° + PM of the linear model."""
+    loop transfer measured as L = −P_c/(P_c + d) has |L| ≈ 1 and ∠L ≈ −180° + PM of the linear model.
+
+    Source: independent — a sinusoid injected into the nonlinear closed loop measures |L| ≈ 1 and the phase margin.
+    """
     ctrl = design.controller(standard)
     lp = loops(standard, ctrl, THETA)
     m = lp.margins("angle")
@@ -125,7 +134,10 @@ def test_margins_agree_with_a_nonlinear_sinusoid_at_crossover(standard, design):
 
 def test_schedule_when_one_pair_cannot_meet_the_specs(standard):
     """With a much tighter phase-margin spec over a wide θ range, ``always`` builds a θ schedule whose
-    gains differ with θ and meet the spec at each θ's own plants."""
+    gains differ with θ and meet the spec at each θ's own plants.
+
+    Check: consistency — a θ schedule meets a tighter spec at each θ.
+    """
     robust = RobustSet(theta_deg=(40.0, 80.0), mass_kg=(2.0,), spread=((),))
     res = tune(standard, theta=THETA, mass=2.0, robust=robust, schedule="always", specs=Specs(70.0, 12.0))
     assert res.schedule is not None
@@ -138,6 +150,7 @@ def test_schedule_when_one_pair_cannot_meet_the_specs(standard):
 
 
 def test_freq_response_matches_python_control(standard):
+    """Source: independent — python-control's frequency response."""
     ctrl = Controller(standard, AngleGains(kp=1e6, ki=2e5), PressureGains(kp=1e-6, ki=1e-7))
     lp = loops(standard, ctrl, THETA)
     f = np.array([0.01, 0.3, 7.0])

@@ -21,6 +21,7 @@ def _f(c=1.0):
 
 
 def test_compiled_equals_interpreted_and_is_reused_from_disk(tmp_path, monkeypatch):
+    """Check: interface — the compiled function equals the interpreted one and is reused from disk."""
     monkeypatch.setenv("HYDROGRIP_JIT_CACHE", str(tmp_path))
     f = _f()
     g = sim.compile_function(f)
@@ -37,6 +38,7 @@ def test_compiled_equals_interpreted_and_is_reused_from_disk(tmp_path, monkeypat
 
 
 def test_changed_function_is_a_different_library(tmp_path, monkeypatch):
+    """Check: interface — a changed function compiles to a new library."""
     monkeypatch.setenv("HYDROGRIP_JIT_CACHE", str(tmp_path))
     a, b = sim.compile_function(_f(1.0)), sim.compile_function(_f(2.0))
     assert len(list(tmp_path.glob("hg_test_fn_*.so"))) == 2
@@ -45,6 +47,7 @@ def test_changed_function_is_a_different_library(tmp_path, monkeypatch):
 
 
 def test_cache_off_compiles_privately(tmp_path, monkeypatch):
+    """Check: interface — HYDROGRIP_JIT_CACHE=off writes nothing."""
     monkeypatch.setenv("HYDROGRIP_JIT_CACHE", "off")
     monkeypatch.chdir(tmp_path)
     g = sim.compile_function(_f(3.0))
@@ -54,7 +57,10 @@ def test_cache_off_compiles_privately(tmp_path, monkeypatch):
 
 def test_column_map_equals_casadis_map_on_the_plant_outputs(monkeypatch):
     """The compiled row loop (``ColumnMap``) on the numpy buffers gives CasADi's mapped ``out`` bit for bit,
-    on every row (a sparse output is densified; wrong shapes are a clear error)."""
+    on every row (a sparse output is densified; wrong shapes are a clear error).
+
+    Check: consistency — the compiled row loop equals CasADi's mapped outputs bit for bit.
+    """
     from hydrogrip.dynamics.plant import Fidelity, PlantModel
 
     m = PlantModel(Fidelity.named("full", object="weight-contact"))

@@ -35,6 +35,7 @@ def _evaluate(b: ModelBuilder, syms, exprs, values):
 # pump
 # ----------------------------------------------------------------------------------------------
 def test_pump_flow_torque_and_losses_at_a_hand_state():
+    """Source: analytic — flow, torque and loss written out by hand from the pump's equations."""
     P = pump.PumpParams()
     b = ModelBuilder()
     omega, p_a, p_b, nu = (ca.SX.sym(s) for s in ("omega", "p_a", "p_b", "nu"))
@@ -60,6 +61,7 @@ def test_pump_flow_torque_and_losses_at_a_hand_state():
 
 
 def test_pump_ideal_has_no_leakage_and_no_loss():
+    """Source: analytic — an ideal pump: Q = D ω, τ = D Δp."""
     b = ModelBuilder()
     omega, p_a, p_b = (ca.SX.sym(s) for s in ("omega", "p_a", "p_b"))
     port_a, _, tau = pump.build(b, "ideal", pump.PumpParams(), omega, p_a, p_b, 70e-6)
@@ -71,7 +73,11 @@ def test_pump_ideal_has_no_leakage_and_no_loss():
 
 
 def test_pump_volumetric_efficiency_of_the_estimate():
-    """K_leak is chosen for η_v = 0.9 at 4 MPa and ν_ref (PARAMETERS.md §2) at the rated 3000 rpm."""
+    """K_leak is chosen for η_v = 0.9 at 4 MPa and ν_ref (PARAMETERS.md §2) at the rated 3000 rpm.
+
+    Source: analytic — η_v = 1 − K_leak Δp/(D ω) = 0.90 at 4 MPa and 3000 rpm, the design target of the leakage
+    estimate.
+    """
     P = pump.PumpParams()
     w = 3000 * 2 * math.pi / 60
     eta_v = 1 - P.K_leak * 4e6 / (P.D_r * w)
@@ -93,6 +99,7 @@ def _motor(level):
 
 @pytest.mark.parametrize("i_cmd, i_expected", [(3.0, 3.0), (10.0, 8.0), (-12.0, -8.0)])
 def test_current_loop_first_order_lag_and_clip(i_cmd, i_expected):
+    """Source: analytic — first-order current lag and clipped command written out by hand."""
     b, M, tau_load, xdot = _motor("current-loop")
     i, w = 2.0, 50.0
     vals = [w, i, i_cmd, 0.03]          # states motor.omega, motor.i; input i_cmd; load torque
@@ -104,6 +111,7 @@ def test_current_loop_first_order_lag_and_clip(i_cmd, i_expected):
 
 
 def test_rl_armature_and_back_emf():
+    """Source: analytic — L di/dt = u − R i − K_e ω, stall current u/R, and P_in = u i written out by hand."""
     b, M, tau_load, xdot = _motor("rl")
     i, w, u = 1.5, 200.0, 12.0
     syms = b.x + b.u + [tau_load]
@@ -120,6 +128,7 @@ def test_rl_armature_and_back_emf():
 
 
 def test_ideal_motor_zero_input_is_a_rest_state():
+    """Source: analytic — zero torque gives zero acceleration; the clipped current gives K_t i_max/J."""
     b, M, tau_load, xdot = _motor("ideal")
     (wdot,) = _evaluate(b, b.x + b.u + [tau_load], xdot, [0.0, 0.0, 0.0])
     assert wdot == 0.0
@@ -144,6 +153,7 @@ def _oil_fns(level, ps=OIL):
 @pytest.mark.parametrize("level", ["constant-bulk", "air"])
 @pytest.mark.parametrize("p", [-5e4, -1.0, 0.0, 1e-3, 1e3, 5e5, 2e6, 4e6, 2e7])
 def test_oil_pressure_inverts_the_compression_volume(level, p):
+    """Source: analytic — p(G(p)) = p and dE/dp = p G'(p) (stored energy is ∫ p dG)."""
     Gf, pf, _, Ef, dEf = _oil_fns(level)
     dV = float(Gf(p))
     assert float(pf(dV)) == pytest.approx(p, rel=1e-12, abs=1e-9)
@@ -154,6 +164,7 @@ def test_oil_pressure_inverts_the_compression_volume(level, p):
 
 
 def test_constant_bulk_capacitance():
+    """Source: analytic — β_e = β and E = V p²/(2β) for a constant bulk modulus."""
     Gf, pf, bf, Ef, _ = _oil_fns("constant-bulk")
     assert float(bf(2e6)) == pytest.approx(OIL.beta, rel=1e-15)
     assert float(Ef(2e6)) == pytest.approx(0.5 * V_NOM / OIL.beta * 4e12, rel=1e-14)
@@ -166,6 +177,8 @@ def test_air_bulk_modulus_against_the_simscape_table(p_gauge, table_MPa):
     The hose term is switched off (V_line = 0) to compare the oil alone. Our G(p) counts the air volume
     in the compression but not in the mixture volume, so β_e differs from the Simscape mixture formula by
     the factor 1 + α0 p_a/(p_a + p) ≤ 1.0011 here; the table is rounded to 1 MPa.
+
+    Source: independent — the published Simscape mixture-model values 494 MPa at 0.5 MPa and 1352 MPa at 2 MPa.
     """
     ps = OIL.replace(V_line=0.0)
     global V_NOM
@@ -184,6 +197,7 @@ def test_air_bulk_modulus_against_the_simscape_table(p_gauge, table_MPa):
 
 
 def test_air_bulk_modulus_rises_with_pressure_towards_the_series_limit():
+    """Source: analytic — the series-compliance limits at p → 0 and p → ∞."""
     _, _, bf, _, _ = _oil_fns("air")
     betas = [float(bf(p)) for p in (0.0, 1e5, 5e5, 2e6, 4e6, 1e8)]
     assert all(b2 > b1 for b1, b2 in zip(betas, betas[1:]))
@@ -211,6 +225,7 @@ def _v_unstretched():
 
 @pytest.mark.parametrize("V_cm3", [0.05, 0.5, 2.0, 8.0, 17.8, 40.0, 200.0, 800.0])
 def test_membrane_pressure_is_the_derivative_of_the_strain_energy(V_cm3):
+    """Source: independent — central differences of the membrane strain energy W_r(V)."""
     pm, W, _ = _membrane()
     V = V_cm3 * 1e-6
     h = V * 1e-5
@@ -225,6 +240,8 @@ def test_membrane_pressure_on_both_sides_of_the_unstretched_volume_and_no_peak()
     radius (V = 2πR²h/3, λ_r = L(h)/2R) the stretch grows linearly in V for large V, so
     p_m = μ_sr (2λ − 2λ⁻⁵) πR²t dλ/dV keeps rising: there is no peak at any volume (checked up to
     1 litre, 56 × V0). A sphere (V ∝ λ³) would have one.
+
+    Source: analytic — λ_r(0) = π(3 − √3)/4 and the monotone rise of the paper's reservoir model.
     """
     pm, _, lam = _membrane()
     v1 = _v_unstretched()
@@ -241,7 +258,10 @@ def test_membrane_pressure_on_both_sides_of_the_unstretched_volume_and_no_peak()
 
 @pytest.mark.parametrize("theta_deg", [0.0, 10.0, 40.0, 70.0, 120.0, 200.0])
 def test_membrane_pressure_consistent_with_zeta_r(theta_deg):
-    """−n a²π d · p_m(V0 − n a²π d θ) = μ_sr ζ_r(θ) (the paper's ΔW_r term, eq. zeta_r)."""
+    """−n a²π d · p_m(V0 − n a²π d θ) = μ_sr ζ_r(θ) (the paper's ΔW_r term, eq. zeta_r).
+
+    Source: analytic — −n a²πd · p_m(V(θ)) = μ_sr ζ_r(θ) (chain rule with the paper's eq. 15).
+    """
     th = math.radians(theta_deg)
     pm, _, _ = _membrane()
     ths = ca.SX.sym("th")
@@ -251,6 +271,7 @@ def test_membrane_pressure_consistent_with_zeta_r(theta_deg):
 
 
 def test_tank_reservoir_holds_its_pressure():
+    """Source: analytic — an ideal tank keeps its pressure and receives the power p q."""
     b = ModelBuilder()
     gp = b.params("gripper", G)
     port, V, finish = reservoir.build(b, "tank", reservoir.ReservoirParams(p_tank=2e4), gp, 1e-5)
@@ -265,6 +286,7 @@ def test_tank_reservoir_holds_its_pressure():
 # contact
 # ----------------------------------------------------------------------------------------------
 def test_contact_is_smooth_unilateral_and_shares_the_weight():
+    """Source: analytic — the softplus penalty written out by hand; F_y = (m g + F_d)/n (the paper's eq. 24)."""
     ob = contact.ObjectParams(m=8.0, theta_c=math.radians(40))
     q = numeric(ob)
     th = ca.SX.sym("th")
@@ -288,6 +310,7 @@ def test_contact_is_smooth_unilateral_and_shares_the_weight():
 
 
 def test_smooth_helpers():
+    """Source: analytic — log1p/hypot closed forms of softplus and the smooth |·|."""
     z = ca.SX.sym("z")
     f = ca.Function("f", [z], [softplus(z), smooth_abs(z, 2.0)])
     for v in (-800.0, -3.0, 0.0, 3.0, 800.0):
@@ -300,7 +323,10 @@ def test_smooth_helpers():
 # fingers (through the assembled plant: the finger equations need the high node)
 # ----------------------------------------------------------------------------------------------
 def test_lumped_finger_acceleration_at_a_hand_state():
-    """(J/n) θ̈ = A1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s), with the static model's ζ_f."""
+    """(J/n) θ̈ = A1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s), with the static model's ζ_f.
+
+    Source: analytic — the finger's torque balance written out by hand with the static model's ζ_f.
+    """
     m = PlantModel(Fidelity.named("standard", object="none"))
     S = sm.StaticModel()
     F = m.params.finger
@@ -321,7 +347,10 @@ def test_lumped_finger_acceleration_at_a_hand_state():
 
 def test_quasi_static_finger_pressure_is_the_static_balance():
     """Minimal rung: p_high − p_low = P(θ, m, F_x) of eq. (balance_equation) at any state, and
-    θ̇ = q_pump/(n A1)."""
+    θ̇ = q_pump/(n A1).
+
+    Source: paper — the minimal rung's Δp is the paper's balance, eq. (25), at any state; θ̇ = Q/(n A1) from eq. (2).
+    """
     P = PlantParams().with_overrides({"object.m": 6.0, "object.theta_c": math.radians(50)})
     m = PlantModel(Fidelity.named("minimal", object="weight-contact"), P)
     S = sm.StaticModel()

@@ -59,6 +59,7 @@ def _scene(rung, overrides, obj):
 @pytest.mark.parametrize("rung, overrides, obj", CASES,
                          ids=[f"{r}-{'-'.join(f'{k}={v}' for k, v in o.items()) or 'preset'}-{ob}" for r, o, ob in CASES])
 def test_energy_balance_closes(rung, overrides, obj):
+    """Source: conservation — energy in = losses + stored + work on the object, to 1e-6 of the throughput, on every rung."""
     m, x0, spec = _scene(rung, overrides, obj)
     a = energy_audit(m, x0, spec, T_END, OPTS)
     assert a.throughput > 0.5                               # a real scene: ≥ 0.5 J moved
@@ -76,7 +77,10 @@ def test_energy_balance_closes(rung, overrides, obj):
 
 
 def test_energy_terms_have_physical_signs_at_a_hold():
-    """Holding pressure costs power (leakage make-up and friction), all of it lost; nothing is stored."""
+    """Holding pressure costs power (leakage make-up and friction), all of it lost; nothing is stored.
+
+    Source: analytic — at a hold all input power is lost and the pump turns at the leakage flow ω = K_l Δp/D.
+    """
     m = PlantModel(Fidelity.named("standard", object="none"))
     x, u = m.operating_point(math.radians(60.0))
     P_in, P_loss, P_obj, E = (float(v) for v in m.energy_fn(x, u, m.p_nominal))
@@ -93,7 +97,11 @@ def test_energy_terms_have_physical_signs_at_a_hold():
 
 def test_the_audit_sees_a_missing_loss_term():
     """The check can fail: the same run audited with the finger friction loss left out (a typical
-    assembly bug) violates the balance by orders of magnitude more than the tolerance."""
+    assembly bug) violates the balance by orders of magnitude more than the tolerance.
+
+    Source: conservation — leaving the finger friction out of the audit breaks the balance by orders of magnitude (the
+    check can fail).
+    """
     m, x0, spec = _scene("standard", {}, "weight-contact")
     good = energy_audit(m, x0, spec, T_END, OPTS)
     F = m.params.finger

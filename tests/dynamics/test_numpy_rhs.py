@@ -28,6 +28,7 @@ def _pair(rung, obj, over, params=None):
 
 @pytest.mark.parametrize("rung,obj,over", CASES)
 def test_rhs_equals_casadi_at_random_states(rung, obj, over):
+    """Source: independent — the hand-written numpy right-hand side of benchmarks/numpy_rhs.py."""
     m, npl = _pair(rung, obj, over)
     assert npl.state_names == m.state_names
     assert npl.input_names == m.input_names
@@ -50,7 +51,10 @@ def test_rhs_equals_casadi_at_random_states(rung, obj, over):
 
 
 def test_rhs_zero_at_operating_point():
-    """At the CasADi steady state the numpy derivatives vanish (the same equilibrium)."""
+    """At the CasADi steady state the numpy derivatives vanish (the same equilibrium).
+
+    Source: independent — the numpy right-hand side vanishes at the CasADi steady state.
+    """
     m, npl = _pair("standard", "weight-contact", {})
     x, u = m.operating_point(0.95)
     N = np.array([v.nominal for v in m.states])
@@ -58,7 +62,10 @@ def test_rhs_zero_at_operating_point():
 
 
 def test_rhs_with_overridden_parameters():
-    """Parameters reach the numpy copy too (air oil, 2 % air, large dead volume, 8 fingers)."""
+    """Parameters reach the numpy copy too (air oil, 2 % air, large dead volume, 8 fingers).
+
+    Source: independent — the numpy right-hand side with overridden parameters.
+    """
     P = PlantParams().with_overrides({"oil.alpha0": 0.02, "oil.V_line": 1e-4, "gripper.n": 8})
     m, npl = _pair("full", "weight-contact", {}, P)
     x, u = m.operating_point(0.7)

@@ -85,6 +85,8 @@ def _low_side_shift(m, x, u, p, theta):
 @pytest.mark.parametrize("key, shift_bound", [("incompressible", 0.0), ("constant-bulk", 5e-4), ("air", 6e-3),
                                               ("full-air", 6e-3)])
 def test_operating_point_is_the_static_balance(models, key, shift_bound):
+    """Source: paper — the steady state's Δp equals the paper's balance, eq. (25), plus the exact compression shift
+    derived in docs/model.md."""
     m = models[key]
     worst_exact, worst_shift = 0.0, 0.0
     for th in THETAS:
@@ -108,7 +110,10 @@ def test_operating_point_is_the_static_balance(models, key, shift_bound):
 
 
 def test_compression_shift_scales_as_one_over_beta(models):
-    """The Δp offset of the constant-bulk rung is G(p_h)·p_m' = (V_nom/β) p_h p_m': halving β doubles it."""
+    """The Δp offset of the constant-bulk rung is G(p_h)·p_m' = (V_nom/β) p_h p_m': halving β doubles it.
+
+    Source: analytic — the low-side shift is G(p_h)·p_m' = (V_nom/β) p_h p_m', so it scales as 1/β.
+    """
     m = models["constant-bulk"]
     th = math.radians(60.0)
     shifts = []
@@ -130,6 +135,9 @@ def test_free_bending_settles_on_the_no_load_curve(rung):
     θ̇ ≈ −K_l Δp/(n a²π d) ≈ 0.02 rad/s. The hinge friction τ_c tanh(θ̇/θ̇_s) acts like a viscous term of
     τ_c/θ̇_s = 1.6 N·m·s/rad near rest. Both vanish at rest, so the residual of the balance is bounded
     by (b_θ|θ̇| + τ_c|tanh(θ̇/θ̇_s)| + J_θ|θ̈|)/(n a²π d), evaluated on the final state.
+
+    Source: paper — the settled state lies on the paper's no-load curve f(θ), eq. (26), within the analytic
+    friction/inertia bound; the hold speed is the leakage flow K_l Δp/D.
     """
     r = scenes.run("free-bending", fidelity=rung, t_end=120.0,
                    options=SimOptions(rtol=1e-9, atol=1e-11, dt_out=1.0), current=1.0)
@@ -155,6 +163,7 @@ def test_free_bending_settles_on_the_no_load_curve(rung):
 
 
 def test_minimal_rung_is_on_the_no_load_curve_at_every_instant():
+    """Source: paper — the quasi-static rung follows the paper's no-load curve f(θ), eq. (26), at every instant."""
     r = scenes.run("free-bending", fidelity="minimal", t_end=3.0, options=SimOptions(dt_out=0.05), current=1.0)
     th, dp = r.result.output("theta"), r.result.output("dp")
     assert np.ptp(th) > 1.0
@@ -168,6 +177,7 @@ def test_minimal_rung_is_on_the_no_load_curve_at_every_instant():
                                              ("standard", {"oil": "air"}), ("standard", {"reservoir": "tank"}),
                                              ("full", {})])
 def test_oil_volume_is_conserved(rung, overrides):
+    """Source: conservation — incompressible oil in a closed circuit (paper eqs. 2 and 15)."""
     fid = Fidelity.named(rung, object="weight-contact", **overrides)
     m = PlantModel(fid, PlantParams().with_overrides({"object.m": 4.0, "object.theta_c": "45 deg"}))
     x0, u0 = m.operating_point(math.radians(30.0))
@@ -208,6 +218,9 @@ def test_incompressible_limit_of_the_lumped_rung():
     β = 1e10 rather than 1e11: with light fingers the oil–finger mode (√(k_oil/J) ≈ 2e5 rad/s at 1e10)
     is overdamped for these b_θ; at 1e11 it is underdamped for b_θ < 0.12, and BDF (orders 3–5 are not
     A-stable) crawls. The compression shift at 1e10 is ≈ 5e-5 of Δp, far inside the bound.
+
+    Source: analytic — the stiff-oil, light-finger limit of the lumped rung is the quasi-static rung; the gap is first
+    order in b_θ (Richardson extrapolation).
     """
     rm = _minimal_run()
     ms = PlantModel(Fidelity.named("standard", object="none", motor="ideal"))
@@ -230,6 +243,9 @@ def test_quasi_static_and_lumped_fingers_agree_at_rest_and_at_low_speed():
     At every output time of a slow ramp the lumped rung satisfies
     |Δp − f(θ) − shift| ≤ (b_θ|θ̇| + τ_c + J_θ|θ̈|)/(n a²π d) ≈ 17 kPa + 30 kPa·s/rad·|θ̇|, and both rungs
     end on the same steady state (up to the compression shift) once the input stops changing.
+
+    Source: paper — the lumped rung stays within the analytic damping/friction/inertia bound of the paper's no-load
+    curve f(θ).
     """
     rm = _minimal_run()
     ms = PlantModel(Fidelity.named("standard", object="none", motor="ideal"))
@@ -256,6 +272,7 @@ def test_quasi_static_and_lumped_fingers_agree_at_rest_and_at_low_speed():
 # n fingers
 # ----------------------------------------------------------------------------------------------
 def test_n_fingers_with_symmetric_loads_equal_the_lumped_finger():
+    """Source: analytic — under a symmetric load the n-finger rung reduces exactly to the lumped finger."""
     fid_n = Fidelity.named("full", object="weight-contact", sensors="ideal")
     fid_l = fid_n.replace(fingers="lumped")
     P = PlantParams().with_overrides({"object.m": 6.0, "object.theta_c": "40 deg"})
@@ -274,7 +291,10 @@ def test_n_fingers_with_symmetric_loads_equal_the_lumped_finger():
 
 
 def test_sideways_force_makes_finger_one_differ():
-    """F_h outward on finger 1's tip: its generalised load F_h·(J_x·w) < 0 opposes the bend (dx/dθ < 0)."""
+    """F_h outward on finger 1's tip: its generalised load F_h·(J_x·w) < 0 opposes the bend (dx/dθ < 0).
+
+    Source: analytic — θ̈_1 = F_h (J_x·w)/(J/n) written out by hand from the tip Jacobian.
+    """
     m = PlantModel(Fidelity.named("full", object="none"))
     th0 = math.radians(30.0)                 # the tip still moves inward here (dx/dθ ≈ −10 mm/rad)
     x, u = m.operating_point(th0)
@@ -300,7 +320,10 @@ def test_sideways_force_makes_finger_one_differ():
 
 def test_operating_point_refuses_an_asymmetric_load():
     """With F_h on finger 1 no steady state has every finger at the same θ: a clear error, not a state
-    in which fingers 2–4 still accelerate."""
+    in which fingers 2–4 still accelerate.
+
+    Check: interface — an asymmetric load has no symmetric steady state: a clear error.
+    """
     m = PlantModel(Fidelity.named("full", object="none"))
     with pytest.raises(InputError, match="finger2 is out of balance.*F_h = 5 N"):
         m.operating_point(math.radians(40.0), F_h=5.0)
@@ -309,6 +332,8 @@ def test_operating_point_refuses_an_asymmetric_load():
 
 
 def test_zero_input_from_rest_stays_at_rest():
+    """Source: analytic — with no current the pump holds Δp = 0, so the rest angle is the root of the paper's f(θ) = 0,
+    eq. (26)."""
     for rung in ("minimal", "standard", "full"):
         m = PlantModel(Fidelity.named(rung, object="none"))
         x0, u0 = m.rest_state(0.0)
@@ -316,8 +341,13 @@ def test_zero_input_from_rest_stays_at_rest():
         res = simulate(m, x0, {}, 1.0, SimOptions(dt_out=0.1))
         N = np.array([v.nominal for v in m.states])
         assert np.max(np.abs(res.x - x0) / N) < 1e-9
-        # the membrane's pre-stretch bends the fingers a little with no command at all
-        assert res.output("theta")[-1] == pytest.approx(0.1, abs=0.01)
+        # the membrane's pre-stretch bends the fingers a little with no command at all: with no current the
+        # pump holds Δp = 0, so the fingers rest where the paper's no-load curve crosses zero, f(θ) = 0 —
+        # exactly on the incompressible rung, up to the oil's compression shift on the others
+        from scipy.optimize import brentq
+
+        th0 = brentq(lambda t: float(S.f(t)), 0.0, 0.5, xtol=1e-14)
+        assert res.output("theta")[-1] == pytest.approx(th0, abs=1e-9 if rung == "minimal" else 2e-3)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -333,6 +363,7 @@ def test_zero_input_from_rest_stays_at_rest():
     ("pump.K_leak", -1e-13, "m3/(s.Pa)", "[0, 1e-09]"),
 ])
 def test_bad_parameter_values_name_field_unit_and_range(key, value, unit, rng):
+    """Check: interface — error messages name field, unit and range."""
     with pytest.raises(ParameterError) as e:
         PlantParams().with_overrides({key: value})
     msg = str(e.value)
@@ -342,12 +373,14 @@ def test_bad_parameter_values_name_field_unit_and_range(key, value, unit, rng):
 @pytest.mark.parametrize("key, fragment", [("pump.K_leek", "K_leak"), ("pumpp.K_leak", "unknown group"),
                                            ("K_leak", "GROUP.NAME"), ("oil.bulk", "beta")])
 def test_unknown_override_names(key, fragment):
+    """Check: interface — unknown names suggest the nearest valid one."""
     with pytest.raises(ParameterError) as e:
         PlantParams().with_overrides({key: 1.0})
     assert fragment in str(e.value)
 
 
 def test_unknown_components_levels_and_rungs():
+    """Check: interface — unknown components, levels and rungs are clear errors."""
     with pytest.raises(InputError, match="unknown component 'valve'"):
         Fidelity.named("standard", overrides="valve=servo")
     with pytest.raises(InputError, match="unknown level 'water' for component 'oil'.*incompressible"):
@@ -366,6 +399,7 @@ def test_unknown_components_levels_and_rungs():
 
 
 def test_operating_point_failure_is_an_error_not_nan():
+    """Check: interface — no steady state is an error, never NaN."""
     m = PlantModel(Fidelity.named("standard", object="none", oil="air"))
     with pytest.raises((SolverError, InputError)):
         m.operating_point(math.radians(-80.0))          # membrane would need ~−1 bar on the fingers
@@ -375,7 +409,11 @@ def test_operating_point_failure_is_an_error_not_nan():
 
 def test_operating_point_beyond_the_current_limit_is_a_clear_error():
     """A hold that needs more current than motor.i_max is an InputError naming the limit; below the
-    limit the steady state is unchanged by the limit (the solve lifts the clip, then checks it)."""
+    limit the steady state is unchanged by the limit (the solve lifts the clip, then checks it).
+
+    Check: interface — a hold beyond the drive's current limit is an error naming the limit; inside it the state is
+    unchanged.
+    """
     low = PlantParams().with_overrides({"motor.i_max": "1 A"})
     m = PlantModel(Fidelity.named("standard", object="none"), low)
     ref = PlantModel(Fidelity.named("standard", object="none"))

@@ -35,7 +35,10 @@ def reference(standard):
     (SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01), 1e-4),
 ])
 def test_solvers_agree_with_a_tight_reference(standard, reference, options, tol):
-    """θ [rad] and Δp (relative to its peak) of a current step, every solver against CVODES at 1e-11."""
+    """θ [rad] and Δp (relative to its peak) of a current step, every solver against CVODES at 1e-11.
+
+    Check: consistency — every integrator against CVODES at rtol 1e-11 on the same model.
+    """
     m, x0 = standard
     r = simulate(m, x0, STEP, 1.0, options)
     np.testing.assert_array_equal(r.t, reference.t)
@@ -46,6 +49,7 @@ def test_solvers_agree_with_a_tight_reference(standard, reference, options, tol)
 
 
 def test_tighter_tolerance_converges(standard, reference):
+    """Check: consistency — the error against a tight reference falls as the tolerance tightens."""
     m, x0 = standard
     errs = []
     for rtol in (1e-5, 1e-7, 1e-9):
@@ -56,7 +60,10 @@ def test_tighter_tolerance_converges(standard, reference):
 
 
 def test_stepper_equals_simulate(standard):
-    """A discrete controller's zero-order hold: 100 Stepper steps of 10 ms = one simulate run."""
+    """A discrete controller's zero-order hold: 100 Stepper steps of 10 ms = one simulate run.
+
+    Check: consistency — 100 zero-order-hold steps equal one run.
+    """
     m, x0 = standard
     opts = SimOptions(rtol=1e-10, atol=1e-12, dt_out=0.01)
     st = Stepper(m, 0.01, opts)
@@ -74,6 +81,7 @@ def test_stepper_equals_simulate(standard):
 
 
 def test_output_grid_contains_every_breakpoint(standard):
+    """Check: interface — the output grid contains every input breakpoint."""
     m, x0 = standard
     r = simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.0123, 0.5), (0.05, 0.7)]}, 0.1, SimOptions(dt_out=0.02))
     for tb in (0.0, 0.0123, 0.05, 0.1):
@@ -86,7 +94,10 @@ def test_output_grid_contains_every_breakpoint(standard):
 
 
 def test_parameter_vector_equals_rebuilt_model():
-    """Overriding a parameter through p= gives the trajectory of a model built with that value."""
+    """Overriding a parameter through p= gives the trajectory of a model built with that value.
+
+    Check: consistency — a parameter passed at run time equals a model rebuilt with it.
+    """
     fid = Fidelity.named("minimal", object="none")
     m0 = PlantModel(fid)
     m1 = PlantModel(fid, PlantParams().with_overrides({"pump.K_leak": "5e-13"}))
@@ -100,6 +111,7 @@ def test_parameter_vector_equals_rebuilt_model():
 
 
 def test_csv_has_units_in_headers_and_display_values(tmp_path, standard):
+    """Check: interface — CSV headers carry units, values are display values, nothing left behind."""
     m, x0 = standard
     r = simulate(m, x0, STEP, 0.2, SimOptions(dt_out=0.05))
     path = tmp_path / "out.csv"
@@ -118,6 +130,7 @@ def test_csv_has_units_in_headers_and_display_values(tmp_path, standard):
 # failures: clear errors with time and reason
 # ----------------------------------------------------------------------------------------------
 def test_step_budget_exhausted_reports_time_and_reason(standard):
+    """Check: interface — an exhausted step budget names the time and CVODES's reason."""
     m, x0 = standard
     with pytest.raises(SolverError) as e:
         simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.1, 1.0)]}, 1.0, SimOptions(max_num_steps=20, dt_out=0.05))
@@ -129,6 +142,7 @@ def test_step_budget_exhausted_reports_time_and_reason(standard):
 
 
 def test_step_budget_in_the_stepper(standard):
+    """Check: interface — the stepper's budget error names the time."""
     m, x0 = standard
     st = Stepper(m, 0.05, SimOptions(max_num_steps=3))
     with pytest.raises(SolverError) as e:
@@ -137,7 +151,10 @@ def test_step_budget_in_the_stepper(standard):
 
 
 def test_emptied_reservoir_is_an_error_with_its_time():
-    """1.5 A on the minimal rung (ideal motor, no friction) pumps all of V0 = 17.8 cm³ into the fingers."""
+    """1.5 A on the minimal rung (ideal motor, no friction) pumps all of V0 = 17.8 cm³ into the fingers.
+
+    Check: interface — pumping the reservoir empty is a SolverError with its time, never NaN.
+    """
     m = PlantModel(Fidelity.named("minimal", object="none"))
     x0, _ = m.rest_state(0.0)
     with pytest.raises(SolverError) as e:
@@ -149,6 +166,7 @@ def test_emptied_reservoir_is_an_error_with_its_time():
 
 
 def test_invalid_initial_state_is_rejected(standard):
+    """Check: interface — a start state outside the domain is refused."""
     m, x0 = standard
     bad = x0.copy()
     bad[m.index("x", "motor.omega")] = float("nan")
@@ -172,12 +190,14 @@ def test_invalid_initial_state_is_rejected(standard):
     (dict(max_num_steps=2.5), "max_num_steps"),
 ])
 def test_bad_options(kw, fragment):
+    """Check: interface — bad solver options name the option and its range."""
     with pytest.raises(InputError) as e:
         SimOptions(**kw)
     assert fragment in str(e.value)
 
 
 def test_bad_input_schedules(standard):
+    """Check: interface — bad input schedules are clear errors."""
     m, x0 = standard
     with pytest.raises(InputError, match="sorted"):
         InputSchedule({"i_cmd": [(0.2, 1.0), (0.1, 0.0)]})
@@ -189,7 +209,10 @@ def test_bad_input_schedules(standard):
 
 def test_wall_times_split_the_run(standard):
     """Set-up and solve times are disjoint parts of the call: both positive, summing to no more than the
-    call's own wall time (a set-up counted twice once made rest-state solves read 0 s)."""
+    call's own wall time (a set-up counted twice once made rest-state solves read 0 s).
+
+    Check: interface — set-up and solve times are disjoint parts of the call.
+    """
     import time
 
     m, x0 = standard
@@ -203,7 +226,10 @@ def test_wall_times_split_the_run(standard):
 
 def test_schedule_values_equal_pointwise_lookup():
     """The vectorised lookup follows the pointwise rule: the value holds from its breakpoint on,
-    before the first breakpoint the first value, an absent signal is 0."""
+    before the first breakpoint the first value, an absent signal is 0.
+
+    Check: consistency — the vectorised schedule lookup equals the pointwise rule.
+    """
     s = InputSchedule({"a": [(0.1, 1.0), (0.3, -2.0), (0.3, 5.0), (0.7, 4.0)], "b": 3.0})
     t = np.r_[np.linspace(-0.2, 1.0, 601), 0.1, 0.3, 0.7, 0.7 - 1e-9]
     for name in ("a", "b", "c"):
@@ -212,7 +238,10 @@ def test_schedule_values_equal_pointwise_lookup():
 
 
 def test_energy_audit_on_a_fixed_step_solver(standard):
-    """The audit's quadratures ride on any integrator; RK4 at 1e-4 s closes the balance to ~1e-9."""
+    """The audit's quadratures ride on any integrator; RK4 at 1e-4 s closes the balance to ~1e-9.
+
+    Source: conservation — electrical energy in = losses + stored + work on the object, to 1e-6 with RK4.
+    """
     m, x0 = standard
     a = energy_audit(m, x0, STEP, 0.5, SimOptions(solver="rk", fixed_step=1e-4, dt_out=0.01))
     assert a.throughput > 1.0
@@ -221,7 +250,10 @@ def test_energy_audit_on_a_fixed_step_solver(standard):
 
 def test_collocation_newton_failure_is_a_clear_error(standard):
     """Radau collocation with a 5 ms step cannot follow the pump spin-up: its Newton iteration fails;
-    the error names the last output time reached and the reason."""
+    the error names the last output time reached and the reason.
+
+    Check: interface — a failing collocation Newton names the last time reached.
+    """
     m, x0 = standard
     with pytest.raises(SolverError) as e:
         simulate(m, x0, STEP, 1.0, SimOptions(solver="collocation", fixed_step=5e-3, dt_out=0.01))

@@ -29,6 +29,17 @@ def model_for(params: str, w: str) -> StaticModel:
     return StaticModel(params, w)
 
 
+def _baseline(params: str, w):
+    """The independent static model of benchmarks/static_maps.py for a named parameter set."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from static_maps import Baseline
+
+    return Baseline(smod.resolve_params(params).values(), w)
+
+
 @pytest.fixture(scope="module")
 def fem():
     return model_for("paper", "fem")
@@ -58,12 +69,15 @@ def _exact_derivative(fun, x0, q, order=1):
 # no-load terms
 # --------------------------------------------------------------------------------------------
 def test_zeta_f_vanishes_for_a_straight_finger(fem, q):
+    """Source: analytic — λ_f = 1 at θ = 0 makes the integrand of the paper's eq. (10) vanish identically."""
     # λ_f = 1 everywhere at θ = 0, so (λ_f − λ_f⁻³) = 0 and ζ_f(0) = 0 exactly
     assert fem.zeta_f(0.0) == 0.0
     assert float(smod.zeta_f(0.0, q)) == 0.0
 
 
 def test_f_at_zero_is_minus_the_membrane_pre_stretch_pressure(fem, q):
+    """Source: analytic — f(0) = μ_sr ζ_r(0)/(n a²πd) = −p_m(V0) from eqs. (18) and (26); λ_r(0) = π(3 − √3)/4 in closed
+    form."""
     # f(0) is not zero: at θ = 0 the reservoir holds V0 = 17.8 cm³ and the sheet is a dome of height
     # h = 3V0/(2πR²) = 14.8 mm, stretched to λ_r(V0) ≈ 1.286. So f(0) = μ_sr ζ_r(0)/(n a²πd) = −p_m(V0):
     # the pre-stretched membrane pushes oil into the low side by itself.
@@ -79,6 +93,7 @@ def test_f_at_zero_is_minus_the_membrane_pre_stretch_pressure(fem, q):
 
 
 def test_f_is_smooth_and_strictly_increasing_up_to_120_deg(fem, q):
+    """Source: independent — central differences of the numeric f against CasADi's exact derivatives."""
     th = np.linspace(0.0, 120.0, 1201) * DEG
     f = fem.f(th)
     assert np.all(np.diff(f) > 0.0)
@@ -96,12 +111,18 @@ def test_f_is_smooth_and_strictly_increasing_up_to_120_deg(fem, q):
 
 
 def test_f_values_of_both_sets_at_the_paper_angles():
-    # regression of the numbers quoted in docs/paper_reproduction.md [MPa]
+    """The no-load pressure f(θ) of eq. (26) at the paper's angles, for both parameter readings.
+
+    Source: independent — the hand-written numpy/scipy static model of benchmarks/static_maps.py
+    (ζ_f by scipy's adaptive dblquad, ζ_r differentiated by hand), which shares no code with StaticModel.
+    """
     th = np.array([20, 40, 60, 70, 90]) * DEG
-    np.testing.assert_allclose(model_for("paper", "fem").f(th) / MPA, [0.2316, 0.5319, 0.8076, 0.9373, 1.1826],
-                               atol=1e-4)
-    np.testing.assert_allclose(model_for("table1", "fem").f(th) / MPA, [0.4818, 1.0090, 1.4921, 1.7192, 2.1481],
-                               atol=1e-4)
+    for name in ("paper", "table1"):
+        model = model_for(name, "fem")
+        base = _baseline(name, model.w)
+        A = base.p["n"] * base.p["a"] ** 2 * math.pi * base.p["d"]
+        ref = [(base.p["n"] * base.p["mu_sf"] * base.zeta_f(t) + base.p["mu_sr"] * base.zeta_r(t)) / A for t in th]
+        np.testing.assert_allclose(model.f(th), ref, rtol=1e-9)
 
 
 # --------------------------------------------------------------------------------------------
@@ -109,6 +130,7 @@ def test_f_values_of_both_sets_at_the_paper_angles():
 # --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("deg", [5.0, 40.0, 70.0, 120.0])
 def test_dzeta_r_dtheta_matches_central_differences(fem, q, deg):
+    """Source: independent — central differences of ζ_r."""
     th, h = deg * DEG, 1e-4
     exact = float(_exact_derivative(smod.zeta_r, th, q))
     fd = (fem.zeta_r(th + h) - fem.zeta_r(th - h)) / (2 * h)
@@ -117,6 +139,7 @@ def test_dzeta_r_dtheta_matches_central_differences(fem, q, deg):
 
 @pytest.mark.parametrize("deg", [5.0, 40.0, 70.0, 120.0])
 def test_zeta_r_is_the_reservoir_energy_derivative(fem, q, deg):
+    """Source: independent — central differences of the strain energy W_r (paper eq. 11) give ζ_r (eq. 17)."""
     # ΔW_r = μ_sr ζ_r Δθ (eq. dw_r): ζ_r must be (1/μ_sr) dW_r(V(θ))/dθ; the central difference of W_r
     # checks the CasADi derivative of λ_r inside ζ_r independently
     th, h = deg * DEG, 1e-4
@@ -129,6 +152,7 @@ def test_zeta_r_is_the_reservoir_energy_derivative(fem, q, deg):
 @pytest.mark.parametrize("w", ["fem", "uniform"])
 @pytest.mark.parametrize("deg", [10.0, 40.0, 70.0, 110.0])
 def test_tip_jacobians_match_central_differences(q, w, deg):
+    """Source: independent — central differences of the tip position."""
     model = model_for("paper", w)
     th, h = deg * DEG, 1e-6
     x, y, Jx, Jy = model.tip(th)
@@ -149,6 +173,7 @@ def test_tip_jacobians_match_central_differences(q, w, deg):
 
 
 def test_tip_geometry_of_the_default_reading(fem, q):
+    """Source: analytic — a straight finger's tip is at (−l0 sin θ0, l0 cos θ0)."""
     # straight finger: base link l0/6 at θ0 inward, then 5 links of l0/6 in line with it
     x, y, _, _ = fem.tip(0.0)
     assert float(x) == pytest.approx(-q.l0 * math.sin(q.theta0), rel=1e-14)   # inward ⇒ x < 0
@@ -161,6 +186,7 @@ def test_tip_geometry_of_the_default_reading(fem, q):
 
 @pytest.mark.parametrize("deg", [1.0, 20.0, 40.0, 70.0, 120.0, 180.0])
 def test_zeta_f_quadrature_against_adaptive_dblquad(fem, q, deg):
+    """Source: independent — scipy's adaptive dblquad of the paper's eq. (10) to 1e-12."""
     th = deg * DEG
 
     def integrand(r, phi):
@@ -175,7 +201,10 @@ def test_zeta_f_quadrature_against_adaptive_dblquad(fem, q, deg):
 @pytest.mark.parametrize("n_phi", [24, 25, 8])
 def test_zeta_f_node_merging_is_the_plain_product_rule(q, n_phi):
     """Summing the weights of nodes with equal sin φ is an exact rewriting of the n_r × n_phi product rule:
-    compare with the plain double sum over every node (odd n_phi: nothing merges)."""
+    compare with the plain double sum over every node (odd n_phi: nothing merges).
+
+    Source: independent — the plain n_r × n_phi product-rule double sum, written out in the test.
+    """
     qq = numeric(PAPER.replace(n_phi=n_phi))
     x, wx = np.polynomial.legendre.leggauss(int(qq.n_r))
     for deg in (3.0, 45.0, 170.0):
@@ -192,6 +221,7 @@ def test_zeta_f_node_merging_is_the_plain_product_rule(q, n_phi):
 
 
 def test_zeta_f_quadrature_is_converged(fem):
+    """Check: consistency — doubled quadrature orders give the same ζ_f (convergence, no outside reference)."""
     # doubling both quadrature orders (n_r = 16, n_phi = 48) changes ζ_f by rounding only
     fine = numeric(PAPER.replace(n_r=16, n_phi=48))
     for deg in (5.0, 40.0, 90.0, 180.0):
@@ -200,6 +230,7 @@ def test_zeta_f_quadrature_is_converged(fem):
 
 @pytest.mark.parametrize("deg", [5.0, 40.0, 70.0, 120.0])
 def test_zeta_f_is_the_finger_energy_derivative(fem, q, deg):
+    """Source: independent — central differences of the finger strain energy W_f (paper eq. 5) give ζ_f (eq. 9)."""
     # ΔW_f = μ_sf ζ_f Δθ (eq. dw_f): exactly (CasADi derivative of the same quadrature) and by FD
     th, h = deg * DEG, 1e-4
     exact = float(_exact_derivative(smod.finger_strain_energy, th, q)) / q.mu_sf
@@ -213,6 +244,7 @@ def test_zeta_f_is_the_finger_energy_derivative(fem, q, deg):
 # reservoir membrane
 # --------------------------------------------------------------------------------------------
 def test_membrane_pressure_consistency(fem, q):
+    """Source: analytic — μ_sr ζ_r = dW_r/dθ = p_m dV/dθ (chain rule with the paper's eq. 15)."""
     # μ_sr ζ_r(θ) = dW_r/dθ = p_m(V) dV/dθ = −(n a²π d) p_m(V(θ))
     for th in np.linspace(0.0, 180.0, 19) * DEG:
         V = q.V0 - q.n * q.a ** 2 * math.pi * q.d * th
@@ -230,6 +262,8 @@ def test_membrane_pressure_volume_curve(q):
     p_m → 9 μ_sr t κ² V/(2π R⁴). Ramanujan's L(h) is convex, so dλ_r/dV increases with V and p_m is
     increasing wherever λ_r ≥ 1. Below the stress-free volume V_1 (λ_r(V_1) = 1, about 0.95 cm³) p_m is
     negative — an artefact of Ramanujan's formula at a flat sheet — with a minimum at about 0.08 cm³.
+
+    Source: analytic — the large-volume asymptote p_m → 9 μ_sr t κ² V/(2πR⁴) of the paper's half-spheroid reservoir.
     """
     pm = lambda V: float(smod.membrane_pressure(V, q))  # noqa: E731
     lam = lambda V: float(smod.reservoir_stretch(V, q))  # noqa: E731
@@ -256,6 +290,7 @@ def test_membrane_pressure_volume_curve(q):
 # balance equation, oil volume
 # --------------------------------------------------------------------------------------------
 def test_balance_round_trip(fem, uni):
+    """Check: consistency — solving the balance for F_x and back gives P."""
     th = np.array([10.0, 40.0, 70.0, 100.0])[:, None, None] * DEG
     m = np.array([0.0, 2.0, 20.0])[None, :, None]
     P = np.array([0.0, 1.0, 2.0, 3.5])[None, None, :] * MPA
@@ -266,6 +301,7 @@ def test_balance_round_trip(fem, uni):
 
 
 def test_balance_without_object_is_f(fem, q):
+    """Source: analytic — eq. (25) with F_x = F_y = 0 is eq. (26)."""
     th = np.linspace(0.0, 180.0, 37) * DEG
     np.testing.assert_allclose(fem.pressure(th, 0.0, 0.0), fem.f(th), rtol=1e-13, atol=1e-8)
     # the module-level function (used by the dynamic plant) gives the same number
@@ -274,6 +310,7 @@ def test_balance_without_object_is_f(fem, q):
 
 
 def test_oil_volume_is_conserved(fem, q):
+    """Source: conservation — incompressible oil in a closed circuit (paper eqs. 2 and 15)."""
     # incompressible oil, closed circuit: what the fingers gain the reservoir loses, at every θ
     th = np.linspace(0.0, 180.0, 181) * DEG
     gained = fem.finger_oil_volume(th) - fem.finger_oil_volume(0.0)
@@ -288,6 +325,7 @@ def test_oil_volume_is_conserved(fem, q):
 # --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("w", ["fem", "uniform"])
 def test_max_payload_increases_with_pressure(w):
+    """Source: analytic — the friction window's upper bound is linear in P with a positive slope where it exists."""
     model = model_for("paper", w)
     th = np.concatenate([np.linspace(1.0, 14.0, 14), np.linspace(126.0, 130.0, 5),
                          np.array([40.0, 50.0, 60.0, 70.0, 90.0])]) * DEG
@@ -308,9 +346,10 @@ def _margin(model, th, m, P):
     return float(model.friction_margin(th, m, model.contact_force(th, m, P)))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(deg=st.floats(5.0, 125.0), m=st.floats(0.5, 40.0), w=st.sampled_from(["fem", "uniform"]))
 def test_grasp_window_ends_are_the_friction_bounds(deg, m, w):
+    """Source: analytic — the ends of the window satisfy the paper's eq. (29) with equality, its inside strictly."""
     model = model_for("paper", w)
     th = deg * DEG
     lo, hi = (float(v) for v in model.grasp_window(m, th))
@@ -324,9 +363,10 @@ def test_grasp_window_ends_are_the_friction_bounds(deg, m, w):
     assert _margin(model, th, m, hi + eps) < 0.0
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(deg=st.floats(5.0, 125.0), P_mpa=st.floats(0.2, 6.0), w=st.sampled_from(["fem", "uniform"]))
 def test_payload_window_ends_are_the_friction_bounds(deg, P_mpa, w):
+    """Source: analytic — the ends of the window satisfy the paper's eq. (29) with equality, its inside strictly."""
     model = model_for("paper", w)
     th, P = deg * DEG, P_mpa * MPA
     lo, hi = (float(v) for v in model.payload_window(P, th))
@@ -345,6 +385,7 @@ def test_payload_window_ends_are_the_friction_bounds(deg, P_mpa, w):
 
 
 def test_window_pinches_where_F_x_does_no_work(fem):
+    """Source: analytic — where J_x·w = 0 the balance no longer depends on F_x, so the window is a point."""
     # with FEM w, J_x·w changes sign near θ = 51.4°: there the tip moves vertically along w, F_x drops out
     # of the balance, m is fixed by P alone and the payload window shrinks to a point
     root = optimize.brentq(lambda t: float(fem.tip(t)[2] @ fem.w), 45 * DEG, 55 * DEG, xtol=1e-14)
@@ -354,6 +395,7 @@ def test_window_pinches_where_F_x_does_no_work(fem):
 
 
 def test_payload_map_equals_the_per_point_evaluation(fem):
+    """Check: consistency — the θ-split map equals the direct per-point Function."""
     th = np.linspace(1.0, 120.0, 37) * DEG
     P = np.linspace(0.0, 4.0, 41) * MPA
     lo, hi = fem.payload_map(th, P)
@@ -380,11 +422,17 @@ def test_payload_map_equals_the_per_point_evaluation(fem):
 # (DESIGN.md), so 10 % is the agreement DESIGN.md asks for, not a numerical tolerance.
 @pytest.mark.parametrize("deg, reported", [(40.0, 27.0), (70.0, 20.0)])
 def test_fem_payload_at_2_mpa_matches_the_paper(fem, deg, reported):
+    """Source: paper — Fig. 8: 27 kg at 40°, 20 kg at 70° with FEM weights at 2.0 MPa, within 10 % (and the independent
+    numpy static model to 1e-6)."""
     m = float(fem.max_payload(2.0 * MPA, deg * DEG))
     assert abs(m - reported) / reported < 0.10
+    # and the number itself is the model's, not an artefact of StaticModel's closed form
+    assert m == pytest.approx(_baseline("paper", fem.w).max_payload(deg * DEG, 2.0 * MPA), rel=1e-6)
 
 
 def test_uniform_payload_at_3_5_mpa(uni):
+    """Source: paper — Sec. 2.3 / Fig. 3: "more than 20 kg" at 3.5 MPa for 40–70° with uniform weights (our 70° value is
+    19.7 kg: documented)."""
     # paper: "more than 20 kg when the pressure is 3.5 MPa" for 40–70°. We get > 20 kg at 40, 50, 60° and
     # 19.7 kg at 70° (documented in docs/paper_reproduction.md); this locks both facts in.
     m = uni.max_payload(3.5 * MPA, np.array([40.0, 50.0, 60.0, 70.0]) * DEG)
@@ -393,7 +441,15 @@ def test_uniform_payload_at_3_5_mpa(uni):
 
 
 def test_table1_as_printed_gives_far_lower_payloads():
-    # a = 4 mm, b = 5 mm: the stiffer, smaller tube leaves much less of P·a²πd for the grasp
-    m = model_for("table1", "fem").max_payload(2.0 * MPA, np.array([40.0, 70.0]) * DEG)
-    np.testing.assert_allclose(m, [12.196, 3.523], atol=2e-3)
+    """Table 1 as printed (a = 4 mm, b = 5 mm): the stiffer, smaller tube leaves much less of P·a²πd for
+    the grasp, far below the paper's Fig. 8 (27 kg at 40°, 20 kg at 70°).
+
+    Source: independent — the hand-written numpy/scipy static model of benchmarks/static_maps.py gives the
+    same maximum payloads to 1e-6; the paper's Fig. 8 values are what the printed table cannot reach.
+    """
+    model = model_for("table1", "fem")
+    th = np.array([40.0, 70.0]) * DEG
+    m = model.max_payload(2.0 * MPA, th)
+    base = _baseline("table1", model.w)
+    np.testing.assert_allclose(m, [base.max_payload(float(t), 2.0 * MPA) for t in th], rtol=1e-6)
     assert m[0] < 0.5 * 27.0 and m[1] < 0.25 * 20.0

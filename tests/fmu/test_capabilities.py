@@ -75,6 +75,7 @@ def _run(inst, n, t0=0.0, names=("theta", "dp", "omega")):
 
 # ------------------------------------------------------------------------------------------------
 def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, free_model):
+    """Source: independent — central differences through the FMU's own getDerivatives."""
     m = free_model
     inst = Fmu2(plant2.path, "me").init()
     try:
@@ -117,6 +118,7 @@ def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, 
 
 
 def test_fmu_state_get_set_and_serialize_replay_bit_identically(plant2):
+    """Check: interface — FMU state get/set/serialize replays bit for bit."""
     a = Fmu2(plant2.path, name="a").init({"i_cmd": 1.0})
     b = Fmu2(plant2.path, name="b").init()
     try:
@@ -141,6 +143,7 @@ def test_fmu_state_get_set_and_serialize_replay_bit_identically(plant2):
 
 
 def test_reset_replays_bit_identically(plant2):
+    """Check: interface — reset replays bit for bit."""
     a = Fmu2(plant2.path).init({"i_cmd": 1.0})
     try:
         one = _run(a, 300)
@@ -153,6 +156,7 @@ def test_reset_replays_bit_identically(plant2):
 
 
 def test_sixteen_instances_interleaved_give_identical_results(plant2):
+    """Check: interface — interleaved instances do not share state."""
     insts = [Fmu2(plant2.path, name=f"i{k}").init({"i_cmd": 1.0}) for k in range(16)]
     try:
         res = np.empty((16, 200, 3))
@@ -173,6 +177,7 @@ def test_sixteen_instances_interleaved_give_identical_results(plant2):
 
 
 def test_bad_calls_return_an_error_status_with_a_message(plant2):
+    """Check: interface — bad FMI calls return an error status with a message."""
     inst = Fmu2(plant2.path)
     try:
         f = inst.fmu
@@ -209,7 +214,10 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
 
 def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
     """An almost empty reservoir runs dry under full current: doStep returns fmi2Discard, says why,
-    stops at the last good time and keeps finite outputs."""
+    stops at the last good time and keeps finite outputs.
+
+    Check: interface — a solver failure is fmi2Discard with a reason and finite outputs.
+    """
     x0, _ = free_model.rest_state(0.0)
     starts = dict(zip(free_model.state_names, x0))
     starts["reservoir.V"] = 2e-9

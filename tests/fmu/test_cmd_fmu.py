@@ -14,7 +14,10 @@ from hydrogrip.cli import main
 
 def test_export_minimal_rung_and_check_it(tmp_path, capsys):
     """The minimal rung (3 states, incompressible oil, quasi-static fingers) through the CLI, checked
-    against its native free-bending run."""
+    against its native free-bending run.
+
+    Source: tool — fmpy's validator and simulator run the exported FMU against the native run.
+    """
     out = tmp_path / "min.fmu"
     assert main(["export-fmu", "--fidelity", "minimal", "--component", "object=none", "--out", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
@@ -31,6 +34,7 @@ def test_export_minimal_rung_and_check_it(tmp_path, capsys):
 
 
 def test_export_start_at_a_bend_and_set_a_parameter(tmp_path, capsys):
+    """Check: interface — export at a bend and with a parameter set."""
     out = tmp_path / "hold.fmu"
     assert main(["export-fmu", "--start-theta-deg", "50", "--set", "object.m=5", "--out", str(out)]) == 0
     capsys.readouterr()
@@ -45,6 +49,7 @@ def test_export_start_at_a_bend_and_set_a_parameter(tmp_path, capsys):
 
 
 def test_check_fmu_of_a_controller(ctrl2, capsys):
+    """Source: tool — fmpy runs the controller FMU."""
     rc = main(["check-fmu", ctrl2.path, "--json", "--t-end", "1.5"])
     rep = json.loads(capsys.readouterr().out)
     assert rc == 0 and rep["valid"]
@@ -57,12 +62,14 @@ def test_check_fmu_of_a_controller(ctrl2, capsys):
     (["check-fmu", "/nonexistent.fmu"], "no such file"),
 ])
 def test_user_errors_are_one_line_exit_2(argv, msg, capsys):
+    """Check: interface — user errors are one line, exit 2."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and msg in err
 
 
 def test_check_fmu_on_a_file_that_is_not_an_fmu(tmp_path, capsys):
+    """Check: interface — a file that is not an FMU is a clear error."""
     p = tmp_path / "bad.fmu"
     p.write_bytes(b"not a zip")
     assert main(["check-fmu", str(p)]) == 2
@@ -71,7 +78,10 @@ def test_check_fmu_on_a_file_that_is_not_an_fmu(tmp_path, capsys):
 
 def test_check_fmu_runs_a_plant_in_the_closed_loop_disturbance_scene(hold_plant2, capsys):
     """check-fmu --scene disturbance: plant FMU + a controller FMU exported on the fly, against the
-    native closed loop (θ, Δp and the slip margin, which has direct feedthrough from F_d)."""
+    native closed loop (θ, Δp and the slip margin, which has direct feedthrough from F_d).
+
+    Source: tool — fmpy co-simulates plant and controller FMUs against the native closed loop.
+    """
     rc = main(["check-fmu", hold_plant2.path, "--scene", "disturbance", "--t-end", "1.5", "--json",
                "--tolerance", "1e-8"])
     rep = json.loads(capsys.readouterr().out)

@@ -41,6 +41,7 @@ def _push(a):
 
 @pytest.mark.parametrize("which", ["ctrl2", "ctrl3"])
 def test_controller_fmu_replays_the_native_law(which, request, hold_setup, native_disturbance):
+    """Source: tool — the controller FMU, run by fmpy, replays the native law."""
     built = request.getfixturevalue(which)
     cmp = check.compare_controller(built.path, hold_setup["ctrl"], native_disturbance)
     assert cmp.max_abs_error["i_cmd"] <= 1e-12
@@ -50,7 +51,10 @@ def test_controller_fmu_replays_the_native_law(which, request, hold_setup, nativ
 
 
 def test_controller_fmu_tunable_gain_changes_the_command(ctrl2, hold_setup):
-    """kp is a live parameter: doubling it doubles the proportional part K_P θ_e of P_ref."""
+    """kp is a live parameter: doubling it doubles the proportional part K_P θ_e of P_ref.
+
+    Source: analytic — doubling K_P doubles the proportional part K_P θ_e of P_ref (eq. 30).
+    """
     h = hold_setup
     ref = h["args"]["theta_ref"]
     outs = []
@@ -67,6 +71,7 @@ def test_controller_fmu_tunable_gain_changes_the_command(ctrl2, hold_setup):
 
 def test_gauss_seidel_cosimulation_reproduces_the_native_closed_loop(hold_plant2, ctrl2, hold_setup,
                                                                       native_disturbance):
+    """Source: tool — fmpy-driven FMUs in a Gauss–Seidel master reproduce the native closed loop."""
     a = hold_setup["args"]
     r = cosim.closed_loop(hold_plant2.path, ctrl2.path, T_END, 1e-3, a["theta_ref"], {"F_d": _push(a)},
                           plant_start={"solver.rtol": 1e-10})
@@ -79,6 +84,7 @@ def test_gauss_seidel_cosimulation_reproduces_the_native_closed_loop(hold_plant2
 
 
 def test_libcosim_runs_plant_and_controller_fmus(hold_plant2, ctrl2, hold_setup, native_disturbance, tmp_path):
+    """Source: tool — libcosim (Open Simulation Platform) runs the plant and controller FMUs."""
     pytest.importorskip("libcosimpy")
     a = hold_setup["args"]
     cfg = dict(plant=hold_plant2.path, controller=ctrl2.path, step=1e-3, t_end=T_END, theta_ref=a["theta_ref"],
@@ -105,7 +111,10 @@ def test_libcosim_runs_plant_and_controller_fmus(hold_plant2, ctrl2, hold_setup,
 def test_sample_clock_is_independent_of_the_communication_step(ctrl2, hold_setup):
     """With held inputs the law runs at t_k = k/rate whatever the communication steps are: 2.5 ms steps
     (ticks inside a step use the held inputs) end on the same controller state as 0.5 ms steps, and the
-    same as iterating the Python law 10 times."""
+    same as iterating the Python law 10 times.
+
+    Check: consistency — the controller samples at k/rate whatever the communication step.
+    """
     h = hold_setup
     ref = h["args"]["theta_ref"]
     inputs = {"theta": ref - 0.02, "dp": 1.2e6, "theta_ref": ref}

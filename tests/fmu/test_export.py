@@ -21,11 +21,13 @@ from hydrogrip.fmu.spec import PLANT_OUTPUTS
 
 @pytest.mark.parametrize("which", ["plant2", "plant3", "hold_plant2", "ctrl2", "ctrl3"])
 def test_fmpy_validator_finds_no_problem(which, request):
+    """Source: tool — fmpy's modelDescription validator finds no problem."""
     built = request.getfixturevalue(which)
     assert validate_fmu(built.path) == []
 
 
 def test_zip_layout(plant2, plant3):
+    """Check: interface — the FMU archive layout."""
     with zipfile.ZipFile(plant2.path) as z:
         names = set(z.namelist())
     assert "binaries/linux64/hydrogrip_plant.so" in names
@@ -37,6 +39,7 @@ def test_zip_layout(plant2, plant3):
 
 
 def test_plant_interface_names_units_and_starts(plant2, free_model):
+    """Check: interface — names, units and start values in the modelDescription."""
     md = read_model_description(plant2.path)
     v = {x.name: x for x in md.modelVariables}
     outs = {x.name for x in md.modelVariables if x.causality == "output"}
@@ -69,6 +72,7 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
 
 
 def test_base_exponents_of_compound_units():
+    """Source: analytic — SI base-unit exponents of compound units worked out by hand."""
     assert base_exponents("m3/(s.Pa)") == {"m": 4, "kg": -1, "s": 1}
     assert base_exponents("N.m/A") == {"kg": 1, "m": 2, "s": -2, "A": -1}
     assert base_exponents("rad/s2") == {"rad": 1, "s": -2}
@@ -79,6 +83,7 @@ def test_base_exponents_of_compound_units():
 
 
 def test_model_structure_is_the_casadi_sparsity(plant2, free_model):
+    """Check: consistency — ModelStructure dependencies equal the CasADi sparsity."""
     md = read_model_description(plant2.path)
     m = free_model
     sp = ca.jacobian(m.y, ca.vertcat(m.x, m.u)).sparsity()
@@ -97,6 +102,7 @@ def test_model_structure_is_the_casadi_sparsity(plant2, free_model):
 
 
 def test_fmi3_structure_and_independent_time(plant3, free_model):
+    """Source: tool — fmpy reads the FMI 3 modelDescription."""
     md = read_model_description(plant3.path)
     indep = [v for v in md.modelVariables if v.causality == "independent"]
     assert [v.name for v in indep] == ["time"]
@@ -112,6 +118,7 @@ def test_fmi3_structure_and_independent_time(plant3, free_model):
 
 
 def test_controller_interface(ctrl2, hold_setup):
+    """Check: interface — the controller FMU's interface."""
     md = read_model_description(ctrl2.path)
     assert md.modelExchange is None and md.coSimulation is not None
     v = {x.name: x for x in md.modelVariables}
@@ -127,6 +134,7 @@ def test_controller_interface(ctrl2, hold_setup):
 
 
 def test_sources_rebuild_from_the_build_description(plant3, tmp_path):
+    """Check: consistency — the FMU's sources rebuild into a binary that gives the same results."""
     with zipfile.ZipFile(plant3.path) as z:
         z.extractall(tmp_path)
     bd = ET.parse(tmp_path / "sources" / "buildDescription.xml").getroot()

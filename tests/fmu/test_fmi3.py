@@ -24,6 +24,7 @@ def _inst(path, cls, name="i"):
 
 
 def test_fmi3_state_replay_and_serialize(plant3):
+    """Check: interface — FMI 3 state replay and serialization."""
     f, vr = _inst(plant3.path, FMU3Slave)
     try:
         f.enterInitializationMode(startTime=0.0)
@@ -59,6 +60,7 @@ def test_fmi3_state_replay_and_serialize(plant3):
 
 
 def test_fmi3_directional_derivative_is_the_casadi_jacobian(plant3, free_model):
+    """Check: consistency — the FMI 3 directional derivative equals the CasADi Jacobian."""
     m = free_model
     f, vr = _inst(plant3.path, FMU3Model)
     try:
@@ -78,6 +80,7 @@ def test_fmi3_directional_derivative_is_the_casadi_jacobian(plant3, free_model):
 
 
 def test_fmi3_bad_calls_are_errors(plant3):
+    """Check: interface — bad FMI 3 calls are errors."""
     f, vr = _inst(plant3.path, FMU3Slave)
     try:
         with pytest.raises(FMICallException) as e:

@@ -69,6 +69,7 @@ def calls(vr_end, nx):
 @pytest.mark.parametrize("which, kind", [("binary", 0), ("binary", 1), ("controller_binary", 1)],
                          ids=["plant-model-exchange", "plant-co-simulation", "controller-co-simulation"])
 def test_random_call_sequences_never_crash(which, kind, request, tmp_path_factory):
+    """Check: interface — random FMI 2 call sequences never crash."""
     binary = request.getfixturevalue(which)
     d = tmp_path_factory.mktemp(f"seq{kind}")
     counter = {"n": 0}
@@ -95,7 +96,10 @@ def test_random_call_sequences_never_crash(which, kind, request, tmp_path_factor
 
 
 def test_the_sensible_sequence_is_all_ok(binary, tmp_path):
-    """Control: a valid sequence returns fmi2OK everywhere (the driver itself is right)."""
+    """Control: a valid sequence returns fmi2OK everywhere (the driver itself is right).
+
+    Check: interface — the valid call sequence returns OK everywhere.
+    """
     body = [("setup", True, 1e-6, 0.0, True, 10.0), ("enter_init",), ("set_real", 1, 0.1), ("exit_init",),
             ("set_real", 2 * binary["nx"] + 1, 1.0), ("do_step", None, 1e-3), ("do_step", None, 1e-2),
             ("get_real", 2 * binary["nx"] + 3), ("get_state",), ("do_step", None, 1e-3), ("set_state",),
@@ -132,6 +136,7 @@ def calls3(vr_end, nx):
 
 @pytest.mark.parametrize("kind", ["me", "cs"])
 def test_random_fmi3_call_sequences_never_crash(plant3, kind, tmp_path_factory):
+    """Check: interface — random FMI 3 call sequences never crash."""
     md = read_model_description(plant3.path)
     vr_end = max(v.valueReference for v in md.modelVariables) + 1
     nx = len(md.derivatives)

@@ -34,6 +34,7 @@ def free_scene(free_model):
 
 @pytest.mark.parametrize("which", ["plant2", "plant3"])
 def test_model_exchange_and_cosimulation_match_native(which, request, free_model, free_scene):
+    """Source: tool — fmpy's CVode (ME) and the FMU's own CS solver against the native run."""
     built = request.getfixturevalue(which)
     x0, sched, native = free_scene
     _, runs = check.compare_with_native(built.path, free_model, x0, sched, T_END, outputs=OUTS, native=native,
@@ -50,7 +51,10 @@ def test_model_exchange_and_cosimulation_match_native(which, request, free_model
 def test_cosimulation_default_tolerance_and_error_control(plant2, free_model, free_scene):
     """Tightening solver.rtol tightens the FMU's CS result (the Rosenbrock error control is real); a
     looser solver.rtol than the experiment's tolerance (fmpy passes the DefaultExperiment's 1e-6 to
-    fmi2SetupExperiment) does not loosen it: the tighter of the two is used."""
+    fmi2SetupExperiment) does not loosen it: the tighter of the two is used.
+
+    Check: consistency — tightening solver.rtol tightens the CS result.
+    """
     x0, sched, native = free_scene
     errs = {}
     for rtol in (1e-3, 1e-6, 1e-8):
@@ -64,7 +68,10 @@ def test_cosimulation_default_tolerance_and_error_control(plant2, free_model, fr
 
 
 def test_variable_communication_steps_give_the_same_trajectory(plant2, free_model):
-    """Random communication steps (0.1 … 20 ms) land on the same state as 1 ms steps (held inputs)."""
+    """Random communication steps (0.1 … 20 ms) land on the same state as 1 ms steps (held inputs).
+
+    Check: consistency — random communication steps land on the same state.
+    """
     rng = np.random.default_rng(3)
     x0, _ = free_model.rest_state(0.0)
 
@@ -91,7 +98,10 @@ def test_variable_communication_steps_give_the_same_trajectory(plant2, free_mode
 
 def test_held_bend_is_the_static_no_load_pressure(plant2, free_model):
     """Started at the steady state holding 60° (no object), the CS FMU stays there and its Δp equals the
-    paper's no-load curve f(60°) of the static model."""
+    paper's no-load curve f(60°) of the static model.
+
+    Source: paper — the FMU held at 60° gives the paper's no-load pressure f(60°), eq. (26).
+    """
     th = math.radians(60.0)
     x, u = free_model.operating_point(th)
     starts = dict(zip(free_model.state_names, x))
@@ -111,6 +121,7 @@ def test_held_bend_is_the_static_no_load_pressure(plant2, free_model):
 
 
 def test_oil_is_conserved_through_the_fmu(plant2, free_model):
+    """Source: conservation — the oil volume is conserved through the FMU."""
     s = FmuSlave(plant2.path, "oil", {"i_cmd": 1.0}, 0.0, None)
     try:
         v0 = s.get(["oil.total"])[0]

@@ -17,6 +17,7 @@ pytestmark = pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 @pytest.mark.parametrize("which, input_name", [("plant2", "i_cmd"), ("ctrl2", "theta")])
 def test_memcheck_clean(which, input_name, request, tmp_path):
+    """Source: tool — valgrind memcheck finds no error in the FMU's C."""
     built = request.getfixturevalue(which)
     with zipfile.ZipFile(built.path) as z:
         z.extractall(tmp_path)
