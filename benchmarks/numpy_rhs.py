@@ -1,7 +1,7 @@
 """An independent plain-numpy right-hand side of the hydrogrip plant (benchmark baseline only).
 
-This is the ONE deliberate second copy of the equations (DESIGN.md, "nothing re-implements the
-equations by hand ... the only exception is a deliberately independent baseline in benchmarks/").
+This is the ONE deliberate second copy of the equations (docs/architecture.md: nothing else
+re-implements the equations; an independent baseline in benchmarks/ is the exception).
 It is written from the component docstrings (dc_motor, pump, oil_volume, reservoir, finger, contact,
 sensors) and the static model's docstring, with every derivative taken by hand — it does not call
 CasADi. ``tests/dynamics/test_numpy_rhs.py`` checks it equals ``PlantModel.ode`` at random states to

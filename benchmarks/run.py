@@ -42,6 +42,15 @@ import work_precision  # noqa: E402
 from common import log  # noqa: E402
 
 
+
+def _relative_paths(line: str) -> str:
+    """A profiler line with file paths made relative (the repository, or site-packages): no machine paths."""
+    import re
+
+    root = str(Path(__file__).resolve().parents[1]) + "/"
+    line = line.replace(root, "")
+    return re.sub(r"\S*/site-packages/", "site-packages/", line)
+
 def profile_summary(mode, outdir):
     """Where the time goes: cProfile of the hydrogrip replay (cvodes), the native closed loop and scipy BDF."""
     from common import make_case, run_closed_loop, run_hydrogrip, run_scipy
@@ -63,7 +72,7 @@ def profile_summary(mode, outdir):
         wall = time.perf_counter() - t0
         s = io.StringIO()
         pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(8)
-        body = [ln for ln in s.getvalue().splitlines() if ln.strip()]
+        body = [_relative_paths(ln) for ln in s.getvalue().splitlines() if ln.strip()]
         start = next((i for i, ln in enumerate(body) if ln.strip().startswith("ncalls")), 0)
         lines += [f"## {name}: {wall:.3g} s under the profiler", "", "```", *body[start:start + 9], "```", ""]
     if mode != "tiny":

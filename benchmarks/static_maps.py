@@ -64,7 +64,7 @@ class Baseline:
         self.p = p
         self.w = np.asarray(w, dtype=float)
 
-    # eq. (zeta_f): ∫_0^{2π} ∫_0^b (λ − λ⁻³) dλ/dθ l0 (a + r) dr dφ,  λ = 1 + (d + (a + r) sin φ) θ / l0
+    # eq. (10): ∫_0^{2π} ∫_0^b (λ − λ⁻³) dλ/dθ l0 (a + r) dr dφ,  λ = 1 + (d + (a + r) sin φ) θ / l0
     def zeta_f(self, theta: float) -> float:
         a, b, d, l0 = self.p["a"], self.p["b"], self.p["d"], self.p["l0"]
 
@@ -76,7 +76,7 @@ class Baseline:
         val, _ = integrate.dblquad(integrand, 0.0, 2.0 * math.pi, 0.0, b, epsabs=0.0, epsrel=BASELINE_EPSREL)
         return val
 
-    # eq. (zeta_r): 2 (λ − λ⁻⁵) dλ/dθ π R² t,  λ = L(h)/(2R), 2L = π(3(R+h) − √((R+3h)(h+3R)))
+    # eq. (18): 2 (λ − λ⁻⁵) dλ/dθ π R² t,  λ = L(h)/(2R), 2L = π(3(R+h) − √((R+3h)(h+3R)))
     def zeta_r(self, theta: float) -> float:
         p = self.p
         R, t = p["R"], p["t"]

@@ -2,18 +2,18 @@
 
 Signal flow at each sample ``k`` (period ``T = 1/rate_hz``, the command held over the sample, ZOH)::
 
-    θ_ref ─► angle loop (2-DOF, eq. finger_control) ─► P_ref ─► pressure loop ─► i_cmd ─► plant
+    θ_ref ─► angle loop (2-DOF, eq. (30)) ─► P_ref ─► pressure loop ─► i_cmd ─► plant
                ▲ θ_meas (mean bend)                             ▲ Δp_meas, ω
 
-**Angle loop** (paper eq. finger_control): ``P_ref = f(θ_ref) + K_P θ_e + K_I ∫θ_e``, with
+**Angle loop** (paper eq. (30)): ``P_ref = f(θ_ref) + K_P θ_e + K_I ∫θ_e``, with
 ``θ_e = θ_ref − θ_meas`` the error to the mean finger angle and ``f`` the no-load curve of the static
-model (eq. pressure_model), evaluated once per reference value (not per sample). ``P_ref`` is clamped
+model (eq. (26)), evaluated once per reference value (not per sample). ``P_ref`` is clamped
 to ``[p_min, p_limit]``; ``p_limit`` defaults to the FEM-safe 3.5 MPa (FEM table: 235 MPa in the A5052
 cap at 4 MPa against a 260 MPa strength) and a limit above 4.0 MPa needs ``allow_above_fem=True``.
 
 **Pressure loop**: torque feedforward ``i_ff = [D_r P_ref (1 + C_f) + T_c tanh(ω_h/ω_s) + b ω_h]/K_t``
 (pump torque at Δp = P_ref plus motor and pump friction at the holding speed ω_h = K_l P_ref/D_r that
-replaces the leakage, PARAMETERS.md §9.8) and PI on the measured
+replaces the leakage, docs/parameters.md §9.8) and PI on the measured
 differential pressure, ``i_cmd = clip(i_ff + K_pp e_p + K_ip ∫e_p, ±i_limit)``, ``e_p = P_ref − Δp_meas``.
 
 **Pressure relief**: the limit bounds the command P_ref; an external load can still push Δp above it
@@ -64,7 +64,7 @@ FEEDFORWARD = ("no-load", "none")
 
 @dataclass(frozen=True)
 class AngleGains(ParamSet):
-    """PI gains of the paper's angle loop (eq. finger_control)."""
+    """PI gains of the paper's angle loop (eq. (30))."""
 
     kp: float = param(1.0e6, "Pa/rad", 0.0, 1e10, "proportional gain K_P", "tuned: hydrogrip tune")
     ki: float = param(2.0e6, "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I", "tuned: hydrogrip tune")
@@ -87,7 +87,7 @@ class ControllerParams(ParamSet):
                            "paper FEM table: 235 MPa in the A5052 cap at 4 MPa vs 260 MPa strength ⇒ 3.5 MPa")
     p_min: float = param(0.0, "Pa", -5e7, 5e7, "smallest differential pressure commanded", "assumed: no suction")
     i_limit: float = param(8.0, "A", 0.0, 1000.0, "current command limit of the controller",
-                           "motor drive setting, PARAMETERS.md §3", lo_open=True)
+                           "motor drive setting, docs/parameters.md §3", lo_open=True)
     k_relief: float = param(3e-5, "A/Pa", 0.0, 1.0, "gain of the pressure relief: the current is held below "
                             "i_b(p_limit) − k_relief (Δp_meas − p_limit)",
                             "assumed: 30 A per MPa over the limit (back-drives the pump at once)")

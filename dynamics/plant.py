@@ -1,6 +1,6 @@
 """Assembly of the gripper plant into one CasADi model, at a chosen fidelity.
 
-The chain (DESIGN.md): motor → pump (with leakage) → high-side oil (hose + fingers) ← low side
+The chain: motor → pump (with leakage) → high-side oil (hose + fingers) ← low side
 (reservoir membrane); fingers carry the object. Components declare named states, inputs, parameters
 and outputs on a :class:`~.components.interfaces.ModelBuilder`; this module connects their ports:
 
@@ -121,7 +121,7 @@ class PlantParams:
 
     @classmethod
     def named(cls, name: str = "default", w="fem") -> "PlantParams":
-        """``default`` (paper reading + PARAMETERS.md estimates) or ``table1`` (gripper as printed)."""
+        """``default`` (paper reading + estimates in docs/parameters.md) or ``table1`` (gripper as printed)."""
         if name in ("default", "paper"):
             return cls(gripper=sm.PAPER, w=w)
         if name == "table1":

@@ -5,20 +5,20 @@ Everything here is a function of a parameter namespace ``q`` (numbers or SX symb
 
 Equations (paper numbering by label):
 
-* finger volume ``Q = n a² π (l0 + d θ)`` (eq. volume)
-* finger stretch ``λ_f = (l0 + (d + (a + r) sin φ) θ)/l0`` (eq. lambda_f), neo-Hookean strain energy with
-  λ2 = 1, λ3 = 1/λ_f, ``ζ_f(θ) = ∫∫ (λ_f − λ_f⁻³) ∂λ_f/∂θ · l0 (a + r) dr dφ`` (eq. zeta_f), by
+* finger volume ``Q = n a² π (l0 + d θ)`` (eq. (2))
+* finger stretch ``λ_f = (l0 + (d + (a + r) sin φ) θ)/l0`` (eq. (8)), neo-Hookean strain energy with
+  λ2 = 1, λ3 = 1/λ_f, ``ζ_f(θ) = ∫∫ (λ_f − λ_f⁻³) ∂λ_f/∂θ · l0 (a + r) dr dφ`` (eq. (10)), by
   Gauss–Legendre in r and the periodic trapezoid rule in φ;
 * reservoir: ``V = V0 − a² π d n θ``, ``h = 3V/(2πR²)``, Ramanujan's half perimeter
   ``L(h) = π/2 (3(R + h) − √((R + 3h)(h + 3R)))``, ``λ_r = L/(2R)``, biaxial neo-Hookean energy
-  ``W_r = μ_sr/2 (2λ_r² + λ_r⁻⁴ − 3) π R² t`` and ``ζ_r = 2(λ_r − λ_r⁻⁵) dλ_r/dθ π R² t`` (eq. zeta_r),
+  ``W_r = μ_sr/2 (2λ_r² + λ_r⁻⁴ − 3) π R² t`` and ``ζ_r = 2(λ_r − λ_r⁻⁵) dλ_r/dθ π R² t`` (eq. (18)),
   with the derivative taken exactly by CasADi;
-* the balance (eq. balance_equation)
+* the balance (eq. (25))
   ``P(θ, m, F_x) = [n μ_sf ζ_f + μ_sr ζ_r − (n F_x J_x + m g J_y) w] / (n a² π d)``;
-* the friction condition (eq. possibility) ``−μ_f F_v ≤ F_u ≤ μ_f F_v`` with
+* the friction condition (eq. (29)) ``−μ_f F_v ≤ F_u ≤ μ_f F_v`` with
   ``F_v = F_x cos α + F_y sin α``, ``F_u = F_x sin α − F_y cos α``, ``F_y = m g/n``, α the tip angle.
 
-Geometry reading (DESIGN.md, default): a fixed base link of length l0/6 inclined by θ0 *inward* from the
+Geometry reading (the default; docs/paper_reproduction.md): a fixed base link of length l0/6 inclined by θ0 *inward* from the
 downward vertical, then n_s = 5 hinged links of l0/6; link k lies at θ0 + Σ_{i≤k} θ_i from the downward
 vertical, so the tip link lies at α = θ + θ0. Coordinates: x outward from the gripper axis, y downward.
 """
@@ -49,9 +49,9 @@ class GripperParams(ParamSet):
                           "inclination of the finger's base link", "paper Table 1")
     l0: float = param(0.180, "m", 0.01, 1.0, "initial finger length", "paper Table 1")
     a: float = param(5e-3, "m", 0.5e-3, 50e-3, "inner radius of the rubber tube (used as a radius in the equations)",
-                     "fabrication text: NBR tube φ18 mm, 4 mm wall ⇒ 5 mm (Table 1 prints 4 mm); DESIGN.md")
+                     "fabrication text: NBR tube φ18 mm, 4 mm wall ⇒ 5 mm (Table 1 prints 4 mm); docs/parameters.md §1")
     b: float = param(4e-3, "m", 0.2e-3, 50e-3, "wall thickness of the rubber tube",
-                     "fabrication text: 4 mm thick (Table 1 prints 5 mm); DESIGN.md")
+                     "fabrication text: 4 mm thick (Table 1 prints 5 mm); docs/parameters.md §1")
     d: float = param(15e-3, "m", 0.0, 0.1, "distance between hinge plate and rubber tube", "paper Table 1")
     R: float = param(24e-3, "m", 1e-3, 0.5, "radius of the reservoir sheet", "paper Table 1")
     t: float = param(1e-3, "m", 0.05e-3, 20e-3, "thickness of the reservoir sheet", "paper Table 1")
@@ -65,17 +65,17 @@ class GripperParams(ParamSet):
     g: float = param(9.81, "m/s2", 0.0, 100.0, "gravitational acceleration", "standard (not printed in the paper)")
     base_link_fraction: float = param(1.0 / 6.0, "1", 0.0, 1.0,
                                       "length of the fixed base link as a fraction of l0",
-                                      "assumed reading, DESIGN.md (reproduces the reported payloads)")
+                                      "assumed reading, docs/paper_reproduction.md (reproduces the reported payloads)")
     link_fraction: float = param(1.0 / 6.0, "1", 0.001, 1.0, "length of each hinged link as a fraction of l0",
-                                 "assumed reading, DESIGN.md")
+                                 "assumed reading, docs/paper_reproduction.md")
     contact_fraction: float = param(1.0, "1", 0.0, 1.0,
                                     "where the contact sits along the last link (1 = at its end)",
-                                    "assumed reading, DESIGN.md")
+                                    "assumed reading, docs/paper_reproduction.md")
     tilt_sign: int = param(1, "1", -1, 1, "+1: base link inclined inward (towards the object), -1: outward",
-                           "assumed reading, DESIGN.md", integer=True)
+                           "assumed reading, docs/paper_reproduction.md", integer=True)
     tip_angle_sign: int = param(1, "1", -1, 1,
-                                "friction angle α = θ + s·θ0 (+1: tip-link angle, DESIGN.md; -1: literal θ − θ0)",
-                                "assumed reading, DESIGN.md", integer=True)
+                                "friction angle α = θ + s·θ0 (+1: tip-link angle, the default reading; -1: literal θ − θ0)",
+                                "assumed reading, docs/paper_reproduction.md", integer=True)
     n_r: int = param(8, "1", 1, 64, "Gauss–Legendre points across the tube wall (ζ_f quadrature)",
                      "numerics (converged to 1e-10, see tests)", integer=True)
     n_phi: int = param(24, "1", 4, 512, "trapezoid points around the tube (ζ_f quadrature, periodic)",
@@ -174,7 +174,7 @@ def finger_area(q):
 
 
 def finger_volume(theta, q):
-    """Oil volume of one finger, a² π (l0 + d θ) [m³] (eq. volume, per finger)."""
+    """Oil volume of one finger, a² π (l0 + d θ) [m³] (eq. (2), per finger)."""
     return q.a ** 2 * math.pi * (q.l0 + q.d * theta)
 
 
@@ -220,7 +220,7 @@ def _finger_integral(theta, q, integrand):
 
 
 def zeta_f(theta, q):
-    """ζ_f(θ) of eq. (zeta_f) [m³] (ΔW_f = μ_sf ζ_f Δθ)."""
+    """ζ_f(θ) of eq. (10) [m³] (ΔW_f = μ_sf ζ_f Δθ)."""
     return _finger_integral(theta, q, lambda lam, dl: (lam - lam ** -3) * dl)
 
 
@@ -265,7 +265,7 @@ def membrane_pressure(V, q):
 
 
 def zeta_r(theta, q):
-    """ζ_r(θ) of eq. (zeta_r) [m³] (ΔW_r = μ_sr ζ_r Δθ); negative while the sheet relaxes."""
+    """ζ_r(θ) of eq. (18) [m³] (ΔW_r = μ_sr ζ_r Δθ); negative while the sheet relaxes."""
     lam_of_theta = lambda th, qq: reservoir_stretch(reservoir_volume(th, qq), qq)  # noqa: E731
     lam = lam_of_theta(theta, q)
     dlam = _derivative(lam_of_theta, theta, q)
@@ -273,7 +273,7 @@ def zeta_r(theta, q):
 
 
 def free_bending_pressure(theta, q):
-    """f(θ) = (n μ_sf ζ_f + μ_sr ζ_r)/(n a² π d) [Pa] (eq. pressure_model)."""
+    """f(θ) = (n μ_sf ζ_f + μ_sr ζ_r)/(n a² π d) [Pa] (eq. (26))."""
     return (q.n * q.mu_sf * zeta_f(theta, q) + q.mu_sr * zeta_r(theta, q)) / (q.n * finger_area(q))
 
 
@@ -300,7 +300,7 @@ def tip_position(joint_angles, q):
 def tip_kinematics(theta, w, q):
     """Tip position and the Jacobians at joint angles θ_i = w_i θ.
 
-    Returns ``(x, y, Jx, Jy)`` with ``Jx``, ``Jy`` row vectors ∂x/∂θ_i, ∂y/∂θ_i (eq. jacobian); note
+    Returns ``(x, y, Jx, Jy)`` with ``Jx``, ``Jy`` row vectors ∂x/∂θ_i, ∂y/∂θ_i (eq. (20)); note
     ``Jx·w = dx/dθ``.
     """
     js = ca.SX.sym("joints", int(q.n_s))
@@ -318,7 +318,7 @@ def tip_angle(theta, q):
 
 
 def balance_pressure(theta, m, Fx, w, q):
-    """P(θ, m, F_x) of eq. (balance_equation) [Pa]: pump differential pressure p_high − p_low."""
+    """P(θ, m, F_x) of eq. (25) [Pa]: pump differential pressure p_high − p_low."""
     _, _, Jx, Jy = tip_kinematics(theta, w, q)
     wv = ca.DM(np.asarray(w, dtype=float))
     load = q.n * Fx * ca.mtimes(Jx, wv) + m * q.g * ca.mtimes(Jy, wv)
@@ -326,7 +326,7 @@ def balance_pressure(theta, m, Fx, w, q):
 
 
 def contact_forces(theta, Fx, Fy, q):
-    """(F_v, F_u): normal and tangential tip force in the tip frame (eq. possibility) [N]."""
+    """(F_v, F_u): normal and tangential tip force in the tip frame (eq. (29)) [N]."""
     al = tip_angle(theta, q)
     Fv = Fx * ca.cos(al) + Fy * ca.sin(al)
     Fu = Fx * ca.sin(al) - Fy * ca.cos(al)
@@ -500,7 +500,7 @@ class StaticModel:
 
     # -- public numeric API (SI) ----------------------------------------------------------------
     def f(self, theta):
-        """No-load pressure f(θ) [Pa] (eq. pressure_model)."""
+        """No-load pressure f(θ) [Pa] (eq. (26))."""
         return self._call_theta("f", theta)
 
     def zeta_f(self, theta):
@@ -521,7 +521,7 @@ class StaticModel:
         return q.V0 - q.n * finger_area(q) * np.asarray(theta, dtype=float)
 
     def pressure(self, theta, m, Fx):
-        """P(θ, m, F_x) [Pa] (eq. balance_equation)."""
+        """P(θ, m, F_x) [Pa] (eq. (25))."""
         return self._call("balance", theta, m, Fx)
 
     def contact_force(self, theta, m, P):

@@ -119,7 +119,7 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
     deps_y = [[in_vrs[c] for c in range(nu) if ca.depends_on(y[r], u[c])] for r in range(ny)]
     out_vr = off["y"]
     spec = FmuSpec("hydrogrip controller", identifier,
-                   "Discrete 2-DOF angle controller + pressure loop of the hydrogrip gripper (paper eq. finger_control), "
+                   "Discrete 2-DOF angle controller + pressure loop of the hydrogrip gripper (paper eq. (30)), "
                    f"{ctrl.params.rate_hz:g} Hz", 0, nu, ny, np_, nz, V, {"update": update},
                    {out_vr: deps_y[0]}, {}, {out_vr: deps_y[0]},
                    p_rate=[n for n, *_ in PARAMS].index("rate_hz"),

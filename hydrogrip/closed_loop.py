@@ -6,7 +6,7 @@ Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` impo
     The 2 kg ball held at θ_ref = 60° (past the contact angle, friction margin +2.2 N), then a downward
     push ``F_d = push`` on the object for ``push_duration`` from ``push_start`` (default 20 N ≈ the ball's
     weight, 1 s at t = 1 s): the controller raises the pressure to keep the angle and recovers it
-    (the paper's Fig. bend_dp).
+    (the paper's Fig. 13).
 ``horizontal-disturbance``
     The same hold with a sideways (outward) push ``F_h`` on finger 1 (default 2 N, friction margin stays
     +0.5 N; 5 N makes finger 1's tip slip, margin −2.1 N); needs ``fingers=n-fingers``.

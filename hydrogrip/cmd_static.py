@@ -2,11 +2,11 @@
 
 Evaluates, for the chosen parameter set and joint weights w,
 
-* the free-bending pressure f(θ) (eq. pressure_model), the pump pressure that holds the fingers at θ
+* the free-bending pressure f(θ) (eq. (26)), the pump pressure that holds the fingers at θ
   with no object;
 * the payload window [m_low, m_high] at (θ, P): the masses for which the contact force F_x that solves
-  the balance equation (eq. balance_equation) satisfies the friction condition
-  −μ_f F_v ≤ F_u ≤ μ_f F_v (eq. possibility); m_high is the maximum payload;
+  the balance equation (eq. (25)) satisfies the friction condition
+  −μ_f F_v ≤ F_u ≤ μ_f F_v (eq. (29)); m_high is the maximum payload;
 * with ``--mass-kg``: the grasp window [P_low, P_high] (pressures that hold m at θ), and at (θ, P, m) the
   contact force F_x, the tip-frame forces F_v (grasp force) and F_u, and the friction margin
   μ_f F_v − |F_u| (≥ 0: the object is held).

@@ -3,13 +3,13 @@
 Three figures, each written as a PNG together with the CSV of the numbers drawn in it (CSV headers carry
 units, e.g. ``theta [deg]``, ``P [MPa]``, ``m_max [kg]``):
 
-* ``free_bending``: the free-bending pressure f(θ) (eq. pressure_model) for θ = 0…120°, for the
+* ``free_bending``: the free-bending pressure f(θ) (eq. (26)) for θ = 0…120°, for the
   ``paper`` and ``table1`` sets (and the chosen set when it is neither);
 * ``max_payload``: the payload window [m_low, m_high] vs pump pressure P = 0…4 MPa at θ = 40, 50, 60,
-  70°, with uniform w (paper Fig. reservoir_pressure) and FEM w (Fig. max_weight_20kg), with the paper's
+  70°, with uniform w (paper Fig. 3) and FEM w (Fig. 8), with the paper's
   reported points;
 * ``grasp_area``: the graspable area in the (θ, P) plane for m = 2, 6, 10, 20 kg, coloured by the grasp
-  force F_v, with f(θ) dotted (Fig. grasp_possibility).
+  force F_v, with f(θ) dotted (Fig. 15).
 
 Every file is written atomically: to a temporary file in the target directory, then ``os.replace``.
 """
@@ -30,7 +30,7 @@ from hydrogrip.dynamics.static_model import PARAMETER_SETS, StaticModel, resolve
 PAYLOAD_ANGLES_DEG = (40.0, 50.0, 60.0, 70.0)
 #: object masses of the graspable-area panels [kg]
 GRASP_MASSES_KG = (2.0, 6.0, 10.0, 20.0)
-#: the paper's reported points: FEM w, 2.0 MPa → 27 kg at 40°, 20 kg at 70° (Fig. max_weight_20kg)
+#: the paper's reported points: FEM w, 2.0 MPa → 27 kg at 40°, 20 kg at 70° (Fig. 8)
 PAPER_FEM_POINTS = ((40.0, 2.0, 27.0), (70.0, 2.0, 20.0))
 #: the paper's uniform-w statement: "more than 20 kg when the pressure is 3.5 MPa" (40–70°)
 PAPER_UNIFORM_POINT = (3.5, 20.0)
@@ -103,7 +103,7 @@ def fig_free_bending(out_dir: Path, sets=("paper", "table1")) -> list[Path]:
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlabel("bend angle θ [deg]")
     ax.set_ylabel("free-bending pressure f(θ) [MPa]")
-    ax.set_title("Pressure to bend the fingers with no object, eq. (pressure_model)")
+    ax.set_title("Pressure to bend the fingers with no object, eq. (26)")
     ax.set_xlim(0, 120)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left")
@@ -138,8 +138,8 @@ def fig_max_payload(out_dir: Path, params="paper") -> list[Path]:
     d = max_payload_data(params)
     P = d["P_mpa"]
     fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.6), sharey=True)
-    titles = {"uniform": "uniform w = (0.2, …, 0.2)  [paper Fig. reservoir_pressure]",
-              "fem": "FEM w = (−0.2, 0, 0.1, 0.3, 0.8)  [paper Fig. max_weight_20kg]"}
+    titles = {"uniform": "uniform w = (0.2, …, 0.2)  [paper Fig. 3]",
+              "fem": "FEM w = (−0.2, 0, 0.1, 0.3, 0.8)  [paper Fig. 8]"}
     for ax, w in zip(axes, ("uniform", "fem")):
         for i, th in enumerate(d["angles_deg"]):
             ax.plot(P, d[w]["m_max"][i], color=f"C{i}", lw=2.0, label=f"θ = {th:g}°: m_max")

@@ -28,7 +28,7 @@ def test_disturbance_pressure_rises_and_angle_recovers(dist):
     t1, t2 = a["push_start"], a["push_start"] + a["push_duration"]
     before = (t > t1 - 0.2) & (t < t1)
     during = (t > t1 + 0.05) & (t < t2)
-    # the push opens the fingers a little and the pressure rises to carry it (paper Fig. bend_dp)
+    # the push opens the fingers a little and the pressure rises to carry it (paper Fig. 13)
     assert np.mean(dp[during]) > np.mean(dp[before]) + 0.08e6
     assert m["max_angle_deviation_deg"] > 0.3
     # during the push the hold is quasi-static: Δp equals the plant's steady state at (θ, F_d)

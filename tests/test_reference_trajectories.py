@@ -1,6 +1,6 @@
 """Native simulation, the plant FMU and the closed loop against the reference trajectories in tests/reference/.
 
-The references (STYLE.md item 10) are produced by ``tests/reference/generate.py`` with a DIFFERENT
+The references are produced by ``tests/reference/generate.py`` with a DIFFERENT
 method: open loop, scipy Radau at rtol 1e-12 on the independent numpy RHS of ``benchmarks/numpy_rhs.py``;
 closed loop (``disturbance``), the CVODES ``stepper`` engine at rtol 1e-10. Each comparison is on the
 reference's own grid (10 ms open loop, 20 ms closed loop) and is the largest difference over the run:

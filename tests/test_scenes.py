@@ -79,7 +79,7 @@ def test_hold_speed_is_the_leakage_flow(hold):
 
 
 def test_light_object_breaks_the_upper_friction_bound_and_mass_sets_the_parameter():
-    """The window is two-sided (DESIGN.md): at the same squeeze F_x a light object slips (F_u beats
+    """The window is two-sided (docs/paper_reproduction.md): at the same squeeze F_x a light object slips (F_u beats
     μ_f F_v), the 2 kg one is held; and Δp rises linearly with m (load term −F_y J_y·w).
 
     Source: analytic — the two-sided window of eq. (29): a light object slips at the same squeeze; Δp rises linearly

@@ -13,7 +13,7 @@ Levels
     (input of the n-finger rung) adds to that finger's F_x.
 
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
-(negative = slipping; eq. possibility).
+(negative = slipping; eq. (29)).
 """
 
 from __future__ import annotations

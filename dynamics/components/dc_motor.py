@@ -6,7 +6,7 @@ Levels
     Ideal current source: ``i = clip(i_cmd, ±i_max)``, torque ``τ = K_t i`` on the rotor inertia; no
     friction, no electrical state. Input ``i_cmd`` [A].
 ``current-loop``
-    A servo drive closes the current loop: ``di/dt = (clip(i_cmd) − i)/τ_i`` (PARAMETERS.md §9.1), plus
+    A servo drive closes the current loop: ``di/dt = (clip(i_cmd) − i)/τ_i`` (docs/parameters.md §9.1), plus
     smooth Coulomb and viscous friction ``τ_f = b_m ω + T_c tanh(ω/ω_s)``. Input ``i_cmd`` [A].
 ``rl``
     Voltage-driven RL armature ``L di/dt = u − R i − K_e ω`` with friction as above. Input ``u`` [V].
@@ -29,16 +29,16 @@ LEVELS = ("ideal", "current-loop", "rl")
 
 @dataclass(frozen=True)
 class MotorParams(ParamSet):
-    """maxon EC 45 flat 70 W, 24 V (assumed motor; PARAMETERS.md §3)."""
+    """maxon EC 45 flat 70 W, 24 V (assumed motor; docs/parameters.md §3)."""
 
     R: float = param(0.573, "Ohm", 0.0, 100.0, "terminal resistance (phase-phase)", "maxon EC 45 flat 70 W datasheet [S16]")
     L: float = param(0.301e-3, "H", 1e-6, 1.0, "terminal inductance (phase-phase)", "datasheet [S16]", lo_open=True)
     K_t: float = param(40.4e-3, "N.m/A", 1e-4, 10.0, "torque constant (= back-EMF constant in SI)", "datasheet [S16]", lo_open=True)
     J_m: float = param(181e-7, "kg.m2", 1e-9, 1.0, "rotor inertia", "datasheet [S16]", lo_open=True)
     i_max: float = param(8.0, "A", 0.01, 1000.0, "current limit of the drive", "estimate: ~2.5× nominal, drive setting", estimate=True)
-    tau_i: float = param(3e-4, "s", 1e-6, 1.0, "current-loop time constant", "estimate: ESCON-class drive, PARAMETERS.md §3", estimate=True, lo_open=True)
-    T_c: float = param(4e-3, "N.m", 0.0, 1.0, "motor Coulomb friction", "estimate from no-load current, PARAMETERS.md §6", estimate=True)
-    b_m: float = param(1.2e-5, "N.m.s/rad", 0.0, 1.0, "motor viscous friction", "estimate, PARAMETERS.md §6", estimate=True)
+    tau_i: float = param(3e-4, "s", 1e-6, 1.0, "current-loop time constant", "estimate: ESCON-class drive, docs/parameters.md §3", estimate=True, lo_open=True)
+    T_c: float = param(4e-3, "N.m", 0.0, 1.0, "motor Coulomb friction", "estimate from no-load current, docs/parameters.md §6", estimate=True)
+    b_m: float = param(1.2e-5, "N.m.s/rad", 0.0, 1.0, "motor viscous friction", "estimate, docs/parameters.md §6", estimate=True)
     omega_s: float = param(1.0, "rad/s", 1e-4, 1e3, "speed scale of the smooth Coulomb friction tanh(ω/ω_s)", "numerics: smoothing", lo_open=True)
 
 

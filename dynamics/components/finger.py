@@ -1,8 +1,8 @@
 """The soft fingers: n fiber-reinforced NBR tubes on one flow path.
 
-Generalised coordinate: the total bend θ of a finger (joint angles θ_i = w_i θ, eq. weight). Per finger,
-with ``A_1 = a² π d``, elastic torque ``μ_sf ζ_f(θ)`` (eq. dw_f) and the tip-force load
-``L = (F_x J_x + F_y J_y) w`` (virtual work of the object on the tip, eq. jacobian):
+Generalised coordinate: the total bend θ of a finger (joint angles θ_i = w_i θ, eq. (21)). Per finger,
+with ``A_1 = a² π d``, elastic torque ``μ_sf ζ_f(θ)`` (eq. (9)) and the tip-force load
+``L = (F_x J_x + F_y J_y) w`` (virtual work of the object on the tip, eq. (20)):
 
 Levels
 ------
@@ -11,14 +11,14 @@ Levels
     continuity ``n A_1 dθ/dt = q_in`` the motion (requires oil ``incompressible``). One state θ.
 ``lumped``
     All fingers alike, one θ with inertia and Kelvin–Voigt damping:
-    ``(J/n) θ̈ = A_1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s)`` (PARAMETERS.md §9.6 per
+    ``(J/n) θ̈ = A_1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s)`` (docs/parameters.md §9.6 per
     finger). States θ, θ̇.
 ``n-fingers``
     The same equation for each finger j with its own θ_j, all sharing p_h (asymmetric loads such as a
     sideways push on finger 1). States θ_j, θ̇_j.
 
-The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. volume). At rest the lumped balance is the
-static model's eq. (balance_equation) exactly.
+The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. (2)). At rest the lumped balance is the
+static model's eq. (25) exactly.
 """
 
 from __future__ import annotations
@@ -37,13 +37,13 @@ LEVELS = ("quasi-static", "lumped", "n-fingers")
 
 @dataclass(frozen=True)
 class FingerParams(ParamSet):
-    """Finger dynamics, totals over the n fingers (PARAMETERS.md §7.1, §10; estimates)."""
+    """Finger dynamics, totals over the n fingers (docs/parameters.md §7.1, §10; estimates)."""
 
     J_theta: float = param(4e-3, "kg.m2", 1e-7, 1.0, "inertia in the total-bend coordinate, all fingers",
-                           "estimate: PARAMETERS.md §7.1", estimate=True, lo_open=True)
+                           "estimate: docs/parameters.md §7.1", estimate=True, lo_open=True)
     b_theta: float = param(0.14, "N.m.s/rad", 0.0, 100.0, "Kelvin–Voigt damping, all fingers",
-                           "estimate: tan δ = 0.2 at 5 Hz, PARAMETERS.md §7.1", estimate=True)
-    tau_c: float = param(0.08, "N.m", 0.0, 10.0, "hinge Coulomb friction, all fingers", "estimate: PARAMETERS.md §7.1", estimate=True)
+                           "estimate: tan δ = 0.2 at 5 Hz, docs/parameters.md §7.1", estimate=True)
+    tau_c: float = param(0.08, "N.m", 0.0, 10.0, "hinge Coulomb friction, all fingers", "estimate: docs/parameters.md §7.1", estimate=True)
     thetadot_s: float = param(0.05, "rad/s", 1e-5, 10.0, "rate scale of the smooth hinge friction", "numerics: smoothing", lo_open=True)
 
 

@@ -14,7 +14,7 @@ Levels
 ``air``
     Pressure-dependent bulk modulus from entrained air (isothermal, n = 1), liquid compressibility and
     hose compliance: ``G(p) = c1 p + c2 p/(p_a + p)``, ``c1 = V_nom/β_L + V_line/β_line``,
-    ``c2 = α0 V_nom``, so ``β_e(p) = V_nom/G'(p)`` (PARAMETERS.md §5.2 with n = 1, no dissolution). The
+    ``c2 = α0 V_nom``, so ``β_e(p) = V_nom/G'(p)`` (docs/parameters.md §5.2 with n = 1, no dissolution). The
     quadratic is inverted in closed form. Stored energy ``∫ p dG = p G − c1 p²/2 − c2 (p − p_a ln(1 + p/p_a))``.
 
 The capacitance is taken at the nominal volume V_nom (fingers straight + dead volume), a documented
@@ -35,22 +35,22 @@ LEVELS = ("incompressible", "constant-bulk", "air")
 
 @dataclass(frozen=True)
 class OilParams(ParamSet):
-    """ISO VG 32 mineral oil and the high-side lines (PARAMETERS.md §4, §5, §10)."""
+    """ISO VG 32 mineral oil and the high-side lines (docs/parameters.md §4, §5, §10)."""
 
     beta: float = param(1.35e9, "Pa", 1e5, 1e11, "effective bulk modulus (constant-bulk level)",
-                        "PARAMETERS.md §5.2: β_e at 2 MPa with α0 = 0.5 %", estimate=True, lo_open=True)
+                        "docs/parameters.md §5.2: β_e at 2 MPa with α0 = 0.5 %", estimate=True, lo_open=True)
     beta_L: float = param(1.6e9, "Pa", 1e5, 1e11, "pure-oil isothermal bulk modulus (air level)",
-                          "typical mineral oil, PARAMETERS.md §4", lo_open=True)
+                          "typical mineral oil, docs/parameters.md §4", lo_open=True)
     alpha0: float = param(0.005, "1", 0.0, 0.5, "entrained air volume fraction at atmospheric pressure",
-                          "Simscape default, PARAMETERS.md §4", estimate=True)
+                          "Simscape default, docs/parameters.md §4", estimate=True)
     p_atm: float = param(101325.0, "Pa", 1e3, 1e6, "atmospheric pressure (absolute)", "standard", lo_open=True)
-    V_line: float = param(3e-6, "m3", 0.0, 1e-3, "high-side hose/line volume", "estimate: PARAMETERS.md §10", estimate=True)
+    V_line: float = param(3e-6, "m3", 0.0, 1e-3, "high-side hose/line volume", "estimate: docs/parameters.md §10", estimate=True)
     beta_line: float = param(0.5e9, "Pa", 1e5, 1e12, "hose wall bulk modulus (air level)",
-                             "estimate: nylon/rubber hose, PARAMETERS.md §5.4", estimate=True, lo_open=True)
-    V_port: float = param(1e-6, "m3", 0.0, 1e-3, "pump port dead volume (high side)", "estimate: PARAMETERS.md §2", estimate=True)
+                             "estimate: nylon/rubber hose, docs/parameters.md §5.4", estimate=True, lo_open=True)
+    V_port: float = param(1e-6, "m3", 0.0, 1e-3, "pump port dead volume (high side)", "estimate: docs/parameters.md §2", estimate=True)
     nu: float = param(70e-6, "m2/s", 1e-7, 1e-2, "kinematic viscosity at operating temperature",
-                      "ISO VG 32 at ~22 °C, PARAMETERS.md §4", estimate=True, lo_open=True)
-    rho: float = param(860.0, "kg/m3", 100.0, 3000.0, "oil density", "PARAMETERS.md §4")
+                      "ISO VG 32 at ~22 °C, docs/parameters.md §4", estimate=True, lo_open=True)
+    rho: float = param(860.0, "kg/m3", 100.0, 3000.0, "oil density", "docs/parameters.md §4")
 
 
 def compression(level, q, p, V_nom):

@@ -7,7 +7,7 @@ Levels
 ``leakage``
     Internal laminar leakage from b back to a, ``Q = D_r ω − K_l Δp`` with ``K_l = K_leak ν_ref/ν``
     (Hagen–Poiseuille: ∝ 1/viscosity), and the Wilson-type torque
-    ``τ = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|) tanh(ω/ω_s)`` (PARAMETERS.md §6).
+    ``τ = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|) tanh(ω/ω_s)`` (docs/parameters.md §6).
 
 Losses: ``K_l Δp²`` (leakage) and ``(τ − D_r Δp) ω`` (friction), both ≥ 0.
 """
@@ -24,18 +24,18 @@ LEVELS = ("ideal", "leakage")
 
 @dataclass(frozen=True)
 class PumpParams(ParamSet):
-    """Komagata et al. 2019 pump: not published; estimates of PARAMETERS.md §2 (class C)."""
+    """Komagata et al. 2019 pump: not published; estimates of docs/parameters.md §2 (class C)."""
 
     D_r: float = param(0.2e-6 / (2 * 3.141592653589793), "m3/rad", 1e-10, 1e-4,
-                       "displacement per radian (0.2 cm³/rev)", "estimate: PARAMETERS.md §2", estimate=True, lo_open=True)
-    J_p: float = param(1e-6, "kg.m2", 0.0, 1.0, "pump rotor inertia", "estimate: PARAMETERS.md §2", estimate=True)
+                       "displacement per radian (0.2 cm³/rev)", "estimate: docs/parameters.md §2", estimate=True, lo_open=True)
+    J_p: float = param(1e-6, "kg.m2", 0.0, 1.0, "pump rotor inertia", "estimate: docs/parameters.md §2", estimate=True)
     K_leak: float = param(2.5e-13, "m3/(s.Pa)", 0.0, 1e-9, "internal leakage coefficient at ν_ref",
-                          "estimate: η_v = 0.9 at 4 MPa, PARAMETERS.md §2", estimate=True)
+                          "estimate: η_v = 0.9 at 4 MPa, docs/parameters.md §2", estimate=True)
     nu_ref: float = param(32e-6, "m2/s", 1e-7, 1e-2, "viscosity at which K_leak is given", "ISO VG 32 at 40 °C", lo_open=True)
-    T_c: float = param(5e-3, "N.m", 0.0, 1.0, "pump Coulomb friction", "estimate: 20-sim 2 % rule, PARAMETERS.md §2", estimate=True)
-    b_p: float = param(2e-6, "N.m.s/rad", 0.0, 1.0, "pump viscous friction", "estimate: PARAMETERS.md §2", estimate=True)
+    T_c: float = param(5e-3, "N.m", 0.0, 1.0, "pump Coulomb friction", "estimate: 20-sim 2 % rule, docs/parameters.md §2", estimate=True)
+    b_p: float = param(2e-6, "N.m.s/rad", 0.0, 1.0, "pump viscous friction", "estimate: docs/parameters.md §2", estimate=True)
     C_f: float = param(0.176, "1", 0.0, 2.0, "pressure-proportional torque loss (η_m = 1/(1 + C_f) = 0.85)",
-                       "estimate: η_m = 0.85, PARAMETERS.md §2", estimate=True)
+                       "estimate: η_m = 0.85, docs/parameters.md §2", estimate=True)
     omega_s: float = param(1.0, "rad/s", 1e-4, 1e3, "speed scale of the smooth Coulomb friction", "numerics: smoothing", lo_open=True)
     dp_s: float = param(1e3, "Pa", 1e-3, 1e6, "pressure scale of the smooth |Δp| in the torque loss", "numerics: smoothing", lo_open=True)
 

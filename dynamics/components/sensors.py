@@ -23,10 +23,10 @@ LEVELS = ("ideal", "lag")
 
 @dataclass(frozen=True)
 class SensorParams(ParamSet):
-    """Sensor dynamics (PARAMETERS.md §7.2, §9.7; estimates)."""
+    """Sensor dynamics (docs/parameters.md §7.2, §9.7; estimates)."""
 
-    tau_theta: float = param(15e-3, "s", 1e-6, 10.0, "bend-sensor filter time constant", "estimate: RC filter, PARAMETERS.md §7.2", estimate=True, lo_open=True)
-    tau_p: float = param(1e-3, "s", 1e-6, 10.0, "pressure-sensor time constant", "estimate: PARAMETERS.md §9.7", estimate=True, lo_open=True)
+    tau_theta: float = param(15e-3, "s", 1e-6, 10.0, "bend-sensor filter time constant", "estimate: RC filter, docs/parameters.md §7.2", estimate=True, lo_open=True)
+    tau_p: float = param(1e-3, "s", 1e-6, 10.0, "pressure-sensor time constant", "estimate: docs/parameters.md §9.7", estimate=True, lo_open=True)
     q_theta: float = param(0.0, "rad", 0.0, 0.1, "bend-sensor quantisation step (0 = none)", "assumed")
     q_p: float = param(0.0, "Pa", 0.0, 1e6, "pressure-sensor quantisation step (0 = none)", "assumed")
 

@@ -127,7 +127,7 @@ def test_linear_model_predicts_the_nonlinear_small_step(standard):
 def test_bandwidth_is_the_oil_mode(standard, minimal):
     """Check: consistency — the fastest mode is the oil spring (tens of Hz) and vanishes with incompressible oil."""
     bw = bandwidth_hz(standard, THETA)
-    assert 20.0 < bw < 150.0  # oil/pump-inertia mode (PARAMETERS.md: tens of Hz)
+    assert 20.0 < bw < 150.0  # oil/pump-inertia mode (docs/parameters.md: tens of Hz)
     assert bandwidth_hz(minimal, THETA) < bw  # no oil spring at the incompressible rung
 
 

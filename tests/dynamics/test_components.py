@@ -55,7 +55,7 @@ def test_pump_flow_torque_and_losses_at_a_hand_state():
     # the losses are what the shaft puts in minus the hydraulic power delivered
     assert L == pytest.approx(t * w - Q * dp, rel=1e-12)
     assert L > 0
-    # mechanical efficiency tends to η_m = 1/(1 + C_f) = 0.85 (PARAMETERS.md §2) once Δp dominates T_c
+    # mechanical efficiency tends to η_m = 1/(1 + C_f) = 0.85 (docs/parameters.md §2) once Δp dominates T_c
     (t_hi,) = _evaluate(b, [omega, p_a, p_b, nu], [tau], [w, 0.0, 1e9, nuv])
     assert P.D_r * 1e9 / t_hi == pytest.approx(1 / (1 + P.C_f), rel=1e-3)
 
@@ -73,7 +73,7 @@ def test_pump_ideal_has_no_leakage_and_no_loss():
 
 
 def test_pump_volumetric_efficiency_of_the_estimate():
-    """K_leak is chosen for η_v = 0.9 at 4 MPa and ν_ref (PARAMETERS.md §2) at the rated 3000 rpm.
+    """K_leak is chosen for η_v = 0.9 at 4 MPa and ν_ref (docs/parameters.md §2) at the rated 3000 rpm.
 
     Source: analytic — η_v = 1 − K_leak Δp/(D ω) = 0.90 at 4 MPa and 3000 rpm, the design target of the leakage
     estimate.
@@ -172,7 +172,7 @@ def test_constant_bulk_capacitance():
 
 @pytest.mark.parametrize("p_gauge, table_MPa", [(0.5e6, 494.0), (2.0e6, 1352.0)])
 def test_air_bulk_modulus_against_the_simscape_table(p_gauge, table_MPa):
-    """PARAMETERS.md §5.2 (E_L = 1.6 GPa, α0 = 0.005, n = 1): 494 MPa at 0.5 MPa, 1352 MPa at 2 MPa.
+    """docs/parameters.md §5.2 (E_L = 1.6 GPa, α0 = 0.005, n = 1): 494 MPa at 0.5 MPa, 1352 MPa at 2 MPa.
 
     The hose term is switched off (V_line = 0) to compare the oil alone. Our G(p) counts the air volume
     in the compression but not in the mixture volume, so β_e differs from the Simscape mixture formula by
@@ -236,7 +236,7 @@ def test_membrane_pressure_is_the_derivative_of_the_strain_energy(V_cm3):
 def test_membrane_pressure_on_both_sides_of_the_unstretched_volume_and_no_peak():
     """p_m < 0 below V(λ_r = 1) (a Ramanujan-perimeter artefact, λ_r(0) = 0.9959), > 0 above, and rising.
 
-    DESIGN.md expects a balloon-like pressure peak. With the paper's half-ellipsoid cap of fixed base
+    A balloon-like pressure peak might be expected. With the paper's half-ellipsoid cap of fixed base
     radius (V = 2πR²h/3, λ_r = L(h)/2R) the stretch grows linearly in V for large V, so
     p_m = μ_sr (2λ − 2λ⁻⁵) πR²t dλ/dV keeps rising: there is no peak at any volume (checked up to
     1 litre, 56 × V0). A sphere (V ∝ λ³) would have one.
@@ -258,7 +258,7 @@ def test_membrane_pressure_on_both_sides_of_the_unstretched_volume_and_no_peak()
 
 @pytest.mark.parametrize("theta_deg", [0.0, 10.0, 40.0, 70.0, 120.0, 200.0])
 def test_membrane_pressure_consistent_with_zeta_r(theta_deg):
-    """−n a²π d · p_m(V0 − n a²π d θ) = μ_sr ζ_r(θ) (the paper's ΔW_r term, eq. zeta_r).
+    """−n a²π d · p_m(V0 − n a²π d θ) = μ_sr ζ_r(θ) (the paper's ΔW_r term, eq. (18)).
 
     Source: analytic — −n a²πd · p_m(V(θ)) = μ_sr ζ_r(θ) (chain rule with the paper's eq. 15).
     """
@@ -346,7 +346,7 @@ def test_lumped_finger_acceleration_at_a_hand_state():
 
 
 def test_quasi_static_finger_pressure_is_the_static_balance():
-    """Minimal rung: p_high − p_low = P(θ, m, F_x) of eq. (balance_equation) at any state, and
+    """Minimal rung: p_high − p_low = P(θ, m, F_x) of eq. (25) at any state, and
     θ̇ = q_pump/(n A1).
 
     Source: paper — the minimal rung's Δp is the paper's balance, eq. (25), at any state; θ̇ = Q/(n A1) from eq. (2).

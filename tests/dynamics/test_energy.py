@@ -87,7 +87,7 @@ def test_energy_terms_have_physical_signs_at_a_hold():
     assert P_in > 0
     assert P_loss == pytest.approx(P_in, rel=1e-9)
     assert P_obj == 0.0
-    # the leakage make-up alone: K_l Δp² (the pump keeps turning, PARAMETERS.md: ~150 rpm at 2 MPa)
+    # the leakage make-up alone: K_l Δp² (the pump keeps turning, docs/parameters.md: ~150 rpm at 2 MPa)
     y = m.outputs_at(x, u)
     pp = m.params.pump
     K_l = pp.K_leak * pp.nu_ref / m.params.oil.nu

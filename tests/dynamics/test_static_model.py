@@ -140,7 +140,7 @@ def test_dzeta_r_dtheta_matches_central_differences(fem, q, deg):
 @pytest.mark.parametrize("deg", [5.0, 40.0, 70.0, 120.0])
 def test_zeta_r_is_the_reservoir_energy_derivative(fem, q, deg):
     """Source: independent — central differences of the strain energy W_r (paper eq. 11) give ζ_r (eq. 17)."""
-    # ΔW_r = μ_sr ζ_r Δθ (eq. dw_r): ζ_r must be (1/μ_sr) dW_r(V(θ))/dθ; the central difference of W_r
+    # ΔW_r = μ_sr ζ_r Δθ (eq. (17)): ζ_r must be (1/μ_sr) dW_r(V(θ))/dθ; the central difference of W_r
     # checks the CasADi derivative of λ_r inside ζ_r independently
     th, h = deg * DEG, 1e-4
     W = lambda t: float(smod.reservoir_strain_energy(smod.reservoir_volume(t, q), q))  # noqa: E731
@@ -231,7 +231,7 @@ def test_zeta_f_quadrature_is_converged(fem):
 @pytest.mark.parametrize("deg", [5.0, 40.0, 70.0, 120.0])
 def test_zeta_f_is_the_finger_energy_derivative(fem, q, deg):
     """Source: independent — central differences of the finger strain energy W_f (paper eq. 5) give ζ_f (eq. 9)."""
-    # ΔW_f = μ_sf ζ_f Δθ (eq. dw_f): exactly (CasADi derivative of the same quadrature) and by FD
+    # ΔW_f = μ_sf ζ_f Δθ (eq. (9)): exactly (CasADi derivative of the same quadrature) and by FD
     th, h = deg * DEG, 1e-4
     exact = float(_exact_derivative(smod.finger_strain_energy, th, q)) / q.mu_sf
     assert float(fem.zeta_f(th)) == pytest.approx(exact, rel=1e-12)
@@ -256,7 +256,7 @@ def test_membrane_pressure_consistency(fem, q):
 def test_membrane_pressure_volume_curve(q):
     """p_m(V): the one extremum is a shallow minimum below the stress-free volume; there is no peak.
 
-    DESIGN.md expects a balloon-like pressure peak. The paper's reservoir model does not have one: the sheet
+    A balloon-like pressure peak might be expected. The paper's reservoir model does not have one: the sheet
     is clamped at radius R and the dome is half a spheroid of height h = 3V/(2πR²), so V grows only
     linearly with λ_r for a tall dome (λ_r → κ h/R, κ = π(3 − √3)/4) and p_m grows without bound,
     p_m → 9 μ_sr t κ² V/(2π R⁴). Ramanujan's L(h) is convex, so dλ_r/dV increases with V and p_m is
@@ -417,9 +417,9 @@ def test_payload_map_equals_the_per_point_evaluation(fem):
 # --------------------------------------------------------------------------------------------
 # the paper's numbers
 # --------------------------------------------------------------------------------------------
-# Tolerance: the paper's values are read off a figure (Fig. max_weight_20kg) and rounded to whole kg; the
+# Tolerance: the paper's values are read off a figure (Fig. 8) and rounded to whole kg; the
 # authors' code is unpublished and the finger geometry behind J_x, J_y is our documented reading
-# (DESIGN.md), so 10 % is the agreement DESIGN.md asks for, not a numerical tolerance.
+# (docs/paper_reproduction.md), so 10 % is the agreement asked for, not a numerical tolerance.
 @pytest.mark.parametrize("deg, reported", [(40.0, 27.0), (70.0, 20.0)])
 def test_fem_payload_at_2_mpa_matches_the_paper(fem, deg, reported):
     """Source: paper — Fig. 8: 27 kg at 40°, 20 kg at 70° with FEM weights at 2.0 MPa, within 10 % (and the independent

@@ -1,7 +1,7 @@
-"""Generate the reference trajectories in this folder (STYLE.md item 10). Run by hand:
+"""Generate the reference trajectories in this folder. Run by hand:
 
-    /tmp/venv/bin/python tests/reference/generate.py            # every case
-    /tmp/venv/bin/python tests/reference/generate.py free-bending_standard   # one case (file stem)
+    python tests/reference/generate.py            # every case
+    python tests/reference/generate.py free-bending_standard   # one case (file stem)
 
 Open-loop cases: a DIFFERENT method than hydrogrip's native CVODES on the CasADi model — scipy
 ``solve_ivp(method="Radau", rtol=1e-12)`` on the independent plain-numpy right-hand side of
@@ -193,7 +193,7 @@ def main(argv):
                   f"method: {method}",
                   f"tolerance: {tol}",
                   f"stats: {st}",
-                  f"generated {today} by: /tmp/venv/bin/python tests/reference/generate.py {stem}",
+                  f"generated {today} by: python tests/reference/generate.py {stem}",
                   "parameter set: default; SI units in the column headers"]
         write(stem, cols, header)
         print(f"{stem}: {len(cols['t [s]'])} rows, {wall:.1f} s, {st}", flush=True)
