@@ -93,8 +93,7 @@ def test_hold_current_balances_the_pump_torque(hold_json):
     """Ideal motor (minimal): K_t i = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|_s) tanh(ω/ω_s), with the
     model's smooth |Δp|_s = √(Δp² + dp_s²) − dp_s.
 
-    Source: analytic — K_t i = D Δp + friction, written out by hand.
-    """
+    Check: consistency — K_t i = D Δp + friction, the documented torque balance re-typed."""
     f = hold_json["minimal"]["final"]
     P = PlantParams()
     pp, K_t = P.pump, P.motor.K_t

@@ -49,7 +49,7 @@ def test_pressure_limit_above_fem_needs_override(model):
 
 
 def test_feedforward_is_the_pump_torque_plus_holding_friction(model, ctrl):
-    """Source: analytic — the current feedforward written out by hand from the pump torque and the holding friction."""
+    """Check: consistency — the feedforward re-typed from the documented law; it holds the plant's own steady state to 0.2 %."""
     P = model.params
     dp = 1.0e6
     K_l = P.pump.K_leak * P.pump.nu_ref / P.oil.nu
@@ -80,7 +80,7 @@ def test_update_at_the_steady_state_holds_the_command(model, ctrl):
 
 
 def test_conditional_integration_holds_only_when_saturation_and_error_agree(model):
-    """Source: analytic — one update of the saturated integrator computed by hand (forward Euler, conditional hold)."""
+    """Check: consistency — one update of the saturated integrator computed by hand from the documented rule."""
     c = Controller(model, AngleGains(kp=1e6, ki=1e6), PressureGains(kp=0.0, ki=0.0),
                    ControllerParams(p_limit=1.0e6))
     ref = np.array([THETA, 0.9e6, 1e6, 1e6])
@@ -104,7 +104,7 @@ def test_conditional_integration_holds_only_when_saturation_and_error_agree(mode
 
 
 def test_current_limit_clamps(model):
-    """Source: analytic — the command is clipped at the drive's current limit."""
+    """Check: consistency — the command is clipped at the drive's current limit."""
     c = Controller(model, AngleGains(kp=1e9, ki=0.0), PressureGains(kp=1e-3, ki=0.0), ControllerParams(i_limit=2.0))
     _, i, log = c.update(np.zeros(3), np.array([0.0, 0.0, 0.0]), np.array([THETA, 0.0, 1e9, 0.0]))
     assert float(i) == pytest.approx(2.0) and float(log[6]) == 1.0

@@ -99,7 +99,7 @@ def _motor(level):
 
 @pytest.mark.parametrize("i_cmd, i_expected", [(3.0, 3.0), (10.0, 8.0), (-12.0, -8.0)])
 def test_current_loop_first_order_lag_and_clip(i_cmd, i_expected):
-    """Source: analytic — first-order current lag and clipped command written out by hand."""
+    """Check: consistency — the first-order current lag and the clipped command re-typed from the documented equation."""
     b, M, tau_load, xdot = _motor("current-loop")
     i, w = 2.0, 50.0
     vals = [w, i, i_cmd, 0.03]          # states motor.omega, motor.i; input i_cmd; load torque
@@ -128,7 +128,7 @@ def test_rl_armature_and_back_emf():
 
 
 def test_ideal_motor_zero_input_is_a_rest_state():
-    """Source: analytic — zero torque gives zero acceleration; the clipped current gives K_t i_max/J."""
+    """Check: consistency — zero torque, zero acceleration; the clipped current gives K_t i_max/J."""
     b, M, tau_load, xdot = _motor("ideal")
     (wdot,) = _evaluate(b, b.x + b.u + [tau_load], xdot, [0.0, 0.0, 0.0])
     assert wdot == 0.0
@@ -286,7 +286,7 @@ def test_tank_reservoir_holds_its_pressure():
 # contact
 # ----------------------------------------------------------------------------------------------
 def test_contact_is_smooth_unilateral_and_shares_the_weight():
-    """Source: analytic — the softplus penalty written out by hand; F_y = (m g + F_d)/n (the paper's eq. 24)."""
+    """Check: consistency — the softplus penalty re-typed from the documented law; F_y = (m g + F_d)/n (the paper's eq. 24)."""
     ob = contact.ObjectParams(m=8.0, theta_c=math.radians(40))
     q = numeric(ob)
     th = ca.SX.sym("th")
@@ -325,8 +325,7 @@ def test_smooth_helpers():
 def test_lumped_finger_acceleration_at_a_hand_state():
     """(J/n) θ̈ = A1 p_h − μ_sf ζ_f(θ) + L − (b/n) θ̇ − (τ_c/n) tanh(θ̇/θ̇_s), with the static model's ζ_f.
 
-    Source: analytic — the finger's torque balance written out by hand with the static model's ζ_f.
-    """
+    Check: consistency — the finger torque balance re-typed from the documented equation, with the static model's ζ_f."""
     m = PlantModel(Fidelity.named("standard", object="none"))
     S = sm.StaticModel()
     F = m.params.finger
