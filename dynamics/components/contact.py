@@ -15,7 +15,7 @@ Levels
 Port: ``tip`` (see :class:`GraspedObject`); :func:`tip_forces` is the same law for one tip.
 
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
-(negative = slipping; eq. possibility).
+(negative = slipping; eq. (29)).
 """
 
 from __future__ import annotations

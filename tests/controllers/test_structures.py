@@ -32,7 +32,8 @@ def test_default_law_meets_the_issue_goal_on_the_demo_push():
     """Issue 13's goal on the demo scene (20 N push on the 2 kg ball at 60°): max dip ≤ 0.5° and θ back
     within 0.2° of θ_ref before the push ends, friction margin ≥ 0, within 24 V and the current limit.
     The default law is load-ff + speed feedback; the paper's structure over the pressure loop misses it
-    (dip > 1°: the pressure loop cuts the current as the load raises Δp)."""
+    (dip > 1°: the pressure loop cuts the current as the load raises Δp).
+    Check: consistency — the goal is issue 13's spec (dip ≤ 0.5°, back within 0.2°), not a program output."""
     from hydrogrip.closed_loop import PAPER_LAW
 
     sc = scenes.get("disturbance")
@@ -48,7 +49,8 @@ def test_default_law_meets_the_issue_goal_on_the_demo_push():
 
 def test_shipped_step_meets_its_goal():
     """Issue 13's goal for the shipped ``step``: overshoot ≤ 5 %, no slip at any sample (friction margin
-    ≥ 0), within the drive's limits (24 V, 8 A, 3.5 MPa)."""
+    ≥ 0), within the drive's limits (24 V, 8 A, 3.5 MPa).
+    Check: consistency — the bounds are issue 13's spec (overshoot ≤ 5 %, no slip, the drive's limits)."""
     m = scenes.run("step").metrics
     assert m["overshoot_pct"] <= 5.0
     assert m["min_friction_margin_n"] >= 0.0 and m["held"]
@@ -59,7 +61,8 @@ def test_shipped_step_meets_its_goal():
 def test_a_step_through_a_slipping_hold_is_not_a_success():
     """The old default step 30° → 60° crosses angles where even the static hold slips (friction margin at
     rest < 0 at 30° and near 53°, from the plant's own steady states): reported stable = False with the
-    slip in the verdict."""
+    slip in the verdict.
+    Check: consistency — the plant's own steady states against the verdict."""
     model = scenes.build_model("step")
     for deg in (30.0, 53.0):
         x, u = model.operating_point(math.radians(deg))
@@ -73,7 +76,8 @@ def test_conditional_anti_windup_holds_the_integrators_at_the_limits(model):
     far above 3.5 MPa:
     P_ref is clamped, z_θ holds (it would move by T K_I e otherwise). With the error reversed the
     integrator moves by exactly T K_I e. Over the voltage cap (ω = 580 rad/s: (24 V − K_e ω)/R = 0.99 A, below the 1.9 A the law asks)
-    the current is that cap and z_p holds too."""
+    the current is that cap and z_p holds too.
+    Source: analytic — saturated integrators and the voltage cap (24 V − K_e ω)/R computed by hand."""
     c = _ctrl(model)
     T, ki = c.dt, 2.21e5
     ref = np.array([THETA, float(c.f(THETA)), 1.57e6, ki])
@@ -94,7 +98,8 @@ def test_conditional_anti_windup_holds_the_integrators_at_the_limits(model):
 
 def test_law_linearisation_matches_central_differences(model):
     """The tuner's linear controller is CasADi's exact Jacobian of the law; independent check: central
-    differences of the numeric update, for both structures."""
+    differences of the numeric update, for both structures.
+    Source: independent — central finite differences of the numeric law."""
     x, u = model.operating_point(THETA)
     for st in ("pressure", "load-ff"):
         c = _ctrl(model, st)
@@ -118,7 +123,8 @@ def test_linear_closed_loop_predicts_the_nonlinear_small_step(model):
     """python-control's step response of the linear closed loop (plant + the law's exact linearisation)
     vs the nonlinear closed loop for a 0.05° reference step (load-ff structure): within 3 % of the step over
     the first 0.1 s (later the pump's Coulomb friction, smoothed over ω_s = 1 rad/s, makes a step this small
-    nonlinear: the pump slows into its friction band)."""
+    nonlinear: the pump slows into its friction band).
+    Source: independent — python-control's forced response of the linear closed loop."""
     import control
 
     from hydrogrip.controllers.linearize import loops
@@ -142,7 +148,8 @@ def test_linear_closed_loop_predicts_the_nonlinear_small_step(model):
 
 def test_time_to_band_is_the_one_settling_definition():
     """Hand-made signal: outside the band until t = 0.3 s, inside after → 0.3 s − t0; never outside → 0;
-    outside at the end → inf. The open-loop scenes' settling time is the same function."""
+    outside at the end → inf. The open-loop scenes' settling time is the same function.
+    Source: analytic — a hand-made signal with a known settling time."""
     t = np.linspace(0.0, 1.0, 11)
     y = np.array([5, 4, 3, 0.1, 0, 0, 0, 0, 0, 0, 0.0])
     assert time_to_band(t, y, 0.0, 0.5, 0.1) == pytest.approx(0.2)
@@ -153,7 +160,8 @@ def test_time_to_band_is_the_one_settling_definition():
 
 def test_a_negative_friction_margin_is_not_a_success():
     """A settled run whose friction margin is negative at one sample is reported stable = False with the
-    margin and the time in the verdict; the same run with the margin positive is a success."""
+    margin and the time in the verdict; the same run with the margin positive is a success.
+    Check: interface — the verdict's fields and message on synthetic arrays."""
     t = np.linspace(0, 1, 101)
     th = np.full(101, 1.0)
     slip = np.full(101, 1.0)
@@ -170,7 +178,8 @@ def test_rate_check_counts_crossovers_not_stable_fast_poles():
     """10× sharper hinge-friction smoothing (finger.thetadot_s 0.05 → 0.005 rad/s) adds a stable plant pole
     at ≈ 640 Hz (the old check refused 1 kHz: below 2 × 640 Hz). The closed loop's crossovers stay near
     10 Hz and its poles inside the unit circle, so 1 kHz is accepted; independent check of stability: the
-    nonlinear run stays within 0.5° of the reference after the push."""
+    nonlinear run stays within 0.5° of the reference after the push.
+    Check: consistency — the linear check against the nonlinear run's stability."""
     from hydrogrip.controllers.linearize import bandwidth_hz
     from hydrogrip.dynamics.plant import PlantParams
 
