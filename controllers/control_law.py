@@ -96,7 +96,7 @@ class ControllerParams(ParamSet):
     ref_tau: float = param(0.0, "s", 0.0, 100.0, "time constant of the first-order reference prefilter on θ_ref "
                            "(0 = none, the paper's law)", "assumed: off")
     v_supply: float = param(24.0, "V", 0.1, 1000.0, "drive supply voltage: the current is capped so that "
-                            "|R i + K_e ω| ≤ v_supply", "maxon EC 45 flat 70 W, 24 V winding (drive supply)")
+                            "the drive voltage R i + K_e ω stays within ±v_supply", "maxon EC 45 flat 70 W, 24 V winding (drive supply)")
     omega_limit: float = param(1047.0, "rad/s", 1.0, 1e5, "largest pump shaft speed: above it the current is cut "
                                "to the torque balance at the measured Δp", "assumed: 10 000 rpm")
     k_omega: float = param(2e-3, "N.m.s/rad", 0.0, 10.0, "gain of the speed cap (motor torque cut per rad/s over "
