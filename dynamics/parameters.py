@@ -21,6 +21,7 @@ from typing import Any
 
 from . import units
 from .errors import InputError
+from .quantities import Quantity
 
 
 class ParameterError(InputError):
@@ -46,15 +47,14 @@ def param(default: float, unit: str, lo: float, hi: float, description: str, sou
     estimate : bool
         True when the value is an engineering estimate rather than a measured/published value.
     """
-    units.unit(unit)  # fail early on a typo
+    quantity = Quantity("", unit, lo, hi, description, lo_open=lo_open, integer=integer)  # fails on a typo
     meta = dict(unit=unit, lo=lo, hi=hi, description=description, source=source,
-                lo_open=lo_open, integer=integer, estimate=estimate)
+                lo_open=lo_open, integer=integer, estimate=estimate, quantity=quantity)
     return field(default=default, metadata=meta)
 
 
 def _fmt_range(m: dict) -> str:
-    lb = "(" if m["lo_open"] else "["
-    return f"{lb}{m['lo']:g}, {m['hi']:g}] {m['unit']}"
+    return m["quantity"].range_text(display=False)
 
 
 @dataclass(frozen=True)
@@ -65,19 +65,9 @@ class ParamSet:
         for f in fields(self):
             if "unit" not in f.metadata:
                 continue
-            v = getattr(self, f.name)
-            m = f.metadata
-            where = f"{type(self).__name__}.{f.name}"
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ParameterError(f"{where} must be a number in {m['unit']}, got {v!r}")
-            if not math.isfinite(v):
-                raise ParameterError(f"{where} = {v} {m['unit']} is not finite; valid range {_fmt_range(m)}")
-            if m["integer"] and v != int(v):
-                raise ParameterError(f"{where} = {v} must be a whole number in {_fmt_range(m)}")
-            bad_lo = v <= m["lo"] if m["lo_open"] else v < m["lo"]
-            if bad_lo or v > m["hi"]:
-                raise ParameterError(
-                    f"{where} = {v:g} {m['unit']} is outside its valid range {_fmt_range(m)}")
+            # the field's Quantity (declared by param()) is the one validator
+            f.metadata["quantity"].check(getattr(self, f.name), f"{type(self).__name__}.{f.name}",
+                                         describe=False, error=ParameterError)
 
     # --- metadata -------------------------------------------------------------------------
     @classmethod
@@ -86,7 +76,7 @@ class ParamSet:
         for f in fields(cls):
             if f.name == name:
                 return dict(f.metadata)
-        raise ParameterError(f"{cls.__name__} has no parameter '{name}' "
+        raise ParameterError(f"{cls.__name__} has no parameter '{name}'{_nearest(name, cls.names())} "
                              f"(known: {', '.join(cls.names())})")
 
     @classmethod
@@ -185,3 +175,96 @@ def describe(ps: ParamSet) -> list[dict]:
         rows.append(dict(name=n, value=getattr(ps, n), unit=m["unit"], range=_fmt_range(m),
                          description=m["description"], source=m["source"], estimate=m["estimate"]))
     return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Parameter files: one format for every command
+# ---------------------------------------------------------------------------------------------
+#: Names of the built-in parameter sets, for every command (``default`` is an alias of ``paper``).
+SET_NAMES = ("paper", "table1")
+SET_ALIASES = {"default": "paper"}
+
+
+def canonical_set(name: str, what: str = "parameter set") -> str:
+    """``paper`` / ``table1`` (``default`` → ``paper``); an unknown name names the nearest valid one."""
+    if name in SET_NAMES:
+        return name
+    if name in SET_ALIASES:
+        return SET_ALIASES[name]
+    near = _nearest(name, SET_NAMES + tuple(SET_ALIASES)).strip()[1:-1]
+    raise ParameterError(f"unknown {what} '{name}' (known: {', '.join(SET_NAMES)}, or a .toml/.json file"
+                         + (f"; {near})" if near else ")"))
+
+
+def _nearest(name: str, valid) -> str:
+    import difflib
+
+    near = difflib.get_close_matches(str(name), list(valid), n=1, cutoff=0.5)
+    return f" (did you mean '{near[0]}'?)" if near else ""
+
+
+def is_parameter_file(spec) -> bool:
+    """Whether ``spec`` names a parameter file (``.toml`` or ``.json``) rather than a set."""
+    return isinstance(spec, (str, Path)) and str(spec).lower().endswith((".toml", ".json"))
+
+
+def read_parameter_file(path, groups: dict, shorthand: str = "gripper") -> tuple[str, Any, dict]:
+    """Read a parameter file (TOML or JSON), the one format of every command.
+
+    The file may hold ``set = "paper" | "table1"`` (the base set; default ``paper``), ``w`` (joint
+    weights: ``"fem"``, ``"uniform"`` or a list), one table per parameter group (``[pump]``,
+    ``[gripper]`` …) and, as a shorthand, fields of the ``gripper`` group at the top level. Values may
+    carry units (``"5 mm"``, ``{value = 5, unit = "mm"}``).
+
+    Every name is checked: an unknown table, an unknown key in a table, or an unknown top-level key is
+    an error naming the nearest valid name; every value is checked for its unit and range (the
+    message names the file, the field, its unit and valid range).
+
+    Parameters
+    ----------
+    path : str or Path
+    groups : dict
+        Group name → :class:`ParamSet` class (e.g. ``{"gripper": GripperParams, "pump": PumpParams}``).
+
+    Returns
+    -------
+    (base, w, per_group)
+        The base set's canonical name, the joint weights (None if not given) and
+        ``{group: {field: raw value}}``.
+    """
+    table = dict(read_table(path))
+    base = table.pop("set", "paper")
+    if not isinstance(base, str):
+        raise ParameterError(f"{path}: set = {base!r} must be a set name (known: {', '.join(SET_NAMES)})")
+    try:
+        base = canonical_set(base, "base set")
+    except ParameterError as e:
+        raise ParameterError(f"{path}: {e}") from None
+    w = table.pop("w", None)
+    per_group: dict[str, dict] = {}
+    for key, val in table.items():
+        if isinstance(val, dict) and "value" not in val:
+            if key not in groups:
+                raise ParameterError(f"{path}: unknown table [{key}]{_nearest(key, groups)} "
+                                     f"(tables: {', '.join(groups)})")
+            per_group.setdefault(key, {}).update(val)
+        else:
+            cls = groups[shorthand]
+            if key not in cls.names():
+                hint = _nearest(key, list(cls.names()) + list(groups))
+                raise ParameterError(f"{path}: {cls.__name__} has no parameter '{key}'{hint} (top-level keys are "
+                                     f"set, w and {shorthand} fields; known: {', '.join(cls.names())}; other "
+                                     f"groups go in tables: {', '.join(f'[{g}]' for g in groups)})")
+            per_group.setdefault(shorthand, {})[key] = val
+    for g, values in per_group.items():
+        cls = groups[g]
+        for name, raw in values.items():
+            if name not in cls.names():
+                raise ParameterError(f"{path}: [{g}] {cls.__name__} has no parameter '{name}'"
+                                     f"{_nearest(name, cls.names())} (known: {', '.join(cls.names())})")
+            m = cls.spec(name)
+            try:
+                parse_value(raw, m["unit"], f"{cls.__name__}.{name}")
+            except ParameterError as e:
+                raise ParameterError(f"{path}: {e}; valid range {_fmt_range(m)}") from None
+    return base, w, per_group

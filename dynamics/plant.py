@@ -120,28 +120,34 @@ class PlantParams:
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
 
     @classmethod
-    def named(cls, name: str = "default", w="fem") -> "PlantParams":
-        """``default`` (paper reading + PARAMETERS.md estimates) or ``table1`` (gripper as printed)."""
-        if name in ("default", "paper"):
-            return cls(gripper=sm.PAPER, w=w)
-        if name == "table1":
-            return cls(gripper=sm.TABLE1, w=w)
-        if isinstance(name, str) and (name.endswith(".toml") or name.endswith(".json")):
+    def named(cls, name: str = "paper", w="fem") -> "PlantParams":
+        """``paper`` (alias ``default``: the paper's reading + estimates), ``table1`` (gripper as printed),
+        or a .toml/.json file (:func:`~hydrogrip.dynamics.parameters.read_parameter_file`)."""
+        from .parameters import canonical_set, is_parameter_file
+
+        if is_parameter_file(name):
             return cls.from_file(name, w=w)
-        raise InputError(f"unknown plant parameter set '{name}' (known: default, table1, or a .toml/.json file)")
+        if not isinstance(name, str):
+            raise InputError(f"parameter set {name!r} must be a name (paper, table1) or a .toml/.json file")
+        return cls(gripper=sm.PARAMETER_SETS[canonical_set(name)], w=w)
+
+    @classmethod
+    def group_classes(cls) -> dict:
+        """Group name → its parameter class (the tables of a parameter file)."""
+        return {f.name: f.type if isinstance(f.type, type) else type(getattr(cls(), f.name))
+                for f in dataclasses.fields(cls) if f.name in cls.GROUPS}
 
     @classmethod
     def from_file(cls, path, w="fem") -> "PlantParams":
-        """Read overrides from a TOML/JSON file with one table per component (``[pump] K_leak = "2e-13"``)."""
-        table = read_table(path)
-        base = cls.named(table.pop("set", "default"), w=table.pop("w", w))
-        flat = {}
-        for group, values in table.items():
-            if group not in cls.GROUPS or not isinstance(values, dict):
-                raise ParameterError(f"{path}: unknown parameter group '{group}' (known: {', '.join(cls.GROUPS)})")
-            for k, v in values.items():
-                flat[f"{group}.{k}"] = v
-        return base.with_overrides(flat)
+        """Read a parameter file: ``set``, ``w``, one table per group (``[pump] K_leak = "2e-13"``)."""
+        from .parameters import read_parameter_file
+
+        base, fw, per_group = read_parameter_file(path, cls.group_classes())
+        flat = {f"{g}.{k}": v for g, vals in per_group.items() for k, v in vals.items()}
+        try:
+            return cls.named(base, w=w if fw is None else fw).with_overrides(flat)
+        except ParameterError as e:
+            raise ParameterError(f"{path}: {e}") from None
 
     def with_overrides(self, assignments: dict) -> "PlantParams":
         """A copy with ``{"group.name": value}`` overrides (values may carry units, ``"5 mm"``)."""

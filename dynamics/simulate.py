@@ -30,6 +30,8 @@ import numpy as np
 
 from . import units
 from .errors import InputError, SolverError
+from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
+from .quantities import QUANTITIES
 from .plant import PlantModel
 
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
@@ -70,23 +72,15 @@ class SimOptions:
     def __post_init__(self):
         if self.solver not in SOLVERS:
             raise InputError(f"solver '{self.solver}' is unknown (valid: {', '.join(SOLVERS)})")
-        for name, lo, hi in (("rtol", 1e-14, 0.5), ("atol", 1e-16, 1.0), ("dt_out", 1e-7, 1e4),
-                             ("fixed_step", 1e-9, 10.0)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                unit = "s" if name in ("dt_out", "fixed_step") else "1"
-                raise InputError(f"SimOptions.{name} = {v!r} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
-        if self.max_step is not None and not (self.max_step > 0):
-            raise InputError(f"SimOptions.max_step = {self.max_step!r} s must be > 0")
-        if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, int) or self.max_num_steps < 1:
-            raise InputError(f"SimOptions.max_num_steps = {self.max_num_steps!r} must be a whole number ≥ 1")
+        for name in ("rtol", "atol", "dt_out", "fixed_step", "max_num_steps"):  # ranges: dynamics/quantities.py
+            QUANTITIES[name].check(getattr(self, name), f"SimOptions.{name}")
+        if self.max_step is not None:
+            QUANTITIES["max_step"].check(self.max_step, "SimOptions.max_step")
 
 
 def check_horizon(t_end, name: str = "t_end") -> float:
-    """A simulation horizon [s]: a finite number > 0, else an InputError naming it."""
-    if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not (math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"{name} = {t_end!r} s must be a finite number > 0")
-    return float(t_end)
+    """A simulation horizon [s] in the range of :data:`QUANTITIES` ``t_end``, else an InputError naming it."""
+    return QUANTITIES["t_end"].check(t_end, name)
 
 
 class InputSchedule:
@@ -192,31 +186,8 @@ class SimResult:
         return {v.name: float(self.y[-1, j]) for j, v in enumerate(self.model_outputs)}
 
 
-def _write_csv(f, cols):
-    w = csv.writer(f)
-    w.writerow([h for h, _ in cols])
-    data = np.column_stack([c for _, c in cols])
-    for row in data:
-        w.writerow([f"{v:.10g}" for v in row])
-
-
-def write_atomic(path, writer, mode="w"):
-    """Write a file through a temporary file in the same folder and ``os.replace`` (never half-written)."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    try:
-        with os.fdopen(fd, mode, newline="" if "b" not in mode else None) as f:
-            writer(f)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+# CSV and atomic writing live in fileio (re-exported here: ``simulate.write_atomic`` keeps working)
+_write_csv = write_csv
 
 
 # ---------------------------------------------------------------------------------------------

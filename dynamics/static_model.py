@@ -32,7 +32,7 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
-from .parameters import ParamSet, ParameterError, _fmt_range, param, parse_value
+from .parameters import ParamSet, ParameterError, _fmt_range, param, parse_value, read_parameter_file
 from .symbolic import symbols
 
 
@@ -137,30 +137,18 @@ def resolve_params(spec) -> GripperParams:
     """
     if isinstance(spec, GripperParams):
         return spec
-    if spec in PARAMETER_SETS:
-        return PARAMETER_SETS[spec]
-    from .parameters import read_table
-    if isinstance(spec, str) and not (spec.endswith(".toml") or spec.endswith(".json")):
-        raise ParameterError(f"unknown parameter set '{spec}' (known: {', '.join(PARAMETER_SETS)}, "
-                             "or a .toml/.json file)")
-    table = read_table(spec)
-    base = table.pop("set", "paper")
-    if base not in PARAMETER_SETS:
-        raise ParameterError(f"{spec}: unknown base set '{base}' (known: {', '.join(PARAMETER_SETS)})")
-    fields_ = dict(table.pop("gripper", {}))
-    fields_.update({k: v for k, v in table.items() if not isinstance(v, dict) or "value" in v})
-    for name, raw in fields_.items():
-        # parse each value first, so that a unit error also names the field's unit and valid range
-        try:
-            m = GripperParams.spec(name)
-        except ParameterError as e:
-            raise ParameterError(f"{spec}: {e}") from None
-        try:
-            parse_value(raw, m["unit"], f"GripperParams.{name}")
-        except ParameterError as e:
-            raise ParameterError(f"{spec}: {e}; valid range {_fmt_range(m)}") from None
+    from .parameters import canonical_set, is_parameter_file
+
+    if isinstance(spec, str) and not is_parameter_file(spec):
+        return PARAMETER_SETS[canonical_set(spec)]
+    if not is_parameter_file(spec):
+        raise ParameterError(f"parameter set {spec!r} must be a set name ({', '.join(PARAMETER_SETS)}), a "
+                             ".toml/.json file or a GripperParams")
+    from .plant import PlantParams  # the one file format: every group is checked, the gripper one is used
+
+    base, _w, per_group = read_parameter_file(spec, PlantParams.group_classes())
     try:
-        return PARAMETER_SETS[base].with_strings(fields_)
+        return PARAMETER_SETS[base].with_strings(per_group.get("gripper", {}))
     except ParameterError as e:
         raise ParameterError(f"{spec}: {e}") from None
 
@@ -501,40 +489,40 @@ class StaticModel:
     # -- public numeric API (SI) ----------------------------------------------------------------
     def f(self, theta):
         """No-load pressure f(θ) [Pa] (eq. pressure_model)."""
-        return self._call_theta("f", theta)
+        return self._call_theta("f", _chk("f", theta=theta))
 
     def zeta_f(self, theta):
         """ζ_f(θ) [m³]."""
-        return self._call_theta("zeta_f", theta)
+        return self._call_theta("zeta_f", _chk("zeta_f", theta=theta))
 
     def zeta_r(self, theta):
         """ζ_r(θ) [m³]."""
-        return self._call_theta("zeta_r", theta)
+        return self._call_theta("zeta_r", _chk("zeta_r", theta=theta))
 
     def finger_oil_volume(self, theta):
         """Q(θ) = n a² π (l0 + dθ), oil in all fingers [m³]."""
-        return self._call_theta("Q", theta)
+        return self._call_theta("Q", _chk("finger_oil_volume", theta=theta))
 
     def reservoir_oil_volume(self, theta):
         """V(θ) = V0 − n a² π d θ [m³]."""
         q = self.params
-        return q.V0 - q.n * finger_area(q) * np.asarray(theta, dtype=float)
+        return q.V0 - q.n * finger_area(q) * _chk("reservoir_oil_volume", theta=theta)
 
     def pressure(self, theta, m, Fx):
         """P(θ, m, F_x) [Pa] (eq. balance_equation)."""
-        return self._call("balance", theta, m, Fx)
+        return self._call("balance", *_chk("pressure", theta=theta, m=m, Fx=Fx))
 
     def contact_force(self, theta, m, P):
         """F_x that solves the balance equation at (θ, m, P) [N]."""
-        return self._call("Fx", theta, m, P)
+        return self._call("Fx", *_chk("contact_force", theta=theta, m=m, P=P))
 
     def friction_margin(self, theta, m, Fx):
         """μ_f F_v − |F_u| [N]."""
-        return self._call("margin", theta, m, Fx)
+        return self._call("margin", *_chk("friction_margin", theta=theta, m=m, Fx=Fx))
 
     def normal_force(self, theta, m, Fx):
         """F_v, the grasp (normal) force at the tip [N]."""
-        return self._call("Fv", theta, m, Fx)
+        return self._call("Fv", *_chk("normal_force", theta=theta, m=m, Fx=Fx))
 
     def payload_window(self, P, theta):
         """The masses (m_low, m_high) [kg] held at pressure P [Pa] and angle θ [rad]; NaN where none.
@@ -542,13 +530,13 @@ class StaticModel:
         The window can be two-sided: too light an object at a given pressure breaks the upper friction
         bound (F_u > μ_f F_v). Exact (closed form): each bound μ_f F_v ± F_u ≥ 0 is affine in m.
         """
-        P, theta = np.broadcast_arrays(np.asarray(P, dtype=float), np.asarray(theta, dtype=float))
+        P, theta = np.broadcast_arrays(*_chk("payload_window", P=P, theta=theta))
         k0_0, k0_P, k1 = self._call_theta("payload_theta", theta)
         return _interval(k0_0 + k0_P * P, k1, lo=0.0)
 
     def max_payload(self, P, theta):
         """Largest mass held without slip at (P [Pa], θ [rad]) [kg]; NaN where no mass is held."""
-        return self.payload_window(P, theta)[1]
+        return self.payload_window(*_chk("max_payload", P=P, theta=theta))[1]
 
     def payload_map(self, theta_grid, P_grid):
         """Payload window on the tensor grid θ × P: (m_low, m_high) [kg], each of shape (len θ, len P).
@@ -563,8 +551,7 @@ class StaticModel:
         P_grid : array_like, shape (NP,)
             Pump differential pressures [Pa].
         """
-        th = np.asarray(theta_grid, dtype=float).ravel()
-        P = np.asarray(P_grid, dtype=float).ravel()
+        th, P = (a.ravel() for a in _chk("payload_map", theta_grid=theta_grid, P_grid=P_grid))
         return self.payload_window(P[None, :], th[:, None])
 
     def grasp_window(self, m, theta):
@@ -572,19 +559,33 @@ class StaticModel:
 
         Exact (closed form): each friction bound is affine in P at fixed (θ, m); P ≥ 0.
         """
-        m, theta = np.broadcast_arrays(np.asarray(m, dtype=float), np.asarray(theta, dtype=float))
+        m, theta = np.broadcast_arrays(*_chk("grasp_window", m=m, theta=theta))
         k0_0, k0_m, k1 = self._call_theta("window_theta", theta)
         return _interval(k0_0 + k0_m * m, k1, lo=0.0)
 
     def tip(self, theta):
         """Tip position and Jacobians at θ: (x, y, Jx, Jy) [m, m, m/rad, m/rad], Jx, Jy of shape (n_s, ...)."""
-        return self._call_theta("tip", theta)
+        return self._call_theta("tip", _chk("tip", theta=theta))
 
     @cached_property
     def dQ_dtheta(self) -> float:
         """n a² π d [m³/rad]."""
         q = self.params
         return q.n * finger_area(q)
+
+
+#: the quantity (range, unit) of each argument name of the public methods (SI)
+_ARG_QUANTITY = {"theta": "theta", "theta_grid": "theta", "P": "pressure", "P_grid": "pressure", "m": "mass",
+                 "Fx": "contact_force"}
+
+
+def _chk(method: str, **args):
+    """Check the arguments of ``StaticModel.<method>`` against their quantities (SI): an InputError names
+    the argument, its unit and valid range — and says so when the value looks like degrees or MPa."""
+    from .quantities import QUANTITIES
+
+    out = [QUANTITIES[_ARG_QUANTITY[k]].check_array(v, f"StaticModel.{method}: {k}") for k, v in args.items()]
+    return out[0] if len(out) == 1 else out
 
 
 @lru_cache(maxsize=16)

@@ -20,37 +20,17 @@ import argparse
 import json
 import math
 
-from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.quantities import QUANTITIES, domain_warnings
 
-#: valid ranges of the operating-point flags: (low, high, low_open, unit, description)
-ANGLE_RANGE = (0.0, 180.0, True, "deg", "bend angle θ")
-PRESSURE_RANGE = (0.0, 20.0, False, "MPa", "pump differential pressure P")
-MASS_RANGE = (0.0, 1000.0, False, "kg", "object mass m")
-
-
-def _fmt_range(lo, hi, lo_open, unit):
-    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}] {unit}"
+#: the operating-point flags and their quantities (units and valid ranges: dynamics/quantities.py)
+FLAGS = {"--angle-deg": QUANTITIES["theta_grasp"], "--pressure-mpa": QUANTITIES["pressure"],
+         "--mass-kg": QUANTITIES["mass"]}
 
 
-def check_range(flag: str, value: float, spec) -> float:
-    """Return ``value`` if it lies in ``spec``'s range, else raise :class:`InputError` naming the flag.
-
-    Parameters
-    ----------
-    flag : str
-        The command-line flag, used in the message (``--angle-deg``).
-    value : float
-        The value in the flag's display unit.
-    spec : tuple
-        ``(low, high, low_open, unit, description)``.
-    """
-    lo, hi, lo_open, unit, what = spec
-    rng = _fmt_range(lo, hi, lo_open, unit)
-    if not math.isfinite(value):
-        raise InputError(f"{flag} ({what}) = {value} is not a finite number; valid range {rng}")
-    if (value <= lo if lo_open else value < lo) or value > hi:
-        raise InputError(f"{flag} ({what}) = {value:g} {unit} is outside its valid range {rng}")
-    return value
+def check_range(flag: str, value: float) -> float:
+    """``value`` (in the flag's display unit) in SI if it lies in the flag's range, else :class:`InputError`
+    naming the flag, the quantity, its unit and its valid range."""
+    return FLAGS[flag].check_display(value, flag)
 
 
 def register(subparsers) -> None:
@@ -66,20 +46,21 @@ def register(subparsers) -> None:
                "deg (the unit is the key's suffix). A window is [low, high] or null when empty; a high "
                "end of null means unbounded (then max_payload_kg is null and max_payload_unbounded true). Exit code 2 on invalid input.",
     )
-    p.add_argument("--angle-deg", type=float, required=True, metavar="DEG",
-                   help="total bend angle θ of a finger [deg], valid range (0, 180]")
-    p.add_argument("--pressure-mpa", type=float, required=True, metavar="MPA",
-                   help="pump differential pressure P = p_high − p_low [MPa], valid range [0, 20]")
-    p.add_argument("--mass-kg", type=float, default=None, metavar="KG",
-                   help="object mass m [kg], valid range [0, 1000]; adds the grasp window, contact "
-                        "forces and friction margin")
+    p.add_argument("--angle-deg", type=FLAGS["--angle-deg"].argtype("--angle-deg"), required=True, metavar="DEG",
+                   help=FLAGS["--angle-deg"].help())
+    p.add_argument("--pressure-mpa", type=FLAGS["--pressure-mpa"].argtype("--pressure-mpa"), required=True,
+                   metavar="MPA", help=FLAGS["--pressure-mpa"].help() + " (P = p_high − p_low; the static model "
+                   "was checked against FEM up to 4 MPa: above, the result carries a warning)")
+    p.add_argument("--mass-kg", type=FLAGS["--mass-kg"].argtype("--mass-kg"), default=None, metavar="KG",
+                   help=FLAGS["--mass-kg"].help() + "; adds the grasp window, contact forces and friction margin")
     p.add_argument("--w", default="fem", metavar="W",
                    help="joint weights w (Δθ_i = w_i Δθ, Σw = 1): 'fem' (−0.2, 0, 0.1, 0.3, 0.8; "
                         "default), 'uniform', or n_s comma-separated numbers (write --w=-0.2,0,... "
                         "when the first is negative)")
     p.add_argument("--params", default="paper", metavar="SET",
-                   help="parameter set: 'paper' (a = 5 mm, b = 4 mm; default), 'table1' (a = 4 mm, "
-                        "b = 5 mm as printed), or a .toml/.json file overriding fields with units")
+                   help="parameter set: 'paper' (a = 5 mm, b = 4 mm; default; alias 'default'), 'table1' "
+                        "(a = 4 mm, b = 5 mm as printed), or a .toml/.json parameter file (the format of "
+                        "every command: set, w, [gripper] … tables; values with units)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=run)
 
@@ -124,10 +105,10 @@ def evaluate(angle_deg: float, pressure_mpa: float, mass_kg=None, w="fem", param
     InputError
         An input is outside its valid range (the message names the flag, its unit and range).
     """
-    check_range("--angle-deg", angle_deg, ANGLE_RANGE)
-    check_range("--pressure-mpa", pressure_mpa, PRESSURE_RANGE)
+    check_range("--angle-deg", angle_deg)
+    check_range("--pressure-mpa", pressure_mpa)
     if mass_kg is not None:
-        check_range("--mass-kg", mass_kg, MASS_RANGE)
+        check_range("--mass-kg", mass_kg)
     from hydrogrip.dynamics.static_model import StaticModel, tip_angle  # heavy import (CasADi)
 
     model = StaticModel(params, w)
@@ -162,6 +143,8 @@ def evaluate(angle_deg: float, pressure_mpa: float, mass_kg=None, w="fem", param
             "friction_margin_n": margin,
             "holds": bool(margin >= 0.0),
         })
+    # results outside the validated domain are computed, and say so
+    out["warnings"] = domain_warnings(pressure=P, friction_margin=out.get("friction_margin_n"))
     return out
 
 
@@ -211,4 +194,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(r, allow_nan=False))
     else:
         print(format_table(r))
+        for w in r["warnings"]:
+            print(f"warning: {w}")
     return 0

@@ -51,6 +51,7 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.parameters import parse_assignments
+from hydrogrip.dynamics.quantities import QUANTITIES, Quantity
 from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, check_horizon, simulate
 from hydrogrip.dynamics.static_model import StaticModel
@@ -90,49 +91,58 @@ class SceneArg:
     lo_open: bool = False
     param: str | None = None
 
+    @property
+    def quantity(self) -> Quantity:
+        """The argument as a :class:`~hydrogrip.dynamics.quantities.Quantity` (the one range checker)."""
+        return Quantity(self.name, self.unit, self.lo, self.hi, self.description, lo_open=self.lo_open,
+                        display=self.display)
+
+    @classmethod
+    def of(cls, q: Quantity, flag: str, description: str | None = None, param: str | None = None) -> "SceneArg":
+        """A scene argument declared by a shared quantity of :data:`~hydrogrip.dynamics.quantities.QUANTITIES`."""
+        return cls(q.name, q.unit, flag, q.shown, q.lo, q.hi, description or q.description, lo_open=q.lo_open,
+                   param=param)
+
     def to_si(self, value: float) -> float:
         """Convert a value given in the flag's display unit to SI."""
-        return float(value) if self.display == self.unit else units.to_si(value, self.display, self.unit)
+        return self.quantity.to_si(value)
 
     def from_si(self, value: float) -> float:
-        return float(value) if self.display == self.unit else float(units.from_si(value, self.display))
+        return float(self.quantity.from_si(value))
 
     def range_text(self) -> str:
-        lo, hi = self.from_si(self.lo), self.from_si(self.hi)
-        return f"{'(' if self.lo_open else '['}{lo:g}, {hi:g}] {self.display}"
+        return self.quantity.range_text()
+
+    def argtype(self):
+        """``argparse`` type of the flag: a number in the display unit, range-checked while parsing."""
+        return self.quantity.argtype(self.flag)
 
     def check(self, value, scene: str) -> float:
         """``value`` (SI) if it is a finite number in range, else :class:`InputError` naming the flag."""
-        where = f"scene '{scene}': {self.name} ({self.flag}, {self.description})"
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{where} = {value!r} must be a finite number; valid range {self.range_text()}")
-        bad_lo = value <= self.lo if self.lo_open else value < self.lo
-        if bad_lo or value > self.hi:
-            raise InputError(f"{where} = {self.from_si(value):g} {self.display} is outside its valid range "
-                             f"{self.range_text()}")
-        return float(value)
+        return self.quantity.check(value, f"scene '{scene}': {self.name} ({self.flag})")
 
 
 _DEG = math.pi / 180.0
 
 #: Every known scene argument, by key. Closed-loop scenes (``hydrogrip.closed_loop``) use the keys
 #: ``kp``, ``ki``, ``theta_ref``, ``push``, ``push_start``, ``push_duration``, ``rate_hz``.
+_QA = QUANTITIES
 ARGS: dict[str, SceneArg] = {a.name: a for a in (
-    SceneArg("current", "A", "--current-a", "A", 0.0, 100.0, "motor current command of the step"),
-    SceneArg("t_step", "s", "--t-step-s", "s", 0.0, 1e4, "time of the input step"),
+    SceneArg.of(_QA["current"], "--current-a", "motor current command of the step"),
+    SceneArg.of(_QA["t_step"], "--t-step-s"),
     SceneArg("dp_target", "Pa", "--dp-mpa", "MPa", 0.0, 20e6, "differential-pressure target", lo_open=True),
     SceneArg("theta_hold", "rad", "--theta-hold-deg", "deg", 0.0, math.pi, "bend angle at which the object is held",
              lo_open=True),
-    SceneArg("mass", "kg", "--mass-kg", "kg", 0.0, 1000.0, "object mass", param="object.m"),
+    SceneArg.of(_QA["mass"], "--mass-kg", param="object.m"),
     SceneArg("theta_c", "rad", "--contact-angle-deg", "deg", 0.0, math.pi,
              "bend angle at which the tips touch the object", lo_open=True, param="object.theta_c"),
-    SceneArg("kp", "Pa/rad", "--kp", "Pa/rad", 0.0, 1e12, "proportional gain K_P of the angle controller"),
-    SceneArg("ki", "Pa/(rad.s)", "--ki", "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I of the angle controller"),
+    SceneArg.of(_QA["kp"], "--kp"),
+    SceneArg.of(_QA["ki"], "--ki"),
     SceneArg("theta_ref", "rad", "--theta-ref-deg", "deg", 0.0, math.pi, "reference bend angle θ_ref", lo_open=True),
-    SceneArg("push", "N", "--push-n", "N", -1e5, 1e5, "magnitude of the disturbance force"),
+    SceneArg.of(_QA["push"], "--push-n"),
     SceneArg("push_start", "s", "--push-start-s", "s", 0.0, 1e4, "start of the disturbance"),
     SceneArg("push_duration", "s", "--push-duration-s", "s", 0.0, 1e4, "duration of the disturbance"),
-    SceneArg("rate_hz", "Hz", "--rate-hz", "Hz", 0.0, 1e7, "controller sample rate", lo_open=True),
+    SceneArg.of(_QA["rate_hz"], "--rate-hz"),
 )}
 
 

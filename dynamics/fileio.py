@@ -1,0 +1,209 @@
+"""Writing results: atomic files, CSV with units, and all-or-none outputs of a command.
+
+* :func:`write_atomic` writes through a temporary file in the target folder and ``os.replace``: a
+  reader never sees a half-written file.
+* :class:`Outputs` is what a command writes, declared and checked **before any work** (the folder
+  exists and is writable, the target is not a folder, an existing file is replaced only with
+  ``--force``: one rule for every command), then written inside :meth:`Outputs.transaction`: every
+  :func:`write_atomic` in the transaction is staged as a temporary, and all are renamed into place
+  together at the end — or, on an error, none is and the temporaries are removed.
+* :func:`install_signal_cleanup`: SIGTERM (and Ctrl-C, which Python turns into KeyboardInterrupt)
+  removes every temporary still on disk before the process ends.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import os
+import signal
+import tempfile
+
+import numpy as np
+
+from .errors import InputError
+
+#: temporaries on disk (path → True) — removed by a SIGTERM handler or a failed transaction
+_TEMPS: dict[str, bool] = {}
+#: open transactions (innermost last)
+_ACTIVE: list["Outputs"] = []
+
+
+def _remove_temps(paths=None):
+    for p in list(_TEMPS if paths is None else paths):
+        try:
+            os.unlink(p)
+        except OSError:
+            pass
+        _TEMPS.pop(p, None)
+
+
+def write_atomic(path, writer, mode="w"):
+    """Write a file through a temporary file in the same folder and ``os.replace`` (never half-written).
+
+    Inside :meth:`Outputs.transaction` the rename waits for the end of the transaction (all files of a
+    command appear together, or none)."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    tx = _ACTIVE[-1] if _ACTIVE else None
+    if tx is not None:
+        tx._make_folder(folder)
+    else:
+        os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
+    _TEMPS[tmp] = True
+    try:
+        with os.fdopen(fd, mode, newline="" if "b" not in mode else None) as f:
+            writer(f)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual permissions
+        if tx is not None:
+            tx._staged.append((tmp, path))
+            return
+        os.replace(tmp, path)
+        _TEMPS.pop(tmp, None)
+    except BaseException:
+        _remove_temps([tmp])
+        raise
+
+
+def write_csv(f, cols):
+    """CSV of ``(header, values)`` columns (headers carry units) into the open text file ``f``."""
+    w = csv.writer(f)
+    w.writerow([h for h, _ in cols])
+    data = np.column_stack([c for _, c in cols])
+    for row in data:
+        w.writerow([f"{v:.10g}" for v in row])
+
+
+class Outputs:
+    """The files a command writes: checked before any work, committed all together at the end.
+
+    Parameters
+    ----------
+    force : bool
+        Replace existing files (the ``--force`` flag); without it an existing target is an error.
+    """
+
+    FORCE_FLAG = "--force"
+
+    def __init__(self, force: bool = False):
+        self.force = bool(force)
+        self.targets: list[str] = []
+        self._new_folders: list[str] = []   # folders that did not exist at check time (removed on failure)
+        self._staged: list[tuple[str, str]] = []
+
+    # -- checks (before any work) --------------------------------------------------------------
+    def _exists_rule(self, flag: str, path: str):
+        if os.path.lexists(path) and not self.force:
+            raise InputError(f"{flag} {path}: the file exists (add {self.FORCE_FLAG} to replace it)")
+
+    @staticmethod
+    def _writable_folder(flag: str, folder: str, what: str):
+        if not os.path.exists(folder):
+            raise InputError(f"{flag}: {what} '{folder}' does not exist")
+        if not os.path.isdir(folder):
+            raise InputError(f"{flag}: {what} '{folder}' is a file, not a folder")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(f"{flag}: {what} '{folder}' is not writable")
+
+    def file(self, path, flag: str, ext=None) -> str:
+        """Declare an output file given by ``flag``: its folder must exist and be writable, the path must
+        not be a folder, the name must end in one of ``ext``; an existing file needs ``--force``."""
+        path = os.fspath(path)
+        if not path or path.endswith(os.sep):
+            raise InputError(f"{flag} '{path}': give a file name")
+        if ext and not path.lower().endswith(tuple(ext)):
+            raise InputError(f"{flag} {path}: the file name must end in {' or '.join(ext)}")
+        if os.path.isdir(path):
+            raise InputError(f"{flag} {path}: is a folder; give a file name inside it")
+        folder = os.path.dirname(os.path.abspath(path))
+        self._writable_folder(flag, folder, "the folder")
+        self._exists_rule(flag, path)
+        self.targets.append(path)
+        return path
+
+    def folder(self, path, flag: str, names=()) -> str:
+        """Declare an output folder (created if missing; its parent must exist and be writable) and the
+        files ``names`` to be written into it (an existing one needs ``--force``)."""
+        path = os.fspath(path)
+        if not path:
+            raise InputError(f"{flag}: give a folder")
+        if os.path.exists(path):
+            if not os.path.isdir(path):
+                raise InputError(f"{flag} {path}: is a file, not a folder")
+            self._writable_folder(flag, path, "the folder")
+        else:
+            parent = os.path.dirname(os.path.abspath(path))
+            self._writable_folder(flag, parent, "the parent folder")
+            self._new_folders.append(os.path.abspath(path))
+        for n in names:
+            t = os.path.join(path, n)
+            if os.path.isdir(t):
+                raise InputError(f"{flag} {path}: '{n}' inside it is a folder")
+            self._exists_rule(flag, t)
+            self.targets.append(t)
+        return path
+
+    # -- writing ---------------------------------------------------------------------------------
+    def _make_folder(self, folder: str):
+        if not os.path.isdir(folder):
+            os.makedirs(folder, exist_ok=True)
+
+    @contextlib.contextmanager
+    def transaction(self):
+        """Stage every :func:`write_atomic` inside; rename all into place at the end, or none on error."""
+        _ACTIVE.append(self)
+        try:
+            yield self
+        except BaseException:
+            _ACTIVE.remove(self)
+            self.rollback()
+            raise
+        _ACTIVE.remove(self)
+        self.commit()
+
+    def commit(self):
+        """Rename every staged temporary onto its target."""
+        try:
+            for tmp, path in self._staged:
+                os.replace(tmp, path)
+                _TEMPS.pop(tmp, None)
+        except BaseException:
+            self.rollback()
+            raise
+        self._staged = []
+
+    def rollback(self):
+        """Remove the staged temporaries and the folders this command created (if left empty)."""
+        _remove_temps([t for t, _ in self._staged])
+        self._staged = []
+        for d in reversed(self._new_folders):
+            with contextlib.suppress(OSError):
+                os.rmdir(d)  # only if empty: a folder with other files stays
+
+
+def add_force_flag(parser):
+    """The ``--force`` flag, the same for every command that writes files."""
+    parser.add_argument(Outputs.FORCE_FLAG, action="store_true",
+                        help="replace output files that exist already (default: refuse, exit 2)")
+
+
+def install_signal_cleanup():
+    """On SIGTERM remove the temporaries on disk and exit 143 (128 + 15), through the normal unwinding
+    (a transaction in progress rolls back). Ctrl-C (KeyboardInterrupt) unwinds the same way."""
+    def handler(signum, frame):
+        _remove_temps()
+        raise SystemExit(128 + signum)
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. called from a worker): nothing to install
+        pass
+
+
+def temporaries() -> list[str]:
+    """Temporaries currently on disk (for tests)."""
+    return [p for p in _TEMPS if os.path.exists(p)]
+
