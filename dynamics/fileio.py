@@ -203,6 +203,11 @@ def install_signal_cleanup():
         pass
 
 
+def remove_temporaries():
+    """Remove every temporary this process still has on disk (the CLI calls it on the way out)."""
+    _remove_temps()
+
+
 def temporaries() -> list[str]:
     """Temporaries currently on disk (for tests)."""
     return [p for p in _TEMPS if os.path.exists(p)]

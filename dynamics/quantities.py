@@ -101,7 +101,8 @@ class Quantity:
         lo, hi = conv(self.lo), conv(self.hi)
         lo_t = "-inf" if math.isinf(lo) else _g(lo)
         hi_t = "inf" if math.isinf(hi) else _g(hi)
-        return f"{'(' if self.lo_open else '['}{lo_t}, {hi_t}{')' if self.hi_open else ']'} {u}"
+        tail = "" if u == "1" else f" {u}"  # a dimensionless range carries no unit
+        return f"{'(' if self.lo_open else '['}{lo_t}, {hi_t}{')' if self.hi_open else ']'}{tail}"
 
     def help(self, default=None) -> str:
         """``--help`` text: description, unit, range and default (in the display unit)."""

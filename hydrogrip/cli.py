@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from hydrogrip import __version__
@@ -41,17 +42,65 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def _value_flags(parser) -> set:
+    """Every option string (of the parser and its sub-commands) that takes a value."""
+    out = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                stack.extend(a.choices.values())
+            elif a.option_strings and a.nargs != 0:
+                out.update(s for s in a.option_strings if s.startswith("--"))
+    return out
+
+
+def normalise_argv(argv, parser) -> list:
+    """``--w -0.2,0,0.1,0.3,0.8`` → ``--w=-0.2,0,…``: a value that starts with a minus sign (a negative
+    number or a list starting with one) after a flag that takes a value is that flag's value (argparse
+    would read it as an unknown option)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    flags = _value_flags(parser)
+    out = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in flags and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv=None) -> int:
+    from hydrogrip.dynamics import fileio
+
+    fileio.install_signal_cleanup()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:  # a bad command line (argparse: one line, exit 2) is a return code for in-process callers too
+        args = parser.parse_args(normalise_argv(argv, parser))
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     try:
         rc = args.func(args)
     except HydrogripError as e:
         print(f"hydrogrip {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"hydrogrip {args.command}: error: ran out of memory (lower the work asked for, or see "
+              "--max-memory-gb)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("hydrogrip: interrupted", file=sys.stderr)
         return 130
+    finally:
+        fileio.remove_temporaries()
     return int(rc or 0)
 
 

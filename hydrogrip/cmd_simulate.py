@@ -14,17 +14,17 @@ are written atomically. Invalid input and solver failures print one line on stde
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import math
 import os
 import sys
-import tempfile
 import time
 
+from hydrogrip.cmdutil import add_force_flag, add_memory_flag, apply_memory_flag, native_log
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import Outputs
 from hydrogrip.dynamics.parameters import parse_assignments
+from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
 _EPILOG = """\
 JSON (--json): one object with scene, fidelity (levels), n_states, solver (closed-loop scenes: their
@@ -47,7 +47,8 @@ def register(subparsers) -> None:
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", nargs="?", metavar="SCENE", help="scene name (see --list)")
     p.add_argument("--list", action="store_true", help="list the scenes, their defaults and flags, and exit")
-    p.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default: the scene's)")
+    p.add_argument("--t-end", type=Q["t_end"].argtype("--t-end"), default=None, metavar="S",
+                   help=Q["t_end"].help() + " (default: the scene's)")
     p.add_argument("--fidelity", default=None, choices=list(PRESETS),
                    help="fidelity rung (default: the scene's)")
     p.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
@@ -56,36 +57,39 @@ def register(subparsers) -> None:
                         + ")")
     p.add_argument("--solver", default=None, choices=list(SOLVERS),
                    help="integrator of open-loop scenes and of --engine stepper (default cvodes)")
-    p.add_argument("--rtol", type=float, default=None, metavar="R", help="relative tolerance (default 1e-6)")
-    p.add_argument("--atol", type=float, default=None, metavar="A",
-                   help="absolute tolerance on states scaled by their nominal values (default 1e-8)")
+    p.add_argument("--rtol", type=Q["rtol"].argtype("--rtol"), default=None, metavar="R", help=Q["rtol"].help(1e-6))
+    p.add_argument("--atol", type=Q["atol"].argtype("--atol"), default=None, metavar="A", help=Q["atol"].help(1e-8))
     p.add_argument("--engine", default=None, choices=["fixed", "stepper"],
                    help="closed-loop scenes: fixed = compiled RK4 substeps per controller sample (default), "
                         "stepper = CVODES per sample with --solver/--rtol/--atol")
-    p.add_argument("--substeps", type=int, default=None, metavar="N",
-                   help="closed-loop fixed engine: RK4 steps per controller sample (default: from the plant's "
+    p.add_argument("--substeps", type=Q["substeps"].argtype("--substeps"), default=None, metavar="N",
+                   help="closed-loop fixed engine: " + Q["substeps"].help() + " (default: from the plant's "
                         "fastest mode at the start)")
-    p.add_argument("--dt-out", type=float, default=None, metavar="S",
-                   help="output grid step [s] (default: horizon/2000, at most 10 ms)")
-    p.add_argument("--max-step", type=float, default=None, metavar="S", help="largest internal step [s]")
-    p.add_argument("--fixed-step", type=float, default=None, metavar="S",
-                   help="internal step of the fixed-step solvers rk/collocation [s] (default 1e-4)")
+    p.add_argument("--dt-out", type=Q["dt_out"].argtype("--dt-out"), default=None, metavar="S",
+                   help=Q["dt_out"].help() + " (default: horizon/2000, at most 10 ms)")
+    p.add_argument("--max-step", type=Q["max_step"].argtype("--max-step"), default=None, metavar="S",
+                   help=Q["max_step"].help())
+    p.add_argument("--fixed-step", type=Q["fixed_step"].argtype("--fixed-step"), default=None, metavar="S",
+                   help="rk/collocation: " + Q["fixed_step"].help(1e-4))
     p.add_argument("--compiled", action="store_true", help="evaluate the model through JIT-compiled C (gcc)")
-    p.add_argument("--params", default="default", metavar="SET",
-                   help="parameter set: default, table1 or a FILE.toml/.json (default: default)")
+    p.add_argument("--params", default="paper", metavar="SET",
+                   help="parameter set: paper (alias default), table1 or a parameter file FILE.toml/.json "
+                        "(set, w, one table per group; default: paper)")
     p.add_argument("--w", default="fem", metavar="W", help="joint weights: fem (default), uniform or n_s numbers")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="override one parameter, value in SI or with a unit (pump.K_leak=2e-13, "
                         "gripper.a=5mm); repeatable")
     g = p.add_argument_group("scene arguments (each applies to the scenes that take it; see --list)")
     for a in scenes.ARGS.values():
-        g.add_argument(a.flag, dest=f"scene_arg_{a.name}", type=float, default=None, metavar=a.display.upper(),
+        g.add_argument(a.flag, dest=f"scene_arg_{a.name}", type=a.argtype(), default=None, metavar=a.display.upper(),
                        help=f"{a.description} [{a.display}], valid range {a.range_text()}"
                             + (f"; sets parameter {a.param}" if a.param else ""))
     g.add_argument("--arg", dest="scene_args_si", action="append", default=[], metavar="NAME=VALUE",
                    help="any scene argument by its key, value in SI (e.g. --arg t_step=0.5)")
     p.add_argument("--out", default=None, metavar="FILE.csv", help="write the trajectory (units in the headers)")
-    p.add_argument("--plot", default=None, metavar="FILE.png", help="write a time-series figure")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="write a time-series figure (.png, .pdf, .svg)")
+    add_force_flag(p)
+    add_memory_flag(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=handler)
@@ -122,7 +126,7 @@ def _options(args, horizon: float, closed_loop: bool = False):
     would not use are an error rather than silently ignored."""
     from hydrogrip.dynamics.simulate import SimOptions
 
-    dt_out = args.dt_out if args.dt_out is not None else min(1e-2, horizon / 2000.0)
+    dt_out = args.dt_out if args.dt_out is not None else max(min(1e-2, horizon / 2000.0), Q["dt_out"].lo)
     kw = dict(solver=args.solver or "cvodes", rtol=1e-6 if args.rtol is None else args.rtol,
               atol=1e-8 if args.atol is None else args.atol, dt_out=dt_out, max_step=args.max_step,
               compiled=args.compiled)
@@ -143,8 +147,6 @@ def _options(args, horizon: float, closed_loop: bool = False):
         if given:
             raise InputError(f"{', '.join(given)} would be ignored: the closed-loop scene '{args.scene}' runs the "
                              "fixed RK4 engine (set --substeps N, or --engine stepper for CVODES with tolerances)")
-        if args.substeps is not None and not 1 <= args.substeps <= 10000:
-            raise InputError(f"--substeps = {args.substeps} must be a whole number in [1, 10000]")
         return LoopOptions(engine="fixed", substeps=args.substeps)
     if args.substeps is not None:
         raise InputError("--substeps applies to --engine fixed, not to --engine stepper")
@@ -191,39 +193,6 @@ class _Progress:
                   f"({100.0 * t_done / t_end:3.0f} %), {el:.1f} s wall", file=self.stream or sys.stderr, flush=True)
 
 
-@contextlib.contextmanager
-def _native_stderr_held():
-    """Hold back what native code (CasADi's C++ warnings, e.g. one "NaN detected" line per failed
-    step of a fixed-step integrator) writes to file descriptor 2 during a run: replayed after a
-    success, dropped after an error (which is reported as one line). Yields ``(stream, done)``:
-    a stream to the real stderr for progress, and a dict in which to set ``done["ok"] = True``."""
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, io.UnsupportedOperation, ValueError):
-        yield None, {}  # stderr is not a file (e.g. captured by a test): nothing to hold
-        return
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    held = tempfile.TemporaryFile()
-    os.dup2(held.fileno(), fd)
-    stream = os.fdopen(os.dup(saved), "w", buffering=1)
-    done = {"ok": False}
-    try:
-        yield stream, done
-    finally:
-        sys.stderr.flush()
-        os.dup2(saved, fd)
-        os.close(saved)
-        stream.close()
-        if done["ok"]:
-            held.seek(0)
-            text = held.read().decode(errors="replace")
-            if text:
-                sys.stderr.write(text)
-                sys.stderr.flush()
-        held.close()
-
-
 def handler(args) -> int:
     """Run the scene; print a summary or JSON; write CSV/plot."""
     from hydrogrip import plotting, scenes
@@ -235,11 +204,12 @@ def handler(args) -> int:
     if not args.scene:
         raise InputError("give a SCENE (one of: " + ", ".join(scenes.names()) + ")")
     sc = scenes.get(args.scene)
-    if args.t_end is not None and not (math.isfinite(args.t_end) and args.t_end > 0):
-        raise InputError(f"--t-end = {args.t_end:g} s must be a finite number > 0")
-    for flag, path, ext in (("--out", args.out, (".csv",)), ("--plot", args.plot, (".png", ".pdf", ".svg"))):
-        if path is not None and not path.lower().endswith(ext):
-            raise InputError(f"{flag} {path}: the file name must end in {' or '.join(ext)}")
+    outputs = Outputs(force=args.force)  # every output path checked before any work
+    if args.out is not None:
+        outputs.file(args.out, "--out", (".csv",))
+    if args.plot is not None:
+        outputs.file(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    apply_memory_flag(args)
     t_wall = time.perf_counter()
     params = PlantParams.named(args.params, w=args.w)
     sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
@@ -253,19 +223,23 @@ def handler(args) -> int:
             raise InputError(f"{a.flag} and --set {a.param}=… set the same parameter: give it once")
     horizon = sc.t_end if args.t_end is None else args.t_end
     options = _options(args, horizon, closed_loop=sc.run is not None)
-    with _native_stderr_held() as (stream, done):
+    with native_log(f"hydrogrip simulate {sc.name}", show=not args.json) as (stream, held):
         progress = _Progress(not args.quiet, sc.name, stream)
         sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
                         options=options, t_end=horizon, progress=progress, **scene_args)
-        done["ok"] = True
     wall = time.perf_counter() - t_wall
     res = sr.result
-    if args.out:
-        res.to_csv(args.out)
-    if args.plot:
-        plotting.plot_timeseries(sr, args.plot,
-                                 title=plotting.figure_title(sc.name, sr.model.fidelity.as_dict(), sr.metrics, res))
+    with outputs.transaction():  # the CSV and the plot appear together, or neither does
+        if args.out:
+            res.to_csv(args.out)
+        if args.plot:
+            plotting.plot_timeseries(sr, args.plot,
+                                     title=plotting.figure_title(sc.name, sr.model.fidelity.as_dict(), sr.metrics,
+                                                                 res))
     summary = _summary(sr, options, wall)
+    summary["warnings"] = list(sr.warnings)
+    if held["lines"]:
+        summary["native_log"] = held["lines"]
     text = json.dumps(summary, allow_nan=False, default=_json_default) if args.json else _text(summary, args)
     try:
         print(text, flush=True)
@@ -332,6 +306,7 @@ def _text(s: dict, args) -> str:
     for flag, path in (("csv", args.out), ("plot", args.plot)):
         if path:
             lines.append(f"wrote {flag}: {path}")
+    lines += [f"warning: {w}" for w in s.get("warnings", ())]
     return "\n".join(lines)
 
 

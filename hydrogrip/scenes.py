@@ -51,7 +51,7 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.parameters import parse_assignments
-from hydrogrip.dynamics.quantities import QUANTITIES, Quantity
+from hydrogrip.dynamics.quantities import QUANTITIES, Quantity, check_memory, domain_warnings
 from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, check_horizon, simulate
 from hydrogrip.dynamics.static_model import StaticModel
@@ -254,6 +254,8 @@ class SceneResult:
     result: SimResult
     metrics: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)  # e.g. controller signals (name -> array over result.t)
+    #: results outside the validated domain or requests that only partly mean something (text for users)
+    warnings: list = field(default_factory=list)
 
     def metrics_display(self) -> dict:
         """Metrics in display units with the unit in the key (``dp_final`` [Pa] → ``dp_final_mpa``).
@@ -429,10 +431,14 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     if sc.validate is not None:
         sc.validate(model, a)
     options = options or SimOptions()
+    pre_warnings = check_work(sc, model, a, options, horizon)
     if sc.run is not None:
         if progress is not None and _takes_progress(sc.run):
-            return sc.run(model, a, options, horizon, progress=progress)
-        return sc.run(model, a, options, horizon)
+            sr = sc.run(model, a, options, horizon, progress=progress)
+        else:
+            sr = sc.run(model, a, options, horizon)
+        sr.warnings = pre_warnings + result_warnings(sr)
+        return sr
     x0, sched = sc.setup(model, a)
     if progress is None or options.compiled:
         # compiled: every simulate() call JIT-compiles its integrators again, so no chunks
@@ -445,7 +451,47 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     metrics = open_loop_metrics(res, t_start=t0, model=model)
     if sc.metrics is not None:
         metrics.update(sc.metrics(model, a, res))
-    return SceneResult(sc, model, res, metrics=metrics)
+    sr = SceneResult(sc, model, res, metrics=metrics)
+    sr.warnings = pre_warnings + result_warnings(sr)
+    return sr
+
+
+def check_work(sc: Scene, model: PlantModel, a: dict, options, horizon: float) -> list[str]:
+    """Before a run: refuse one whose stored samples exceed the memory limit
+    (:func:`~hydrogrip.dynamics.quantities.check_memory`); return warnings for a request that only partly
+    means something (a push that starts after the horizon or is cut by it)."""
+    cols = model.n_states + len(model.inputs) + len(model.outputs)
+    if sc.run is not None and "rate_hz" in a:
+        n = float(horizon) * float(a["rate_hz"])
+        advice = f"{horizon:g} s at {float(a['rate_hz']):g} Hz: shorten --t-end"
+    else:
+        dt = getattr(getattr(options, "sim", options), "dt_out", None) or 1e-3
+        n = float(horizon) / float(dt)
+        advice = f"{horizon:g} s every {dt:g} s: shorten --t-end or lengthen --dt-out"
+    check_memory(n, cols, f"scene '{sc.name}'", advice)
+    warnings = []
+    if "push_start" in a and float(a.get("push", 0.0)) != 0.0:
+        t1 = float(a["push_start"])
+        t2 = t1 + float(a.get("push_duration", 0.0))
+        if t1 >= horizon:
+            warnings.append(f"the push starts at {t1:g} s, at or after the horizon {horizon:g} s: the run has no "
+                            "disturbance, its deviation and recovery metrics describe no push")
+        elif t2 > horizon:
+            warnings.append(f"the push ({t1:g}–{t2:g} s) is cut by the horizon {horizon:g} s: the recovery after "
+                            "it is not simulated")
+    return warnings
+
+
+def result_warnings(sr: SceneResult) -> list[str]:
+    """Warnings for a result outside the validated domain: Δp above the FEM-checked 4 MPa, a negative
+    friction margin (the object slips)."""
+    res = sr.result
+    names = [v.name for v in res.model_outputs]
+    dp = float(np.max(res.output("dp"))) if "dp" in names else None
+    margin = None
+    if sr.model.fidelity.object != "none" and "slip_margin" in names:
+        margin = float(np.min(res.output("slip_margin")))
+    return domain_warnings(pressure=dp, friction_margin=margin)
 
 
 def _takes_progress(fn) -> bool:

@@ -215,7 +215,7 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
     (["payload-hold", "--set", "nogroup.K=1"], "unknown group 'nogroup'"),
     (["payload-hold", "--set", "gripper.a=5kg"], "unit 'kg'"),
     (["payload-hold", "--set", "gripper.a=5parsec"], "unknown unit 'parsec'"),
-    (["payload-hold", "--t-end", "-1"], "--t-end = -1 s"),
+    (["payload-hold", "--t-end", "-1"], "argument --t-end: simulation horizon = -1 s is outside its valid range (0, "),
     (["free-bending", "--current-a", "-1"], "outside its valid range [0, 100] A"),
     (["payload-hold", "--theta-hold-deg", "200"], "(0, 180] deg"),
     (["free-bending", "--theta-hold-deg", "50"], "--theta-hold-deg does not apply to scene 'free-bending'"),
@@ -239,10 +239,10 @@ def test_argparse_errors_and_a_real_process(tmp_path):
                  # stability region) diverges; CasADi's C++ may print a warning per failed step on fd 2:
                  # the command holds those back and reports one line
                  ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "2e-3", "--dt-out", "2e-3",
-                  "--t-end", "1"]):
+                  "--t-end", "1", "--quiet"]):
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)
         assert p.returncode == 2 and p.stdout == ""
-        assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+        assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, (argv, p.stderr)
 
 
 def test_list_names_every_scene_and_flag(capsys):
@@ -275,6 +275,6 @@ def test_closed_loop_engine_flags(capsys):
                       (("step", "--solver", "idas"), "--solver would be ignored"),
                       (("free-bending", "--engine", "stepper"), "--engine applies to the closed-loop scenes"),
                       (("disturbance", "--engine", "stepper", "--substeps", "2"), "--substeps applies to --engine fixed"),
-                      (("disturbance", "--substeps", "0"), "--substeps = 0")):
+                      (("disturbance", "--substeps", "0"), "argument --substeps: RK4 steps per controller sample = 0")):
         rc, out, err = run_cli(capsys, *argv, "--t-end", "0.02")
         assert rc == 2 and msg in err and "\n" not in err.strip(), (argv, err)

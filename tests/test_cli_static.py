@@ -146,7 +146,7 @@ def test_bad_input_gives_one_line_and_exit_2(args, needles):
 
 @pytest.mark.parametrize("text, needles", [
     ('a = "5 MPa"\n', ["GripperParams.a", "MPa", "[0.0005, 0.05] m"]),
-    ('[gripper]\nV0 = "2 cm3"\nmu_f = 9\n', ["GripperParams.mu_f = 9", "[0, 5] 1"]),
+    ('[gripper]\nV0 = "2 cm3"\nmu_f = 9\n', ["GripperParams.mu_f = 9", "[0, 5]"]),
 ])
 def test_bad_parameter_file_gives_one_line_and_exit_2(tmp_path, text, needles):
     f = tmp_path / "bad.toml"

@@ -164,7 +164,7 @@ def test_invalid_initial_state_is_rejected(standard):
 
 @pytest.mark.parametrize("kw, fragment", [
     (dict(solver="euler"), "solver 'euler' is unknown"),
-    (dict(rtol=0.0), "SimOptions.rtol = 0.0 1 is outside its valid range"),
+    (dict(rtol=0.0), "SimOptions.rtol (relative tolerance) = 0 is outside its valid range [1e-14, 0.5]"),
     (dict(atol=-1e-9), "SimOptions.atol"),
     (dict(dt_out=float("nan")), "SimOptions.dt_out"),
     (dict(max_step=0.0), "max_step"),

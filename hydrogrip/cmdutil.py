@@ -1,0 +1,145 @@
+"""What every command shares at the edge: output flags, the memory limit, quiet native logs, progress bars,
+optional dependencies and the ``warnings`` list.
+
+* :func:`add_force_flag` / :class:`~hydrogrip.dynamics.fileio.Outputs`: one rule for existing files.
+* :func:`add_memory_flag`: ``--max-memory-gb`` (default 4 GB or HYDROGRIP_MAX_MEMORY_GB), checked by
+  :func:`hydrogrip.dynamics.quantities.check_memory` before a run.
+* :func:`native_log`: what native code (CasADi's C++ warnings, IPOPT, SUNDIALS) writes to file descriptor
+  2 during a run is held back and summarised in one line per distinct message (with its count) —
+  not streamed (a fixed-step integrator prints one ``NaN detected`` warning per failed step).
+* :func:`progress`: a tqdm bar on stderr where there is a count (or nothing with ``--quiet``).
+* :func:`require`: an optional dependency that is missing is a one-line error naming the extra to install.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import sys
+import tempfile
+from collections import Counter
+
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import add_force_flag  # noqa: F401  (re-export for the commands)
+from hydrogrip.dynamics.quantities import QUANTITIES, set_memory_limit_gb
+
+#: optional dependency (import name) → the extra that installs it (pyproject.toml)
+EXTRAS = {"dask": "dask", "distributed": "dask", "libcosimpy": "cosim", "tqdm": "progress"}
+
+
+def require(module: str, feature: str):
+    """Import ``module`` or raise a one-line InputError naming the extra that installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        top = module.split(".")[0]
+        extra = EXTRAS.get(top, top)
+        raise InputError(f"{feature} needs the optional package '{top}': pip install \"hydrogrip[{extra}]\" "
+                         f"(from a checkout: pip install -e \".[{extra}]\")") from None
+
+
+def add_memory_flag(parser):
+    """``--max-memory-gb``: the limit a run's stored samples are checked against before it starts."""
+    q = QUANTITIES["max_memory"]
+    parser.add_argument("--max-memory-gb", type=q.argtype("--max-memory-gb"), default=None, metavar="GB",
+                        help="refuse a run whose stored samples would need more memory than this [GB] "
+                             f"(default 4, or HYDROGRIP_MAX_MEMORY_GB), valid range {q.range_text()[:-2]}")
+
+
+def apply_memory_flag(args):
+    """Set the process's memory limit from ``--max-memory-gb`` (when the command has it)."""
+    gb = getattr(args, "max_memory_gb", None)
+    set_memory_limit_gb(gb)
+
+
+# ---------------------------------------------------------------------------------------------
+_NUM = re.compile(r"[-+]?\d[\d.eE+-]*")
+
+
+def summarise_native(text: str, limit: int = 3) -> list[str]:
+    """One line per distinct native message (numbers masked), most frequent first, with its count."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if not lines:
+        return []
+    keys = Counter()
+    first = {}
+    for ln in lines:
+        k = _NUM.sub("#", ln)
+        keys[k] += 1
+        first.setdefault(k, ln)
+    out = []
+    for k, n in keys.most_common(limit):
+        msg = first[k]
+        msg = msg if len(msg) <= 160 else msg[:157] + "..."
+        out.append(f"{n} × {msg}" if n > 1 else msg)
+    if len(keys) > limit:
+        rest = sum(n for k, n in keys.items()) - sum(n for _, n in keys.most_common(limit))
+        out.append(f"… and {rest} more line(s) of {len(keys) - limit} other kind(s)")
+    return out
+
+
+@contextlib.contextmanager
+def native_log(label: str = "hydrogrip", show: bool = True):
+    """Hold back what native code writes to file descriptor 2 inside the block; at the end print a
+    summary (one line per distinct message with its count, prefixed ``label: native solver log:``) to
+    the real stderr if ``show`` and the block succeeded (after an error the error line is the report). Yields ``(stream, held)``: a text stream to the real stderr (for
+    progress bars) and a dict that receives ``held["lines"]`` (the summary) at the end."""
+    held_info: dict = {"lines": []}
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, io.UnsupportedOperation, ValueError):
+        yield None, held_info  # stderr is not a file (captured by a test): nothing to hold
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    held = tempfile.TemporaryFile()
+    os.dup2(held.fileno(), fd)
+    stream = os.fdopen(os.dup(saved), "w", buffering=1)
+    failed = True
+    try:
+        yield stream, held_info
+        failed = False
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
+        stream.close()
+        held.seek(0)
+        text = held.read().decode(errors="replace")
+        held.close()
+        held_info["lines"] = summarise_native(text)
+        if show and not failed and held_info["lines"]:  # after an error, the error line is the report
+            n = len([ln for ln in text.splitlines() if ln.strip()])
+            print(f"{label}: native solver log: {n} line(s) held back; summary:", file=sys.stderr)
+            for ln in held_info["lines"]:
+                print(f"  {ln}", file=sys.stderr)
+            sys.stderr.flush()
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def set_postfix_str(self, s):
+        pass
+
+    def close(self):
+        pass
+
+
+def progress(total, desc: str, enabled: bool = True, stream=None, unit: str = "it"):
+    """A tqdm progress bar on stderr (a no-op without tqdm, with ``enabled=False``, or not on a terminal
+    unless HYDROGRIP_PROGRESS=1)."""
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    out = stream or sys.stderr
+    return tqdm(total=total, desc=desc, file=out, unit=unit, leave=False, dynamic_ncols=True,
+                disable=None if os.environ.get("HYDROGRIP_PROGRESS") != "1" else False)
