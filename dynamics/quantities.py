@@ -259,10 +259,7 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     # control
     _Q("kp", "Pa/rad", 0.0, 1e10, "proportional gain K_P of the angle controller"),
     _Q("ki", "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I of the angle controller"),
-    _Q("pressure_kp", "A/Pa", 0.0, 1.0, "proportional gain of the pressure loop"),
-    _Q("pressure_ki", "A/(Pa.s)", 0.0, 1e3, "integral gain of the pressure loop"),
     _Q("rate_hz", "Hz", 1.0, 1e6, "controller sample rate"),
-    _Q("p_limit", "Pa", 0.0, 20e6, "pressure limit of the controller", lo_open=True, display="MPa"),
     _Q("phase_margin", "deg", 0.0, 90.0, "phase-margin specification", lo_open=True),
     _Q("gain_margin", "1", 0.0, 60.0, "gain-margin specification [dB]", lo_open=True),
     _Q("push", "N", -1e5, 1e5, "magnitude of the disturbance force"),

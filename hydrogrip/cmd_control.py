@@ -22,8 +22,36 @@ import os
 import sys
 import time
 
+from hydrogrip.cmdutil import add_force_flag, add_memory_flag, apply_memory_flag, native_log, progress, require
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import Outputs
 from hydrogrip.dynamics.parameters import parse_assignments
+from hydrogrip.dynamics.quantities import QUANTITIES as Q
+from hydrogrip.dynamics.quantities import check_memory
+
+#: the largest count of one gain grid axis (``A:B:N``) and of gain pairs in one sweep
+MAX_GRID_POINTS = 10_000
+MAX_PAIRS = 1_000_000
+
+
+def _grid_type(flag: str, q):
+    """argparse type of ``--kp``/``--ki``: ``A:B:N`` or one number, every value in ``q``'s range, N whole and
+    at most :data:`MAX_GRID_POINTS` (checked before any array is made)."""
+    import argparse
+
+    def parse(text: str) -> str:
+        parts = text.split(":")
+        if len(parts) not in (1, 3):
+            raise argparse.ArgumentTypeError(f"'{text}' must be A:B:N (from, to, count) or one number, "
+                                             f"{q.description} in {q.unit}, valid range {q.range_text()}")
+        for v in parts[:2] if len(parts) == 3 else parts:
+            q.argtype(flag)(v)  # each end: a number in range
+        if len(parts) == 3:
+            n = Q["chunk"].with_(name="count", description="grid count N", hi=MAX_GRID_POINTS)
+            n.argtype(flag)(parts[2])
+        return text
+
+    return parse
 
 
 def register(subparsers) -> None:
@@ -31,11 +59,11 @@ def register(subparsers) -> None:
     t = subparsers.add_parser("tune", help="robust PI gains from the exact linearisation (margins, crossover)",
                               description="Tune the pressure loop and the 2-DOF angle loop at (θ, m); report the "
                                           "worst-case margins over the robustness set.")
-    t.add_argument("--angle-deg", type=float, default=60.0, help="design bend angle [deg] (default 60)")
-    t.add_argument("--mass-kg", type=float, default=2.0, help="design payload [kg] (default 2)")
-    t.add_argument("--rate-hz", type=float, default=1000.0, help="controller sample rate [Hz] (default 1000)")
-    t.add_argument("--pm-deg", type=float, default=60.0, help="phase-margin spec [deg] (default 60)")
-    t.add_argument("--gm-db", type=float, default=10.0, help="gain-margin spec [dB] (default 10)")
+    for flag, qn, dflt in (("--angle-deg", "theta_design", 60.0), ("--mass-kg", "mass", 2.0),
+                           ("--rate-hz", "rate_hz", 1000.0), ("--pm-deg", "phase_margin", 60.0),
+                           ("--gm-db", "gain_margin", 10.0)):
+        t.add_argument(flag, type=Q[qn].argtype(flag), default=dflt, metavar=Q[qn].shown.upper(),
+                       help=Q[qn].help(dflt))
     t.add_argument("--robust", choices=("default", "small", "none"), default="default",
                    help="robustness set: default (θ 30–80°, m 0–20 kg, parameter spread), small (corners), "
                         "none (the design point only)")
@@ -45,22 +73,34 @@ def register(subparsers) -> None:
                    help="gain schedule over θ when one pair cannot meet the specs everywhere (default auto)")
     _common_plant(t)
     t.add_argument("--plot", default=None, metavar="DIR", help="write bode.png, nyquist.png, step.png into DIR")
+    add_force_flag(t)
     t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=_tune)
 
     s = subparsers.add_parser("sweep", help="closed-loop (K_P, K_I) grid on processes or Dask: CSV + heat map",
                               description="Sweep the angle-loop gains of a closed-loop scene.")
-    s.add_argument("--kp", required=True, metavar="A:B:N", help="K_P grid [Pa/rad] (log-spaced when B/A ≥ 10)")
-    s.add_argument("--ki", required=True, metavar="C:D:M", help="K_I grid [Pa/(rad.s)]")
+    s.add_argument("--kp", required=True, metavar="A:B:N", type=_grid_type("--kp", Q["kp"]),
+                   help=f"K_P grid [Pa/rad] (log-spaced when B/A ≥ 10), values in {Q['kp'].range_text()}, "
+                        f"N ≤ {MAX_GRID_POINTS}")
+    s.add_argument("--ki", required=True, metavar="C:D:M", type=_grid_type("--ki", Q["ki"]),
+                   help=f"K_I grid [Pa/(rad.s)], values in {Q['ki'].range_text()}, M ≤ {MAX_GRID_POINTS}")
     s.add_argument("--scene", default="disturbance", help="closed-loop scene (default disturbance)")
-    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    s.add_argument("--dask", default=None, metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS")
-    s.add_argument("--chunk", type=int, default=None, help="gain pairs per task (default: ~2 tasks per worker)")
-    s.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default: the scene's)")
-    s.add_argument("--push-n", type=float, default=None, help="disturbance magnitude [N]")
-    s.add_argument("--theta-ref-deg", type=float, default=None, help="reference angle [deg]")
+    s.add_argument("--workers", type=Q["workers"].argtype("--workers"), default=None, metavar="N",
+                   help=Q["workers"].help() + " (default: all cores)")
+    s.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run on the Dask scheduler at ADDRESS (needs the extra: pip install \"hydrogrip[dask]\")")
+    s.add_argument("--chunk", type=Q["chunk"].argtype("--chunk"), default=None, metavar="N",
+                   help=Q["chunk"].help() + " (default: ~2 tasks per worker)")
+    s.add_argument("--t-end", type=Q["t_end"].argtype("--t-end"), default=None, metavar="S",
+                   help=Q["t_end"].help() + " (default: the scene's; must reach past the push)")
+    s.add_argument("--push-n", type=Q["push"].argtype("--push-n"), default=None, metavar="N", help=Q["push"].help())
+    s.add_argument("--theta-ref-deg", type=Q["theta_grasp"].argtype("--theta-ref-deg"), default=None, metavar="DEG",
+                   help="reference angle: " + Q["theta_grasp"].help())
     _common_plant(s)
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (sweep.csv, sweep.png, sweep.json)")
+    add_force_flag(s)
+    add_memory_flag(s)
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_sweep)
 
@@ -70,8 +110,11 @@ def register(subparsers) -> None:
     d.add_argument("--robust", choices=("default", "small", "none"), default="default",
                    help="robustness set of the tuning (default: default)")
     d.add_argument("--no-tune", action="store_true", help="use the recorded tuned gains instead of tuning")
-    d.add_argument("--push-n", type=float, default=None, help="push magnitude [N] (default 20)")
+    d.add_argument("--push-n", type=Q["push"].argtype("--push-n"), default=None, metavar="N",
+                   help=Q["push"].help(20.0))
+    add_force_flag(d)
     d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=_demo)
 
 
@@ -98,10 +141,6 @@ def _robust(name, angle_deg, mass):
             "none": RobustSet.nominal_only(angle_deg, mass)}[name]
 
 
-def _finite(name, v, lo, hi, unit):
-    if not (math.isfinite(v) and lo <= v <= hi):
-        raise InputError(f"{name} = {v:g} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
-    return v
 
 
 # ---------------------------------------------------------------------------------------------
@@ -111,9 +150,9 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
     from hydrogrip.controllers.tuning import Specs, tune
     from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
-    _finite("--angle-deg", angle_deg, 1.0, 179.0, "deg")
-    _finite("--mass-kg", mass, 0.0, 1000.0, "kg")
-    _finite("--rate-hz", rate_hz, 1.0, 1e6, "Hz")
+    Q["theta_design"].check_display(angle_deg, "--angle-deg")
+    Q["mass"].check_display(mass, "--mass-kg")
+    Q["rate_hz"].check_display(rate_hz, "--rate-hz")
     model = PlantModel(Fidelity.named(fidelity, object="weight-contact"), params or PlantParams())
     res = tune(model, theta=math.radians(angle_deg), mass=mass, robust=_robust(robust, angle_deg, mass),
                specs=Specs(pm, gm), rate_hz=rate_hz, schedule=schedule, objective=objective)
@@ -121,20 +160,38 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
 
 
 def _tune(args) -> int:
-    model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
-                          _params(args), args.pm_deg, args.gm_db, args.objective)
+    outputs = Outputs(force=args.force)
+    if args.plot:
+        outputs.folder(args.plot, "--plot", TUNE_PLOTS)
+    params = _params(args)
+    bar = progress(2 if args.plot else 1, "tune", enabled=not args.quiet, unit="stage")
+    with native_log("hydrogrip tune", show=not args.json) as (stream, held):
+        model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
+                              params, args.pm_deg, args.gm_db, args.objective)
+    bar.update()
     out = res.summary()
     out.update(angle_deg=args.angle_deg, mass_kg=args.mass_kg, fidelity=args.fidelity, robust=args.robust)
+    out["warnings"] = [] if out["feasible"] else [
+        "no design meets the specs everywhere; showing the best compromise"]
     if args.plot:
-        out["plots"] = tune_plots(model, res, math.radians(args.angle_deg), args.mass_kg, args.plot)
+        with outputs.transaction():
+            out["plots"] = tune_plots(model, res, math.radians(args.angle_deg), args.mass_kg, args.plot)
+        bar.update()
+    bar.close()
     if args.json:
         print(json.dumps(out, indent=1, default=_json_default))
     else:
         print(_tune_text(out))
+        for w in out["warnings"]:
+            print(f"warning: {w}")
     if not out["feasible"]:
         print("hydrogrip tune: warning: no design meets the specs everywhere; showing the best compromise",
               file=sys.stderr)
     return 0
+
+
+#: the files ``tune --plot DIR`` writes
+TUNE_PLOTS = ("bode.png", "nyquist.png", "step.png")
 
 
 def _json_default(v):
@@ -179,7 +236,6 @@ def tune_plots(model, res, theta, mass, folder) -> list[str]:
     from hydrogrip.dynamics.simulate import write_atomic
 
     plt = _mpl()
-    os.makedirs(folder, exist_ok=True)
     ctrl = res.controller(model)
     p = model.param_vector({"object.m": mass})
     lp = loops(model, ctrl, theta, p=p)
@@ -254,34 +310,53 @@ def _sweep(args) -> int:
     from hydrogrip.controllers.sweep import parse_range, sweep, table_csv
     from hydrogrip.dynamics.simulate import write_atomic
 
+    outputs = Outputs(force=args.force)
+    outputs.folder(args.out, "--out", ("sweep.csv", "sweep.png", "sweep.json"))
+    if args.dask is not None:
+        require("dask.distributed", "sweep --dask")
     kp = parse_range(args.kp, "kp")
     ki = parse_range(args.ki, "ki")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers} must be >= 1")
+    n_pairs = len(kp) * len(ki)
+    if n_pairs > MAX_PAIRS:
+        raise InputError(f"--kp × --ki: {len(kp)} × {len(ki)} = {n_pairs:.3g} gain pairs, above the "
+                         f"{MAX_PAIRS:g} one sweep runs (each pair is a closed-loop simulation): use coarser grids")
+    apply_memory_flag(args)
+    check_memory(n_pairs, 32, f"sweep of {n_pairs} gain pairs", "use coarser grids")
     extra = {}
     if args.push_n is not None:
         extra["push"] = args.push_n
     if args.theta_ref_deg is not None:
         extra["theta_ref"] = math.radians(args.theta_ref_deg)
     problem = sweep_problem(args.scene, fidelity=args.fidelity, params=_params(args), t_end=args.t_end, **extra)
+    if not problem.t_end > problem.t0:
+        raise InputError(f"--t-end = {problem.t_end:g} s ends before the scene's event at {problem.t0:g} s "
+                         f"(the push or the step): the sweep's ISE and recovery after it would describe nothing; "
+                         f"valid: --t-end > {problem.t0:g} s")
+    check_memory(problem.t_end * problem.limits.rate_hz, 64, "one closed-loop run of the sweep",
+                 "shorten --t-end")
     rows, info = sweep(problem, kp, ki, workers=args.workers, dask_address=args.dask, chunk_size=args.chunk,
                        progress=not args.quiet)
-    os.makedirs(args.out, exist_ok=True)
     text = table_csv(rows)
     csv_path = os.path.join(args.out, "sweep.csv")
-    write_atomic(csv_path, lambda f: f.write(text))
     png = os.path.join(args.out, "sweep.png")
-    sweep_heatmap(rows, kp, ki, png, title=f"{args.scene}: ISE of θ after the disturbance")
     n_stable = sum(1 for r in rows if r["stable"])
     best = min((r for r in rows if r["stable"]), key=lambda r: r["ise_rad2_s"], default=None)
+    warnings = [] if n_stable else ["no gain pair of the grid is stable: the heat map is empty"]
     summary = dict(info, scene=args.scene, csv=csv_path, png=png, n_stable=n_stable,
-                   best=None if best is None else {k: best[k] for k in ("kp", "ki", "ise_rad2_s", "recovery_time_s")})
-    write_atomic(os.path.join(args.out, "sweep.json"), lambda f: json.dump(summary, f, indent=1, default=_json_default))
+                   best=None if best is None else {k: best[k] for k in ("kp", "ki", "ise_rad2_s", "recovery_time_s")},
+                   warnings=warnings)
+    with outputs.transaction():  # CSV, heat map and JSON appear together, or none does
+        write_atomic(csv_path, lambda f: f.write(text))
+        sweep_heatmap(rows, kp, ki, png, title=f"{args.scene}: ISE of θ after the disturbance")
+        write_atomic(os.path.join(args.out, "sweep.json"),
+                     lambda f: json.dump(summary, f, indent=1, default=_json_default))
     print(f"{len(rows)} runs ({n_stable} stable) on {info['backend']} ({info['workers']} workers, {info['tasks']} tasks) "
           f"in {info['wall_s']:.1f} s -> {csv_path}, {png}")
     if best is not None:
         print(f"lowest ISE: kp = {best['kp']:.4g} Pa/rad, ki = {best['ki']:.4g} Pa/(rad.s), "
               f"ISE = {best['ise_rad2_s']:.3g} rad2.s, recovery {best['recovery_time_s']:.3g} s")
+    for w in warnings:
+        print(f"warning: {w}")
     return 0
 
 
@@ -323,27 +398,39 @@ def _demo(args) -> int:
     from hydrogrip.dynamics.simulate import write_atomic
     from hydrogrip.plotting import plot_timeseries
 
+    outputs = Outputs(force=args.force)
+    outputs.folder(args.out, "--out", ("disturbance.png", "disturbance.csv"))
     t0 = time.perf_counter()
     gains = dict(TUNED)
     tuned = None
-    if not args.no_tune:
-        _, res = run_tune(60.0, 2.0, robust=args.robust)
-        tuned = res.summary()
-        if res.schedule is not None:
-            raise InputError("the tuner needed a gain schedule; the demo scene takes one pair (use --no-tune)")
-        gains = {"kp": res.angle.kp, "ki": res.angle.ki, "kp_p": res.pressure.kp, "ki_p": res.pressure.ki}
-    kw = dict(gains)
-    if args.push_n is not None:
-        kw["push"] = args.push_n
-    r = scenes.run("disturbance", **kw)
-    os.makedirs(args.out, exist_ok=True)
-    png = plot_timeseries(r, os.path.join(args.out, "disturbance.png"),
-                          title=f"disturbance: {r.metrics['push_n']:g} N push on the 2 kg ball at "
-                                f"{r.metrics['theta_ref_deg']:.0f}° (kp {gains['kp']:.3g}, ki {gains['ki']:.3g})")
+    bar = progress(3 if not args.no_tune else 2, "demo", enabled=not args.quiet, unit="stage")
+    with native_log("hydrogrip demo", show=not args.json):
+        if not args.no_tune:
+            bar.set_postfix_str("tuning")
+            _, res = run_tune(60.0, 2.0, robust=args.robust)
+            tuned = res.summary()
+            if res.schedule is not None:
+                raise InputError("the tuner needed a gain schedule; the demo scene takes one pair (use --no-tune)")
+            gains = {"kp": res.angle.kp, "ki": res.angle.ki, "kp_p": res.pressure.kp, "ki_p": res.pressure.ki}
+            bar.update()
+        kw = dict(gains)
+        if args.push_n is not None:
+            kw["push"] = args.push_n
+        bar.set_postfix_str("disturbance scene")
+        r = scenes.run("disturbance", **kw)
+        bar.update()
+    png = os.path.join(args.out, "disturbance.png")
     csv_path = os.path.join(args.out, "disturbance.csv")
-    write_atomic(csv_path, lambda f: _write_csv(f, r))
+    with outputs.transaction():  # the plot and the CSV appear together, or neither does
+        plot_timeseries(r, png, title=f"disturbance: {r.metrics['push_n']:g} N push on the 2 kg ball at "
+                                      f"{r.metrics['theta_ref_deg']:.0f}° (kp {gains['kp']:.3g}, ki {gains['ki']:.3g})")
+        write_atomic(csv_path, lambda f: _write_csv(f, r))
+    bar.update()
+    bar.close()
+    warnings = list(r.warnings) + ([] if tuned is None or tuned["feasible"] else
+                                   ["no tuned design meets the specs everywhere; the demo runs the best compromise"])
     out = {"gains": gains, "tuned": tuned, "metrics": r.metrics_display(), "plot": png, "csv": csv_path,
-           "wall_s": time.perf_counter() - t0}
+           "wall_s": time.perf_counter() - t0, "warnings": warnings}
     if args.json:
         print(json.dumps(out, indent=1, default=_json_default))
     else:
@@ -359,6 +446,8 @@ def _demo(args) -> int:
                   "peak_dp_mpa", "pressure_limit_hit", "min_friction_margin_n", "ise_rad2_s"):
             print(f"{k:<26}{m[k]:.4g}" if not isinstance(m[k], bool) else f"{k:<26}{m[k]}")
         print(f"files             {png}, {csv_path}  ({out['wall_s']:.1f} s)")
+        for w in warnings:
+            print(f"warning: {w}")
     return 0
 
 

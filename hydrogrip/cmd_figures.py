@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from hydrogrip.cmdutil import add_force_flag
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import Outputs
+
+#: the files ``figures`` writes into --out
+FILES = tuple(f"{n}.{e}" for n in ("free_bending", "max_payload", "grasp_area") for e in ("png", "csv"))
 
 
 def register(subparsers) -> None:
@@ -21,10 +26,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output directory, created if needed (default: out)")
     p.add_argument("--params", default="paper", metavar="SET",
-                   help="parameter set for (b) and (c): 'paper' (default), 'table1', or a .toml/.json "
-                        "file; (a) always shows paper and table1 (and this set if it is neither)")
+                   help="parameter set for (b) and (c): 'paper' (default; alias 'default'), 'table1', or a "
+                        "parameter file .toml/.json; (a) always shows paper and table1 (and this set if it is "
+                        "neither)")
     p.add_argument("--w", default="fem", metavar="W",
                    help="joint weights for (c): 'fem' (default), 'uniform', or comma-separated numbers")
+    add_force_flag(p)
     p.set_defaults(func=run)
 
 
@@ -33,9 +40,12 @@ def run(args: argparse.Namespace) -> int:
     from hydrogrip import figures
     from hydrogrip.dynamics.static_model import joint_weights, resolve_params
 
+    outputs = Outputs(force=args.force)
+    outputs.folder(args.out, "--out", FILES)            # the folder and every file, before any work
     joint_weights(args.w, resolve_params(args.params).n_s)  # validate before drawing anything
     try:
-        paths = figures.make_all(args.out, args.params, args.w)
+        with outputs.transaction():                      # all six files appear together, or none
+            paths = figures.make_all(args.out, args.params, args.w)
     except OSError as e:
         raise InputError(f"--out {args.out}: cannot write: {e.strerror or e}") from None
     for path in paths:

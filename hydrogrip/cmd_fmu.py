@@ -17,8 +17,16 @@ import argparse
 import json
 import math
 
+from hydrogrip.cmdutil import add_force_flag, add_memory_flag, apply_memory_flag, progress
 from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import Outputs
+from hydrogrip.dynamics.quantities import QUANTITIES as Q
+from hydrogrip.dynamics.quantities import check_memory
 from hydrogrip.dynamics.parameters import parse_assignments
+
+#: controller flag destinations (the flags and their ranges come from the scene arguments)
+_DEST = {"kp": "kp", "ki": "ki", "kp_p": "pressure_kp", "ki_p": "pressure_ki", "rate_hz": "rate_hz",
+         "p_limit": "p_limit_mpa"}
 
 _EXPORT_EPILOG = """\
 Plant FMU variables: inputs i_cmd [A] (u [V] with --component motor=rl), F_d [N] (F_h [N] with
@@ -31,8 +39,11 @@ output i_cmd; gains and limits as parameters (defaults: the tuned gains of the c
 
 def register(subparsers) -> None:
     """Add the ``export-fmu`` and ``check-fmu`` sub-commands."""
+    from hydrogrip import scenes
     from hydrogrip.dynamics.plant import COMPONENT_LEVELS, PRESETS
 
+    scenes.names()  # the closed-loop scenes declare the controller's arguments (ranges, units)
+    A = scenes.ARGS
     e = subparsers.add_parser("export-fmu", help="export the plant or the controller as an FMU (FMI 2 or 3)",
                               description="Build an FMU from the assembled CasADi model (C code + hydrogrip's FMI "
                                           "layer, compiled with gcc).", epilog=_EXPORT_EPILOG,
@@ -44,22 +55,26 @@ def register(subparsers) -> None:
                    help="override one component's level; repeatable ("
                         + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items()) +
                         "); default object=weight-contact")
-    e.add_argument("--params", default="default", metavar="SET", help="parameter set: default, table1 or FILE")
+    e.add_argument("--params", default="paper", metavar="SET",
+                   help="parameter set: paper (alias default), table1 or a parameter file .toml/.json")
     e.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="override one parameter (value in SI or with a unit); repeatable")
-    e.add_argument("--start-theta-deg", type=float, default=None, metavar="DEG",
-                   help="start at the steady state holding this bend (default: rest at zero command)")
-    e.add_argument("--stop-time", type=float, default=None, metavar="S", help="DefaultExperiment stop time [s]")
+    e.add_argument("--start-theta-deg", type=Q["theta"].argtype("--start-theta-deg"), default=None, metavar="DEG",
+                   help="start at the steady state holding this bend: " + Q["theta"].help() +
+                        " (default: rest at zero command)")
+    e.add_argument("--stop-time", type=Q["stop_time"].argtype("--stop-time"), default=None, metavar="S",
+                   help=Q["stop_time"].help() + " (default 10 for the plant, 5 for the controller)")
     g = e.add_argument_group("controller (--what controller); defaults: the closed-loop scenes' tuned gains")
-    g.add_argument("--kp", type=float, default=None, help="angle-loop K_P [Pa/rad]")
-    g.add_argument("--ki", type=float, default=None, help="angle-loop K_I [Pa/(rad.s)]")
-    g.add_argument("--pressure-kp", type=float, default=None, help="pressure-loop gain [A/Pa]")
-    g.add_argument("--pressure-ki", type=float, default=None, help="pressure-loop integral gain [A/(Pa.s)]")
-    g.add_argument("--rate-hz", type=float, default=None, help="sample rate [Hz] (default 1000)")
-    g.add_argument("--p-limit-mpa", type=float, default=None, help="pressure limit [MPa] (default 3.5)")
-    g.add_argument("--theta-ref-deg", type=float, default=None,
-                   help="bend at which the controller state starts bumpless (with --start-theta-deg semantics)")
+    for key, dflt in (("kp", None), ("ki", None), ("kp_p", None), ("ki_p", None), ("rate_hz", 1000.0),
+                      ("p_limit", 3.5)):
+        a = A[key]
+        g.add_argument(a.flag, dest=_DEST[key], type=a.argtype(), default=None, metavar=a.display.upper(),
+                       help=a.quantity.help(dflt) if dflt is not None else a.quantity.help())
+    g.add_argument("--theta-ref-deg", type=A["theta_ref"].argtype(), default=None, metavar="DEG",
+                   help="bend at which the controller state starts bumpless (with --start-theta-deg semantics): "
+                        + A["theta_ref"].quantity.help())
     e.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
+    add_force_flag(e)
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=export_handler)
 
@@ -69,12 +84,18 @@ def register(subparsers) -> None:
     c.add_argument("fmu", metavar="FILE.fmu")
     c.add_argument("--scene", default=None, help="scene to compare on (default: free-bending without object, "
                                                  "payload-hold with object)")
-    c.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default 2)")
-    c.add_argument("--cs-step", type=float, default=1e-3, metavar="S", help="co-simulation step [s] (default 1e-3)")
-    c.add_argument("--cs-rtol", type=float, default=1e-8, help="co-simulation solver tolerance (default 1e-8)")
-    c.add_argument("--me-rtol", type=float, default=1e-10, help="fmpy CVODE tolerance (default 1e-10)")
-    c.add_argument("--tolerance", type=float, default=None,
-                   help="fail (exit 1) when a relative difference exceeds this (default: report only)")
+    c.add_argument("--t-end", type=Q["t_end"].argtype("--t-end"), default=None, metavar="S",
+                   help=Q["t_end"].help(2.0))
+    c.add_argument("--cs-step", type=Q["cs_step"].argtype("--cs-step"), default=1e-3, metavar="S",
+                   help=Q["cs_step"].help(1e-3))
+    c.add_argument("--cs-rtol", type=Q["cs_rtol"].argtype("--cs-rtol"), default=1e-8, metavar="R",
+                   help=Q["cs_rtol"].help(1e-8))
+    c.add_argument("--me-rtol", type=Q["me_rtol"].argtype("--me-rtol"), default=1e-10, metavar="R",
+                   help=Q["me_rtol"].help(1e-10))
+    c.add_argument("--tolerance", type=Q["tolerance"].argtype("--tolerance"), default=None, metavar="X",
+                   help="fail (exit 1) when a relative difference exceeds this: " + Q["tolerance"].help()
+                        + " (default: report only)")
+    add_memory_flag(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=check_handler)
 
@@ -97,14 +118,17 @@ def _model(args):
 def export_handler(args) -> int:
     from hydrogrip.fmu.export import export_fmu
 
-    if not args.out.lower().endswith(".fmu"):
-        raise InputError(f"--out {args.out}: the file name must end in .fmu")
+    outputs = Outputs(force=args.force)
+    outputs.file(args.out, "--out", (".fmu",))  # checked before any work
+    if args.what == "plant":
+        given = [f"--{f.replace('_', '-')}" for f in ("kp", "ki", "pressure_kp", "pressure_ki", "rate_hz",
+                                                     "p_limit_mpa", "theta_ref_deg") if getattr(args, f) is not None]
+        if given:
+            raise InputError(f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --what controller, "
+                             "not to the plant FMU")
+    bar = progress(3, "export-fmu", unit="step")
     model, meta = _model(args)
-    for flag in ("start_theta_deg", "stop_time", "kp", "ki", "pressure_kp", "pressure_ki", "rate_hz", "p_limit_mpa",
-                 "theta_ref_deg"):
-        v = getattr(args, flag)
-        if v is not None and not math.isfinite(v):
-            raise InputError(f"--{flag.replace('_', '-')} = {v} is not a finite number")
+    bar.update()
     if args.what == "plant":
         from hydrogrip.fmu.spec import plant_spec
 
@@ -115,7 +139,11 @@ def export_handler(args) -> int:
         spec = plant_spec(model, x0, u0, stop_time=args.stop_time or 10.0, meta=meta)
     else:
         spec = _controller_spec(args, model, meta)
-    path = export_fmu(spec, args.out, args.fmi_version)
+    bar.update()
+    with outputs.transaction():
+        path = export_fmu(spec, args.out, args.fmi_version)
+    bar.update()
+    bar.close()
     info = {"fmu": str(path), "fmi_version": args.fmi_version, "what": args.what, "identifier": spec.identifier,
             "token": spec.token, "n_states": spec.nx, "n_discrete_states": spec.nz,
             "inputs": [v.name for v in spec.by_kind("u")],
@@ -167,8 +195,14 @@ def check_handler(args) -> int:
         raise InputError(f"{args.fmu} was not exported by hydrogrip (no hydrogrip vendor annotation); "
                          f"validation: {'ok' if not problems else '; '.join(problems)}")
     t_end = args.t_end if args.t_end is not None else 2.0
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"--t-end = {t_end:g} s must be a finite number > 0")
+    if args.cs_step > t_end:
+        raise InputError(f"--cs-step = {args.cs_step:g} s is longer than the horizon --t-end = {t_end:g} s: "
+                         "no communication point to compare")
+    apply_memory_flag(args)
+    # the co-simulation keeps one row per communication step, the native run and fmpy's one per output step
+    n_out = len(meta.get("outputs", ())) or 16
+    check_memory(t_end / min(args.cs_step, 1e-3) * 3, n_out + 16, "check-fmu",
+                 f"{t_end:g} s every {min(args.cs_step, 1e-3):g} s: shorten --t-end")
     if meta.get("what") == "controller":
         report = _check_controller(args, meta, problems, t_end)
     else:

@@ -122,7 +122,7 @@ def test_cli_sweep_writes_table_and_heatmap(tmp_path, capsys):
 def test_cli_errors_exit_2_with_one_line(capsys):
     rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", "/tmp/unused-sweep"])
     err = capsys.readouterr().err
-    assert rc == 2 and err.count("\n") == 1 and "must be finite and >= 0" in err
+    assert rc == 2 and err.count("\n") == 1 and "K_P of the angle controller = -1 Pa/rad is outside its valid range [0, 1e+10] Pa/rad" in err
     rc = main(["tune", "--rate-hz", "50", "--robust", "none"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "below twice the plant bandwidth" in err
