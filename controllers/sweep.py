@@ -182,7 +182,9 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
     t0 = time.perf_counter()
     if dask_address is not None:
         backend = "dask"
-        from dask.distributed import Client
+        from hydrogrip.dynamics.errors import optional_import
+
+        Client = optional_import("dask.distributed", "sweep on a Dask cluster").Client
 
         own = isinstance(dask_address, str)
         client = Client(dask_address) if own else (dask_address if isinstance(dask_address, Client)

@@ -398,6 +398,11 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
         fastest crossover (the issue's spec, default) or the largest K_I (load rejection).
     """
     t0 = time.perf_counter()
+    from hydrogrip.dynamics.quantities import QUANTITIES as Q  # the one declaration of ranges and units
+
+    theta = Q["theta_design"].check(theta, "tune: theta")
+    mass = Q["mass"].check(mass, "tune: mass")
+    rate_hz = Q["rate_hz"].check(rate_hz, "tune: rate_hz")
     specs = specs or Specs()
     robust = robust or RobustSet()
     if schedule not in ("auto", "never", "always"):

@@ -21,3 +21,21 @@ class SolverError(HydrogripError, RuntimeError):
         super().__init__(message)
         self.t = t
         self.reason = reason
+
+
+#: optional dependency (top-level import name) → the extra of pyproject.toml that installs it
+EXTRAS = {"dask": "dask", "distributed": "dask", "libcosimpy": "cosim", "tqdm": "progress"}
+
+
+def optional_import(module: str, feature: str):
+    """Import an optional dependency, or raise a one-line :class:`InputError` naming the extra to install
+    (``pip install "hydrogrip[dask]"``)."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        top = module.split(".")[0]
+        extra = EXTRAS.get(top, top)
+        raise InputError(f"{feature} needs the optional package '{top}': pip install \"hydrogrip[{extra}]\" "
+                         f"(from a checkout: pip install -e \".[{extra}]\")") from None

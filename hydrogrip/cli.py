@@ -92,6 +92,11 @@ def main(argv=None) -> int:
     except HydrogripError as e:
         print(f"hydrogrip {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a write that failed (disk full, permissions changed during the run): nothing committed
+        where = f" '{e.filename}'" if getattr(e, "filename", None) else ""
+        print(f"hydrogrip {args.command}: error: cannot write{where}: {e.strerror or e}; no output was written",
+              file=sys.stderr)
+        return 2
     except MemoryError:
         print(f"hydrogrip {args.command}: error: ran out of memory (lower the work asked for, or see "
               "--max-memory-gb)", file=sys.stderr)

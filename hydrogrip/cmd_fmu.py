@@ -190,10 +190,6 @@ def check_handler(args) -> int:
         meta = check.read_meta(args.fmu)
     except Exception as e:  # not a zip / no modelDescription
         raise InputError(f"{args.fmu} is not an FMU ({e})") from None
-    problems = check.validate(args.fmu)
-    if "fidelity" not in meta:
-        raise InputError(f"{args.fmu} was not exported by hydrogrip (no hydrogrip vendor annotation); "
-                         f"validation: {'ok' if not problems else '; '.join(problems)}")
     t_end = args.t_end if args.t_end is not None else 2.0
     if args.cs_step > t_end:
         raise InputError(f"--cs-step = {args.cs_step:g} s is longer than the horizon --t-end = {t_end:g} s: "
@@ -203,6 +199,10 @@ def check_handler(args) -> int:
     n_out = len(meta.get("outputs", ())) or 16
     check_memory(t_end / min(args.cs_step, 1e-3) * 3, n_out + 16, "check-fmu",
                  f"{t_end:g} s every {min(args.cs_step, 1e-3):g} s: shorten --t-end")
+    problems = check.validate(args.fmu)
+    if "fidelity" not in meta:
+        raise InputError(f"{args.fmu} was not exported by hydrogrip (no hydrogrip vendor annotation); "
+                         f"validation: {'ok' if not problems else '; '.join(problems)}")
     if meta.get("what") == "controller":
         report = _check_controller(args, meta, problems, t_end)
     else:

@@ -21,25 +21,13 @@ import sys
 import tempfile
 from collections import Counter
 
-from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.errors import optional_import
 from hydrogrip.dynamics.fileio import add_force_flag  # noqa: F401  (re-export for the commands)
 from hydrogrip.dynamics.quantities import QUANTITIES, set_memory_limit_gb
 
-#: optional dependency (import name) → the extra that installs it (pyproject.toml)
-EXTRAS = {"dask": "dask", "distributed": "dask", "libcosimpy": "cosim", "tqdm": "progress"}
-
-
 def require(module: str, feature: str):
     """Import ``module`` or raise a one-line InputError naming the extra that installs it."""
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        top = module.split(".")[0]
-        extra = EXTRAS.get(top, top)
-        raise InputError(f"{feature} needs the optional package '{top}': pip install \"hydrogrip[{extra}]\" "
-                         f"(from a checkout: pip install -e \".[{extra}]\")") from None
+    return optional_import(module, feature)
 
 
 def add_memory_flag(parser):
