@@ -86,10 +86,36 @@ def main(argv=None):
     ap.add_argument("--rungs", default=None,
                     help="work-precision on these fidelity rungs only (minimal,standard,full); as --scenes")
     a = ap.parse_args(argv)
+    from hydrogrip.cmdutil import native_log
+
+    # CasADi's C++ warnings (one "F:step failed: NaN detected for output xf" per RK4 step once a fixed-step run
+    # of the extremes matrix diverges: ~15 000 lines per such run) go to file descriptor 2: held back and
+    # summarised once at the end, with counts; Python's own progress lines still reach stderr
+    with native_log("benchmarks/run.py") as (stream, held):
+        saved = sys.stderr
+        if stream is not None:
+            sys.stderr = stream
+        try:
+            return _run(a, held)
+        finally:
+            sys.stderr = saved
+
+
+def _run(a, held):
     mode = a.mode or "quick"
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     only = set(a.only.split(","))
+    from hydrogrip.cmdutil import progress
+
+    bar = progress(len(only & {"work", "extremes", "fidelity", "scaling", "profile"}), "benchmarks", unit="study")
+    started = []
+
+    def study(name):  # the bar counts the studies done; the postfix names the one running
+        if started:
+            bar.update()
+        started.append(name)
+        bar.set_postfix_str(name)
     t_start = time.perf_counter()
     summary = dict(mode=mode, machine=f"{platform.machine()} {platform.python_version()}",
                    started=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
@@ -97,6 +123,7 @@ def main(argv=None):
     nan = float("nan")
     if "work" in only:
         log(f"== work-precision ({mode})")
+        study("work-precision")
         sfx = "_tiny" if mode == "tiny" else ""
         keep = ((work_precision.read_csv(out / f"work_precision{sfx}.csv"),
                  work_precision.read_refs(out / f"work_precision_refs{sfx}.csv")) if (a.scenes or a.rungs) else ((), ()))
@@ -120,6 +147,7 @@ def main(argv=None):
         summary.setdefault("speedup_vs_python_control", nan)
     if "extremes" in only:
         log(f"== extremes ({mode})")
+        study("extremes")
         xrows = extremes.run_cases(mode)
         extremes.write(xrows, mode, out)
         summary.update(extremes.summarize(xrows))
@@ -128,6 +156,7 @@ def main(argv=None):
         summary.setdefault("silent_failures", nan)
     if "fidelity" in only:
         log(f"== fidelity ({mode})")
+        study("fidelity")
         frows, recs = fidelity_study.run(mode)
         fidelity_study.write(frows, recs, mode, out)
         summary["fidelity"] = recs
@@ -137,12 +166,17 @@ def main(argv=None):
         summary.setdefault("fidelity_speedup", nan)
     if "scaling" in only:
         log(f"== scaling ({mode})")
+        study("scaling")
         srows = scaling.run(mode)
         scaling.write(srows, mode, out)
         summary["scaling"] = srows
     if "profile" in only:
         log(f"== profile ({mode})")
+        study("profile")
         profile_summary(mode, out)
+    if started:
+        bar.update()
+    bar.close()
     wall = time.perf_counter() - t_start
     if len(only) == 5:
         summary["wall_s"] = wall
