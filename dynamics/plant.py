@@ -380,6 +380,9 @@ class PlantModel:
         Other inputs (``F_d`` …) are given by name. Returns ``(x, u)``. Raises :class:`SolverError`
         if no steady state is found, and :class:`InputError` if the actuator would exceed its limit.
         """
+        from .quantities import QUANTITIES  # the one declaration of ranges: θ in [0, π] rad
+
+        theta = QUANTITIES["theta"].check(theta, "PlantModel.operating_point: theta")
         return self._operating_point(theta, p, True, **inputs)
 
     def _mapped(self, name: str, f: ca.Function, n: int, reduce_in=()) -> ca.Function:

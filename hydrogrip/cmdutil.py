@@ -131,3 +131,49 @@ def progress(total, desc: str, enabled: bool = True, stream=None, unit: str = "i
     out = stream or sys.stderr
     return tqdm(total=total, desc=desc, file=out, unit=unit, leave=False, dynamic_ncols=True,
                 disable=None if os.environ.get("HYDROGRIP_PROGRESS") != "1" else False)
+
+
+# ---------------------------------------------------------------------------------------------
+def ranges_markdown() -> str:
+    """``docs/ranges.md``: the declared quantities, scene arguments and units, generated from the one
+    declaration (``python -m hydrogrip.cmdutil > docs/ranges.md``; a test keeps the file equal to it)."""
+    from hydrogrip import scenes
+    from hydrogrip.dynamics import units
+    from hydrogrip.dynamics.quantities import DEFAULT_MEMORY_GB, FEM_CHECKED_PRESSURE, QUANTITIES
+
+    scenes.names()  # the closed-loop scenes declare their arguments
+    L = ["# Ranges and units of every checked number", "",
+         "Generated from `dynamics/quantities.py` (quantities), `hydrogrip/scenes.py` and the closed-loop scenes "
+         "(scene arguments) and `dynamics/units.py` (units) by `python -m hydrogrip.cmdutil > docs/ranges.md`; "
+         "a test keeps this file equal to the declarations. The command line reads a value in the unit of the "
+         "column *typed in*; the Python API takes SI. A value outside its range is refused with one line "
+         "naming the flag or argument, the quantity, its unit and this range (exit 2; `InputError` in Python). "
+         "Component parameters carry their range beside their field (`docs/model.md`, "
+         "`hydrogrip simulate --help`).", "",
+         "## Shared quantities", "",
+         "| key | quantity | SI unit | typed in | valid range (SI) | valid range (typed) |",
+         "|---|---|---|---|---|---|"]
+    for k, q in QUANTITIES.items():
+        L.append(f"| `{k}` | {q.description}{' (whole number)' if q.integer else ''} | {q.unit} | {q.shown} | "
+                 f"{q.range_text(display=False)} | {q.range_text()} |")
+    L += ["", "## Scene arguments (`hydrogrip simulate` flags; `--arg KEY=VALUE` in SI)", "",
+          "| key | flag | quantity | SI unit | valid range (typed) | sets parameter |", "|---|---|---|---|---|---|"]
+    for k, a in sorted(scenes.ARGS.items()):
+        L.append(f"| `{k}` | `{a.flag}` | {a.description} | {a.unit} | {a.range_text()} | {a.param or ''} |")
+    L += ["", "## Limits of the validated domain and of the work", "",
+          f"- Differential pressure above {FEM_CHECKED_PRESSURE / 1e6:g} MPa (the paper's FEM check): the result "
+          "is computed and carries a warning (`warning:` line, JSON `\"warnings\"`).",
+          "- A negative friction margin (the object slips) and a push outside the horizon: a warning likewise.",
+          f"- Stored samples × values × 24 bytes above the memory limit ({DEFAULT_MEMORY_GB:g} GB; "
+          "`--max-memory-gb`, `HYDROGRIP_MAX_MEMORY_GB`): refused before the run.",
+          "", "## Units", "",
+          "One table for the command line, these docs, CSV headers and the FMU's `UnitDefinitions` / "
+          "`displayUnit`: value in SI = factor × value.", "",
+          "| unit | SI unit | factor |", "|---|---|---|"]
+    for u in units.UNITS.values():
+        L.append(f"| {u.name} | {u.si} | {u.factor:.10g} |")
+    return "\n".join(L) + "\n"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(ranges_markdown())

@@ -377,7 +377,8 @@ def grasp_model():
 
 
 def _api_cases():
-    from hydrogrip import cmd_control, cmd_static, scenes
+    from hydrogrip import closed_loop, cmd_control, cmd_static, scenes
+    from hydrogrip.dynamics.simulate import Stepper, simulate
     from hydrogrip.controllers.sweep import parse_range
     from hydrogrip.controllers.tuning import tune
     from hydrogrip.dynamics.plant import PlantParams
@@ -459,6 +460,16 @@ def _api_cases():
         ("joint_weights count", lambda s, g: joint_weights([0.5, 0.5]), ["2 values given"]),
         ("resolve_params", lambda s, g: resolve_params("papr"), ["unknown parameter set 'papr'"]),
         ("resolve_params type", lambda s, g: resolve_params(42), ["must be a set name"]),
+        # the plant and its integrators
+        ("operating_point deg", lambda s, g: g.operating_point(60.0), ["operating_point: theta", R, "60 deg"]),
+        ("operating_point <0", lambda s, g: g.operating_point(-0.1), ["operating_point: theta", R]),
+        ("operating_point None", lambda s, g: g.operating_point(None), ["operating_point: theta", "None"]),
+        ("simulate t_end", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, -1.0), ["t_end", "(0, 1e+10] s"]),
+        ("simulate x0", lambda s, g: simulate(g, [0.0], {}, 1.0), ["x0 has 1 values"]),
+        ("Stepper dt", lambda s, g: Stepper(g, 0.0), ["dt = 0", "> 0"]),
+        ("sweep_problem scene", lambda s, g: closed_loop.sweep_problem("free-bending"), ["cannot be swept"]),
+        ("sweep_problem push", lambda s, g: closed_loop.sweep_problem("disturbance", push=1e6),
+         ["push", "[-100000, 100000] N"]),
     ]
 
 
@@ -634,3 +645,14 @@ def test_sigterm_during_a_simulation_leaves_nothing(tmp_path):
     p.send_signal(signal.SIGTERM)
     assert p.wait(timeout=120) in (143, -signal.SIGTERM)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_docs_ranges_are_generated_from_the_declaration():
+    """docs/ranges.md is the one declaration printed (quantities, scene arguments, units): regenerate it
+    with `python -m hydrogrip.cmdutil > docs/ranges.md` when a range changes."""
+    from pathlib import Path
+
+    from hydrogrip.cmdutil import ranges_markdown
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "ranges.md"
+    assert doc.read_text() == ranges_markdown()

@@ -19,7 +19,8 @@ FIELDS = GripperParams.names()
 
 def _range_text(name):
     m = GripperParams.spec(name)
-    return f"{'(' if m['lo_open'] else '['}{m['lo']:g}, {m['hi']:g}] {m['unit']}"
+    unit = "" if m["unit"] == "1" else f" {m['unit']}"   # a dimensionless range carries no unit
+    return f"{'(' if m['lo_open'] else '['}{m['lo']:g}, {m['hi']:g}]{unit}"
 
 
 def test_every_field_carries_unit_bounds_description_and_source():
