@@ -102,7 +102,9 @@ class Quantity:
         lo_t = "-inf" if math.isinf(lo) else _g(lo)
         hi_t = "inf" if math.isinf(hi) else _g(hi)
         tail = "" if u == "1" else f" {u}"  # a dimensionless range carries no unit
-        return f"{'(' if self.lo_open else '['}{lo_t}, {hi_t}{')' if self.hi_open else ']'}{tail}"
+        lb = "(" if self.lo_open or math.isinf(lo) else "["
+        rb = ")" if self.hi_open or math.isinf(hi) else "]"
+        return f"{lb}{lo_t}, {hi_t}{rb}{tail}"
 
     def help(self, default=None) -> str:
         """``--help`` text: description, unit, range and default (in the display unit)."""
@@ -254,7 +256,10 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     _Q("theta_design", "rad", 1.0 * _DEG, 179.0 * _DEG, "design bend angle θ", display="deg"),
     _Q("pressure", "Pa", 0.0, 20e6, "pump differential pressure P", display="MPa"),
     _Q("mass", "kg", 0.0, 1000.0, "object mass m"),
-    _Q("contact_force", "N", -1e6, 1e6, "contact force F_x"),
+    _Q("contact_force", "N", -math.inf, math.inf, "contact force F_x"),
+    # the static model's own domain: its equations hold at any P ≥ 0 (a grasp window can end above 1 GPa at
+    # large bends); the command line keeps the pump's 20 MPa
+    _Q("model_pressure", "Pa", 0.0, math.inf, "pump differential pressure P", display="MPa"),
     _Q("current", "A", 0.0, 100.0, "motor current command"),
     # control
     _Q("kp", "Pa/rad", 0.0, 1e10, "proportional gain K_P of the angle controller"),

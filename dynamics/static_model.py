@@ -575,7 +575,7 @@ class StaticModel:
 
 
 #: the quantity (range, unit) of each argument name of the public methods (SI)
-_ARG_QUANTITY = {"theta": "theta", "theta_grid": "theta", "P": "pressure", "P_grid": "pressure", "m": "mass",
+_ARG_QUANTITY = {"theta": "theta", "theta_grid": "theta", "P": "model_pressure", "P_grid": "model_pressure", "m": "mass",
                  "Fx": "contact_force"}
 
 

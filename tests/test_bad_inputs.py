@@ -386,13 +386,13 @@ def _api_cases():
     from hydrogrip.dynamics.static_model import PAPER, joint_weights, resolve_params
 
     R = "[0, 3.14159] rad (= [0, 180] deg)"
-    P = "[0, 2e+07] Pa (= [0, 20] MPa)"
+    P = "[0, inf) Pa (= [0, inf) MPa)"
     return [
         # StaticModel: every public method, SI arguments
         ("max_payload MPa/deg", lambda s, g: s.max_payload(2, 40), ["StaticModel.max_payload: theta", R,
                                                                     "the Python API takes rad", "40 deg = 0.698"]),
         ("max_payload P<0", lambda s, g: s.max_payload(-1e6, 0.7), ["StaticModel.max_payload: P", "pressure", P]),
-        ("max_payload P>20MPa", lambda s, g: s.max_payload(3e7, 0.7), ["P", P]),
+        ("max_payload P=inf", lambda s, g: s.max_payload(math.inf, 0.7), ["P", "not a finite number", P]),
         ("max_payload None", lambda s, g: s.max_payload(None, 0.7), ["P", "None", P]),
         ("max_payload theta None", lambda s, g: s.max_payload(2e6, None), ["theta", R]),
         ("max_payload nan", lambda s, g: s.max_payload(2e6, math.nan), ["theta", "not a finite number"]),
