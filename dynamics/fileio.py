@@ -190,17 +190,35 @@ def add_force_flag(parser):
                         help="replace output files that exist already (default: refuse, exit 2)")
 
 
+_SIGNALLED: list[int] = []
+
+
 def install_signal_cleanup():
     """On SIGTERM remove the temporaries on disk and exit 143 (128 + 15), through the normal unwinding
-    (a transaction in progress rolls back). Ctrl-C (KeyboardInterrupt) unwinds the same way."""
-    def handler(signum, frame):
+    (a transaction in progress rolls back); Ctrl-C (SIGINT) likewise, as KeyboardInterrupt (exit 130).
+    The signal is recorded (:func:`signalled`) so that the CLI reports it even when native code (CasADi)
+    turned the exception into another one on its way out."""
+    def on_term(signum, frame):
+        _SIGNALLED.append(signum)
         _remove_temps()
         raise SystemExit(128 + signum)
 
+    def on_int(signum, frame):
+        _SIGNALLED.append(signum)
+        _remove_temps()
+        raise KeyboardInterrupt
+
     try:
-        signal.signal(signal.SIGTERM, handler)
+        signal.signal(signal.SIGTERM, on_term)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, on_int)
     except ValueError:  # not the main thread (e.g. called from a worker): nothing to install
         pass
+
+
+def signalled() -> int:
+    """The signal that stopped this process's command (0 if none)."""
+    return _SIGNALLED[-1] if _SIGNALLED else 0
 
 
 def remove_temporaries():

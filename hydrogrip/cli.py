@@ -88,24 +88,31 @@ def main(argv=None) -> int:
     except SystemExit as e:
         return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     try:
-        rc = args.func(args)
-    except HydrogripError as e:
-        print(f"hydrogrip {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:  # a write that failed (disk full, permissions changed during the run): nothing committed
-        where = f" '{e.filename}'" if getattr(e, "filename", None) else ""
-        print(f"hydrogrip {args.command}: error: cannot write{where}: {e.strerror or e}; no output was written",
-              file=sys.stderr)
-        return 2
-    except MemoryError:
-        print(f"hydrogrip {args.command}: error: ran out of memory (lower the work asked for, or see "
-              "--max-memory-gb)", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("hydrogrip: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        fileio.remove_temporaries()
+        try:
+            rc = args.func(args)
+        finally:
+            fileio.remove_temporaries()
+    except BaseException as e:  # noqa: BLE001 - sorted below; anything else is re-raised
+        sig = fileio.signalled()
+        if sig:  # SIGTERM / Ctrl-C: whatever the exception became on its way out (CasADi may wrap it)
+            print(f"hydrogrip {args.command}: stopped by signal {sig}; temporaries removed", file=sys.stderr)
+            return 128 + sig
+        if isinstance(e, HydrogripError):
+            print(f"hydrogrip {args.command}: error: {e}", file=sys.stderr)
+            return 2
+        if isinstance(e, OSError):  # a write that failed (disk full, …): nothing was committed
+            where = f" '{e.filename}'" if getattr(e, "filename", None) else ""
+            print(f"hydrogrip {args.command}: error: cannot write{where}: {e.strerror or e}; no output was written",
+                  file=sys.stderr)
+            return 2
+        if isinstance(e, MemoryError):
+            print(f"hydrogrip {args.command}: error: ran out of memory (lower the work asked for, or see "
+                  "--max-memory-gb)", file=sys.stderr)
+            return 2
+        if isinstance(e, KeyboardInterrupt):
+            print("hydrogrip: interrupted", file=sys.stderr)
+            return 130
+        raise
     return int(rc or 0)
 
 
