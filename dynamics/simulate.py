@@ -28,7 +28,7 @@ import numpy as np
 from . import units
 from .errors import InputError, SolverError
 from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
-from .quantities import QUANTITIES
+from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
 
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
@@ -418,6 +418,9 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
         raise InputError(f"x0 has {x0.size} values, the model has {model.n_states} states")
     if not np.all(np.isfinite(x0)):
         raise InputError("x0 contains NaN or inf")
+    check_memory(float(t_end) / options.dt_out + len(sched.breakpoints()),  # before any array is made
+                 model.n_states + len(model.inputs) + len(model.outputs), "simulate",
+                 f"{float(t_end):g} s every {options.dt_out:g} s: shorten t_end or lengthen dt_out")
     t_setup = time.perf_counter()
     integ = _Integrators.for_model(model, options) if quad is None else _Integrators(model, options, quad=quad)
     setup = time.perf_counter() - t_setup

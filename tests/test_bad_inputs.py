@@ -466,6 +466,8 @@ def _api_cases():
         ("operating_point None", lambda s, g: g.operating_point(None), ["operating_point: theta", "None"]),
         ("simulate t_end", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, -1.0), ["t_end", "(0, 1e+10] s"]),
         ("simulate x0", lambda s, g: simulate(g, [0.0], {}, 1.0), ["x0 has 1 values"]),
+        ("simulate memory", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, 1e9),
+         ["simulate would store about 1e+12 samples", "memory limit", "lengthen dt_out"]),
         ("Stepper dt", lambda s, g: Stepper(g, 0.0), ["dt = 0", "> 0"]),
         ("sweep_problem scene", lambda s, g: closed_loop.sweep_problem("free-bending"), ["cannot be swept"]),
         ("sweep_problem push", lambda s, g: closed_loop.sweep_problem("disturbance", push=1e6),
