@@ -142,7 +142,8 @@ class PlantParams:
 
     @classmethod
     def named(cls, name: str = "paper", w="fem") -> "PlantParams":
-        """``paper`` (alias ``default``: the paper's reading + estimates), ``table1`` (gripper as printed),
+        """``paper`` (alias ``default``: the paper's reading + the estimates of docs/parameters.md), ``table1``
+        (gripper as printed),
         or a .toml/.json file (:func:`~hydrogrip.dynamics.parameters.read_parameter_file`)."""
         from .parameters import canonical_set, is_parameter_file
 
