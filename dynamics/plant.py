@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from . import static_model as sm
-from .components import contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
+from .components import ball, contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
 from .components.interfaces import ModelBuilder
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
@@ -72,6 +72,9 @@ class Fidelity:
             if v not in levels:
                 raise InputError(f"fidelity: unknown level '{v}' for component '{comp}' "
                                  f"(valid: {', '.join(levels)})")
+        if self.object == "body" and self.fingers == "quasi-static":
+            raise InputError("fidelity: object=body needs dynamic fingers (lumped or n-fingers): quasi-static "
+                             "fingers have no inertia to carry a moving ball; got fingers=quasi-static")
         if (self.fingers == "quasi-static") != (self.oil == "incompressible"):
             raise InputError("fidelity: fingers=quasi-static goes with oil=incompressible, and dynamic fingers "
                              f"(lumped, n-fingers) with compressible oil; got fingers={self.fingers}, oil={self.oil}")
@@ -112,9 +115,10 @@ class PlantParams:
     reservoir: reservoir.ReservoirParams = field(default_factory=reservoir.ReservoirParams)
     finger: finger.FingerParams = field(default_factory=finger.FingerParams)
     object: contact.ObjectParams = field(default_factory=contact.ObjectParams)
+    ball: ball.BallParams = field(default_factory=ball.BallParams)
     sensor: sensors.SensorParams = field(default_factory=sensors.SensorParams)
 
-    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "sensor")
+    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "ball", "sensor")
 
     def __post_init__(self):
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
@@ -184,6 +188,8 @@ class PlantModel:
         w = P.w
         # --- fingers (states first: the high-side volume depends on them)
         fingers = finger.Fingers(b, fid.fingers, P.finger, g, w, theta_start=0.0)
+        body = ball.Body(b, P.ball, q_obj, g, w, fingers.groups, fid.fingers == "n-fingers") \
+            if fid.object == "body" else None
         # --- high-side oil
         q_oil, V_oil = oil_volume.declare(b, fid.oil, P.oil, 0.0)
         V_dead = q_oil.V_port + q_oil.V_line
@@ -208,6 +214,8 @@ class PlantModel:
         p_rest = p_h if fid.oil == "incompressible" else _QuasiStaticPressure(fingers, fid.object, q_obj, F_d).p
         dV_rest = 0.0 if fid.oil == "incompressible" else oil_volume.compression(fid.oil, q_oil, p_rest, V_nom)
         guess = {"high.V_oil": V_h + dV_rest, "reservoir.V": g.V0 + V_nom - V_h - dV_rest}
+        if body is not None:
+            guess["object.y"] = body.rest_guess(fingers.theta[0])
         # --- pump between low (a) and high (b)
         port_a, port_b, tau_pump = pump.build(b, fid.pump, P.pump, shaft.omega, port_low.p, p_h, q_oil.nu)
         Q = -port_b.q  # net delivery into the high node
@@ -218,7 +226,9 @@ class PlantModel:
             quasi.finish(Q)
         else:
             oil_volume.finish(b, fid.oil, q_oil, V_oil, V_h, V_nom, Q)
-            fingers.finish(fid.object, q_obj, F_d, F_h, p_h=p_h)
+            fingers.finish(fid.object, q_obj, F_d, F_h, p_h=p_h, body=body)
+            if body is not None:
+                body.finish(F_d)
         dp = p_h - port_low.p
         sensors.build(b, fid.sensors, P.sensor, fingers.theta_mean, dp)
         b.output("p_high", p_h, "Pa", "high-side (finger) gauge pressure")
@@ -331,7 +341,10 @@ class PlantModel:
     def _op_solver(self):
         """Newton solver for the steady state at a given bend angle (all finger angles fixed)."""
         theta_idx = [i for i, nme in enumerate(self.state_names) if nme.endswith(".theta") and nme.startswith("finger")]
-        free = [i for i in range(self.n_states) if i not in theta_idx]
+        # path states of the object body (bristle deflection, slip distance) keep their start value: at rest
+        # their derivative vanishes for any value (friction is statically indeterminate)
+        held = [i for i, nme in enumerate(self.state_names) if nme.startswith("contact") and nme.endswith(ball.HELD_SUFFIXES)]
+        free = [i for i in range(self.n_states) if i not in theta_idx and i not in held]
         act = self.index("u", self.actuator)
         other_u = [i for i in range(len(self.inputs)) if i != act]
         z = ca.SX.sym("z", len(free) + 1)
@@ -342,6 +355,8 @@ class PlantModel:
             x[i] = z[k] * self.states[i].nominal  # unknowns scaled by the states' nominal values
         for i in theta_idx:
             x[i] = theta
+        for i in held:
+            x[i] = self.states[i].start
         u = [None] * len(self.inputs)
         u[act] = z[len(free)]
         for k, i in enumerate(other_u):

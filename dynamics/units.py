@@ -41,6 +41,8 @@ _UNITS = [
     Unit("rad/s", "rad/s", 1.0),
     Unit("rad/s2", "rad/s2", 1.0),
     Unit("m/s2", "m/s2", 1.0),
+    Unit("m/s", "m/s", 1.0),
+    Unit("s/m", "s/m", 1.0),
     Unit("N/m", "N/m", 1.0),
     Unit("N.m/A", "N.m/A", 1.0),
     Unit("V.s/rad", "V.s/rad", 1.0),

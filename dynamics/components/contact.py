@@ -12,6 +12,9 @@ Levels
     ``F_x = k_c ε softplus(δ/ε)`` (smooth, unilateral, C∞). An optional sideways force F_h on finger 1
     (input of the n-finger rung) adds to that finger's F_x.
 
+``body``
+    The object as a rigid ball with its own states, touching each pad (:mod:`.ball`).
+
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
 (negative = slipping; eq. possibility).
 """
@@ -25,7 +28,7 @@ from .. import static_model as sm
 from ..parameters import ParamSet, param
 from .interfaces import softplus
 
-LEVELS = ("none", "weight-contact")
+LEVELS = ("none", "weight-contact", "body")
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,8 @@ def tip_forces(level: str, q, g, theta, w, F_d, F_extra=0.0):
     x, y, Jx, Jy = sm.tip_kinematics(theta, w, g)
     if level == "none":
         return 0.0 + F_extra, 0.0, x, y, Jx, Jy
+    if level == "body":  # the body's forces come from components.ball; this is only a steady-state guess
+        return 0.0 + F_extra, (q.m * g.g + F_d) / g.n, x, y, Jx, Jy
     xc, _, _, _ = sm.tip_kinematics(q.theta_c, w, g)
     Fx = q.k_c * q.eps_c * softplus((xc - x) / q.eps_c) + F_extra
     Fy = (q.m * g.g + F_d) / g.n

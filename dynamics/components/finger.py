@@ -73,8 +73,8 @@ class Fingers:
         #: mean bend angle over the n fingers [rad]
         self.theta_mean = sum(count * th for (count, _), th in zip(self.groups, self.theta)) / n
 
-    def finish(self, obj_level, obj_q, F_d, F_h=None, p_h=None, q_in=None):
-        """Write the finger equations.
+    def finish(self, obj_level, obj_q, F_d, F_h=None, p_h=None, q_in=None, body=None):
+        """Write the finger equations (``body``: the :class:`~.ball.Body` at the ``body`` object level).
 
         Dynamic levels take the high-side pressure ``p_h`` and return the flow into the fingers [m³/s];
         ``quasi-static`` takes the net flow ``q_in`` into the high side and returns ``p_h`` [Pa].
@@ -85,7 +85,11 @@ class Fingers:
         flow, margins, p_out = 0, [], None
         for k, ((count, pre), th) in enumerate(zip(self.groups, self.theta)):
             extra = F_h if (F_h is not None and k == 0) else 0.0
-            Fx, Fy, x, y, Jx, Jy = contact.tip_forces(obj_level, obj_q, g, th, self.w, F_d, extra)
+            if body is not None:
+                Fx, Fy, Jx, Jy = body.tip(k, th, self.rate[k])
+                Fx = Fx + extra
+            else:
+                Fx, Fy, x, y, Jx, Jy = contact.tip_forces(obj_level, obj_q, g, th, self.w, F_d, extra)
             jxw, jyw = ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
             load = Fx * jxw + Fy * jyw                      # generalised force of the object on the finger
             elastic = g.mu_sf * sm.zeta_f(th, g)
@@ -105,13 +109,20 @@ class Fingers:
                 b.add_power("loss", count * friction * rate)
             b.add_power("object", -count * load * rate)   # power the tip delivers to the object/environment
             Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
-            margins.append(g.mu_f * Fv - ca.fabs(Fu))
+            if body is not None:  # the contact frame of the ball (normal C − P), not the link's
+                Fv, Fu = body.rows[k]["Fn"], body.rows[k]["Fu"]
+            margins.append((g.mu_f * Fv + Fu, g.mu_f * Fv - Fu))
             if k == 0:
                 b.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
                 b.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")
                 b.output("contact.F_u", Fu, "N", "tangential force in the tip frame (finger 1)")
-        margin = margins[0] if len(margins) == 1 else ca.mmin(ca.vertcat(*margins))
-        b.output("slip_margin", margin, "N", "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
+        slide = ca.mmin(ca.vertcat(*[m[0] for m in margins]))
+        palm = ca.mmin(ca.vertcat(*[m[1] for m in margins]))
+        b.output("slip_margin", ca.fmin(slide, palm), "N",
+                 "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
+        b.output("margin_slide", slide, "N", "friction margin against sliding off the tips, μ_f F_v + F_u, worst finger")
+        b.output("margin_palm", palm, "N", "friction margin against being pushed towards the palm, μ_f F_v − F_u, "
+                 "worst finger")
         b.output("theta", self.theta_mean, "rad", "mean finger bend angle")
         if len(self.groups) > 1:
             for (count, pre), th in zip(self.groups, self.theta):
