@@ -338,8 +338,14 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
     else:
         fid = Fidelity.named(fidelity, overrides)
     levels = fid.as_dict()
-    levels["object"] = scene.object
+    asked = overrides if isinstance(overrides, dict) else \
+        (parse_assignments(overrides, "fidelity override", "COMPONENT=LEVEL") if overrides else {})
+    # a scene with an object may be run at another object level (weight-contact ↔ body), never without one
+    levels["object"] = asked["object"] if scene.object != "none" and asked.get("object", "none") != "none" \
+        else scene.object
     levels.update(scene.requires)
+    if levels["object"] == "body" and levels["fingers"] == "quasi-static":
+        levels["fingers"] = "lumped"  # the moving ball needs finger inertia
     # keep the oil/finger pairing valid when a scene requires dynamic fingers
     if levels["fingers"] != "quasi-static" and levels["oil"] == "incompressible":
         levels["oil"] = "constant-bulk"

@@ -57,7 +57,7 @@ class BallParams(ParamSet):
                        "estimate: the open fingers (θ = 0) clear a 240 mm ball by 4.4 mm", estimate=True)
     k_n: float = param(3e4, "N/m", 1.0, 1e9, "normal contact stiffness of pad and ball", "estimate (old object.k_c)",
                        estimate=True)
-    eps_n: float = param(2e-5, "m", 1e-9, 1e-2, "smoothing length of the normal penalty (C¹ at δ = 0)",
+    eps_n: float = param(1e-5, "m", 1e-9, 1e-2, "smoothing length of the normal penalty (C¹ at δ = 0)",
                          "numerics: regularisation", lo_open=True)
     c_hc: float = param(5.0, "s/m", 0.0, 1e3, "Hunt–Crossley damping factor", "estimate: e ≈ 0.8 at 0.1 m/s",
                         estimate=True)
