@@ -299,6 +299,12 @@ def _summary(sr, options, wall: float) -> dict:
         solver, rtol, atol = f"closed-loop fixed (RK4, {st.get('substeps')} substeps per sample)", None, None
     elif st.get("engine") == "stepper":
         solver = f"closed-loop stepper ({sim.solver})"
+    from hydrogrip.object_report import object_report
+
+    extra = {}
+    obj = object_report(sr.model, sr.result)
+    if obj is not None:
+        extra["object"] = obj
     return _finite_or_none({
         "scene": sr.scene.name,
         "fidelity": sr.model.fidelity.as_dict(),
@@ -313,6 +319,7 @@ def _summary(sr, options, wall: float) -> dict:
         "stats": {k: st[k] for k in keep if k in st},
         "final": sr.final_display(),
         "metrics": sr.metrics_display(),
+        **extra,
     })
 
 
@@ -329,6 +336,8 @@ def _text(s: dict, args) -> str:
              f"slip margin {f['slip_margin_n']:.4f} N"]
     m = " ".join(f"{k}={_fmt(v)}" for k, v in s["metrics"].items())
     lines.append(f"metrics: {m}")
+    if "object" in s:
+        lines.append("object: " + " ".join(f"{k}={_fmt(v)}" for k, v in s["object"].items() if k != "note"))
     for flag, path in (("csv", args.out), ("plot", args.plot)):
         if path:
             lines.append(f"wrote {flag}: {path}")

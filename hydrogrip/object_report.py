@@ -1,0 +1,67 @@
+"""The object's verdict, one function for every scene: ``"object": {"held", "dropped_at_s", "slip_mm",
+"min_margin_slide_n", "min_margin_palm_n", ...}`` in the JSON of ``hydrogrip simulate``.
+
+The drop event (object level ``body``) is defined physically: the ball has **passed the fingers** when
+its centre is more than one radius below the lowest tip end (its top is then below every tip, no pad
+can catch it again), or the run ends with the ball touching no pad while it falls below the tips.
+``dropped_at_s`` is the time the last contact was lost before that (the moment the fingers let go).
+``slip_mm`` is the largest accumulated slip distance over the pads (a state integrated with the run).
+
+The margins are the two friction margins of the worst pad over the run [N]:
+``margin_slide = μ_s F_n + F_t`` (the ball sliding off the tips) and ``margin_palm = μ_s F_n − F_t``
+(the ball pushed towards the palm), F_t the tangential force on the pad, positive towards the palm. At the
+``weight-contact`` level they are the paper's μ_f F_v ± F_u in the tip frame; there the object cannot move,
+so ``held`` is null (a verdict needs ``--component object=body``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def drop_event(t, below_tips, contacts, velocity, radius: float):
+    """(dropped, dropped_at_s) from the ball's trajectory: ``below_tips`` [m] (centre below the lowest tip
+    end), ``contacts`` (pads touching), ``velocity`` [m/s] (downward), ``radius`` [m]."""
+    t, below, touch, v = (np.asarray(a, dtype=float) for a in (t, below_tips, contacts, velocity))
+    passed = np.nonzero(below > radius)[0]
+    if passed.size:
+        k_event = int(passed[0])
+    elif touch[-1] < 0.5 and v[-1] > 0 and below[-1] > 0:
+        k_event = len(t) - 1
+    else:
+        return False, None
+    touching = np.nonzero(touch[: k_event + 1] > 0.5)[0]
+    if touching.size == 0:
+        return True, float(t[0])
+    k = int(touching[-1]) + 1
+    return True, float(t[min(k, len(t) - 1)])
+
+
+def object_report(model, result) -> dict | None:
+    """The ``object`` block of a scene's JSON (None without an object)."""
+    level = model.fidelity.object
+    if level == "none":
+        return None
+    names = model.output_names
+    out = {"level": level,
+           "min_margin_slide_n": float(np.min(result.output("margin_slide"))),
+           "min_margin_palm_n": float(np.min(result.output("margin_palm")))}
+    if level != "body":
+        out.update(held=None, dropped_at_s=None, slip_mm=None,
+                   note="the weight-contact object cannot move: no drop or slip is simulated "
+                        "(a verdict needs --component object=body)")
+        return {k: out[k] for k in ("held", "dropped_at_s", "slip_mm", "min_margin_slide_n", "min_margin_palm_n",
+                                    "level", "note")}
+    r = float(model.params.ball.r)
+    dropped, t_drop = drop_event(result.t, result.output("object.below_tips"), result.output("object.contacts"),
+                                 result.output("object.velocity"), r)
+    slip_states = [n for n in model.state_names if n.startswith("contact") and n.endswith(".slip")]
+    slip = max(float(np.max(result.state(n))) for n in slip_states)
+    y = result.output("object.height")
+    res = {"held": not dropped, "dropped_at_s": t_drop, "slip_mm": slip * 1e3,
+           "min_margin_slide_n": out["min_margin_slide_n"], "min_margin_palm_n": out["min_margin_palm_n"],
+           "level": level, "height_final_mm": float(y[-1]) * 1e3, "height_change_mm": float(y[-1] - y[0]) * 1e3,
+           "velocity_final_m_per_s": float(result.output("object.velocity")[-1])}
+    fn = [n for n in names if n.startswith("contact") and n.endswith(".F_n")]
+    res["peak_normal_force_n"] = max(float(np.max(result.output(n))) for n in fn)
+    return res
