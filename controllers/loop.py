@@ -68,6 +68,11 @@ class LoopOptions:
     substeps: int | None = None
     compiled: object = "auto"
     sim: SimOptions = field(default_factory=lambda: SimOptions(rtol=1e-8, atol=1e-10))
+    #: local error per sample allowed by the error control of ``fixed`` with automatic substeps, relative to
+    #: ``|x| + nominal`` of each state (see :func:`run_closed_loop`)
+    tol: float = 1e-5
+    #: largest number of RK4 substeps the error control may reach before it reports a failure
+    max_substeps: int = 1024
 
     def __post_init__(self):
         if self.engine not in ENGINES:
@@ -76,6 +81,10 @@ class LoopOptions:
             raise InputError(f"substeps = {self.substeps!r} must be a whole number in [1, 10000]")
         if self.compiled not in ("auto", True, False):
             raise InputError(f"compiled = {self.compiled!r} must be 'auto', True or False")
+        if not (isinstance(self.tol, (int, float)) and 1e-14 <= self.tol <= 1e-1):
+            raise InputError(f"tol = {self.tol!r} (local error per sample, relative) must be in [1e-14, 0.1]")
+        if not (isinstance(self.max_substeps, int) and 2 <= self.max_substeps <= 100000):
+            raise InputError(f"max_substeps = {self.max_substeps!r} must be a whole number in [2, 100000]")
 
 
 @dataclass
@@ -217,7 +226,7 @@ def control_function(model, ctrl: Controller) -> ca.Function:
                        ["x", "xc", "ref", "w", "w_prev", "p"], ["xc_next", "log", "u", "y"])
 
 
-def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> ca.Function:
+def sample_function(model, ctrl: Controller, substeps: int, compiled: bool, estimate: float | None = None) -> ca.Function:
     """One controller sample ``(x, xc, ref, w, w_prev, p) -> (x_next, xc_next, log, u, y)``: the control
     function, then ``substeps`` RK4 steps with the input held.
 
@@ -226,28 +235,46 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool) -> c
     them). Compiling the pieces separately and composing them in CasADi's MX virtual machine cost ~4 µs
     of interpreter work per sample, more than the standard rung's arithmetic (4 RK4 stages × 0.7 µs)."""
     if compiled:
-        return _compiled_sample(model, ctrl, substeps)[0]
+        return _compiled_sample(model, ctrl, substeps, estimate)[0]
     C = control_function(model, ctrl)
     step = rk4_step_function(model)
     X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", 3)
     R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
     WP = ca.MX.sym("w_prev", C.size1_in(3))
     xc_n, log, u, y = C(X, XC, R, W, WP, P)
+    h = ctrl.dt / substeps
     x = X
-    for _ in range(substeps):
-        x = step(x, u, P, ctrl.dt / substeps)
+    if estimate is not None:
+        # step doubling on the sample's first substeps: two steps of h against one of 2h (one step of h
+        # against two of h/2 when the sample has one substep); Richardson: the error of the pair of small
+        # steps is their difference / 15, and the sample's error about that times the number of pairs in it
+        if substeps >= 2:
+            x = step(step(X, u, P, h), u, P, h)
+            coarse, fine, pairs, done = step(X, u, P, 2 * h), x, substeps / 2.0, 2
+        else:
+            coarse = step(X, u, P, h)
+            fine = step(step(X, u, P, h / 2), u, P, h / 2)
+            x, pairs, done = coarse, 16.0, 1
+        nominal = ca.DM([v.nominal for v in model.states])
+        scale = estimate * (ca.fabs(fine) + nominal)
+        err = pairs * ca.mmax(ca.fabs(fine - coarse) / (15.0 * scale))
+        log = ca.vertcat(log, err)
+    else:
+        done = 0
+    for _ in range(substeps - done):
+        x = step(x, u, P, h)
     return ca.Function("hydrogrip_loop_sample", [X, XC, R, W, WP, P], [x, xc_n, log, u, y],
                        ["x", "xc", "ref", "w", "w_prev", "p"], ["x_next", "xc_next", "log", "u", "y"])
 
 
-def _compiled_sample(model, ctrl: Controller, substeps: int):
-    """The sample compiled once per (model, controller law, substeps), with the horizon loop in the same
-    library: ``(casadi.external of the sample, HorizonLoop)``."""
-    key = ("sample", id(model), _law_key(ctrl), substeps)
+def _compiled_sample(model, ctrl: Controller, substeps: int, estimate: float | None = None):
+    """The sample compiled once per (model, controller law, substeps, error estimate), with the horizon loop in
+    the same library: ``(casadi.external of the sample, HorizonLoop)``."""
+    key = ("sample", id(model), _law_key(ctrl), substeps, estimate)
     hit = _JIT.get(key)
     if hit is not None and hit[0] is model:
         return hit[1]
-    H = HorizonLoop(sample_function(model, ctrl, substeps, False))
+    H = HorizonLoop(sample_function(model, ctrl, substeps, False, estimate))
     out = (ca.external(H.f.name(), H.lib_path), H)
     if len(_JIT) > 32:
         _JIT.clear()
@@ -255,22 +282,23 @@ def _compiled_sample(model, ctrl: Controller, substeps: int):
     return out
 
 
-def horizon_loop(model, ctrl: Controller, substeps: int) -> HorizonLoop:
+def horizon_loop(model, ctrl: Controller, substeps: int, estimate: float | None = None) -> HorizonLoop:
     """The compiled C loop over a whole run (the same library as the compiled :func:`sample_function`)."""
-    return _compiled_sample(model, ctrl, substeps)[1]
+    return _compiled_sample(model, ctrl, substeps, estimate)[1]
 
 
 def _law_key(ctrl: Controller):
     return (ctrl.pressure, ctrl.params, ctrl.anti_windup, ctrl.feedforward, ctrl.friction_ff)
 
 
-def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compiled: bool) -> ca.Function:
+def loop_function(model, ctrl: Controller, n_samples: int, substeps: int, compiled: bool,
+                  estimate: float | None = None) -> ca.Function:
     """``mapaccum`` of :func:`sample_function` over ``n_samples`` (cached per model and controller law)."""
-    key = (id(model), _law_key(ctrl), n_samples, substeps, compiled)
+    key = (id(model), _law_key(ctrl), n_samples, substeps, compiled, estimate)
     hit = _LOOPS.get(key)
     if hit is not None and hit[0] is model:
         return hit[1]
-    S = sample_function(model, ctrl, substeps, compiled)
+    S = sample_function(model, ctrl, substeps, compiled, estimate)
     F = S.mapaccum("closed_loop", n_samples, 2)  # accumulates x and xc; log, u, y stacked per sample
     if len(_LOOPS) > 32:
         _LOOPS.clear()
@@ -340,25 +368,22 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         _, others = _other_inputs(model)
         for k, n in enumerate(others):
             u_start[model.index("u", n)] = W[k, 0]
+        adaptive = options.substeps is None
         nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
-        if compiled:
-            H = horizon_loop(model, ctrl, nsub)
-            setup = time.perf_counter() - t_setup
-            t0 = time.perf_counter()
-            Xn, _, LOG, U, Y = H(x0, xc, ref, W, held_before(W), p)
-            solve = time.perf_counter() - t0
-            X = np.vstack([x0, Xn])
+        if compiled:  # compile (or load) the first sample function before the clock starts
+            horizon_loop(model, ctrl, nsub, options.tol if adaptive else None)
+        setup = time.perf_counter() - t_setup
+        t0 = time.perf_counter()
+        if adaptive:
+            Xn, LOG, U, Y, ctl = _adaptive_fixed(model, ctrl, nsub, x0, xc, ref, W, p, compiled, options, T_dt=ctrl.dt)
+            nsub = ctl["substeps"]
         else:
-            F = loop_function(model, ctrl, N, nsub, compiled)
-            setup = time.perf_counter() - t_setup
-            t0 = time.perf_counter()
-            Xn, XCn, LOG, U, Y = F(x0, xc, ref, W, held_before(W), p)
-            solve = time.perf_counter() - t0
-            X = np.column_stack([x0, np.asarray(Xn)]).T
-            U = np.asarray(U).T
-            LOG = np.asarray(LOG).T
-            Y = np.asarray(Y).T
-        stats.update(substeps=nsub, compiled=compiled, rhs=4 * nsub * N)
+            Xn, _, LOG, U, Y = _fixed_run(model, ctrl, nsub, x0, xc, ref, W, held_before(W), p, compiled, None)
+            ctl = {"error_control": "off (substeps fixed by the caller)"}
+        solve = time.perf_counter() - t0
+        X = np.vstack([x0, Xn])
+        stats.update(ctl)
+        stats.update(substeps=nsub, compiled=compiled, rhs=ctl.get("rhs", 4 * nsub * N))
     else:
         stepper = Stepper(model, ctrl.dt, options.sim, p=p)
         setup = time.perf_counter() - t_setup
@@ -402,6 +427,56 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
     for n in _other_inputs(model)[1]:
         sig[n] = res.input(n)
     return ClosedLoopResult(res, sig, stats)
+
+
+def _fixed_run(model, ctrl, nsub, x0, xc, ref, W, WP, p, compiled, estimate):
+    """One ``fixed`` run from (x0, xc) over the columns of ref/W: ``(X, XC, LOG, U, Y)``, each N × size."""
+    if compiled:
+        return horizon_loop(model, ctrl, nsub, estimate)(x0, xc, ref, W, WP, p)
+    F = loop_function(model, ctrl, ref.shape[1], nsub, False, estimate)
+    outs = F(x0, xc, ref, W, WP, p)
+    return tuple(np.asarray(o).T for o in outs)
+
+
+def _adaptive_fixed(model, ctrl, nsub, x0, xc0, ref, W, p, compiled, options, T_dt):
+    """The ``fixed`` engine with error control: every sample estimates its local RK4 error by step doubling
+    (:func:`sample_function` with ``estimate``); from the first sample whose estimate exceeds the tolerance
+    the run is repeated with twice the substeps (the samples before it are kept), until the run reaches the
+    horizon. Substeps only grow. Returns ``(X, LOG, U, Y, stats)`` with ``substeps`` (last), ``substeps_start``,
+    ``substep_changes`` [(t [s], substeps)], ``error_estimate_max`` (relative to the tolerance, ≤ 1) and ``rhs``."""
+    N = ref.shape[1]
+    WP = held_before(W)
+    k, x, xc = 0, np.asarray(x0, dtype=float), np.asarray(xc0, dtype=float)
+    parts, changes, err_max, rhs = [], [], 0.0, 0
+    start = nsub
+    nlog = len(LOG_NAMES)
+    while k < N:
+        Xn, XCn, LOG, U, Y = _fixed_run(model, ctrl, nsub, x, xc, ref[:, k:], W[:, k:], WP[:, k:], p, compiled,
+                                       options.tol)
+        err = LOG[:, nlog]
+        bad = np.nonzero(~(err <= 1.0))[0]
+        j = int(bad[0]) if bad.size else N - k
+        rhs += (4 * nsub + (4 if nsub >= 2 else 8)) * (N - k)
+        if j > 0:
+            parts.append((Xn[:j], LOG[:j, :nlog], U[:j], Y[:j]))
+            err_max = max(err_max, float(np.max(err[:j])))
+            x, xc = Xn[j - 1], XCn[j - 1]
+        k += j
+        if k < N:
+            if 2 * nsub > options.max_substeps:
+                raise SolverError(f"the closed loop's RK4 error estimate at t = {k * T_dt:.6g} s is "
+                                  f"{err[j]:.3g} × the tolerance {options.tol:g} with {nsub} substeps per sample, "
+                                  f"and max_substeps = {options.max_substeps} allows no more (use engine='stepper')",
+                                  t=float(k * T_dt), reason="error control: step size limit")
+            # RK4's error over a sample scales as substeps⁻⁴: jump to the power of two that should meet the
+            # tolerance with a margin (one recompile rather than one per doubling), at least twice as many
+            want = nsub * (1.5 * float(err[j])) ** 0.25 if np.isfinite(err[j]) else 4.0 * nsub
+            nsub = int(min(options.max_substeps, max(2 * nsub, 2 ** math.ceil(math.log2(want)))))
+            changes.append((float(k * T_dt), nsub))
+    X, LOG, U, Y = (np.vstack([pt[i] for pt in parts]) for i in range(4))
+    return X, LOG, U, Y, {"error_control": f"step doubling, local error <= {options.tol:g}",
+                          "substeps": nsub, "substeps_start": start, "substep_changes": changes,
+                          "error_estimate_max": err_max, "rhs": rhs}
 
 
 def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, options: LoopOptions | None = None,

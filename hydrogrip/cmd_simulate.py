@@ -292,7 +292,8 @@ def _finite_or_none(v):
 
 def _summary(sr, options, wall: float) -> dict:
     st = dict(sr.result.stats)
-    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples")
+    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples", "error_control",
+            "substeps_start", "substep_changes", "error_estimate_max")
     sim = getattr(options, "sim", options)
     solver, rtol, atol = sim.solver, sim.rtol, sim.atol
     if st.get("engine") == "fixed":        # a closed-loop scene: RK4 substeps per sample, no tolerances

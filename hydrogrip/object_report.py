@@ -7,7 +7,8 @@ can catch it again), or the run ends with the ball touching no pad while it fall
 ``dropped_at_s`` is the time the last contact was lost before that (the moment the fingers let go).
 ``slip_mm`` is the largest accumulated slip distance over the pads (a state integrated with the run).
 
-The margins are the two friction margins of the worst pad over the run [N]:
+The margins are the two friction margins of the worst pad over the samples with contact [N] (null if the
+ball never touched a pad):
 ``margin_slide = μ_s F_n + F_t`` (the ball sliding off the tips) and ``margin_palm = μ_s F_n − F_t``
 (the ball pushed towards the palm), F_t the tangential force on the pad, positive towards the palm. At the
 ``weight-contact`` level they are the paper's μ_f F_v ± F_u in the tip frame; there the object cannot move,
@@ -43,9 +44,12 @@ def object_report(model, result) -> dict | None:
     if level == "none":
         return None
     names = model.output_names
-    out = {"level": level,
-           "min_margin_slide_n": float(np.min(result.output("margin_slide"))),
-           "min_margin_palm_n": float(np.min(result.output("margin_palm")))}
+    touching = np.ones(len(result.t), dtype=bool) if level != "body" else result.output("object.contacts") > 0.5
+
+    def worst(name):
+        v = result.output(name)[touching]
+        return float(np.min(v)) if v.size else None
+    out = {"level": level, "min_margin_slide_n": worst("margin_slide"), "min_margin_palm_n": worst("margin_palm")}
     if level != "body":
         out.update(held=None, dropped_at_s=None, slip_mm=None,
                    note="the weight-contact object cannot move: no drop or slip is simulated "

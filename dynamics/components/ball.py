@@ -26,7 +26,8 @@ Laws (functions below, each tested against an independent source):
   ``F_t = −F_n (σ0 z + σ1 ż)`` on the ball along t, with v the ball's velocity relative to the pad
   point along t, σ0 = μ_s / z_s. At constant load below μ_s F_n the ball sticks (ż = 0 at v = 0 for
   any |z| < μ_s/σ0); beyond it the contact slides at the kinetic coefficient. z_s (the pre-sliding
-  displacement) is the regularisation length of the friction law.
+  displacement) is the regularisation length of the friction law. Out of contact (δ ≤ 0) the bristle
+  relaxes, ``ż = −z/τ_z``, and carries no force.
 
 The ball does not spin (no rotation state: with symmetric contacts the friction moments about its
 centre cancel; with a sideways push they do not, which is neglected). Out-of-plane components of the
@@ -67,6 +68,8 @@ class BallParams(ParamSet):
     z_s: float = param(1e-4, "m", 1e-9, 1e-2, "pre-sliding displacement μ_s/σ0 of the bristle law",
                        "numerics: regularisation of stiction (estimate 0.1 mm)", lo_open=True)
     sigma1: float = param(5.0, "s/m", 0.0, 1e4, "bristle damping per unit normal force", "estimate", estimate=True)
+    tau_z: float = param(0.01, "s", 1e-6, 10.0, "relaxation time of the bristle deflection out of contact",
+                         "numerics (no force acts while it relaxes)", lo_open=True)
     v_s: float = param(1e-6, "m/s", 1e-12, 1.0, "smoothing speed of |v| in the bristle law", "numerics: smoothing",
                        lo_open=True)
 
@@ -209,7 +212,9 @@ class Body:
         Ft, zd = friction_force(Fn, v, z, g.mu_f, q.mu_k, q.v_st, q.z_s, q.v_s, q.sigma1)
         # force on the ball; the tip feels the opposite
         fbx, fby = Fn * geo["nx"] + Ft * geo["tx"], Fn * geo["ny"] + Ft * geo["ty"]
-        b.der(z, zd)
+        # out of contact the bristle relaxes on its own time scale (its LuGre rate, σ0|v|/μ, grows with the
+        # speed of a ball falling away and would only add stiffness to a force that is zero)
+        b.der(z, ca.if_else(delta > 0, zd, -z / q.tau_z))
         b.der(self.slip[k], ca.if_else(delta > 0, smooth_abs(v, q.v_s), 0.0))
         self.Fy_sum = self.Fy_sum + count * fby
         if self.X is not None:
@@ -259,9 +264,12 @@ class Body:
         return sl, pa
 
     def rest_guess(self, theta):
-        """The ball's height touching the pad tips from above at bend θ (lumped geometry), lowered by 1.5 mm
-        into contact (a Newton start with non-zero contact stiffness) [m]."""
+        """Newton start for the ball's height at bend θ [m]: touching the pad tips from above (lumped
+        geometry) lowered by 1.5 mm into contact, or resting on the support when it is there and higher."""
         q, g = self.q, self.g
         _, _, bx, by, _, _ = pad_kinematics(theta, self.w, g)
         h = q.R_g + bx
-        return by - ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8)) + 1.5e-3
+        on_pads = by - ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8)) + 1.5e-3
+        # on the support: its height plus the penetration that carries the weight
+        on_support = self.y_support + self.q_obj.m * g.g / q.k_n + q.eps_n
+        return ca.if_else(self.support > 0.5, ca.fmin(on_support, on_pads), on_pads)

@@ -1,0 +1,129 @@
+"""Grasp scenes on the object body (``object=body``), closed loop under the tuned angle controller.
+
+``drop-test``
+    The 2 kg ball held at θ_ref = 60° (the ``disturbance`` scene's hold), then a downward push on the ball
+    raised step by step — ``push_step`` every ``step_duration`` from ``push_start`` — until the ball drops
+    (:func:`hydrogrip.object_report.drop_event`: its centre more than a radius below the lowest tip end).
+    Reports ``drop_push_n``, the push acting when the last pad let go, and ``held_push_n``, the last step
+    fully held (null if the ball never dropped up to ``push_max``).
+``grasp``
+    The ball rests on a support 1 mm above its held height at θ_ref; the fingers start open at
+    ``theta_start`` (10°, no pad touching), θ_ref steps to 60° at ``t_step``, the support is removed at
+    ``support_off``; the scene reports whether the ball is held at the end.
+
+Registered into :mod:`hydrogrip.scenes` through :data:`hydrogrip.scenes.PLUGINS`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrogrip import closed_loop as cl
+from hydrogrip import scenes
+from hydrogrip.controllers.loop import run_closed_loop
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.object_report import drop_event, object_report
+
+for _arg in (
+    scenes.SceneArg("push_step", "N", "--push-step-n", "N", 0.0, 1e4, "increase of the push at each step", lo_open=True),
+    scenes.SceneArg("step_duration", "s", "--step-duration-s", "s", 0.0, 100.0, "duration of each push step",
+                    lo_open=True),
+    scenes.SceneArg("push_max", "N", "--push-max-n", "N", 0.0, 1e5, "largest push tried", lo_open=True),
+    scenes.SceneArg("support_off", "s", "--support-off-s", "s", 0.0, 1e4, "time the support under the ball is removed"),
+    scenes.SceneArg("support_gap", "m", "--support-gap-mm", "mm", -0.05, 0.05,
+                    "height of the support above the ball's held height at θ_ref"),
+):
+    if _arg.name not in scenes.ARGS:
+        scenes.register_arg(_arg)
+
+
+def _staircase(a) -> list:
+    n = int(math.floor(a["push_max"] / a["push_step"] + 1e-9))
+    t0, dt = float(a["push_start"]), float(a["step_duration"])
+    return [(0.0, 0.0)] + [(t0 + k * dt, (k + 1) * float(a["push_step"])) for k in range(n)]
+
+
+def _drop_test(model, a, options, t_end):
+    ctrl = cl.make_controller(model, a)
+    th = float(a["theta_ref"])
+    x0, u0 = cl._check_reference(model, ctrl, th)
+    cl._check_rate(model, ctrl, th)
+    xc0 = ctrl.steady_state(x0, u0, th)
+    stairs = _staircase(a)
+    run = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": th, "F_d": stairs}, t_end, cl._loop_options(options))
+    res = run.result
+    m = cl._metrics(model, ctrl, run, th, float(a["push_start"]))
+    dropped, t_drop = drop_event(res.t, res.output("object.below_tips"), res.output("object.contacts"),
+                                 res.output("object.velocity"), float(model.params.ball.r))
+    if dropped:
+        k = int(np.searchsorted(res.t, t_drop, side="right")) - 1
+        push = float(res.input("F_d")[max(k, 0)])
+        m["drop_push_n"] = push
+        m["held_push_n"] = push - float(a["push_step"]) if push > 0 else None
+        m["dropped_at_s"] = t_drop
+    else:
+        m["drop_push_n"] = None
+        m["held_push_n"] = float(stairs[-1][1]) if res.t[-1] >= stairs[-1][0] + a["step_duration"] else None
+        m["dropped_at_s"] = None
+    m["push_step_n"] = float(a["push_step"])
+    m["engine"] = run.stats["engine"]
+    return scenes.SceneResult(scenes.get("drop-test"), model, res, metrics=m, extra=cl._extra(run))
+
+
+def _validate_drop(model, a):
+    if a["push_max"] < a["push_step"]:
+        raise InputError(f"scene 'drop-test': push_max (--push-max-n) = {a['push_max']:g} N is below push_step "
+                         f"(--push-step-n) = {a['push_step']:g} N: no step to try")
+
+
+def _grasp(model, a, options, t_end):
+    ctrl = cl.make_controller(model, a)
+    th0, th1 = float(a["theta_start"]), float(a["theta_ref"])
+    x1, _ = cl._check_reference(model, ctrl, th1)
+    cl._check_rate(model, ctrl, th1)
+    y_support = float(x1[model.index("x", "object.y")]) - float(a["support_gap"])
+    inputs = {"object.support": 1.0, "object.y_support": y_support}
+    try:
+        x0, u0 = model.operating_point(th0, **inputs)
+    except Exception as e:  # SolverError, InputError
+        raise InputError(f"scene 'grasp': no rest state with the fingers at theta_start = {math.degrees(th0):.1f} deg "
+                         f"and the ball on its support: {e}") from None
+    touching = model.outputs_at(x0, u0)["object.contacts"]
+    if touching > 0:
+        raise InputError(f"scene 'grasp': at theta_start = {math.degrees(th0):.1f} deg the pads already touch the "
+                         "ball on its support: open the fingers further (lower --theta-start-deg)")
+    xc0 = ctrl.steady_state(x0, u0, th0)
+    sched = {"theta_ref": [(0.0, th0), (float(a["t_step"]), th1)],
+             "object.support": [(0.0, 1.0), (float(a["support_off"]), 0.0)], "object.y_support": y_support}
+    run = run_closed_loop(model, ctrl, x0, xc0, sched, t_end, cl._loop_options(options))
+    m = cl._metrics(model, ctrl, run, th1, float(a["t_step"]))
+    rep = object_report(model, run.result)
+    m["held"] = rep["held"]
+    m["support_height_mm"] = y_support * 1e3
+    m["ball_settle_mm"] = float(run.result.output("object.height")[-1] - y_support) * 1e3
+    m["engine"] = run.stats["engine"]
+    return scenes.SceneResult(scenes.get("grasp"), model, run.result, metrics=m, extra=cl._extra(run))
+
+
+def _validate_grasp(model, a):
+    if not a["t_step"] < a["support_off"]:
+        raise InputError(f"scene 'grasp': the support is removed (--support-off-s {a['support_off']:g} s) before "
+                         f"the fingers start closing (--t-step-s {a['t_step']:g} s)")
+    if a["theta_start"] >= a["theta_ref"]:
+        raise InputError("scene 'grasp': theta_start (--theta-start-deg) must be below theta_ref (--theta-ref-deg)")
+
+
+_BASE = dict(cl._COMMON)
+if "drop-test" not in scenes.REGISTRY:
+    scenes.register(scenes.Scene(
+        "drop-test", "closed loop: the 2 kg ball held at 60°, a downward push raised step by step until it drops",
+        object="body", t_end=16.0, run=_drop_test, default_overrides="oil=air", validate=_validate_drop,
+        defaults=dict(_BASE, push_start=1.0, push_step=20.0, step_duration=0.5, push_max=600.0),
+        outputs=("theta", "dp", "object.height"), key_metrics=("drop_push_n",)))
+    scenes.register(scenes.Scene(
+        "grasp", "closed loop: the fingers close from 10° onto the ball on a support, then the support is removed",
+        object="body", t_end=4.0, run=_grasp, default_overrides="oil=air", validate=_validate_grasp,
+        defaults=dict(_BASE, theta_start=math.radians(10.0), t_step=0.2, support_off=2.0, support_gap=1e-3),
+        outputs=("theta", "dp", "object.height"), key_metrics=("held",)))
