@@ -70,7 +70,7 @@ class LoopOptions:
     sim: SimOptions = field(default_factory=lambda: SimOptions(rtol=1e-8, atol=1e-10))
     #: local error per sample allowed by the error control of ``fixed`` with automatic substeps, relative to
     #: ``|x| + nominal`` of each state (see :func:`run_closed_loop`)
-    tol: float = 1e-5
+    tol: float = 1e-2
     #: largest number of RK4 substeps the error control may reach before it reports a failure
     max_substeps: int = 1024
 
@@ -256,8 +256,10 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool, esti
             fine = step(step(X, u, P, h / 2), u, P, h / 2)
             x, pairs, done = coarse, 16.0, 1
         nominal = ca.DM([v.nominal for v in model.states])
+        # states that feed nothing back (accumulated slip distances) do not set the step
+        weight = ca.DM([0.0 if v.name.endswith(".slip") else 1.0 for v in model.states])
         scale = estimate * (ca.fabs(fine) + nominal)
-        err = pairs * ca.mmax(ca.fabs(fine - coarse) / (15.0 * scale))
+        err = pairs * ca.mmax(weight * ca.fabs(fine - coarse) / (15.0 * scale))
         log = ca.vertcat(log, err)
     else:
         done = 0
