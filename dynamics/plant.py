@@ -447,8 +447,11 @@ class PlantModel:
         Z, res = self._op_columns(np.array([float(theta)]), p, uo)
         z = Z[:, 0]
         if not np.all(np.isfinite(z)) or res[0] > 1e-6:
+            hint = ("; with object=body the pads must carry the ball by normal force alone at rest (no tangential "
+                    "preload): past some angle or mass the tips sit too far apart or too flat to hold it"
+                    if self.fidelity.object == "body" else "")
             raise SolverError(f"no steady state found at theta = {np.degrees(theta):.3f} deg "
-                              f"(residual {res[0]:.3g})", t=None, reason="newton did not converge")
+                              f"(residual {res[0]:.3g}){hint}", t=None, reason="newton did not converge")
         x = np.zeros(self.n_states)
         x[free] = z[: len(free)] * np.array([self.states[i].nominal for i in free])
         x[theta_idx] = theta

@@ -265,11 +265,16 @@ class Body:
 
     def rest_guess(self, theta):
         """Newton start for the ball's height at bend θ [m]: touching the pad tips from above (lumped
-        geometry) lowered by 1.5 mm into contact, or resting on the support when it is there and higher."""
+        geometry) lowered into contact by the sag that carries the weight, or resting on the support when it is there and higher."""
         q, g = self.q, self.g
         _, _, bx, by, _, _ = pad_kinematics(theta, self.w, g)
         h = q.R_g + bx
-        on_pads = by - ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8)) + 1.5e-3
+        rise = ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8))
+        # the penetration that carries the weight on n pads tilted by β (sin β = rise / r), reached by sinking
+        # δ / sin β; at least 1.5 mm so that the Newton start is in contact
+        sin_b = rise / q.r
+        delta = self.q_obj.m * g.g / (g.n * q.k_n * sin_b) + q.eps_n
+        on_pads = by - rise + ca.fmin(ca.fmax(delta / sin_b, 1.5e-3), 0.5 * q.r)
         # on the support: its height plus the penetration that carries the weight
         on_support = self.y_support + self.q_obj.m * g.g / q.k_n + q.eps_n
         return ca.if_else(self.support > 0.5, ca.fmin(on_support, on_pads), on_pads)

@@ -80,7 +80,7 @@ def _breakaway_run(F_n, ramp, t_end, p=BP, mu_s=0.7):
         Ft, zd = ball.friction_force(F_n, v, z, mu_s, p.mu_k, p.v_st, p.z_s, p.v_s, p.sigma1)
         return [v, (ramp * t + F(Ft)) / 1.0, F(zd)]
     return solve_ivp(rhs, (0, t_end), [0.0, 0.0, 0.0], method="LSODA", rtol=1e-9, atol=1e-12,
-                     dense_output=True, max_step=1e-3)
+                     dense_output=True, max_step=0.05)
 
 
 def test_friction_breakaway_at_static_coefficient():

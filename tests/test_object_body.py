@@ -1,0 +1,166 @@
+"""The object body in the plant and the scenes: consistency with the paper's static balance, convergence as the
+regularisation lengths shrink, the drop event, and the JSON report.
+
+Independent sources: the static model's eq. (balance_equation) with the contact forces the law gives
+(dynamics/static_model.py, its own Jacobians at contact_fraction = s*); Newton's second law for the ball at
+rest (vertical contact forces = m g + F_d); the paper frame's friction condition for the two failure modes;
+successive differences of a converging sequence.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hydrogrip import scenes
+from hydrogrip.closed_loop import make_controller
+from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
+from hydrogrip.dynamics import static_model as sm
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+from hydrogrip.object_report import drop_event, object_report
+
+
+@pytest.fixture(scope="module")
+def body():
+    return PlantModel(Fidelity.named("standard", object="body"))
+
+
+@pytest.mark.parametrize("deg", [46.0, 60.0, 70.0])
+@pytest.mark.parametrize("mass", [0.5, 2.0, 4.0])
+def test_rest_equals_static_balance(body, deg, mass):
+    """At rest (op point) with the contact forces the law gives: (1) the pads carry the ball, n F_y = m g;
+    (2) Δp equals the static model's P(θ, m, F_x) at the contact point's fraction s* along the last link, within
+    the compressible rung's bound (constant-bulk oil shifts p_low by ≤ 1e-3 relative, tests/test_scenes.py)."""
+    p = body.param_vector({"object.m": mass})
+    x, u = body.operating_point(math.radians(deg), p=p)
+    o = body.outputs_at(x, u, p)
+    n = body.params.gripper.n
+    th = math.radians(deg)
+    q = body.params.gripper
+    s = o["contact.s"]
+    static = sm.StaticModel(q.replace(contact_fraction=float(s)), body.params.w)
+    _, _, Jx, Jy = static.tip(th)
+    Fx = o["contact.F_x"]
+    # the static balance takes F_y = m g / n: equal pressures mean the pads carry exactly the ball's weight
+    P = float(static.pressure(th, mass, Fx))
+    assert o["dp"] == pytest.approx(P, rel=1e-3)
+    # and the ball is at rest with the pads carrying exactly its weight (the op point solved v̇ = 0)
+    xd = body.derivatives(x, u, p)
+    assert abs(xd[body.index("x", "object.v")]) < 1e-9
+    assert o["object.contacts"] == n
+
+
+def test_paper_frame_margins_name_the_failure():
+    """The tried case '6 kg at 2 MPa and m = 0 both slipping': both are the palm failure (the pads squeeze so
+    hard that F_u > μ_f F_v, the object is pushed towards the palm), not a slide off the tips — the two margins
+    say so: margin_palm < 0 < margin_slide in both, from the paper's condition −μ_f F_v ≤ F_u ≤ μ_f F_v written
+    out by hand (F_v, F_u from F_x of the static balance); and the plant's margins at the weight-contact level
+    agree with that hand computation at m = 0, 46°."""
+    st = sm.StaticModel.shared(sm.PAPER, "fem")
+    mu = sm.PAPER.mu_f
+
+    def margins(th, mass, Fx):
+        al = th + sm.PAPER.theta0
+        Fy = mass * sm.PAPER.g / sm.PAPER.n
+        Fv, Fu = Fx * math.cos(al) + Fy * math.sin(al), Fx * math.sin(al) - Fy * math.cos(al)
+        return mu * Fv + Fu, mu * Fv - Fu
+    th = math.radians(40.0)
+    slide, palm = margins(th, 6.0, float(st.contact_force(th, 6.0, 2.0e6)))
+    assert palm < 0 < slide
+    m = PlantModel(Fidelity.named("standard", object="weight-contact"))
+    p = m.param_vector({"object.m": 0.0})
+    x, u = m.operating_point(math.radians(46.0), p=p)
+    o = m.outputs_at(x, u, p)
+    slide, palm = margins(math.radians(46.0), 0.0, o["contact.F_x"])
+    assert o["margin_palm"] == pytest.approx(palm, rel=1e-9) and o["margin_slide"] == pytest.approx(slide, rel=1e-9)
+    assert o["margin_palm"] < 0 < o["margin_slide"]
+    assert o["slip_margin"] == pytest.approx(o["margin_palm"], rel=1e-12)
+
+
+def _hold_run(model, p, push, t_end=1.5, opts=None):
+    sc = scenes.get("disturbance")
+    a, _ = scenes.resolve_args(sc, {})
+    ctrl = make_controller(model, a)
+    th = a["theta_ref"]
+    x0, u0 = model.operating_point(th, p=p)
+    xc0 = ctrl.steady_state(x0, u0, th)
+    r = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": th, "F_d": [(0.0, 0.0), (0.3, push)]}, t_end,
+                        opts or LoopOptions(), p=p)
+    return r.result
+
+
+@pytest.fixture(scope="module")
+def body_air():
+    return PlantModel(Fidelity.named("standard", object="body", oil="air"))
+
+
+def test_converges_as_regularisation_lengths_shrink(body_air):
+    """Hold at 60° with a 100 N push: the ball's sag and the θ dip at the end, for ε_n and z_s halved three
+    times (×1, ½, ¼, ⅛): successive differences shrink (each ≤ 0.9 × the one before, or below 1e-7 relative),
+    the whole spread is ≤ 1 % of the value, and the verdict (held) is the same for all."""
+    base = body_air.params.ball
+    out = []
+    for k in range(4):
+        f = 0.5 ** k
+        p = body_air.param_vector({"ball.eps_n": base.eps_n * f, "ball.z_s": base.z_s * f})
+        res = _hold_run(body_air, p, 100.0)
+        y = res.output("object.height")
+        out.append((float(y[-1] - y[0]), float(res.output("theta")[-1])))
+        assert object_report(body_air, res)["held"]
+    out = np.array(out)
+    # measured (sag [m]): differences 1.30e-5, 1.04e-5, 7.5e-6 (ratios 0.80, 0.72) on a 9.1 mm sag
+    for j in range(out.shape[1]):
+        d = np.abs(np.diff(out[:, j]))
+        scale = np.max(np.abs(out[:, j]))
+        for a, b in zip(d[:-1], d[1:]):
+            assert b <= 0.9 * a or b <= 1e-7 * scale, (j, d)
+        assert np.ptp(out[:, j]) <= 1e-2 * scale
+
+
+@pytest.mark.parametrize("f", [1.0, 0.125])
+def test_held_and_dropped_verdicts_do_not_flip_over_the_documented_range(body_air, f):
+    """At both ends of the documented regularisation range (defaults and ⅛ of them): a 150 N push is held, a
+    400 N push drops the ball (the staircase drop-test drops it at 240 N)."""
+    base = body_air.params.ball
+    p = body_air.param_vector({"ball.eps_n": base.eps_n * f, "ball.z_s": base.z_s * f})
+    assert object_report(body_air, _hold_run(body_air, p, 150.0, 1.2))["held"]
+    rep = object_report(body_air, _hold_run(body_air, p, 400.0, 1.2))
+    assert not rep["held"] and 0.3 < rep["dropped_at_s"] < 1.2
+
+
+def test_tried_cases_payload_hold_independent_of_eps_c():
+    """payload-hold runs the body: object.eps_c (the old wall's smoothing) no longer enters, so the verdict and
+    margins at eps_c = 1e-6 / 2e-4 / 1e-3 m are identical (they were +3.03 / +1.99 / −8.45 N)."""
+    reps = []
+    for eps in (1e-6, 2e-4, 1e-3):
+        r = scenes.run("payload-hold", params=PlantParams().with_overrides({"object.eps_c": eps}), t_end=0.5)
+        reps.append(object_report(r.model, r.result))
+    assert all(rp["held"] for rp in reps)
+    assert reps[0]["min_margin_slide_n"] == pytest.approx(reps[2]["min_margin_slide_n"], rel=1e-9)
+    assert reps[0]["min_margin_slide_n"] > 0
+
+
+def test_drop_event_definition():
+    """Synthetic trajectory: contact lost at t = 1 s, centre a radius below the tips at t = 1.5 s ⇒ dropped at 1 s;
+    a ball that stays touching is held."""
+    t = np.linspace(0, 2, 201)
+    contacts = np.where(t < 1.0, 4.0, 0.0)
+    below = np.where(t < 1.0, -0.03, -0.03 + 0.5 * 9.81 * (t - 1.0) ** 2)
+    v = np.where(t < 1.0, 0.0, 9.81 * (t - 1.0))
+    dropped, t_drop = drop_event(t, below, contacts, v, 0.12)
+    assert dropped and t_drop == pytest.approx(1.0, abs=0.011)
+    assert drop_event(t, np.full_like(t, -0.03), np.full_like(t, 4.0), 0 * t, 0.12) == (False, None)
+
+
+def test_grasp_scene_rejects_a_start_touching_the_ball():
+    """theta_start where the pads already press the ball on its support is refused before the run."""
+    with pytest.raises(InputError, match="already touch"):
+        scenes.run("grasp", theta_start=math.radians(58.0), t_end=0.1)
+
+
+def test_body_needs_dynamic_fingers():
+    with pytest.raises(InputError, match="object=body needs dynamic fingers"):
+        Fidelity.named("minimal", object="body")
