@@ -643,14 +643,16 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
             "slipping": _slipping(model, res)}
 
 
-def _slipping(model: PlantModel, res: SimResult) -> bool:
-    """Body: the ball slid farther than the pre-sliding length, or dropped; weight-contact: a negative margin."""
+def _slipping(model: PlantModel, res: SimResult) -> bool | None:
+    """Body: the ball slid farther than its pre-sliding length, or dropped. Weight-contact: None — that object
+    cannot move, and its margins depend on the contact smoothing ``object.eps_c`` (a numerical length), so it
+    gives no verdict (run ``--component object=body`` for one)."""
     if model.fidelity.object == "body":
         from hydrogrip.object_report import object_report
 
         rep = object_report(model, res)
         return bool(not rep["held"] or rep["slip_mm"] * 1e-3 > model.params.ball.z_s)
-    return bool(np.min(res.output("slip_margin")) < 0.0)
+    return None
 
 
 register(Scene("free-bending", "constant current step, no object (the no-load curve f(θ) at steady state)",
@@ -664,8 +666,8 @@ register(Scene("pressure-step", "step to the steady-state current for a differen
                default_overrides="oil=air",
                outputs=("theta", "dp", "omega"), key_metrics=("theta_peak", "dp_peak", "theta_final"),
                metrics=_pressure_step_metrics, t_start="t_step"))
-register(Scene("payload-hold", "the 2 kg ball held at rest at 46° (object body)",
-               object="body", t_end=5.0, setup=_payload_hold,
+register(Scene("payload-hold", "the object (2 kg) held at rest 1° past the contact angle (46° vs 45°)",
+               object="weight-contact", t_end=5.0, setup=_payload_hold,
                defaults={"theta_hold": math.radians(46.0)}, outputs=("theta", "dp", "slip_margin"),
                key_metrics=("dp_final", "min_slip_margin"),
                validate=_validate_payload_hold, metrics=_payload_hold_metrics))

@@ -74,7 +74,7 @@ def test_json_fields_and_units(hold_json):
         m = d["metrics"]
         assert m["theta_final_deg"] == pytest.approx(f["theta_deg"], abs=1e-12)
         assert m["dp_final_mpa"] == pytest.approx(f["dp_mpa"], rel=1e-14)
-        assert m["min_slip_margin_n"] > 0 and m["slipping"] is False and m["mass_kg"] == 2.0
+        assert m["min_slip_margin_n"] > 0 and m["slipping"] is None and m["mass_kg"] == 2.0
 
 
 @pytest.mark.parametrize("rung,bound", [("minimal", 1e-9), ("standard", 1e-3)])
@@ -167,8 +167,10 @@ def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
     d = run_json(capsys, scene, "--fidelity", rung, "--t-end", str(t_end))
     expected = scenes.build_model(sc, rung).n_states
     assert d["n_states"] == expected
-    if not sc.requires:
+    if not sc.requires and sc.object != "body":
         assert expected == {"minimal": 3, "standard": 6}[rung]
+    if sc.object == "body":  # lumped fingers at any rung below full (the ball needs finger inertia), + 4 ball states
+        assert expected == 6 + 4 + {"minimal": -1, "standard": 0}[rung] and d["object"]["level"] == "body"
     assert d["final"]["theta_deg"] > 0 and math.isfinite(d["final"]["dp_mpa"])
     assert d["t_end_s"] == pytest.approx(t_end)
 

@@ -132,11 +132,14 @@ def test_held_and_dropped_verdicts_do_not_flip_over_the_documented_range(body_ai
 
 
 def test_tried_cases_payload_hold_independent_of_eps_c():
-    """payload-hold runs the body: object.eps_c (the old wall's smoothing) no longer enters, so the verdict and
-    margins at eps_c = 1e-6 / 2e-4 / 1e-3 m are identical (they were +3.03 / +1.99 / −8.45 N)."""
+    """payload-hold's verdict comes from the body (``--component object=body``; the default weight-contact level
+    gives none): object.eps_c (the old wall's smoothing) does not enter it, so the verdict and margins at
+    eps_c = 1e-6 / 2e-4 / 1e-3 m are identical (the wall's margins were +3.03 / +1.99 / −8.45 N)."""
     reps = []
     for eps in (1e-6, 2e-4, 1e-3):
-        r = scenes.run("payload-hold", params=PlantParams().with_overrides({"object.eps_c": eps}), t_end=0.5)
+        r = scenes.run("payload-hold", params=PlantParams().with_overrides({"object.eps_c": eps}), t_end=0.5,
+                       overrides={"object": "body"})
+        assert r.metrics["slipping"] is False
         reps.append(object_report(r.model, r.result))
     assert all(rp["held"] for rp in reps)
     assert reps[0]["min_margin_slide_n"] == pytest.approx(reps[2]["min_margin_slide_n"], rel=1e-9)

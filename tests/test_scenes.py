@@ -54,7 +54,7 @@ def test_payload_hold_default_holds_the_2kg_object(hold):
     for sr in hold.values():
         m = sr.metrics
         assert sr.model.params.object.m == 2.0
-        assert m["min_slip_margin"] > 1.5 and not m["slipping"]
+        assert m["min_slip_margin"] > 1.5 and m["slipping"] is None  # no verdict without the body
         # 1° of penetration at ~0.85 N/deg on top of the smoothed contact's k_c ε ln2 = 4.16 N
         assert 4.5 < m["contact_force"] < 5.5
         # the plant's friction margin is the static model's at the same (θ, m, F_x)
@@ -181,7 +181,7 @@ def test_metrics_display_converts_units_into_the_keys(hold):
     assert d["theta_final_deg"] == pytest.approx(46.0, abs=1e-9)
     assert d["omega_final_rpm"] == pytest.approx(sr.metrics["omega_final"] * 60 / (2 * math.pi), rel=1e-15)
     assert d["min_reservoir_volume_cm3"] == pytest.approx(sr.metrics["min_reservoir_volume"] * 1e6, rel=1e-15)
-    assert d["settled"] is True and d["slipping"] is False
+    assert d["settled"] is True and d["slipping"] is None
     f = sr.final_display()
     assert f["dp_mpa"] == pytest.approx(d["dp_final_mpa"], rel=1e-15)
     assert f["slip_margin_n"] == pytest.approx(sr.metrics["min_slip_margin"], rel=1e-9)
