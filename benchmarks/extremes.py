@@ -11,6 +11,9 @@ by this matrix and fixed in simulate.py by 02b4f04).
 A fourth outcome, HANG, is recorded when a case's setup never returns (checked in a forked child with a
 60 s limit; a hang inside CasADi's C code cannot be interrupted from Python).
 
+The object body (``object=body``) adds open-loop cases (scipy skipped: the numpy RHS has no body) and a
+closed-loop section: the ``fixed`` engine with error control on the body scenes against the CVODES stepper.
+
 Judging: a reference per case (hydrogrip cvodes at rtol 1e-10, checked against scipy Radau on the numpy RHS
 a different integrator; the Radau-on-numpy cross-check is done in work_precision.py); each solver's run is PASSED if its err (max of the relative max-abs errors
 of θ and Δp, see common.errors) is within the solver's bound, FAILED if it raised a clear HydrogripError
@@ -62,6 +65,7 @@ class X:
     skip: tuple = ()
     tiny: bool = False
     quick: bool = True
+    fid: dict | None = None     # component-level overrides (object=body …)
 
 
 CASES = [
@@ -89,7 +93,22 @@ CASES = [
       quick=False),
     X("horizon 120 s push (open loop) standard", "disturbance", "standard", {}, {}, 120.0, 0.1,
       skip=("hydrogrip/rk", "hydrogrip/collocation")),
+    # the object as a body (no numpy RHS for it: scipy skipped; judged against the cvodes/idas references)
+    X("body: 2 kg + 20 N push (open loop)", "disturbance", "standard", {}, {}, 3.0, fid={"object": "body"},
+      skip=("scipy/BDF",)),
+    X("body: 10 kg + 20 N push (open loop)", "disturbance", "standard", {"object.m": 10.0}, {}, 3.0,
+      fid={"object": "body"}, skip=("scipy/BDF",)),
+    X("body: 2 kg, 400 N push drops it (open loop)", "disturbance", "standard", {}, {"push": 400.0}, 2.0,
+      fid={"object": "body"}, skip=("scipy/BDF",)),
+    X("body: n fingers + air, 2 kg + push (open loop)", "disturbance", "full", {}, {}, 3.0, fid={"object": "body"},
+      skip=("scipy/BDF",)),
+    X("body: eps_n = 1e-7 m, z_s = 1e-6 m (stiff)", "disturbance", "standard", {"ball.eps_n": 1e-7, "ball.z_s": 1e-6},
+      {}, 3.0, fid={"object": "body"}, skip=("scipy/BDF",)),
 ]
+
+#: closed-loop body scenes: the fixed engine with error control (automatic substeps) against the CVODES stepper
+CLOSED_LOOP = [("disturbance", {"object": "body"}, {}, 5.0), ("grasp", None, {}, 4.0),
+               ("drop-test", None, {"push_max": 300.0}, 8.0)]
 
 COSIM_STEPS = [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1]
 #: --quick: shorter windows for the small steps, still across the push at 0.5 s and ending on the 10 ms grid
@@ -105,7 +124,8 @@ def _setup_returns(xc, params, limit=HANG_S) -> bool:
 
     ctx = mp.get_context("fork")
     p = ctx.Process(target=make_case, args=(xc.scene, xc.rung),
-                    kwargs=dict(params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True, **xc.args))
+                    kwargs=dict(params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True, overrides=xc.fid,
+                                **xc.args))
     p.start()
     p.join(limit)
     if p.is_alive():
@@ -156,7 +176,7 @@ def run_cases(mode="quick"):
             continue
         try:
             case = make_case(xc.scene, xc.rung, params=params, t_end=xc.t_end, dt_out=xc.dt_out, open_loop=True,
-                             **xc.args)
+                             overrides=xc.fid, **xc.args)
         except HydrogripError as e:
             rows.append(dict(case=xc.name, solver="(setup)", status="FAILED", err="", detail=f"{type(e).__name__}: {e}"))
             continue
@@ -167,7 +187,8 @@ def run_cases(mode="quick"):
             solvers.remove("hydrogrip/collocation")
         for s in solvers:
             if s in xc.skip:
-                rows.append(dict(case=xc.name, solver=s, status="SKIPPED", err="", detail="cost (long horizon)"))
+                why = "no numpy RHS for the object body" if xc.fid and s.startswith("scipy") else "cost (long horizon)"
+                rows.append(dict(case=xc.name, solver=s, status="SKIPPED", err="", detail=why))
                 continue
             tol, bound = SOLVERS[s]
             if s.startswith("hydrogrip"):
@@ -178,13 +199,50 @@ def run_cases(mode="quick"):
             st, det, e = _classify(r, ref, ref_err, bound)
             rows.append(dict(case=xc.name, solver=s, status=st, err=e, detail=det[:200]))
         log(f"[extremes] {xc.name}: {time.perf_counter() - t0:.1f} s")
-    for name, fn in (("fixed-step check", fixed_step_check), ("Stepper co-sim steps", cosim_steps),
+    for name, fn in (("closed-loop error control", closed_loop_error_control),
+                     ("fixed-step check", fixed_step_check), ("Stepper co-sim steps", cosim_steps),
                      ("FMU co-sim steps", fmu_cosim_steps)):
         if mode == "tiny" and fn is fmu_cosim_steps:
             continue
         t0 = time.perf_counter()
         rows += fn(mode)
         log(f"[extremes] {name}: {time.perf_counter() - t0:.1f} s")
+    return rows
+
+
+def closed_loop_error_control(mode):
+    """The closed loop's ``fixed`` engine with automatic substeps (error control by step doubling) on the body
+    scenes, against the CVODES stepper at rtol 1e-9: PASSED if θ and Δp agree within 1e-3 (relative max-abs,
+    as ``errors``), FAILED on a clear error, SILENT otherwise. The detail says what the error control did."""
+    from hydrogrip import scenes
+    from hydrogrip.controllers.loop import LoopOptions
+
+    if mode == "tiny":
+        return []
+    rows = []
+    for scene, fid, args, t_end in CLOSED_LOOP:
+        name = f"closed loop {scene}" + (" (object=body)" if fid else "")
+        try:
+            ref = scenes.run(scene, overrides=fid, t_end=t_end,
+                             options=LoopOptions(engine="stepper", sim=SimOptions(rtol=1e-9, atol=1e-11)), **args).result
+        except HydrogripError as e:
+            rows.append(dict(case=name, solver="(reference: stepper)", status="FAILED", err="", detail=str(e)[:200]))
+            continue
+        try:
+            res = scenes.run(scene, overrides=fid, t_end=t_end, options=LoopOptions(), **args).result
+        except HydrogripError as e:
+            rows.append(dict(case=name, solver="hydrogrip/closed-loop fixed (auto)", status="FAILED", err="",
+                             detail=f"{type(e).__name__}: {e}"[:200]))
+            continue
+        err = max(float(np.max(np.abs(res.output(k) - ref.output(k))) / max(float(np.max(np.abs(ref.output(k)))), 1e-300))
+                  for k in ("theta", "dp"))
+        st = res.stats
+        what = (f"substeps {st.get('substeps_start')} -> {st.get('substeps')} at "
+                f"{[round(t, 3) for t, _ in st.get('substep_changes', [])]} s, error estimate max "
+                f"{st.get('error_estimate_max', float('nan')):.2g} x tol")
+        status = "PASSED" if np.isfinite(err) and err <= 1e-3 else "SILENT"
+        rows.append(dict(case=name, solver="hydrogrip/closed-loop fixed (auto)", status=status, err=err, detail=what))
+        log(f"[extremes] {name}: err {err:.3g}; {what}")
     return rows
 
 
