@@ -167,3 +167,35 @@ def test_grasp_scene_rejects_a_start_touching_the_ball():
 def test_body_needs_dynamic_fingers():
     with pytest.raises(InputError, match="object=body needs dynamic fingers"):
         Fidelity.named("minimal", object="body")
+
+
+def test_drop_test_scene_reports_the_push_and_the_ball_then_falls_freely():
+    """Coarse staircase (100 N every 0.4 s): the ball is held at 100 and 200 N and drops at the reported push; the
+    scene's push is the F_d acting when the last pad let go; after that the ball is in free fall under the push,
+    dv/dt = g + F_d/m (Newton's second law, no contact), measured on the output within 0.1 %."""
+    sr = scenes.run("drop-test", push_step=100.0, step_duration=0.4, push_max=400.0, t_end=2.8)
+    m, res = sr.metrics, sr.result
+    assert m["drop_push_n"] in (300.0, 400.0) and m["held_push_n"] == m["drop_push_n"] - 100.0
+    k = int(np.searchsorted(res.t, m["dropped_at_s"]))
+    assert res.input("F_d")[k] == m["drop_push_n"]
+    rep = object_report(sr.model, res)
+    assert rep["held"] is False and rep["dropped_at_s"] == m["dropped_at_s"]
+    free = (res.t > m["dropped_at_s"] + 0.05) & (res.output("object.contacts") < 0.5)
+    free &= np.r_[np.diff(res.input("F_d")) == 0, False] & np.r_[False, np.diff(res.input("F_d")) == 0]
+    t, v, F = res.t[free], res.output("object.velocity")[free], res.input("F_d")[free]
+    a = np.diff(v) / np.diff(t)
+    same = np.diff(F) == 0
+    expected = 9.81 + F[:-1][same] / 2.0
+    assert a[same].size > 10 and np.allclose(a[same], expected, rtol=1e-3)
+
+
+def test_grasp_scene_holds_the_ball_after_the_support_goes():
+    """Fingers close from 10° onto the ball on its support, the support goes at 1.2 s: at the end the ball is at
+    rest on the pads (held), the support pushes no more, and the pads carry exactly its weight: the vertical
+    acceleration m dv/dt ≈ 0 while m g is carried (velocity below 1 mm/s at the end)."""
+    sr = scenes.run("grasp", support_off=1.2, t_end=2.2)
+    res = sr.result
+    assert sr.metrics["held"] is True
+    assert res.output("object.support_force")[-1] == 0.0
+    assert abs(res.output("object.velocity")[-1]) < 1e-3
+    assert res.output("object.contacts")[-1] == 4
