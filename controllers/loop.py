@@ -3,6 +3,9 @@
 Two engines, one controller law (the same CasADi ``update`` Function):
 
 ``fixed`` (default)
+    With automatic substeps (the default) every sample also estimates its RK4 error by step doubling and the
+    run is repeated from the first sample over ``LoopOptions.tol`` with more substeps (:func:`_adaptive_fixed`;
+    the result's ``stats`` say what it did: ``substeps_start``, ``substep_changes``, ``error_estimate_max``).
     One CasADi Function for one sample — measure, controller update, output row, then the plant over
     the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
     in a single call, with no Python per sample. The sample is one gcc-compiled C function, so the run
