@@ -637,7 +637,12 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
     th = res.output("theta")
     Fx = float(res.output("contact.F_x")[-1])
     m = float(model.params.object.m)
-    P = float(np.asarray(static_model_for(model).pressure(float(th[-1]), m, Fx)).ravel()[0])
+    S = static_model_for(model)
+    if model.fidelity.object == "body":  # the ball touches the last link at s* (1: the tip edge)
+        s_star = float(res.output("contact.s")[-1]) if "contact.s" in model.output_names else \
+            float(res.output("contact1.s")[-1])
+        S = StaticModel.shared(model.params.gripper.replace(contact_fraction=s_star), model.params.w)
+    P = float(np.asarray(S.pressure(float(th[-1]), m, Fx)).ravel()[0])
     return {"theta_hold": float(a["theta_hold"]), "theta_drift": float(np.max(np.abs(th - a["theta_hold"]))),
             "mass": m, "contact_force": Fx, "dp_static": P, "dp_static_error": float(res.output("dp")[-1]) - P,
             "slipping": _slipping(model, res)}

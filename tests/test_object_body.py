@@ -53,6 +53,21 @@ def test_rest_equals_static_balance(body, deg, mass):
     assert o["object.contacts"] == n
 
 
+def test_rest_on_the_pad_face_equals_static_balance_at_its_contact_fraction():
+    """A 600 mm ball rests on the pad faces (s* < 1, not the tip edge): Δp equals the static model's
+    P(θ, m, F_x) with contact_fraction = s* (its own forward kinematics of that material point), within 1e-3."""
+    P = PlantParams().with_overrides({"ball.r": 0.3})
+    m = PlantModel(Fidelity.named("standard", object="body"), P)
+    th = math.radians(46.0)
+    x, u = m.operating_point(th)
+    o = m.outputs_at(x, u)
+    assert 0.0 < o["contact.s"] < 0.99
+    static = sm.StaticModel(P.gripper.replace(contact_fraction=float(o["contact.s"])), P.w)
+    assert o["dp"] == pytest.approx(float(static.pressure(th, 2.0, o["contact.F_x"])), rel=1e-3)
+    # the default contact fraction (the tip end) would be off by far more than that bound
+    assert abs(o["dp"] - float(sm.StaticModel(P.gripper, P.w).pressure(th, 2.0, o["contact.F_x"]))) > 1e-2 * o["dp"]
+
+
 def test_paper_frame_margins_name_the_failure():
     """The tried case '6 kg at 2 MPa and m = 0 both slipping': both are the palm failure (the pads squeeze so
     hard that F_u > μ_f F_v, the object is pushed towards the palm), not a slide off the tips — the two margins
