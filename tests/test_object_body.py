@@ -68,6 +68,28 @@ def test_rest_on_the_pad_face_equals_static_balance_at_its_contact_fraction():
     assert abs(o["dp"] - float(sm.StaticModel(P.gripper, P.w).pressure(th, 2.0, o["contact.F_x"]))) > 1e-2 * o["dp"]
 
 
+def test_no_force_at_0149_mm_separation(body):
+    """The tried case 'the tip 0.149 mm outside the object still pushes 2.33 N': with the ball lifted until the
+    pads are 0.149 mm away (gap from the plant's own geometry output, found by brentq), every contact force
+    is exactly zero."""
+    from scipy.optimize import brentq
+
+    x, u = body.operating_point(math.radians(60.0))
+    iy = body.index("x", "object.y")
+
+    def gap(dy):
+        xx = x.copy()
+        xx[iy] -= dy
+        return body.outputs_at(xx, u)["contact.penetration"] + 0.149e-3
+    dy = brentq(gap, 0.0, 0.01, xtol=1e-12)
+    xx = x.copy()
+    xx[iy] -= dy
+    o = body.outputs_at(xx, u)
+    assert o["contact.penetration"] == pytest.approx(-0.149e-3, abs=1e-9)
+    assert o["contact.F_n"] == 0.0 and o["contact.F_t"] == 0.0 and o["contact.F_x"] == 0.0
+    assert o["object.contacts"] == 0
+
+
 def test_paper_frame_margins_name_the_failure():
     """The tried case '6 kg at 2 MPa and m = 0 both slipping': both are the palm failure (the pads squeeze so
     hard that F_u > μ_f F_v, the object is pushed towards the palm), not a slide off the tips — the two margins
