@@ -44,8 +44,6 @@ import casadi as ca
 from ..parameters import ParamSet, param
 from .interfaces import smooth_abs
 
-#: state-name suffixes of the body's path states: fixed at their start value in a steady-state solve
-HELD_SUFFIXES = (".z", ".slip")
 
 
 @dataclass(frozen=True)
@@ -126,7 +124,7 @@ def closest_on_segment(cx, cy, ax, ay, bx, by):
 def pad_kinematics(theta, w, q):
     """Last hinge A and tip end B of the pad at total bend θ, with their Jacobian rows ∂/∂θ_i:
     ``(ax, ay, bx, by, JA (2 × n_s), JB (2 × n_s))``. Same link chain as the static model's
-    :func:`~hydrogrip.dynamics.static_model.tip_position` (with the pad's full length)."""
+    :func:`~hydrogrip.dynamics.static_model.tip_position` (B is its tip, at ``contact_fraction`` of the last link)."""
     ns = int(q.n_s)
     js = ca.SX.sym("joints", ns)
     phi = q.tilt_sign * q.theta0
@@ -136,6 +134,7 @@ def pad_kinematics(theta, w, q):
         phi = phi + js[k]
         if k == ns - 1:
             ax, ay = x, y
+            L = L * q.contact_fraction   # the pad ends at the tip (the static model's contact point)
         x = x - L * ca.sin(phi)
         y = y + L * ca.cos(phi)
     A, B = ca.vertcat(ax, ay), ca.vertcat(x, y)
@@ -163,118 +162,99 @@ def contact_geometry(theta, w, q, cx, cy):
                 ax=ax, ay=ay, bx=bx, by=by)
 
 
-class Body:
-    """Declares the ball's states on a builder, gives each finger its contact forces, then writes the
-    ball's equations and outputs (:meth:`finish`)."""
+#: the ball's parameters and the gripper fields the body reads
+BALL_FIELDS = ("r", "R_g", "k_n", "eps_n", "c_hc", "mu_k", "v_st", "z_s", "sigma1", "tau_z", "v_s")
+GRIPPER_FIELDS = ("n", "n_s", "g", "mu_f", "theta0", "l0", "base_link_fraction", "link_fraction", "contact_fraction",
+                  "tilt_sign")
 
-    def __init__(self, b, bp: BallParams, q_obj, g, w, groups, sideways: bool):
-        self.b, self.g, self.w, self.groups = b, g, w, groups
-        self.q = b.params("ball", bp)
-        self.q_obj = q_obj
-        self.y = b.state("object.y", "m", "height of the ball's centre below the finger bases (downward)", 0.1,
-                         nominal=0.1)
-        self.vy = b.state("object.v", "m/s", "downward velocity of the ball", 0.0, nominal=0.1)
-        if sideways:
-            self.X = b.state("object.X", "m", "sideways displacement of the ball towards finger 1", 0.0, nominal=0.01)
-            self.vX = b.state("object.vX", "m/s", "sideways velocity of the ball towards finger 1", 0.0,
-                              nominal=0.1)
-        else:
-            self.X, self.vX = None, None
-        n = int(g.n)
-        self.support = b.input("object.support", "1", "support under the ball (1 present, 0 removed)", 0.0, 0.0, 1.0)
-        self.y_support = b.input("object.y_support", "m", "height of the ball's centre when resting on the support",
-                                 0.0, -10.0, 10.0)
-        self.pre = [pre.replace("finger", "contact") for _, pre in groups]
-        self.z = [b.state(p + "z", "m", "bristle deflection of the pad friction (LuGre)", 0.0, nominal=1e-4)
-                  for p in self.pre]
-        self.slip = [b.state(p + "slip", "m", "accumulated slip distance of the ball on the pad", 0.0, nominal=1e-3)
-                     for p in self.pre]
-        self.Fy_sum, self.FX_sum = 0, 0
-        self.rows = []
-        self.n = n
 
-    def tip(self, k, theta, rate):
-        """Forces of the ball on finger group k's pad point: ``(F_x, F_y, Jx, Jy)`` (x outward, y down)."""
-        q, g, b = self.q, self.g, self.b
-        count = self.groups[k][0]
-        phi = 2 * math.pi * k / self.n if count == 1 else 0.0
-        cx = -q.R_g + (self.X * math.cos(phi) if self.X is not None else 0.0)
-        vcx = self.vX * math.cos(phi) if self.X is not None else 0.0
-        geo = contact_geometry(theta, self.w, g, cx, self.y)
-        wv = ca.DM(list(self.w))
+def build_body(c, w, m, F_d, F_h, tip, k: int):
+    """The ``body`` level of the object component on its context ``c``: states, the pad contacts and the
+    ball's equations; defines the port variables of ``tip`` (k entries, one per finger group)."""
+    q = c.params("ball", *BALL_FIELDS)
+    g = c.params("gripper", *GRIPPER_FIELDS)
+    n = int(g.n)
+    counts = [n] if k == 1 else [1] * k
+    y = c.state("object.y", "m", "height of the ball's centre below the finger bases (downward)", 0.1, nominal=0.1)
+    vy = c.state("object.v", "m/s", "downward velocity of the ball", 0.0, nominal=0.1)
+    sideways = k > 1
+    if sideways:
+        X = c.state("object.X", "m", "sideways displacement of the ball towards finger 1", 0.0, nominal=0.01)
+        vX = c.state("object.vX", "m/s", "sideways velocity of the ball towards finger 1", 0.0, nominal=0.1)
+    support = c.input("object.support", "1", "support under the ball (1 present, 0 removed)", 0.0, 0.0, 1.0)
+    y_support = c.input("object.y_support", "m", "height of the ball's centre when resting on the support",
+                        0.0, -10.0, 10.0)
+    pre = ["contact."] if k == 1 else [f"contact{j + 1}." for j in range(k)]
+    zs = [c.state(p + "z", "m", "bristle deflection of the pad friction (LuGre)", 0.0, nominal=1e-4, steady="held")
+          for p in pre]
+    slips = [c.state(p + "slip", "m", "accumulated slip distance of the ball on the pad", 0.0, nominal=1e-3,
+                     steady="held") for p in pre]
+    wv = ca.DM(list(w))
+    Fy_sum, FX_sum, rows = 0, 0, []
+    Fx_tip, Fy_tip = [], []
+    for j in range(k):
+        phi = 2 * math.pi * j / n
+        cx = -q.R_g + (X * math.cos(phi) if sideways else 0.0)
+        vcx = vX * math.cos(phi) if sideways else 0.0
+        theta, rate = tip.theta[j], tip.omega[j]
+        geo = contact_geometry(theta, w, g, cx, y)
         vpx, vpy = ca.mtimes(geo["Jx"], wv) * rate, ca.mtimes(geo["Jy"], wv) * rate
-        rvx, rvy = vcx - vpx, self.vy - vpy                       # ball relative to the pad point
+        rvx, rvy = vcx - vpx, vy - vpy                      # ball relative to the pad point
         delta = q.r - geo["d"]
         delta_dot = -(rvx * geo["nx"] + rvy * geo["ny"])
         Fn = normal_force(delta, delta_dot, q.k_n, q.eps_n, q.c_hc)
-        v = rvx * geo["tx"] + rvy * geo["ty"]                      # slip velocity (+: towards the palm)
-        z = self.z[k]
-        Ft, zd = friction_force(Fn, v, z, g.mu_f, q.mu_k, q.v_st, q.z_s, q.v_s, q.sigma1)
-        # force on the ball; the tip feels the opposite
-        fbx, fby = Fn * geo["nx"] + Ft * geo["tx"], Fn * geo["ny"] + Ft * geo["ty"]
+        v = rvx * geo["tx"] + rvy * geo["ty"]               # slip velocity (+: towards the palm)
+        Ft, zd = friction_force(Fn, v, zs[j], g.mu_f, q.mu_k, q.v_st, q.z_s, q.v_s, q.sigma1)
+        fbx, fby = Fn * geo["nx"] + Ft * geo["tx"], Fn * geo["ny"] + Ft * geo["ty"]   # on the ball
         # out of contact the bristle relaxes on its own time scale (its LuGre rate, σ0|v|/μ, grows with the
         # speed of a ball falling away and would only add stiffness to a force that is zero)
-        b.der(z, ca.if_else(delta > 0, zd, -z / q.tau_z))
-        b.der(self.slip[k], ca.if_else(delta > 0, smooth_abs(v, q.v_s), 0.0))
-        self.Fy_sum = self.Fy_sum + count * fby
-        if self.X is not None:
-            self.FX_sum = self.FX_sum + count * fbx * math.cos(phi)
-        Fu = -Ft                                                   # tangential force on the tip, towards the palm
-        self.rows.append(dict(count=count, Fn=Fn, Ft=Ft, Fu=Fu, v=v, delta=delta, s=geo["s"],
-                              by=geo["by"], margin_slide=g.mu_f * Fn + Fu, margin_palm=g.mu_f * Fn - Fu))
-        return -fbx, -fby, geo["Jx"], geo["Jy"]
-
-    def finish(self, F_d):
-        """The ball's equations of motion and outputs."""
-        b, q, g, m = self.b, self.q, self.g, self.q_obj.m
-        # the support: the same penalty law from below, on while object.support = 1
-        pen = self.y - self.y_support
-        Fs = self.support * normal_force(pen, self.vy, q.k_n, q.eps_n, q.c_hc)
-        mass = ca.fmax(m, 1e-3)  # a massless ball has no dynamics; 1 g keeps the equations regular
-        b.der(self.y, self.vy)
-        b.der(self.vy, (m * g.g + F_d + self.Fy_sum - Fs) / mass)
-        if self.X is not None:
-            b.der(self.X, self.vX)
-            b.der(self.vX, self.FX_sum / mass)
-            b.output("object.X_out", self.X, "m", "sideways displacement of the ball towards finger 1")
-        b.output("object.height", self.y, "m", "height of the ball's centre below the finger bases")
-        b.output("object.velocity", self.vy, "m/s", "downward velocity of the ball")
-        b.output("object.support_force", Fs, "N", "upward force of the support on the ball")
-        lowest_tip = ca.mmax(ca.vertcat(*[r["by"] for r in self.rows]))
-        b.output("object.below_tips", self.y - lowest_tip, "m",
-                 "height of the ball's centre below the lowest tip end (> r: the ball has passed the fingers)")
-        for r, pre in zip(self.rows, self.pre):
-            b.output(pre + "F_n", r["Fn"], "N", "normal force between ball and pad")
-            b.output(pre + "F_t", r["Fu"], "N", "tangential force of the ball on the pad (+: towards the palm)")
-            b.output(pre + "slip_velocity", r["v"], "m/s", "ball velocity relative to the pad (+: towards the palm)")
-            b.output(pre + "penetration", r["delta"], "m", "penetration of ball and pad")
-            b.output(pre + "s", r["s"], "1", "contact point along the pad (0 last hinge, 1 tip end)")
-            b.output(pre + "margin_slide", r["margin_slide"], "N",
-                     "friction margin against sliding off the tips, μ_s F_n + F_t")
-            b.output(pre + "margin_palm", r["margin_palm"], "N",
-                     "friction margin against being pushed towards the palm, μ_s F_n − F_t")
-        in_contact = [ca.if_else(r["delta"] > 0, 1.0, 0.0) for r in self.rows]
-        b.output("object.contacts", sum(r["count"] * c for r, c in zip(self.rows, in_contact)), "1",
-                 "number of pads touching the ball")
-
-    def margins(self):
-        """Worst margins over the contacts (slide, palm) [N]."""
-        sl = ca.mmin(ca.vertcat(*[r["margin_slide"] for r in self.rows]))
-        pa = ca.mmin(ca.vertcat(*[r["margin_palm"] for r in self.rows]))
-        return sl, pa
-
-    def rest_guess(self, theta):
-        """Newton start for the ball's height at bend θ [m]: touching the pad tips from above (lumped
-        geometry) lowered into contact by the sag that carries the weight, or resting on the support when it is there and higher."""
-        q, g = self.q, self.g
-        _, _, bx, by, _, _ = pad_kinematics(theta, self.w, g)
-        h = q.R_g + bx
-        rise = ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8))
-        # the penetration that carries the weight on n pads tilted by β (sin β = rise / r), reached by sinking
-        # δ / sin β; at least 1.5 mm so that the Newton start is in contact
-        sin_b = rise / q.r
-        delta = self.q_obj.m * g.g / (g.n * q.k_n * sin_b) + q.eps_n
-        on_pads = by - rise + ca.fmin(ca.fmax(delta / sin_b, 1.5e-3), 0.5 * q.r)
-        # on the support: its height plus the penetration that carries the weight
-        on_support = self.y_support + self.q_obj.m * g.g / q.k_n + q.eps_n
-        return ca.if_else(self.support > 0.5, ca.fmin(on_support, on_pads), on_pads)
+        c.der(zs[j], ca.if_else(delta > 0, zd, -zs[j] / q.tau_z))
+        c.der(slips[j], ca.if_else(delta > 0, smooth_abs(v, q.v_s), 0.0))
+        Fy_sum = Fy_sum + counts[j] * fby
+        if sideways:
+            FX_sum = FX_sum + counts[j] * fbx * math.cos(phi)
+        Fx_tip.append(-fbx + (F_h if (F_h is not None and j == 0) else 0.0))
+        Fy_tip.append(-fby)
+        rows.append(dict(count=counts[j], Fn=Fn, Fu=-Ft, v=v, delta=delta, s=geo["s"], by=geo["by"]))
+    c.define("tip", "F_x", Fx_tip)
+    c.define("tip", "F_y", Fy_tip)
+    c.define("tip", "s", [r["s"] for r in rows])
+    c.define("tip", "F_n", [r["Fn"] for r in rows])
+    c.define("tip", "F_t", [r["Fu"] for r in rows])
+    # the support: the same normal law from below, on while object.support = 1
+    Fs = support * normal_force(y - y_support, vy, q.k_n, q.eps_n, q.c_hc)
+    mass = ca.fmax(m, 1e-3)  # a massless ball has no dynamics; 1 g keeps the equations regular
+    c.der(y, vy)
+    c.der(vy, (m * g.g + F_d + Fy_sum - Fs) / mass)
+    if sideways:
+        c.der(X, vX)
+        c.der(vX, FX_sum / mass)
+        c.output("object.X_out", X, "m", "sideways displacement of the ball towards finger 1")
+    c.output("object.height", y, "m", "height of the ball's centre below the finger bases")
+    c.output("object.velocity", vy, "m/s", "downward velocity of the ball")
+    c.output("object.support_force", Fs, "N", "upward force of the support on the ball")
+    lowest_tip = ca.mmax(ca.vertcat(*[r["by"] for r in rows]))
+    c.output("object.below_tips", y - lowest_tip, "m",
+             "height of the ball's centre below the lowest tip end (> r: the ball has passed the fingers)")
+    for r, p in zip(rows, pre):
+        c.output(p + "F_n", r["Fn"], "N", "normal force between ball and pad")
+        c.output(p + "F_t", r["Fu"], "N", "tangential force of the ball on the pad (+: towards the palm)")
+        c.output(p + "slip_velocity", r["v"], "m/s", "ball velocity relative to the pad (+: towards the palm)")
+        c.output(p + "penetration", r["delta"], "m", "penetration of ball and pad")
+        c.output(p + "s", r["s"], "1", "contact point along the pad (0 last hinge, 1 tip end)")
+        c.output(p + "margin_slide", g.mu_f * r["Fn"] + r["Fu"], "N",
+                 "friction margin against sliding off the tips, μ_s F_n + F_t")
+        c.output(p + "margin_palm", g.mu_f * r["Fn"] - r["Fu"], "N",
+                 "friction margin against being pushed towards the palm, μ_s F_n − F_t")
+    c.output("object.contacts", sum(r["count"] * ca.if_else(r["delta"] > 0, 1.0, 0.0) for r in rows), "1",
+             "number of pads touching the ball")
+    # steady-state start: touching the pad tips from above (lumped geometry), lowered into contact by the
+    # sag that carries the weight on n pads tilted by β (sin β = rise / r); or resting on the support
+    _, _, bx, by, _, _ = pad_kinematics(tip.theta[0], w, g)
+    h = q.R_g + bx
+    rise = ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8))
+    sin_b = rise / q.r
+    sag = m * g.g / (g.n * q.k_n * sin_b) + q.eps_n
+    on_pads = by - rise + ca.fmin(ca.fmax(sag / sin_b, 1.5e-3), 0.5 * q.r)
+    on_support = y_support + m * g.g / q.k_n + q.eps_n
+    c.guess(y, ca.if_else(support > 0.5, ca.fmin(on_support, on_pads), on_pads))
