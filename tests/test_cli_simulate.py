@@ -241,7 +241,7 @@ def test_argparse_errors_and_a_real_process(tmp_path):
                  # stability region) diverges; CasADi's C++ may print a warning per failed step on fd 2:
                  # the command holds those back and reports one line
                  ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "2e-3", "--dt-out", "2e-3",
-                  "--t-end", "1"]):
+                  "--t-end", "1", "--quiet"]):   # --quiet: no progress line when a loaded machine takes > 2 s
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)
         assert p.returncode == 2 and p.stdout == ""
         assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
