@@ -1,7 +1,7 @@
 """The object body in the plant and the scenes: consistency with the paper's static balance, convergence as the
 regularisation lengths shrink, the drop event, and the JSON report.
 
-Independent sources: the static model's eq. (balance_equation) with the contact forces the law gives
+Independent sources: the static model's eq. (25) with the contact forces the law gives
 (dynamics/static_model.py, its own Jacobians at contact_fraction = s*); Newton's second law for the ball at
 rest (vertical contact forces = m g + F_d); the paper frame's friction condition for the two failure modes;
 successive differences of a converging sequence.

@@ -19,10 +19,10 @@ Levels
 Port: ``tip`` (see :class:`GraspedObject`); :func:`tip_forces` is the same law for one tip. The object also
 defines, per tip, the contact point ``s`` along the last link (1: the tip; the fingers take the force
 there) and the normal and tangential forces ``F_n``, ``F_t`` of its contact frame (the friction margins
-μ_f F_n ± F_t): at ``none`` and ``weight-contact`` the paper's tip frame, F_v and F_u (eq. possibility).
+μ_f F_n ± F_t): at ``none`` and ``weight-contact`` the paper's tip frame, F_v and F_u (eq. (29)).
 
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
-(negative = slipping; eq. possibility).
+(negative = slipping; eq. (29)).
 """
 
 from __future__ import annotations
