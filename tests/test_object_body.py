@@ -33,7 +33,9 @@ def body():
 def test_rest_equals_static_balance(body, deg, mass):
     """At rest (op point) with the contact forces the law gives: (1) the pads carry the ball, n F_y = m g;
     (2) Δp equals the static model's P(θ, m, F_x) at the contact point's fraction s* along the last link, within
-    the compressible rung's bound (constant-bulk oil shifts p_low by ≤ 1e-3 relative, tests/test_scenes.py)."""
+    the compressible rung's bound (constant-bulk oil shifts p_low by ≤ 1e-3 relative, tests/test_scenes.py).
+    Source: independent — the static model's eq. (25) at contact_fraction = s* (its own Jacobians)
+    """
     p = body.param_vector({"object.m": mass})
     x, u = body.operating_point(math.radians(deg), p=p)
     o = body.outputs_at(x, u, p)
@@ -55,7 +57,9 @@ def test_rest_equals_static_balance(body, deg, mass):
 
 def test_rest_on_the_pad_face_equals_static_balance_at_its_contact_fraction():
     """A 600 mm ball rests on the pad faces (s* < 1, not the tip edge): Δp equals the static model's
-    P(θ, m, F_x) with contact_fraction = s* (its own forward kinematics of that material point), within 1e-3."""
+    P(θ, m, F_x) with contact_fraction = s* (its own forward kinematics of that material point), within 1e-3.
+    Source: independent — the static model's eq. (25) at contact_fraction = s*
+    """
     P = PlantParams().with_overrides({"ball.r": 0.3})
     m = PlantModel(Fidelity.named("standard", object="body"), P)
     th = math.radians(46.0)
@@ -71,7 +75,9 @@ def test_rest_on_the_pad_face_equals_static_balance_at_its_contact_fraction():
 def test_no_force_at_0149_mm_separation(body):
     """The tried case 'the tip 0.149 mm outside the object still pushes 2.33 N': with the ball lifted until the
     pads are 0.149 mm away (gap from the plant's own geometry output, found by brentq), every contact force
-    is exactly zero."""
+    is exactly zero.
+    Source: analytic — a unilateral law gives exactly zero force when separated
+    """
     from scipy.optimize import brentq
 
     x, u = body.operating_point(math.radians(60.0))
@@ -95,7 +101,9 @@ def test_paper_frame_margins_name_the_failure():
     hard that F_u > μ_f F_v, the object is pushed towards the palm), not a slide off the tips — the two margins
     say so: margin_palm < 0 < margin_slide in both, from the paper's condition −μ_f F_v ≤ F_u ≤ μ_f F_v written
     out by hand (F_v, F_u from F_x of the static balance); and the plant's margins at the weight-contact level
-    agree with that hand computation at m = 0, 46°."""
+    agree with that hand computation at m = 0, 46°.
+    Source: paper — eq. (29) written out by hand from F_x of the static balance
+    """
     st = sm.StaticModel.shared(sm.PAPER, "fem")
     mu = sm.PAPER.mu_f
 
@@ -137,7 +145,9 @@ def body_air():
 def test_converges_as_regularisation_lengths_shrink(body_air):
     """Hold at 60° with a 100 N push: the ball's sag and the θ dip at the end, for ε_n and z_s halved three
     times (×1, ½, ¼, ⅛): successive differences shrink (each ≤ 0.9 × the one before, or below 1e-7 relative),
-    the whole spread is ≤ 1 % of the value, and the verdict (held) is the same for all."""
+    the whole spread is ≤ 1 % of the value, and the verdict (held) is the same for all.
+    Check: consistency — convergence study (successive differences shrink as ε_n, z_s halve)
+    """
     base = body_air.params.ball
     out = []
     for k in range(4):
@@ -160,7 +170,9 @@ def test_converges_as_regularisation_lengths_shrink(body_air):
 @pytest.mark.parametrize("f", [1.0, 0.125])
 def test_held_and_dropped_verdicts_do_not_flip_over_the_documented_range(body_air, f):
     """At both ends of the documented regularisation range (defaults and ⅛ of them): a 150 N push is held, a
-    400 N push drops the ball (the staircase drop-test drops it at 240 N)."""
+    400 N push drops the ball (the staircase drop-test drops it at 240 N).
+    Check: consistency — same verdicts at both ends of the documented regularisation range
+    """
     base = body_air.params.ball
     p = body_air.param_vector({"ball.eps_n": base.eps_n * f, "ball.z_s": base.z_s * f})
     assert object_report(body_air, _hold_run(body_air, p, 150.0, 1.2))["held"]
@@ -171,7 +183,9 @@ def test_held_and_dropped_verdicts_do_not_flip_over_the_documented_range(body_ai
 def test_tried_cases_payload_hold_independent_of_eps_c():
     """payload-hold's verdict comes from the body (``--component object=body``; the default weight-contact level
     gives none): object.eps_c (the old wall's smoothing) does not enter it, so the verdict and margins at
-    eps_c = 1e-6 / 2e-4 / 1e-3 m are identical (the wall's margins were +3.03 / +1.99 / −8.45 N)."""
+    eps_c = 1e-6 / 2e-4 / 1e-3 m are identical (the wall's margins were +3.03 / +1.99 / −8.45 N).
+    Check: consistency — the verdict does not depend on the old wall's smoothing length
+    """
     reps = []
     for eps in (1e-6, 2e-4, 1e-3):
         r = scenes.run("payload-hold", params=PlantParams().with_overrides({"object.eps_c": eps}), t_end=0.5,
@@ -185,7 +199,9 @@ def test_tried_cases_payload_hold_independent_of_eps_c():
 
 def test_drop_event_definition():
     """Synthetic trajectory: contact lost at t = 1 s, centre a radius below the tips at t = 1.5 s ⇒ dropped at 1 s;
-    a ball that stays touching is held."""
+    a ball that stays touching is held.
+    Source: analytic — a synthetic free-fall trajectory with a known contact-loss time
+    """
     t = np.linspace(0, 2, 201)
     contacts = np.where(t < 1.0, 4.0, 0.0)
     below = np.where(t < 1.0, -0.03, -0.03 + 0.5 * 9.81 * (t - 1.0) ** 2)
@@ -196,12 +212,17 @@ def test_drop_event_definition():
 
 
 def test_grasp_scene_rejects_a_start_touching_the_ball():
-    """theta_start where the pads already press the ball on its support is refused before the run."""
+    """theta_start where the pads already press the ball on its support is refused before the run.
+    Check: interface — a start with the pads already pressing is refused before the run
+    """
     with pytest.raises(InputError, match="already touch"):
         scenes.run("grasp", theta_start=math.radians(58.0), t_end=0.1)
 
 
 def test_body_needs_dynamic_fingers():
+    """object=body with quasi-static fingers is refused, naming the reason.
+    Check: interface — the fidelity refuses object=body with quasi-static fingers
+    """
     with pytest.raises(InputError, match="object=body needs dynamic fingers"):
         Fidelity.named("minimal", object="body")
 
@@ -209,7 +230,9 @@ def test_body_needs_dynamic_fingers():
 def test_drop_test_scene_reports_the_push_and_the_ball_then_falls_freely():
     """Coarse staircase (100 N every 0.4 s): the ball is held at 100 and 200 N and drops at the reported push; the
     scene's push is the F_d acting when the last pad let go; after that the ball is in free fall under the push,
-    dv/dt = g + F_d/m (Newton's second law, no contact), measured on the output within 0.1 %."""
+    dv/dt = g + F_d/m (Newton's second law, no contact), measured on the output within 0.1 %.
+    Source: analytic — Newton's second law in free fall, dv/dt = g + F_d/m
+    """
     sr = scenes.run("drop-test", push_step=100.0, step_duration=0.4, push_max=400.0, t_end=2.8)
     m, res = sr.metrics, sr.result
     assert m["drop_push_n"] in (300.0, 400.0) and m["held_push_n"] == m["drop_push_n"] - 100.0
@@ -229,7 +252,9 @@ def test_drop_test_scene_reports_the_push_and_the_ball_then_falls_freely():
 def test_grasp_scene_holds_the_ball_after_the_support_goes():
     """Fingers close from 10° onto the ball on its support, the support goes at 1.2 s: at the end the ball is at
     rest on the pads (held), the support pushes no more, and the pads carry exactly its weight: the vertical
-    acceleration m dv/dt ≈ 0 while m g is carried (velocity below 1 mm/s at the end)."""
+    acceleration m dv/dt ≈ 0 while m g is carried (velocity below 1 mm/s at the end).
+    Source: conservation — at rest the pads carry the weight (no acceleration, no support force)
+    """
     sr = scenes.run("grasp", support_off=1.2, t_end=2.2)
     res = sr.result
     assert sr.metrics["held"] is True

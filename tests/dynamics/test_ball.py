@@ -30,7 +30,9 @@ BP = ball.BallParams()
 
 def test_normal_force_zero_at_contact_and_c1():
     """F_n(0) = 0 exactly; one ε_n deep it is k ε_n/2, ≤ 1 % of the 2 kg ball's hold force (~17 N per pad);
-    value and slope continuous at δ = 0 and δ = ε_n (C¹)."""
+    value and slope continuous at δ = 0 and δ = ε_n (C¹).
+    Source: analytic — F_n(0) = 0, k ε/2 one ε deep, C¹ joints by finite differences, energy by the trapezoid rule
+    """
     k, eps = BP.k_n, BP.eps_n
     assert F(ball.penalty_force(0.0, k, eps)) == 0.0
     assert F(ball.normal_force(0.0, 1.0, k, eps, BP.c_hc)) == 0.0
@@ -58,7 +60,9 @@ def _restitution_exact(c, v_in):
 
 @pytest.mark.parametrize("c, v_in, eps", [(5.0, 0.1, 1e-5), (20.0, 0.05, 1e-5), (5.0, 0.3, 1e-6)])
 def test_hunt_crossley_restitution(c, v_in, eps):
-    """A 2 kg mass hitting the pad at v_in (no gravity) leaves at e·v_in with the analytic e."""
+    """A 2 kg mass hitting the pad at v_in (no gravity) leaves at e·v_in with the analytic e.
+    Source: analytic — exact first integral of m ẍ = −f_e(x)(1 + c ẋ) (restitution solved by brentq) against scipy
+    """
     k, m = BP.k_n, 2.0
 
     def rhs(t, s):
@@ -88,7 +92,9 @@ def test_friction_breakaway_at_static_coefficient():
     LuGre pre-sliding curve x = −z_s ln(1 − F/(μ_s F_n)) (quasi-static solution of ż = v(1 − z σ0/μ_s),
     F = F_n σ0 z), within 10 % at 50 % and 90 % of μ_s F_n; 5 % past μ_s F_n it slides (moved ≫ z_s,
     faster than the Stribeck velocity). With the default |v| smoothing v_s = 1e-6 m/s the pre-sliding is
-    shorter (smooth |v| < |v| at creep speeds), never longer."""
+    shorter (smooth |v| < |v| at creep speeds), never longer.
+    Source: analytic — LuGre pre-sliding x = −z_s ln(1 − F/μ_s F_n), breakaway at μ_s F_n (scipy LSODA)
+    """
     ramp = 0.2
     sol = _breakaway_run(10.0, ramp, 37.0, p=BP.replace(v_s=1e-10))  # |v| smoothing well below the creep speed
     for frac in (0.5, 0.9):
@@ -117,7 +123,9 @@ def _chain_numpy(theta, w, q, npts):
 
 def test_pad_distance_against_brute_force():
     """d(C, pad) for 60 random (θ, C) against the minimum over 20 001 pad points; Jacobian of the contact point
-    against a finite difference of the numpy chain."""
+    against a finite difference of the numpy chain.
+    Source: independent — numpy forward kinematics, minimum over 20 001 pad points, finite-difference Jacobian
+    """
     q, w = sm.PAPER, sm.WEIGHTS["fem"]
     rng = np.random.default_rng(1)
     for _ in range(60):
