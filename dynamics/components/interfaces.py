@@ -56,8 +56,9 @@ PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
     "chamber": {"p": ("Pa", "across"), "q": ("m3/s", "through"), "V": ("m3", "across"),
                 "V_nom": ("m3", "across"), "p_rest": ("Pa", "across")},
     "rotational": {"omega": ("rad/s", "across"), "tau": ("N.m", "through"), "J": ("kg.m2", "across")},
-    "tip": {"theta": ("rad", "across"), "x": ("m", "across"), "y": ("m", "across"),
-            "F_x": ("N", "across"), "F_y": ("N", "across")},
+    "tip": {"theta": ("rad", "across"), "omega": ("rad/s", "across"), "x": ("m", "across"), "y": ("m", "across"),
+            "F_x": ("N", "across"), "F_y": ("N", "across"), "s": ("1", "across"),
+            "F_n": ("N", "across"), "F_t": ("N", "across")},
     "pressure": {"p": ("Pa", "across")},
     "angle": {"theta": ("rad", "across")},
 }
