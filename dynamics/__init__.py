@@ -4,7 +4,11 @@ This layer imports no other hydrogrip layer. Main entry points:
 
 * :class:`~hydrogrip.dynamics.static_model.StaticModel` — the paper's static model (section 2);
 * :class:`~hydrogrip.dynamics.plant.PlantModel` with :class:`~hydrogrip.dynamics.plant.Fidelity` and
-  :class:`~hydrogrip.dynamics.plant.PlantParams` — the assembled CasADi plant;
+  :class:`~hydrogrip.dynamics.plant.PlantParams` — the assembled CasADi plant: components
+  (:mod:`~hydrogrip.dynamics.components`) connected by name from a connection list
+  (:data:`~hydrogrip.dynamics.plant.GRIPPER`, :mod:`~hydrogrip.dynamics.assembly`), everything derived from
+  it owned by ``model.derived`` (:mod:`~hydrogrip.dynamics.derived`), compiled code in
+  :mod:`~hydrogrip.dynamics.compiled` (docs/architecture.md);
 * :func:`~hydrogrip.dynamics.simulate.simulate`, :class:`~hydrogrip.dynamics.simulate.SimOptions`,
   :class:`~hydrogrip.dynamics.simulate.Stepper` — native integration.
 """

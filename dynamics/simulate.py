@@ -7,7 +7,9 @@ states are scaled by their declared nominal values so that one absolute toleranc
 NaNs: they raise :class:`~hydrogrip.dynamics.errors.SolverError` with the time reached and the reason.
 
 For discrete-time controllers, :class:`Stepper` advances the plant over one sample with the input held
-(zero-order hold).
+(zero-order hold). The valid domain (:func:`check_domain`) is what the states declare (their hard
+bounds). Compiled code (gcc, the cache folder, ctypes loops) lives in :mod:`.compiled`; the integrator
+factories and compiled right-hand sides are cached on the model (``model.derived``).
 """
 
 from __future__ import annotations

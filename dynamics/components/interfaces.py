@@ -102,8 +102,8 @@ class Variable:
     bound_message: str = ""
     bound_reason: str = ""
 
-    def violated(self, value) -> "ca.DM | bool":
-        """True where ``value`` (number or numpy array) breaks a bound."""
+    def violated(self, value):
+        """True where ``value`` (number or numpy array) breaks a bound (numpy bool array)."""
         import numpy as np
 
         v = np.asarray(value)
