@@ -22,7 +22,7 @@ import numpy as np
 
 from . import static_model as sm
 from .assembly import System, assemble
-from .components import contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
+from .components import ball, contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
 from .derived import DerivedFunctions
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
@@ -83,6 +83,9 @@ class Fidelity:
             if v not in levels:
                 raise InputError(f"fidelity: unknown level '{v}' for component '{comp}' "
                                  f"(valid: {', '.join(levels)})")
+        if self.object == "body" and self.fingers == "quasi-static":
+            raise InputError("fidelity: object=body needs dynamic fingers (lumped or n-fingers): quasi-static "
+                             "fingers have no inertia to carry a moving ball; got fingers=quasi-static")
         if (self.fingers == "quasi-static") != (self.oil == "incompressible"):
             raise InputError("fidelity: fingers=quasi-static goes with oil=incompressible, and dynamic fingers "
                              f"(lumped, n-fingers) with compressible oil; got fingers={self.fingers}, oil={self.oil}")
@@ -123,12 +126,13 @@ class PlantParams:
     reservoir: reservoir.ReservoirParams = field(default_factory=reservoir.ReservoirParams)
     finger: finger.FingerParams = field(default_factory=finger.FingerParams)
     object: contact.ObjectParams = field(default_factory=contact.ObjectParams)
+    ball: ball.BallParams = field(default_factory=ball.BallParams)
     sensor: sensors.SensorParams = field(default_factory=sensors.SensorParams)
 
     #: parameter sets of components beyond the gripper's own: ``(("hose", HoseParams()), ...)``
     extra: tuple = ()
 
-    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "sensor")
+    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "ball", "sensor")
 
     def __post_init__(self):
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
@@ -369,7 +373,10 @@ class PlantModel:
         ``d(bend)/dt = 0`` for each bend state.
         """
         theta_idx = [i for i, v in enumerate(self.states) if self._steady.get(v.name) == "bend"]
-        free = [i for i in range(self.n_states) if i not in theta_idx]
+        # "held" states (the object body's bristle deflections and slip distances) keep their start value: at
+        # rest their derivative vanishes for any value (friction is statically indeterminate)
+        held = [i for i, v in enumerate(self.states) if self._steady.get(v.name) == "held"]
+        free = [i for i in range(self.n_states) if i not in theta_idx and i not in held]
         act = self.index("u", self.actuator)
         other_u = [i for i in range(len(self.inputs)) if i != act]
         z = ca.SX.sym("z", len(free) + 1)
@@ -380,6 +387,8 @@ class PlantModel:
             x[i] = z[k] * self.states[i].nominal  # unknowns scaled by the states' nominal values
         for i in theta_idx:
             x[i] = theta
+        for i in held:
+            x[i] = self.states[i].start
         u = [None] * len(self.inputs)
         u[act] = z[len(free)]
         for k, i in enumerate(other_u):
@@ -457,8 +466,11 @@ class PlantModel:
         Z, res = self._op_columns(np.array([float(theta)]), p, uo)
         z = Z[:, 0]
         if not np.all(np.isfinite(z)) or res[0] > 1e-6:
+            hint = ("; with object=body the pads must carry the ball by normal force alone at rest (no tangential "
+                    "preload): past some angle or mass the tips sit too far apart or too flat to hold it"
+                    if self.fidelity.object == "body" else "")
             raise SolverError(f"no steady state found at theta = {np.degrees(theta):.3f} deg "
-                              f"(residual {res[0]:.3g})", t=None, reason="newton did not converge")
+                              f"(residual {res[0]:.3g}){hint}", t=None, reason="newton did not converge")
         x = np.zeros(self.n_states)
         x[free] = z[: len(free)] * np.array([self.states[i].nominal for i in free])
         x[theta_idx] = theta

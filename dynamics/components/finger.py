@@ -94,14 +94,18 @@ class Fingers(Component):
         theta_mean = sum(count * th for (count, _), th in zip(self.groups, theta)) / n
         c.define("bend", "theta", theta_mean)
         kin = [sm.tip_kinematics(th, w, g) for th in theta]
+        # the last hinge's Jacobian: the object's force acts at the point s of the last link (s = 1: the tip)
+        hinge = [_last_hinge_jacobian(th, w, g) for th in theta]
         c.define("tip", "theta", theta)
         c.define("tip", "x", [k[0] for k in kin])
         c.define("tip", "y", [k[1] for k in kin])
         wv = ca.DM(list(w))
-        flow, margins = 0, []
+        flow, margins, omegas = 0, [], []
         for k, ((count, pre), th) in enumerate(zip(self.groups, theta)):
-            Fx, Fy = tip.F_x[k], tip.F_y[k]
+            Fx, Fy, s_k = tip.F_x[k], tip.F_y[k], tip.s[k]
             _, _, Jx, Jy = kin[k]
+            JAx, JAy = hinge[k]
+            Jx, Jy = (1 - s_k) * JAx + s_k * Jx, (1 - s_k) * JAy + s_k * Jy   # the material point of the contact
             jxw, jyw = ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
             load = Fx * jxw + Fy * jyw                      # generalised force of the object on the finger
             elastic = g.mu_sf * sm.zeta_f(th, g)
@@ -113,8 +117,10 @@ class Fingers(Component):
                 c.define("port", "p", p_static)
                 rate = ch.q / (n * A1)
                 c.der(th, rate)
+                omegas.append(rate)
             else:
                 rate = rates[k]
+                omegas.append(rate)
                 J, damp, fric = q.J_theta / n, q.b_theta / n, q.tau_c / n
                 friction = damp * rate + fric * smooth_sign(rate, q.thetadot_s)
                 c.der(th, rate)
@@ -124,16 +130,31 @@ class Fingers(Component):
                 c.power("loss", count * friction * rate)
             c.power("object", -count * load * rate)   # power the tip delivers to the object/environment
             Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
-            margins.append(g.mu_f * Fv - ca.fabs(Fu))
+            # the two friction bounds in the object's contact frame (normal F_n, tangential F_t towards the palm)
+            margins.append((g.mu_f * tip.F_n[k] + tip.F_t[k], g.mu_f * tip.F_n[k] - tip.F_t[k]))
             if k == 0:
                 c.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
                 c.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")
                 c.output("contact.F_u", Fu, "N", "tangential force in the tip frame (finger 1)")
+        c.define("tip", "omega", omegas)
         if level != "quasi-static":
             c.define("port", "q", flow)
-        margin = margins[0] if len(margins) == 1 else ca.mmin(ca.vertcat(*margins))
-        c.output("slip_margin", margin, "N", "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
+        slide = ca.mmin(ca.vertcat(*[m[0] for m in margins]))
+        palm = ca.mmin(ca.vertcat(*[m[1] for m in margins]))
+        c.output("slip_margin", ca.fmin(slide, palm), "N",
+                 "friction margin μ_f F_v − |F_u|, worst finger (< 0: slipping)")
+        c.output("margin_slide", slide, "N", "friction margin against sliding off the tips, μ_f F_n + F_t, worst finger")
+        c.output("margin_palm", palm, "N", "friction margin against being pushed towards the palm, μ_f F_n − F_t, "
+                 "worst finger")
         c.output("theta", theta_mean, "rad", "mean finger bend angle")
         if len(self.groups) > 1:
             for (count, pre), th in zip(self.groups, theta):
                 c.output(pre + "angle", th, "rad", "bend angle of " + pre[:-1])
+
+
+def _last_hinge_jacobian(theta, w, g):
+    """Rows ∂(x, y)/∂θ_i of the last hinge (the pad's inner end) at joint angles w θ."""
+    from .ball import pad_kinematics
+
+    _, _, _, _, JA, _ = pad_kinematics(theta, w, g)
+    return JA[0, :], JA[1, :]
