@@ -126,8 +126,11 @@ def test_paper_frame_margins_name_the_failure():
 
 
 def _hold_run(model, p, push, t_end=1.5, opts=None):
+    from hydrogrip.closed_loop import PAPER_LAW
+
     sc = scenes.get("disturbance")
-    a, _ = scenes.resolve_args(sc, {})
+    # the paper's law these figures were measured with (the scene's default is load-ff since issue 13)
+    a, _ = scenes.resolve_args(sc, dict(PAPER_LAW))
     ctrl = make_controller(model, a)
     th = a["theta_ref"]
     x0, u0 = model.operating_point(th, p=p)
