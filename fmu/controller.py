@@ -29,7 +29,7 @@ import numpy as np
 from hydrogrip.controllers import control_law
 from hydrogrip.controllers.control_law import Controller, ControllerState, GainSchedule
 
-from .spec import FmuSpec, FmuVariable, solver_variables, vr_offsets
+from .spec import FmuSpec, FmuVariable, inclusive_lo, vr_offsets
 
 #: tunable parameters: (FMU name, where in the Controller, unit, description)
 PARAMS = (
@@ -106,11 +106,9 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
     for i, (n, un, d) in enumerate(OUTPUTS):
         V.append(FmuVariable(n, off["y"] + i, "y", i, "output" if n == "i_cmd" else "local", "discrete", d, un))
     for i, (n, k, un, d) in enumerate(PARAMS):
-        lo, hi = _bounds(ctrl, k)
+        lo, hi, lo_open = _bounds(ctrl, k)
         V.append(FmuVariable(n, off["p"] + i, "p", i, "parameter", "fixed" if n == "rate_hz" else "tunable", d,
-                             un, start=float(start[n]), initial="exact", lo=lo, hi=hi,
-                             lo_open=n in ("i_limit", "rate_hz")))
-    V += solver_variables(off)
+                             un, start=float(start[n]), initial="exact", lo=inclusive_lo(lo, lo_open), hi=hi))
     for i, (n, un, d) in enumerate(STATES):
         V.append(FmuVariable(n, off["z"] + i, "z", i, "local", "discrete", d, un, start=float(xc0.vector()[i]),
                              initial="exact"))
@@ -125,7 +123,8 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
                    p_rate=[n for n, *_ in PARAMS].index("rate_hz"),
                    experiment=dict(startTime=0.0, stopTime=float(stop_time), stepSize=1.0 / ctrl.params.rate_hz),
                    meta=dict(meta or {}, what="controller", anti_windup=ctrl.anti_windup, feedforward=ctrl.feedforward,
-                             friction_ff=ctrl.friction_ff, fidelity=ctrl.model.fidelity.as_dict()), me=False)
+                             friction_ff=ctrl.friction_ff, fidelity=ctrl.model.fidelity.as_dict()), me=False,
+                   y_init_z=[[n for n, *_ in STATES].index("i_prev") if o == "i_cmd" else -1 for o, *_ in OUTPUTS])
     return spec
 
 
@@ -133,4 +132,4 @@ def _bounds(ctrl: Controller, key: str):
     group, name = key.split(".")
     ps = {"angle": ctrl.angle, "pressure": ctrl.pressure, "params": ctrl.params}[group]
     m = type(ps).spec(name)
-    return float(m["lo"]), float(m["hi"])
+    return float(m["lo"]), float(m["hi"]), bool(m.get("lo_open", False))

@@ -109,6 +109,27 @@ def _vendor(spec: FmuSpec) -> str:
             f'{_attrs(meta=json.dumps(spec.meta, sort_keys=True, default=str))}/>\n    </Tool>\n  </VendorAnnotations>')
 
 
+def _enum_types(spec: FmuSpec, version: int) -> str:
+    """TypeDefinitions of the enumerations (the initialisation mode)."""
+    from .spec import INIT_ITEMS, INIT_TYPE
+
+    if not spec.by_kind("e"):
+        return ""
+    items = "\n".join(f"        <Item {_attrs(name=n, value=v, description=d)}/>" for n, v, d in INIT_ITEMS)
+    if version == 2:
+        return (f"  <TypeDefinitions>\n    <SimpleType name={quoteattr(INIT_TYPE)}>\n      <Enumeration>\n"
+                f"{items}\n      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>")
+    items = items.replace("        <Item", "      <Item")
+    return f"  <TypeDefinitions>\n    <EnumerationType name={quoteattr(INIT_TYPE)}>\n{items}\n    </EnumerationType>\n  </TypeDefinitions>"
+
+
+def _dep_attr(deps, index=None) -> str:
+    """``dependencies`` of a ModelStructure unknown; None: the attribute is left out (all knowns)."""
+    if deps is None:
+        return ""
+    return f' dependencies="{" ".join(str(index[d] if index else d) for d in deps)}"'
+
+
 def _md2(spec: FmuSpec, sources: list[str]) -> str:
     index = {v.vr: k + 1 for k, v in enumerate(spec.variables)}  # FMI 2 refers to variables by 1-based index
     head = _header_common(spec)
@@ -124,15 +145,21 @@ def _md2(spec: FmuSpec, sources: list[str]) -> str:
     L.append(f"  <CoSimulation {_attrs(**common, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder='0', canRunAsynchronuously='false')}>")
     L.append(f"    <SourceFiles>\n{files}\n    </SourceFiles>\n  </CoSimulation>")
     L.append(_unit_definitions(spec))
+    if spec.by_kind("e"):
+        L.append(_enum_types(spec, 2))
     ex = spec.experiment
     L.append(f"  <DefaultExperiment {_attrs(**{k: repr(float(v)) for k, v in ex.items()})}/>")
     L.append(_vendor(spec))
     L.append("  <ModelVariables>")
     for k, v in enumerate(spec.variables):
         sv, real = _var_attrs2(v)
+        L.append(f"    <!-- {k + 1} -->")
+        if v.kind == "e":
+            en = _attrs(declaredType=v.declared_type, min=v.lo, max=v.hi, start=int(v.start))
+            L.append(f"    <ScalarVariable {sv}>\n      <Enumeration {en}/>\n    </ScalarVariable>")
+            continue
         if v.derivative_of is not None:
             real = (real + " " if real else "") + f'derivative="{index[v.derivative_of]}"'
-        L.append(f"    <!-- {k + 1} -->")
         L.append(f"    <ScalarVariable {sv}>\n      <Real {real}/>\n    </ScalarVariable>")
     L.append("  </ModelVariables>")
     L.append("  <ModelStructure>")
@@ -140,7 +167,7 @@ def _md2(spec: FmuSpec, sources: list[str]) -> str:
     def unknowns(tag, deps):
         L.append(f"    <{tag}>")
         for vr, d in deps.items():
-            L.append(f'      <Unknown index="{index[vr]}" dependencies="{" ".join(str(index[x]) for x in d)}"/>')
+            L.append(f'      <Unknown index="{index[vr]}"{_dep_attr(d, index)}/>')
         L.append(f"    </{tag}>")
 
     unknowns("Outputs", spec.output_deps)
@@ -162,9 +189,16 @@ def _md3(spec: FmuSpec) -> str:
         L.append(f"  <ModelExchange {_attrs(**common, needsCompletedIntegratorStep='true')}/>")
     L.append(f"  <CoSimulation {_attrs(**common, canHandleVariableCommunicationStepSize='true', hasEventMode='false', maxOutputDerivativeOrder='0')}/>")
     L.append(_unit_definitions(spec))
+    if spec.by_kind("e"):
+        L.append(_enum_types(spec, 3))
     L.append(f"  <DefaultExperiment {_attrs(**{k: repr(float(v)) for k, v in spec.experiment.items()})}/>")
     L.append("  <ModelVariables>")
     for v in spec.variables:
+        if v.kind == "e":
+            a = _attrs(name=v.name, valueReference=v.vr, description=v.description or None, causality=v.causality,
+                       variability=v.variability, declaredType=v.declared_type, min=v.lo, max=v.hi, start=int(v.start))
+            L.append(f"    <Enumeration {a}/>")
+            continue
         a = _attrs(name=v.name, valueReference=v.vr, description=v.description or None, causality=v.causality,
                    variability=v.variability, initial=v.initial, unit=v.unit if v.kind != "time" else "s",
                    displayUnit=v.display_unit, min=_num(v.lo), max=_num(v.hi), nominal=_num(v.nominal),
@@ -173,11 +207,11 @@ def _md3(spec: FmuSpec) -> str:
     L.append("  </ModelVariables>")
     L.append("  <ModelStructure>")
     for vr, d in spec.output_deps.items():
-        L.append(f'    <Output valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+        L.append(f'    <Output valueReference="{vr}"{_dep_attr(d)}/>')
     for vr, d in spec.derivative_deps.items():
-        L.append(f'    <ContinuousStateDerivative valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+        L.append(f'    <ContinuousStateDerivative valueReference="{vr}"{_dep_attr(d)}/>')
     for vr, d in sorted(spec.initial_deps.items()):
-        L.append(f'    <InitialUnknown valueReference="{vr}" dependencies="{" ".join(map(str, d))}"/>')
+        L.append(f'    <InitialUnknown valueReference="{vr}"{_dep_attr(d)}/>')
     L.append("  </ModelStructure>")
     import json
     L.append('  <Annotations>\n    <Annotation type="org.hydrogrip">\n      <hydrogrip '

@@ -1,8 +1,9 @@
 """What an FMU exposes: its variables (names, units, bounds, start values, value references) and the
 CasADi Functions behind them. Built from an assembled model, never written by hand.
 
-The value-reference layout is the one of the generic C layer (``fmu/c/hg_core.h``): time, states,
-derivatives, inputs, model outputs, parameters, solver parameters, discrete states.
+The value-reference layout (time, states, derivatives, inputs, model outputs, parameters, solver
+parameters, discrete states, enumerations) is computed here (:func:`vr_offsets`) and generated into the
+model's C record, so the C layer and the modelDescription use the same numbers.
 
 * :func:`plant_spec` — the plant (:class:`~hydrogrip.dynamics.plant.PlantModel`): continuous states,
   ``ode``/``out`` plus the exact Jacobian and forward directional derivatives.
@@ -22,19 +23,31 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.plant import PlantModel
 
-#: the plant FMU's outputs (fixed interface); other model outputs are exposed as local variables
+#: the plant FMU's outputs (when the model has them and they are not constant); other model outputs are
+#: exposed as local variables
 PLANT_OUTPUTS = ("theta", "p_high", "p_low", "dp", "omega", "slip_margin")
-#: model parameters renamed in the FMU (short names users expect)
-PARAM_ALIASES = {"object.m": "m"}
-#: co-simulation solver parameters (same order, bounds and defaults as fmu/c/hg_core.c)
+#: co-simulation solver parameters (name, start, min, max, unit, description); generated into model.c
+#: (``s_*`` arrays) and the modelDescription from this one table; only FMUs with continuous states have them
 SOLVER_PARAMS = (
     ("solver.rtol", 1e-6, 1e-12, 0.1, "1", "relative tolerance of the co-simulation solver (Rosenbrock)"),
     ("solver.atol", 1e-8, 1e-16, 1.0, "1", "absolute tolerance of the co-simulation solver, on states divided by their nominal"),
     ("solver.max_step", 0.0, 0.0, 1e3, "s", "largest internal step of the co-simulation solver (0: the communication step)"),
 )
+#: the initialisation-mode enumeration ``init`` (item name, value, description); value 1 is HG_INIT_STEADY_STATE
+INIT_TYPE = "hydrogrip.Initialization"
+INIT_ITEMS = (
+    ("steady-state", 1, "solve der(x) = 0 for the parameters and inputs set before ExitInitializationMode (the "
+                        "state start values are the first guess)"),
+    ("start-values", 2, "start from the states' start values as set"),
+)
+#: Newton settings of the steady-state solve: those of PlantModel.operating_point (CasADi rootfinder "newton":
+#: abstol, abstolStep, max_iter; a solution is accepted at residual <= 1e-6) and rest_state's scan of the
+#: finger angle (26 angles in [0, 2.5] rad)
+NEWTON = dict(abstol=1e-13, steptol=1e-15, max_iter=60, accept=1e-6, theta_lo=0.0, theta_hi=2.5, n_grid=26)
 #: parameter groups that are ``fixed`` (set before initialization only): they define the geometry and
 #: the oil volumes of the circuit, whose bookkeeping (oil conservation) must not jump during a run;
-#: the others (object, finger damping, motor, pump, sensors) are ``tunable``
+#: the others (object, finger damping, motor, pump, sensors) are ``tunable``. With ``init = steady-state``
+#: the steady state is solved with the values set, so changing them re-initialises consistently.
 FIXED_GROUPS = ("gripper", "oil", "reservoir")
 #: states that must stay above a bound, with the message when they do not
 STATE_DOMAIN = {"reservoir.V": (0.0, "the reservoir ran empty (its oil is all in the fingers); lower the command")}
@@ -42,7 +55,8 @@ STATE_DOMAIN = {"reservoir.V": (0.0, "the reservoir ran empty (its oil is all in
 
 @dataclass
 class FmuVariable:
-    """One FMU variable. ``kind`` ∈ time, x, dx, u, y, p, s, z; ``index`` within its kind."""
+    """One FMU variable. ``kind`` ∈ time, x, dx, u, y, p, s, z, e; ``index`` within its kind.
+    ``lo``/``hi`` are inclusive (FMI's ``min``/``max``) and are exactly what the C layer checks."""
 
     name: str
     vr: int
@@ -56,9 +70,9 @@ class FmuVariable:
     initial: str | None = None
     lo: float | None = None
     hi: float | None = None
-    lo_open: bool = False
     nominal: float | None = None
     derivative_of: int | None = None  # vr of the state (for kind dx)
+    declared_type: str | None = None  # enumeration type (kind e)
 
     @property
     def display_unit(self) -> str | None:
@@ -86,6 +100,10 @@ class FmuSpec:
     derivative_deps: dict  # vr of a derivative -> list of vr (states, inputs)
     initial_deps: dict  # vr of an initial unknown -> list of vr (states, inputs, parameters)
     p_rate: int = -1
+    ns: int = 0
+    ne: int = 0
+    y_init_z: list | None = None  # discrete model: output -> discrete state it equals before the first sample
+    init: dict = field(default_factory=dict)  # steady-state initialisation: nw, theta_idx, Newton settings
     x_domain: dict = field(default_factory=dict)  # state index -> (lower bound, message)
     experiment: dict = field(default_factory=lambda: dict(startTime=0.0, stopTime=10.0, tolerance=1e-6, stepSize=1e-3))
     meta: dict = field(default_factory=dict)  # written as a vendor annotation (fidelity, parameter set)
@@ -109,17 +127,26 @@ class FmuSpec:
         return "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
 
 
-def vr_offsets(nx: int, nu: int, ny: int, np_: int, nz: int) -> dict:
-    """Value-reference offsets of each kind (mirror of hg_vr_* in hg_core.c)."""
+def vr_offsets(nx: int, nu: int, ny: int, np_: int, nz: int, ns: int = 0, ne: int = 0) -> dict:
+    """Value-reference offsets of each kind: time, states, derivatives, inputs, outputs, parameters,
+    solver parameters, discrete states, enumerations. Written into model.c (``vr_*``) and used for the
+    modelDescription, so the two cannot differ."""
     o = {"time": 0, "x": 1}
     o["dx"] = o["x"] + nx
     o["u"] = o["dx"] + nx
     o["y"] = o["u"] + nu
     o["p"] = o["y"] + ny
     o["s"] = o["p"] + np_
-    o["z"] = o["s"] + len(SOLVER_PARAMS)
-    o["end"] = o["z"] + nz
+    o["z"] = o["s"] + ns
+    o["e"] = o["z"] + nz
+    o["end"] = o["e"] + ne
     return o
+
+
+def inclusive_lo(lo, lo_open: bool):
+    """FMI ``min`` of a bound: inclusive, so an open lower bound ``v > lo`` becomes the next double above lo."""
+    lo = _finite(lo)
+    return None if lo is None else (float(np.nextafter(lo, np.inf)) if lo_open else lo)
 
 
 def _finite(v):
@@ -143,15 +170,77 @@ def solver_variables(off: dict) -> list[FmuVariable]:
             for k, (n, s, lo, hi, u, d) in enumerate(SOLVER_PARAMS)]
 
 
+def init_variable(off: dict) -> FmuVariable:
+    return FmuVariable("init", off["e"], "e", 0, "parameter", "fixed",
+                       "initialisation: " + "; ".join(f"{n} ({v}): {d}" for n, v, d in INIT_ITEMS), None,
+                       start=1, initial="exact", lo=1, hi=len(INIT_ITEMS), declared_type=INIT_TYPE)
+
+
+def _depends(expr, sym) -> bool:
+    return expr.numel() > 0 and bool(ca.depends_on(expr, sym))
+
+
+def steady_state_problem(model: PlantModel):
+    """The steady-state initialisation as CasADi expressions of the model's own symbols.
+
+    The residual is the one of :meth:`PlantModel.operating_point` (its Newton function ``G``: every
+    free state's derivative scaled by its nominal except the finger rates and the reservoir, the oil
+    conservation, θ̇_j = 0 and the first finger's balance as a torque), with the roles swapped the way
+    :meth:`PlantModel.rest_state` uses it: the actuator input is given, the unknowns are the free states
+    (scaled) and the common finger angle θ. Returns ``(w, resid, x_of_w, w_guess, theta_idx)``:
+    ``w_guess`` is the native starting point (``_guess_fn`` at the mean finger angle of ``model.x``).
+    """
+    rf, G, free, theta_idx, act, other_u = model._op_solver
+    nx, nf = model.n_states, len(free)
+    w = ca.SX.sym("w", nf + 1)
+    th = w[nf]
+    uo = ca.vertcat(*[model.u[i] for i in other_u])
+    resid = G(ca.vertcat(w[:nf], model.u[act]), ca.vertcat(th, uo, model.p))
+    nom = [float(model.states[i].nominal) for i in free]
+    xs = [None] * nx
+    for k, i in enumerate(free):
+        xs[i] = w[k] * nom[k]
+    for i in theta_idx:
+        xs[i] = th
+    x_of_w = ca.vertcat(*xs)
+    # the guess: as PlantModel._op_columns, at the mean of the finger angles of the start state
+    th0 = sum(model.x[i] for i in theta_idx) / len(theta_idx)
+    Xg = [ca.SX(0)] * nx
+    for i in theta_idx:
+        Xg[i] = th0
+    Ug = [ca.SX(0)] * len(model.inputs)
+    for i in other_u:
+        Ug[i] = model.u[i]
+    guess = model._guess_fn(ca.vertcat(*Xg), ca.vertcat(*Ug), model.p)
+    w0 = [ca.SX(0)] * (nf + 1)
+    for k, i in enumerate(free):
+        nme = model.state_names[i]
+        if nme in model._guess_names:
+            w0[k] = guess[model._guess_names.index(nme)] / nom[k]
+        elif nme == "sensor.theta":
+            w0[k] = th0 / nom[k]
+    w0[nf] = th0
+    return w, resid, x_of_w, ca.vertcat(*w0), theta_idx
+
+
 def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrogrip_plant",
                outputs=PLANT_OUTPUTS, stop_time: float = 10.0, meta: dict | None = None) -> FmuSpec:
-    """The FMU view of an assembled plant.
+    """The FMU view of an assembled plant: only what the chosen levels use.
+
+    * inputs: those ``ẋ`` or ``y`` depend on (no ``F_d`` without an object);
+    * outputs: the model outputs that are not constant (no ``slip_margin`` without an object);
+      ``outputs`` of them are FMU outputs, the others local variables;
+    * parameters: those the derivatives, the kept outputs or the steady-state residual depend on
+      (structural dependency, CasADi ``depends_on``), with the model's names;
+    * ``init`` (enumeration, default ``steady-state``): the FMU solves its steady state in
+      initialisation mode (:func:`steady_state_problem`), or starts from the states' start values.
 
     Parameters
     ----------
     model : PlantModel
     x0, u0 : array, optional
-        Start values of the states and inputs (default: the rest state at zero actuator input).
+        Start values of the states and inputs (default: the rest state at zero actuator input). With
+        ``init = steady-state`` the states' start values are the Newton solve's first guess.
     outputs : tuple of str
         Model outputs that become FMU outputs (the others are local variables); with lagging sensors
         ``theta_meas`` and ``dp_meas`` are outputs too.
@@ -161,64 +250,84 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     if model.fidelity.sensors != "ideal":  # what a controller should read when the sensors lag
         outputs = tuple(outputs) + tuple(n for n in ("theta_meas", "dp_meas") if n not in outputs)
     x0, u0 = np.asarray(x0, float), np.asarray(u0, float)
+    x, u, p = model.x, model.u, model.p
+    xup = ca.vertcat(x, u, p)
+    y_keep = [i for i in range(len(model.outputs)) if _depends(model.y[i], xup)]
+    y_fmu = ca.vertcat(*[model.y[i] for i in y_keep])
     missing = [o for o in outputs if o not in model.output_names]
     if missing:
         raise ValueError(f"the model has no output(s) {missing}")
-    nx, nu, ny, np_ = model.n_states, len(model.inputs), len(model.outputs), len(model.param_names)
-    off = vr_offsets(nx, nu, ny, np_, 0)
+    outputs = tuple(o for o in outputs if model.index("y", o) in y_keep)
+    w, resid, x_of_w, w_guess, theta_idx = steady_state_problem(model)
+    dyn = ca.vertcat(model.xdot, y_fmu)
+    u_keep = [i for i in range(len(model.inputs)) if _depends(dyn, u[i])]
+    p_keep = [i for i in range(len(model.param_names)) if _depends(ca.vertcat(dyn, resid), p[i])]
+    uf = ca.vertcat(*[u[i] for i in u_keep])
+    pf = ca.vertcat(*[p[i] for i in p_keep])
+    nx, nu, ny, np_ = model.n_states, len(u_keep), len(y_keep), len(p_keep)
+    ns, ne = len(SOLVER_PARAMS), 1
+    off = vr_offsets(nx, nu, ny, np_, 0, ns, ne)
     V: list[FmuVariable] = [FmuVariable("time", 0, "time", 0, "independent", "continuous", "simulation time", "s")]
     for i, s in enumerate(model.states):
         V.append(FmuVariable(s.name, off["x"] + i, "x", i, "local", "continuous", s.description, s.unit,
-                             start=float(x0[i]), initial="exact", nominal=float(s.nominal)))
+                             start=float(x0[i]), initial="approx", nominal=float(s.nominal)))
     for i, s in enumerate(model.states):
         V.append(FmuVariable(f"der({s.name})", off["dx"] + i, "dx", i, "local", "continuous",
                              f"time derivative of {s.name}", _rate_unit(s.unit), derivative_of=off["x"] + i))
-    for i, s in enumerate(model.inputs):
-        V.append(FmuVariable(s.name, off["u"] + i, "u", i, "input", "continuous", s.description, s.unit,
+    for k, i in enumerate(u_keep):
+        s = model.inputs[i]
+        V.append(FmuVariable(s.name, off["u"] + k, "u", k, "input", "continuous", s.description, s.unit,
                              start=float(u0[i]), lo=_finite(s.lo), hi=_finite(s.hi)))
-    for i, s in enumerate(model.outputs):
-        V.append(FmuVariable(s.name, off["y"] + i, "y", i, "output" if s.name in outputs else "local",
+    for k, i in enumerate(y_keep):
+        s = model.outputs[i]
+        V.append(FmuVariable(s.name, off["y"] + k, "y", k, "output" if s.name in outputs else "local",
                              "continuous", s.description, s.unit))
-    for i, (n, meta_p, val) in enumerate(zip(model.param_names, model.param_meta, model.p_nominal)):
-        V.append(FmuVariable(PARAM_ALIASES.get(n, n), off["p"] + i, "p", i, "parameter",
+    for k, i in enumerate(p_keep):
+        n, meta_p, val = model.param_names[i], model.param_meta[i], model.p_nominal[i]
+        V.append(FmuVariable(n, off["p"] + k, "p", k, "parameter",
                              "fixed" if n.split(".")[0] in FIXED_GROUPS else "tunable",
                              f"{meta_p['description']} [{meta_p['source']}]", meta_p["unit"], start=float(val),
-                             initial="exact", lo=_finite(meta_p["lo"]), hi=_finite(meta_p["hi"]),
-                             lo_open=bool(meta_p["lo_open"])))
+                             initial="exact", lo=inclusive_lo(meta_p["lo"], bool(meta_p["lo_open"])),
+                             hi=_finite(meta_p["hi"])))
     V += solver_variables(off)
+    V.append(init_variable(off))
 
-    x, u, p = model.x, model.u, model.p
     dx, du, dp = (ca.SX.sym("dx", nx), ca.SX.sym("du", nu), ca.SX.sym("dp", np_))
-    xup = ca.vertcat(x, u, p)
+    xupf = ca.vertcat(x, uf, pf)
     seed = ca.vertcat(dx, du, dp)
     functions = {
-        "ode": ca.Function("ode", [x, u, p], [model.xdot]),
-        "out": ca.Function("out", [x, u, p], [model.y]),
-        "jac": ca.Function("jac_x", [x, u, p], [ca.densify(ca.jacobian(model.xdot, x))]),
-        "dir": ca.Function("dir", [x, u, p, dx, du, dp], [ca.jtimes(model.xdot, xup, seed), ca.jtimes(model.y, xup, seed)]),
+        "ode": ca.Function("ode", [x, uf, pf], [model.xdot]),
+        "out": ca.Function("out", [x, uf, pf], [y_fmu]),
+        "jac": ca.Function("jac_x", [x, uf, pf], [ca.densify(ca.jacobian(model.xdot, x))]),
+        "dir": ca.Function("dir", [x, uf, pf, dx, du, dp], [ca.jtimes(model.xdot, xupf, seed), ca.jtimes(y_fmu, xupf, seed)]),
+        "init_guess": ca.Function("init_guess", [x, uf, pf], [w_guess]),
+        "init_res": ca.Function("init_res", [w, uf, pf], [resid, ca.densify(ca.jacobian(resid, w))]),
+        "init_x": ca.Function("init_x", [w, uf, pf], [x_of_w]),
     }
     xs = [x[i] for i in range(nx)]
-    us = [u[i] for i in range(nu)]
-    ps = [p[i] for i in range(np_)]
+    us = [uf[i] for i in range(nu)]
     xu_vrs = [off["x"] + i for i in range(nx)] + [off["u"] + i for i in range(nu)]
-    xup_vrs = xu_vrs + [off["p"] + i for i in range(np_)]
-    dep_y = _deps(model.y, xs + us, xu_vrs)
+    dep_y = _deps(y_fmu, xs + us, xu_vrs)
     dep_dx = _deps(model.xdot, xs + us, xu_vrs)
-    init_y = _deps(model.y, xs + us + ps, xup_vrs)
-    init_dx = _deps(model.xdot, xs + us + ps, xup_vrs)
     out_vrs = [v for v in V if v.kind == "y" and v.causality == "output"]
     output_deps = {v.vr: dep_y[v.index] for v in out_vrs}
     derivative_deps = {off["dx"] + i: dep_dx[i] for i in range(nx)}
-    initial_deps = {**{v.vr: init_y[v.index] for v in out_vrs}, **{off["dx"] + i: init_dx[i] for i in range(nx)}}
+    # at initialisation the states are unknowns too (steady state, or their start values): outputs,
+    # states and derivatives depend on the knowns through them, which ModelStructure states by leaving
+    # the dependencies out ("depends on all knowns")
+    initial_deps = {**{v.vr: None for v in out_vrs}, **{off["x"] + i: None for i in range(nx)},
+                    **{off["dx"] + i: None for i in range(nx)}}
     domain = {model.index("x", n): b for n, b in STATE_DOMAIN.items() if n in model.state_names}
     meta = dict(meta or {})
     meta.setdefault("fidelity", model.fidelity.as_dict())
-    return FmuSpec("hydrogrip plant", identifier,
+    spec = FmuSpec("hydrogrip plant", identifier,
                    "Hydraulically-driven soft gripper plant (hydrogrip; Yamamoto et al., Adv. Robotics 2026), "
                    f"fidelity {', '.join(f'{k}={v}' for k, v in model.fidelity.as_dict().items())}",
                    nx, nu, ny, np_, 0, V, functions, output_deps, derivative_deps, initial_deps,
                    x_domain=domain, experiment=dict(startTime=0.0, stopTime=float(stop_time), tolerance=1e-6,
-                                                    stepSize=1e-3), meta=meta)
+                                                    stepSize=1e-3), meta=meta, ns=ns, ne=ne)
+    spec.init = dict(nw=int(w.numel()), theta_idx=list(theta_idx), **NEWTON)
+    return spec
 
 
 def _rate_unit(u: str) -> str:

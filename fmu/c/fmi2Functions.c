@@ -109,8 +109,17 @@ static fmi2Status no_such(fmi2Component c, const char *fn, size_t nvr) {
     return fmi2Error;
 }
 
+/* Integer: the enumeration `init` (FMI 2 enumerations are accessed as Integer) */
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)vr; (void)value; return no_such(c, "fmi2GetInteger", nvr);
+    GUARD("fmi2GetInteger", VALUE_STATES);
+    long long buf[8];
+    for (size_t k = 0; k < nvr; k += 8) {
+        size_t n = nvr - k < 8 ? nvr - k : 8;
+        hg_status st = hg_get_int(INST, vr + k, n, buf);
+        if (st != HG_OK) return (fmi2Status)st;
+        for (size_t j = 0; j < n; j++) value[k + j] = (fmi2Integer)buf[j];
+    }
+    return fmi2OK;
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     (void)vr; (void)value; return no_such(c, "fmi2GetBoolean", nvr);
@@ -119,7 +128,15 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     (void)vr; (void)value; return no_such(c, "fmi2GetString", nvr);
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    (void)vr; (void)value; return no_such(c, "fmi2SetInteger", nvr);
+    GUARD("fmi2SetInteger", HG_ST_INSTANTIATED | HG_ST_INIT | HG_ST_EVENT | HG_ST_CONT | HG_ST_STEP);
+    long long buf[8];
+    for (size_t k = 0; k < nvr; k += 8) {
+        size_t n = nvr - k < 8 ? nvr - k : 8;
+        for (size_t j = 0; j < n; j++) buf[j] = value[k + j];
+        hg_status st = hg_set_int(INST, vr + k, n, buf);
+        if (st != HG_OK) return (fmi2Status)st;
+    }
+    return fmi2OK;
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     (void)vr; (void)value; return no_such(c, "fmi2SetBoolean", nvr);

@@ -155,6 +155,35 @@ static fmi3Status no_such(fmi3Instance instance, const char *fn, size_t nvr) {
         (void)valueReferences; (void)values; (void)nValues;                                              \
         return no_such(instance, #NAME, nValueReferences);                                               \
     }
+/* Int64: the enumeration `init` (FMI 3 enumerations are accessed as Int64) */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Int64 values[], size_t nValues) {
+    GUARD("fmi3GetInt64", VALUE_STATES);
+    if (check_nvalues(instance, "fmi3GetInt64", nValueReferences, nValues)) return fmi3Error;
+    long long buf[8];
+    for (size_t k = 0; k < nValueReferences; k += 8) {
+        size_t n = nValueReferences - k < 8 ? nValueReferences - k : 8;
+        hg_status st = hg_get_int(INST, valueReferences + k, n, buf);
+        if (st != HG_OK) return (fmi3Status)st;
+        for (size_t j = 0; j < n; j++) values[k + j] = (fmi3Int64)buf[j];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Int64 values[], size_t nValues) {
+    GUARD("fmi3SetInt64", HG_ST_INSTANTIATED | HG_ST_INIT | HG_ST_EVENT | HG_ST_CONT | HG_ST_STEP);
+    if (check_nvalues(instance, "fmi3SetInt64", nValueReferences, nValues)) return fmi3Error;
+    long long buf[8];
+    for (size_t k = 0; k < nValueReferences; k += 8) {
+        size_t n = nValueReferences - k < 8 ? nValueReferences - k : 8;
+        for (size_t j = 0; j < n; j++) buf[j] = (long long)values[k + j];
+        hg_status st = hg_set_int(INST, valueReferences + k, n, buf);
+        if (st != HG_OK) return (fmi3Status)st;
+    }
+    return fmi3OK;
+}
+
 NO_GET(fmi3GetFloat32, fmi3Float32)
 NO_GET(fmi3GetInt8, fmi3Int8)
 NO_GET(fmi3GetUInt8, fmi3UInt8)
@@ -162,7 +191,6 @@ NO_GET(fmi3GetInt16, fmi3Int16)
 NO_GET(fmi3GetUInt16, fmi3UInt16)
 NO_GET(fmi3GetInt32, fmi3Int32)
 NO_GET(fmi3GetUInt32, fmi3UInt32)
-NO_GET(fmi3GetInt64, fmi3Int64)
 NO_GET(fmi3GetUInt64, fmi3UInt64)
 NO_GET(fmi3GetBoolean, fmi3Boolean)
 NO_GET(fmi3GetString, fmi3String)
@@ -173,7 +201,6 @@ NO_SET(fmi3SetInt16, fmi3Int16)
 NO_SET(fmi3SetUInt16, fmi3UInt16)
 NO_SET(fmi3SetInt32, fmi3Int32)
 NO_SET(fmi3SetUInt32, fmi3UInt32)
-NO_SET(fmi3SetInt64, fmi3Int64)
 NO_SET(fmi3SetUInt64, fmi3UInt64)
 NO_SET(fmi3SetBoolean, fmi3Boolean)
 NO_SET(fmi3SetString, fmi3String)

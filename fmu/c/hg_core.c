@@ -11,19 +11,24 @@
 #define HG_STATE_MAGIC 0x48475354u /* "HGST" */
 #define HG_MAX_STEPS 2000000L
 
-static const double SOLVER_START[HG_N_SOLVER] = {1e-6, 1e-8, 0.0};
-static const double SOLVER_MIN[HG_N_SOLVER] = {1e-12, 1e-16, 0.0};
-static const double SOLVER_MAX[HG_N_SOLVER] = {0.1, 1.0, 1e3};
-static const char *const SOLVER_NAMES[HG_N_SOLVER] = {"solver.rtol", "solver.atol", "solver.max_step"};
+/* the value-reference layout and the solver-parameter table come from the generated model record */
+unsigned hg_vr_x(const hg_model *m) { return m->vr_x; }
+unsigned hg_vr_dx(const hg_model *m) { return m->vr_dx; }
+unsigned hg_vr_u(const hg_model *m) { return m->vr_u; }
+unsigned hg_vr_y(const hg_model *m) { return m->vr_y; }
+unsigned hg_vr_p(const hg_model *m) { return m->vr_p; }
+unsigned hg_vr_s(const hg_model *m) { return m->vr_s; }
+unsigned hg_vr_z(const hg_model *m) { return m->vr_z; }
+unsigned hg_vr_e(const hg_model *m) { return m->vr_e; }
+unsigned hg_vr_end(const hg_model *m) { return m->vr_end; }
 
-unsigned hg_vr_x(const hg_model *m) { (void)m; return 1; }
-unsigned hg_vr_dx(const hg_model *m) { return hg_vr_x(m) + (unsigned)m->nx; }
-unsigned hg_vr_u(const hg_model *m) { return hg_vr_dx(m) + (unsigned)m->nx; }
-unsigned hg_vr_y(const hg_model *m) { return hg_vr_u(m) + (unsigned)m->nu; }
-unsigned hg_vr_p(const hg_model *m) { return hg_vr_y(m) + (unsigned)m->ny; }
-unsigned hg_vr_s(const hg_model *m) { return hg_vr_p(m) + (unsigned)m->np; }
-unsigned hg_vr_z(const hg_model *m) { return hg_vr_s(m) + HG_N_SOLVER; }
-unsigned hg_vr_end(const hg_model *m) { return hg_vr_z(m) + (unsigned)m->nz; }
+/* the generated layout must be the contiguous one the sizes imply (checked once at instantiation) */
+static int layout_ok(const hg_model *m) {
+    return m->vr_x == 1 && m->vr_dx == m->vr_x + (unsigned)m->nx && m->vr_u == m->vr_dx + (unsigned)m->nx &&
+           m->vr_y == m->vr_u + (unsigned)m->nu && m->vr_p == m->vr_y + (unsigned)m->ny &&
+           m->vr_s == m->vr_p + (unsigned)m->np && m->vr_z == m->vr_s + (unsigned)m->ns &&
+           m->vr_e == m->vr_z + (unsigned)m->nz && m->vr_end == m->vr_e + (unsigned)m->ne;
+}
 
 void hg_logf(hg_instance *inst, hg_status st, const char *category, const char *fmt, ...) {
     if (!inst || !inst->log) return;
@@ -62,7 +67,8 @@ static void load_start(hg_instance *inst) {
     for (int i = 0; i < m->nx; i++) inst->x[i] = m->x_start[i];
     for (int i = 0; i < m->nu; i++) inst->u[i] = m->u_start[i];
     for (int i = 0; i < m->np; i++) inst->p[i] = m->p_start[i];
-    for (int i = 0; i < HG_N_SOLVER; i++) inst->solver[i] = SOLVER_START[i];
+    for (int i = 0; i < m->ns; i++) inst->solver[i] = m->s_start[i];
+    for (int i = 0; i < m->ne; i++) inst->e[i] = (double)m->e_start[i];
     for (int i = 0; i < m->nz; i++) inst->z[i] = m->z_start[i];
     memset(&inst->h, 0, sizeof inst->h);
     inst->h.state = HG_ST_INSTANTIATED;
@@ -80,6 +86,10 @@ hg_instance *hg_new(const char *name, hg_kind kind, const char *token, hg_log_fn
                 token ? token : "(null)", m->token);
         return NULL;
     }
+    if (!layout_ok(m)) {
+        hg_logf(&tmp, HG_ERROR, "logStatusError", "%s: model '%s' has an inconsistent value-reference layout", api, m->model_name);
+        return NULL;
+    }
     if (kind == HG_ME && (m->nz > 0 || m->nx == 0)) {
         hg_logf(&tmp, HG_ERROR, "logStatusError", "%s: model '%s' supports co-simulation only", api, m->model_name);
         return NULL;
@@ -90,17 +100,21 @@ hg_instance *hg_new(const char *name, hg_kind kind, const char *token, hg_log_fn
     inst->kind = kind;
     inst->log = log; inst->env = env; inst->cb = cb; inst->logging_on = logging_on;
     inst->name = malloc(strlen(name) + 1);
-    inst->ndyn = (size_t)(2 * m->nx + m->nu + m->np + HG_N_SOLVER + 2 * m->nz + 2 * m->ny);
+    inst->ndyn = (size_t)(2 * m->nx + m->nu + m->np + m->ns + m->ne + 2 * m->nz + 2 * m->ny);
     inst->dyn = calloc(inst->ndyn + 1, sizeof(double));
-    inst->work = calloc(hg_ros_work_size(m->nx) + 1, sizeof(double));
+    size_t nwork = hg_ros_work_size(m->nx), nw = (size_t)m->nw;
+    if (nwork < nw * nw + 4 * nw + (size_t)m->nx) nwork = nw * nw + 4 * nw + (size_t)m->nx; /* Newton scratch */
+    inst->work = calloc(nwork + 1, sizeof(double));
+    inst->iwork = calloc(nw + 1, sizeof(int));
     inst->tmp = calloc((size_t)(2 * (m->nx + m->nu + m->np) + m->nx + m->ny + 1), sizeof(double));
-    if (!inst->name || !inst->dyn || !inst->work || !inst->tmp) { hg_free(inst); return NULL; }
+    if (!inst->name || !inst->dyn || !inst->work || !inst->tmp || !inst->iwork) { hg_free(inst); return NULL; }
     strcpy(inst->name, name);
     double *d = inst->dyn;
     inst->x = d; d += m->nx;
     inst->u = d; d += m->nu;
     inst->p = d; d += m->np;
-    inst->solver = d; d += HG_N_SOLVER;
+    inst->solver = d; d += m->ns;
+    inst->e = d; d += m->ne;
     inst->z = d; d += m->nz;
     inst->y_hold = d; d += m->ny;
     inst->z_next = d; d += m->nz;
@@ -116,6 +130,7 @@ void hg_free(hg_instance *inst) {
     free(inst->dyn);
     free(inst->work);
     free(inst->tmp);
+    free(inst->iwork);
     free(inst);
 }
 
@@ -139,8 +154,9 @@ hg_status hg_setup(hg_instance *inst, int tol_defined, double tol, double t0, in
         return HG_ERROR;
     }
     if (tol_defined) {
-        if (!(tol >= SOLVER_MIN[0] && tol <= SOLVER_MAX[0])) {
-            hg_logf(inst, HG_ERROR, "logStatusError", "tolerance %g is outside [%g, %g]", tol, SOLVER_MIN[0], SOLVER_MAX[0]);
+        if (inst->m->ns > 0 && !(tol >= inst->m->s_min[0] && tol <= inst->m->s_max[0])) {
+            hg_logf(inst, HG_ERROR, "logStatusError", "tolerance %g is outside [%g, %g]", tol, inst->m->s_min[0],
+                    inst->m->s_max[0]);
             return HG_ERROR;
         }
         inst->h.tol_exp = tol; /* the solver uses the tighter of this and the solver.rtol parameter */
@@ -163,7 +179,10 @@ hg_status hg_enter_init(hg_instance *inst) {
 static hg_status ensure_outputs(hg_instance *inst) {
     const hg_model *m = inst->m;
     if (inst->h.outputs_valid) return HG_OK;
-    if (m->nz > 0) {
+    if (m->nz > 0 && (inst->h.state & (HG_ST_INSTANTIATED | HG_ST_INIT))) {
+        /* before the first sample: the command held from before the start (e.g. i_prev) */
+        for (int i = 0; i < m->ny; i++) inst->y[i] = m->y_init_z[i] >= 0 ? inst->z[m->y_init_z[i]] : 0.0;
+    } else if (m->nz > 0) {
         if (inst->h.z_pending) {
             if (m->update(inst->z, inst->u, inst->p, inst->z_next, inst->y)) goto fail;
         } else {
@@ -206,7 +225,102 @@ static hg_status check_domain(hg_instance *inst, const double *x) {
     return HG_OK;
 }
 
+/* ------------------------------------------------------------------------ steady-state initialisation */
+/* Newton's method on init_res(w) = 0 from w (the native PlantModel.operating_point's settings: full steps,
+ * stop at max|r| <= abstol or max|dw| <= steptol, at most max_iter iterations). Returns max|r| at the
+ * final w (HUGE_VAL if an evaluation failed or the Jacobian was singular). */
+static double newton(hg_instance *inst, double *w, int *iters) {
+    const hg_model *m = inst->m;
+    const int n = m->nw;
+    double *r = inst->work, *J = r + n, *dw = J + (size_t)n * n;
+    *iters = 0;
+    for (int it = 0; it <= m->newton_max_iter; it++) {
+        if (m->init_res(w, inst->u, inst->p, r, J)) return HUGE_VAL;
+        double rmax = 0.0;
+        for (int i = 0; i < n; i++) {
+            if (!isfinite(r[i])) return HUGE_VAL;
+            if (fabs(r[i]) > rmax) rmax = fabs(r[i]);
+        }
+        if (rmax <= m->newton_abstol || it == m->newton_max_iter) return rmax;
+        if (hg_lu_factor(n, J, inst->iwork)) return HUGE_VAL;
+        memcpy(dw, r, sizeof(double) * (size_t)n);
+        hg_lu_solve(n, J, inst->iwork, dw);
+        double step = 0.0;
+        for (int i = 0; i < n; i++) {
+            w[i] -= dw[i];
+            if (fabs(dw[i]) > step) step = fabs(dw[i]);
+        }
+        *iters = it + 1;
+        if (!(step > m->newton_steptol)) {
+            if (m->init_res(w, inst->u, inst->p, r, J)) return HUGE_VAL;
+            rmax = 0.0;
+            for (int i = 0; i < n; i++) rmax = fmax(rmax, isfinite(r[i]) ? fabs(r[i]) : HUGE_VAL);
+            return rmax;
+        }
+    }
+    return HUGE_VAL;
+}
+
+#define RAD2DEG 57.29577951308232
+
+/* the steady state for the parameters and inputs set: the same residual, guess and fallback as the
+ * native PlantModel.operating_point / rest_state (the unknown is the finger angle, the actuator input
+ * is given) */
+static hg_status steady_state(hg_instance *inst) {
+    const hg_model *m = inst->m;
+    const int n = m->nw;
+    double *w = inst->work + (size_t)n * n + 2 * (size_t)n, *xg = w + n;
+    double th0 = 0.0;
+    for (int k = 0; k < m->n_theta; k++) th0 += inst->x[m->theta_idx[k]];
+    th0 /= m->n_theta > 0 ? m->n_theta : 1;
+    int iters = 0, tries = 1;
+    if (m->init_guess(inst->x, inst->u, inst->p, w)) goto eval_fail;
+    double res = newton(inst, w, &iters), res_first = res;
+    double th_try = th0;
+    /* fallback: Newton from each angle of the native rest_state's scan, lowest first */
+    for (int g = 0; !(res <= m->accept_tol) && g < m->n_grid; g++) {
+        th_try = m->theta_lo + (m->theta_hi - m->theta_lo) * g / (m->n_grid > 1 ? m->n_grid - 1 : 1);
+        memcpy(xg, inst->x, sizeof(double) * (size_t)m->nx);
+        for (int k = 0; k < m->n_theta; k++) xg[m->theta_idx[k]] = th_try;
+        if (m->init_guess(xg, inst->u, inst->p, w)) goto eval_fail;
+        res = newton(inst, w, &iters);
+        tries++;
+    }
+    if (!(res <= m->accept_tol)) {
+        hg_logf(inst, HG_ERROR, "logStatusError",
+                "steady-state initialisation failed: Newton's method from the start angle %.4g deg ended at residual %.3g "
+                "and from %d further start angles in [%.4g, %.4g] deg found no steady state (tolerance %.3g) for the "
+                "inputs and parameters set; check them, or set init = start-values to start from the states' start values",
+                th0 * RAD2DEG, res_first, m->n_grid, m->theta_lo * RAD2DEG, m->theta_hi * RAD2DEG, m->accept_tol);
+        return HG_ERROR;
+    }
+    double *x = xg;
+    if (m->init_x(w, inst->u, inst->p, x)) goto eval_fail;
+    /* the solve balances finger 1 (the others are the same equation under symmetric loads): check all */
+    if (m->ode(x, inst->u, inst->p, inst->xdot)) goto eval_fail;
+    for (int i = 0; i < m->nx; i++)
+        if (!isfinite(inst->xdot[i]) || fabs(inst->xdot[i]) > 1e-6 * m->x_nominal[i]) {
+            hg_logf(inst, HG_ERROR, "logStatusError",
+                    "steady-state initialisation failed: at the solution (finger angle %.6g deg) der(%s) = %.3g, not 0: "
+                    "the inputs have no steady state with every finger at the same angle (asymmetric loads such as F_h); "
+                    "set init = start-values",
+                    w[n - 1] * RAD2DEG, m->x_names[i], inst->xdot[i]);
+            return HG_ERROR;
+        }
+    memcpy(inst->x, x, sizeof(double) * (size_t)m->nx);
+    hg_logf(inst, HG_OK, "logEvents", "steady-state initialisation: finger angle %.9g deg, residual %.3g, %d Newton "
+            "iterations (%d start guess%s)", w[n - 1] * RAD2DEG, res, iters, tries, tries > 1 ? "es" : "");
+    return HG_OK;
+eval_fail:
+    hg_logf(inst, HG_ERROR, "logStatusError", "steady-state initialisation failed: the model could not be evaluated");
+    return HG_ERROR;
+}
+
 hg_status hg_exit_init(hg_instance *inst) {
+    if (inst->m->nw > 0 && inst->m->ne > 0 && (int)inst->e[0] == HG_INIT_STEADY_STATE) {
+        hg_status s0 = steady_state(inst);
+        if (s0 != HG_OK) return s0;
+    }
     hg_status st = check_domain(inst, inst->x);
     if (st != HG_OK) return st;
     if (inst->m->nz > 0) {
@@ -230,13 +344,13 @@ hg_status hg_terminate(hg_instance *inst) {
     return HG_OK;
 }
 
-typedef enum { K_TIME, K_X, K_DX, K_U, K_Y, K_P, K_S, K_Z, K_BAD } vr_kind;
+typedef enum { K_TIME, K_X, K_DX, K_U, K_Y, K_P, K_S, K_Z, K_E, K_BAD } vr_kind;
 
 static vr_kind classify(const hg_model *m, unsigned vr, int *idx) {
     if (vr == 0) { *idx = 0; return K_TIME; }
     struct { unsigned lo; int n; vr_kind k; } r[] = {
         {hg_vr_x(m), m->nx, K_X}, {hg_vr_dx(m), m->nx, K_DX}, {hg_vr_u(m), m->nu, K_U}, {hg_vr_y(m), m->ny, K_Y},
-        {hg_vr_p(m), m->np, K_P}, {hg_vr_s(m), HG_N_SOLVER, K_S}, {hg_vr_z(m), m->nz, K_Z}};
+        {hg_vr_p(m), m->np, K_P}, {hg_vr_s(m), m->ns, K_S}, {hg_vr_z(m), m->nz, K_Z}, {hg_vr_e(m), m->ne, K_E}};
     for (size_t j = 0; j < sizeof r / sizeof r[0]; j++)
         if (vr >= r[j].lo && vr < r[j].lo + (unsigned)r[j].n) { *idx = (int)(vr - r[j].lo); return r[j].k; }
     *idx = -1;
@@ -268,17 +382,17 @@ hg_status hg_get_real(hg_instance *inst, const unsigned *vr, size_t n, double *v
         case K_P: v[k] = inst->p[i]; break;
         case K_S: v[k] = inst->solver[i]; break;
         case K_Z: v[k] = inst->z[i]; break;
+        case K_E:
+            hg_logf(inst, HG_ERROR, "logStatusError", "get: %s is an enumeration (get it as an integer)", m->e_names[i]);
+            return HG_ERROR;
         default: return HG_ERROR;
         }
     }
     return HG_OK;
 }
 
-static int in_bounds(double v, double lo, double hi, int lo_open) {
-    if (!isfinite(v)) return 0;
-    if (lo_open ? !(v > lo) : !(v >= lo)) return 0;
-    return v <= hi;
-}
+/* FMI's min and max are inclusive: the FMU accepts exactly the values its modelDescription allows */
+static int in_bounds(double v, double lo, double hi) { return isfinite(v) && v >= lo && v <= hi; }
 
 hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const double *v) {
     const hg_model *m = inst->m;
@@ -296,7 +410,7 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
             break;
         case K_U:
             if (!(s & (before_init | HG_ST_EVENT | HG_ST_CONT | HG_ST_STEP))) goto wrong_state;
-            if (!in_bounds(v[k], m->u_min[i], m->u_max[i], 0)) {
+            if (!in_bounds(v[k], m->u_min[i], m->u_max[i])) {
                 hg_logf(inst, HG_ERROR, "logStatusError", "set: input %s = %g is outside [%g, %g] or not finite",
                         m->u_names[i], v[k], m->u_min[i], m->u_max[i]);
                 return HG_ERROR;
@@ -304,18 +418,18 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
             break;
         case K_P:
             if (!(s & (before_init | HG_ST_EVENT | HG_ST_STEP))) goto wrong_state;
-            if (!in_bounds(v[k], m->p_min[i], m->p_max[i], m->p_lo_open[i])) {
-                hg_logf(inst, HG_ERROR, "logStatusError", "set: parameter %s = %g is outside %s%g, %g] or not finite",
-                        m->p_names[i], v[k], m->p_lo_open[i] ? "(" : "[", m->p_min[i], m->p_max[i]);
+            if (!in_bounds(v[k], m->p_min[i], m->p_max[i])) {
+                hg_logf(inst, HG_ERROR, "logStatusError", "set: parameter %s = %.17g is outside [%.17g, %.17g] or not finite",
+                        m->p_names[i], v[k], m->p_min[i], m->p_max[i]);
                 return HG_ERROR;
             }
             if (!m->p_tunable[i] && !(s & before_init)) goto wrong_state; /* fixed parameter */
             break;
         case K_S:
             if (!(s & (before_init | HG_ST_STEP))) goto wrong_state;
-            if (!in_bounds(v[k], SOLVER_MIN[i], SOLVER_MAX[i], 0)) {
-                hg_logf(inst, HG_ERROR, "logStatusError", "set: %s = %g is outside [%g, %g] or not finite", SOLVER_NAMES[i],
-                        v[k], SOLVER_MIN[i], SOLVER_MAX[i]);
+            if (!in_bounds(v[k], m->s_min[i], m->s_max[i])) {
+                hg_logf(inst, HG_ERROR, "logStatusError", "set: %s = %g is outside [%g, %g] or not finite", m->s_names[i],
+                        v[k], m->s_min[i], m->s_max[i]);
                 return HG_ERROR;
             }
             break;
@@ -323,6 +437,9 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
             if (!(s & before_init)) goto wrong_state;
             if (!isfinite(v[k])) { hg_logf(inst, HG_ERROR, "logStatusError", "set: discrete state %u = %g is not finite", vr[k], v[k]); return HG_ERROR; }
             break;
+        case K_E:
+            hg_logf(inst, HG_ERROR, "logStatusError", "set: %s is an enumeration (set it as an integer)", m->e_names[i]);
+            return HG_ERROR;
         case K_TIME: case K_DX: case K_Y:
             hg_logf(inst, HG_ERROR, "logStatusError", "set: value reference %u is not settable (time, derivative or output)", vr[k]);
             return HG_ERROR;
@@ -347,6 +464,48 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
         }
     }
     if (n) inst->h.outputs_valid = 0;
+    return HG_OK;
+}
+
+/* enumerations (the initialisation mode): FMI 2 Integer / FMI 3 Int64 access */
+hg_status hg_get_int(hg_instance *inst, const unsigned *vr, size_t n, long long *v) {
+    const hg_model *m = inst->m;
+    if (n > 0 && (!vr || !v)) { hg_logf(inst, HG_ERROR, "logStatusError", "get: NULL array"); return HG_ERROR; }
+    for (size_t k = 0; k < n; k++) {
+        int i;
+        if (classify(m, vr[k], &i) != K_E) {
+            hg_logf(inst, HG_ERROR, "logStatusError", "get: value reference %u is not an enumeration or integer", vr[k]);
+            return HG_ERROR;
+        }
+        v[k] = (long long)inst->e[i];
+    }
+    return HG_OK;
+}
+
+hg_status hg_set_int(hg_instance *inst, const unsigned *vr, size_t n, const long long *v) {
+    const hg_model *m = inst->m;
+    if (n > 0 && (!vr || !v)) { hg_logf(inst, HG_ERROR, "logStatusError", "set: NULL array"); return HG_ERROR; }
+    for (size_t k = 0; k < n; k++) {
+        int i;
+        if (classify(m, vr[k], &i) != K_E) {
+            hg_logf(inst, HG_ERROR, "logStatusError", "set: value reference %u is not an enumeration or integer", vr[k]);
+            return HG_ERROR;
+        }
+        if (!(inst->h.state & (HG_ST_INSTANTIATED | HG_ST_INIT))) {
+            hg_logf(inst, HG_ERROR, "logStatusError", "set: %s is fixed: set it before initialisation ends", m->e_names[i]);
+            return HG_ERROR;
+        }
+        if (v[k] < m->e_min[i] || v[k] > m->e_max[i]) {
+            hg_logf(inst, HG_ERROR, "logStatusError", "set: %s = %lld is not one of its items (%d..%d)", m->e_names[i], v[k],
+                    m->e_min[i], m->e_max[i]);
+            return HG_ERROR;
+        }
+    }
+    for (size_t k = 0; k < n; k++) {
+        int i;
+        classify(m, vr[k], &i);
+        inst->e[i] = (double)v[k];
+    }
     return HG_OK;
 }
 

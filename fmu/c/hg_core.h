@@ -1,14 +1,16 @@
 /* hg_core.h -- the generic FMU instance shared by the FMI 2 and FMI 3 wrappers (any hydrogrip model).
  *
- * Value references (the Python exporter writes the same layout into modelDescription.xml):
+ * Value references: the layout is generated into the model record (hg_model.vr_*) by the Python
+ * exporter (hydrogrip.fmu.spec.vr_offsets), which writes modelDescription.xml from the same offsets:
  *   0                      time
- *   HG_VR_X  .. +nx        continuous states x
- *   HG_VR_DX .. +nx        their derivatives
- *   HG_VR_U  .. +nu        inputs u
- *   HG_VR_Y  .. +ny        model outputs y (causality output or local)
- *   HG_VR_P  .. +np        parameters p
- *   HG_VR_S  .. +3         co-simulation solver parameters: rtol, atol (on states / nominal), max_step [s]
- *   HG_VR_Z  .. +nz        discrete states z
+ *   vr_x  .. +nx           continuous states x
+ *   vr_dx .. +nx           their derivatives
+ *   vr_u  .. +nu           inputs u
+ *   vr_y  .. +ny           model outputs y (causality output or local)
+ *   vr_p  .. +np           parameters p
+ *   vr_s  .. +ns           co-simulation solver parameters (their table is generated too)
+ *   vr_z  .. +nz           discrete states z
+ *   vr_e  .. +ne           enumeration parameters: the initialisation mode `init`
  */
 #ifndef HG_CORE_H
 #define HG_CORE_H
@@ -32,7 +34,7 @@ enum {
 };
 #define HG_ST_ANY 0x7f
 
-#define HG_N_SOLVER 3
+#define HG_INIT_STEADY_STATE 1 /* init = steady-state; 2 = start-values */
 
 struct hg_instance;
 typedef void (*hg_log_fn)(struct hg_instance *inst, hg_status status, const char *category, const char *message);
@@ -58,10 +60,11 @@ typedef struct hg_instance {
     void *cb;            /* wrapper's callbacks */
     int logging_on;
     hg_dynamic_header h;
-    /* dyn: x | u | p | solver | z | y_hold | z_next | y | xdot   (all saved) */
+    /* dyn: x | u | p | solver | e | z | y_hold | z_next | y | xdot   (all saved) */
     double *dyn;
     size_t ndyn;
-    double *x, *u, *p, *solver, *z, *y_hold, *z_next, *y, *xdot;
+    double *x, *u, *p, *solver, *e, *z, *y_hold, *z_next, *y, *xdot;
+    int *iwork;          /* Newton pivots (not saved) */
     double *work;        /* solver scratch (not saved) */
     double *tmp;         /* directional-derivative scratch (not saved) */
 } hg_instance;
@@ -74,6 +77,7 @@ unsigned hg_vr_y(const hg_model *m);
 unsigned hg_vr_p(const hg_model *m);
 unsigned hg_vr_s(const hg_model *m);
 unsigned hg_vr_z(const hg_model *m);
+unsigned hg_vr_e(const hg_model *m);
 unsigned hg_vr_end(const hg_model *m);
 
 hg_instance *hg_new(const char *name, hg_kind kind, const char *token, hg_log_fn log, void *env, void *cb,
@@ -90,6 +94,8 @@ hg_status hg_terminate(hg_instance *inst);
 
 hg_status hg_get_real(hg_instance *inst, const unsigned *vr, size_t n, double *v);
 hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const double *v);
+hg_status hg_get_int(hg_instance *inst, const unsigned *vr, size_t n, long long *v);
+hg_status hg_set_int(hg_instance *inst, const unsigned *vr, size_t n, const long long *v);
 
 /* model exchange */
 hg_status hg_set_time(hg_instance *inst, double t);

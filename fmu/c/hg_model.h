@@ -7,8 +7,12 @@
  *                               (dxdot, dy) = dir(x, u, p; dx, du, dp)  (forward directional derivative)
  *   discrete part  (nz >= 0):   (z+, y) = update(z, u, p), evaluated at t0 + k/rate, rate = p[p_rate] [Hz]
  *
- * Value references are laid out by the generic layer from these sizes (see hg_core.h); the Python
- * exporter writes modelDescription.xml with the same layout.
+ *   steady state (nw > 0):     w0 = init_guess(x, u, p) (the start guess, from the finger angles in x),
+ *                               (r, dr/dw) = init_res(w, u, p), x = init_x(w, u, p): the unknowns w are the
+ *                               free states scaled by their nominal values and the common finger angle
+ *
+ * The value-reference layout (vr_*) and the solver-parameter table are generated into model.c by the
+ * Python exporter from the same spec that writes modelDescription.xml (hydrogrip.fmu.spec.vr_offsets).
  */
 #ifndef HG_MODEL_H
 #define HG_MODEL_H
@@ -18,6 +22,7 @@ typedef int (*hg_fn_dir)(const double *x, const double *u, const double *p,
                          const double *dx, const double *du, const double *dp,
                          double *dxdot, double *dy);
 typedef int (*hg_fn_update)(const double *z, const double *u, const double *p, double *z_next, double *y);
+typedef int (*hg_fn_res)(const double *w, const double *u, const double *p, double *r, double *J);
 
 typedef struct {
     const char *model_name;
@@ -29,15 +34,32 @@ typedef struct {
     const double *u_start, *u_min, *u_max;
     const char *const *u_names;
     const char *const *y_names;
-    const double *p_start, *p_min, *p_max;
-    const unsigned char *p_lo_open;
+    const double *p_start, *p_min, *p_max; /* inclusive bounds, the modelDescription's min/max */
     const unsigned char *p_tunable; /* 1: may change between steps / in event mode; 0: fixed after initialization */
     const char *const *p_names;
     const double *z_start;
+    const int *y_init_z;          /* discrete model: output i before the first sample = z[y_init_z[i]] (-1: 0) */
     int p_rate;                   /* index of the sample-rate parameter [Hz] of a discrete model, -1 if none */
+    int ns;                       /* co-simulation solver parameters (0 without continuous states) */
+    const double *s_start, *s_min, *s_max;
+    const char *const *s_names;
+    int ne;                       /* enumeration parameters (the initialisation mode `init`) */
+    const int *e_start, *e_min, *e_max;
+    const char *const *e_names;
+    unsigned vr_x, vr_dx, vr_u, vr_y, vr_p, vr_s, vr_z, vr_e, vr_end; /* value-reference layout */
+    int nw;                       /* unknowns of the steady-state solve (0: no steady-state initialisation) */
+    int n_theta;                  /* finger-angle states (the guess's angle is their mean) */
+    const int *theta_idx;
+    int n_grid;                   /* fallback: Newton from the angles theta_lo + k (theta_hi - theta_lo)/(n_grid - 1) */
+    double theta_lo, theta_hi;
+    double newton_abstol, newton_steptol, accept_tol; /* Newton: stop at max|r| <= abstol or max|dw| <= steptol; accept max|r| <= accept_tol */
+    int newton_max_iter;
     hg_fn_xup ode, out, jac;
     hg_fn_dir dir;
     hg_fn_update update;
+    hg_fn_xup init_guess;
+    hg_fn_res init_res;
+    hg_fn_xup init_x;
 } hg_model;
 
 extern const hg_model HG_MODEL;
