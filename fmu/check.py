@@ -19,6 +19,11 @@ import numpy as np
 from hydrogrip.dynamics.plant import PlantModel
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
 
+from .spec import INIT_ITEMS
+
+#: the value of the ``init`` enumeration that starts from the states' start values
+INIT_START_VALUES = dict((n, v) for n, v, _ in INIT_ITEMS)["start-values"]
+
 
 def validate(path) -> list[str]:
     """Problems fmpy's validator finds (empty list: valid)."""
@@ -75,9 +80,11 @@ class RunComparison:
 def run_fmu(path, kind: str, input_names, sched: InputSchedule, t_end: float, outputs, start_values=None,
             rtol: float = 1e-10, step: float = 1e-3, output_interval: float = 1e-3):
     """Simulate an FMU with fmpy; returns the structured result array and the wall time [s]."""
-    from fmpy import simulate_fmu
+    from fmpy import read_model_description, simulate_fmu
 
-    sig = input_signal(input_names, sched, t_end)
+    md = read_model_description(str(path))
+    fmu_inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    sig = input_signal([n for n in input_names if n in fmu_inputs], sched, t_end)
     kw = dict(fmi_type=kind, stop_time=float(t_end), input=sig, output=list(outputs), output_interval=output_interval,
               start_values=dict(start_values or {}))
     if kind == "ModelExchange":
@@ -107,12 +114,14 @@ def compare_with_native(path, model: PlantModel, x0, sched: InputSchedule, t_end
                         kinds=("ModelExchange", "CoSimulation"), native: SimResult | None = None):
     """Run the FMU (ME and/or CS) and the native model from the same state and inputs.
 
-    Returns ``(native_result, [RunComparison, ...])``. The FMU's states start at ``x0`` (set by name).
+    Returns ``(native_result, [RunComparison, ...])``. The FMU's states start at ``x0`` (set by name,
+    with ``init = start-values``).
     """
     native_options = native_options or SimOptions(rtol=1e-10, atol=1e-12, dt_out=1e-3)
     if native is None:
         native = simulate(model, x0, sched, t_end, native_options)
     starts = {n: float(v) for n, v in zip(model.state_names, x0)}
+    starts["init"] = INIT_START_VALUES
     out = []
     for kind in kinds:
         if kind == "ModelExchange":

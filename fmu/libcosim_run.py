@@ -4,6 +4,7 @@ Meant to run in its own process (libcosim aborts the process on FMUs it cannot l
 model-exchange-only FMUs)::
 
     python -m hydrogrip.fmu.libcosim_run CONFIG.json RESULT.json
+    python -m hydrogrip.fmu.libcosim_run --ssp LOOP.ssp T_END RESULT.json
 
 CONFIG: ``{"plant": path, "controller": path, "step": s, "t_end": s, "plant_start": {name: v},
 "controller_start": {name: v}, "theta_ref": rad, "overrides": [[t_on, t_off, name, value], ...]}``.
@@ -86,6 +87,13 @@ def run(cfg: dict) -> dict:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--ssp":  # --ssp LOOP.ssp T_END RESULT.json: the SSP archive as libcosim loads it
+        from .ssp import simulate_libcosim
+
+        res = simulate_libcosim(argv[1], float(argv[2]))
+        with open(argv[3], "w") as f:
+            json.dump(res, f)
+        return 0 if res["ok"] else 1
     with open(argv[0]) as f:
         cfg = json.load(f)
     res = run(cfg)

@@ -1,0 +1,126 @@
+"""``hydrogrip export-ssp``: the closed loop (plant FMU + controller FMU, connections, parameter sets) as an
+SSP 1.0 archive for co-simulation tools (libcosim, fmpy's SSP simulation, other SSP importers).
+
+The loop starts at rest, holding ``--start-theta-deg`` (the plant solves that steady state in its
+initialisation from the holding current in its parameter set; the controller starts bumpless), and
+the controller's reference is ``--theta-ref-deg`` from t = 0. Errors a user can fix print one line on
+stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from hydrogrip.dynamics.errors import InputError
+
+_EPILOG = """\
+Archive: SystemStructure.ssd (components plant and controller; connections plant.theta -> controller.theta,
+plant.dp -> controller.dp, controller.i_cmd -> plant.i_cmd; theta_meas/dp_meas when the sensors lag; the
+DefaultExperiment with libcosim's fixed-step annotation), resources/plant.fmu, resources/controller.fmu (FMI 2
+co-simulation) and resources/plant.ssv, resources/controller.ssv (start values: the plant's holding current
+i_cmd [A]; the controller's gains, theta_ref [rad] and bumpless start state). Run it with libcosim
+(CosimExecution.from_ssp_file on the unpacked folder) or fmpy (hydrogrip.fmu.ssp.simulate_fmpy, which passes the
+parameter sets to fmpy.ssp.simulation.simulate_ssp). Both masters pass values one step late; docs/cosimulation.md
+gives the measured effect."""
+
+
+def register(subparsers) -> None:
+    from hydrogrip.dynamics.plant import COMPONENT_LEVELS, PRESETS
+
+    e = subparsers.add_parser("export-ssp", help="export the closed loop (plant + controller FMUs) as an SSP archive",
+                              description="Build the plant and controller FMUs (FMI 2 co-simulation) and an SSP 1.0 "
+                                          "archive that connects them.", epilog=_EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    e.add_argument("--fidelity", choices=list(PRESETS), default="standard", help="fidelity rung (default standard)")
+    e.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
+                   help="override one component's level; repeatable ("
+                        + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items()) +
+                        "); default object=weight-contact")
+    e.add_argument("--params", default="default", metavar="SET", help="parameter set: default, table1 or FILE")
+    e.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                   help="override one plant parameter (value in SI or with a unit); repeatable")
+    e.add_argument("--start-theta-deg", type=float, default=40.0, metavar="DEG",
+                   help="bend held at t = 0 [deg] (default 40)")
+    e.add_argument("--theta-ref-deg", type=float, default=60.0, metavar="DEG",
+                   help="controller reference from t = 0 [deg] (default 60)")
+    e.add_argument("--step-s", type=float, default=None, metavar="S",
+                   help="communication step [s] (default: the controller's sample period, 1e-3 s)")
+    e.add_argument("--stop-time-s", type=float, default=2.0, metavar="S", help="DefaultExperiment stop time [s] (default 2)")
+    e.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=handler)
+
+
+def _check_args(args):
+    if not args.out.lower().endswith(".ssp"):
+        raise InputError(f"--out {args.out}: the file name must end in .ssp")
+    for flag, lo, hi in (("start_theta_deg", 0.0, 180.0), ("theta_ref_deg", 0.0, 180.0)):
+        v = getattr(args, flag)
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise InputError(f"--{flag.replace('_', '-')} = {v:g} deg must be in [{lo:g}, {hi:g}] deg")
+    if not (math.isfinite(args.stop_time_s) and 0.0 < args.stop_time_s <= 1e4):
+        raise InputError(f"--stop-time-s = {args.stop_time_s:g} s must be in (0, 1e4] s")
+    if args.step_s is not None and not (math.isfinite(args.step_s) and 1e-6 <= args.step_s <= 0.1):
+        raise InputError(f"--step-s = {args.step_s:g} s must be in [1e-6, 0.1] s")
+
+
+def build_loop(model, theta0: float, theta_ref: float):
+    """The controller of the closed-loop scenes, the held start (x0, u0) at ``theta0`` and the bumpless
+    controller state; errors when ``theta0`` or ``theta_ref`` cannot be held."""
+    from hydrogrip import closed_loop
+    from hydrogrip.closed_loop import _COMMON, _check_reference, make_controller
+
+    ctrl = make_controller(model, dict(_COMMON))
+    x0, u0 = _check_reference(model, ctrl, theta0, "--start-theta-deg")
+    _check_reference(model, ctrl, theta_ref, "--theta-ref-deg")
+    xc0 = ctrl.steady_state(x0, u0, theta0)
+    del closed_loop
+    return ctrl, x0, u0, xc0
+
+
+def controller_values(ctrl, xc0, theta_ref: float) -> dict:
+    return {"kp": ctrl.angle.kp, "ki": ctrl.angle.ki, "pressure.kp": ctrl.pressure.kp, "pressure.ki": ctrl.pressure.ki,
+            "p_limit": ctrl.params.p_limit, "theta_ref": theta_ref, "z_theta": xc0.z_theta, "z_p": xc0.z_p,
+            "i_prev": xc0.i_prev}
+
+
+def export_loop(model, meta, theta0: float, theta_ref: float, out, step=None, stop_time: float = 2.0):
+    """Write the SSP archive; returns ``(path, info)``."""
+    import tempfile
+    from pathlib import Path
+
+    from hydrogrip.fmu.controller import controller_spec
+    from hydrogrip.fmu.export import export_fmu
+    from hydrogrip.fmu.spec import plant_spec
+    from hydrogrip.fmu.ssp import write_ssp
+
+    ctrl, x0, u0, xc0 = build_loop(model, theta0, theta_ref)
+    h = float(step) if step is not None else ctrl.dt
+    with tempfile.TemporaryDirectory(prefix="hydrogrip_ssp_") as tmp:
+        pf = export_fmu(plant_spec(model, x0, u0, stop_time=stop_time, meta=dict(meta, what="plant")),
+                        Path(tmp) / "plant.fmu", 2)
+        cf = export_fmu(controller_spec(ctrl, xc0, stop_time=stop_time, meta=dict(meta, what="controller")),
+                        Path(tmp) / "controller.fmu", 2)
+        act = model.actuator
+        pvals = {act: float(u0[model.index("u", act)])}
+        path = write_ssp(out, pf, cf, pvals, controller_values(ctrl, xc0, theta_ref), step=h, t_end=stop_time)
+    return path, {"ssp": str(path), "step_s": h, "stop_time_s": stop_time, "theta_start_rad": theta0,
+                  "theta_ref_rad": theta_ref, "holding_current_a": pvals[act], "fidelity": model.fidelity.as_dict()}
+
+
+def handler(args) -> int:
+    from hydrogrip.cmd_fmu import _model
+
+    _check_args(args)
+    args.what = "loop"
+    model, meta = _model(args)
+    path, info = export_loop(model, meta, math.radians(args.start_theta_deg), math.radians(args.theta_ref_deg),
+                             args.out, args.step_s, args.stop_time_s)
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"wrote {path} (plant + controller FMUs, FMI 2 co-simulation; hold {args.start_theta_deg:g} deg -> "
+              f"reference {args.theta_ref_deg:g} deg; step {info['step_s']:g} s, stop {args.stop_time_s:g} s)")
+    return 0
