@@ -332,10 +332,13 @@ hg_status hg_exit_init(hg_instance *inst) {
         inst->h.z_pending = 1; /* first tick at the start time */
     }
     inst->h.outputs_valid = 0;
+    inst->h.state = inst->kind == HG_ME ? HG_ST_EVENT : HG_ST_STEP; /* outputs of the running model from here */
     st = ensure_outputs(inst);
-    if (st != HG_OK) return st;
+    if (st != HG_OK) {
+        inst->h.state = HG_ST_INIT;
+        return st;
+    }
     inst->h.last_ok_time = inst->h.time;
-    inst->h.state = inst->kind == HG_ME ? HG_ST_EVENT : HG_ST_STEP;
     return HG_OK;
 }
 

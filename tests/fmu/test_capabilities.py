@@ -48,7 +48,13 @@ class Fmu2:
         return self
 
     def set(self, d):
-        self.fmu.setReal([self.vr[k] for k in d], [float(v) for v in d.values()])
+        """Set by name; the enumeration ``init`` as an Integer (FMI 2), everything else as a Real."""
+        ints = {k: v for k, v in d.items() if k == "init"}
+        reals = {k: v for k, v in d.items() if k != "init"}
+        if ints:
+            self.fmu.setInteger([self.vr[k] for k in ints], [int(v) for v in ints.values()])
+        if reals:
+            self.fmu.setReal([self.vr[k] for k in reals], [float(v) for v in reals.values()])
 
     def get(self, names):
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
@@ -84,11 +90,11 @@ def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, 
         inst.fmu.setContinuousStates(xs, m.n_states)
         inst.set({"i_cmd": float(u[0])})
         der_vrs = [inst.vr[f"der({n})"] for n in m.state_names]
-        out_vrs = [inst.vr[n] for n in ("theta", "dp", "omega", "slip_margin")]
+        out_vrs = [inst.vr[n] for n in ("theta", "dp", "omega")]
         x_vrs = [inst.vr[n] for n in m.state_names]
         Jx = ca.Function("Jx", [m.x, m.u, m.p], [ca.jacobian(m.xdot, m.x)])(x, u, m.p_nominal).full()
         Jy = ca.Function("Jy", [m.x, m.u, m.p], [ca.jacobian(m.y, ca.vertcat(m.x, m.u))])(x, u, m.p_nominal).full()
-        iy = [m.index("y", n) for n in ("theta", "dp", "omega", "slip_margin")]
+        iy = [m.index("y", n) for n in ("theta", "dp", "omega")]
         scale = np.array([s.nominal for s in m.states])
         for j in range(m.n_states):
             col = np.array(inst.fmu.getDirectionalDerivative(der_vrs, [x_vrs[j]], [1.0]))
@@ -117,7 +123,7 @@ def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, 
 
 
 def test_fmu_state_get_set_and_serialize_replay_bit_identically(plant2):
-    a = Fmu2(plant2.path, name="a").init({"i_cmd": 1.0})
+    a = Fmu2(plant2.path, name="a").init({"init": 2, "i_cmd": 1.0})  # start-values: from rest, then bending
     b = Fmu2(plant2.path, name="b").init()
     try:
         _run(a, 150)
@@ -183,7 +189,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         n = len(inst.messages)
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [float("nan")]) == 3
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [1e9]) == 3  # outside [-1000, 1000] A
-        assert inst.status_of(f.setReal, [inst.vr["m"]], [-1.0]) == 3  # negative mass
+        assert inst.status_of(f.setReal, [inst.vr["pump.K_leak"]], [-1.0]) == 3  # negative leakage
         assert inst.status_of(f.getReal, [99999]) == 3  # unknown value reference
         assert inst.status_of(f.setReal, [inst.vr["theta"]], [0.5]) == 3  # an output
         assert inst.status_of(f.setReal, [inst.vr["finger.theta"]], [0.5]) == 3  # a state after init
@@ -197,12 +203,12 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         assert len(msgs) == 10 and all(msgs)
         assert any("must not be set" in m for m in msgs)
         assert any("i_cmd" in m and "not finite" in m for m in msgs)
-        assert any("parameter m" in m for m in msgs)
+        assert any("parameter pump.K_leak" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)
         # a rejected set changed nothing; the instance still works
         assert inst.get(["i_cmd"])[0] == 0.0
         f.doStep(0.0, H)
-        assert np.all(np.isfinite(inst.get(["theta", "dp", "omega", "slip_margin"])))
+        assert np.all(np.isfinite(inst.get(["theta", "dp", "omega"])))
     finally:
         inst.close()
 
@@ -213,7 +219,7 @@ def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
     x0, _ = free_model.rest_state(0.0)
     starts = dict(zip(free_model.state_names, x0))
     starts["reservoir.V"] = 2e-9
-    inst = Fmu2(plant2.path).init({**starts, "i_cmd": 8.0})
+    inst = Fmu2(plant2.path).init({**starts, "i_cmd": 8.0, "init": 2})
     try:
         statuses = []
         t = 0.0
@@ -228,7 +234,7 @@ def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
         last = ctypes.c_double()
         inst.fmu.fmi2GetRealStatus(inst.fmu.component, fmi2LastSuccessfulTime, ctypes.byref(last))
         assert t <= last.value < t + H
-        y = inst.get(["theta", "dp", "omega", "slip_margin", "reservoir.V"])
+        y = inst.get(["theta", "dp", "omega", "reservoir.V"])
         assert np.all(np.isfinite(y)) and y[-1] > 0
     finally:
         inst.close()

@@ -19,7 +19,8 @@ def test_export_minimal_rung_and_check_it(tmp_path, capsys):
     assert main(["export-fmu", "--fidelity", "minimal", "--component", "object=none", "--out", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["n_states"] == 3 and info["fidelity"]["oil"] == "incompressible"
-    assert set(info["outputs"]) == {"theta", "p_high", "p_low", "dp", "omega", "slip_margin"}
+    # no object: no slip margin (it is identically 0) and no F_d input
+    assert set(info["outputs"]) == {"theta", "p_high", "p_low", "dp", "omega"} and info["inputs"] == ["i_cmd"]
     rc = main(["check-fmu", str(out), "--json", "--t-end", "1.0", "--tolerance", "1e-6"])
     rep = json.loads(capsys.readouterr().out)
     assert rc == 0 and rep["valid"] and rep["passed"]
@@ -36,7 +37,7 @@ def test_export_start_at_a_bend_and_set_a_parameter(tmp_path, capsys):
     capsys.readouterr()
     md = read_model_description(str(out))
     v = {x.name: x for x in md.modelVariables}
-    assert float(v["m"].start) == 5.0
+    assert float(v["object.m"].start) == 5.0
     assert float(v["finger.theta"].start) == pytest.approx(math.radians(50.0), abs=1e-12)
     assert float(v["i_cmd"].start) > 0.0  # the holding current
     with zipfile.ZipFile(out) as z:

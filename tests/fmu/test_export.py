@@ -40,16 +40,14 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
     md = read_model_description(plant2.path)
     v = {x.name: x for x in md.modelVariables}
     outs = {x.name for x in md.modelVariables if x.causality == "output"}
-    assert outs == set(PLANT_OUTPUTS)
-    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"i_cmd", "F_d"}
+    # no object: the slip margin (identically 0), F_d and the object's parameters are not exported
+    assert outs == set(PLANT_OUTPUTS) - {"slip_margin"}
+    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"i_cmd"}
     assert (v["theta"].unit, v["theta"].displayUnit) == ("rad", "deg")
     assert (v["dp"].unit, v["dp"].displayUnit) == ("Pa", "MPa")
     assert (v["omega"].unit, v["omega"].displayUnit) == ("rad/s", "rpm")
-    assert v["slip_margin"].unit == "N" and v["i_cmd"].unit == "A" and v["F_d"].unit == "N"
-    # the object mass is called m; every other model parameter keeps its dotted name
-    assert "m" in v and "object.m" not in v
-    assert float(v["m"].start) == pytest.approx(free_model.params.object.m, rel=0, abs=0)
-    assert v["m"].unit == "kg" and v["m"].causality == "parameter" and v["m"].variability == "tunable"
+    assert v["i_cmd"].unit == "A"
+    assert not any(n.startswith("object.") for n in v) and "m" not in v
     assert float(v["pump.K_leak"].start) == free_model.params.pump.K_leak
     assert v["gripper.a"].variability == "fixed" and v["pump.K_leak"].variability == "tunable"
     # start values: the rest state at zero command (a steady state: the model's derivatives vanish)
@@ -100,7 +98,7 @@ def test_fmi3_structure_and_independent_time(plant3, free_model):
     md = read_model_description(plant3.path)
     indep = [v for v in md.modelVariables if v.causality == "independent"]
     assert [v.name for v in indep] == ["time"]
-    assert {v.name for v in md.modelVariables if v.causality == "output"} == set(PLANT_OUTPUTS)
+    assert {v.name for v in md.modelVariables if v.causality == "output"} == set(PLANT_OUTPUTS) - {"slip_margin"}
     with zipfile.ZipFile(plant3.path) as z:  # (fmpy does not read the FMI 3 capability flags)
         root = ET.fromstring(z.read("modelDescription.xml"))
     for kind in ("ModelExchange", "CoSimulation"):

@@ -28,6 +28,7 @@ def test_fmi3_state_replay_and_serialize(plant3):
     try:
         f.enterInitializationMode(startTime=0.0)
         f.setFloat64([vr["i_cmd"]], [1.0])
+        f.setInt64([vr["init"]], [2])  # start-values: from rest, so the fingers are bending
         f.exitInitializationMode()
         out = [vr["theta"], vr["dp"]]
         for k in range(100):
@@ -86,7 +87,7 @@ def test_fmi3_bad_calls_are_errors(plant3):
         f.enterInitializationMode(startTime=0.0)
         f.exitInitializationMode()
         for bad in (lambda: f.setFloat64([vr["i_cmd"]], [float("inf")]), lambda: f.getFloat64([123456]),
-                    lambda: f.doStep(1.0, H), lambda: f.setFloat64([vr["m"]], [-2.0])):
+                    lambda: f.doStep(1.0, H), lambda: f.setFloat64([vr["pump.K_leak"]], [-2.0])):
             with pytest.raises(FMICallException) as e:
                 bad()
             assert e.value.status == 3
