@@ -275,25 +275,38 @@ static hg_status steady_state(hg_instance *inst) {
     th0 /= m->n_theta > 0 ? m->n_theta : 1;
     int iters = 0, tries = 1;
     if (m->init_guess(inst->x, inst->u, inst->p, w)) goto eval_fail;
-    double res = newton(inst, w, &iters), res_first = res;
-    double th_try = th0;
+    double res = newton(inst, w, &iters), res_first = res, th_first = w[n - 1];
+    /* a solution counts if its residual is small and its angle lies in the native rest_state's search
+     * interval [theta_lo, theta_hi] (Newton can land on unphysical roots, e.g. a negative bend) */
+#define ACCEPTED (res <= m->accept_tol && w[n - 1] >= m->theta_lo - 1e-9 && w[n - 1] <= m->theta_hi + 1e-9)
     /* fallback: Newton from each angle of the native rest_state's scan, lowest first */
-    for (int g = 0; !(res <= m->accept_tol) && g < m->n_grid; g++) {
-        th_try = m->theta_lo + (m->theta_hi - m->theta_lo) * g / (m->n_grid > 1 ? m->n_grid - 1 : 1);
+    for (int g = 0; !ACCEPTED && g < m->n_grid; g++) {
+        double th_try = m->theta_lo + (m->theta_hi - m->theta_lo) * g / (m->n_grid > 1 ? m->n_grid - 1 : 1);
         memcpy(xg, inst->x, sizeof(double) * (size_t)m->nx);
         for (int k = 0; k < m->n_theta; k++) xg[m->theta_idx[k]] = th_try;
         if (m->init_guess(xg, inst->u, inst->p, w)) goto eval_fail;
         res = newton(inst, w, &iters);
         tries++;
     }
-    if (!(res <= m->accept_tol)) {
+    if (!ACCEPTED) {
+        char first[160];
+        if (res_first == HUGE_VAL)
+            snprintf(first, sizeof first, "did not converge (singular Jacobian or a non-finite residual)");
+        else if (res_first <= m->accept_tol)
+            snprintf(first, sizeof first, "converged to an angle of %.4g deg, outside [%.4g, %.4g] deg", th_first * RAD2DEG,
+                     m->theta_lo * RAD2DEG, m->theta_hi * RAD2DEG);
+        else
+            snprintf(first, sizeof first, "ended at residual %.3g", res_first);
         hg_logf(inst, HG_ERROR, "logStatusError",
-                "steady-state initialisation failed: Newton's method from the start angle %.4g deg ended at residual %.3g "
-                "and from %d further start angles in [%.4g, %.4g] deg found no steady state (tolerance %.3g) for the "
-                "inputs and parameters set; check them, or set init = start-values to start from the states' start values",
-                th0 * RAD2DEG, res_first, m->n_grid, m->theta_lo * RAD2DEG, m->theta_hi * RAD2DEG, m->accept_tol);
+                "steady-state initialisation failed: no steady state with the finger angle in [%.4g, %.4g] deg for the "
+                "inputs and parameters set (Newton's method from the start angle %.4g deg %s, and from %d start angles "
+                "across that interval found none; tolerance %.3g); check the inputs (e.g. %s = %g) and parameters, or set "
+                "init = start-values to start from the states' start values",
+                m->theta_lo * RAD2DEG, m->theta_hi * RAD2DEG, th0 * RAD2DEG, first, m->n_grid, m->accept_tol,
+                m->nu > 0 ? m->u_names[0] : "-", m->nu > 0 ? inst->u[0] : 0.0);
         return HG_ERROR;
     }
+#undef ACCEPTED
     double *x = xg;
     if (m->init_x(w, inst->u, inst->p, x)) goto eval_fail;
     /* the solve balances finger 1 (the others are the same equation under symmetric loads): check all */

@@ -92,3 +92,9 @@ def ctrl2(fmu_dir, hold_setup):
 @pytest.fixture(scope="session")
 def ctrl3(fmu_dir, hold_setup):
     return _controller(fmu_dir, hold_setup, 3)
+
+
+@pytest.fixture(scope="session")
+def hold_plant3(fmu_dir, hold_setup):
+    h = hold_setup
+    return _plant(fmu_dir, h["model"], 3, "plant_hold", h["x0"], h["u0"])
