@@ -137,3 +137,45 @@ def test_sources_rebuild_from_the_build_description(plant3, tmp_path):
     for fn in ("fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation", "fmi3DoStep",
                "fmi3GetDirectionalDerivative", "fmi3SerializeFMUState"):
         assert fn in syms
+
+
+@pytest.mark.parametrize("which", ["plant2", "plant3"])
+def test_binary_rebuilt_from_the_listed_sources_alone_reproduces_the_trajectory(which, request, tmp_path):
+    """Source FMU: compile only the files the FMU lists (FMI 2: ``SourceFiles`` in the modelDescription;
+    FMI 3: ``sources/buildDescription.xml`` with its preprocessor definitions) with a plain gcc call,
+    put the library in place of the shipped one and co-simulate 0.3 s of a 1 A step: the same
+    trajectory as the shipped binary (independent build from the archive's own contents)."""
+    from fmpy import simulate_fmu
+
+    built = request.getfixturevalue(which)
+    src = tmp_path / "fmu"
+    with zipfile.ZipFile(built.path) as z:
+        z.extractall(src)
+        names = z.namelist()
+    root = ET.parse(src / "modelDescription.xml").getroot()
+    defines = []
+    if root.get("fmiVersion") == "2.0":
+        files = [f.get("name") for f in root.find("CoSimulation").iter("File")]
+        assert files == [f.get("name") for f in root.find("ModelExchange").iter("File")]
+        lib = "binaries/linux64/hydrogrip_plant.so"
+    else:
+        bd = ET.parse(src / "sources" / "buildDescription.xml").getroot()
+        files = [f.get("name") for f in bd.iter("SourceFile")]
+        defines = [f"-D{d.get('name')}={d.get('value')}" for d in bd.iter("PreprocessorDefinition")]
+        lib = "binaries/x86_64-linux/hydrogrip_plant.so"
+    assert files and all(f"sources/{f}" in names for f in files)
+    (src / lib).unlink()
+    r = subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *defines, "-o", str(src / lib),
+                        *[str(src / "sources" / f) for f in files], "-lm"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for p in sorted(src.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(src).as_posix())
+    kw = dict(fmi_type="CoSimulation", stop_time=0.3, output_interval=1e-3, output=["theta", "dp"],
+              start_values={"i_cmd": 1.0, "init": 2})
+    a, b = simulate_fmu(built.path, **kw), simulate_fmu(str(rebuilt), **kw)
+    assert b["theta"][-1] - b["theta"][0] > math.radians(5.0)  # a real transient
+    for n in ("theta", "dp"):
+        np.testing.assert_allclose(b[n], a[n], rtol=1e-12, atol=1e-12 * np.max(np.abs(a[n])))
