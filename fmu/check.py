@@ -111,7 +111,8 @@ def errors(res, native: SimResult, outputs) -> tuple[dict, dict]:
 def compare_with_native(path, model: PlantModel, x0, sched: InputSchedule, t_end: float, *,
                         outputs=("theta", "dp", "omega"), native_options: SimOptions | None = None,
                         me_rtol: float = 1e-10, cs_step: float = 1e-3, cs_rtol: float = 1e-8,
-                        kinds=("ModelExchange", "CoSimulation"), native: SimResult | None = None):
+                        kinds=("ModelExchange", "CoSimulation"), native: SimResult | None = None,
+                        start_overrides: dict | None = None):
     """Run the FMU (ME and/or CS) and the native model from the same state and inputs.
 
     Returns ``(native_result, [RunComparison, ...])``. The FMU's states start at ``x0`` (set by name,
@@ -122,6 +123,7 @@ def compare_with_native(path, model: PlantModel, x0, sched: InputSchedule, t_end
         native = simulate(model, x0, sched, t_end, native_options)
     starts = {n: float(v) for n, v in zip(model.state_names, x0)}
     starts["init"] = INIT_START_VALUES
+    starts.update(start_overrides or {})
     out = []
     for kind in kinds:
         if kind == "ModelExchange":
@@ -204,3 +206,35 @@ def compare_closed_loop(plant_path, ctrl_path, native: SimResult, theta_ref: flo
                                           "communication_step": h, "rtol": rtol}, rel, ab,
                          {n: float(r.signals[n][-1]) for n in outputs}, {n: float(native.output(n)[-1]) for n in outputs},
                          r.wall_s)
+
+
+def compare_initialisation(path, model: PlantModel, overrides: dict | None = None, label: str = "nominal") -> RunComparison:
+    """The FMU's steady-state initialisation (``init = steady-state``, inputs at their start values, the
+    parameters ``overrides`` set) against the native steady state for the same inputs
+    (:meth:`PlantModel.rest_state`, CasADi's rootfinder in Python). Errors: per state,
+    ``|x_fmu − x_native| / nominal``; ``der`` is ``max |der(x_fmu)| / nominal`` [1/s]."""
+    from fmpy import read_model_description
+
+    from .cosim import FmuSlave
+
+    overrides = dict(overrides or {})
+    md = read_model_description(str(path))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
+    p = model.param_vector(overrides)
+    act = model.actuator
+    others = {k: v for k, v in starts.items() if k != act}
+    t0 = time.perf_counter()
+    x_nat, _ = model.rest_state(starts[act], p=p, **others)
+    fmu = FmuSlave(path, "init", overrides, 0.0, None)
+    try:
+        x_fmu = np.array(fmu.get(model.state_names))
+        dx = np.array(fmu.get([f"der({n})" for n in model.state_names]))
+    finally:
+        fmu.close()
+    nom = np.array([s.nominal for s in model.states])
+    rel = {n: float(abs(a - b) / s) for n, a, b, s in zip(model.state_names, x_fmu, x_nat, nom)}
+    rel["der"] = float(np.max(np.abs(dx) / nom))
+    theta = model.state_names.index([n for n in model.state_names if n.endswith(".theta")][0])
+    return RunComparison("Initialisation", {"case": label, "parameters": overrides, model.actuator: starts[act]},
+                         rel, {n: float(abs(a - b)) for n, a, b in zip(model.state_names, x_fmu, x_nat)},
+                         {"theta": float(x_fmu[theta])}, {"theta": float(x_nat[theta])}, time.perf_counter() - t0)

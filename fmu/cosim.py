@@ -95,8 +95,12 @@ class FmuSlave:
 
 def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs: dict | None = None,
                 plant_start: dict | None = None, ctrl_start: dict | None = None,
-                record=("theta", "dp", "omega", "slip_margin")) -> CosimResult:
+                record=("theta", "dp", "omega", "slip_margin"), order: str = "gauss-seidel") -> CosimResult:
     """Run plant + controller FMUs in a Gauss–Seidel loop with communication step ``h``.
+
+    ``order="jacobi"``: the ordering of libcosim's fixed-step algorithm and fmpy's SSP master instead —
+    the controller's inputs are set only after its output at ``t_k`` has been read, so its command at
+    ``t_k`` uses the measurement of ``t_{k-1}`` (one communication step of delay).
 
     ``theta_ref`` and every entry of ``inputs`` (plant inputs such as ``F_d``) are callables of t or
     constants.
@@ -117,8 +121,12 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
             # and the native loop's row convention (it matters for direct feedthrough: the slip margin from F_d)
             y = plant.get(record)
             th, dp = y[record.index("theta")], y[record.index("dp")]
-            ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
-            i_cmd = ctrl.get(["i_cmd"])[0]
+            if order == "jacobi":
+                i_cmd = ctrl.get(["i_cmd"])[0]
+                ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
+            else:
+                ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
+                i_cmd = ctrl.get(["i_cmd"])[0]
             plant.set({"i_cmd": i_cmd, **{nme: f(t) for nme, f in ins.items()}})
             for j, nme in enumerate(record):
                 rec[nme][k] = y[j]

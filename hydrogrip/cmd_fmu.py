@@ -70,9 +70,11 @@ def register(subparsers) -> None:
     c.add_argument("--scene", default=None, help="scene to compare on (default: free-bending without object, "
                                                  "payload-hold with object)")
     c.add_argument("--t-end", type=float, default=None, metavar="S", help="horizon [s] (default 2)")
-    c.add_argument("--cs-step", type=float, default=1e-3, metavar="S", help="co-simulation step [s] (default 1e-3)")
-    c.add_argument("--cs-rtol", type=float, default=1e-8, help="co-simulation solver tolerance (default 1e-8)")
-    c.add_argument("--me-rtol", type=float, default=1e-10, help="fmpy CVODE tolerance (default 1e-10)")
+    c.add_argument("--cs-step", type=float, default=None, metavar="S",
+                   help="co-simulation step [s] (default 1e-3; open-loop plant checks only)")
+    c.add_argument("--cs-rtol", type=float, default=None, help="co-simulation solver tolerance (default 1e-8; plant FMUs)")
+    c.add_argument("--me-rtol", type=float, default=None,
+                   help="fmpy CVODE tolerance (default 1e-10; open-loop plant checks only)")
     c.add_argument("--tolerance", type=float, default=None,
                    help="fail (exit 1) when a relative difference exceeds this (default: report only)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
@@ -169,6 +171,10 @@ def check_handler(args) -> int:
     t_end = args.t_end if args.t_end is not None else 2.0
     if not (math.isfinite(t_end) and t_end > 0):
         raise InputError(f"--t-end = {t_end:g} s must be a finite number > 0")
+    _refuse_unhonoured(args, meta)
+    args.cs_step = 1e-3 if args.cs_step is None else args.cs_step
+    args.cs_rtol = 1e-8 if args.cs_rtol is None else args.cs_rtol
+    args.me_rtol = 1e-10 if args.me_rtol is None else args.me_rtol
     if meta.get("what") == "controller":
         report = _check_controller(args, meta, problems, t_end)
     else:
@@ -181,6 +187,25 @@ def check_handler(args) -> int:
     else:
         print(_text(report))
     return 1 if failed else 0
+
+
+def _refuse_unhonoured(args, meta):
+    """Options the FMU's check cannot honour are refused, not ignored."""
+    given = {f: getattr(args, f.replace("-", "_")) is not None for f in ("scene", "cs-step", "cs-rtol", "me-rtol")}
+    if meta.get("what") == "controller":
+        bad = [f for f in ("scene", "cs-step", "cs-rtol", "me-rtol") if given[f]]
+        if bad:
+            raise InputError(f"--{bad[0]}: a controller FMU has no continuous states and no model exchange; it is "
+                             "checked by replaying the native 'disturbance' closed loop at its own sample rate")
+    elif args.scene == "disturbance":
+        bad = [f for f in ("cs-step", "me-rtol") if given[f]]
+        if bad:
+            raise InputError(f"--{bad[0]}: the closed-loop check runs co-simulation only, with the communication "
+                             "step equal to the controller's sample period (1 ms)")
+
+
+def _fid_label(model) -> str:
+    return ", ".join(f"{k}={v}" for k, v in model.fidelity.as_dict().items())
 
 
 def _native_model(meta):
@@ -215,8 +240,21 @@ def _check_plant(args, meta, problems, t_end):
     native, runs = check.compare_with_native(args.fmu, model, x0, sched, t_end, me_rtol=args.me_rtol,
                                              cs_step=args.cs_step, cs_rtol=args.cs_rtol,
                                              outputs=tuple(o for o in sc.outputs if o in model.output_names))
+    # the initialisation (steady state for the exported inputs) and a parameter change (m = 5 kg)
+    runs.append(check.compare_initialisation(args.fmu, model))
+    if "object.m" in model.param_names and obj != "none":
+        runs.append(check.compare_initialisation(args.fmu, model, {"object.m": 5.0}, "m = 5 kg"))
+        m5 = type(model)(model.fidelity, model.params.with_overrides({"object.m": 5.0}))
+        x5, sched5 = sc.setup(m5, a)
+        _, runs5 = check.compare_with_native(args.fmu, m5, x5, sched5, t_end, me_rtol=args.me_rtol,
+                                             cs_step=args.cs_step, cs_rtol=args.cs_rtol, kinds=("CoSimulation",),
+                                             outputs=tuple(o for o in sc.outputs if o in model.output_names),
+                                             start_overrides={"object.m": 5.0})
+        runs5[0].settings["case"] = "m = 5 kg"
+        runs += runs5
     rep = check.report_dict(problems, runs, native)
-    rep.update(fmu=args.fmu, scene=name, t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"{name} at the FMU's fidelity ({_fid_label(model)})", t_end=t_end,
+               fmi_version=meta.get("fmiVersion"))
     for r, c in zip(rep["runs"], runs):
         r["worst"] = c.worst
     return rep
@@ -250,8 +288,9 @@ def _check_plant_closed_loop(args, meta, problems, t_end, model, sc):
         cmp = check.compare_closed_loop(args.fmu, str(cpath), native, th, {"F_d": push}, starts, h=ctrl.dt,
                                         rtol=min(args.cs_rtol, 1e-10))
     rep = check.report_dict(problems, [cmp])
-    rep.update(fmu=args.fmu, scene="disturbance (closed loop: plant FMU + controller FMU vs native)", t_end=t_end,
-               fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"disturbance closed loop at the FMU's fidelity ({_fid_label(model)}; the scene's "
+                                   f"own default is {_fid_label(scenes.build_model(sc))}): plant FMU + "
+                                   "controller FMU vs native", t_end=t_end, fmi_version=meta.get("fmiVersion"))
     rep["runs"][0]["worst"] = cmp.worst
     return rep
 
@@ -267,8 +306,8 @@ def _check_controller(args, meta, problems, t_end):
     sr = scenes.run(sc, model=model, t_end=t_end)
     cmp = check.compare_controller(args.fmu, ctrl, sr)
     rep = check.report_dict(problems, [cmp])
-    rep.update(fmu=args.fmu, scene="disturbance (native closed loop replayed through the controller FMU)",
-               t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"disturbance (native closed loop at {_fid_label(model)} replayed through the "
+                                   "controller FMU)", t_end=t_end, fmi_version=meta.get("fmiVersion"))
     rep["runs"][0]["worst"] = cmp.worst
     return rep
 

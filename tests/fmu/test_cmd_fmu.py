@@ -24,9 +24,10 @@ def test_export_minimal_rung_and_check_it(tmp_path, capsys):
     rc = main(["check-fmu", str(out), "--json", "--t-end", "1.0", "--tolerance", "1e-6"])
     rep = json.loads(capsys.readouterr().out)
     assert rc == 0 and rep["valid"] and rep["passed"]
-    assert {r["kind"] for r in rep["runs"]} == {"ModelExchange", "CoSimulation"}
+    assert {r["kind"] for r in rep["runs"]} == {"ModelExchange", "CoSimulation", "Initialisation"}
     for r in rep["runs"]:
         assert max(r["max_rel_error"].values()) <= 1e-6
+    for r in (r for r in rep["runs"] if r["kind"] != "Initialisation"):
         # the run is a real transient: θ moved by more than 10°
         assert r["final_native"]["theta"] > math.radians(10.0)
 
@@ -80,3 +81,35 @@ def test_check_fmu_runs_a_plant_in_the_closed_loop_disturbance_scene(hold_plant2
     (run,) = rep["runs"]
     assert set(run["max_rel_error"]) == {"theta", "dp", "slip_margin"}
     assert max(run["max_rel_error"].values()) <= 1e-8
+
+
+def test_check_fmu_compares_the_initialisation_and_a_mass_change(tmp_path, capsys):
+    """check-fmu on a 60° hold plant also runs the FMU's steady-state initialisation (nominal and m = 5 kg)
+    against the native rest_state and a co-simulation with m = 5 kg against the native run; its native
+    reference is labelled with the fidelity it ran at."""
+    out = tmp_path / "hold.fmu"
+    assert main(["export-fmu", "--start-theta-deg", "60", "--out", str(out)]) == 0
+    capsys.readouterr()
+    rc = main(["check-fmu", str(out), "--t-end", "0.3", "--json", "--tolerance", "1e-8"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["passed"]
+    assert "oil=constant-bulk" in rep["scene"]
+    inits = [r for r in rep["runs"] if r["kind"] == "Initialisation"]
+    assert [r["settings"]["case"] for r in inits] == ["nominal", "m = 5 kg"]
+    for r in inits:
+        assert max(r["max_rel_error"].values()) <= 1e-9
+    # the 5 kg ball hangs lower than the exported 60° at the same current
+    assert inits[1]["final_fmu"]["theta"] < math.radians(55.0)
+    assert any(r["settings"].get("case") == "m = 5 kg" and r["kind"] == "CoSimulation" for r in rep["runs"])
+
+
+@pytest.mark.parametrize("extra, msg", [(["--me-rtol", "1e-8"], "--me-rtol"), (["--scene", "step"], "--scene")])
+def test_check_fmu_refuses_options_a_controller_cannot_honour(ctrl2, extra, msg, capsys):
+    assert main(["check-fmu", ctrl2.path, *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and msg in err and "controller FMU" in err
+
+
+def test_check_fmu_closed_loop_refuses_a_communication_step(hold_plant2, capsys):
+    assert main(["check-fmu", hold_plant2.path, "--scene", "disturbance", "--cs-step", "2e-3"]) == 2
+    assert "--cs-step" in capsys.readouterr().err

@@ -92,3 +92,20 @@ def test_export_ssp_user_errors_are_one_line_exit_2(argv, msg, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and msg in err
+
+
+def test_example_cosim_libcosim_runs(loop):
+    """examples/cosim_libcosim.py (the guide's example) on the archive: it runs, and the angle it prints
+    at 0.2 s is the native loop's within the libcosim band."""
+    pytest.importorskip("libcosimpy")
+    from pathlib import Path
+
+    path, _, nat = loop
+    ex = Path(__file__).resolve().parents[2] / "examples" / "cosim_libcosim.py"
+    r = subprocess.run([sys.executable, str(ex), str(path), "--t-end-s", "0.2"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    last = [ln.split() for ln in r.stdout.splitlines() if ln.strip() and ln.split()[0].replace(".", "").isdigit()][-1]
+    t, th = float(last[0]), math.radians(float(last[1]))
+    assert t == pytest.approx(0.2)
+    th_nat = float(np.interp(t, nat.result.t, nat.result.output("theta")))
+    assert abs(th - th_nat) <= 6e-3 * np.max(np.abs(nat.result.output("theta")))
