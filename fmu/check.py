@@ -79,14 +79,19 @@ class RunComparison:
 
 def run_fmu(path, kind: str, input_names, sched: InputSchedule, t_end: float, outputs, start_values=None,
             rtol: float = 1e-10, step: float = 1e-3, output_interval: float = 1e-3):
-    """Simulate an FMU with fmpy; returns the structured result array and the wall time [s]."""
+    """Simulate an FMU with fmpy; returns the structured result array and the wall time [s]. When
+    ``start_values`` give states, the FMU starts from them (``init = start-values``)."""
     from fmpy import read_model_description, simulate_fmu
 
     md = read_model_description(str(path))
     fmu_inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     sig = input_signal([n for n in input_names if n in fmu_inputs], sched, t_end)
+    starts = dict(start_values or {})
+    names = {v.name for v in md.modelVariables}
+    if "init" in names and "init" not in starts and any(f"der({k})" in names for k in starts):
+        starts["init"] = INIT_START_VALUES  # states given: start from them (not from the steady state)
     kw = dict(fmi_type=kind, stop_time=float(t_end), input=sig, output=list(outputs), output_interval=output_interval,
-              start_values=dict(start_values or {}))
+              start_values=starts)
     if kind == "ModelExchange":
         kw["relative_tolerance"] = rtol
     else:
