@@ -8,6 +8,7 @@ import math
 
 import casadi as ca
 import numpy as np
+import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime
@@ -238,3 +239,32 @@ def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
         assert np.all(np.isfinite(y)) and y[-1] > 0
     finally:
         inst.close()
+
+
+@pytest.mark.parametrize("which", ["hold_plant2", "ctrl2"])
+def test_every_parameter_accepts_exactly_its_modelDescription_range(which, request):
+    """FMI's min/max are inclusive: each parameter accepts its own min and max and refuses the next
+    double outside them (the modelDescription is the independent statement of the range; 21 plant
+    parameters used to be refused at their own min)."""
+    built = request.getfixturevalue(which)
+    md = read_model_description(built.path)
+    ident = md.coSimulation.modelIdentifier
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(built.path), modelIdentifier=ident, instanceName="r")
+    f.instantiate()
+    checked = 0
+    try:
+        for v in md.modelVariables:
+            if v.causality != "parameter" or v.type != "Real":
+                continue
+            for bound, outward in ((v.min, -np.inf), (v.max, np.inf)):
+                if bound is None or not np.isfinite(float(bound)):
+                    continue
+                b = float(bound)
+                f.setReal([v.valueReference], [b])  # raises on a refusal
+                with pytest.raises(FMICallException):
+                    f.setReal([v.valueReference], [float(np.nextafter(b, outward))])
+                checked += 1
+            f.setReal([v.valueReference], [float(v.start)])
+    finally:
+        f.freeInstance()
+    assert checked >= (60 if which == "hold_plant2" else 8)
