@@ -439,7 +439,11 @@ hg_status hg_set_real(hg_instance *inst, const unsigned *vr, size_t n, const dou
                         m->p_names[i], v[k], m->p_min[i], m->p_max[i]);
                 return HG_ERROR;
             }
-            if (!m->p_tunable[i] && !(s & before_init)) goto wrong_state; /* fixed parameter */
+            if (!m->p_tunable[i] && !(s & before_init)) { /* fixed parameter */
+                hg_logf(inst, HG_ERROR, "logStatusError", "set: parameter %s is fixed (it sets the geometry or the oil "
+                        "volumes, which the initialisation balances): set it before ExitInitializationMode", m->p_names[i]);
+                return HG_ERROR;
+            }
             break;
         case K_S:
             if (!(s & (before_init | HG_ST_STEP))) goto wrong_state;

@@ -203,6 +203,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         msgs = [m for *_, m in inst.messages[n:]]
         assert len(msgs) == 10 and all(msgs)
         assert any("must not be set" in m for m in msgs)
+        assert any("parameter gripper.a is fixed" in m and "before ExitInitializationMode" in m for m in msgs)
         assert any("i_cmd" in m and "not finite" in m for m in msgs)
         assert any("parameter pump.K_leak" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)
