@@ -49,8 +49,6 @@ NEWTON = dict(abstol=1e-13, steptol=1e-15, max_iter=60, accept=1e-6, theta_lo=0.
 #: the others (object, finger damping, motor, pump, sensors) are ``tunable``. With ``init = steady-state``
 #: the steady state is solved with the values set, so changing them re-initialises consistently.
 FIXED_GROUPS = ("gripper", "oil", "reservoir")
-#: states that must stay above a bound, with the message when they do not
-STATE_DOMAIN = {"reservoir.V": (0.0, "the reservoir ran empty (its oil is all in the fingers); lower the command")}
 
 
 @dataclass
@@ -153,16 +151,18 @@ def _finite(v):
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-def _deps(expr, wrt_syms, wrt_vrs) -> list[list[int]]:
-    """For each row of expr, the value references of the symbols it structurally depends on."""
-    if expr.numel() == 0:
+def _deps(model, of: str, rows, col_vrs) -> list[list[int]]:
+    """For each model row in ``rows`` of ``of`` (``xdot`` or ``y``), the value references of the states and
+    inputs it structurally depends on (the model's Jacobian sparsity, ``model.derived.sparsity``);
+    ``col_vrs``: the value reference of each state and model input (None: not exported)."""
+    if not rows:
         return []
-    sp = ca.jacobian(expr, ca.vertcat(*wrt_syms)).sparsity()
-    rows, cols = sp.get_triplet()
-    out = [[] for _ in range(expr.numel())]
-    for r, c in zip(rows, cols):
-        out[r].append(wrt_vrs[c])
-    return [sorted(set(d)) for d in out]
+    r, c = model.derived.sparsity(of, "xu").get_triplet()
+    out = {row: set() for row in rows}
+    for a, b in zip(r, c):
+        if a in out and col_vrs[b] is not None:
+            out[a].add(col_vrs[b])
+    return [sorted(out[row]) for row in rows]
 
 
 def solver_variables(off: dict) -> list[FmuVariable]:
@@ -217,8 +217,6 @@ def steady_state_problem(model: PlantModel):
         nme = model.state_names[i]
         if nme in model._guess_names:
             w0[k] = guess[model._guess_names.index(nme)] / nom[k]
-        elif nme == "sensor.theta":
-            w0[k] = th0 / nom[k]
     w0[nf] = th0
     return w, resid, x_of_w, ca.vertcat(*w0), theta_idx
 
@@ -292,23 +290,31 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     V += solver_variables(off)
     V.append(init_variable(off))
 
+    # the model's own derived Functions (model.derived: the one owner of its Jacobians), evaluated with the
+    # FMU's inputs and parameters; the unused ones reach no equation, so they drop out
+    d = model.derived
     dx, du, dp = (ca.SX.sym("dx", nx), ca.SX.sym("du", nu), ca.SX.sym("dp", np_))
-    xupf = ca.vertcat(x, uf, pf)
-    seed = ca.vertcat(dx, du, dp)
+    du_full, dp_full = [ca.SX(0)] * len(model.inputs), [ca.SX(0)] * len(model.param_names)
+    for k, i in enumerate(u_keep):
+        du_full[i] = du[k]
+    for k, i in enumerate(p_keep):
+        dp_full[i] = dp[k]
+    dxdot, dy = d.directional(x, u, p, dx, ca.vertcat(*du_full), ca.vertcat(*dp_full))
     functions = {
         "ode": ca.Function("ode", [x, uf, pf], [model.xdot]),
         "out": ca.Function("out", [x, uf, pf], [y_fmu]),
-        "jac": ca.Function("jac_x", [x, uf, pf], [ca.densify(ca.jacobian(model.xdot, x))]),
-        "dir": ca.Function("dir", [x, uf, pf, dx, du, dp], [ca.jtimes(model.xdot, xupf, seed), ca.jtimes(y_fmu, xupf, seed)]),
+        "jac": ca.Function("jac_x", [x, uf, pf], [d.jac_x_dense(x, u, p)]),
+        "dir": ca.Function("dir", [x, uf, pf, dx, du, dp], [dxdot, ca.vertcat(*[dy[i] for i in y_keep])]),
+        # the steady-state residual is the FMU's own (PlantModel.operating_point's G with the roles swapped)
         "init_guess": ca.Function("init_guess", [x, uf, pf], [w_guess]),
         "init_res": ca.Function("init_res", [w, uf, pf], [resid, ca.densify(ca.jacobian(resid, w))]),
         "init_x": ca.Function("init_x", [w, uf, pf], [x_of_w]),
     }
-    xs = [x[i] for i in range(nx)]
-    us = [uf[i] for i in range(nu)]
-    xu_vrs = [off["x"] + i for i in range(nx)] + [off["u"] + i for i in range(nu)]
-    dep_y = _deps(y_fmu, xs + us, xu_vrs)
-    dep_dx = _deps(model.xdot, xs + us, xu_vrs)
+    col_vrs = [off["x"] + i for i in range(nx)] + [None] * len(model.inputs)
+    for k, i in enumerate(u_keep):
+        col_vrs[nx + i] = off["u"] + k
+    dep_y = _deps(model, "y", y_keep, col_vrs)
+    dep_dx = _deps(model, "xdot", list(range(nx)), col_vrs)
     out_vrs = [v for v in V if v.kind == "y" and v.causality == "output"]
     output_deps = {v.vr: dep_y[v.index] for v in out_vrs}
     derivative_deps = {off["dx"] + i: dep_dx[i] for i in range(nx)}
@@ -317,7 +323,9 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     # the dependencies out ("depends on all knowns")
     initial_deps = {**{v.vr: None for v in out_vrs}, **{off["x"] + i: None for i in range(nx)},
                     **{off["dx"] + i: None for i in range(nx)}}
-    domain = {model.index("x", n): b for n, b in STATE_DOMAIN.items() if n in model.state_names}
+    # the valid domain of the states, as declared with them (bound and what leaving it means)
+    domain = {i: (v.lo, v.bound_message or f"{v.name} left its valid range {v.bound_text()}")
+              for i, v in model.bounded_states if v.lo > -math.inf}
     meta = dict(meta or {})
     meta.setdefault("fidelity", model.fidelity.as_dict())
     spec = FmuSpec("hydrogrip plant", identifier,

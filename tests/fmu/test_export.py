@@ -47,7 +47,9 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
     assert (v["dp"].unit, v["dp"].displayUnit) == ("Pa", "MPa")
     assert (v["omega"].unit, v["omega"].displayUnit) == ("rad/s", "rpm")
     assert v["i_cmd"].unit == "A"
-    assert not any(n.startswith("object.") for n in v) and "m" not in v
+    # every model parameter keeps its dotted name; those of the absent object reach no equation
+    assert "m" not in v and not any(n.startswith("object.") for n in v)
+    assert {x.name for x in md.modelVariables if x.causality == "parameter"} >= set(free_model.param_names) - {"object.m"}
     assert float(v["pump.K_leak"].start) == free_model.params.pump.K_leak
     assert v["gripper.a"].variability == "fixed" and v["pump.K_leak"].variability == "tunable"
     # start values: the rest state at zero command (a steady state: the model's derivatives vanish)
