@@ -69,14 +69,12 @@ def _check_args(args):
 def build_loop(model, theta0: float, theta_ref: float):
     """The controller of the closed-loop scenes, the held start (x0, u0) at ``theta0`` and the bumpless
     controller state; errors when ``theta0`` or ``theta_ref`` cannot be held."""
-    from hydrogrip import closed_loop
     from hydrogrip.closed_loop import _COMMON, _check_reference, make_controller
 
     ctrl = make_controller(model, dict(_COMMON))
     x0, u0 = _check_reference(model, ctrl, theta0, "--start-theta-deg")
     _check_reference(model, ctrl, theta_ref, "--theta-ref-deg")
     xc0 = ctrl.steady_state(x0, u0, theta0)
-    del closed_loop
     return ctrl, x0, u0, xc0
 
 
