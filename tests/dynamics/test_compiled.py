@@ -18,6 +18,7 @@ from hydrogrip.dynamics import compiled as cc
 
 
 def test_casadi_int_is_read_from_the_generated_header():
+    """Check: interface — casadi_int comes from CasADi's generated header."""
     x = ca.SX.sym("x", 2)
     src = cc.generate_c(ca.Function("twice", [x], [2 * x]))
     declared = re.search(r"#define\s+casadi_int\s+(.+)", src).group(1).strip()
@@ -33,6 +34,7 @@ def test_casadi_int_is_read_from_the_generated_header():
 
 @pytest.mark.parametrize("name", ["columns", "horizon"])
 def test_templates_fill_every_field(name):
+    """Check: interface — the C templates fill every field."""
     fields = dict(fn="f", sz_arg=6, sz_res=5, nx=3, nu=2, ny=4, nxc=3, nref=4, nw=1, nlog=7)
     text = cc.template(name, **fields)
     assert "${" not in text and "$" not in text
@@ -41,6 +43,7 @@ def test_templates_fill_every_field(name):
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_column_map_is_casadis_evaluation_bit_for_bit():
+    """Check: consistency — the compiled row loop equals CasADi's evaluation bit for bit."""
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 2)
     f = ca.Function("cm_probe", [x, u, p], [ca.vertcat(ca.sin(x[0]) * p[0] + u, x[1] ** 3 / p[1])])
     X = np.random.default_rng(1).standard_normal((7, 2))

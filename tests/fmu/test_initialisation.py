@@ -86,7 +86,10 @@ def _native(model: PlantModel, theta, **over):
 def test_steady_state_initialisation_is_the_native_operating_point(which, kind, request, hold_setup):
     """For m ∈ {0, 2, 5, 10} kg and θ_hold ∈ {40, 60, 70}°: set object.m and the native holding current,
     initialise; the FMU's state equals the native operating point (1e-9 of each state's nominal) and
-    its derivatives vanish (≤ 1e-9 nominal/s)."""
+    its derivatives vanish (≤ 1e-9 nominal/s).
+
+    Source: independent — the native operating point (CasADi's rootfinder in Python, not the FMU's C Newton solve) and the definition of a steady state (der(x) = 0).
+    """
     built = request.getfixturevalue(which)
     model = hold_setup["model"]
     nom = np.array([s.nominal for s in model.states])
@@ -108,7 +111,10 @@ def test_steady_state_initialisation_is_the_native_operating_point(which, kind, 
 
 def test_a_changed_mass_with_the_old_current_starts_at_its_own_equilibrium(hold_plant2, hold_setup):
     """The issue's case: the 60° hold FMU with m = 5 kg and the exported (2 kg) holding current. The FMU
-    starts at the native steady state for that current (PlantModel.rest_state), not at 60°."""
+    starts at the native steady state for that current (PlantModel.rest_state), not at 60°.
+
+    Source: independent — the native rest_state (Python, CasADi rootfinder + brentq) for the same current and mass.
+    """
     model = hold_setup["model"]
     i_hold = float(hold_setup["u0"][model.index("u", model.actuator)])
     p = model.param_vector({"object.m": 5.0})
@@ -127,7 +133,10 @@ def test_a_changed_mass_with_the_old_current_starts_at_its_own_equilibrium(hold_
 
 def test_start_values_mode_keeps_the_states_as_set(hold_plant2, hold_setup):
     """init = start-values: the exported 60° state with m = 5 kg is not a steady state; the FMU's der(ω)
-    at t = 0 is the native model's derivative there (the issue measured −223 rad/s²)."""
+    at t = 0 is the native model's derivative there (the issue measured −223 rad/s²).
+
+    Source: independent — the native model's derivatives at that state, and the −223 rad/s² the issue measured with fmpy.
+    """
     model = hold_setup["model"]
     x0, u0 = hold_setup["x0"], hold_setup["u0"]
     p = model.param_vector({"object.m": 5.0})
@@ -146,7 +155,10 @@ def test_start_values_mode_keeps_the_states_as_set(hold_plant2, hold_setup):
 def test_structural_parameter_reinitialises_the_oil_volumes(hold_plant2, hold_setup):
     """gripper.l0 (fixed: it sets the finger and circuit volumes) changed before initialisation: the FMU
     solves the steady state of the changed geometry — the native rest_state of a model with l0 = 0.2 m
-    at the same current (the issue: with the old start, p_high began at −96 kPa)."""
+    at the same current (the issue: with the old start, p_high began at −96 kPa).
+
+    Source: independent — the native rest_state of a model assembled with l0 = 0.2 m.
+    """
     model = hold_setup["model"]
     i_hold = float(hold_setup["u0"][model.index("u", model.actuator)])
     from hydrogrip.dynamics.plant import PlantModel as PM
@@ -167,7 +179,10 @@ def test_structural_parameter_reinitialises_the_oil_volumes(hold_plant2, hold_se
 
 def test_no_steady_state_is_an_error_with_the_reason(hold_plant2):
     """A reverse current of 8 A has no steady state with the fingers in [0, 143] deg (the native
-    rest_state's interval): ExitInitializationMode fails with fmi2Error and the logger says why."""
+    rest_state's interval): ExitInitializationMode fails with fmi2Error and the logger says why.
+
+    Check: interface — a failed initialisation is fmi2Error with the reason in the log.
+    """
     from fmpy.fmi1 import FMICallException
 
     inst = Inst(hold_plant2.path, "CS", {"i_cmd": -8.0})

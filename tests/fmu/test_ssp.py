@@ -43,6 +43,7 @@ def _rel(t, y, native, name):
 
 
 def test_archive_layout_and_connections(loop):
+    """Check: interface — the archive's files, connections and parameter set."""
     path, info, _ = loop
     with zipfile.ZipFile(path) as z:
         names = set(z.namelist())
@@ -56,6 +57,7 @@ def test_archive_layout_and_connections(loop):
 
 
 def test_fmpy_ssp_master_matches_the_native_loop(loop):
+    """Source: tool — fmpy's SSP master (not ours) runs the archive; compared with the native loop within the measured band of its ordering."""
     from hydrogrip.fmu.ssp import simulate_fmpy
 
     path, info, nat = loop
@@ -68,6 +70,7 @@ def test_fmpy_ssp_master_matches_the_native_loop(loop):
 
 
 def test_libcosim_runs_the_ssp_and_matches_the_native_loop(loop, tmp_path):
+    """Source: tool — libcosim loads and runs the archive; compared with the native loop within the measured band of its ordering."""
     pytest.importorskip("libcosimpy")
     path, info, nat = loop
     out = tmp_path / "lc.json"
@@ -89,6 +92,7 @@ def test_libcosim_runs_the_ssp_and_matches_the_native_loop(loop, tmp_path):
     (["export-ssp", "--out", "x.ssp", "--step-s", "0"], "--step-s"),
 ])
 def test_export_ssp_user_errors_are_one_line_exit_2(argv, msg, capsys):
+    """Check: interface — bad flags: one line, exit 2."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and msg in err
@@ -96,7 +100,10 @@ def test_export_ssp_user_errors_are_one_line_exit_2(argv, msg, capsys):
 
 def test_example_cosim_libcosim_runs(loop):
     """examples/cosim_libcosim.py (the guide's example) on the archive: it runs, and the angle it prints
-    at 0.2 s is the native loop's within the libcosim band."""
+    at 0.2 s is the native loop's within the libcosim band.
+
+    Source: tool — libcosim runs the guide's example; its printed angle against the native loop.
+    """
     pytest.importorskip("libcosimpy")
     from pathlib import Path
 
