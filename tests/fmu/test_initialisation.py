@@ -155,7 +155,8 @@ def test_start_values_mode_keeps_the_states_as_set(hold_plant2, hold_setup):
 def test_structural_parameter_reinitialises_the_oil_volumes(hold_plant2, hold_setup):
     """gripper.l0 (fixed: it sets the finger and circuit volumes) changed before initialisation: the FMU
     solves the steady state of the changed geometry — the native rest_state of a model with l0 = 0.2 m
-    at the same current (the issue: with the old start, p_high began at −96 kPa).
+    at the same current (with init = start-values the exported 60° state is far from it: p_high starts
+    at −126 MPa and θ ends near 98° after 5 s).
 
     Source: independent — the native rest_state of a model assembled with l0 = 0.2 m.
     """
