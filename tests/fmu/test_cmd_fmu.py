@@ -93,17 +93,14 @@ def test_check_fmu_runs_a_plant_in_the_closed_loop_disturbance_scene(hold_plant2
     assert max(run["max_rel_error"].values()) <= 1e-8
 
 
-def test_check_fmu_compares_the_initialisation_and_a_mass_change(tmp_path, capsys):
+def test_check_fmu_compares_the_initialisation_and_a_mass_change(hold_plant2, capsys):
     """check-fmu on a 60° hold plant also runs the FMU's steady-state initialisation (nominal and m = 5 kg)
     against the native rest_state and a co-simulation with m = 5 kg against the native run; its native
     reference is labelled with the fidelity it ran at.
 
     Check: consistency — check-fmu's initialisation and m = 5 kg runs against the native model.
     """
-    out = tmp_path / "hold.fmu"
-    assert main(["export-fmu", "--start-theta-deg", "60", "--out", str(out)]) == 0
-    capsys.readouterr()
-    rc = main(["check-fmu", str(out), "--t-end", "0.3", "--json", "--tolerance", "1e-8"])
+    rc = main(["check-fmu", hold_plant2.path, "--t-end", "0.3", "--json", "--tolerance", "1e-8"])
     rep = json.loads(capsys.readouterr().out)
     assert rc == 0 and rep["passed"]
     assert "oil=constant-bulk" in rep["scene"]
