@@ -98,9 +98,11 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
                 record=("theta", "dp", "omega", "slip_margin"), order: str = "gauss-seidel") -> CosimResult:
     """Run plant + controller FMUs in a Gauss–Seidel loop with communication step ``h``.
 
-    ``order="jacobi"``: the ordering of libcosim's fixed-step algorithm and fmpy's SSP master instead —
-    the controller's inputs are set only after its output at ``t_k`` has been read, so its command at
-    ``t_k`` uses the measurement of ``t_{k-1}`` (one communication step of delay).
+    ``order="jacobi"``: the ordering of libcosim's fixed-step algorithm instead (outputs are read after
+    each step, then copied to the inputs): the controller's inputs are set only after its output at
+    ``t_k`` has been read, so the command the plant gets at ``t_k`` uses the measurement of ``t_{k-1}``
+    (one communication step of delay); the start outputs are passed on before the first step, as
+    libcosim's initialisation does.
 
     ``theta_ref`` and every entry of ``inputs`` (plant inputs such as ``F_d``) are callables of t or
     constants.
@@ -115,6 +117,9 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     rec = {k: np.empty(n + 1) for k in (*record, "i_cmd", "theta_ref", *ins)}
     t0 = time.perf_counter()
     try:
+        if order == "jacobi":  # as libcosim's initialisation: the start outputs reach the controller first
+            y0 = plant.get(("theta", "dp"))
+            ctrl.set({"theta": y0[0], "dp": y0[1], "theta_ref": ref(0.0)})
         for k in range(n + 1):
             t = k * h
             # outputs at t_k with the inputs held before (the left limit): what the controller measures,

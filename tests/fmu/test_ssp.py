@@ -2,9 +2,9 @@
 (``CosimExecution.from_ssp_file``, in its own process) and fmpy's SSP master — and each matches the
 native closed loop (the independent reference: hydrogrip's discrete loop with the controller sampling
 at 1 kHz and the plant integrated between samples) within the documented effect of its master's step
-ordering (docs/cosimulation.md, measured on this 40° → 60° step over 1 s: libcosim 0.26 % on θ and
-0.85 % on Δp; fmpy 0.27 % / 0.35 %, the latter including its first step with zero-initialised
-connectors). Bounds here: 0.6 % on θ and 1.5 % on Δp, max |co-sim − native| / max |native|."""
+ordering (docs/cosimulation.md, measured on this 40° → 60° step over 1 s: libcosim 0.27 % on θ and
+0.27 % on Δp; fmpy 0.27 % / 0.35 %, the latter including its first step with zero-initialised
+connectors); hydrogrip's own master in libcosim's order reproduces libcosim's trajectory. Bounds here: 0.6 % on θ and 1.5 % on Δp, max |co-sim − native| / max |native|."""
 
 from __future__ import annotations
 
@@ -84,6 +84,19 @@ def test_libcosim_runs_the_ssp_and_matches_the_native_loop(loop, tmp_path):
     assert e_th <= 6e-3 and e_dp <= 1.5e-2, (e_th, e_dp)
     # libcosim initialised the plant at the held 40° (steady state for the holding current of the parameter set)
     assert math.degrees(res["plant.theta"][0]) == pytest.approx(40.0, abs=0.01)
+    # the deviation is the master's ordering: hydrogrip's own master in that order (measurement one step
+    # late, start outputs passed on before the first step) gives libcosim's trajectory
+    from hydrogrip.fmu import cosim
+    from hydrogrip.fmu.ssp import read_parameter_sets
+
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path / "ssp")
+    cv = {k: v for k, v in read_parameter_sets(path)["controller"].items() if k != "theta_ref"}
+    g = cosim.closed_loop(str(tmp_path / "ssp/resources/plant.fmu"), str(tmp_path / "ssp/resources/controller.fmu"),
+                          T_END, info["step_s"], TH1, {}, plant_start={"i_cmd": info["holding_current_a"]},
+                          ctrl_start=cv, record=("theta", "dp"), order="jacobi")
+    th_j = np.interp(t, g.t, g.signals["theta"])
+    assert np.max(np.abs(th_j - np.array(res["plant.theta"]))) <= 1e-6 * np.max(np.abs(th_j))
 
 
 @pytest.mark.parametrize("argv, msg", [
