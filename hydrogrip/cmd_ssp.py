@@ -13,7 +13,8 @@ import argparse
 import json
 import math
 
-from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.fileio import Outputs, add_force_flag
+from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
 _EPILOG = """\
 Archive: SystemStructure.ssd (components plant and controller; connections plant.theta -> controller.theta,
@@ -41,29 +42,18 @@ def register(subparsers) -> None:
     e.add_argument("--params", default="default", metavar="SET", help="parameter set: default, table1 or FILE")
     e.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="override one plant parameter (value in SI or with a unit); repeatable")
-    e.add_argument("--start-theta-deg", type=float, default=40.0, metavar="DEG",
-                   help="bend held at t = 0 [deg] (default 40)")
-    e.add_argument("--theta-ref-deg", type=float, default=60.0, metavar="DEG",
-                   help="controller reference from t = 0 [deg] (default 60)")
-    e.add_argument("--step-s", type=float, default=None, metavar="S",
-                   help="communication step [s] (default: the controller's sample period, 1e-3 s)")
-    e.add_argument("--stop-time-s", type=float, default=2.0, metavar="S", help="DefaultExperiment stop time [s] (default 2)")
+    e.add_argument("--start-theta-deg", type=Q["theta"].argtype("--start-theta-deg"), default=40.0, metavar="DEG",
+                   help="bend held at t = 0: " + Q["theta"].help(40.0))
+    e.add_argument("--theta-ref-deg", type=Q["theta"].argtype("--theta-ref-deg"), default=60.0, metavar="DEG",
+                   help="controller reference from t = 0: " + Q["theta"].help(60.0))
+    e.add_argument("--step-s", type=Q["cs_step"].argtype("--step-s"), default=None, metavar="S",
+                   help=Q["cs_step"].help() + " (default: the controller's sample period, 1e-3 s)")
+    e.add_argument("--stop-time-s", type=Q["stop_time"].argtype("--stop-time-s"), default=2.0, metavar="S",
+                   help=Q["stop_time"].help(2.0))
     e.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    add_force_flag(e)
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=handler)
-
-
-def _check_args(args):
-    if not args.out.lower().endswith(".ssp"):
-        raise InputError(f"--out {args.out}: the file name must end in .ssp")
-    for flag, lo, hi in (("start_theta_deg", 0.0, 180.0), ("theta_ref_deg", 0.0, 180.0)):
-        v = getattr(args, flag)
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise InputError(f"--{flag.replace('_', '-')} = {v:g} deg must be in [{lo:g}, {hi:g}] deg")
-    if not (math.isfinite(args.stop_time_s) and 0.0 < args.stop_time_s <= 1e4):
-        raise InputError(f"--stop-time-s = {args.stop_time_s:g} s must be in (0, 1e4] s")
-    if args.step_s is not None and not (math.isfinite(args.step_s) and 1e-6 <= args.step_s <= 0.1):
-        raise InputError(f"--step-s = {args.step_s:g} s must be in [1e-6, 0.1] s")
 
 
 def build_loop(model, theta0: float, theta_ref: float):
@@ -111,11 +101,13 @@ def export_loop(model, meta, theta0: float, theta_ref: float, out, step=None, st
 def handler(args) -> int:
     from hydrogrip.cmd_fmu import _model
 
-    _check_args(args)
+    outputs = Outputs(force=args.force)
+    outputs.file(args.out, "--out", (".ssp",))  # checked before any work
     args.what = "loop"
     model, meta = _model(args)
-    path, info = export_loop(model, meta, math.radians(args.start_theta_deg), math.radians(args.theta_ref_deg),
-                             args.out, args.step_s, args.stop_time_s)
+    with outputs.transaction():
+        path, info = export_loop(model, meta, math.radians(args.start_theta_deg), math.radians(args.theta_ref_deg),
+                                 args.out, args.step_s, args.stop_time_s)
     if args.json:
         print(json.dumps(info))
     else:
