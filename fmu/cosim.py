@@ -95,8 +95,14 @@ class FmuSlave:
 
 def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs: dict | None = None,
                 plant_start: dict | None = None, ctrl_start: dict | None = None,
-                record=("theta", "dp", "omega", "slip_margin")) -> CosimResult:
+                record=("theta", "dp", "omega", "slip_margin"), order: str = "gauss-seidel") -> CosimResult:
     """Run plant + controller FMUs in a Gauss–Seidel loop with communication step ``h``.
+
+    ``order="jacobi"``: the ordering of libcosim's fixed-step algorithm instead (outputs are read after
+    each step, then copied to the inputs): the controller's inputs are set only after its output at
+    ``t_k`` has been read, so the command the plant gets at ``t_k`` uses the measurement of ``t_{k-1}``
+    (one communication step of delay); the start outputs are passed on before the first step, as
+    libcosim's initialisation does.
 
     ``theta_ref`` and every entry of ``inputs`` (plant inputs such as ``F_d``) are callables of t or
     constants.
@@ -111,14 +117,21 @@ def closed_loop(plant_path, ctrl_path, t_end: float, h: float, theta_ref, inputs
     rec = {k: np.empty(n + 1) for k in (*record, "i_cmd", "theta_ref", *ins)}
     t0 = time.perf_counter()
     try:
+        if order == "jacobi":  # as libcosim's initialisation: the start outputs reach the controller first
+            y0 = plant.get(("theta", "dp"))
+            ctrl.set({"theta": y0[0], "dp": y0[1], "theta_ref": ref(0.0)})
         for k in range(n + 1):
             t = k * h
             # outputs at t_k with the inputs held before (the left limit): what the controller measures,
             # and the native loop's row convention (it matters for direct feedthrough: the slip margin from F_d)
             y = plant.get(record)
             th, dp = y[record.index("theta")], y[record.index("dp")]
-            ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
-            i_cmd = ctrl.get(["i_cmd"])[0]
+            if order == "jacobi":
+                i_cmd = ctrl.get(["i_cmd"])[0]
+                ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
+            else:
+                ctrl.set({"theta": th, "dp": dp, "theta_ref": ref(t)})
+                i_cmd = ctrl.get(["i_cmd"])[0]
             plant.set({"i_cmd": i_cmd, **{nme: f(t) for nme, f in ins.items()}})
             for j, nme in enumerate(record):
                 rec[nme][k] = y[j]

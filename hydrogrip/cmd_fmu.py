@@ -29,12 +29,14 @@ _DEST = {"kp": "kp", "ki": "ki", "kp_p": "pressure_kp", "ki_p": "pressure_ki", "
          "p_limit": "p_limit_mpa"}
 
 _EXPORT_EPILOG = """\
-Plant FMU variables: inputs i_cmd [A] (u [V] with --component motor=rl), F_d [N] (F_h [N] with
-n fingers); outputs theta [rad], p_high, p_low, dp [Pa], omega [rad/s], slip_margin [N]; every model
-parameter as a tunable parameter (object.m is called m); solver.rtol/atol/max_step for co-simulation.
-Start values: the model's rest state at zero command (--start-theta-deg: the steady state holding that
-bend, with its holding current). Controller FMU (--what controller): inputs theta, dp, theta_ref;
-output i_cmd; gains and limits as parameters (defaults: the tuned gains of the closed-loop scenes)."""
+Plant FMU variables (only what the chosen levels use): inputs i_cmd [A] (u [V] with --component
+motor=rl), F_d [N] with an object, F_h [N] with n fingers; outputs theta [rad], p_high, p_low, dp [Pa],
+omega [rad/s], slip_margin [N] with an object; the model parameters the levels use, by their model names
+(object.m, pump.K_leak, ...); solver.rtol/atol/max_step for co-simulation; init (steady-state: solve the
+steady state for the parameters and inputs set; start-values). Start values: the model's rest state at
+zero command (--start-theta-deg: the steady state holding that bend, with its holding current as the
+i_cmd start). Controller FMU (--what controller): inputs theta, dp, theta_ref; output i_cmd; gains and
+limits as parameters (defaults: the tuned gains of the closed-loop scenes). Guide: docs/cosimulation.md."""
 
 
 def register(subparsers) -> None:
@@ -86,12 +88,13 @@ def register(subparsers) -> None:
                                                  "payload-hold with object)")
     c.add_argument("--t-end", type=Q["t_end"].argtype("--t-end"), default=None, metavar="S",
                    help=Q["t_end"].help(2.0))
-    c.add_argument("--cs-step", type=Q["cs_step"].argtype("--cs-step"), default=1e-3, metavar="S",
-                   help=Q["cs_step"].help(1e-3))
-    c.add_argument("--cs-rtol", type=Q["cs_rtol"].argtype("--cs-rtol"), default=1e-8, metavar="R",
-                   help=Q["cs_rtol"].help(1e-8))
-    c.add_argument("--me-rtol", type=Q["me_rtol"].argtype("--me-rtol"), default=1e-10, metavar="R",
-                   help=Q["me_rtol"].help(1e-10))
+    # None = not given: options a check cannot honour are refused only when the user gives them
+    c.add_argument("--cs-step", type=Q["cs_step"].argtype("--cs-step"), default=None, metavar="S",
+                   help=Q["cs_step"].help(1e-3) + "; open-loop plant checks only")
+    c.add_argument("--cs-rtol", type=Q["cs_rtol"].argtype("--cs-rtol"), default=None, metavar="R",
+                   help=Q["cs_rtol"].help(1e-8) + "; plant FMUs only")
+    c.add_argument("--me-rtol", type=Q["me_rtol"].argtype("--me-rtol"), default=None, metavar="R",
+                   help=Q["me_rtol"].help(1e-10) + "; open-loop plant checks only")
     c.add_argument("--tolerance", type=Q["tolerance"].argtype("--tolerance"), default=None, metavar="X",
                    help="fail (exit 1) when a relative difference exceeds this: " + Q["tolerance"].help()
                         + " (default: report only)")
@@ -191,6 +194,10 @@ def check_handler(args) -> int:
     except Exception as e:  # not a zip / no modelDescription
         raise InputError(f"{args.fmu} is not an FMU ({e})") from None
     t_end = args.t_end if args.t_end is not None else 2.0
+    _refuse_unhonoured(args, meta)
+    args.cs_step = 1e-3 if args.cs_step is None else args.cs_step
+    args.cs_rtol = 1e-8 if args.cs_rtol is None else args.cs_rtol
+    args.me_rtol = 1e-10 if args.me_rtol is None else args.me_rtol
     if args.cs_step > t_end:
         raise InputError(f"--cs-step = {args.cs_step:g} s is longer than the horizon --t-end = {t_end:g} s: "
                          "no communication point to compare")
@@ -215,6 +222,25 @@ def check_handler(args) -> int:
     else:
         print(_text(report))
     return 1 if failed else 0
+
+
+def _refuse_unhonoured(args, meta):
+    """Options the FMU's check cannot honour are refused, not ignored."""
+    given = {f: getattr(args, f.replace("-", "_")) is not None for f in ("scene", "cs-step", "cs-rtol", "me-rtol")}
+    if meta.get("what") == "controller":
+        bad = [f for f in ("scene", "cs-step", "cs-rtol", "me-rtol") if given[f]]
+        if bad:
+            raise InputError(f"--{bad[0]}: a controller FMU has no continuous states and no model exchange; it is "
+                             "checked by replaying the native 'disturbance' closed loop at its own sample rate")
+    elif args.scene == "disturbance":
+        bad = [f for f in ("cs-step", "me-rtol") if given[f]]
+        if bad:
+            raise InputError(f"--{bad[0]}: the closed-loop check runs co-simulation only, with the communication "
+                             "step equal to the controller's sample period (1 ms)")
+
+
+def _fid_label(model) -> str:
+    return ", ".join(f"{k}={v}" for k, v in model.fidelity.as_dict().items())
 
 
 def _native_model(meta):
@@ -249,8 +275,21 @@ def _check_plant(args, meta, problems, t_end):
     native, runs = check.compare_with_native(args.fmu, model, x0, sched, t_end, me_rtol=args.me_rtol,
                                              cs_step=args.cs_step, cs_rtol=args.cs_rtol,
                                              outputs=tuple(o for o in sc.outputs if o in model.output_names))
+    # the initialisation (steady state for the exported inputs) and a parameter change (m = 5 kg)
+    runs.append(check.compare_initialisation(args.fmu, model))
+    if "object.m" in model.param_names and obj != "none":
+        runs.append(check.compare_initialisation(args.fmu, model, {"object.m": 5.0}, "m = 5 kg"))
+        m5 = type(model)(model.fidelity, model.params.with_overrides({"object.m": 5.0}))
+        x5, sched5 = sc.setup(m5, a)
+        _, runs5 = check.compare_with_native(args.fmu, m5, x5, sched5, t_end, me_rtol=args.me_rtol,
+                                             cs_step=args.cs_step, cs_rtol=args.cs_rtol, kinds=("CoSimulation",),
+                                             outputs=tuple(o for o in sc.outputs if o in model.output_names),
+                                             start_overrides={"object.m": 5.0})
+        runs5[0].settings["case"] = "m = 5 kg"
+        runs += runs5
     rep = check.report_dict(problems, runs, native)
-    rep.update(fmu=args.fmu, scene=name, t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"{name} at the FMU's fidelity ({_fid_label(model)})", t_end=t_end,
+               fmi_version=meta.get("fmiVersion"))
     for r, c in zip(rep["runs"], runs):
         r["worst"] = c.worst
     return rep
@@ -284,8 +323,9 @@ def _check_plant_closed_loop(args, meta, problems, t_end, model, sc):
         cmp = check.compare_closed_loop(args.fmu, str(cpath), native, th, {"F_d": push}, starts, h=ctrl.dt,
                                         rtol=min(args.cs_rtol, 1e-10))
     rep = check.report_dict(problems, [cmp])
-    rep.update(fmu=args.fmu, scene="disturbance (closed loop: plant FMU + controller FMU vs native)", t_end=t_end,
-               fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"disturbance closed loop at the FMU's fidelity ({_fid_label(model)}; the scene's "
+                                   f"own default is {_fid_label(scenes.build_model(sc))}): plant FMU + "
+                                   "controller FMU vs native", t_end=t_end, fmi_version=meta.get("fmiVersion"))
     rep["runs"][0]["worst"] = cmp.worst
     return rep
 
@@ -301,8 +341,8 @@ def _check_controller(args, meta, problems, t_end):
     sr = scenes.run(sc, model=model, t_end=t_end)
     cmp = check.compare_controller(args.fmu, ctrl, sr)
     rep = check.report_dict(problems, [cmp])
-    rep.update(fmu=args.fmu, scene="disturbance (native closed loop replayed through the controller FMU)",
-               t_end=t_end, fmi_version=meta.get("fmiVersion"))
+    rep.update(fmu=args.fmu, scene=f"disturbance (native closed loop at {_fid_label(model)} replayed through the "
+                                   "controller FMU)", t_end=t_end, fmi_version=meta.get("fmiVersion"))
     rep["runs"][0]["worst"] = cmp.worst
     return rep
 
