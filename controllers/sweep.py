@@ -4,8 +4,10 @@ A :class:`SweepProblem` is plain picklable data (fidelity, plant parameters, sch
 settings); each worker process rebuilds the plant once (cached per process), compiles the closed loop
 once, and runs its whole chunk of gain pairs in **one** CasADi ``map`` call of the fixed-step closed
 loop (:func:`.loop.run_batch`), so a task is many simulations long — far above the scheduling overhead
-of a process pool or of Dask. Every pair is computed by the same compiled code whatever the chunking,
-and the substep count is fixed by the problem, so serial, process and Dask runs give identical rows.
+of a process pool or of Dask. The chunks are dispatched by the batch engine (:mod:`.batch`: serial,
+processes or Dask, a progress bar, an optional resumable result file); every pair is computed by the
+same compiled code whatever the chunking, and the substep count is fixed by the problem, so serial,
+process and Dask runs give identical rows.
 
 Rows (one per pair, in grid order ``kp`` major): ``kp`` [Pa/rad], ``ki`` [Pa/(rad·s)], the metrics
 of :func:`.metrics.response_metrics` of the nonlinear run, and the linear prediction at the nominal plant
@@ -17,8 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -27,6 +27,7 @@ import numpy as np
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
+from .batch import run_study
 from .control_law import AngleGains, Controller, ControllerParams, PressureGains
 from .loop import LoopOptions, auto_substeps, run_batch
 from .metrics import response_metrics
@@ -125,37 +126,9 @@ def run_chunk(problem: SweepProblem, gains: list) -> list[dict]:
     return rows
 
 
-def _chunks(pairs: list, n_chunks: int) -> list[list]:
-    n_chunks = max(1, min(n_chunks, len(pairs)))
-    size = math.ceil(len(pairs) / n_chunks)
-    return [pairs[i:i + size] for i in range(0, len(pairs), size)]
-
-
-class Progress:
-    """A one-line progress bar on stderr (``sweep 3/8 [=====     ] 37%``)."""
-
-    def __init__(self, total: int, label: str = "sweep", stream=None, enabled: bool = True):
-        self.total, self.label, self.done = total, label, 0
-        self.stream = stream or sys.stderr
-        self.enabled = enabled
-        self.t0 = time.perf_counter()
-
-    def update(self, n: int = 1):
-        self.done += n
-        if not self.enabled:
-            return
-        w = 30
-        k = int(w * self.done / max(self.total, 1))
-        el = time.perf_counter() - self.t0
-        self.stream.write(f"\r{self.label} {self.done}/{self.total} [{'=' * k}{' ' * (w - k)}] "
-                          f"{100 * self.done / max(self.total, 1):3.0f}% {el:6.1f} s")
-        if self.done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = None, dask_address=None,
-          chunk_size: int | None = None, progress: bool = True, stream=None) -> tuple[list[dict], dict]:
+          chunk_size: int | None = None, progress: bool = True, stream=None,
+          result_file: str | None = None) -> tuple[list[dict], dict]:
     """Run the grid ``kp_values × ki_values``.
 
     Parameters
@@ -165,7 +138,9 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
     dask_address : str, Client or LocalCluster, optional
         Run on a Dask cluster instead (``tcp://127.0.0.1:8786``, or a ``distributed`` object).
     chunk_size : int, optional
-        Gain pairs per task (default: the grid split into about 2 tasks per worker, ≥ 2 pairs each).
+        Gain pairs per task (default: :func:`hydrogrip.controllers.batch.default_chunk_size`).
+    result_file : str, optional
+        Resumable result file of :func:`hydrogrip.controllers.batch.run_study`.
 
     Returns
     -------
@@ -180,60 +155,12 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
         raise InputError("empty gain grid")
     problem = resolve_substeps(problem)
     t0 = time.perf_counter()
-    if dask_address is not None:
-        backend = "dask"
-        from dask.distributed import Client
-
-        own = isinstance(dask_address, str)
-        client = Client(dask_address) if own else (dask_address if isinstance(dask_address, Client)
-                                                   else Client(dask_address))
-        try:
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            chunks = _chunks(pairs, 2 * n_workers) if chunk_size is None else \
-                [pairs[i:i + chunk_size] for i in range(0, len(pairs), chunk_size)]
-            bar = Progress(len(chunks), "sweep (dask)", stream, progress)
-            from dask.distributed import as_completed
-
-            futs = client.map(run_chunk, [problem] * len(chunks), chunks, pure=False)
-            index = {f.key: i for i, f in enumerate(futs)}
-            results = [None] * len(chunks)
-            for fut in as_completed(futs):
-                results[index[fut.key]] = fut.result()
-                bar.update()
-        finally:
-            if own or not isinstance(dask_address, Client):
-                client.close()
-        workers_used = n_workers
-    else:
-        workers_used = workers or os.cpu_count() or 1
-        chunks = _chunks(pairs, 2 * workers_used) if chunk_size is None else \
-            [pairs[i:i + chunk_size] for i in range(0, len(pairs), chunk_size)]
-        bar = Progress(len(chunks), "sweep", stream, progress)
-        results = [None] * len(chunks)
-        if workers_used <= 1 or len(chunks) == 1:
-            backend = "serial"
-            workers_used = 1
-            for i, ch in enumerate(chunks):
-                results[i] = run_chunk(problem, ch)
-                bar.update()
-        else:
-            backend = "processes"
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            # fork: the workers inherit the plant built (and its closed loop compiled) by resolve_substeps,
-            # and nothing re-imports __main__; spawn where fork does not exist
-            methods = multiprocessing.get_all_start_methods()
-            ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            with ProcessPoolExecutor(max_workers=min(workers_used, len(chunks)), mp_context=ctx) as ex:
-                futs = {ex.submit(run_chunk, problem, ch): i for i, ch in enumerate(chunks)}
-                for fut in as_completed(futs):
-                    results[futs[fut]] = fut.result()
-                    bar.update()
-    rows = [r for chunk in results for r in chunk]
+    rows, binfo = run_study(run_chunk, problem, [list(pr) for pr in pairs], workers=workers,
+                            dask_address=dask_address, chunk_size=chunk_size, progress=progress,
+                            result_file=result_file, label="sweep", stream=stream, prepare=_setup)
     linear_columns(problem, rows)
-    info = {"backend": backend, "workers": workers_used, "tasks": len(chunks), "pairs": len(pairs),
-            "substeps": problem.substeps, "wall_s": time.perf_counter() - t0}
+    info = {"backend": binfo["backend"], "workers": binfo["workers"], "tasks": binfo["chunks"],
+            "pairs": len(pairs), "substeps": problem.substeps, "wall_s": time.perf_counter() - t0}
     return rows, info
 
 

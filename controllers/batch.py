@@ -1,0 +1,304 @@
+"""One batch engine for many independent runs: gain sweeps and Monte Carlo studies.
+
+A *study* is a picklable ``problem`` (what every run shares), a list of picklable ``items`` (one per run)
+and a module-level function ``fn(problem, items) -> rows`` that computes one **chunk** of items and
+returns one dict of plain scalars per item. :func:`run_study` cuts the items into fixed chunks and runs
+them
+
+* ``serial``     — in this process;
+* ``processes``  — on a local process pool (``fork`` where it exists: the workers inherit whatever the
+  parent built in ``prepare``, e.g. the plant and its compiled closed loop);
+* ``dask``       — on a Dask cluster: a ``distributed.Client``/``LocalCluster`` or a scheduler address
+  (``tcp://host:8786``); the problem is scattered to the workers once.
+
+**Identical results.** The chunks depend only on the number of items and ``chunk_size`` (never on the
+backend or the worker count), every item is computed by the same code whatever chunk it is in, and the
+rows are put back in item order — so the three backends give the same rows bit for bit
+(``tests/test_batch.py``).
+
+**Resumable result file.** With ``result_file``, every finished chunk is appended (one JSON line, floats
+written by ``repr`` so they read back exactly) to a journal ``<result_file>.partial`` whose first line is
+the study's fingerprint (a SHA-256 of the function, the problem, the items and the chunk size). A study
+that is killed leaves the journal; running the same study again reads the finished chunks and computes
+only the rest, and a different study refuses to reuse it. When every chunk is in, the result file is
+written atomically (header + rows in item order) and the journal removed, so a resumed study's file is
+byte-for-byte the file of an uninterrupted run.
+
+Progress: a ``tqdm`` bar over runs on stderr (``progress=False`` to silence).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+
+from hydrogrip.dynamics.errors import InputError
+
+FORMAT = "hydrogrip-batch/1"
+BACKENDS = ("serial", "processes", "dask")
+
+
+def default_chunk_size(n_items: int) -> int:
+    """Items per chunk when none is given: about 32 chunks (load balance on a few workers, resume
+    granularity), at least 1 and at most 200 items per chunk. Depends on ``n_items`` only."""
+    return int(min(200, max(1, math.ceil(n_items / 32))))
+
+
+def make_chunks(items: list, chunk_size: int) -> list[list]:
+    """Consecutive chunks of ``chunk_size`` items (the last one shorter)."""
+    return [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
+
+
+def fingerprint(fn, problem, items, chunk_size: int) -> str:
+    """SHA-256 of what determines the study's rows: the chunk function's qualified name, ``repr`` of the
+    problem (dataclasses print every field), the items as JSON, and the chunk size."""
+    h = hashlib.sha256()
+    for part in (f"{fn.__module__}.{fn.__qualname__}", repr(problem), json.dumps(items, sort_keys=True),
+                 str(int(chunk_size))):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _plain(v):
+    """Row values as JSON scalars (numpy scalars to Python; floats kept exactly)."""
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    if hasattr(v, "item"):
+        v = v.item()
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, int):
+        return v
+    if isinstance(v, float):
+        return v
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    raise TypeError(f"batch rows hold plain scalars; got {type(v).__name__}")
+
+
+def _clean_rows(rows, n_expected: int, k: int) -> list[dict]:
+    rows = list(rows)
+    if len(rows) != n_expected:
+        raise RuntimeError(f"batch: chunk {k} returned {len(rows)} rows for {n_expected} items")
+    return [{key: _plain(v) for key, v in r.items()} for r in rows]
+
+
+class _Journal:
+    """The append-only journal ``<path>.partial``: header line, then one line per finished chunk."""
+
+    def __init__(self, path: str, header: dict):
+        self.path, self.partial, self.header = path, path + ".partial", header
+        self.done: dict[int, list] = {}
+        self._fh = None
+
+    def load(self) -> dict[int, list]:
+        if not os.path.exists(self.partial):
+            return {}
+        with open(self.partial, encoding="utf-8") as f:
+            lines = f.read().split("\n")
+        try:
+            head = json.loads(lines[0])
+        except (ValueError, IndexError):
+            head = None
+        if not isinstance(head, dict) or head.get("fingerprint") != self.header["fingerprint"]:
+            raise InputError(f"result file '{self.partial}' belongs to a different study (other problem, runs or "
+                             "chunk size); delete it or choose another --out")
+        for ln in lines[1:]:
+            if not ln.strip():
+                continue
+            try:
+                rec = json.loads(ln)
+            except ValueError:
+                break  # the line being written when the study was killed
+            self.done[int(rec["chunk"])] = rec["rows"]
+        return self.done
+
+    def open(self):
+        fresh = not os.path.exists(self.partial)
+        if not fresh:
+            # rewrite the valid part (drops a torn last line) before appending
+            tmp = self.partial + ".tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(json.dumps(self.header) + "\n")
+                for k in sorted(self.done):
+                    f.write(json.dumps({"chunk": k, "rows": self.done[k]}) + "\n")
+            os.replace(tmp, self.partial)
+        self._fh = open(self.partial, "a", encoding="utf-8")
+        if fresh:
+            self._fh.write(json.dumps(self.header) + "\n")
+            self._fh.flush()
+
+    def append(self, k: int, rows: list):
+        self.done[k] = rows
+        self._fh.write(json.dumps({"chunk": k, "rows": rows}) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self):
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def finish(self, rows: list):
+        from hydrogrip.dynamics.simulate import write_atomic
+
+        self.close()
+        write_atomic(self.path, lambda f: f.write(json.dumps(dict(self.header, rows=rows)) + "\n"))
+        os.remove(self.partial)
+
+
+def read_result_file(path: str) -> tuple[dict, list[dict]]:
+    """``(header, rows)`` of a finished result file."""
+    with open(path, encoding="utf-8") as f:
+        d = json.load(f)
+    rows = d.pop("rows")
+    return d, rows
+
+
+def _bar(total: int, label: str, enabled: bool, stream, initial: int):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=label, unit="run", disable=not enabled,
+                file=stream or sys.stderr, dynamic_ncols=True, leave=True)
+
+
+def run_study(fn, problem, items: list, *, workers: int | None = None, dask_address=None,
+              chunk_size: int | None = None, progress: bool = True, result_file: str | None = None,
+              label: str = "runs", stream=None, prepare=None) -> tuple[list[dict], dict]:
+    """Run ``fn(problem, chunk)`` over the chunks of ``items``; rows in item order.
+
+    Parameters
+    ----------
+    fn : callable
+        Module-level (picklable) ``fn(problem, items) -> list of dicts`` (one per item, plain scalars).
+    problem : picklable
+        Shared by every run; its ``repr`` enters the fingerprint (use a dataclass).
+    items : list
+        JSON-serialisable per-run specifications.
+    workers : int, optional
+        Local worker processes (default: every core); 1 runs serially in this process.
+    dask_address : str, distributed.Client or LocalCluster, optional
+        Run on Dask instead of local processes.
+    chunk_size : int, optional
+        Items per chunk (default :func:`default_chunk_size`); fixes the chunks for every backend.
+    result_file : str, optional
+        Resumable result file (see the module docstring).
+    prepare : callable, optional
+        ``prepare(problem)`` run in this process before the pool forks (warm caches).
+
+    Returns
+    -------
+    rows, info
+        ``info``: ``backend``, ``workers``, ``chunks``, ``chunk_size``, ``runs``, ``resumed_chunks``,
+        ``computed_runs``, ``wall_s`` (this call), ``fingerprint``.
+    """
+    items = list(items)
+    if not items:
+        raise InputError("the study has no runs")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers = {workers!r} must be a whole number >= 1")
+    cs = default_chunk_size(len(items)) if chunk_size is None else chunk_size
+    if not isinstance(cs, int) or cs < 1:
+        raise InputError(f"chunk size = {cs!r} runs must be a whole number >= 1")
+    chunks = make_chunks(items, cs)
+    fp = fingerprint(fn, problem, items, cs)
+    header = {"format": FORMAT, "label": label, "fingerprint": fp, "runs": len(items), "chunk_size": cs,
+              "chunks": len(chunks)}
+    t0 = time.perf_counter()
+    results: dict[int, list] = {}
+    journal = None
+    if result_file is not None:
+        if os.path.exists(result_file) and not os.path.exists(result_file + ".partial"):
+            head, rows = read_result_file(result_file)
+            if head.get("fingerprint") == fp:  # already complete
+                return rows, dict(backend="none", workers=0, chunks=len(chunks), chunk_size=cs, runs=len(items),
+                                  resumed_chunks=len(chunks), computed_runs=0, wall_s=time.perf_counter() - t0,
+                                  fingerprint=fp)
+        journal = _Journal(result_file, header)
+        results.update(journal.load())
+        journal.open()
+    resumed = len(results)
+    todo = [k for k in range(len(chunks)) if k not in results]
+    bar = _bar(len(items), label, progress, stream, sum(len(chunks[k]) for k in results))
+
+    def record(k, rows):
+        rows = _clean_rows(rows, len(chunks[k]), k)
+        results[k] = rows
+        if journal is not None:
+            journal.append(k, rows)
+        bar.update(len(chunks[k]))
+
+    try:
+        if dask_address is not None:
+            backend, n_workers = "dask", _run_dask(fn, problem, chunks, todo, dask_address, record)
+        else:
+            n_workers = workers or os.cpu_count() or 1
+            if prepare is not None and todo:
+                prepare(problem)
+            if n_workers <= 1 or len(todo) <= 1:
+                backend, n_workers = "serial", 1
+                for k in todo:
+                    record(k, fn(problem, chunks[k]))
+            else:
+                backend = "processes"
+                n_workers = min(n_workers, len(todo))
+                _run_processes(fn, problem, chunks, todo, n_workers, record)
+    finally:
+        bar.close()
+        if journal is not None:
+            journal.close()
+    rows = [r for k in range(len(chunks)) for r in results[k]]
+    if journal is not None:
+        journal.finish(rows)
+    info = dict(backend=backend, workers=n_workers, chunks=len(chunks), chunk_size=cs, runs=len(items),
+                resumed_chunks=resumed, computed_runs=sum(len(chunks[k]) for k in todo),
+                wall_s=time.perf_counter() - t0, fingerprint=fp)
+    return rows, info
+
+
+def _run_processes(fn, problem, chunks, todo, n_workers, record):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx)
+    try:
+        futs = {ex.submit(fn, problem, chunks[k]): k for k in todo}
+        for fut in as_completed(futs):
+            record(futs[fut], fut.result())
+    except BaseException:
+        ex.shutdown(wait=True, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+
+
+def _run_dask(fn, problem, chunks, todo, address, record) -> int:
+    from dask.distributed import Client, as_completed
+
+    own = not isinstance(address, Client)
+    client = Client(address) if own else address
+    try:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        if todo:
+            pf = client.scatter(problem, broadcast=True)
+            futs = [client.submit(fn, pf, chunks[k], pure=False, key=f"hydrogrip-chunk-{k}-{time.time_ns()}")
+                    for k in todo]
+            index = {f.key: k for f, k in zip(futs, todo)}
+            try:
+                for fut in as_completed(futs):
+                    record(index[fut.key], fut.result())
+            except BaseException:
+                client.cancel(futs)
+                raise
+    finally:
+        if own:
+            client.close()
+    return n_workers

@@ -1,0 +1,129 @@
+"""``hydrogrip montecarlo``: the drop probability and the response spread over the parameter estimates.
+
+Example — with these uncertainties, how likely is the 2 kg ball to drop under a 20 N push?::
+
+    hydrogrip montecarlo --scene disturbance --runs 1000 --seed 1 \\
+        --vary pump.K_leak=lognormal:nom:0.5,oil.alpha0=uniform:0.001:0.02,object.k_c=loguniform:1e4:1e5
+
+Writes into ``--out``: ``runs.json`` (the batch engine's resumable result file: a killed study started
+again with the same arguments continues where it stopped), ``runs.csv`` (one row per run, SI parameter
+values), ``summary.json``, ``montecarlo_hist.png`` and ``montecarlo_params.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+from hydrogrip.dynamics.errors import InputError
+
+VARY_HELP = ("parameter distributions GROUP.NAME=DIST:A:B[,...] (repeatable), SI values, 'nom' = the nominal "
+             "value: uniform:LO:HI, loguniform:LO:HI, normal:MEAN:SD, lognormal:MEDIAN:SIGMA (sigma of ln x), "
+             "triangular:LO:MODE:HI; only parameters marked as estimates in docs/model.md §8 that enter the "
+             "model (e.g. pump.K_leak=lognormal:nom:0.5,oil.alpha0=uniform:0.001:0.02)")
+
+
+def register(subparsers) -> None:
+    """Add the ``montecarlo`` sub-command."""
+    from hydrogrip.dynamics.plant import PRESETS
+
+    m = subparsers.add_parser(
+        "montecarlo", help="Monte Carlo over the parameter estimates: drop probability, dip and recovery spread",
+        description="Sample the parameter estimates, run a closed-loop hold-and-push scene once per sample with the "
+                    "nominal controller, and report the drop probability (Wilson and Clopper-Pearson intervals), "
+                    "quantiles of the angle dip, recovery time, peak pressure and friction margin (distribution-free "
+                    "intervals) and plots. 'Dropped': the friction margin at the fingertips goes negative at any "
+                    "sample (or the model's own object.held signal when it has one), or the hold is impossible or "
+                    "unstable.")
+    m.add_argument("--scene", default="disturbance", help="hold-and-push scene: disturbance (default) or "
+                                                           "horizontal-disturbance")
+    m.add_argument("--runs", type=int, default=200, help="number of runs, 1 to 1000000 (default 200)")
+    m.add_argument("--vary", action="append", default=[], metavar="GROUP.NAME=DIST:A:B", help=VARY_HELP)
+    m.add_argument("--seed", type=int, default=1, help="random seed, >= 0 (default 1)")
+    m.add_argument("--push-n", type=float, default=None, help="push magnitude [N] (default: the scene's, 20 N)")
+    m.add_argument("--theta-ref-deg", type=float, default=None, help="held bend angle [deg] (default 60)")
+    m.add_argument("--t-end-s", type=float, default=None, help="horizon [s] (default: the scene's, 5 s)")
+    m.add_argument("--kp", type=float, default=None, help="angle-loop K_P [Pa/rad] (default: the tuned 1.57e6)")
+    m.add_argument("--ki", type=float, default=None, help="angle-loop K_I [Pa/(rad.s)] (default: the tuned 2.21e5)")
+    m.add_argument("--fidelity", default=None, choices=list(PRESETS),
+                   help="fidelity rung (default: the scene's, standard + entrained-air oil)")
+    m.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                   help="fix one plant parameter (pump.K_leak=2e-13); repeatable")
+    m.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals, in (0, 1) "
+                                                                  "(default 0.95)")
+    m.add_argument("--workers", type=int, default=None, help="local worker processes, >= 1 (default: all cores)")
+    m.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run on a Dask scheduler (tcp://host:8786) instead of local processes")
+    m.add_argument("--chunk", type=int, default=None, help="runs per task, >= 1 (default: about 32 tasks)")
+    m.add_argument("--out", default="out/montecarlo", help="output folder (default out/montecarlo)")
+    m.add_argument("--no-plots", action="store_true", help="skip the figures")
+    m.add_argument("--quiet", action="store_true", help="no progress bar")
+    m.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    m.set_defaults(func=_montecarlo)
+
+
+def _check(args):
+    if not 1 <= args.runs <= 1_000_000:
+        raise InputError(f"--runs {args.runs} must be in [1, 1000000] runs")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed} must be >= 0")
+    if not 0 < args.confidence < 1:
+        raise InputError(f"--confidence {args.confidence:g} must be in (0, 1)")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers} must be >= 1")
+    if args.chunk is not None and args.chunk < 1:
+        raise InputError(f"--chunk {args.chunk} runs must be >= 1")
+    if args.push_n is not None and not (math.isfinite(args.push_n) and -1e4 <= args.push_n <= 1e4):
+        raise InputError(f"--push-n {args.push_n:g} N is outside its valid range [-10000, 10000] N")
+    if args.theta_ref_deg is not None and not (math.isfinite(args.theta_ref_deg) and 0 < args.theta_ref_deg < 180):
+        raise InputError(f"--theta-ref-deg {args.theta_ref_deg:g} deg is outside its valid range (0, 180) deg")
+    if args.t_end_s is not None and not (math.isfinite(args.t_end_s) and 0 < args.t_end_s <= 3600):
+        raise InputError(f"--t-end-s {args.t_end_s:g} s is outside its valid range (0, 3600] s")
+    if not args.vary:
+        raise InputError("--vary: give at least one parameter distribution (see --help)")
+
+
+def _montecarlo(args) -> int:
+    from hydrogrip import montecarlo as mc
+    from hydrogrip.cmd_control import _json_default, _params
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    _check(args)
+    extra = {}
+    if args.push_n is not None:
+        extra["push"] = args.push_n
+    if args.theta_ref_deg is not None:
+        extra["theta_ref"] = math.radians(args.theta_ref_deg)
+    from hydrogrip import scenes
+
+    sc = scenes.get(args.scene)  # unknown scene: one-line error
+    model = scenes.build_model(sc, args.fidelity, None, _params(args))
+    dists = mc.parse_vary(args.vary, model)
+    samples = mc.draw(dists, args.runs, args.seed, model)
+    problem = mc.study_problem(args.scene, names=[d.name for d in dists], kp=args.kp, ki=args.ki,
+                               fidelity=args.fidelity, params=_params(args), t_end=args.t_end_s, **extra)
+    os.makedirs(args.out, exist_ok=True)
+    rows, info = mc.run_study(problem, samples, workers=args.workers, dask_address=args.dask, chunk_size=args.chunk,
+                              progress=not args.quiet, result_file=os.path.join(args.out, "runs.json"))
+    names = [d.name for d in dists]
+    s = mc.summarize(rows, names, args.confidence)
+    push = problem.base.schedule.get("F_d", problem.base.schedule.get("F_h"))[1][1]
+    question = (f"{args.scene}: {push:g} N push at θ_ref = {math.degrees(problem.base.theta_start):.1f} deg, "
+                f"{args.runs} runs, seed {args.seed}; varied " + ", ".join(d.describe() for d in dists))
+    s.update(question=question, distributions=[d.describe() for d in dists], seed=args.seed,
+             scene=args.scene, kp=problem.kp, ki=problem.ki, batch={k: v for k, v in info.items()})
+    csv_path = os.path.join(args.out, "runs.csv")
+    text = mc.rows_csv(rows, names)
+    write_atomic(csv_path, lambda f: f.write(text))
+    if not args.no_plots:
+        s["plots"] = mc.plots(rows, names, args.out, title=question if len(question) < 110 else args.scene)
+    write_atomic(os.path.join(args.out, "summary.json"),
+                 lambda f: json.dump(s, f, indent=1, default=_json_default))
+    if args.json:
+        print(json.dumps(s, indent=1, default=_json_default))
+    else:
+        print(mc.summary_text(s, question))
+        print(f"batch             {info['backend']} ({info['workers']} workers, {info['chunks']} chunks, "
+              f"{info['resumed_chunks']} resumed) in {info['wall_s']:.1f} s -> {args.out}")
+    return 0
