@@ -5,3 +5,12 @@ Layers (imports point one way): ``hydrogrip`` (CLI, scenes, plots) → ``hydrogr
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # lazy: ``hydrogrip.plant_iosys`` imports the plant and python-control only when first used
+    if name == "plant_iosys":
+        from hydrogrip.iosys import plant_iosys
+
+        return plant_iosys
+    raise AttributeError(f"module 'hydrogrip' has no attribute {name!r}")

@@ -1,0 +1,187 @@
+"""The batch engine (hydrogrip.controllers.batch): identical rows on every backend, resumable result files.
+
+Independent references: a toy chunk function whose rows are computed here by plain Python (the engine
+must return them in item order, whatever the chunking and backend), and, for the real closed-loop study, an
+uninterrupted serial run (a killed-and-resumed study's file must equal it byte for byte).
+"""
+
+import io
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from hydrogrip.controllers import batch
+from hydrogrip.dynamics.errors import InputError
+
+
+@dataclass(frozen=True)
+class Toy:
+    scale: float
+
+
+FAIL_AT = {"chunk_first_item": None}
+
+
+def toy_chunk(problem: Toy, items):
+    """Rows for items [i, x]: sin(scale·x) and a per-item integer (pure Python, deterministic)."""
+    if FAIL_AT["chunk_first_item"] is not None and items[0][0] == FAIL_AT["chunk_first_item"]:
+        raise RuntimeError("killed")
+    return [{"i": i, "y": math.sin(problem.scale * x), "even": i % 2 == 0} for i, x in items]
+
+
+def expected(problem, items):
+    return [{"i": i, "y": math.sin(problem.scale * x), "even": i % 2 == 0} for i, x in items]
+
+
+ITEMS = [[i, 0.1 * i] for i in range(23)]
+
+
+@pytest.mark.parametrize("chunk_size", [1, 4, 23, 100])
+def test_rows_in_item_order_for_any_chunking(chunk_size):
+    """Serial and 2 processes return the independently computed rows, in item order, for any chunk size."""
+    for workers in (1, 2):
+        rows, info = batch.run_study(toy_chunk, Toy(1.3), ITEMS, workers=workers, chunk_size=chunk_size,
+                                     progress=False)
+        assert rows == expected(Toy(1.3), ITEMS)
+        assert info["chunks"] == math.ceil(len(ITEMS) / chunk_size)
+
+
+def test_chunks_depend_on_run_count_only():
+    """The default chunking is a function of the number of runs (so a study resumes with any worker count)."""
+    assert batch.default_chunk_size(16) == 1
+    assert batch.default_chunk_size(1000) == 32
+    assert batch.default_chunk_size(10_000) == 200
+    assert batch.make_chunks(list(range(5)), 2) == [[0, 1], [2, 3], [4]]
+
+
+def test_progress_bar_counts_runs():
+    buf = io.StringIO()
+    batch.run_study(toy_chunk, Toy(1.0), ITEMS[:6], workers=1, chunk_size=2, progress=True, stream=buf, label="toy")
+    assert "toy" in buf.getvalue() and "6/6" in buf.getvalue()
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(InputError, match="no runs"):
+        batch.run_study(toy_chunk, Toy(1.0), [], progress=False)
+    with pytest.raises(InputError, match="workers"):
+        batch.run_study(toy_chunk, Toy(1.0), ITEMS, workers=0, progress=False)
+    with pytest.raises(InputError, match="chunk size"):
+        batch.run_study(toy_chunk, Toy(1.0), ITEMS, chunk_size=0, progress=False)
+
+
+def test_killed_study_resumes_to_the_same_file(tmp_path):
+    """Raise in the 4th chunk (a kill), then run again: only the missing chunks are computed and the final
+    file equals an uninterrupted run's byte for byte; a torn last journal line is ignored."""
+    ref = tmp_path / "ref.json"
+    batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(ref))
+    f = tmp_path / "study.json"
+    FAIL_AT["chunk_first_item"] = 9
+    try:
+        with pytest.raises(RuntimeError, match="killed"):
+            batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+    finally:
+        FAIL_AT["chunk_first_item"] = None
+    assert not f.exists()                               # all or none: no result file yet
+    journal = f.with_name(f.name + ".partial")
+    assert len(journal.read_text().splitlines()) == 1 + 3  # header + chunks 0..2
+    with open(journal, "a") as fh:
+        fh.write('{"chunk": 7, "rows": [{"i"')          # the line being written when killed
+    rows, info = batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=2, chunk_size=3, progress=False,
+                                 result_file=str(f))
+    assert info["resumed_chunks"] == 3 and info["computed_runs"] == len(ITEMS) - 9
+    assert rows == expected(Toy(2.0), ITEMS)
+    assert f.read_bytes() == ref.read_bytes()
+    assert not journal.exists()
+    # a finished file is read back, not recomputed
+    rows2, info2 = batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False,
+                                   result_file=str(f))
+    assert rows2 == rows and info2["computed_runs"] == 0
+
+
+def test_journal_of_another_study_is_refused(tmp_path):
+    f = tmp_path / "study.json"
+    FAIL_AT["chunk_first_item"] = 3
+    try:
+        with pytest.raises(RuntimeError):
+            batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+    finally:
+        FAIL_AT["chunk_first_item"] = None
+    with pytest.raises(InputError, match="different study"):
+        batch.run_study(toy_chunk, Toy(2.5), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+
+
+def test_floats_round_trip_exactly(tmp_path):
+    """The result file keeps every float bit for bit (repr), including inf and nan."""
+    f = tmp_path / "r.json"
+    vals = [1 / 3, 1e-300, 2.5e-13, float("inf"), -0.0]
+    rows, _ = batch.run_study(float_chunk, Toy(1.0), [[i, v] for i, v in enumerate(vals)], workers=1, chunk_size=2,
+                              progress=False, result_file=str(f))
+    _, back = batch.read_result_file(str(f))
+    assert [r["v"] for r in back] == vals and math.copysign(1, back[-1]["v"]) == -1
+    assert json.loads(f.read_text())["runs"] == len(vals)
+
+
+def float_chunk(problem, items):
+    return [{"v": v} for _, v in items]
+
+
+# --- the real closed-loop study on every backend -----------------------------------------------------------
+@pytest.fixture(scope="module")
+def mc_study():
+    from hydrogrip import montecarlo as mc
+    from hydrogrip import scenes
+
+    model = scenes.build_model(scenes.get("disturbance"))
+    dists = mc.parse_vary(["pump.K_leak=lognormal:nom:0.5,object.theta_c=uniform:0.74:0.84"], model)
+    samples = mc.draw(dists, 6, 3, model)
+    problem = mc.study_problem("disturbance", names=[d.name for d in dists], t_end=1.5, push_start=0.5,
+                               push_duration=0.5)
+    return mc, problem, samples
+
+
+def _canon(rows):
+    return json.dumps(rows, sort_keys=True)
+
+
+def test_backends_identical_bit_for_bit(mc_study):
+    """Serial, 2 local processes and a 2-worker Dask LocalCluster give the same rows bit for bit."""
+    distributed = pytest.importorskip("dask.distributed")
+    mc, problem, samples = mc_study
+    serial, _ = mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False)
+    procs, info = mc.run_study(problem, samples, workers=2, chunk_size=2, progress=False)
+    assert info["backend"] == "processes"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        dsk, dinfo = mc.run_study(problem, samples, dask_address=cl, chunk_size=2, progress=False)
+    assert dinfo["backend"] == "dask" and dinfo["workers"] == 2
+    assert _canon(serial) == _canon(procs) == _canon(dsk)
+    assert all(np.isfinite(r["dip_deg"]) for r in serial if r["status"] == "ok")
+
+
+def test_real_study_killed_midway_resumes_identically(mc_study, tmp_path, monkeypatch):
+    """A closed-loop Monte Carlo study killed after 2 of 3 chunks, resumed on 2 processes: the file equals the
+    uninterrupted serial run's byte for byte."""
+    mc, problem, samples = mc_study
+    ref = tmp_path / "ref.json"
+    mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False, result_file=str(ref))
+    calls = {"n": 0}
+    real = mc._held_from_model
+
+    def dying(model, r):
+        calls["n"] += 1
+        if calls["n"] > 4:
+            raise KeyboardInterrupt  # like a Ctrl-C during the 3rd chunk
+        return real(model, r)
+
+    f = tmp_path / "runs.json"
+    monkeypatch.setattr(mc, "_held_from_model", dying)
+    with pytest.raises(KeyboardInterrupt):
+        mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False, result_file=str(f))
+    monkeypatch.setattr(mc, "_held_from_model", real)
+    assert not f.exists() and os.path.exists(str(f) + ".partial")
+    rows, info = mc.run_study(problem, samples, workers=2, chunk_size=2, progress=False, result_file=str(f))
+    assert info["resumed_chunks"] == 2 and info["computed_runs"] == 2
+    assert f.read_bytes() == ref.read_bytes()
