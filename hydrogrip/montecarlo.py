@@ -418,9 +418,14 @@ def summary_text(s: dict, question: str = "") -> str:
 
 
 # --------------------------------------------------------------------------------------------- plots
-def plots(rows: list[dict], names, folder: str, title: str = "") -> list[str]:
+def param_units(model, names) -> dict:
+    """``{parameter name: SI unit}`` of the varied parameters."""
+    return {n: _param_meta(model, n)["unit"] for n in names}
+
+
+def plots(rows: list[dict], names, folder: str, title: str = "", units: dict | None = None) -> list[str]:
     """``montecarlo_hist.png`` (outcome histograms) and ``montecarlo_params.png`` (each outcome against each
-    varied parameter, dropped runs in red)."""
+    varied parameter, dropped runs in red; parameter axes in SI, ``units`` by name)."""
     import os
 
     from hydrogrip.dynamics.simulate import write_atomic
@@ -465,7 +470,7 @@ def plots(rows: list[dict], names, folder: str, title: str = "") -> list[str]:
                 if xs:
                     ax.scatter(xs, ys, s=6, color=col, label=lab, alpha=0.7)
             if i == len(keys) - 1:
-                ax.set_xlabel(nm)
+                ax.set_xlabel(f"{nm} [{(units or {}).get(nm, 'SI')}]")
             if j == 0:
                 ax.set_ylabel(dict(OUTCOMES)[key], fontsize=8)
             vals = [r[nm] for r in ok]
