@@ -125,6 +125,6 @@ def _montecarlo(args) -> int:
         print(json.dumps(s, indent=1, default=_json_default))
     else:
         print(mc.summary_text(s, question))
-        print(f"batch             {info['backend']} ({info['workers']} workers, {info['chunks']} chunks, "
+        print(f"batch             {info['backend']} ({info['workers']} worker(s), {info['chunks']} chunks, "
               f"{info['resumed_chunks']} resumed) in {info['wall_s']:.1f} s -> {args.out}")
     return 0

@@ -148,14 +148,15 @@ def _canon(rows):
 
 
 def test_backends_identical_bit_for_bit(mc_study):
-    """Serial, 2 local processes and a 2-worker Dask LocalCluster give the same rows bit for bit."""
+    """Serial, 2 local processes and a 2-worker Dask LocalCluster (reached by its scheduler address, as a remote
+    cluster would be) give the same rows bit for bit."""
     distributed = pytest.importorskip("dask.distributed")
     mc, problem, samples = mc_study
     serial, _ = mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False)
     procs, info = mc.run_study(problem, samples, workers=2, chunk_size=2, progress=False)
     assert info["backend"] == "processes"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        dsk, dinfo = mc.run_study(problem, samples, dask_address=cl, chunk_size=2, progress=False)
+        dsk, dinfo = mc.run_study(problem, samples, dask_address=cl.scheduler_address, chunk_size=2, progress=False)
     assert dinfo["backend"] == "dask" and dinfo["workers"] == 2
     assert _canon(serial) == _canon(procs) == _canon(dsk)
     assert all(np.isfinite(r["dip_deg"]) for r in serial if r["status"] == "ok")
