@@ -114,7 +114,7 @@ def main(argv=None):
 
             t0 = time.perf_counter()
             cluster = stack.enter_context(LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None))
+                                                       dashboard_address=":0"))
             client = stack.enter_context(Client(cluster))
             cluster_s = time.perf_counter() - t0
         for n in sizes:

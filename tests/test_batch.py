@@ -155,7 +155,7 @@ def test_backends_identical_bit_for_bit(mc_study):
     serial, _ = mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False)
     procs, info = mc.run_study(problem, samples, workers=2, chunk_size=2, progress=False)
     assert info["backend"] == "processes"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl:
         dsk, dinfo = mc.run_study(problem, samples, dask_address=cl.scheduler_address, chunk_size=2, progress=False)
     assert dinfo["backend"] == "dask" and dinfo["workers"] == 2
     assert _canon(serial) == _canon(procs) == _canon(dsk)
