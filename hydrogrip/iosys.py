@@ -1,7 +1,7 @@
 """The plant as a python-control :class:`control.NonlinearIOSystem`.
 
 :func:`plant_iosys` wraps the model's own CasADi Functions — ``ode`` (ẋ), ``out`` (y) and the exact
-Jacobians (A, B, C, D) — without building anything of its own, so the system is the same model that
+Jacobians (A, B, C, D) of ``model.derived`` — without building anything of its own, so the system is the same model that
 ``hydrogrip simulate`` integrates and that :func:`hydrogrip.controllers.linearize.linearize` linearises.
 
 Signal names are the model's names with dots made underscores (``motor.omega`` → ``motor_omega``:
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydrogrip.controllers.linearize import jacobians, signal_name
+from hydrogrip.controllers.linearize import signal_name
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
 from hydrogrip.controllers._lazy import lazy_module
@@ -50,7 +50,8 @@ def _system_class():
             x0 = _vector(x0, self.nstates, "x0")
             u0 = _vector(u0, self.ninputs, "u0")
             self._update_params(params)
-            A, B, C, D = jacobians(self.model, x0, u0, _param_vector(self.model, self._current_params))
+            A, B, C, D = (np.asarray(M, dtype=float) for M in
+                          self.model.derived.jacobians(x0, u0, _param_vector(self.model, self._current_params)))
             linsys = control.StateSpace(A, B, C, D, self.dt, remove_useless_states=False)
             if copy_names:
                 linsys._copy_names(self, prefix_suffix_name="linearized")

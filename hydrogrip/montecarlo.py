@@ -12,7 +12,8 @@ Per run (SI in, display units in the key): the plant starts at its own exact ste
 
 * ``status``: ``ok``; ``cannot_hold`` (no steady state at θ_ref with these parameters, or it needs more
   current/pressure than the drive/controller may give — the ball cannot be held at all); ``unstable``
-  (non-finite, oscillating, or the reservoir emptied, :func:`~hydrogrip.controllers.metrics.response_metrics`);
+  (non-finite, oscillating (:func:`~hydrogrip.controllers.metrics.response_metrics`), or a state left its
+  declared bounds, e.g. the reservoir emptied);
 * ``held``: the object stays gripped over the whole run. When the model reports the object's state (an
   output ``object.held``, 1 while held) that is used; otherwise the **proxy** is the friction margin at the
   fingertips, ``min_friction_margin_n ≥ 0`` at every sample (static friction can still carry the object);
@@ -80,6 +81,12 @@ class Dist:
 
 def _param_meta(model, name: str) -> dict:
     if name not in model.param_names:
+        group, _, field = name.partition(".")
+        ps = getattr(model.params, group, None) if group in getattr(model.params, "GROUPS", ()) else None
+        if ps is not None and field in type(ps).names():
+            fid = ", ".join(f"{k}={v}" for k, v in model.fidelity.as_dict().items())
+            raise InputError(f"--vary: parameter '{name}' does not enter this model's equations at this fidelity "
+                             f"({fid}); varying it would change nothing")
         groups = sorted({n.split(".")[0] for n in model.param_names})
         raise InputError(f"--vary: unknown parameter '{name}' (use GROUP.NAME; groups: {', '.join(groups)})")
     return model.param_meta[model.param_names.index(name)]
@@ -270,7 +277,7 @@ def run_chunk(problem: MonteCarloProblem, items: list) -> list[dict]:
             continue
         m = response_metrics(r["t"], r["theta"], r["theta_ref"], r["dp"], r["P_unsat"], r["slip_margin"], b.t0,
                              ctrl.params.p_limit)
-        stable = bool(m["stable"] and r["finite"] and not (r.get("reservoir_min", 1.0) <= 0))
+        stable = bool(m["stable"] and r["finite"] and r["in_domain"])
         held_model = _held_from_model(model, r)
         held = held_model if held_model is not None else bool(m["min_friction_margin_n"] >= 0.0)
         held = bool(held and stable)
