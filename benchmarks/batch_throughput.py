@@ -1,7 +1,8 @@
 """Throughput of the batch engine (hydrogrip.controllers.batch) from 16 to 10,000 runs.
 
 Workload: a Monte Carlo study of the closed-loop ``disturbance`` scene (standard rung + entrained-air
-oil, 1 kHz controller, tuned gains), ``--t-end-s`` 1.5 s with the 20 N push from 0.5 s to 1 s, sampling
+oil, 1 kHz controller, tuned gains), a horizon ``--t-end-s`` (default 1.5 s) with the 20 N push over its
+middle third, sampling
 ``pump.K_leak`` (lognormal σ_ln 0.5), ``oil.alpha0`` (uniform 0.1–2 %) and ``object.theta_c`` (uniform
 42–50°), seed 1 — the same rows whatever the backend (checked: every backend's rows are identical to the
 serial ones, bit for bit). Backends: ``serial`` (1 worker, this process), ``processes`` (2 local workers,
@@ -14,7 +15,8 @@ per-run overhead ≤ 2× a single run's engine time, where the engine time is th
 one run (``run_batch``, median of 20 in this process) and the overhead is the serial wall time per run
 minus it (steady state, hold check, controller start, metrics, the engine's dispatch).
 
-    python benchmarks/batch_throughput.py                      # 16, 100, 1000, 10000 runs (long)
+    python benchmarks/batch_throughput.py --sizes 16,100,1000                     # 1.5 s runs
+    python benchmarks/batch_throughput.py --t-end-s 0.3 --tag short               # 16 ... 10,000 runs
     python benchmarks/batch_throughput.py --sizes 16,64 --tag tiny
 
 Writes results/batch_throughput{_TAG}.csv, .md and .png. Timings are wall clock: on a shared machine they
@@ -43,8 +45,8 @@ def setup(t_end):
 
     model = scenes.build_model(scenes.get("disturbance"))
     dists = mc.parse_vary(VARY, model)
-    problem = mc.study_problem("disturbance", names=[d.name for d in dists], t_end=t_end, push_start=0.5,
-                               push_duration=0.5)
+    problem = mc.study_problem("disturbance", names=[d.name for d in dists], t_end=t_end, push_start=t_end / 3,
+                               push_duration=t_end / 3)
     return mc, model, dists, problem
 
 
@@ -124,6 +126,7 @@ def main(argv=None):
                 kw = {"workers": 1} if be == "serial" else ({"workers": 2} if be == "processes" else
                                                              {"dask_address": client})
                 log(f"[batch] {n} runs on {be}")
+                load = os.getloadavg()[0]
                 t0 = time.perf_counter()
                 res, info = mc.run_study(problem, samples, progress=False, **kw)
                 wall = time.perf_counter() - t0
@@ -134,18 +137,23 @@ def main(argv=None):
                 assert same, f"{be} rows differ from {backends[0]} at {n} runs"
                 rows.append(dict(runs=n, backend=be, workers=info["workers"], chunks=info["chunks"], wall_s=wall,
                                  runs_per_s=n / wall, per_run_ms=1e3 * wall / n,
-                                 dropped=sum(r["dropped"] for r in res), identical=same))
+                                 dropped=sum(r["dropped"] for r in res), identical=same, load_1min=load))
+            report(rows, out, suffix, eng, whole, cluster_s, args)   # after every size: a partial table survives
+    log(f"[batch] wrote {out / f'batch_throughput{suffix}.md'}")
+    return 0
+
+
+def report(rows, out, suffix, eng, whole, cluster_s, args):
     by = {(r["runs"], r["backend"]): r for r in rows}
     for r in rows:
         s = by.get((r["runs"], "serial"))
         r["speedup_vs_serial"] = s["wall_s"] / r["wall_s"] if s else float("nan")
         pr = by.get((r["runs"], "processes"))
         r["vs_processes"] = r["runs_per_s"] / pr["runs_per_s"] if pr else float("nan")
-    write_rows(out / f"batch_throughput{suffix}.csv", rows)
+    rows = [dict(r) for r in rows]
+    write_rows(out / f"batch_throughput{suffix}.csv", [dict(r) for r in rows])
     write_md(out / f"batch_throughput{suffix}.md", rows, eng, whole, cluster_s, args)
     plot(out / f"batch_throughput{suffix}.png", rows, eng)
-    log(f"[batch] wrote {out / f'batch_throughput{suffix}.md'}")
-    return 0
 
 
 def write_md(path, rows, eng, whole, cluster_s, args):
@@ -160,18 +168,21 @@ def write_md(path, rows, eng, whole, cluster_s, args):
              f"Command: `python benchmarks/batch_throughput.py --sizes {args.sizes} --t-end-s {args.t_end_s:g} "
              f"--backends {args.backends}{' --tag ' + args.tag if args.tag else ''}`", "",
              "**Machine:** 2 cores, **shared** with other sessions while this ran (wall-clock timings are contended; "
-             "compare the ratios within this run, and re-run on a quiet machine for absolute numbers).", "",
+             "the last column is the 1-minute load average when each study started — above 2 the studies competed "
+             "for the cores; compare the ratios within this run, and re-run on a quiet machine for absolute numbers).",
+             "",
              f"Workload: Monte Carlo of the `disturbance` scene, {args.t_end_s:g} s per run ({int(round(args.t_end_s * 1000))} "
-             "controller samples), varying " + ", ".join(f"`{v}`" for v in VARY) + ", seed 1.", "",
+             f"controller samples, 20 N push from {args.t_end_s / 3:.3g} s to {2 * args.t_end_s / 3:.3g} s), varying " + ", ".join(f"`{v}`" for v in VARY) + ", seed 1.", "",
              f"Single run: engine (compiled closed loop) {eng * 1e3:.2f} ms, whole run in this process "
              f"{whole * 1e3:.2f} ms (medians of 20). Dask LocalCluster start-up (2 workers): {cluster_s:.2f} s "
              "(not in the table's wall times; the workers' first plant build is).", "",
-             "| runs | backend | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes | identical rows |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| runs | backend | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes | identical rows "
+             "| load avg at start |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['runs']} | {r['backend']} | {r['workers']} | {r['chunks']} | {r['wall_s']:.3g} | "
                      f"{r['runs_per_s']:.3g} | {r['per_run_ms']:.3g} | {r['speedup_vs_serial']:.3g} | "
-                     f"{r['vs_processes']:.3g} | {r['identical']} |")
+                     f"{r['vs_processes']:.3g} | {r['identical']} | {r['load_1min']:.1f} |")
     lines += ["", "Goals at ≥ 1,000 runs:", "",
               f"* 2 workers ≥ 1.8× serial: measured {', '.join(f'{v:.2f}×' for v in sp) or 'not run'}"
               f" → {'met' if sp and min(sp) >= 1.8 else 'NOT met' if sp else 'n/a'}",
