@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydrogrip.controllers._lazy import lazy_module
 from hydrogrip.controllers.linearize import signal_name
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
-
-from hydrogrip.controllers._lazy import lazy_module
 
 control = lazy_module("control")
 

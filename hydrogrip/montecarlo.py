@@ -34,7 +34,6 @@ Distributions (:func:`parse_vary`), SI values; ``nom`` stands for the parameter'
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
