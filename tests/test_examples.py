@@ -50,13 +50,7 @@ def test_example_runs_and_plots(name, tmp_path):
 
 
 def test_every_example_is_tested():
+    """Every example script is run here — except the FMU co-simulation one (``cosim_libcosim.py``, which takes
+    an SSP archive and is run by ``tests/fmu/test_ssp.py`` with the FMU work)."""
     scripts = {p.stem for p in EXAMPLES.glob("*.py") if not p.stem.startswith("_")}
     assert scripts - {"cosim_libcosim"} <= set(CASES), scripts - set(CASES)
-
-
-@pytest.mark.skipif(not (EXAMPLES / "cosim_libcosim.py").exists(), reason="the FMU co-simulation example "
-                    "(examples/cosim_libcosim.py) is not on this branch yet")
-def test_cosim_example_runs(tmp_path):
-    """The FMU co-simulation example (written with the FMU work) runs with the small sizes."""
-    _run(EXAMPLES / "cosim_libcosim.py", tmp_path / "cosim")
-    assert any(p.suffix == ".png" and p.stat().st_size > 0 for p in (tmp_path / "cosim").rglob("*"))
