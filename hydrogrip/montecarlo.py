@@ -11,7 +11,9 @@ Per run (SI in, display units in the key): the plant starts at its own exact ste
 (with the sampled parameters) and a bumpless controller state; then
 
 * ``status``: ``ok``; ``cannot_hold`` (no steady state at θ_ref with these parameters, or it needs more
-  current/pressure than the drive/controller may give — the ball cannot be held at all); ``unstable``
+  current/pressure than the drive/controller may give — the ball cannot be held at all); ``solver_failed``
+  (the steady-state Newton solve did not converge: no verdict; counted and left out of the statistics);
+  ``unstable``
   (non-finite, oscillating (:func:`~hydrogrip.controllers.metrics.response_metrics`), or a state left its
   declared bounds, e.g. the reservoir emptied);
 * ``held``: the object stays gripped over the whole run. When the model reports the object's state (an
@@ -40,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrogrip.controllers.sweep import SweepProblem
-from hydrogrip.dynamics.errors import HydrogripError, InputError
+from hydrogrip.dynamics.errors import HydrogripError, InputError, SolverError
 
 DISTRIBUTIONS = {"uniform": 2, "loguniform": 2, "normal": 2, "lognormal": 2, "triangular": 3}
 SCENES = ("disturbance", "horizontal-disturbance")
@@ -264,6 +266,9 @@ def run_chunk(problem: MonteCarloProblem, items: list) -> list[dict]:
             if abs(i0) > ctrl.params.i_limit:
                 raise InputError(f"holding needs {i0:.3g} A, above the controller's limit {ctrl.params.i_limit:g} A")
             xc0 = ctrl.steady_state(x0, u0, b.theta_start, p=p)
+        except SolverError as e:  # Newton did not converge: no verdict (reported, left out of the statistics)
+            rows.append({**row, **base, "status": "solver_failed", "dropped": False, "reason": str(e)[:200]})
+            continue
         except HydrogripError as e:
             rows.append({**row, **base, "status": "cannot_hold", "reason": str(e)[:200]})
             continue
@@ -376,13 +381,17 @@ def summarize(rows: list[dict], names, confidence: float = 0.95) -> dict:
     """Drop probability with intervals, status counts, outcome quantiles with intervals, rank correlations."""
     from scipy.stats import spearmanr
 
+    failed = [r for r in rows if r["status"] == "solver_failed"]
+    rows = [r for r in rows if r["status"] != "solver_failed"]
     n = len(rows)
+    if n == 0:
+        raise InputError(f"no run has a verdict: the steady-state solve failed in all {len(failed)} runs")
     k = sum(1 for r in rows if r["dropped"])
-    status = {}
+    status = {"solver_failed": len(failed)} if failed else {}
     for r in rows:
         status[r["status"]] = status.get(r["status"], 0) + 1
     sources = sorted({r.get("outcome_source", "proxy") for r in rows if r["status"] == "ok"})
-    out = {"runs": n, "dropped": k, "confidence": confidence, "p_drop": k / n,
+    out = {"runs": n, "solver_failed": len(failed), "dropped": k, "confidence": confidence, "p_drop": k / n,
            "p_drop_wilson": list(wilson_interval(k, n, confidence)),
            "p_drop_clopper_pearson": list(clopper_pearson_interval(k, n, confidence)),
            "status": status, "outcome_source": sources, "quantiles": {}, "spearman": {}}
@@ -412,7 +421,8 @@ def summary_text(s: dict, question: str = "") -> str:
     if question:
         lines.append(question)
     w, cp = s["p_drop_wilson"], s["p_drop_clopper_pearson"]
-    lines.append(f"drop probability  {s['p_drop']:.4f} ({s['dropped']} of {s['runs']} runs); {c:g} % interval "
+    excl = f", {s['solver_failed']} without a verdict (steady-state solve failed) left out" if s.get("solver_failed") else ""
+    lines.append(f"drop probability  {s['p_drop']:.4f} ({s['dropped']} of {s['runs']} runs{excl}); {c:g} % interval "
                  f"Wilson [{w[0]:.4f}, {w[1]:.4f}], Clopper–Pearson [{cp[0]:.4f}, {cp[1]:.4f}]")
     lines.append("runs by status    " + ", ".join(f"{k}: {v}" for k, v in sorted(s["status"].items())) +
                  f"; held/dropped from: {', '.join(s['outcome_source']) or '-'}")

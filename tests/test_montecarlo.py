@@ -160,3 +160,17 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, argv, msg):
     err = capsys.readouterr().err
     assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_summary_leaves_out_runs_without_verdict():
+    """A run whose steady-state solve failed has no verdict: counted, and left out of the drop fraction."""
+    def row(status, dropped, dip):
+        return {"status": status, "dropped": dropped, "dip_deg": dip, "recovery_s": 1.0, "peak_dp_mpa": 1.1,
+                "min_margin_n": 1.0, "pump.K_leak": 2e-13, "outcome_source": "proxy"}
+    rows = [row("ok", True, 1.0), row("ok", False, 2.0), row("cannot_hold", True, math.nan),
+            row("solver_failed", False, math.nan)]
+    s = mc.summarize(rows, ["pump.K_leak"])
+    assert s["runs"] == 3 and s["dropped"] == 2 and s["solver_failed"] == 1
+    assert s["p_drop_wilson"] == list(mc.wilson_interval(2, 3))
+    assert s["status"] == {"solver_failed": 1, "ok": 2, "cannot_hold": 1}
+    assert "1 without a verdict" in mc.summary_text(s)
