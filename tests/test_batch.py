@@ -42,7 +42,9 @@ ITEMS = [[i, 0.1 * i] for i in range(23)]
 
 @pytest.mark.parametrize("chunk_size", [1, 4, 23, 100])
 def test_rows_in_item_order_for_any_chunking(chunk_size):
-    """Serial and 2 processes return the independently computed rows, in item order, for any chunk size."""
+    """Serial and 2 processes return the independently computed rows, in item order, for any chunk size.
+
+    Source: independent — the rows computed by plain Python here"""
     for workers in (1, 2):
         rows, info = batch.run_study(toy_chunk, Toy(1.3), ITEMS, workers=workers, chunk_size=chunk_size,
                                      progress=False)
@@ -51,7 +53,9 @@ def test_rows_in_item_order_for_any_chunking(chunk_size):
 
 
 def test_chunks_depend_on_run_count_only():
-    """The default chunking is a function of the number of runs (so a study resumes with any worker count)."""
+    """The default chunking is a function of the number of runs (so a study resumes with any worker count).
+
+    Check: interface — chunking"""
     assert batch.default_chunk_size(16) == 1
     assert batch.default_chunk_size(1000) == 32
     assert batch.default_chunk_size(10_000) == 200
@@ -59,12 +63,14 @@ def test_chunks_depend_on_run_count_only():
 
 
 def test_progress_bar_counts_runs():
+    """Check: interface — progress bar."""
     buf = io.StringIO()
     batch.run_study(toy_chunk, Toy(1.0), ITEMS[:6], workers=1, chunk_size=2, progress=True, stream=buf, label="toy")
     assert "toy" in buf.getvalue() and "6/6" in buf.getvalue()
 
 
 def test_bad_arguments_are_refused():
+    """Check: interface — errors."""
     with pytest.raises(InputError, match="no runs"):
         batch.run_study(toy_chunk, Toy(1.0), [], progress=False)
     with pytest.raises(InputError, match="workers"):
@@ -75,7 +81,9 @@ def test_bad_arguments_are_refused():
 
 def test_killed_study_resumes_to_the_same_file(tmp_path):
     """Raise in the 4th chunk (a kill), then run again: only the missing chunks are computed and the final
-    file equals an uninterrupted run's byte for byte; a torn last journal line is ignored."""
+    file equals an uninterrupted run's byte for byte; a torn last journal line is ignored.
+
+    Check: interface — resumable result file, byte for byte"""
     ref = tmp_path / "ref.json"
     batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(ref))
     f = tmp_path / "study.json"
@@ -103,6 +111,7 @@ def test_killed_study_resumes_to_the_same_file(tmp_path):
 
 
 def test_journal_of_another_study_is_refused(tmp_path):
+    """Check: interface — fingerprint of the journal."""
     f = tmp_path / "study.json"
     FAIL_AT["chunk_first_item"] = 3
     try:
@@ -115,7 +124,9 @@ def test_journal_of_another_study_is_refused(tmp_path):
 
 
 def test_floats_round_trip_exactly(tmp_path):
-    """The result file keeps every float bit for bit (repr), including inf and nan."""
+    """The result file keeps every float bit for bit (repr), including inf and nan.
+
+    Check: interface — file format keeps floats exactly"""
     f = tmp_path / "r.json"
     vals = [1 / 3, 1e-300, 2.5e-13, float("inf"), -0.0]
     rows, _ = batch.run_study(float_chunk, Toy(1.0), [[i, v] for i, v in enumerate(vals)], workers=1, chunk_size=2,
@@ -149,7 +160,9 @@ def _canon(rows):
 
 def test_backends_identical_bit_for_bit(mc_study):
     """Serial, 2 local processes and a 2-worker Dask LocalCluster (reached by its scheduler address, as a remote
-    cluster would be) give the same rows bit for bit."""
+    cluster would be) give the same rows bit for bit.
+
+    Check: consistency — three backends, the same rows"""
     distributed = pytest.importorskip("dask.distributed")
     mc, problem, samples = mc_study
     serial, _ = mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False)
@@ -164,7 +177,9 @@ def test_backends_identical_bit_for_bit(mc_study):
 
 def test_real_study_killed_midway_resumes_identically(mc_study, tmp_path, monkeypatch):
     """A closed-loop Monte Carlo study killed after 2 of 3 chunks, resumed on 2 processes: the file equals the
-    uninterrupted serial run's byte for byte."""
+    uninterrupted serial run's byte for byte.
+
+    Check: interface — resume of a real study, byte for byte"""
     mc, problem, samples = mc_study
     ref = tmp_path / "ref.json"
     mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False, result_file=str(ref))

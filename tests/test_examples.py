@@ -34,6 +34,7 @@ def _run(script: Path, out: Path, *extra):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_example_runs_and_plots(name, tmp_path):
+    """Check: interface — the examples run and write figures."""
     out = tmp_path / name
     text = _run(EXAMPLES / f"{name}.py", out)
     for png in CASES[name]:
@@ -51,6 +52,8 @@ def test_example_runs_and_plots(name, tmp_path):
 
 def test_every_example_is_tested():
     """Every example script is run here — except the FMU co-simulation one (``cosim_libcosim.py``, which takes
-    an SSP archive and is run by ``tests/fmu/test_ssp.py`` with the FMU work)."""
+    an SSP archive and is run by ``tests/fmu/test_ssp.py`` with the FMU work).
+
+    Check: interface — coverage of examples/"""
     scripts = {p.stem for p in EXAMPLES.glob("*.py") if not p.stem.startswith("_")}
     assert scripts - {"cosim_libcosim"} <= set(CASES), scripts - set(CASES)

@@ -31,6 +31,7 @@ def held():
 
 
 def test_names_units_and_params(free):
+    """Check: interface — signal names, units, parameters."""
     m = free.model
     for labels in (free.state_labels, free.input_labels, free.output_labels):
         assert all("." not in s for s in labels)
@@ -43,7 +44,9 @@ def test_names_units_and_params(free):
 
 def test_free_bending_matches_native_simulation(free):
     """A 1 A current step from rest, no object, 0.3 s: python-control (LSODA, rtol 1e-12) and the native CVODES
-    run (rtol 1e-12) agree to ≤ 1e-8 of each output's largest magnitude and of each state's nominal scale."""
+    run (rtol 1e-12) agree to ≤ 1e-8 of each output's largest magnitude and of each state's nominal scale.
+
+    Source: independent — scipy LSODA through python-control vs CVODES"""
     from hydrogrip.dynamics.simulate import SimOptions, simulate
 
     m = free.model
@@ -67,7 +70,9 @@ def test_free_bending_matches_native_simulation(free):
 
 def test_linearize_is_exact(held):
     """control.linearize uses the exact Jacobians: equal to the native (full-state) linearisation to
-    round-off, and to central finite differences of the update/output functions to their truncation error."""
+    round-off, and to central finite differences of the update/output functions to their truncation error.
+
+    Source: independent — central finite differences (numpy, here)"""
     m = held.model
     th = math.radians(60)
     x, u = m.operating_point(th)
@@ -104,7 +109,9 @@ def test_linearize_is_exact(held):
 def test_find_eqpt_matches_native_steady_state(held):
     """Hold the ball at 60°: find_eqpt (output θ = 60°, the reservoir volume fixed — the oil invariant —
     and its rate, a duplicate of the high side's, left free; i_cmd free, F_d = 0) finds the native Newton
-    steady state and its current."""
+    steady state and its current.
+
+    Source: independent — scipy root (find_eqpt) vs the native Newton solve"""
     m = held.model
     th = math.radians(60)
     x, u = m.operating_point(th)
@@ -123,7 +130,9 @@ def test_find_eqpt_matches_native_steady_state(held):
 
 def test_interconnect_closed_loop_matches_scipy(free):
     """A proportional angle loop i_cmd = i_ff + k (θ_ref − θ) built with interconnect, against the same loop's
-    right-hand side written here and integrated by scipy (Radau)."""
+    right-hand side written here and integrated by scipy (Radau).
+
+    Source: independent — the loop's right-hand side written here, scipy Radau"""
     m = free.model
     k, i_ff, th_ref = 2.0, 0.5, 0.8
     ctrl = control.nlsys(None, lambda t, x, u, p: np.array([u[2] + k * (u[0] - u[1])]),

@@ -25,6 +25,7 @@ from hydrogrip.dynamics.errors import InputError
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(n=st.integers(1, 3000), frac=st.floats(0, 1), conf=st.sampled_from([0.8, 0.9, 0.95, 0.99]))
 def test_binomial_intervals_match_scipy(n, frac, conf):
+    """Source: independent — scipy.stats.binomtest proportion_ci (wilson, exact)."""
     k = int(round(frac * n))
     ref = stats.binomtest(k, n)
     w = ref.proportion_ci(conf, method="wilson")
@@ -34,6 +35,7 @@ def test_binomial_intervals_match_scipy(n, frac, conf):
 
 
 def test_binomial_interval_bad_input():
+    """Check: interface — errors."""
     with pytest.raises(InputError, match="0 <= k <= n"):
         mc.wilson_interval(5, 3)
     with pytest.raises(InputError, match="confidence"):
@@ -43,7 +45,9 @@ def test_binomial_interval_bad_input():
 @pytest.mark.parametrize("n", [7, 40, 250, 1001])
 @pytest.mark.parametrize("q", [0.05, 0.5, 0.95])
 def test_quantile_interval_matches_scipy(n, q):
-    """Distribution-free order-statistic interval = scipy's quantile_test interval (nan there = ∓inf here)."""
+    """Distribution-free order-statistic interval = scipy's quantile_test interval (nan there = ∓inf here).
+
+    Source: independent — scipy.stats.quantile_test confidence_interval"""
     x = np.random.default_rng(n).lognormal(size=n)
     ci = stats.quantile_test(x, q=1.0, p=q).confidence_interval(0.95)
     _, lo, hi = mc.quantile_interval(x, q, 0.95)
@@ -57,6 +61,7 @@ def model():
 
 
 def test_parse_vary_and_draw(model):
+    """Source: independent — Kolmogorov–Smirnov tests against scipy.stats distributions."""
     d = mc.parse_vary(["pump.K_leak=lognormal:nom:0.5,oil.alpha0=uniform:0.001:0.02",
                        "object.k_c=loguniform:1e4:1e5", "finger.b_theta=triangular:0.1:0.14:0.2"], model)
     assert [x.name for x in d] == ["pump.K_leak", "oil.alpha0", "object.k_c", "finger.b_theta"]
@@ -85,11 +90,13 @@ def test_parse_vary_and_draw(model):
     ("pump.K_leak=uniform:0:1e-13,pump.K_leak=uniform:0:1e-13", "twice"),
 ])
 def test_parse_vary_refuses(model, spec, msg):
+    """Check: interface — errors."""
     with pytest.raises(InputError, match=msg):
         mc.parse_vary([spec], model)
 
 
 def test_unbounded_samples_outside_range_are_refused(model):
+    """Check: interface — errors."""
     d = mc.parse_vary(["oil.alpha0=normal:0.005:0.01"], model)   # negative air fractions
     with pytest.raises(InputError, match="outside the valid range"):
         mc.draw(d, 100, 1, model)
@@ -98,7 +105,9 @@ def test_unbounded_samples_outside_range_are_refused(model):
 def test_point_distribution_reproduces_the_scene(model):
     """Distributions collapsed onto the nominal values (uniform over ±1e-12 relative) give the deterministic
     disturbance scene's dip, recovery, peak Δp and friction margin (scenes.run, run_closed_loop path); the
-    documented values are 1.33° dip, 1.127 MPa, margin ≥ 1.45 N (held)."""
+    documented values are 1.33° dip, 1.127 MPa, margin ≥ 1.45 N (held).
+
+    Check: consistency — the deterministic scene (run_closed_loop path)"""
     nom = float(model.p_nominal[model.param_names.index("pump.K_leak")])
     d = mc.parse_vary([f"pump.K_leak=uniform:{nom * (1 - 1e-12)!r}:{nom * (1 + 1e-12)!r}"], model)
     prob = mc.study_problem("disturbance", names=[x.name for x in d])
@@ -115,7 +124,9 @@ def test_point_distribution_reproduces_the_scene(model):
 
 def test_contact_angle_spread_drops_exactly_the_negative_margins(model):
     """A spread of the (assumed) contact angle θ_c makes some runs slip: 'dropped' is exactly min margin < 0,
-    and the summary's counts and interval agree with the rows."""
+    and the summary's counts and interval agree with the rows.
+
+    Check: consistency — dropped ⇔ min margin < 0; scipy Spearman"""
     d = mc.parse_vary(["object.theta_c=uniform:0.70:0.90"], model)
     prob = mc.study_problem("disturbance", names=[x.name for x in d], t_end=2.0)
     rows, _ = mc.run_study(prob, mc.draw(d, 8, 2, model), workers=1, progress=False)
@@ -131,6 +142,7 @@ def test_contact_angle_spread_drops_exactly_the_negative_margins(model):
 
 
 def test_cli_writes_results_and_plots(tmp_path, capsys):
+    """Check: interface — command line, files."""
     out = tmp_path / "mc"
     rc = main(["montecarlo", "--runs", "4", "--seed", "3", "--t-end-s", "1.5", "--workers", "1", "--quiet",
                "--vary", "pump.K_leak=lognormal:nom:0.3,oil.alpha0=uniform:0.002:0.01", "--out", str(out)])
@@ -153,6 +165,7 @@ def test_cli_writes_results_and_plots(tmp_path, capsys):
     (["--vary", "object.m=uniform:1:3"], "not an estimate"),
 ])
 def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, argv, msg):
+    """Check: interface — command-line errors."""
     base = ["montecarlo", "--quiet", "--out", str(tmp_path / "x")]
     if "--vary" not in argv and argv != []:
         argv = argv + ["--vary", "pump.K_leak=lognormal:nom:0.3"]
@@ -163,7 +176,9 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, argv, msg):
 
 
 def test_summary_leaves_out_runs_without_verdict():
-    """A run whose steady-state solve failed has no verdict: counted, and left out of the drop fraction."""
+    """A run whose steady-state solve failed has no verdict: counted, and left out of the drop fraction.
+
+    Check: interface — statistics bookkeeping"""
     def row(status, dropped, dip):
         return {"status": status, "dropped": dropped, "dip_deg": dip, "recovery_s": 1.0, "peak_dp_mpa": 1.1,
                 "min_margin_n": 1.0, "pump.K_leak": 2e-13, "outcome_source": "proxy"}
