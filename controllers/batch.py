@@ -24,7 +24,8 @@ only the rest, and a different study refuses to reuse it. When every chunk is in
 written atomically (header + rows in item order) and the journal removed, so a resumed study's file is
 byte-for-byte the file of an uninterrupted run.
 
-Progress: a ``tqdm`` bar over runs on stderr (``progress=False`` to silence).
+Progress: a ``tqdm`` bar over runs on stderr (``progress=False`` to silence; no bar without tqdm,
+the optional ``progress`` extra).
 """
 
 from __future__ import annotations
@@ -162,9 +163,28 @@ def read_result_file(path: str) -> tuple[dict, list[dict]]:
     return d, rows
 
 
-def _bar(total: int, label: str, enabled: bool, stream, initial: int):
-    from tqdm import tqdm
+def require_dask(feature: str = "a study on a Dask cluster"):
+    """``dask.distributed``, or a one-line InputError naming the extra that installs it (checked before any
+    work starts)."""
+    from hydrogrip.dynamics.errors import optional_import
 
+    return optional_import("dask.distributed", feature)
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(total: int, label: str, enabled: bool, stream, initial: int):
+    """A tqdm bar over runs (tqdm is the optional ``progress`` extra: without it, no bar)."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
     return tqdm(total=total, initial=initial, desc=label, unit="run", disable=not enabled,
                 file=stream or sys.stderr, dynamic_ncols=True, leave=True)
 
@@ -202,6 +222,8 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
     items = list(items)
     if not items:
         raise InputError("the study has no runs")
+    if dask_address is not None:
+        require_dask()
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise InputError(f"workers = {workers!r} must be a whole number >= 1")
     cs = default_chunk_size(len(items)) if chunk_size is None else chunk_size
@@ -281,7 +303,8 @@ def _run_processes(fn, problem, chunks, todo, n_workers, record):
 
 
 def _run_dask(fn, problem, chunks, todo, address, record) -> int:
-    from dask.distributed import Client, as_completed
+    dd = require_dask()
+    Client, as_completed = dd.Client, dd.as_completed
 
     own = not isinstance(address, Client)
     client = Client(address) if own else address

@@ -153,6 +153,10 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
     pairs = [(float(kp), float(ki)) for kp in kp_values for ki in ki_values]
     if not pairs:
         raise InputError("empty gain grid")
+    if dask_address is not None:
+        from .batch import require_dask
+
+        require_dask("sweep on a Dask cluster")   # before any work
     problem = resolve_substeps(problem)
     t0 = time.perf_counter()
     rows, binfo = run_study(run_chunk, problem, [list(pr) for pr in pairs], workers=workers,

@@ -90,6 +90,10 @@ def _montecarlo(args) -> int:
     from hydrogrip.dynamics.simulate import write_atomic
 
     _check(args)
+    if args.dask is not None:
+        from hydrogrip.controllers.batch import require_dask
+
+        require_dask("montecarlo on a Dask cluster")   # before any work
     extra = {}
     if args.push_n is not None:
         extra["push"] = args.push_n
