@@ -317,7 +317,7 @@ def names() -> list[str]:
 
 
 #: modules that register more scenes (closed-loop scenes live with the controllers' users)
-PLUGINS = ("hydrogrip.closed_loop",)
+PLUGINS = ("hydrogrip.closed_loop", "hydrogrip.scenes_grasp")
 #: plugin module → one-line reason it failed to import. A broken plugin does not take the other
 #: scenes down; asking for one of its scenes names the failure (never a silent "unknown scene").
 PLUGIN_ERRORS: dict[str, str] = {}
@@ -350,8 +350,14 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
     else:
         fid = Fidelity.named(fidelity, overrides)
     levels = fid.as_dict()
-    levels["object"] = scene.object
+    asked = overrides if isinstance(overrides, dict) else \
+        (parse_assignments(overrides, "fidelity override", "COMPONENT=LEVEL") if overrides else {})
+    # a scene with an object may be run at another object level (weight-contact ↔ body), never without one
+    levels["object"] = asked["object"] if scene.object != "none" and asked.get("object", "none") != "none" \
+        else scene.object
     levels.update(scene.requires)
+    if levels["object"] == "body" and levels["fingers"] == "quasi-static":
+        levels["fingers"] = "lumped"  # the moving ball needs finger inertia
     # keep the oil/finger pairing valid when a scene requires dynamic fingers
     if levels["fingers"] != "quasi-static" and levels["oil"] == "incompressible":
         levels["oil"] = "constant-bulk"
@@ -673,6 +679,8 @@ def _payload_hold(model: PlantModel, a: dict):
 
 
 def _validate_payload_hold(model: PlantModel, a: dict):
+    if model.fidelity.object == "body":  # the contact follows from the pad and ball geometry
+        return
     th, thc = a["theta_hold"], model.params.object.theta_c
     if th < thc:
         raise InputError(f"scene 'payload-hold': theta_hold = {math.degrees(th):g} deg is short of the contact "
@@ -685,10 +693,27 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
     th = res.output("theta")
     Fx = float(res.output("contact.F_x")[-1])
     m = float(model.params.object.m)
-    P = float(np.asarray(static_model_for(model).pressure(float(th[-1]), m, Fx)).ravel()[0])
+    S = static_model_for(model)
+    if model.fidelity.object == "body":  # the ball touches the last link at s* (1: the tip edge)
+        s_star = float(res.output("contact.s")[-1]) if "contact.s" in model.output_names else \
+            float(res.output("contact1.s")[-1])
+        S = StaticModel.shared(model.params.gripper.replace(contact_fraction=s_star), model.params.w)
+    P = float(np.asarray(S.pressure(float(th[-1]), m, Fx)).ravel()[0])
     return {"theta_hold": float(a["theta_hold"]), "theta_drift": float(np.max(np.abs(th - a["theta_hold"]))),
             "mass": m, "contact_force": Fx, "dp_static": P, "dp_static_error": float(res.output("dp")[-1]) - P,
-            "slipping": bool(np.min(res.output("slip_margin")) < 0.0)}
+            "slipping": _slipping(model, res)}
+
+
+def _slipping(model: PlantModel, res: SimResult) -> bool | None:
+    """Body: the ball slid farther than its pre-sliding length, or dropped. Weight-contact: None — that object
+    cannot move, and its margins depend on the contact smoothing ``object.eps_c`` (a numerical length), so it
+    gives no verdict (run ``--component object=body`` for one)."""
+    if model.fidelity.object == "body":
+        from hydrogrip.object_report import object_report
+
+        rep = object_report(model, res)
+        return bool(not rep["held"] or rep["slip_mm"] * 1e-3 > model.params.ball.z_s)
+    return None
 
 
 register(Scene("free-bending", "constant current step, no object (the no-load curve f(θ) at steady state)",
