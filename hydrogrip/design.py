@@ -1,0 +1,915 @@
+"""Gradient-based design of the gripper with CasADi + IPOPT (exact derivatives) on the static model.
+
+The paper's static model (:mod:`hydrogrip.dynamics.static_model`) is written in CasADi symbolics, so the
+design parameters can be symbols too: :class:`DesignProblem` builds one NLP whose decision variables are the
+chosen design parameters (scaled by their baseline values) plus the epigraph variables of the objective, and
+solves it with ``casadi.nlpsol("ipopt")`` with exact first and second derivatives.
+
+Objectives (all over a grid of bend angles θ_k spanning ``theta_range``):
+
+``max-payload``
+    Maximise the payload held at *every* θ_k at the pressure ``pressure``: one payload variable m_k per angle
+    with the two friction-window constraints μ_f F_v ± F_u ≥ 0 (eq. possibility, F_x from the balance
+    equation), and the epigraph s ≤ m_k; maximise s. At a fixed design the optimal m_k is the closed-form
+    upper end of the payload window (:meth:`StaticModel.max_payload`), which the tests check.
+``min-pressure``
+    Minimise the largest pump pressure needed to hold each mass of ``masses`` at each θ_k: one pressure
+    variable P_kj per (angle, mass) in its grasp window, s ≥ P_kj; minimise s.
+``hold-current`` / ``hold-power``
+    As ``min-pressure``, but minimise the largest steady motor current (or copper power) of those holds.
+``grasp-area``
+    Maximise the graspable area in the (θ, P) plane for the first mass of ``masses``: Σ_k w_k (P_hi,k − P_lo,k)
+    with both ends in the grasp window and 0 ≤ P_lo ≤ P_hi ≤ p_max (trapezoid weights w_k in θ).
+
+Constraints (every objective): pressures ≤ ``p_max`` (4 MPa: the pressure of the paper's FEM stress check);
+at every hold the motor current ≤ its continuous rating and the steady winding temperature ≤ its maximum
+(:class:`MotorRating`, datasheet values); the reservoir holds the fingers' stroke volume at the top of the
+angle range (V0 ≥ n a² π d θ_max); geometry a + b + c_min ≤ d (the tube stays clear of the hinge plate);
+the largest stretch of the finger tube and of the reservoir sheet ≤ ``stretch_max``; and, for
+``max-payload``, every mass of ``masses`` must be graspable at every θ_k at some P ≤ p_max (the friction
+condition on a grid of angles and masses).
+
+Hold current (quasi-static, steady hold, no flow into the fingers): the pump turns just fast enough to
+make up its leakage, ω = K_l Δp / D_r with K_l = K_leak ν_ref/ν, and the motor supplies the pump's torque
+plus its own friction (the torque laws of the ``leakage`` pump and ``current-loop`` motor):
+``K_t i = D_r Δp + (b_p + b_m) ω + (T_c,p + C_f D_r |Δp|_s) tanh(ω/ω_s) + T_c,m tanh(ω/ω_s)``.
+A motor constant K_t other than the datasheet's is a different winding of the same motor: R ∝ K_t² and the
+continuous current ∝ 1/K_t (same copper volume), so the continuous *torque* and the copper loss at a given
+torque do not change with K_t.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from hydrogrip.dynamics import static_model as sm
+from hydrogrip.dynamics import units
+from hydrogrip.dynamics.errors import InputError, SolverError
+from hydrogrip.dynamics.plant import PlantParams
+
+OBJECTIVES = ("max-payload", "min-pressure", "hold-current", "hold-power", "grasp-area")
+#: sense and display unit of each objective
+OBJECTIVE_UNITS = {"max-payload": "kg", "min-pressure": "MPa", "hold-current": "A", "hold-power": "W",
+                   "grasp-area": "MPa.deg"}
+_MAXIMISE = {"max-payload", "grasp-area"}
+
+
+@dataclass(frozen=True)
+class DesignVar:
+    """One selectable design variable: where it lives, its SI unit, display unit and default bounds (SI)."""
+
+    name: str
+    unit: str
+    display: str
+    lo: float
+    hi: float
+    description: str
+
+
+#: Selectable design variables and their default bounds. Bounds are engineering ranges around the paper's
+#: design (fabricable NBR tubes, the EC 45 flat winding range of PARAMETERS.md §3, small gear pumps).
+VARIABLES: dict[str, DesignVar] = {v.name: v for v in (
+    DesignVar("gripper.a", "m", "mm", 3e-3, 10e-3, "inner radius of the finger tube"),
+    DesignVar("gripper.b", "m", "mm", 2e-3, 8e-3, "wall thickness of the finger tube"),
+    DesignVar("gripper.l0", "m", "mm", 0.12, 0.25, "initial finger length"),
+    DesignVar("gripper.d", "m", "mm", 10e-3, 30e-3, "distance between hinge plate and tube"),
+    DesignVar("gripper.R", "m", "mm", 15e-3, 40e-3, "radius of the reservoir sheet"),
+    DesignVar("gripper.t", "m", "mm", 0.5e-3, 3e-3, "thickness of the reservoir sheet"),
+    DesignVar("gripper.V0", "m3", "cm3", 5e-6, 40e-6, "initial oil volume in the reservoir"),
+    DesignVar("pump.D_r", "m3/rad", "cm3/rev", 0.05e-6 / (2 * math.pi), 1.0e-6 / (2 * math.pi),
+              "pump displacement"),
+    DesignVar("motor.K_t", "N.m/A", "mN.m", 15e-3, 120e-3, "motor torque constant (winding of the same motor)"),
+)}
+#: ``w`` (joint weights) is selectable too: n_s variables in [W_LO, W_HI] with Σ w = 1.
+W_LO, W_HI = -0.5, 1.0
+
+
+@dataclass(frozen=True)
+class MotorRating:
+    """Thermal rating of the motor (maxon EC 45 flat 70 W, 24 V datasheet, PARAMETERS.md §3).
+
+    Units: ``i_cont`` [A], ``R_th_wh`` and ``R_th_ha`` [K/W], temperatures [°C], ``alpha_cu`` [1/K].
+    The steady winding temperature at current i solves ``T_w − T_amb = i² R25 (1 + α (T_w − 25 °C)) R_th``
+    (copper loss only; iron and friction losses neglected), in closed form.
+    """
+
+    i_cont: float = 3.29        # nominal (max. continuous) current [A], datasheet
+    R_th_wh: float = 6.64       # thermal resistance winding–housing [K/W], datasheet
+    R_th_ha: float = 2.55       # thermal resistance housing–ambient [K/W], datasheet
+    T_max: float = 125.0        # max winding temperature [°C], datasheet
+    T_amb: float = 25.0         # ambient temperature [°C], assumed (datasheet reference)
+    alpha_cu: float = 0.00393   # temperature coefficient of copper resistance [1/K]
+
+
+@dataclass
+class DesignProblem:
+    """A design optimisation problem (SI units throughout).
+
+    Parameters
+    ----------
+    objective : str
+        One of :data:`OBJECTIVES`.
+    vary : tuple of str
+        Names from :data:`VARIABLES`, and/or ``"w"`` (the joint weights).
+    bounds : dict
+        ``{name: (lo, hi)}`` [SI] replacing the default bounds of :data:`VARIABLES`.
+    pressure : float
+        Pump pressure of ``max-payload`` [Pa].
+    masses : tuple
+        Masses [kg]: the targets of ``min-pressure``/``hold-*``/``grasp-area``, and the masses that must
+        stay graspable for ``max-payload``.
+    theta_range : (float, float)
+        Angle range [rad]; ``n_theta`` equally spaced angles.
+    p_max : float
+        Largest admissible pressure [Pa] (4 MPa: the paper's FEM stress check).
+    clearance : float
+        c_min in a + b + c_min ≤ d [m] (assumed 1 mm).
+    stretch_max : float
+        Largest stretch of the finger tube and of the reservoir sheet [1] (assumed 2.0).
+    hoop_stress_max : float or None
+        Largest thin-wall hoop stress p_max a / b of the finger tube [Pa]; None: the paper's tube at the
+        FEM-checked pressure (4 MPa × 5 mm / 4 mm = 5 MPa), the only level the paper validated.
+    """
+
+    objective: str = "max-payload"
+    vary: tuple = ("gripper.a", "gripper.b", "gripper.d")
+    bounds: dict = field(default_factory=dict)
+    pressure: float = 2.0e6
+    masses: tuple = (2.0, 6.0, 10.0)
+    theta_range: tuple = (math.radians(40.0), math.radians(70.0))
+    n_theta: int = 7
+    p_max: float = 4.0e6
+    clearance: float = 1e-3
+    stretch_max: float = 2.0
+    hoop_stress_max: float | None = None
+    plant: PlantParams = field(default_factory=PlantParams)
+    rating: MotorRating = field(default_factory=MotorRating)
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise InputError(f"--objective '{self.objective}' is unknown (valid: {', '.join(OBJECTIVES)})")
+        self.vary = tuple(self.vary)
+        if not self.vary:
+            raise InputError("--vary: name at least one design variable "
+                             f"(valid: {', '.join(list(VARIABLES) + ['w'])})")
+        for v in self.vary:
+            if v not in VARIABLES and v != "w":
+                raise InputError(f"--vary: unknown design variable '{v}' (valid: {', '.join(list(VARIABLES) + ['w'])})")
+        if len(set(self.vary)) != len(self.vary):
+            raise InputError("--vary: a design variable is named twice")
+        for k, (lo, hi) in self.bounds.items():
+            if k not in VARIABLES:
+                raise InputError(f"--bounds: unknown design variable '{k}' (valid: {', '.join(VARIABLES)})")
+            v = VARIABLES[k]
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+                raise InputError(f"--bounds {k}: need 0 < low < high [{v.unit}], got ({lo:g}, {hi:g})")
+        lo, hi = self.theta_range
+        if not (0 < lo <= hi <= math.radians(150.0)):
+            raise InputError("--angle-range-deg: need 0 < low ≤ high ≤ 150 deg, got "
+                             f"{math.degrees(lo):g}, {math.degrees(hi):g}")
+        if not (1 <= int(self.n_theta) <= 200):
+            raise InputError(f"--n-angles = {self.n_theta}: valid range [1, 200]")
+        if not (0 < self.pressure <= self.p_max):
+            raise InputError(f"--pressure-mpa = {self.pressure / 1e6:g} MPa: valid range (0, {self.p_max / 1e6:g}] MPa "
+                             "(the FEM-checked limit)")
+        if not (0 < self.p_max <= 20e6):
+            raise InputError(f"--p-max-mpa = {self.p_max / 1e6:g} MPa: valid range (0, 20] MPa")
+        if not self.masses or any(not (0 < m <= 1000) for m in self.masses):
+            raise InputError("--masses-kg: every mass must lie in (0, 1000] kg")
+        if self.hoop_stress_max is None:
+            g = self.plant.gripper
+            self.hoop_stress_max = self.p_max * g.a / g.b
+
+    # -- variables ----------------------------------------------------------------------------------
+    def var_bounds(self, name: str) -> tuple[float, float]:
+        v = VARIABLES[name]
+        return self.bounds.get(name, (v.lo, v.hi))
+
+    def baseline(self) -> dict:
+        """The paper's design (SI): every variable of :data:`VARIABLES` and w."""
+        P = self.plant
+        out = {}
+        for name in VARIABLES:
+            g, f = name.split(".")
+            out[name] = float(getattr(getattr(P, g), f))
+        out["w"] = tuple(float(x) for x in P.w)
+        return out
+
+    @property
+    def thetas(self) -> np.ndarray:
+        lo, hi = self.theta_range
+        return np.linspace(lo, hi, int(self.n_theta))
+
+    def theta_weights(self) -> np.ndarray:
+        """Trapezoid weights over the angle grid [deg] (for the graspable area)."""
+        th = np.degrees(self.thetas)
+        if th.size == 1:
+            return np.ones(1)
+        w = np.zeros_like(th)
+        dt = np.diff(th)
+        w[:-1] += dt / 2
+        w[1:] += dt / 2
+        return w
+
+
+# ------------------------------------------------------------------------------------------------
+# The physics as functions of a design namespace (numbers or SX)
+# ------------------------------------------------------------------------------------------------
+def _namespace(prob: DesignProblem, design: dict):
+    """Parameter namespaces (gripper, pump, oil, motor) with the design's values (numbers or SX) put in."""
+    P = prob.plant
+    g = SimpleNamespace(**P.gripper.values())
+    for k in ("n", "n_s", "n_r", "n_phi", "tilt_sign", "tip_angle_sign"):
+        setattr(g, k, int(getattr(P.gripper, k)))
+    pu = SimpleNamespace(**P.pump.values())
+    oil = SimpleNamespace(**P.oil.values())
+    mo = SimpleNamespace(**P.motor.values())
+    groups = {"gripper": g, "pump": pu, "motor": mo}
+    for name, val in design.items():
+        if name == "w":
+            continue
+        grp, f = name.split(".")
+        setattr(groups[grp], f, val)
+    return g, pu, oil, mo
+
+
+def _tip_jacobians(theta, w, g):
+    """(J_x·w, J_y·w) at joint angles w θ: dx/dθ and dy/dθ of the tip [m/rad] (eq. jacobian)."""
+    ns = int(g.n_s)
+    js = ca.SX.sym("js", ns)
+    xs, ys = sm.tip_position(js, g)
+    Jx, Jy = ca.jacobian(xs, js), ca.jacobian(ys, js)
+    wv = w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(np.asarray(w, dtype=float))
+    ang = wv * theta
+    return (ca.substitute(ca.mtimes(Jx, wv), js, ang), ca.substitute(ca.mtimes(Jy, wv), js, ang))
+
+
+def friction_terms(theta, m, P, g, w):
+    """The two friction bounds (μ_f F_v − F_u, μ_f F_v + F_u) [N] at (θ, m, P); both ≥ 0 when held.
+
+    F_x solves the balance equation (eq. balance_equation) at (θ, m, P); F_y = m g/n; α = θ + s θ0.
+    """
+    th = ca.SX(float(theta)) if not isinstance(theta, (ca.SX, ca.MX)) else theta
+    A = g.n * g.a ** 2 * math.pi * g.d
+    elastic = g.n * g.mu_sf * sm.zeta_f(th, g) + g.mu_sr * sm.zeta_r(th, g)
+    jxw, jyw = _tip_jacobians(th, w, g)
+    Fx = (elastic - m * g.g * jyw - P * A) / (g.n * jxw)
+    Fy = m * g.g / g.n
+    al = sm.tip_angle(th, g)
+    Fv = Fx * ca.cos(al) + Fy * ca.sin(al)
+    Fu = Fx * ca.sin(al) - Fy * ca.cos(al)
+    return g.mu_f * Fv - Fu, g.mu_f * Fv + Fu
+
+
+def hold_torque(dp, pu, oil, mo):
+    """Motor torque K_t i [N·m] of a steady hold at pump pressure Δp [Pa] (no net flow; see module doc)."""
+    K_l = pu.K_leak * pu.nu_ref / oil.nu
+    omega = K_l * dp / pu.D_r
+    sabs = ca.sqrt(dp * dp + pu.dp_s ** 2) - pu.dp_s
+    return (pu.D_r * dp + (pu.b_p + mo.b_m) * omega + (pu.T_c + pu.C_f * pu.D_r * sabs) * ca.tanh(omega / pu.omega_s)
+            + mo.T_c * ca.tanh(omega / mo.omega_s))
+
+
+def hold_current(dp, pu, oil, mo):
+    """Steady motor current [A] of a hold at pump pressure Δp [Pa]."""
+    return hold_torque(dp, pu, oil, mo) / mo.K_t
+
+
+def winding_temperature(torque, K_t0, R0, rating: MotorRating):
+    """Steady winding temperature [°C] at motor torque [N·m] (copper loss; the winding's K_t does not matter).
+
+    With R ∝ K_t², i²R = (τ/K_t)² R0 (K_t/K_t0)² = (τ/K_t0)² R0: evaluated on the datasheet winding.
+    Returns +inf-like large values past thermal runaway (denominator ≤ 0) through a large positive number.
+    """
+    i0 = torque / K_t0
+    x = i0 * i0 * R0 * (rating.R_th_wh + rating.R_th_ha)
+    dT_ref = rating.T_amb - 25.0
+    # T − T_amb = x (1 + α (T − 25)) ⇒ T − T_amb = x (1 + α dT_ref)/(1 − α x)
+    return rating.T_amb + x * (1.0 + rating.alpha_cu * dT_ref) / (1.0 - rating.alpha_cu * x)
+
+
+def copper_power(torque, K_t0, R0, rating: MotorRating):
+    """Copper loss [W] at motor torque [N·m] and the steady winding temperature."""
+    T = winding_temperature(torque, K_t0, R0, rating)
+    i0 = torque / K_t0
+    return i0 * i0 * R0 * (1.0 + rating.alpha_cu * (T - 25.0))
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class DesignResult:
+    """Outcome of :func:`optimize` (SI inside; :meth:`as_dict` gives the JSON in display units)."""
+
+    problem: DesignProblem
+    baseline_design: dict
+    baseline_objective: float
+    optimum_design: dict
+    optimum_objective: float
+    converged: bool
+    status: str
+    constraint_violation: float
+    iterations: int
+    kkt: dict
+    n_evals: dict
+    wall: float
+    multistart: list = field(default_factory=list)
+    grid: list = field(default_factory=list)
+    baseline_feasible: bool = True
+    active: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        prob = self.problem
+        unit = OBJECTIVE_UNITS[prob.objective]
+        return {
+            "objective_name": prob.objective,
+            "objective_unit": unit,
+            "sense": "maximise" if prob.objective in _MAXIMISE else "minimise",
+            "baseline": {"objective": _obj_display(self.baseline_objective, prob.objective),
+                         "feasible": self.baseline_feasible,
+                         "design": design_display(self.baseline_design, prob.vary)},
+            "optimum": {"objective": _obj_display(self.optimum_objective, prob.objective),
+                        "design": design_display(self.optimum_design, prob.vary),
+                        "active_constraints": self.active},
+            "kkt": dict(self.kkt, converged=bool(self.converged), status=self.status,
+                        constraint_violation=float(self.constraint_violation)),
+            "iterations": int(self.iterations),
+            "evaluations": self.n_evals,
+            "wall_s": round(self.wall, 3),
+            "multistart": self.multistart,
+            "grid_check": self.grid,
+        }
+
+
+def _obj_display(v, objective):
+    if v is None or not np.isfinite(v):
+        return None
+    u = OBJECTIVE_UNITS[objective]
+    if u == "MPa":
+        return float(v) / 1e6
+    if u == "MPa.deg":
+        return float(v) / 1e6
+    return float(v)
+
+
+def design_display(design: dict, vary) -> dict:
+    """Design values in display units, keys with the unit (``gripper.a_mm``)."""
+    out = {}
+    for name in vary:
+        if name == "w":
+            out["w"] = [round(float(x), 6) for x in design["w"]]
+            continue
+        v = VARIABLES[name]
+        out[f"{name}_{v.display.replace('/', '_per_').replace('.', '')}"] = float(units.from_si(design[name], v.display))
+    return out
+
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback: one progress line on stderr (overwritten in place)."""
+
+    def __init__(self, nx, ng, label, stream, sign):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.label, self.stream, self.sign, self.k = nx, ng, label, stream, sign, 0
+        self.construct("progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n in ("f",):
+            return ca.Sparsity.dense(1)
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.k += 1
+        if self.stream is not None:
+            f = self.sign * float(arg[1])
+            self.stream.write(f"\r{self.label}: IPOPT iteration {self.k:3d}, objective {f:.6g}   ")
+            self.stream.flush()
+        return [0]
+
+
+class DesignNLP:
+    """The NLP of a :class:`DesignProblem`: built once, solved from any start.
+
+    Decision vector ``z = [design (scaled: value/baseline), objective variables…]``.
+    """
+
+    def __init__(self, prob: DesignProblem):
+        self.prob = prob
+        base = prob.baseline()
+        self.base = base
+        zs, lbz, ubz, z0 = [], [], [], []
+        design = {}
+        self.slots = {}
+        for name in prob.vary:
+            if name == "w":
+                n_s = prob.plant.gripper.n_s
+                wz = ca.SX.sym("w", n_s)
+                design["w"] = wz
+                self.slots["w"] = (len(z0), n_s)
+                zs.append(wz)
+                lbz += [W_LO] * n_s
+                ubz += [W_HI] * n_s
+                z0 += list(base["w"])
+                continue
+            s = ca.SX.sym(name)
+            lo, hi = prob.var_bounds(name)
+            b0 = base[name]
+            design[name] = s * b0
+            self.slots[name] = (len(z0), 1)
+            zs.append(s)
+            lbz.append(lo / b0)
+            ubz.append(hi / b0)
+            z0.append(min(max(1.0, lo / b0), hi / b0))
+        self.n_design = len(z0)
+        zd = ca.vertcat(*zs)
+        g, pu, oil, mo = _namespace(prob, design)
+        w = design.get("w", np.asarray(prob.plant.w))
+        K_t0, R0 = float(prob.plant.motor.K_t), float(prob.plant.motor.R)
+        rating = prob.rating
+        cons, lbg, ubg, names = [], [], [], []
+
+        def add(expr, lo, hi, label):
+            cons.append(expr)
+            lbg.append(lo)
+            ubg.append(hi)
+            names.append(label)
+
+        # --- design constraints (independent of the objective)
+        add((g.a + g.b + prob.clearance - g.d) * 1e3, -ca.inf, 0.0, "geometry a + b + c_min <= d [mm]")
+        th_max = float(prob.theta_range[1])
+        stroke = g.n * g.a ** 2 * math.pi * g.d * th_max
+        add((stroke - g.V0) * 1e6, -ca.inf, 0.0, "reservoir stroke n a^2 pi d theta_max <= V0 [cm3]")
+        add(1.0 + (g.d + g.a + g.b) * th_max / g.l0, -ca.inf, prob.stretch_max, "finger stretch <= stretch_max")
+        add(sm.reservoir_stretch(g.V0, g), -ca.inf, prob.stretch_max, "reservoir stretch <= stretch_max")
+        add(prob.p_max * g.a / g.b / prob.hoop_stress_max, -ca.inf, 1.0, "tube hoop stress p_max a/b <= limit")
+        if "w" in design:
+            add(ca.sum1(design["w"]), 1.0, 1.0, "sum w = 1")
+        ys, ylb, yub, y0 = [], [], [], []
+        thetas = prob.thetas
+        obj = prob.objective
+        scale_N = 10.0  # friction constraints in units of 10 N
+        self.layout = {}
+        holds = []  # (pressure expression) of every hold, for the motor constraints
+
+        def friction(th, m, P, label):
+            lo_, hi_ = friction_terms(th, m, P, g, w)
+            add(lo_ / scale_N, 0.0, ca.inf, f"friction mu Fv - Fu >= 0 ({label})")
+            add(hi_ / scale_N, 0.0, ca.inf, f"friction mu Fv + Fu >= 0 ({label})")
+
+        if obj == "max-payload":
+            s = ca.SX.sym("s")
+            mk = ca.SX.sym("m", thetas.size)
+            ys += [s, mk]
+            ylb += [0.0] * (1 + thetas.size)
+            yub += [1e3] * (1 + thetas.size)
+            y0 += [max(prob.masses)] * (1 + thetas.size)
+            for k, th in enumerate(thetas):
+                friction(th, mk[k], prob.pressure, f"theta = {math.degrees(th):.1f} deg, payload")
+                add(s - mk[k], -ca.inf, 0.0, "epigraph s <= m_k")
+            holds.append(prob.pressure)
+            f = -s
+            self.layout["m"] = (self.n_design + 1, thetas.size)
+            extra_masses = prob.masses
+        else:
+            extra_masses = ()
+        if obj in ("min-pressure", "hold-current", "hold-power"):
+            s = ca.SX.sym("s")
+            Pk = ca.SX.sym("P", thetas.size * len(prob.masses))
+            ys += [s, Pk]
+            ylb += [0.0] * (1 + Pk.numel())
+            yub += [prob.p_max / 1e6] * (1 + Pk.numel())
+            y0 += [prob.p_max / 1e6 / 2] * (1 + Pk.numel())
+            j = 0
+            for th in thetas:
+                for m in prob.masses:
+                    Pj = Pk[j] * 1e6
+                    friction(th, m, Pj, f"theta = {math.degrees(th):.1f} deg, m = {m:g} kg")
+                    if obj == "min-pressure":
+                        add(Pk[j] - s, -ca.inf, 0.0, "epigraph P_kj <= s")
+                    elif obj == "hold-current":
+                        add(hold_current(Pj, pu, oil, mo) - s, -ca.inf, 0.0, "epigraph i_kj <= s")
+                    else:
+                        tq = hold_torque(Pj, pu, oil, mo)
+                        add(copper_power(tq, K_t0, R0, rating) - s, -ca.inf, 0.0, "epigraph power_kj <= s")
+                    holds.append(Pj)
+                    j += 1
+            f = s
+            self.layout["P"] = (self.n_design + 1, Pk.numel())
+            if obj != "min-pressure":
+                yub[0] = 1e3
+        if obj == "grasp-area":
+            m = prob.masses[0]
+            Plo = ca.SX.sym("Plo", thetas.size)
+            Phi = ca.SX.sym("Phi", thetas.size)
+            ys += [Plo, Phi]
+            ylb += [0.0] * (2 * thetas.size)
+            yub += [prob.p_max / 1e6] * (2 * thetas.size)
+            y0 += [prob.p_max / 1e6 * 0.3] * thetas.size + [prob.p_max / 1e6 * 0.7] * thetas.size
+            for k, th in enumerate(thetas):
+                friction(th, m, Plo[k] * 1e6, f"theta = {math.degrees(th):.1f} deg, low end")
+                friction(th, m, Phi[k] * 1e6, f"theta = {math.degrees(th):.1f} deg, high end")
+                add(Plo[k] - Phi[k], -ca.inf, 0.0, "P_lo <= P_hi")
+                holds.append(Phi[k] * 1e6)
+            wq = ca.DM(prob.theta_weights())
+            f = -ca.dot(wq, Phi - Plo)
+            self.layout["Plo"] = (self.n_design, thetas.size)
+            self.layout["Phi"] = (self.n_design + thetas.size, thetas.size)
+        # graspability of the mass grid (max-payload): a pressure P_kj ≤ p_max that holds m_j at θ_k
+        if extra_masses:
+            Pg = ca.SX.sym("Pg", thetas.size * len(extra_masses))
+            ys.append(Pg)
+            ylb += [0.0] * Pg.numel()
+            yub += [prob.p_max / 1e6] * Pg.numel()
+            y0 += [prob.p_max / 1e6 / 2] * Pg.numel()
+            j = 0
+            for th in thetas:
+                for m in extra_masses:
+                    friction(th, m, Pg[j] * 1e6, f"theta = {math.degrees(th):.1f} deg, m = {m:g} kg graspable")
+                    holds.append(Pg[j] * 1e6)
+                    j += 1
+        # motor limits at every hold: continuous current (as torque: the rating is K_t-independent) and
+        # winding temperature
+        tau_cont = rating.i_cont * K_t0
+        for Ph in holds:
+            tq = hold_torque(Ph, pu, oil, mo)
+            add(tq / tau_cont, -ca.inf, 1.0, "motor hold current <= continuous rating")
+            add((winding_temperature(tq, K_t0, R0, rating) - rating.T_max) / 100.0, -ca.inf, 0.0,
+                "winding temperature <= T_max")
+        zy = ca.vertcat(*ys) if ys else ca.SX(0, 1)
+        self.z = ca.vertcat(zd, zy)
+        self.f = f
+        self.g = ca.vertcat(*cons)
+        self.lbz = np.array(lbz + ylb, dtype=float)
+        self.ubz = np.array(ubz + yub, dtype=float)
+        self.z0_design = np.array(z0, dtype=float)
+        self.y0 = np.array(y0, dtype=float)
+        self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
+        self.con_names = names
+        self.sign = -1.0 if obj in _MAXIMISE else 1.0
+        self.fg = ca.Function("design_fg", [self.z], [self.f, self.g])
+        self._solvers = {}
+
+    def solver(self, progress_stream=None, label="optimize"):
+        key = id(progress_stream)
+        if key not in self._solvers:
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-10,
+                    "ipopt.constr_viol_tol": 1e-9, "ipopt.max_iter": 500, "ipopt.sb": "yes",
+                    "ipopt.mu_strategy": "adaptive"}
+            cb = None
+            if progress_stream is not None:
+                cb = _Progress(self.z.numel(), self.g.numel(), label, progress_stream, self.sign)
+                opts["iteration_callback"] = cb
+            S = ca.nlpsol("design", "ipopt", {"x": self.z, "f": self.f, "g": self.g}, opts)
+            self._solvers[key] = (S, cb)
+        return self._solvers[key][0]
+
+    def design_of(self, zd) -> dict:
+        """The design (SI) of a decision vector's design part, with the other variables at baseline."""
+        d = dict(self.base)
+        for name, (i, n) in self.slots.items():
+            if name == "w":
+                d["w"] = tuple(float(x) for x in zd[i:i + n])
+            else:
+                d[name] = float(zd[i]) * self.base[name]
+        return d
+
+    def scaled(self, design: dict) -> np.ndarray:
+        out = np.zeros(self.n_design)
+        for name, (i, n) in self.slots.items():
+            if name == "w":
+                out[i:i + n] = design["w"]
+            else:
+                out[i] = design[name] / self.base[name]
+        return out
+
+    def solve(self, zd0=None, progress_stream=None, label="optimize"):
+        """Solve from a design start (scaled); returns (z, objective (sign-corrected SI), stats, lam_g)."""
+        S = self.solver(progress_stream, label)
+        zd0 = self.z0_design if zd0 is None else np.asarray(zd0, dtype=float)
+        z0 = np.concatenate([zd0, self.y0])
+        sol = S(x0=z0, lbx=self.lbz, ubx=self.ubz, lbg=self.lbg, ubg=self.ubg)
+        if progress_stream is not None:
+            progress_stream.write("\n")
+            progress_stream.flush()
+        st = S.stats()
+        z = np.asarray(sol["x"]).ravel()
+        obj = self.sign * float(sol["f"])
+        return z, obj, st, np.asarray(sol["lam_g"]).ravel()
+
+
+# ------------------------------------------------------------------------------------------------
+# Closed-form evaluation of a design (independent of the NLP's epigraph formulation)
+# ------------------------------------------------------------------------------------------------
+class DesignEvaluator:
+    """Objective and constraints of a design in closed form: the friction windows are intervals in m or P
+    (each bound affine in it), solved exactly as in :class:`StaticModel`; no optimisation inside.
+
+    Used to check IPOPT's optimum (dense grids, 1-D sweeps), for the derivative-free baseline and for the
+    payload-vs-angle plots. Every call counts one model evaluation in :attr:`n_evals`.
+    """
+
+    def __init__(self, prob: DesignProblem, thetas=None):
+        self.prob = prob
+        self.thetas = prob.thetas if thetas is None else np.asarray(thetas, dtype=float)
+        self.n_evals = 0
+        base = prob.baseline()
+        self.base = base
+        names = [v for v in prob.vary if v != "w"]
+        self.names = names
+        sym = {n: ca.SX.sym(n) for n in names}
+        design = {n: sym[n] for n in names}
+        has_w = "w" in prob.vary
+        n_s = prob.plant.gripper.n_s
+        wsym = ca.SX.sym("w", n_s) if has_w else None
+        if has_w:
+            design["w"] = wsym
+        g, pu, oil, mo = _namespace(prob, design)
+        w = wsym if has_w else np.asarray(prob.plant.w)
+        m, P = ca.SX.sym("m"), ca.SX.sym("P")
+        outs = []
+        for th in self.thetas:
+            lo_, hi_ = friction_terms(th, m, P, g, w)
+            for e in (lo_, hi_):
+                # affine in m at fixed P and in P at fixed m: k(m, P) = c0 + cm m + cP P
+                c0 = ca.substitute(ca.substitute(e, m, ca.SX(0)), P, ca.SX(0))
+                cm = ca.substitute(ca.jacobian(e, m), P, ca.SX(0))
+                cP = ca.substitute(ca.jacobian(e, P), m, ca.SX(0))
+                outs += [c0, cm, cP]
+        th_max = float(prob.theta_range[1])
+        dp = ca.SX.sym("dp")
+        cons = ca.vertcat(g.a + g.b + prob.clearance - g.d,
+                          g.n * g.a ** 2 * math.pi * g.d * th_max - g.V0,
+                          1.0 + (g.d + g.a + g.b) * th_max / g.l0 - prob.stretch_max,
+                          sm.reservoir_stretch(g.V0, g) - prob.stretch_max,
+                          prob.p_max * g.a / g.b / prob.hoop_stress_max - 1.0)
+        ins = [ca.vertcat(*[sym[n] for n in names]) if names else ca.SX(0, 1)]
+        if has_w:
+            ins.append(wsym)
+        else:
+            ins.append(ca.SX.sym("w_unused", 0))
+        self._coef = ca.Function("coef", ins, [ca.vertcat(*outs), cons])
+        K_t0, R0 = float(prob.plant.motor.K_t), float(prob.plant.motor.R)
+        tq = hold_torque(dp, pu, oil, mo)
+        self._hold = ca.Function("hold", ins + [dp], [tq, hold_current(dp, pu, oil, mo),
+                                                      winding_temperature(tq, K_t0, R0, prob.rating),
+                                                      copper_power(tq, K_t0, R0, prob.rating)])
+        self._has_w = has_w
+
+    def _args(self, design):
+        x = np.array([design[n] for n in self.names], dtype=float)
+        w = np.asarray(design["w"], dtype=float) if self._has_w else np.zeros(0)
+        return x, w
+
+    def windows(self, design):
+        """Per angle: payload window at prob.pressure (m_lo, m_hi), and grasp windows in P per mass."""
+        x, w = self._args(design)
+        coef, cons = self._coef(x, w)
+        c = np.asarray(coef).reshape(len(self.thetas), 2, 3)  # [θ, bound, (c0, cm, cP)]
+        P = self.prob.pressure
+        k0 = (c[:, :, 0] + c[:, :, 2] * P).T
+        k1 = c[:, :, 1].T
+        m_lo, m_hi = sm._interval(k0, k1, lo=0.0)
+        pw = {}
+        for m in self.prob.masses:
+            k0 = (c[:, :, 0] + c[:, :, 1] * m).T
+            k1 = c[:, :, 2].T
+            pw[m] = sm._interval(k0, k1, lo=0.0)
+        return (m_lo, m_hi), pw, np.asarray(cons).ravel()
+
+    def hold(self, design, dp):
+        x, w = self._args(design)
+        return [float(v) for v in self._hold(x, w, float(dp))]
+
+    def evaluate(self, design) -> tuple[float, bool, dict]:
+        """(objective [SI], feasible, details) of a design, in closed form."""
+        self.n_evals += 1
+        prob = self.prob
+        (m_lo, m_hi), pw, cons = self.windows(design)
+        rating = prob.rating
+        tau_cont = rating.i_cont * float(prob.plant.motor.K_t)
+        feas = bool(np.all(cons <= 1e-8))
+        if "w" in prob.vary:
+            feas &= abs(sum(design["w"]) - 1.0) < 1e-9 and all(W_LO <= x <= W_HI for x in design["w"])
+        for name in prob.vary:
+            if name != "w":
+                lo, hi = prob.var_bounds(name)
+                feas &= lo * (1 - 1e-8) <= design[name] <= hi * (1 + 1e-8)
+        holds = []
+        obj = prob.objective
+        if obj == "max-payload":
+            val = float(np.min(m_hi)) if np.all(np.isfinite(m_hi)) else -np.inf
+            holds.append(prob.pressure)
+            masses = prob.masses
+        else:
+            masses = prob.masses if obj != "grasp-area" else prob.masses[:1]
+        need = []
+        for m in masses:
+            lo, hi = pw[m]
+            ok = np.isfinite(lo) & (lo <= prob.p_max * (1 + 1e-8))
+            feas &= bool(np.all(ok))
+            need.append(lo)
+        if obj in ("min-pressure", "hold-current", "hold-power"):
+            Pneed = np.concatenate(need)
+            holds += list(Pneed[np.isfinite(Pneed)])
+            Pw = float(np.max(Pneed)) if np.all(np.isfinite(Pneed)) else np.inf
+            if obj == "min-pressure":
+                val = Pw
+            else:
+                h = [self.hold(design, p) for p in Pneed[np.isfinite(Pneed)]]
+                val = max(x[1] for x in h) if obj == "hold-current" else max(x[3] for x in h)
+                if not np.all(np.isfinite(Pneed)):
+                    val = np.inf
+        elif obj == "grasp-area":
+            lo, hi = pw[prob.masses[0]]
+            width = np.where(np.isfinite(lo), np.clip(np.minimum(hi, prob.p_max) - lo, 0.0, None), 0.0)
+            val = float(np.dot(prob.theta_weights(), width))
+            holds += list(np.minimum(hi[np.isfinite(hi)], prob.p_max))
+        for p in holds:
+            tq, i, T, pw_ = self.hold(design, p)
+            feas &= tq <= tau_cont * (1 + 1e-8) and T <= rating.T_max + 1e-6
+        return val, bool(feas), {"m_lo": m_lo, "m_hi": m_hi, "constraints": cons}
+
+    def penalised(self, design) -> float:
+        """Objective to *minimise* with a penalty (derivative-free baseline): +1e6 when infeasible."""
+        val, feas, _ = self.evaluate(design)
+        v = -val if self.prob.objective in _MAXIMISE else val
+        return v if feas and np.isfinite(v) else 1e6
+
+
+# ------------------------------------------------------------------------------------------------
+def optimize(prob: DesignProblem, *, multistart: int = 0, grid: int = 0, seed: int = 0,
+             progress_stream=None) -> DesignResult:
+    """Solve a design problem with IPOPT from the paper's design; optionally verify the optimum.
+
+    Parameters
+    ----------
+    multistart : int
+        Extra IPOPT solves from random designs within the bounds (seeded).
+    grid : int
+        Points per axis of a dense closed-form grid on every two-variable slice through the optimum.
+    """
+    t0 = time.perf_counter()
+    nlp = DesignNLP(prob)
+    ev = DesignEvaluator(prob)
+    base = prob.baseline()
+    b_val, b_feas, _ = ev.evaluate(base)
+    z, obj, st, lam_g = nlp.solve(None, progress_stream, "optimize")
+    status = st.get("return_status", "?")
+    converged = bool(st.get("success", False))
+    it = int(st.get("iter_count", -1))
+    zd = z[:nlp.n_design]
+    opt = nlp.design_of(zd)
+    f_, gv = nlp.fg(z)
+    gv = np.asarray(gv).ravel()
+    viol = float(max(0.0, np.max(np.maximum(nlp.lbg - gv, gv - nlp.ubg)))) if gv.size else 0.0
+    viol = max(viol, float(np.max(np.maximum(nlp.lbz - z, z - nlp.ubz), initial=0.0)))
+    active = sorted({nlp.con_names[i] for i in range(gv.size)
+                     if abs(lam_g[i]) > 1e-8 and (abs(gv[i] - nlp.ubg[i]) < 1e-6 or abs(gv[i] - nlp.lbg[i]) < 1e-6)})
+    for name, (i, n) in nlp.slots.items():
+        for k in range(n):
+            if abs(zd[i + k] - nlp.lbz[i + k]) < 1e-7:
+                active.append(f"{name} at lower bound")
+            elif abs(zd[i + k] - nlp.ubz[i + k]) < 1e-7:
+                active.append(f"{name} at upper bound")
+    kkt = {"ipopt_iterations": it}
+    if "iterations" in st and st["iterations"]:
+        its = st["iterations"]
+        kkt["inf_du"] = float(its["inf_du"][-1])
+        kkt["inf_pr"] = float(its["inf_pr"][-1])
+    n_evals = {k: int(st.get(f"n_call_{k}", 0)) for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")}
+    e_val, e_feas, _ = ev.evaluate(opt)
+    res = DesignResult(prob, base, b_val if b_feas else b_val, opt, obj, converged, status, viol, it, kkt,
+                       n_evals, 0.0, baseline_feasible=b_feas, active=sorted(set(active)))
+    res.kkt["closed_form_objective"] = _obj_display(e_val, prob.objective)
+    res.kkt["closed_form_feasible"] = e_feas
+    rng = np.random.default_rng(seed)
+    for k in range(multistart):
+        start = np.array([rng.uniform(nlp.lbz[i], nlp.ubz[i]) for i in range(nlp.n_design)])
+        if "w" in nlp.slots:
+            i, n = nlp.slots["w"]
+            start[i:i + n] = rng.dirichlet(np.ones(n))
+        zk, ok_, stk, _ = nlp.solve(start, None)
+        res.multistart.append({"start": k, "objective": _obj_display(ok_, prob.objective),
+                               "converged": bool(stk.get("success", False)),
+                               "better_than_optimum": bool(stk.get("success", False)) and _better(ok_, obj, prob, 1e-6)})
+    if grid > 1:
+        res.grid = grid_check(prob, ev, opt, obj, grid)
+    res.wall = time.perf_counter() - t0
+    return res
+
+
+def _better(a, b, prob, rtol):
+    """a better than b by more than rtol (relative)."""
+    tol = rtol * max(abs(b), 1e-12)
+    return a > b + tol if prob.objective in _MAXIMISE else a < b - tol
+
+
+def grid_check(prob, ev, opt, obj, n):
+    """Dense n×n grids of the closed-form objective on every pair of varied scalar variables through the
+    optimum (others fixed); reports the best feasible grid value and whether it beats IPOPT's optimum."""
+    names = [v for v in prob.vary if v != "w"]
+    out = []
+    pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]] or [(a, None) for a in names]
+    for a, b in pairs:
+        best = None
+        ga = np.linspace(*prob.var_bounds(a), n)
+        gb = np.linspace(*prob.var_bounds(b), n) if b else [None]
+        for va in ga:
+            for vb in gb:
+                d = dict(opt)
+                d[a] = float(va)
+                if b:
+                    d[b] = float(vb)
+                val, feas, _ = ev.evaluate(d)
+                if feas and np.isfinite(val) and (best is None or _better(val, best, prob, 0.0)):
+                    best = val
+        out.append({"variables": [a] + ([b] if b else []), "points": int(n * (n if b else 1)),
+                    "best_feasible": _obj_display(best, prob.objective) if best is not None else None,
+                    "better_than_optimum": bool(best is not None and _better(best, obj, prob, 1e-6))})
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+def plots(res: DesignResult, folder: str) -> list[str]:
+    """Objective against each variable near the optimum, and payload against angle before and after."""
+    import os
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    prob = res.problem
+    os.makedirs(folder, exist_ok=True)
+    written = []
+    ev = DesignEvaluator(prob)
+    names = [v for v in prob.vary if v != "w"]
+    unit = OBJECTIVE_UNITS[prob.objective]
+    if names:
+        fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 2.8), squeeze=False)
+        for ax, name in zip(axes[0], names):
+            v = VARIABLES[name]
+            lo, hi = prob.var_bounds(name)
+            c = res.optimum_design[name]
+            xs = np.linspace(max(lo, c * 0.8), min(hi, c * 1.2), 61)
+            vals, feas = [], []
+            for x in xs:
+                d = dict(res.optimum_design)
+                d[name] = float(x)
+                val, f_, _ = ev.evaluate(d)
+                vals.append(_obj_display(val, prob.objective) if np.isfinite(val) else np.nan)
+                feas.append(f_)
+            vals, feas = np.array(vals, dtype=float), np.array(feas)
+            xd = units.from_si(xs, v.display)
+            ax.plot(xd, np.where(feas, vals, np.nan), "-", label="feasible")
+            ax.plot(xd, np.where(~feas, vals, np.nan), ":", color="0.6", label="infeasible")
+            ax.axvline(units.from_si(c, v.display), color="k", lw=0.8)
+            ax.set_xlabel(f"{name} [{v.display}]")
+            ax.set_ylabel(f"{prob.objective} [{unit}]")
+            ax.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=7)
+        fig.tight_layout()
+        path = os.path.join(folder, "design_sweeps.png")
+        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=90), mode="wb")
+        plt.close(fig)
+        written.append(path)
+    th = np.linspace(max(prob.theta_range[0] - math.radians(10), math.radians(1)), prob.theta_range[1] + math.radians(10), 61)
+    ev2 = DesignEvaluator(prob, thetas=th)
+    fig, ax = plt.subplots(figsize=(4.8, 3.2))
+    for d, lab, sty in ((res.baseline_design, "paper's design", "--"), (res.optimum_design, "optimum", "-")):
+        (_, m_hi), _, _ = ev2.windows(d)
+        ax.plot(np.degrees(th), m_hi, sty, label=lab)
+    ax.axvspan(*np.degrees(prob.theta_range), color="0.9", zorder=0, label="design range")
+    ax.set_xlabel("θ [deg]")
+    ax.set_ylabel(f"max payload at {prob.pressure / 1e6:g} MPa [kg]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(folder, "design_payload.png")
+    write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=90), mode="wb")
+    plt.close(fig)
+    written.append(path)
+    return written
