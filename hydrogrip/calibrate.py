@@ -1,0 +1,553 @@
+"""Estimate plant parameters from measured traces by multiple shooting with IPOPT on the CasADi plant.
+
+A trace is a CSV whose first column is time and whose other columns are named ``name [unit]`` after the
+plant's outputs and inputs (the format ``hydrogrip simulate --out`` writes; any unit of the right dimension
+is accepted and converted to SI). Any subset of the outputs may be measured, at any sample rate, with gaps
+(an empty cell is a sample not taken; a literal NaN is an error). The inputs (``i_cmd``, ``F_d``…) are taken
+from the trace's input columns (zero-order hold between samples) or, when the trace has none, from the
+scene's input schedule.
+
+The estimation problem (multiple shooting):
+
+* shooting nodes at every sample time (and at the input schedule's breakpoints; an interval longer than
+  ``h_max`` is split), node states X_k (scaled by the states' nominal values) and the scaled parameters
+  θ_j = p_j / p_j,start are the decision variables;
+* continuity X_{k+1} = F(X_k, u_k, p, h_k), F a fixed number of steps of the L-stable, second-order
+  linearly implicit Rosenbrock method ROS2 (stable on the stiff current loop and oil), written in CasADi SX
+  so that IPOPT gets exact first derivatives cheaply (its Hessian is approximated by L-BFGS). The step
+  error is numerics and shrinks as dt_max²: the tests check it against CVODES;
+* the trace starts at rest (every scene here does): ẋ(X_0, u_0, p) = 0 with the oil total fixed, so the
+  initial state follows the parameters (``initial="free"`` estimates it instead);
+* least squares Σ ((y_o(X_k) − d_ok)/σ_o)² over the measured samples, σ_o the noise level of output o
+  estimated from the trace's second differences (robust: median absolute deviation); after the fit σ_o is
+  re-estimated from the residuals (σ_o² = RSS_o/(N_o − n_θ N_o/N)) for the intervals.
+
+Confidence intervals: the Gauss–Newton covariance C = σ²(JᵀJ)⁻¹ of the weighted residuals, with J the
+total sensitivity of the outputs to θ through the chain of interval Jacobians (and the implicit initial
+state). ci95 = value ± 1.96 √C_jj. A parameter is reported *unidentifiable* when it has a weight > 0.3 in an
+eigenvector of the scaled information matrix whose eigenvalue is below 1e-8 of the largest (the data do not
+move the fit along that direction), or when |correlation| > 0.999 with another estimated parameter.
+A tiny pull towards the start values (weight 1e-8 per scaled parameter) keeps IPOPT's problem regular along
+such directions; it is reported, and negligible against the data term otherwise.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hydrogrip.dynamics import units
+from hydrogrip.dynamics.errors import InputError, SolverError
+
+_HEADER = re.compile(r"^\s*([^\[\]]+?)\s*\[\s*([^\[\]]*?)\s*\]\s*$")
+
+
+@dataclass
+class Trace:
+    """A measured trace (SI): time [s] and columns ``{name: (si_unit, values with NaN = not sampled)}``."""
+
+    t: np.ndarray
+    columns: dict
+    path: str = ""
+
+
+def read_trace(path) -> Trace:
+    """Read a trace CSV; headers ``name [unit]``, first column time. Raises :class:`InputError`."""
+    import os
+    if not os.path.isfile(path):
+        raise InputError(f"--data '{path}': file not found")
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if len(rows) < 3:
+        raise InputError(f"--data '{path}': needs a header row and at least two samples")
+    header = rows[0]
+    parsed = []
+    for j, h in enumerate(header):
+        m = _HEADER.match(h)
+        if not m:
+            raise InputError(f"--data '{path}': column {j + 1} header '{h}' must read 'name [unit]'")
+        parsed.append((m.group(1).strip(), m.group(2).strip()))
+    tname, tunit = parsed[0]
+    if tname not in ("t", "time"):
+        raise InputError(f"--data '{path}': the first column must be time 't [s]', got '{header[0]}'")
+    data = np.full((len(rows) - 1, len(header)), np.nan)
+    for i, r in enumerate(rows[1:]):
+        if len(r) != len(header):
+            raise InputError(f"--data '{path}': row {i + 2} has {len(r)} cells, the header has {len(header)}")
+        for j, c in enumerate(r):
+            c = c.strip()
+            if c == "":
+                if j == 0:
+                    raise InputError(f"--data '{path}': row {i + 2} has no time")
+                continue
+            try:
+                v = float(c)
+            except ValueError:
+                raise InputError(f"--data '{path}': row {i + 2}, column '{header[j]}': '{c}' is not a number") from None
+            if not math.isfinite(v):
+                raise InputError(f"--data '{path}': row {i + 2}, column '{header[j]}' is {c} (leave the cell "
+                                 "empty for a sample not taken)")
+            data[i, j] = v
+    try:
+        t = units.to_si(1.0, tunit, "s") * data[:, 0]
+    except units.UnitError:
+        raise InputError(f"--data '{path}': time column unit '{tunit}' is not a unit of s") from None
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(f"--data '{path}': time must increase strictly; row {k + 3} (t = {t[k + 1]:g} s) "
+                         f"follows t = {t[k]:g} s")
+    cols = {}
+    for j, (name, unit) in enumerate(parsed[1:], start=1):
+        cols[name] = (unit, data[:, j])
+    return Trace(t=t, columns=cols, path=str(path))
+
+
+def _column_si(trace: Trace, name: str, si_unit: str) -> np.ndarray:
+    unit, vals = trace.columns[name]
+    try:
+        f = units.to_si(1.0, unit, si_unit)
+    except units.UnitError:
+        raise InputError(f"--data '{trace.path}': column '{name} [{unit}]': unit '{unit}' is not a unit of "
+                         f"{si_unit} (the model's unit of {name})") from None
+    return vals * f
+
+
+@dataclass
+class Estimate:
+    name: str
+    value: float
+    ci95: tuple
+    unit: str
+    start: float
+
+
+@dataclass
+class CalibrationResult:
+    estimates: list
+    correlation: dict
+    unidentifiable: list
+    residual_rms: dict
+    sigma: dict
+    converged: bool
+    status: str
+    iterations: int
+    wall: float
+    n_evals: dict
+    fit: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        est = {}
+        for e in self.estimates:
+            ci = [None, None] if not all(np.isfinite(e.ci95)) else [float(e.ci95[0]), float(e.ci95[1])]
+            est[e.name] = {"value": float(e.value), "ci95": ci, "unit": e.unit, "start": float(e.start)}
+        return {"estimates": est, "correlation": self.correlation, "unidentifiable": self.unidentifiable,
+                "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
+                "ipopt": {"converged": self.converged, "status": self.status, "iterations": self.iterations,
+                          "evaluations": self.n_evals},
+                "wall_s": round(self.wall, 3)}
+
+
+class Calibration:
+    """Multiple-shooting least-squares estimation of ``estimate`` (model parameter names) from a trace.
+
+    Parameters
+    ----------
+    model : PlantModel
+    trace : Trace
+    estimate : list of str
+        Parameter names (``pump.K_leak``).
+    outputs : list of str or None
+        Outputs to fit (default: every model output present in the trace among ``default_outputs``).
+    schedule : InputSchedule or None
+        Inputs when the trace has no input columns.
+    start : dict or None
+        Start values (SI) of the estimated parameters (default: the model's nominal values).
+    p : array or None
+        The other parameters (default nominal).
+    h_max : float
+        Longest shooting interval [s].
+    dt_max : float
+        Largest integration step [s]: each interval takes ceil(h_max/dt_max) equal ROS2 steps.
+    input_hold : str
+        How the input columns were sampled: ``left-limit`` (default; what ``hydrogrip simulate --out``
+        writes: a row at a step time shows the value *before* the step, so the input on [t_k, t_k+1) is
+        row k+1's) or ``sample-and-hold`` (row k's value applies from t_k on, as a data logger records a
+        command it then applies).
+    """
+
+    def __init__(self, model, trace: Trace, estimate, outputs=None, schedule=None, start=None, p=None,
+                 h_max: float = 0.05, dt_max: float = 1.25e-3, initial: str = "rest", input_hold: str = "left-limit",
+                 default_outputs=("theta", "dp", "omega", "motor.current")):
+        self.model = model
+        self.trace = trace
+        if input_hold not in ("left-limit", "sample-and-hold"):
+            raise InputError(f"--input-hold '{input_hold}': valid values left-limit, sample-and-hold")
+        estimate = list(estimate)
+        if not estimate:
+            raise InputError("--estimate: name at least one parameter (GROUP.NAME)")
+        for name in estimate:
+            if name not in model.param_names:
+                raise InputError(f"--estimate: the model has no parameter '{name}' "
+                                 f"(it has: {', '.join(model.param_names)})")
+        if len(set(estimate)) != len(estimate):
+            raise InputError("--estimate: a parameter is named twice")
+        self.estimate = estimate
+        if outputs is None:
+            outputs = [o for o in default_outputs if o in trace.columns and o in model.output_names]
+            if not outputs:
+                raise InputError(f"--data '{trace.path}': no measured output among {', '.join(default_outputs)} "
+                                 "(name the outputs with --outputs)")
+        for o in outputs:
+            if o not in model.output_names:
+                raise InputError(f"--outputs: the model has no output '{o}' (it has: {', '.join(model.output_names)})")
+            if o not in trace.columns:
+                raise InputError(f"--data '{trace.path}': missing column for output '{o}' "
+                                 f"(expected '{o} [{units.display_unit(model.unit('y', o))}]')")
+        self.outputs = list(outputs)
+        self.initial = initial
+        # measured values (SI)
+        self.meas = {o: _column_si(trace, o, model.unit("y", o)) for o in self.outputs}
+        for o, v in self.meas.items():
+            if np.sum(np.isfinite(v)) < 2:
+                raise InputError(f"--data '{trace.path}': column '{o}' has fewer than two samples")
+        # inputs
+        nu = len(model.inputs)
+        t = trace.t
+        self.U = np.zeros((t.size, nu))
+        in_cols = [n for n in model.input_names if n in trace.columns]
+        if in_cols:
+            for n in model.input_names:
+                j = model.index("u", n)
+                if n in trace.columns:
+                    v = _column_si(trace, n, model.unit("u", n))
+                    if np.any(~np.isfinite(v)):
+                        raise InputError(f"--data '{trace.path}': input column '{n}' has empty cells")
+                    self.U[:, j] = v
+        elif schedule is not None:
+            for n in model.input_names:
+                self.U[:, model.index("u", n)] = schedule.values(n, t) if hasattr(schedule, "values") else \
+                    [schedule.value(n, tt) for tt in t]
+        else:
+            raise InputError(f"--data '{trace.path}': no input columns ({', '.join(model.input_names)}) and no scene "
+                             "schedule to take them from")
+        # shooting grid: samples, split where an interval exceeds h_max
+        nodes, sample_of, u_of = [t[0]], [0], []
+        for k in range(t.size - 1):
+            h = t[k + 1] - t[k]
+            n_split = max(1, int(math.ceil(h / h_max - 1e-9)))
+            for s in range(1, n_split + 1):
+                nodes.append(t[k] + h * s / n_split)
+                u_of.append(k + 1 if input_hold == "left-limit" else k)
+                sample_of.append(k + 1 if s == n_split else -1)
+        self.nodes = np.array(nodes)
+        self.sample_of = np.array(sample_of)       # node -> sample index or -1
+        self.u_of = np.array(u_of)                 # interval -> sample index whose input applies
+        self.h = np.diff(self.nodes)
+        self.p_nom = model.p_nominal.copy() if p is None else np.asarray(p, dtype=float).copy()
+        self.idx = [model.index("p", n) for n in estimate]
+        self.start = np.array([(start or {}).get(n, self.p_nom[i]) for n, i in zip(estimate, self.idx)], dtype=float)
+        for n, v in zip(estimate, self.start):
+            if v == 0:
+                raise InputError(f"--estimate {n}: the start value is 0; give a nonzero start (scaling)")
+        self.n_steps = max(1, int(math.ceil(h_max / dt_max - 1e-9)))
+        self._build()
+
+    # ------------------------------------------------------------------------------------------
+    def _build(self):
+        m = self.model
+        nx, nu = m.n_states, len(m.inputs)
+        xs = ca.SX.sym("xs", nx)
+        th = ca.SX.sym("th", len(self.idx))
+        u = ca.SX.sym("u", nu)
+        h = ca.SX.sym("h")
+        xnom = np.array([v.nominal for v in m.states])
+        self.xnom = xnom
+        pfull = ca.SX(ca.DM(self.p_nom))
+        pl = [pfull[i] for i in range(pfull.numel())]
+        for k, i in enumerate(self.idx):
+            pl[i] = th[k] * self.start[k]
+        pv = ca.vertcat(*pl)
+        self.pfun = ca.Function("pfun", [th], [pv])
+        x = xs * ca.DM(xnom)
+        fs = m.ode(x, u, pv) / ca.DM(xnom)
+        fJ = ca.Function("fJ", [xs, u, th], [fs, ca.jacobian(fs, xs)])
+        # ROS2 (Verwer et al. 1999): two-stage, second-order, L-stable linearly implicit Rosenbrock method;
+        # M equal steps of h/M per interval, all in SX (cheap exact derivatives for IPOPT)
+        M = self.n_steps
+        gam = 1.0 + 1.0 / math.sqrt(2.0)
+        xk, dt = xs, h / M
+        eye = ca.SX.eye(m.n_states)
+        for _ in range(M):
+            f1, J1 = fJ(xk, u, th)
+            W = eye - gam * dt * J1
+            k1 = ca.solve(W, f1)
+            f2, _ = fJ(xk + dt * k1, u, th)
+            k2 = ca.solve(W, f2 - 2.0 * k1)
+            xk = xk + 1.5 * dt * k1 + 0.5 * dt * k2
+        F = ca.Function("F", [xs, u, th, h], [xk], ["x", "u", "th", "h"], ["xf"])
+        self.F = F
+        ysel = [m.index("y", o) for o in self.outputs]
+        yexpr = m.out(x, u, pv)
+        self.yfun = ca.Function("y", [xs, u, th], [ca.vertcat(*[yexpr[j] for j in ysel])])
+        # rest conditions at the first node: ẋ = 0 (rows scaled) except the reservoir, plus the oil total
+        xd = m.ode(x, u, pv) / ca.DM(xnom)
+        rest = None
+        oil = getattr(m, "_oil_total", None)
+        Vt = getattr(m, "_V_total", None)
+        if self.initial == "rest" and oil is not None and Vt is not None and "reservoir.V" in m.state_names:
+            rows = [xd[i] for i in range(nx) if m.state_names[i] != "reservoir.V"]
+            otot = ca.substitute(ca.substitute(oil, m.x, x), m.p, pv)
+            vtot = ca.substitute(Vt, m.p, pv) if isinstance(Vt, (ca.SX, ca.MX)) else Vt
+            rows.append((otot - vtot) / 1e-5)
+            rest = ca.Function("rest", [xs, u, th], [ca.vertcat(*rows)])
+        elif self.initial == "rest":
+            rest = ca.Function("rest", [xs, u, th], [xd])
+        self.restfun = rest
+
+    def _initial_guess(self, theta_s):
+        """Node states from a simulation of the collocation chain at the start parameters."""
+        m = self.model
+        p = np.asarray(self.pfun(theta_s)).ravel()
+        try:
+            x0, _ = m.rest_state(float(self.U[0, m.index("u", m.actuator)]), p=p,
+                                 **{n: float(self.U[0, m.index("u", n)]) for n in m.input_names if n != m.actuator})
+        except Exception:  # noqa: BLE001 - fall back to the model's start values
+            x0 = np.array([v.start for v in m.states])
+        X = np.zeros((m.n_states, self.nodes.size))
+        X[:, 0] = x0 / self.xnom
+        Fm = self.F
+        for k in range(self.h.size):
+            X[:, k + 1] = np.asarray(Fm(X[:, k], self.U[self.u_of[k]], theta_s, self.h[k])).ravel()
+        if not np.all(np.isfinite(X)):
+            raise SolverError("calibrate: the start parameters give no finite trajectory", t=None,
+                              reason="initial simulation failed")
+        return X
+
+    def _nlp(self, sigma, X0, theta0):
+        m = self.model
+        nx, N = m.n_states, self.nodes.size
+        nth = len(self.idx)
+        X = ca.MX.sym("X", nx, N)
+        th = ca.MX.sym("th", nth)
+        Ui = self.U[self.u_of].T                      # inputs per interval
+        Fmap = self.F.map("Fmap", "serial", N - 1, [2], [], {})
+        Xf = Fmap(X[:, :-1], ca.DM(Ui), th, ca.DM(self.h).T)
+        gcont = ca.vec(Xf - X[:, 1:])
+        cons = [gcont]
+        if self.restfun is not None:
+            cons.append(self.restfun(X[:, 0], ca.DM(self.U[0]), th))
+        # residuals at sample nodes
+        sn = np.nonzero(self.sample_of >= 0)[0]
+        si = self.sample_of[sn]
+        Ymap = self.yfun.map(sn.size, "serial")
+        Y = Ymap(X[:, sn.tolist()], ca.DM(self.U[si].T), ca.repmat(th, 1, sn.size))
+        res = []
+        self._mask = []
+        for j, o in enumerate(self.outputs):
+            d = self.meas[o][si]
+            ok = np.isfinite(d)
+            cols = np.nonzero(ok)[0].tolist()
+            r = (Y[j, cols] - ca.DM(d[ok]).T) / sigma[o]
+            res.append(ca.vec(r))
+            self._mask.append((o, sn[ok], si[ok]))
+        rvec = ca.vertcat(*res)
+        f = 0.5 * ca.sumsqr(rvec) + 0.5 * 1e-8 * ca.sumsqr(th - 1.0)
+        z = ca.vertcat(ca.vec(X), th)
+        g = ca.vertcat(*cons)
+        meta = [v for v in m.param_meta]
+        lbth = np.array([max(meta[i]["lo"], 1e-300 if meta[i]["lo"] <= 0 and self.start[k] > 0 else meta[i]["lo"])
+                         / self.start[k] for k, i in enumerate(self.idx)])
+        ubth = np.array([meta[i]["hi"] / self.start[k] for k, i in enumerate(self.idx)])
+        lo_ = np.minimum(lbth, ubth)
+        hi_ = np.maximum(lbth, ubth)
+        lbz = np.concatenate([np.full(nx * N, -np.inf), lo_])
+        ubz = np.concatenate([np.full(nx * N, np.inf), hi_])
+        z0 = np.concatenate([X0.T.ravel(), theta0])
+        return z, f, g, rvec, lbz, ubz, z0
+
+    def solve(self, progress_stream=None) -> CalibrationResult:
+        t0 = time.perf_counter()
+        m = self.model
+        nx, N = m.n_states, self.nodes.size
+        theta = np.ones(len(self.idx))
+        X0 = self._initial_guess(theta)
+        # σ_o from the data themselves: the noise of a densely sampled smooth signal from its second
+        # differences (std(Δ²d)/√6); the fit is then weighted by 1/σ_o and σ_o re-estimated from its residuals
+        sigma = {}
+        for o in self.outputs:
+            d = self.meas[o][np.isfinite(self.meas[o])]
+            d2 = np.diff(d, 2)
+            mad = float(np.median(np.abs(d2 - np.median(d2)))) * 1.4826 / math.sqrt(6.0)
+            sigma[o] = max(mad, float(np.std(d)) * 1e-4, 1e-12)
+        total_evals = {}
+        it_total = 0
+        z, f, g, rvec, lbz, ubz, z0 = self._nlp(sigma, X0, theta)
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+                "ipopt.max_iter": 300, "ipopt.hessian_approximation": "limited-memory",
+                "ipopt.limited_memory_max_history": 20}
+        if progress_stream is not None:
+            from hydrogrip.design import _Progress
+            opts["iteration_callback"] = _Progress(z.numel(), g.numel(), "calibrate", progress_stream, 1.0)
+        S = ca.nlpsol("calib", "ipopt", {"x": z, "f": f, "g": g}, opts)
+        sol = S(x0=z0, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+        if progress_stream is not None:
+            progress_stream.write("\n")
+        st = S.stats()
+        for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g"):
+            total_evals[k] = total_evals.get(k, 0) + int(st.get(f"n_call_{k}", 0))
+        it_total += int(st.get("iter_count", 0))
+        zs = np.asarray(sol["x"]).ravel()
+        X0 = zs[: nx * N].reshape(N, nx).T
+        theta = zs[nx * N:]
+        r = np.asarray(ca.Function("r", [z], [rvec])(zs)).ravel()
+        off = 0
+        n_tot = sum(len(a[1]) for a in self._mask)
+        new = {}
+        for o, nodes_, _ in self._mask:
+            n_o = len(nodes_)
+            ro = r[off:off + n_o] * sigma[o]
+            off += n_o
+            dof = max(n_o - len(self.idx) * n_o / n_tot, 1.0)
+            new[o] = max(float(np.sqrt(np.sum(ro ** 2) / dof)), 1e-15)
+        sigma = new
+        success = bool(st.get("success", False))
+        status = st.get("return_status", "?")
+        if not success and status not in ("Solved_To_Acceptable_Level",):
+            raise SolverError(f"calibrate: IPOPT did not converge ({status}) after {it_total} iterations",
+                              t=None, reason=status)
+        # covariance from the total output sensitivities
+        J, resid_raw = self._sensitivities(X0, theta, sigma)
+        est, corr, unident = self._statistics(J, theta, sigma)
+        rms = {}
+        for o, nodes_, si in self._mask:
+            unit = units.display_unit(m.unit("y", o))
+            yo = self._fit_output(X0, theta, o)
+            d = self.meas[o][si]
+            rr = units.from_si(yo[nodes_] - d, unit)
+            rms[f"{o}_{unit.lower().replace('/', '_per_')}"] = float(np.sqrt(np.mean(rr ** 2)))
+        sig_disp = {f"{o}_{units.display_unit(m.unit('y', o)).lower()}":
+                    float(units.from_si(s, units.display_unit(m.unit('y', o)))) for o, s in sigma.items()}
+        fit = {"nodes": self.nodes, "X": X0, "theta": theta}
+        return CalibrationResult(est, corr, unident, rms, sig_disp, success, status, it_total,
+                                 time.perf_counter() - t0, total_evals, fit)
+
+    def _fit_output(self, X, theta, o):
+        j = self.outputs.index(o)
+        ui = np.vstack([self.U[0], self.U[self.u_of]])  # node k uses the input of the interval ending there
+        ui = np.vstack([self.U[self.sample_of[k]] if self.sample_of[k] >= 0 else self.U[self.u_of[k - 1]]
+                        for k in range(self.nodes.size)])
+        Y = self.yfun.map(self.nodes.size)(X, ui.T, ca.repmat(ca.DM(theta), 1, self.nodes.size))
+        return np.asarray(Y)[j]
+
+    def _sensitivities(self, X, theta, sigma):
+        """J = d(weighted residuals)/dθ along the fitted trajectory (chain of interval Jacobians)."""
+        m = self.model
+        nx, nth = m.n_states, len(self.idx)
+        xs, us, ths, hs = ca.SX.sym("xs", nx), ca.SX.sym("us", len(self.U[0])), ca.SX.sym("ths", nth), ca.SX.sym("hs")
+        fx = self.F(xs, us, ths, hs)
+        Jf = ca.Function("Jf", [xs, us, ths, hs], [ca.jacobian(fx, xs), ca.jacobian(fx, ths)])
+        yv = self.yfun(xs, us, ths)
+        Jy = ca.Function("Jy", [xs, us, ths], [ca.jacobian(yv, xs), ca.jacobian(yv, ths)])
+        # initial state sensitivity
+        if self.restfun is not None:
+            r = self.restfun(xs, us, ths)
+            Jr = ca.Function("Jr", [xs, us, ths], [ca.jacobian(r, xs), ca.jacobian(r, ths)])
+            Ax, At = (np.asarray(a) for a in Jr(X[:, 0], self.U[0], theta))
+            S = -np.linalg.solve(Ax, At)
+        else:
+            S = np.zeros((nx, nth))
+        N = self.nodes.size
+        Ss = [S]
+        for k in range(N - 1):
+            A, B = (np.asarray(a) for a in Jf(X[:, k], self.U[self.u_of[k]], theta, self.h[k]))
+            S = A @ S + B
+            Ss.append(S)
+        rows = []
+        for o, nodes_, si in self._mask:
+            j = self.outputs.index(o)
+            for nd, s_ in zip(nodes_, si):
+                Cx, Ct = (np.asarray(a) for a in Jy(X[:, nd], self.U[s_], theta))
+                rows.append((Cx[j] @ Ss[nd] + Ct[j]) / sigma[o])
+        return np.array(rows), None
+
+    def _statistics(self, J, theta, sigma):
+        names = self.estimate
+        nth = len(names)
+        Fi = J.T @ J                                   # information in scaled parameters θ
+        w, V = np.linalg.eigh(Fi)
+        wmax = max(float(np.max(w)), 1e-300)
+        weak = [k for k in range(nth) if w[k] < 1e-8 * wmax]
+        unident = set()
+        for k in weak:
+            for j in range(nth):
+                if abs(V[j, k]) > 0.3:
+                    unident.add(names[j])
+        cov = np.linalg.pinv(Fi, rcond=1e-12)
+        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        corr = {}
+        for i in range(nth):
+            corr[names[i]] = {}
+            for j in range(nth):
+                c = float(cov[i, j] / (sd[i] * sd[j])) if sd[i] > 0 and sd[j] > 0 else float("nan")
+                corr[names[i]][names[j]] = round(c, 6) if np.isfinite(c) else None
+                if i != j and np.isfinite(c) and abs(c) > 0.999:
+                    unident.update((names[i], names[j]))
+        est = []
+        for k, n in enumerate(names):
+            val = theta[k] * self.start[k]
+            half = 1.96 * sd[k] * abs(self.start[k])
+            ci = (val - half, val + half) if n not in unident else (float("nan"), float("nan"))
+            est.append(Estimate(n, float(val), ci, self.model.param_meta[self.idx[k]]["unit"], float(self.start[k])))
+        return est, corr, sorted(unident)
+
+
+def calibrate(model, trace, estimate, **kw) -> CalibrationResult:
+    """Build and solve a :class:`Calibration` (see there)."""
+    progress = kw.pop("progress_stream", None)
+    return Calibration(model, trace, estimate, **kw).solve(progress)
+
+
+def plots(cal: Calibration, res: CalibrationResult, folder: str) -> list[str]:
+    """Fit against data and residuals, one panel per fitted output."""
+    import os
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    os.makedirs(folder, exist_ok=True)
+    X, theta = res.fit["X"], res.fit["theta"]
+    n = len(cal.outputs)
+    fig, axes = plt.subplots(2, n, figsize=(3.6 * n, 4.6), squeeze=False, sharex="col")
+    for j, (o, nodes_, si) in enumerate(cal._mask):
+        unit = units.display_unit(cal.model.unit("y", o))
+        yo = units.from_si(cal._fit_output(X, theta, o), unit)
+        d = units.from_si(cal.meas[o][si], unit)
+        ax = axes[0][j]
+        ax.plot(cal.trace.t[si], d, ".", ms=2, color="0.5", label="data")
+        ax.plot(cal.nodes, yo, "-", lw=1, label="fit")
+        ax.set_ylabel(f"{o} [{unit}]")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        axr = axes[1][j]
+        axr.plot(cal.trace.t[si], yo[nodes_] - d, ".", ms=2)
+        axr.axhline(0.0, color="k", lw=0.6)
+        axr.set_ylabel(f"residual [{unit}]")
+        axr.set_xlabel("t [s]")
+        axr.grid(alpha=0.3)
+    fig.tight_layout()
+    path = os.path.join(folder, "calibration_fit.png")
+    write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=90), mode="wb")
+    plt.close(fig)
+    return [path]
