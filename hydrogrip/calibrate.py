@@ -551,3 +551,45 @@ def plots(cal: Calibration, res: CalibrationResult, folder: str) -> list[str]:
     write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=90), mode="wb")
     plt.close(fig)
     return [path]
+
+
+#: noise levels of the synthetic traces [SI]: flex sensor θ 0.2°, pressure sensor 10 kPa, current 20 mA
+SYNTHETIC_NOISE = {"theta": math.radians(0.2), "dp": 1.0e4, "motor.current": 0.02, "omega": 1.0}
+
+
+def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: int, fidelity=None,
+                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10):
+    """A trace of ``scene`` simulated (CVODES, rtol 1e-10) with the parameters ``truth`` ({name: SI}) plus
+    Gaussian noise (:data:`SYNTHETIC_NOISE` unless ``noise``), sampled every ``dt`` [s].
+
+    ``push`` = (t_on [s], t_off [s], F [N]) adds a downward push F_d on the object (payload-hold).
+    Returns ``(model, Trace, SimResult)``; the model is the scene's at ``fidelity`` with nominal parameters.
+    """
+    from hydrogrip import scenes
+    from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
+
+    sc = scenes.get(scene)
+    a, params = scenes.resolve_args(sc, {})
+    model = scenes.build_model(sc, fidelity, None, params)
+    p = model.param_vector(truth)
+    truth_model = model
+    # the scene's initial state and schedule at the true parameters
+    import dataclasses
+    over = {k: v for k, v in truth.items()}
+    tm = scenes.build_model(sc, fidelity, None, params.with_overrides(over))
+    x0, sched = sc.setup(tm, a)
+    spec = dict(sched.spec)
+    if push is not None:
+        t_on, t_off, F = push
+        spec["F_d"] = [(0.0, 0.0), (float(t_on), float(F)), (float(t_off), 0.0)]
+    res = simulate(tm, x0, InputSchedule(spec), t_end, SimOptions(rtol=rtol, atol=rtol * 1e-2, dt_out=dt), p=p)
+    rng = np.random.default_rng(seed)
+    noise = dict(SYNTHETIC_NOISE, **(noise or {}))
+    cols = {}
+    for o in outputs:
+        y = res.output(o)
+        cols[o] = (model.unit("y", o), y + rng.normal(0.0, noise[o], y.size))
+    for n in model.input_names:
+        cols[n] = (model.unit("u", n), res.u[:, model.index("u", n)])
+    del truth_model, dataclasses
+    return model, Trace(t=res.t.copy(), columns=cols, path=f"synthetic {scene} seed {seed}"), res

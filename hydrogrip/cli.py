@@ -15,7 +15,7 @@ from hydrogrip import __version__
 from hydrogrip.dynamics.errors import HydrogripError
 
 #: command modules, in the order their commands appear in ``--help``
-COMMAND_MODULES = ("cmd_static", "cmd_figures", "cmd_simulate", "cmd_control", "cmd_fmu")
+COMMAND_MODULES = ("cmd_static", "cmd_figures", "cmd_simulate", "cmd_control", "cmd_fmu", "cmd_design")
 
 
 class _Parser(argparse.ArgumentParser):
