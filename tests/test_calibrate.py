@@ -1,0 +1,107 @@
+"""hydrogrip.calibrate: multiple-shooting parameter estimation with IPOPT.
+
+Independent sources: traces simulated by CVODES (rtol 1e-10) with known parameters plus seeded Gaussian noise;
+the structural non-identifiability of K_leak and ν_ref (the model sees only their product K_leak ν_ref/ν);
+the bad-trace rules of the command. The 20-seed coverage study is benchmarks/optimisation.py.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hydrogrip import calibrate
+from hydrogrip.cli import main
+
+TRUE_K_LEAK = 3.0e-13        # 1.2 × the nominal 2.5e-13 m³/(s·Pa) the fit starts from
+
+
+@pytest.fixture(scope="module")
+def trace():
+    return calibrate.synthetic_trace("free-bending", {"pump.K_leak": TRUE_K_LEAK}, t_end=3.0, dt=0.05, seed=3,
+                                     fidelity="minimal")
+
+
+def test_recovers_leakage_within_interval(trace):
+    """K_leak from a noisy free-bending trace: the true value lies in the 95 % interval, the interval is
+    narrow (< ±5 %), and the residual RMS matches the injected noise (0.2°, 10 kPa) within 30 %."""
+    model, tr, _ = trace
+    res = calibrate.calibrate(model, tr, ["pump.K_leak"], dt_max=2.5e-3)
+    e = res.estimates[0]
+    assert res.converged
+    assert e.ci95[0] <= TRUE_K_LEAK <= e.ci95[1]
+    assert (e.ci95[1] - e.ci95[0]) / 2 < 0.05 * TRUE_K_LEAK
+    assert res.residual_rms["theta_deg"] == pytest.approx(0.2, rel=0.3)
+    assert res.residual_rms["dp_mpa"] == pytest.approx(0.01, rel=0.3)
+    assert res.unidentifiable == []
+
+
+def test_reports_unidentifiable_pair(trace):
+    """K_leak and ν_ref enter only as the product K_leak ν_ref/ν: both are reported unidentifiable, with no
+    interval, and their correlation is ±1."""
+    model, tr, _ = trace
+    res = calibrate.calibrate(model, tr, ["pump.K_leak", "pump.nu_ref"], dt_max=2.5e-3).as_dict()
+    assert set(res["unidentifiable"]) == {"pump.K_leak", "pump.nu_ref"}
+    assert res["estimates"]["pump.K_leak"]["ci95"] == [None, None]
+    assert abs(res["correlation"]["pump.K_leak"]["pump.nu_ref"]) > 0.999
+
+
+def test_rosenbrock_steps_converge_to_cvodes(trace):
+    """The shooting integrator (ROS2, second order) against the CVODES trajectory at the true parameters:
+    the RMS error falls about 4× when the step halves, and is well below the noise at the test's step."""
+    model, tr, res = trace
+    errs = []
+    for dt in (5e-3, 2.5e-3):
+        cal = calibrate.Calibration(model, tr, ["pump.K_leak"], dt_max=dt)
+        th = np.array([TRUE_K_LEAK / cal.start[0]])
+        X = cal._initial_guess(th)
+        e = cal._fit_output(X, th, "theta") - res.output("theta")
+        errs.append(np.sqrt(np.mean(e ** 2)))
+    assert 3.0 < errs[0] / errs[1] < 5.0
+    assert errs[1] < np.radians(0.2) / 4          # RMS step error well below the 0.2° noise
+
+
+def test_cli_accepts_simulate_csv(tmp_path, capsys):
+    """`hydrogrip simulate --out` writes display units (deg, MPa, rpm); calibrate reads them back and, on the
+    noise-free trace, returns the nominal K_leak it was made with."""
+    csv = tmp_path / "fb.csv"
+    assert main(["simulate", "free-bending", "--fidelity", "minimal", "--t-end", "1.0", "--dt-out", "0.05",
+                 "--rtol", "1e-10", "--atol", "1e-12", "--out", str(csv), "--quiet"]) == 0
+    capsys.readouterr()
+    rc = main(["calibrate", "--data", str(csv), "--scene", "free-bending", "--fidelity", "minimal",
+               "--estimate", "pump.K_leak", "--set", "pump.K_leak=2e-13", "--outputs", "theta,dp", "--json",
+               "--quiet", "--plot-dir", str(tmp_path / "plots")])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert out["estimates"]["pump.K_leak"]["value"] == pytest.approx(2.5e-13, rel=2e-2)
+    assert (tmp_path / "plots" / "calibration_fit.png").stat().st_size > 0
+
+
+def _write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize("body, needle", [
+    ("t [s],theta [deg],dp [MPa],i_cmd [A],F_d [N]\n0,1,0,0,0\n0.1,2,0.1,1,0\n0.1,3,0.2,1,0\n", "increase"),
+    ("t [s],theta [deg],dp [MPa],i_cmd [A],F_d [N]\n0,1,0,0,0\n0.1,nan,0.1,1,0\n0.2,3,0.2,1,0\n", "nan"),
+    ("t [s],theta [mm],dp [MPa],i_cmd [A],F_d [N]\n0,1,0,0,0\n0.1,2,0.1,1,0\n0.2,3,0.2,1,0\n", "not a unit of rad"),
+    ("t [s],theta [deg],i_cmd [A],F_d [N]\n0,1,0,0\n0.1,2,1,0\n0.2,3,1,0\n", "missing column"),
+    ("time,theta [deg]\n0,1\n0.1,2\n0.2,3\n", "name [unit]"),
+])
+def test_cli_bad_trace(tmp_path, capsys, body, needle):
+    path = _write(tmp_path / "bad.csv", body)
+    rc = main(["calibrate", "--data", path, "--scene", "free-bending", "--fidelity", "minimal",
+               "--estimate", "pump.K_leak", "--outputs", "theta,dp", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle.lower() in err.lower() and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_unknown_parameter(tmp_path, capsys):
+    path = _write(tmp_path / "ok.csv", "t [s],theta [deg],dp [MPa],i_cmd [A],F_d [N]\n0,1,0,0,0\n0.1,2,0.1,1,0\n"
+                                       "0.2,3,0.2,1,0\n")
+    rc = main(["calibrate", "--data", path, "--fidelity", "minimal", "--estimate", "pump.K_lek", "--quiet"])
+    assert rc == 2 and "--estimate" in capsys.readouterr().err
