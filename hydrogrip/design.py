@@ -659,8 +659,9 @@ class DesignEvaluator:
                 outs += [c0, cm, cP]
         th_max = float(prob.theta_range[1])
         dp = ca.SX.sym("dp")
-        cons = ca.vertcat(g.a + g.b + prob.clearance - g.d,
-                          g.n * g.a ** 2 * math.pi * g.d * th_max - g.V0,
+        # the same scaling as the NLP's rows (mm, cm³, 1) so that one tolerance means the same everywhere
+        cons = ca.vertcat((g.a + g.b + prob.clearance - g.d) * 1e3,
+                          (g.n * g.a ** 2 * math.pi * g.d * th_max - g.V0) * 1e6,
                           1.0 + (g.d + g.a + g.b) * th_max / g.l0 - prob.stretch_max,
                           sm.reservoir_stretch(g.V0, g) - prob.stretch_max,
                           prob.p_max * g.a / g.b / prob.hoop_stress_max - 1.0)
@@ -709,7 +710,7 @@ class DesignEvaluator:
         (m_lo, m_hi), pw, cons = self.windows(design)
         rating = prob.rating
         tau_cont = rating.i_cont * float(prob.plant.motor.K_t)
-        feas = bool(np.all(cons <= 1e-8))
+        feas = bool(np.all(cons <= 1e-8))  # IPOPT's constr_viol_tol is 1e-9 on the same rows
         if "w" in prob.vary:
             feas &= abs(sum(design["w"]) - 1.0) < 1e-9 and all(W_LO <= x <= W_HI for x in design["w"])
         for name in prob.vary:

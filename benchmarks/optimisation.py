@@ -1,0 +1,174 @@
+"""IPOPT with exact derivatives against derivative-free baselines, and the calibration coverage study.
+
+Part ``design``: the default design problem of ``hydrogrip optimize`` (max payload over 40–70° at 2 MPa,
+a, b, d varied, every constraint of docs/design.md) solved by
+
+* IPOPT (CasADi, exact gradient, Jacobian and Hessian) from the paper's design, and
+* scipy Nelder–Mead and differential evolution on the *same* objective evaluated in closed form
+  (:class:`hydrogrip.design.DesignEvaluator`), infeasible designs rejected (penalty), from the same start.
+
+Model evaluations: IPOPT's calls of f, g, ∇f, ∂g and ∇²L (each one evaluation of the model over every angle
+of the grid); the baselines' objective calls. "Same optimum": the evaluations and time until a method's best
+feasible value is within 1e-4 (relative) of IPOPT's optimum, if it ever gets there.
+
+Part ``calibration``: for three scenes (free-bending, pressure-step, payload-hold with a 10 N push) at the
+``minimal`` rung, 20 noisy synthetic traces each (seeds 0–19, θ noise 0.2°, Δp noise 10 kPa) generated with
+known parameters; the share of seeds whose 95 % intervals contain the true values.
+
+Usage: ``python benchmarks/optimisation.py [--part design|calibration|all] [--seeds 20]``
+(results in benchmarks/results/optimisation.{md,csv} and calibration_coverage.{md,csv}). The machine may be
+shared: times are ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import RESULTS, write_rows, write_text_atomic  # noqa: E402
+
+from hydrogrip import calibrate, design  # noqa: E402
+
+
+def design_part():
+    prob = design.DesignProblem()
+    rows = []
+    t0 = time.perf_counter()
+    nlp = design.DesignNLP(prob)
+    t_build = time.perf_counter() - t0
+    nlp.solver()  # IPOPT's derivative functions are generated here
+    t_setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    z, opt, st, _ = nlp.solve()
+    t_ipopt = time.perf_counter() - t1
+    n_ipopt = sum(int(st.get(f"n_call_{k}", 0)) for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
+    rows.append(dict(method="IPOPT (exact derivatives)", objective_kg=opt, evals_total=n_ipopt,
+                     evals_to_optimum=n_ipopt, time_s=t_ipopt, time_to_optimum_s=t_ipopt,
+                     setup_s=t_setup, converged=bool(st.get("success"))))
+    from scipy.optimize import differential_evolution, minimize
+
+    names = list(prob.vary)
+    base = prob.baseline()
+    x0 = np.array([base[n] for n in names])
+    scale = x0.copy()
+    bounds = [tuple(np.array(prob.var_bounds(n)) / s) for n, s in zip(names, scale)]
+
+    def runner(label, fn):
+        ev = design.DesignEvaluator(prob)
+        trace = []
+        t_start = time.perf_counter()
+
+        def f(xs):
+            d = dict(base)
+            for n, v, s in zip(names, xs, scale):
+                d[n] = float(v) * s
+            val = ev.penalised(d)
+            trace.append((ev.n_evals, time.perf_counter() - t_start, val))
+            return val
+
+        fn(f)
+        t_total = time.perf_counter() - t_start
+        vals = np.array([v for _, _, v in trace])
+        best = np.minimum.accumulate(vals)
+        hit = np.nonzero(best <= -opt * (1 - 1e-4))[0]
+        k = int(hit[0]) if hit.size else None
+        rows.append(dict(method=label, objective_kg=-float(best[-1]), evals_total=len(trace),
+                         evals_to_optimum=(trace[k][0] if k is not None else None), time_s=t_total,
+                         time_to_optimum_s=(trace[k][1] if k is not None else None), setup_s=0.0,
+                         converged=k is not None))
+
+    runner("scipy Nelder-Mead", lambda f: minimize(f, np.ones(len(names)), method="Nelder-Mead",
+                                                    options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 20000}))
+    runner("scipy differential evolution", lambda f: differential_evolution(
+        f, bounds, seed=0, tol=1e-10, maxiter=300, polish=False, init="sobol", x0=np.ones(len(names))))
+    ip = rows[0]
+    lines = ["# IPOPT (exact derivatives) vs derivative-free baselines on the design problem", "",
+             "Problem: `hydrogrip optimize` defaults (max payload over 40–70° at 2 MPa; a, b, d varied; all "
+             "constraints of docs/design.md), from the paper's design. Baselines evaluate the same objective in "
+             "closed form and reject infeasible designs. Shared 2-core machine: compare ratios.", "",
+             "| method | objective [kg] | evaluations (total) | evaluations to IPOPT's optimum (1e-4) | "
+             "time [s] | time to optimum [s] | eval ratio | time ratio |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        er = (r["evals_to_optimum"] / ip["evals_to_optimum"]) if r["evals_to_optimum"] else None
+        tr = (r["time_to_optimum_s"] / ip["time_to_optimum_s"]) if r["time_to_optimum_s"] else None
+        r["eval_ratio_vs_ipopt"] = er
+        r["time_ratio_vs_ipopt"] = tr
+        lines.append(f"| {r['method']} | {r['objective_kg']:.6g} | {r['evals_total']} | "
+                     f"{r['evals_to_optimum'] if r['evals_to_optimum'] is not None else 'never'} | "
+                     f"{r['time_s']:.3g} | {r['time_to_optimum_s'] if r['time_to_optimum_s'] is None else round(r['time_to_optimum_s'], 3)} | "
+                     f"{'—' if er is None else f'{er:.1f}×'} | {'—' if tr is None else f'{tr:.1f}×'} |")
+    lines += ["", f"IPOPT set-up (NLP build {t_build:.2f} s + derivative generation) {t_setup:.2f} s, not in its "
+              "solve time; the ratios use solve times. Paper's design: "
+              f"{design.DesignEvaluator(prob).evaluate(base)[0]:.4g} kg."]
+    write_rows(RESULTS / "optimisation.csv", rows)
+    write_text_atomic(RESULTS / "optimisation.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+CASES = {
+    "free-bending": dict(truth={"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3}, push=None),
+    "pressure-step": dict(truth={"pump.K_leak": 3.0e-13, "pump.C_f": 0.22}, push=None),
+    "payload-hold": dict(truth={"object.k_c": 4.0e4, "pump.K_leak": 3.0e-13}, push=(1.0, 2.0, 10.0)),
+}
+
+
+def calibration_part(seeds: int, t_end: float = 3.0, dt: float = 0.05, dt_max: float = 2.5e-3):
+    rows = []
+    for scene, case in CASES.items():
+        for seed in range(seeds):
+            t0 = time.perf_counter()
+            model, tr, _ = calibrate.synthetic_trace(scene, case["truth"], t_end=t_end, dt=dt, seed=seed,
+                                                     fidelity="minimal", push=case["push"])
+            try:
+                res = calibrate.calibrate(model, tr, list(case["truth"]), dt_max=dt_max)
+            except Exception as e:  # noqa: BLE001 - a failed fit is a row of the study
+                rows.append(dict(scene=scene, seed=seed, parameter="*", truth=float("nan"), value=float("nan"),
+                                 lo=float("nan"), hi=float("nan"), inside=False, converged=False, note=str(e)[:80],
+                                 wall_s=time.perf_counter() - t0))
+                continue
+            for e in res.estimates:
+                tv = case["truth"][e.name]
+                rows.append(dict(scene=scene, seed=seed, parameter=e.name, truth=tv, value=e.value, lo=e.ci95[0],
+                                 hi=e.ci95[1], inside=bool(e.ci95[0] <= tv <= e.ci95[1]), converged=res.converged,
+                                 note="", wall_s=time.perf_counter() - t0))
+            print(scene, seed, [(e.name, f"{e.value:.4g}", f"[{e.ci95[0]:.4g}, {e.ci95[1]:.4g}]") for e in res.estimates],
+                  f"{time.perf_counter() - t0:.1f} s", flush=True)
+    write_rows(RESULTS / "calibration_coverage.csv", rows)
+    lines = ["# Calibration: coverage of the 95 % intervals on synthetic traces", "",
+             f"`minimal` rung, {t_end:g} s traces sampled every {dt:g} s, θ noise 0.2°, Δp noise 10 kPa, seeds "
+             f"0–{seeds - 1}; fit from the nominal parameters (ROS2 step {dt_max * 1e3:g} ms, shooting interval = "
+             "sample interval). payload-hold: the 2 kg object with a 10 N downward push from 1 s to 2 s.", "",
+             "| scene | parameter | truth | seeds inside 95 % interval | median estimate | median half-width (rel.) |",
+             "|---|---|---|---|---|---|"]
+    for scene, case in CASES.items():
+        for name, tv in case["truth"].items():
+            rs = [r for r in rows if r["scene"] == scene and r["parameter"] == name]
+            n_in = sum(r["inside"] for r in rs)
+            fails = sum(1 for r in rows if r["scene"] == scene and r["parameter"] == "*")
+            med = float(np.median([r["value"] for r in rs])) if rs else float("nan")
+            hw = float(np.median([(r["hi"] - r["lo"]) / 2 / tv for r in rs])) if rs else float("nan")
+            lines.append(f"| {scene} | {name} | {tv:g} | {n_in}/{seeds}{f' ({fails} failed fits)' if fails else ''} "
+                         f"| {med:.4g} | {hw:.2%} |")
+    write_text_atomic(RESULTS / "calibration_coverage.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--part", choices=("design", "calibration", "all"), default="all")
+    ap.add_argument("--seeds", type=int, default=20, help="noise seeds per scene (default 20)")
+    a = ap.parse_args(argv)
+    if a.part in ("design", "all"):
+        design_part()
+    if a.part in ("calibration", "all"):
+        calibration_part(a.seeds)
+
+
+if __name__ == "__main__":
+    main()
