@@ -183,7 +183,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         n = len(inst.messages)
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [float("nan")]) == 3
         assert inst.status_of(f.setReal, [inst.vr["i_cmd"]], [1e9]) == 3  # outside [-1000, 1000] A
-        assert inst.status_of(f.setReal, [inst.vr["m"]], [-1.0]) == 3  # negative mass
+        assert inst.status_of(f.setReal, [inst.vr["pump.K_leak"]], [-1.0]) == 3  # negative leakage
         assert inst.status_of(f.getReal, [99999]) == 3  # unknown value reference
         assert inst.status_of(f.setReal, [inst.vr["theta"]], [0.5]) == 3  # an output
         assert inst.status_of(f.setReal, [inst.vr["finger.theta"]], [0.5]) == 3  # a state after init
@@ -197,7 +197,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         assert len(msgs) == 10 and all(msgs)
         assert any("must not be set" in m for m in msgs)
         assert any("i_cmd" in m and "not finite" in m for m in msgs)
-        assert any("parameter m" in m for m in msgs)
+        assert any("parameter pump.K_leak" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)
         # a rejected set changed nothing; the instance still works
         assert inst.get(["i_cmd"])[0] == 0.0
