@@ -298,19 +298,20 @@ class Calibration:
         ysel = [m.index("y", o) for o in self.outputs]
         yexpr = m.out(x, u, pv)
         self.yfun = ca.Function("y", [xs, u, th], [ca.vertcat(*[yexpr[j] for j in ysel])])
-        # rest conditions at the first node: ẋ = 0 (rows scaled) except the reservoir, plus the oil total
+        # rest conditions at the first node: ẋ = 0 (rows scaled by the states' nominal values), with the
+        # balancing state of each conserved quantity (the oil) replaced by its conservation constraint, as
+        # the plant's own steady-state solver does
         xd = m.ode(x, u, pv) / ca.DM(xnom)
         rest = None
-        oil = getattr(m, "_oil_total", None)
-        Vt = getattr(m, "_V_total", None)
-        if self.initial == "rest" and oil is not None and Vt is not None and "reservoir.V" in m.state_names:
-            rows = [xd[i] for i in range(nx) if m.state_names[i] != "reservoir.V"]
-            otot = ca.substitute(ca.substitute(oil, m.x, x), m.p, pv)
-            vtot = ca.substitute(Vt, m.p, pv) if isinstance(Vt, (ca.SX, ca.MX)) else Vt
-            rows.append((otot - vtot) / 1e-5)
+        conserved = [d for d in getattr(m, "_conserved", {}).values() if d.get("balance") is not None]
+        if self.initial == "rest":
+            drop = {m.state_names.index(d["balance"]) for d in conserved}
+            rows = [xd[i] for i in range(nx) if i not in drop]
+            for d in conserved:
+                tot = ca.substitute(ca.substitute(d["total"], m.x, x), m.p, pv)
+                ref = ca.substitute(ca.SX(d["reference_total"]), m.p, pv)
+                rows.append((tot - ref) / d["nominal"])
             rest = ca.Function("rest", [xs, u, th], [ca.vertcat(*rows)])
-        elif self.initial == "rest":
-            rest = ca.Function("rest", [xs, u, th], [xd])
         self.restfun = rest
 
     def _initial_guess(self, theta_s):
