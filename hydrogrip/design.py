@@ -19,7 +19,8 @@ Objectives (all over a grid of bend angles θ_k spanning ``theta_range``):
     As ``min-pressure``, but minimise the largest steady motor current (or copper power) of those holds.
 ``grasp-area``
     Maximise the graspable area in the (θ, P) plane for the first mass of ``masses``: Σ_k w_k (P_hi,k − P_lo,k)
-    with both ends in the grasp window and 0 ≤ P_lo ≤ P_hi ≤ p_max (trapezoid weights w_k in θ).
+    with both ends in the grasp window and 0 ≤ P_lo ≤ P_hi ≤ p_max, P_hi within the motor's continuous
+    rating (trapezoid weights w_k in θ; the window must be non-empty at every θ_k).
 
 Constraints (every objective): pressures ≤ ``p_max`` (4 MPa: the pressure of the paper's FEM stress check);
 at every hold the motor current ≤ its continuous rating and the steady winding temperature ≤ its maximum
@@ -403,7 +404,7 @@ class _Progress(ca.Callback):
     def eval(self, arg):
         self.k += 1
         if self.stream is not None:
-            f = self.sign * float(arg[1])
+            f = self.sign * float(arg[1])  # in the NLP's scaling (MPa for pressures)
             self.stream.write(f"\r{self.label}: IPOPT iteration {self.k:3d}, objective {f:.6g}   ")
             self.stream.flush()
         return [0]
@@ -568,6 +569,8 @@ class DesignNLP:
         self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
         self.con_names = names
         self.sign = -1.0 if obj in _MAXIMISE else 1.0
+        #: the NLP's objective is in MPa (min-pressure) or MPa·deg (grasp-area); reported in SI (Pa, Pa·deg)
+        self.obj_scale = 1e6 if obj in ("min-pressure", "grasp-area") else 1.0
         self.fg = ca.Function("design_fg", [self.z], [self.f, self.g])
         self._solvers = {}
 
@@ -604,18 +607,60 @@ class DesignNLP:
                 out[i] = design[name] / self.base[name]
         return out
 
+    def warm_start(self, zd) -> np.ndarray:
+        """Objective variables at a design start: the closed-form windows there (payloads at the window's
+        upper end, pressures at its lower end, area ends at both ends), clipped to their bounds; the
+        generic values where a window is empty. Starting an epigraph inside its windows keeps IPOPT away
+        from degenerate points such as a window pinched to one pressure."""
+        prob = self.prob
+        y = self.y0.copy()
+        if not hasattr(self, "_ev"):
+            self._ev = DesignEvaluator(prob)
+        (m_lo, m_hi), pw, _ = self._ev.windows(self.design_of(zd))
+        off = self.n_design
+        nth = prob.thetas.size
+        lo_b, hi_b = self.lbz[off:], self.ubz[off:]
+
+        def put(i, v):
+            if np.isfinite(v):
+                y[i] = min(max(v, lo_b[i]), hi_b[i])
+
+        if prob.objective == "max-payload":
+            for k in range(nth):
+                put(1 + k, m_hi[k] * (1 - 1e-6))
+            if np.all(np.isfinite(m_hi)):
+                put(0, float(np.min(m_hi)) * (1 - 1e-6))
+            j = 1 + nth
+            for k in range(nth):
+                for m in prob.masses:
+                    put(j, pw[m][0][k] / 1e6)
+                    j += 1
+        elif prob.objective in ("min-pressure", "hold-current", "hold-power"):
+            j = 1
+            for k in range(nth):
+                for m in prob.masses:
+                    put(j, pw[m][0][k] / 1e6)
+                    j += 1
+        elif prob.objective == "grasp-area":
+            lo, hi = pw[prob.masses[0]]
+            top = min(prob.p_max, self._ev.motor_pressure_limit(self.design_of(zd))) * (1 - 1e-6)
+            for k in range(nth):
+                put(k, lo[k] / 1e6)
+                put(nth + k, min(hi[k], top) / 1e6)
+        return y
+
     def solve(self, zd0=None, progress_stream=None, label="optimize"):
         """Solve from a design start (scaled); returns (z, objective (sign-corrected SI), stats, lam_g)."""
         S = self.solver(progress_stream, label)
         zd0 = self.z0_design if zd0 is None else np.asarray(zd0, dtype=float)
-        z0 = np.concatenate([zd0, self.y0])
+        z0 = np.concatenate([zd0, self.warm_start(zd0)])
         sol = S(x0=z0, lbx=self.lbz, ubx=self.ubz, lbg=self.lbg, ubg=self.ubg)
         if progress_stream is not None:
             progress_stream.write("\n")
             progress_stream.flush()
         st = S.stats()
         z = np.asarray(sol["x"]).ravel()
-        obj = self.sign * float(sol["f"])
+        obj = self.sign * float(sol["f"]) * self.obj_scale
         return z, obj, st, np.asarray(sol["lam_g"]).ravel()
 
 
@@ -703,6 +748,24 @@ class DesignEvaluator:
         x, w = self._args(design)
         return [float(v) for v in self._hold(x, w, float(dp))]
 
+    def motor_pressure_limit(self, design) -> float:
+        """The largest pressure [Pa] the motor holds within its continuous rating and winding temperature
+        (bisection: the hold torque rises monotonically with Δp)."""
+        r = self.prob.rating
+        tau_cont = r.i_cont * float(self.prob.plant.motor.K_t)
+
+        def ok(p):
+            tq, _, T, _ = self.hold(design, p)
+            return tq <= tau_cont and T <= r.T_max
+
+        lo, hi = 0.0, 20e6
+        if ok(hi):
+            return hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        return lo
+
     def evaluate(self, design) -> tuple[float, bool, dict]:
         """(objective [SI], feasible, details) of a design, in closed form."""
         self.n_evals += 1
@@ -744,9 +807,10 @@ class DesignEvaluator:
                     val = np.inf
         elif obj == "grasp-area":
             lo, hi = pw[prob.masses[0]]
-            width = np.where(np.isfinite(lo), np.clip(np.minimum(hi, prob.p_max) - lo, 0.0, None), 0.0)
+            top = min(prob.p_max, self.motor_pressure_limit(design))
+            width = np.where(np.isfinite(lo), np.clip(np.minimum(hi, top) - lo, 0.0, None), 0.0)
             val = float(np.dot(prob.theta_weights(), width))
-            holds += list(np.minimum(hi[np.isfinite(hi)], prob.p_max))
+            feas &= bool(np.all(width > 0))
         for p in holds:
             tq, i, T, pw_ = self.hold(design, p)
             feas &= tq <= tau_cont * (1 + 1e-8) and T <= rating.T_max + 1e-6
