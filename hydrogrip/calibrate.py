@@ -594,3 +594,24 @@ def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: i
         cols[n] = (model.unit("u", n), res.u[:, model.index("u", n)])
     del truth_model, dataclasses
     return model, Trace(t=res.t.copy(), columns=cols, path=f"synthetic {scene} seed {seed}"), res
+
+
+def write_trace_csv(trace: Trace, path) -> None:
+    """Write a trace as CSV in display units (``theta [deg]``, ``dp [MPa]``), atomically; empty cells where
+    a sample was not taken. :func:`read_trace` reads it back."""
+    from hydrogrip.dynamics.simulate import write_atomic
+
+    names = list(trace.columns)
+    disp = {n: units.display_unit(trace.columns[n][0]) for n in names}
+
+    def writer(f):
+        w = csv.writer(f)
+        w.writerow(["t [s]"] + [f"{n} [{disp[n]}]" for n in names])
+        for k in range(trace.t.size):
+            row = [f"{trace.t[k]:.10g}"]
+            for n in names:
+                v = trace.columns[n][1][k]
+                row.append("" if not np.isfinite(v) else f"{units.from_si(v, disp[n]):.10g}")
+            w.writerow(row)
+
+    write_atomic(path, writer)
