@@ -15,7 +15,8 @@ Part ``calibration``: for three scenes (free-bending, pressure-step, payload-hol
 ``minimal`` rung, 20 noisy synthetic traces each (seeds 0–19, θ noise 0.2°, Δp noise 10 kPa) generated with
 known parameters; the share of seeds whose 95 % intervals contain the true values.
 
-Usage: ``python benchmarks/optimisation.py [--part design|calibration|all] [--seeds 20]``
+Usage: ``python benchmarks/optimisation.py [--part design|calibration|all] [--seeds 20]``; the calibration
+part in parallel: ``--part calibration --scenes free-bending`` (one process per scene), then ``--merge``
 (results in benchmarks/results/optimisation.{md,csv} and calibration_coverage.{md,csv}). The machine may be
 shared: times are ratios within one run.
 """
@@ -118,9 +119,12 @@ CASES = {
 }
 
 
-def calibration_part(seeds: int, t_end: float = 3.0, dt: float = 0.05, dt_max: float = 2.5e-3):
+def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.05, dt_max: float = 2.5e-3):
+    """The coverage study; with ``scenes``, only those, into ``calibration_coverage_<scene>.csv`` (merge the
+    pieces with ``--merge``)."""
     rows = []
-    for scene, case in CASES.items():
+    todo = {k: v for k, v in CASES.items() if scenes is None or k in scenes}
+    for scene, case in todo.items():
         for seed in range(seeds):
             t0 = time.perf_counter()
             model, tr, _ = calibrate.synthetic_trace(scene, case["truth"], t_end=t_end, dt=dt, seed=seed,
@@ -139,6 +143,13 @@ def calibration_part(seeds: int, t_end: float = 3.0, dt: float = 0.05, dt_max: f
                                  note="", wall_s=time.perf_counter() - t0))
             print(scene, seed, [(e.name, f"{e.value:.4g}", f"[{e.ci95[0]:.4g}, {e.ci95[1]:.4g}]") for e in res.estimates],
                   f"{time.perf_counter() - t0:.1f} s", flush=True)
+    if scenes is not None:
+        write_rows(RESULTS / f"calibration_coverage_{'_'.join(scenes)}.csv", rows)
+        return
+    coverage_report(rows, seeds, t_end, dt, dt_max)
+
+
+def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
     write_rows(RESULTS / "calibration_coverage.csv", rows)
     lines = ["# Calibration: coverage of the 95 % intervals on synthetic traces", "",
              f"`minimal` rung, {t_end:g} s traces sampled every {dt:g} s, θ noise 0.2°, Δp noise 10 kPa, seeds "
@@ -163,11 +174,29 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--part", choices=("design", "calibration", "all"), default="all")
     ap.add_argument("--seeds", type=int, default=20, help="noise seeds per scene (default 20)")
+    ap.add_argument("--scenes", default=None, help="calibration: only these scenes (comma-separated), into a "
+                                                   "per-scene CSV (run several at once, then --merge)")
+    ap.add_argument("--merge", action="store_true", help="calibration: merge the per-scene CSVs into the report")
     a = ap.parse_args(argv)
+    if a.merge:
+        import csv
+        rows = []
+        for scene in CASES:
+            with open(RESULTS / f"calibration_coverage_{scene}.csv") as f:
+                for r in csv.DictReader(f):
+                    for k in ("truth", "value", "lo", "hi", "wall_s"):
+                        r[k] = float(r[k])
+                    r["seed"] = int(r["seed"])
+                    r["inside"] = r["inside"] == "True"
+                    rows.append(r)
+        for scene in CASES:
+            (RESULTS / f"calibration_coverage_{scene}.csv").unlink()
+        coverage_report(rows, a.seeds)
+        return
     if a.part in ("design", "all"):
         design_part()
     if a.part in ("calibration", "all"):
-        calibration_part(a.seeds)
+        calibration_part(a.seeds, a.scenes.split(",") if a.scenes else None)
 
 
 if __name__ == "__main__":
