@@ -783,7 +783,8 @@ class DesignEvaluator:
         holds = []
         obj = prob.objective
         if obj == "max-payload":
-            val = float(np.min(m_hi)) if np.all(np.isfinite(m_hi)) else -np.inf
+            # +inf: no upper end (the tip self-locks at that angle); NaN: nothing is held there
+            val = float(np.min(m_hi)) if not np.any(np.isnan(m_hi)) else -np.inf
             holds.append(prob.pressure)
             masses = prob.masses
         else:
