@@ -125,10 +125,13 @@ def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.
     rows = []
     todo = {k: v for k, v in CASES.items() if scenes is None or k in scenes}
     for scene, case in todo.items():
+        models = None
+        out = RESULTS / f"calibration_coverage_{scene}.csv"
         for seed in range(seeds):
             t0 = time.perf_counter()
             model, tr, _ = calibrate.synthetic_trace(scene, case["truth"], t_end=t_end, dt=dt, seed=seed,
-                                                     fidelity="minimal", push=case["push"])
+                                                     fidelity="minimal", push=case["push"], models=models)
+            models = calibrate.synthetic_trace.last_models
             try:
                 res = calibrate.calibrate(model, tr, list(case["truth"]), dt_max=dt_max)
             except Exception as e:  # noqa: BLE001 - a failed fit is a row of the study
@@ -141,10 +144,11 @@ def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.
                 rows.append(dict(scene=scene, seed=seed, parameter=e.name, truth=tv, value=e.value, lo=e.ci95[0],
                                  hi=e.ci95[1], inside=bool(e.ci95[0] <= tv <= e.ci95[1]), converged=res.converged,
                                  note="", wall_s=time.perf_counter() - t0))
+            if scenes is not None:
+                write_rows(out, [r for r in rows if r["scene"] == scene])   # after every seed: a stopped run keeps its seeds
             print(scene, seed, [(e.name, f"{e.value:.4g}", f"[{e.ci95[0]:.4g}, {e.ci95[1]:.4g}]") for e in res.estimates],
                   f"{time.perf_counter() - t0:.1f} s", flush=True)
     if scenes is not None:
-        write_rows(RESULTS / f"calibration_coverage_{'_'.join(scenes)}.csv", rows)
         return
     coverage_report(rows, seeds, t_end, dt, dt_max)
 
@@ -153,7 +157,7 @@ def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
     write_rows(RESULTS / "calibration_coverage.csv", rows)
     lines = ["# Calibration: coverage of the 95 % intervals on synthetic traces", "",
              f"`minimal` rung, {t_end:g} s traces sampled every {dt:g} s, θ noise 0.2°, Δp noise 10 kPa, seeds "
-             f"0–{seeds - 1}; fit from the nominal parameters (ROS2 step {dt_max * 1e3:g} ms, shooting interval = "
+             f"0–{max(r['seed'] for r in rows)} (the seeds a scene completed are counted); fit from the nominal parameters (ROS2 step {dt_max * 1e3:g} ms, shooting interval = "
              "sample interval). payload-hold: the 2 kg object with a 10 N downward push from 1 s to 2 s.", "",
              "| scene | parameter | truth | seeds inside 95 % interval | median estimate | median half-width (rel.) |",
              "|---|---|---|---|---|---|"]
@@ -164,7 +168,7 @@ def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
             fails = sum(1 for r in rows if r["scene"] == scene and r["parameter"] == "*")
             med = float(np.median([r["value"] for r in rs])) if rs else float("nan")
             hw = float(np.median([(r["hi"] - r["lo"]) / 2 / tv for r in rs])) if rs else float("nan")
-            lines.append(f"| {scene} | {name} | {tv:g} | {n_in}/{seeds}{f' ({fails} failed fits)' if fails else ''} "
+            lines.append(f"| {scene} | {name} | {tv:g} | {n_in}/{len(rs)}{f' ({fails} failed fits)' if fails else ''} "
                          f"| {med:.4g} | {hw:.2%} |")
     write_text_atomic(RESULTS / "calibration_coverage.md", "\n".join(lines) + "\n")
     print("\n".join(lines))

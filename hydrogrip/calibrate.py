@@ -263,6 +263,20 @@ class Calibration:
 
     # ------------------------------------------------------------------------------------------
     def _build(self):
+        """The interval map, output, rest and sensitivity Functions: built once per (model, estimated
+        parameters, start values, step count) and cached on the model's derived-function owner, so that
+        repeated fits (noise seeds, new traces) reuse them and CasADi's own derivative caches."""
+        m = self.model
+        key = ("calibrate", tuple(self.estimate), tuple(float(v) for v in self.start), self.n_steps,
+               tuple(self.outputs), self.initial)
+        owner = getattr(m, "derived", None)
+        if owner is not None and hasattr(owner, "get"):
+            parts = owner.get(key, self._build_parts)
+        else:
+            parts = self._build_parts()
+        self.xnom, self.pfun, self.F, self.yfun, self.restfun, self._Jf, self._Jy, self._Jr = parts
+
+    def _build_parts(self):
         m = self.model
         nx, nu = m.n_states, len(m.inputs)
         xs = ca.SX.sym("xs", nx)
@@ -270,7 +284,6 @@ class Calibration:
         u = ca.SX.sym("u", nu)
         h = ca.SX.sym("h")
         xnom = np.array([v.nominal for v in m.states])
-        self.xnom = xnom
         pfull = ca.SX(ca.DM(self.p_nom))
         pl = [pfull[i] for i in range(pfull.numel())]
         for k, i in enumerate(self.idx):
@@ -312,7 +325,17 @@ class Calibration:
                 ref = ca.substitute(ca.SX(d["reference_total"]), m.p, pv)
                 rows.append((tot - ref) / d["nominal"])
             rest = ca.Function("rest", [xs, u, th], [ca.vertcat(*rows)])
-        self.restfun = rest
+        xs2, us2, ths2, hs2 = (ca.SX.sym("xs", nx), ca.SX.sym("us", nu), ca.SX.sym("ths", len(self.idx)),
+                               ca.SX.sym("hs"))
+        fx = F(xs2, us2, ths2, hs2)
+        Jf = ca.Function("Jf", [xs2, us2, ths2, hs2], [ca.jacobian(fx, xs2), ca.jacobian(fx, ths2)])
+        yv = self.yfun(xs2, us2, ths2)
+        Jy = ca.Function("Jy", [xs2, us2, ths2], [ca.jacobian(yv, xs2), ca.jacobian(yv, ths2)])
+        Jr = None
+        if rest is not None:
+            r = rest(xs2, us2, ths2)
+            Jr = ca.Function("Jr", [xs2, us2, ths2], [ca.jacobian(r, xs2), ca.jacobian(r, ths2)])
+        return xnom, self.pfun, F, self.yfun, rest, Jf, Jy, Jr
 
     def _initial_guess(self, theta_s):
         """Node states from a simulation of the collocation chain at the start parameters."""
@@ -453,16 +476,10 @@ class Calibration:
         """J = d(weighted residuals)/dθ along the fitted trajectory (chain of interval Jacobians)."""
         m = self.model
         nx, nth = m.n_states, len(self.idx)
-        xs, us, ths, hs = ca.SX.sym("xs", nx), ca.SX.sym("us", len(self.U[0])), ca.SX.sym("ths", nth), ca.SX.sym("hs")
-        fx = self.F(xs, us, ths, hs)
-        Jf = ca.Function("Jf", [xs, us, ths, hs], [ca.jacobian(fx, xs), ca.jacobian(fx, ths)])
-        yv = self.yfun(xs, us, ths)
-        Jy = ca.Function("Jy", [xs, us, ths], [ca.jacobian(yv, xs), ca.jacobian(yv, ths)])
+        Jf, Jy = self._Jf, self._Jy
         # initial state sensitivity
         if self.restfun is not None:
-            r = self.restfun(xs, us, ths)
-            Jr = ca.Function("Jr", [xs, us, ths], [ca.jacobian(r, xs), ca.jacobian(r, ths)])
-            Ax, At = (np.asarray(a) for a in Jr(X[:, 0], self.U[0], theta))
+            Ax, At = (np.asarray(a) for a in self._Jr(X[:, 0], self.U[0], theta))
             S = -np.linalg.solve(Ax, At)
         else:
             S = np.zeros((nx, nth))
@@ -559,25 +576,26 @@ SYNTHETIC_NOISE = {"theta": math.radians(0.2), "dp": 1.0e4, "motor.current": 0.0
 
 
 def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: int, fidelity=None,
-                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10):
+                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None):
     """A trace of ``scene`` simulated (CVODES, rtol 1e-10) with the parameters ``truth`` ({name: SI}) plus
     Gaussian noise (:data:`SYNTHETIC_NOISE` unless ``noise``), sampled every ``dt`` [s].
 
     ``push`` = (t_on [s], t_off [s], F [N]) adds a downward push F_d on the object (payload-hold).
     Returns ``(model, Trace, SimResult)``; the model is the scene's at ``fidelity`` with nominal parameters.
+    ``models`` = (model, truth_model) from an earlier call reuses both (repeated seeds).
     """
     from hydrogrip import scenes
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
 
     sc = scenes.get(scene)
     a, params = scenes.resolve_args(sc, {})
-    model = scenes.build_model(sc, fidelity, None, params)
+    if models is None:
+        model = scenes.build_model(sc, fidelity, None, params)
+        # the scene's initial state and schedule at the true parameters
+        tm = scenes.build_model(sc, fidelity, None, params.with_overrides(dict(truth)))
+    else:
+        model, tm = models
     p = model.param_vector(truth)
-    truth_model = model
-    # the scene's initial state and schedule at the true parameters
-    import dataclasses
-    over = {k: v for k, v in truth.items()}
-    tm = scenes.build_model(sc, fidelity, None, params.with_overrides(over))
     x0, sched = sc.setup(tm, a)
     spec = dict(sched.spec)
     if push is not None:
@@ -592,7 +610,7 @@ def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: i
         cols[o] = (model.unit("y", o), y + rng.normal(0.0, noise[o], y.size))
     for n in model.input_names:
         cols[n] = (model.unit("u", n), res.u[:, model.index("u", n)])
-    del truth_model, dataclasses
+    synthetic_trace.last_models = (model, tm)
     return model, Trace(t=res.t.copy(), columns=cols, path=f"synthetic {scene} seed {seed}"), res
 
 
