@@ -142,7 +142,7 @@ class PlantParams:
 
     @classmethod
     def named(cls, name: str = "default", w="fem") -> "PlantParams":
-        """``default`` (paper reading + PARAMETERS.md estimates) or ``table1`` (gripper as printed)."""
+        """``default`` (paper reading + estimates in docs/parameters.md) or ``table1`` (gripper as printed)."""
         if name in ("default", "paper"):
             return cls(gripper=sm.PAPER, w=w)
         if name == "table1":
