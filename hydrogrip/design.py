@@ -9,7 +9,7 @@ Objectives (all over a grid of bend angles θ_k spanning ``theta_range``):
 
 ``max-payload``
     Maximise the payload held at *every* θ_k at the pressure ``pressure``: one payload variable m_k per angle
-    with the two friction-window constraints μ_f F_v ± F_u ≥ 0 (eq. possibility, F_x from the balance
+    with the two friction-window constraints μ_f F_v ± F_u ≥ 0 (eq. (29), F_x from the balance
     equation), and the epigraph s ≤ m_k; maximise s. At a fixed design the optimal m_k is the closed-form
     upper end of the payload window (:meth:`StaticModel.max_payload`), which the tests check.
 ``min-pressure``
@@ -75,7 +75,7 @@ class DesignVar:
 
 
 #: Selectable design variables and their default bounds. Bounds are engineering ranges around the paper's
-#: design (fabricable NBR tubes, the EC 45 flat winding range of PARAMETERS.md §3, small gear pumps).
+#: design (fabricable NBR tubes, the EC 45 flat winding range of docs/parameters.md §3, small gear pumps).
 VARIABLES: dict[str, DesignVar] = {v.name: v for v in (
     DesignVar("gripper.a", "m", "mm", 3e-3, 10e-3, "inner radius of the finger tube"),
     DesignVar("gripper.b", "m", "mm", 2e-3, 8e-3, "wall thickness of the finger tube"),
@@ -94,7 +94,7 @@ W_LO, W_HI = -0.5, 1.0
 
 @dataclass(frozen=True)
 class MotorRating:
-    """Thermal rating of the motor (maxon EC 45 flat 70 W, 24 V datasheet, PARAMETERS.md §3).
+    """Thermal rating of the motor (maxon EC 45 flat 70 W, 24 V datasheet; docs/parameters.md §3).
 
     Units: ``i_cont`` [A], ``R_th_wh`` and ``R_th_ha`` [K/W], temperatures [°C], ``alpha_cu`` [1/K].
     The steady winding temperature at current i solves ``T_w − T_amb = i² R25 (1 + α (T_w − 25 °C)) R_th``
@@ -242,7 +242,7 @@ def _namespace(prob: DesignProblem, design: dict):
 
 
 def _tip_jacobians(theta, w, g):
-    """(J_x·w, J_y·w) at joint angles w θ: dx/dθ and dy/dθ of the tip [m/rad] (eq. jacobian)."""
+    """(J_x·w, J_y·w) at joint angles w θ: dx/dθ and dy/dθ of the tip [m/rad] (eq. (20))."""
     ns = int(g.n_s)
     js = ca.SX.sym("js", ns)
     xs, ys = sm.tip_position(js, g)
@@ -255,7 +255,7 @@ def _tip_jacobians(theta, w, g):
 def friction_terms(theta, m, P, g, w):
     """The two friction bounds (μ_f F_v − F_u, μ_f F_v + F_u) [N] at (θ, m, P); both ≥ 0 when held.
 
-    F_x solves the balance equation (eq. balance_equation) at (θ, m, P); F_y = m g/n; α = θ + s θ0.
+    F_x solves the balance equation (eq. (25)) at (θ, m, P); F_y = m g/n; α = θ + s θ0.
     """
     th = ca.SX(float(theta)) if not isinstance(theta, (ca.SX, ca.MX)) else theta
     A = g.n * g.a ** 2 * math.pi * g.d

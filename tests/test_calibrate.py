@@ -25,7 +25,8 @@ def trace():
 
 
 def test_recovers_leakage_within_interval(trace):
-    """K_leak from a noisy free-bending trace: the true value lies in the 95 % interval, the interval is
+    """Source: independent — a CVODES trace made with a known K_leak plus seeded noise.
+    K_leak from a noisy free-bending trace: the true value lies in the 95 % interval, the interval is
     narrow (< ±5 %), and the residual RMS matches the injected noise (0.2°, 10 kPa) within 30 %."""
     model, tr, _ = trace
     res = calibrate.calibrate(model, tr, ["pump.K_leak"], dt_max=2.5e-3)
@@ -39,7 +40,8 @@ def test_recovers_leakage_within_interval(trace):
 
 
 def test_reports_unidentifiable_pair(trace):
-    """K_leak and ν_ref enter only as the product K_leak ν_ref/ν: both are reported unidentifiable, with no
+    """Source: analytic — K_leak and ν_ref enter the model only as a product (structural non-identifiability).
+    K_leak and ν_ref enter only as the product K_leak ν_ref/ν: both are reported unidentifiable, with no
     interval, and their correlation is ±1."""
     model, tr, _ = trace
     res = calibrate.calibrate(model, tr, ["pump.K_leak", "pump.nu_ref"], dt_max=2.5e-3).as_dict()
@@ -49,7 +51,8 @@ def test_reports_unidentifiable_pair(trace):
 
 
 def test_rosenbrock_steps_converge_to_cvodes(trace):
-    """The shooting integrator (ROS2, second order) against the CVODES trajectory at the true parameters:
+    """Source: independent — the CVODES trajectory (rtol 1e-10) at the true parameters.
+    The shooting integrator (ROS2, second order) against the CVODES trajectory at the true parameters:
     the RMS error falls about 4× when the step halves, and is well below the noise at the test's step."""
     model, tr, res = trace
     errs = []
@@ -64,7 +67,8 @@ def test_rosenbrock_steps_converge_to_cvodes(trace):
 
 
 def test_cli_accepts_simulate_csv(tmp_path, capsys):
-    """`hydrogrip simulate --out` writes display units (deg, MPa, rpm); calibrate reads them back and, on the
+    """Check: interface — the CSV of `hydrogrip simulate --out` (display units) is read and fitted.
+    `hydrogrip simulate --out` writes display units (deg, MPa, rpm); calibrate reads them back and, on the
     noise-free trace, returns the nominal K_leak it was made with."""
     csv = tmp_path / "fb.csv"
     assert main(["simulate", "free-bending", "--fidelity", "minimal", "--t-end", "1.0", "--dt-out", "0.05",
@@ -92,6 +96,7 @@ def _write(path, text):
     ("time,theta [deg]\n0,1\n0.1,2\n0.2,3\n", "name [unit]"),
 ])
 def test_cli_bad_trace(tmp_path, capsys, body, needle):
+    """Check: interface — bad traces: one line naming the problem, exit 2, no traceback."""
     path = _write(tmp_path / "bad.csv", body)
     rc = main(["calibrate", "--data", path, "--scene", "free-bending", "--fidelity", "minimal",
                "--estimate", "pump.K_leak", "--outputs", "theta,dp", "--quiet"])
@@ -101,6 +106,7 @@ def test_cli_bad_trace(tmp_path, capsys, body, needle):
 
 
 def test_cli_unknown_parameter(tmp_path, capsys):
+    """Check: interface — an unknown --estimate name is refused with exit 2."""
     path = _write(tmp_path / "ok.csv", "t [s],theta [deg],dp [MPa],i_cmd [A],F_d [N]\n0,1,0,0,0\n0.1,2,0.1,1,0\n"
                                        "0.2,3,0.2,1,0\n")
     rc = main(["calibrate", "--data", path, "--fidelity", "minimal", "--estimate", "pump.K_lek", "--quiet"])

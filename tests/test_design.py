@@ -20,7 +20,8 @@ from hydrogrip.dynamics.static_model import StaticModel
 
 
 def test_epigraph_payload_equals_closed_form_window():
-    """With the design pinned at the paper's values, IPOPT's epigraph optimum s = min_k m_k equals the smallest
+    """Source: independent — the closed-form payload window of StaticModel (an exact interval, no optimiser).
+    With the design pinned at the paper's values, IPOPT's epigraph optimum s = min_k m_k equals the smallest
     upper end of the closed-form payload window (StaticModel.max_payload, an interval computed exactly)."""
     a = 5e-3
     prob = design.DesignProblem(vary=("gripper.a",), bounds={"gripper.a": (a * (1 - 1e-9), a * (1 + 1e-9))})
@@ -28,12 +29,13 @@ def test_epigraph_payload_equals_closed_form_window():
     ref = StaticModel("paper", "fem").max_payload(2.0e6, prob.thetas)
     assert res.converged
     assert res.optimum_objective == pytest.approx(float(np.min(ref)), rel=1e-6)
-    # paper's number for the 70° end (Fig. max_weight_20kg: 20 kg; ours 20.83 kg, docs/paper_reproduction.md)
+    # paper's number for the 70° end (Fig. 8: 20 kg; ours 20.83 kg, docs/paper_reproduction.md)
     assert 19.0 < res.optimum_objective < 22.0
 
 
 def test_pump_displacement_analytic_optimum():
-    """Hold current over D_r alone: K_t i = D Δp + C_f D |Δp|_s + b K_l Δp / D + T_c (tanh → 1 at these speeds)
+    """Source: analytic — the minimiser D* of the hold torque over D_r in closed form.
+    Hold current over D_r alone: K_t i = D Δp + C_f D |Δp|_s + b K_l Δp / D + T_c (tanh → 1 at these speeds)
     is minimal at D* = √(b K_l Δp / (Δp + C_f |Δp|_s)), b = b_p + b_m. Δp is the pressure that holds the
     mass (the closed-form lower end of the grasp window)."""
     th, m = math.radians(50.0), 2.0
@@ -53,7 +55,8 @@ def test_pump_displacement_analytic_optimum():
 
 
 def test_hold_current_matches_plant_steady_state():
-    """The closed-form hold current equals the current the quasi-static plant (current-loop motor, leakage pump)
+    """Source: independent — the plant's Newton steady state of the full quasi-static model.
+    The closed-form hold current equals the current the quasi-static plant (current-loop motor, leakage pump)
     needs to hold the fingers at θ, found by the plant's own Newton steady-state solver."""
     model = PlantModel(Fidelity.named("minimal", motor="current-loop", object="none"), PlantParams())
     prob = design.DesignProblem()
@@ -70,7 +73,8 @@ def test_hold_current_matches_plant_steady_state():
 
 
 def test_winding_temperature_solves_its_equation():
-    """T_w − T_amb = i² R25 (1 + α (T_w − 25)) R_th, checked by fixed-point iteration (independent of the closed
+    """Source: independent — fixed-point iteration of the thermal balance.
+    T_w − T_amb = i² R25 (1 + α (T_w − 25)) R_th, checked by fixed-point iteration (independent of the closed
     form); at the continuous current the winding stays below the 125 °C limit."""
     r = design.MotorRating()
     K_t, R = 40.4e-3, 0.573
@@ -83,7 +87,8 @@ def test_winding_temperature_solves_its_equation():
 
 
 def test_max_payload_optimum_is_verified():
-    """The default problem: IPOPT converges, improves on the paper's design under the same constraints, its
+    """Source: independent — closed-form evaluation of the optimum, multistarts and dense closed-form grids.
+    The default problem: IPOPT converges, improves on the paper's design under the same constraints, its
     optimum is feasible in the closed-form evaluation with the same objective, and neither multistarts nor
     dense grids on the two-variable slices find anything better."""
     res = design.optimize(design.DesignProblem(), multistart=2, grid=7)
@@ -98,6 +103,7 @@ def test_max_payload_optimum_is_verified():
 
 
 def test_cli_optimize_json(capsys, tmp_path):
+    """Check: interface — `optimize --json` prints baseline, optimum, kkt and iterations, and writes plots."""
     rc = main(["optimize", "--json", "--quiet", "--vary", "gripper.a,gripper.b", "--plot-dir", str(tmp_path)])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0
@@ -116,6 +122,7 @@ def test_cli_optimize_json(capsys, tmp_path):
     (["--masses-kg", "-1"], "--masses-kg"),
 ])
 def test_cli_optimize_bad_input(capsys, argv, flag):
+    """Check: interface — bad flags: one line naming the flag, exit 2, no traceback."""
     rc = main(["optimize", "--quiet"] + argv)
     err = capsys.readouterr().err
     assert rc == 2
