@@ -7,7 +7,9 @@ states are scaled by their declared nominal values so that one absolute toleranc
 NaNs: they raise :class:`~hydrogrip.dynamics.errors.SolverError` with the time reached and the reason.
 
 For discrete-time controllers, :class:`Stepper` advances the plant over one sample with the input held
-(zero-order hold).
+(zero-order hold). The valid domain (:func:`check_domain`) is what the states declare (their hard
+bounds). Compiled code (gcc, the cache folder, ctypes loops) lives in :mod:`.compiled`; the integrator
+factories and compiled right-hand sides are cached on the model (``model.derived``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ import numpy as np
 
 from . import units
 from .errors import InputError, SolverError
+from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
+from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
 
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
@@ -67,23 +71,15 @@ class SimOptions:
     def __post_init__(self):
         if self.solver not in SOLVERS:
             raise InputError(f"solver '{self.solver}' is unknown (valid: {', '.join(SOLVERS)})")
-        for name, lo, hi in (("rtol", 1e-14, 0.5), ("atol", 1e-16, 1.0), ("dt_out", 1e-7, 1e4),
-                             ("fixed_step", 1e-9, 10.0)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                unit = "s" if name in ("dt_out", "fixed_step") else "1"
-                raise InputError(f"SimOptions.{name} = {v!r} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
-        if self.max_step is not None and not (self.max_step > 0):
-            raise InputError(f"SimOptions.max_step = {self.max_step!r} s must be > 0")
-        if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, int) or self.max_num_steps < 1:
-            raise InputError(f"SimOptions.max_num_steps = {self.max_num_steps!r} must be a whole number ≥ 1")
+        for name in ("rtol", "atol", "dt_out", "fixed_step", "max_num_steps"):  # ranges: dynamics/quantities.py
+            QUANTITIES[name].check(getattr(self, name), f"SimOptions.{name}")
+        if self.max_step is not None:
+            QUANTITIES["max_step"].check(self.max_step, "SimOptions.max_step")
 
 
 def check_horizon(t_end, name: str = "t_end") -> float:
-    """A simulation horizon [s]: a finite number > 0, else an InputError naming it."""
-    if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not (math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"{name} = {t_end!r} s must be a finite number > 0")
-    return float(t_end)
+    """A simulation horizon [s] in the range of :data:`QUANTITIES` ``t_end``, else an InputError naming it."""
+    return QUANTITIES["t_end"].check(t_end, name)
 
 
 class InputSchedule:
@@ -189,31 +185,8 @@ class SimResult:
         return {v.name: float(self.y[-1, j]) for j, v in enumerate(self.model_outputs)}
 
 
-def _write_csv(f, cols):
-    w = csv.writer(f)
-    w.writerow([h for h, _ in cols])
-    data = np.column_stack([c for _, c in cols])
-    for row in data:
-        w.writerow([f"{v:.10g}" for v in row])
-
-
-def write_atomic(path, writer, mode="w"):
-    """Write a file through a temporary file in the same folder and ``os.replace`` (never half-written)."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    try:
-        with os.fdopen(fd, mode, newline="" if "b" not in mode else None) as f:
-            writer(f)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+# CSV and atomic writing live in fileio (re-exported here: ``simulate.write_atomic`` keeps working)
+_write_csv = write_csv
 
 
 # compiled code lives in .compiled; these names are kept importable from here
@@ -447,6 +420,9 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
         raise InputError(f"x0 has {x0.size} values, the model has {model.n_states} states")
     if not np.all(np.isfinite(x0)):
         raise InputError("x0 contains NaN or inf")
+    check_memory(float(t_end) / options.dt_out + len(sched.breakpoints()),  # before any array is made
+                 model.n_states + len(model.inputs) + len(model.outputs), "simulate",
+                 f"{float(t_end):g} s every {options.dt_out:g} s: shorten t_end or lengthen dt_out")
     t_setup = time.perf_counter()
     integ = _Integrators.for_model(model, options) if quad is None else _Integrators(model, options, quad=quad)
     setup = time.perf_counter() - t_setup

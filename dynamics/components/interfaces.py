@@ -56,8 +56,9 @@ PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
     "chamber": {"p": ("Pa", "across"), "q": ("m3/s", "through"), "V": ("m3", "across"),
                 "V_nom": ("m3", "across"), "p_rest": ("Pa", "across")},
     "rotational": {"omega": ("rad/s", "across"), "tau": ("N.m", "through"), "J": ("kg.m2", "across")},
-    "tip": {"theta": ("rad", "across"), "x": ("m", "across"), "y": ("m", "across"),
-            "F_x": ("N", "across"), "F_y": ("N", "across")},
+    "tip": {"theta": ("rad", "across"), "omega": ("rad/s", "across"), "x": ("m", "across"), "y": ("m", "across"),
+            "F_x": ("N", "across"), "F_y": ("N", "across"), "s": ("1", "across"),
+            "F_n": ("N", "across"), "F_t": ("N", "across")},
     "pressure": {"p": ("Pa", "across")},
     "angle": {"theta": ("rad", "across")},
 }
@@ -102,8 +103,8 @@ class Variable:
     bound_message: str = ""
     bound_reason: str = ""
 
-    def violated(self, value) -> "ca.DM | bool":
-        """True where ``value`` (number or numpy array) breaks a bound."""
+    def violated(self, value):
+        """True where ``value`` (number or numpy array) breaks a bound (numpy bool array)."""
         import numpy as np
 
         v = np.asarray(value)
