@@ -8,6 +8,7 @@ import math
 
 import casadi as ca
 import numpy as np
+import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime
@@ -48,7 +49,13 @@ class Fmu2:
         return self
 
     def set(self, d):
-        self.fmu.setReal([self.vr[k] for k in d], [float(v) for v in d.values()])
+        """Set by name; the enumeration ``init`` as an Integer (FMI 2), everything else as a Real."""
+        ints = {k: v for k, v in d.items() if k == "init"}
+        reals = {k: v for k, v in d.items() if k != "init"}
+        if ints:
+            self.fmu.setInteger([self.vr[k] for k in ints], [int(v) for v in ints.values()])
+        if reals:
+            self.fmu.setReal([self.vr[k] for k in reals], [float(v) for v in reals.values()])
 
     def get(self, names):
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
@@ -85,11 +92,11 @@ def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, 
         inst.fmu.setContinuousStates(xs, m.n_states)
         inst.set({"i_cmd": float(u[0])})
         der_vrs = [inst.vr[f"der({n})"] for n in m.state_names]
-        out_vrs = [inst.vr[n] for n in ("theta", "dp", "omega", "slip_margin")]
+        out_vrs = [inst.vr[n] for n in ("theta", "dp", "omega")]
         x_vrs = [inst.vr[n] for n in m.state_names]
         Jx = ca.Function("Jx", [m.x, m.u, m.p], [ca.jacobian(m.xdot, m.x)])(x, u, m.p_nominal).full()
         Jy = ca.Function("Jy", [m.x, m.u, m.p], [ca.jacobian(m.y, ca.vertcat(m.x, m.u))])(x, u, m.p_nominal).full()
-        iy = [m.index("y", n) for n in ("theta", "dp", "omega", "slip_margin")]
+        iy = [m.index("y", n) for n in ("theta", "dp", "omega")]
         scale = np.array([s.nominal for s in m.states])
         for j in range(m.n_states):
             col = np.array(inst.fmu.getDirectionalDerivative(der_vrs, [x_vrs[j]], [1.0]))
@@ -119,7 +126,7 @@ def test_directional_derivatives_are_exact_and_match_finite_differences(plant2, 
 
 def test_fmu_state_get_set_and_serialize_replay_bit_identically(plant2):
     """Check: interface — FMU state get/set/serialize replays bit for bit."""
-    a = Fmu2(plant2.path, name="a").init({"i_cmd": 1.0})
+    a = Fmu2(plant2.path, name="a").init({"init": 2, "i_cmd": 1.0})  # start-values: from rest, then bending
     b = Fmu2(plant2.path, name="b").init()
     try:
         _run(a, 150)
@@ -201,13 +208,14 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         msgs = [m for *_, m in inst.messages[n:]]
         assert len(msgs) == 10 and all(msgs)
         assert any("must not be set" in m for m in msgs)
+        assert any("parameter gripper.a is fixed" in m and "before ExitInitializationMode" in m for m in msgs)
         assert any("i_cmd" in m and "not finite" in m for m in msgs)
         assert any("parameter pump.K_leak" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)
         # a rejected set changed nothing; the instance still works
         assert inst.get(["i_cmd"])[0] == 0.0
         f.doStep(0.0, H)
-        assert np.all(np.isfinite(inst.get(["theta", "dp", "omega", "slip_margin"])))
+        assert np.all(np.isfinite(inst.get(["theta", "dp", "omega"])))
     finally:
         inst.close()
 
@@ -221,7 +229,7 @@ def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
     x0, _ = free_model.rest_state(0.0)
     starts = dict(zip(free_model.state_names, x0))
     starts["reservoir.V"] = 2e-9
-    inst = Fmu2(plant2.path).init({**starts, "i_cmd": 8.0})
+    inst = Fmu2(plant2.path).init({**starts, "i_cmd": 8.0, "init": 2})
     try:
         statuses = []
         t = 0.0
@@ -236,7 +244,39 @@ def test_solver_failure_is_a_discard_with_finite_outputs(plant2, free_model):
         last = ctypes.c_double()
         inst.fmu.fmi2GetRealStatus(inst.fmu.component, fmi2LastSuccessfulTime, ctypes.byref(last))
         assert t <= last.value < t + H
-        y = inst.get(["theta", "dp", "omega", "slip_margin", "reservoir.V"])
+        y = inst.get(["theta", "dp", "omega", "reservoir.V"])
         assert np.all(np.isfinite(y)) and y[-1] > 0
     finally:
         inst.close()
+
+
+@pytest.mark.parametrize("which", ["hold_plant2", "ctrl2"])
+def test_every_parameter_accepts_exactly_its_modelDescription_range(which, request):
+    """FMI's min/max are inclusive: each parameter accepts its own min and max and refuses the next
+    double outside them (the modelDescription is the independent statement of the range; 21 plant
+    parameters used to be refused at their own min).
+
+    Check: interface — inclusive min/max exactly as the modelDescription states them.
+    """
+    built = request.getfixturevalue(which)
+    md = read_model_description(built.path)
+    ident = md.coSimulation.modelIdentifier
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(built.path), modelIdentifier=ident, instanceName="r")
+    f.instantiate()
+    checked = 0
+    try:
+        for v in md.modelVariables:
+            if v.causality != "parameter" or v.type != "Real":
+                continue
+            for bound, outward in ((v.min, -np.inf), (v.max, np.inf)):
+                if bound is None or not np.isfinite(float(bound)):
+                    continue
+                b = float(bound)
+                f.setReal([v.valueReference], [b])  # raises on a refusal
+                with pytest.raises(FMICallException):
+                    f.setReal([v.valueReference], [float(np.nextafter(b, outward))])
+                checked += 1
+            f.setReal([v.valueReference], [float(v.start)])
+    finally:
+        f.freeInstance()
+    assert checked >= (60 if which == "hold_plant2" else 8)

@@ -29,6 +29,7 @@ def test_fmi3_state_replay_and_serialize(plant3):
     try:
         f.enterInitializationMode(startTime=0.0)
         f.setFloat64([vr["i_cmd"]], [1.0])
+        f.setInt64([vr["init"]], [2])  # start-values: from rest, so the fingers are bending
         f.exitInitializationMode()
         out = [vr["theta"], vr["dp"]]
         for k in range(100):
