@@ -218,11 +218,11 @@ def _setup(problem: MonteCarloProblem):
         _CACHE.clear()
         _CACHE["model"] = hit = (key, PlantModel(b.fidelity, b.params))
     model = hit[1]
-    ck = ("ctrl", b.pressure, b.limits, b.anti_windup, problem.kp, problem.ki)
+    ck = ("ctrl", b.pressure, b.limits, b.anti_windup, b.structure, problem.kp, problem.ki)
     ctrl = _CACHE.get(ck)
     if ctrl is None:
         ctrl = _CACHE[ck] = Controller(model, AngleGains(kp=problem.kp, ki=problem.ki), b.pressure, b.limits,
-                                       anti_windup=b.anti_windup)
+                                       anti_windup=b.anti_windup, structure=b.structure)
     return model, ctrl
 
 

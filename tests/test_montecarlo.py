@@ -105,7 +105,7 @@ def test_unbounded_samples_outside_range_are_refused(model):
 def test_point_distribution_reproduces_the_scene(model):
     """Distributions collapsed onto the nominal values (uniform over ±1e-12 relative) give the deterministic
     disturbance scene's dip, recovery, peak Δp and friction margin (scenes.run, run_closed_loop path); the
-    documented values are 1.33° dip, 1.127 MPa, margin ≥ 1.45 N (held).
+    documented values (docs/control.md, default load-ff law) are 0.168° dip, 1.133 MPa, margin ≥ 2.22 N (held).
 
     Check: consistency — the deterministic scene (run_closed_loop path)"""
     nom = float(model.p_nominal[model.param_names.index("pump.K_leak")])
@@ -119,7 +119,8 @@ def test_point_distribution_reproduces_the_scene(model):
         assert r["peak_dp_mpa"] == pytest.approx(ref["peak_dp_mpa"], rel=1e-6)
         assert r["min_margin_n"] == pytest.approx(ref["min_friction_margin_n"], rel=1e-6)
         assert r["recovery_s"] == pytest.approx(ref["recovery_time_s"], abs=1.5e-3)  # one 1 kHz sample
-    assert rows[0]["dip_deg"] == pytest.approx(1.33, abs=0.01) and rows[0]["min_margin_n"] > 1.4
+    # docs/control.md: the default load-ff law dips 0.168° (the paper's law: 1.33°)
+    assert rows[0]["dip_deg"] == pytest.approx(0.168, abs=0.01) and rows[0]["min_margin_n"] > 1.4
 
 
 def test_contact_angle_spread_drops_exactly_the_negative_margins(model):
