@@ -13,8 +13,8 @@ Archive layout::
                                   for them in initialisation mode)
     resources/controller.ssv      the controller's gains, reference theta_ref and bumpless start state
 
-Connections: plant ``theta``, ``dp`` (``theta_meas``, ``dp_meas`` when the sensors lag) → controller
-``theta``, ``dp``; controller ``i_cmd`` → plant ``i_cmd``. ``theta_ref`` is a parameter-set value,
+Connections: plant ``theta``, ``dp`` (``theta_meas``, ``dp_meas`` when the sensors lag), ``omega`` →
+controller ``theta``, ``dp``, ``omega``; controller ``i_cmd`` → plant ``i_cmd``. ``theta_ref`` is a parameter-set value,
 not a connector, so a master never overwrites it with an unconnected connector's default.
 
 Both SSP masters used here are Jacobi-type (each FMU sees the other's outputs of the previous
@@ -52,8 +52,13 @@ def loop_connections(plant_vars: dict, ctrl_vars: dict) -> list[tuple[str, str, 
               [n for n in ("theta", "dp", "i_cmd") if n not in ctrl_vars]
     if missing:
         raise ValueError(f"the plant/controller FMUs lack the loop's variables {missing}")
-    return [("plant", meas["theta"], "controller", "theta"), ("plant", meas["dp"], "controller", "dp"),
+    cons = [("plant", meas["theta"], "controller", "theta"), ("plant", meas["dp"], "controller", "dp"),
             ("controller", "i_cmd", "plant", "i_cmd")]
+    if "omega" in ctrl_vars:  # the law's speed feedback and the drive's caps read the pump speed
+        if "omega" not in outs:
+            raise ValueError("the controller FMU takes the pump speed 'omega', which the plant FMU does not output")
+        cons.insert(2, ("plant", "omega", "controller", "omega"))
+    return cons
 
 
 def _ssv(name: str, values: dict, variables: dict) -> str:

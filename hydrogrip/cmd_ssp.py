@@ -59,9 +59,11 @@ def register(subparsers) -> None:
 def build_loop(model, theta0: float, theta_ref: float):
     """The controller of the closed-loop scenes, the held start (x0, u0) at ``theta0`` and the bumpless
     controller state; errors when ``theta0`` or ``theta_ref`` cannot be held."""
-    from hydrogrip.closed_loop import _COMMON, _check_reference, make_controller
+    from hydrogrip.closed_loop import _COMMON, PAPER_LAW, _check_reference, make_controller
 
-    ctrl = make_controller(model, dict(_COMMON))
+    # the paper's law, with which the masters' ordering bands were measured (docs/cosimulation.md); the
+    # scenes' default load-ff law is stiffer and more sensitive to a master's step ordering
+    ctrl = make_controller(model, dict(_COMMON, **PAPER_LAW))
     x0, u0 = _check_reference(model, ctrl, theta0, "--start-theta-deg")
     _check_reference(model, ctrl, theta_ref, "--theta-ref-deg")
     xc0 = ctrl.steady_state(x0, u0, theta0)
