@@ -23,7 +23,8 @@ import casadi as ca
 import numpy as np
 
 from . import static_model as sm
-from .components import contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
+from .components import contact, dc_motor, finger, oil_volume, pump, relief_valve, reservoir, sensors
+from .components.viscosity import viscosity
 from .components.interfaces import ModelBuilder
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
@@ -36,6 +37,8 @@ COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {
     "fingers": finger.LEVELS,
     "object": contact.LEVELS,
     "sensors": sensors.LEVELS,
+    "relief": relief_valve.LEVELS,
+    "thermal": dc_motor.THERMAL_LEVELS,
 }
 
 #: Named fidelity rungs. ``object`` is set by the scene (what it needs), not by the rung.
@@ -65,6 +68,8 @@ class Fidelity:
     fingers: str = "lumped"
     object: str = "weight-contact"
     sensors: str = "ideal"
+    relief: str = "valve"
+    thermal: str = "off"
 
     def __post_init__(self):
         for comp, levels in COMPONENT_LEVELS.items():
@@ -113,8 +118,9 @@ class PlantParams:
     finger: finger.FingerParams = field(default_factory=finger.FingerParams)
     object: contact.ObjectParams = field(default_factory=contact.ObjectParams)
     sensor: sensors.SensorParams = field(default_factory=sensors.SensorParams)
+    relief: relief_valve.ReliefParams = field(default_factory=relief_valve.ReliefParams)
 
-    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "sensor")
+    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "sensor", "relief")
 
     def __post_init__(self):
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
@@ -193,7 +199,7 @@ class PlantModel:
         # --- low side
         port_low, V_r, res_finish = reservoir.build(b, fid.reservoir, P.reservoir, g, 0.0)
         # --- shaft
-        shaft, motor_finish = dc_motor.build(b, fid.motor, P.motor)
+        shaft, motor_finish = dc_motor.build(b, fid.motor, P.motor, fid.thermal)
         F_d = b.input("F_d", "N", "external downward force on the object", 0.0, -1e5, 1e5)
         F_h = b.input("F_h", "N", "sideways (outward) force on finger 1's tip", 0.0, -1e5, 1e5) \
             if fid.fingers == "n-fingers" else None
@@ -209,8 +215,11 @@ class PlantModel:
         dV_rest = 0.0 if fid.oil == "incompressible" else oil_volume.compression(fid.oil, q_oil, p_rest, V_nom)
         guess = {"high.V_oil": V_h + dV_rest, "reservoir.V": g.V0 + V_nom - V_h - dV_rest}
         # --- pump between low (a) and high (b)
-        port_a, port_b, tau_pump = pump.build(b, fid.pump, P.pump, shaft.omega, port_low.p, p_h, q_oil.nu)
-        Q = -port_b.q  # net delivery into the high node
+        nu = viscosity(q_oil.T, q_oil.nu_40, q_oil.nu_100)
+        port_a, port_b, tau_pump = pump.build(b, fid.pump, P.pump, shaft.omega, port_low.p, p_h, nu)
+        # the relief valve returns oil from the high node to the low node
+        Q_rv = relief_valve.build(b, fid.relief, P.relief, p_h - port_low.p)
+        Q = -port_b.q - Q_rv  # net delivery into the high node
         # the pump's load torque and rotor inertia ride on the motor shaft
         motor_finish(tau_pump, dict(zip(b.p_names, b.p_syms))["pump.J_p"])
         res_finish(-Q)
@@ -224,6 +233,9 @@ class PlantModel:
         b.output("p_high", p_h, "Pa", "high-side (finger) gauge pressure")
         b.output("p_low", port_low.p, "Pa", "low-side (reservoir) gauge pressure")
         b.output("dp", dp, "Pa", "pump differential pressure p_high − p_low")
+        b.output("p_high_abs", p_h + q_oil.p_atm, "Pa", "high-side absolute pressure")
+        b.output("p_low_abs", port_low.p + q_oil.p_atm, "Pa", "low-side absolute pressure")
+        b.output("oil.viscosity", nu, "m2/s", "kinematic viscosity of the oil at oil.T")
         b.output("omega", shaft.omega, "rad/s", "pump shaft speed")
         oil_total = V_r + (V_h if V_oil is None else V_oil)
         b.output("oil.total", oil_total, "m3", "uncompressed oil in the circuit (conserved)")

@@ -59,6 +59,9 @@ _UNITS = [
     Unit("Pa/(rad.s)", "Pa/(rad.s)", 1.0),
     Unit("A/Pa", "A/Pa", 1.0),
     Unit("A/(Pa.s)", "A/(Pa.s)", 1.0),
+    Unit("K", "K", 1.0),
+    Unit("K/W", "K/W", 1.0),
+    Unit("1/K", "1/K", 1.0),
     # display units
     Unit("mm", "m", 1e-3),
     Unit("cm", "m", 1e-2),

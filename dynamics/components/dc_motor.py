@@ -3,13 +3,31 @@
 Levels
 ------
 ``ideal``
-    Ideal current source: ``i = clip(i_cmd, ±i_max)``, torque ``τ = K_t i`` on the rotor inertia; no
-    friction, no electrical state. Input ``i_cmd`` [A].
+    Ideal current source within the supply: ``i_ref = clip(i_cmd, ±i_max)``, and the current its
+    voltage allows, ``i = (sat(R i_ref + K_e ω) − K_e ω)/R`` (the drive cannot apply more than
+    ±V_supply, so the speed saturates at the no-load speed); torque ``τ = K_t i`` on the rotor
+    inertia; no friction, no electrical state. Input ``i_cmd`` [A].
 ``current-loop``
-    A servo drive closes the current loop: ``di/dt = (clip(i_cmd) − i)/τ_i`` (PARAMETERS.md §9.1), plus
-    smooth Coulomb and viscous friction ``τ_f = b_m ω + T_c tanh(ω/ω_s)``. Input ``i_cmd`` [A].
+    A servo drive closes the current loop through the armature ``L di/dt = u − R i − K_e ω``: it
+    applies the voltage ``u = sat(u_d)`` of the demand ``u_d = R i + K_e ω + L (i_ref − i)/τ_i`` that
+    gives ``di/dt = (i_ref − i)/τ_i`` (PARAMETERS.md §9.1) whenever ``|u_d| < V_supply``; at the supply
+    the current is what the voltage allows (back-EMF + R i ≤ V_supply; back-driven, the drive cannot
+    apply less than −V_supply either, so the back-EMF brakes). Smooth Coulomb and viscous friction
+    ``τ_f = b_m ω + T_c tanh(ω/ω_s)``. Input ``i_cmd`` [A].
 ``rl``
-    Voltage-driven RL armature ``L di/dt = u − R i − K_e ω`` with friction as above. Input ``u`` [V].
+    Voltage-driven RL armature ``L di/dt = u − R i − K_e ω`` with friction as above; the terminal
+    voltage is the input clamped to the supply, ``u = clip(u_cmd, ±V_supply)``. Input ``u`` [V].
+
+``sat`` is the smooth clip to ``±V_supply`` of :func:`.limits.soft_clip` (length ``dV_s``; exactly the
+identity more than ~2 V inside the supply). Outputs ``motor.voltage`` [V] (terminal voltage),
+``motor.voltage_demand`` [V] (what the drive would need; > V_supply: the voltage limit is hit),
+``motor.power_in`` [W] (electrical input ``u i``, copper loss ``R i²`` included).
+
+Thermal level (component ``thermal``: ``off`` | ``two-node``): the maxon two-node network, winding
+and housing, ``C_w dT_w/dt = P_cu − (T_w − T_h)/R_th_wh``, ``C_h dT_h/dt = (T_w − T_h)/R_th_wh −
+(T_h − T_amb)/R_th_ha`` with ``C_w = tau_w/R_th_wh``, ``C_h = tau_h/R_th_ha`` (maxon's definition of
+the two time constants) and ``P_cu = R(T_w) i²``, ``R(T_w) = R (1 + α_cu (T_w − T_ref))``; output
+``motor.winding_temp`` [K]. With ``off`` the winding stays at ``T_ref`` (R constant) and nothing is added.
 
 Mechanics (all levels): ``(J_m + J_p) dω/dt = K_t i − τ_f − τ_pump`` where ``τ_pump`` is the pump's
 load torque on the shaft (``flange.tau = −τ_pump``). States: ``motor.i`` (not ``ideal``), ``motor.omega``.
@@ -23,8 +41,10 @@ import casadi as ca
 
 from ..parameters import ParamSet, param
 from .interfaces import Flange, ModelBuilder, smooth_sign
+from .limits import soft_clip
 
 LEVELS = ("ideal", "current-loop", "rl")
+THERMAL_LEVELS = ("off", "two-node")
 
 
 @dataclass(frozen=True)
@@ -40,6 +60,22 @@ class MotorParams(ParamSet):
     T_c: float = param(4e-3, "N.m", 0.0, 1.0, "motor Coulomb friction", "estimate from no-load current, PARAMETERS.md §6", estimate=True)
     b_m: float = param(1.2e-5, "N.m.s/rad", 0.0, 1.0, "motor viscous friction", "estimate, PARAMETERS.md §6", estimate=True)
     omega_s: float = param(1.0, "rad/s", 1e-4, 1e3, "speed scale of the smooth Coulomb friction tanh(ω/ω_s)", "numerics: smoothing", lo_open=True)
+    V_supply: float = param(24.0, "V", 0.1, 1000.0, "supply voltage of the drive (largest terminal voltage)",
+                            "datasheet [S16]: 24 V winding, nominal voltage")
+    dV_s: float = param(0.05, "V", 1e-6, 1.0, "rounding length of the drive's voltage limit", "numerics: smoothing",
+                        lo_open=True)
+    R_th_wh: float = param(6.64, "K/W", 1e-3, 1e3, "thermal resistance winding–housing", "datasheet [S16]", lo_open=True)
+    R_th_ha: float = param(2.55, "K/W", 1e-3, 1e3, "thermal resistance housing–ambient", "datasheet [S16]", lo_open=True)
+    tau_w: float = param(43.1, "s", 1e-3, 1e5, "thermal time constant of the winding", "maxon catalogue, EC 45 flat 70 W",
+                         lo_open=True)
+    tau_h: float = param(127.0, "s", 1e-3, 1e6, "thermal time constant of the motor (housing)",
+                         "maxon catalogue, EC 45 flat 70 W", lo_open=True)
+    T_amb: float = param(298.15, "K", 200.0, 400.0, "ambient temperature", "datasheet rating condition: 25 °C")
+    T_ref: float = param(298.15, "K", 200.0, 400.0, "temperature at which R is given", "datasheet: 25 °C")
+    alpha_cu: float = param(0.0039, "1/K", 0.0, 0.01, "temperature coefficient of the copper winding's resistance",
+                            "copper: 0.39 %/K")
+    T_w_max: float = param(398.15, "K", 250.0, 600.0, "maximum permissible winding temperature",
+                           "datasheet [S16]: 125 °C")
 
 
 def clip(v, lim):
@@ -47,7 +83,7 @@ def clip(v, lim):
     return ca.fmin(ca.fmax(v, -lim), lim)
 
 
-def build(b: ModelBuilder, level: str, ps: MotorParams):
+def build(b: ModelBuilder, level: str, ps: MotorParams, thermal: str = "off"):
     """Declare the motor on ``b``.
 
     Returns
@@ -58,31 +94,62 @@ def build(b: ModelBuilder, level: str, ps: MotorParams):
         ``finish(tau_load, J_load)`` writes the shaft equation once the load torque [N·m] and the
         inertia of what the shaft drives (pump rotor) [kg·m²] are known.
     """
+    if thermal not in THERMAL_LEVELS:
+        raise ValueError(thermal)
     q = b.params("motor", ps)
     omega = b.state("motor.omega", "rad/s", "pump shaft speed", 0.0, nominal=100.0)
+    if thermal == "two-node":
+        T_w = b.state("motor.T_w", "K", "winding temperature", float(ps.T_amb), nominal=300.0)
+        T_h = b.state("motor.T_h", "K", "housing temperature", float(ps.T_amb), nominal=300.0)
+        R = q.R * (1.0 + q.alpha_cu * (T_w - q.T_ref))
+    else:
+        T_w = T_h = None
+        R = q.R
+    emf = q.K_t * omega
     if level == "ideal":
         i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
-        i = clip(i_cmd, q.i_max)
+        i_ref = clip(i_cmd, q.i_max)
+        u_d = R * i_ref + emf
+        u = soft_clip(u_d, -q.V_supply, q.V_supply, q.dV_s)
+        i = i_ref - (u_d - u) / R     # the current the supply allows (= i_ref inside the limit)
         tau_f = 0.0
-        b.add_power("in", q.K_t * i * omega)
+        b.add_power("in", u * i)
+        b.add_power("loss", R * i * i)
     elif level in ("current-loop", "rl"):
         i = b.state("motor.i", "A", "motor current", 0.0, nominal=1.0)
         if level == "current-loop":
             i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
-            b.der(i, (clip(i_cmd, q.i_max) - i) / q.tau_i)
-            b.add_power("in", q.K_t * i * omega)  # electromechanical power (the drive is not modelled)
+            i_ref = clip(i_cmd, q.i_max)
+            loop = (i_ref - i) / q.tau_i
+            u_d = R * i + emf + q.L * loop
+            u = soft_clip(u_d, -q.V_supply, q.V_supply, q.dV_s)
+            b.der(i, loop + (u - u_d) / q.L)   # = loop exactly inside the supply
         else:
-            u = b.input("u", "V", "motor terminal voltage", 0.0, -1e3, 1e3)
-            b.der(i, (u - q.R * i - q.K_t * omega) / q.L)
-            b.add_power("in", u * i)
-            b.add_power("loss", q.R * i * i)
-            b.add_power("stored", 0.5 * q.L * i * i)
+            u_cmd = b.input("u", "V", "motor terminal voltage command", 0.0, -1e3, 1e3)
+            u_d = u_cmd
+            u = clip(u_cmd, q.V_supply)
+            b.der(i, (u - R * i - emf) / q.L)
+        b.add_power("in", u * i)
+        b.add_power("loss", R * i * i)
+        b.add_power("stored", 0.5 * q.L * i * i)
         tau_f = q.b_m * omega + q.T_c * smooth_sign(omega, q.omega_s)
         b.add_power("loss", tau_f * omega)
     else:
         raise ValueError(level)
     b.output("motor.current", i, "A", "motor current")
     b.output("motor.torque", q.K_t * i, "N.m", "electromagnetic torque")
+    b.output("motor.voltage", u, "V", "terminal voltage applied by the drive")
+    b.output("motor.voltage_demand", u_d, "V",
+             "terminal voltage the command needs (|·| > V_supply: the supply limits the current)")
+    b.output("motor.power_in", u * i, "W", "electrical input power u·i (copper loss included)")
+    if thermal == "two-node":
+        P_cu = R * i * i
+        C_w, C_h = q.tau_w / q.R_th_wh, q.tau_h / q.R_th_ha
+        q_wh = (T_w - T_h) / q.R_th_wh
+        b.der(T_w, (P_cu - q_wh) / C_w)
+        b.der(T_h, (q_wh - (T_h - q.T_amb) / q.R_th_ha) / C_h)
+        b.output("motor.winding_temp", T_w, "K", "winding temperature")
+        b.output("motor.housing_temp", T_h, "K", "housing temperature")
 
     def finish(tau_load, J_load):
         J = q.J_m + J_load

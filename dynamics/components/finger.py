@@ -19,6 +19,14 @@ Levels
 
 The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. volume). At rest the lumped balance is the
 static model's eq. (balance_equation) exactly.
+
+Joint stops (every level): the exoskeleton's hinges limit the total bend to ``[θ_min, θ_max]``. Each
+finger gets the stiff smooth stop torque of :mod:`.limits`' C¹ ramp ``h``,
+``τ_stop = −k ε h((θ − θ_max)/ε) + k ε h((θ_min − θ)/ε) − b θ̇ (h'((θ − θ_max)/ε) + h'((θ_min − θ)/ε))``
+(per finger ``k = k_stop/n``, ``b = b_stop/n``, ``ε = eps_stop``), stored energy
+``k ε² (H((θ − θ_max)/ε) + H((θ_min − θ)/ε))`` and loss ``b θ̇² (h' + h')``. Inside the range the
+torque is exp(−distance/ε): exactly zero more than ~40 ε from a stop; at a stop it is the hard stop
+``k·penetration`` plus ``k ε`` (0.01 N·m per finger at the defaults), which vanishes as ``ε → 0``.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from .. import static_model as sm
 from ..parameters import ParamSet, param
 from . import contact
 from .interfaces import ModelBuilder, smooth_sign
+from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 
 LEVELS = ("quasi-static", "lumped", "n-fingers")
 
@@ -45,6 +54,16 @@ class FingerParams(ParamSet):
                            "estimate: tan δ = 0.2 at 5 Hz, PARAMETERS.md §7.1", estimate=True)
     tau_c: float = param(0.08, "N.m", 0.0, 10.0, "hinge Coulomb friction, all fingers", "estimate: PARAMETERS.md §7.1", estimate=True)
     thetadot_s: float = param(0.05, "rad/s", 1e-5, 10.0, "rate scale of the smooth hinge friction", "numerics: smoothing", lo_open=True)
+    theta_min: float = param(-0.0872664625997165, "rad", -1.0, 0.5, "joint stop: smallest total bend (−5°)",
+                             "estimate: hinge plates close a little past straight", estimate=True)
+    theta_max: float = param(2.6179938779914944, "rad", 0.5, 4.0, "joint stop: largest total bend (150°)",
+                             "estimate: hinge plates collide", estimate=True)
+    k_stop: float = param(400.0, "N.m/rad", 1e-3, 1e7, "joint-stop stiffness, all fingers", "estimate: stiff against "
+                          "the fingers' ~6 N.m/rad", estimate=True, lo_open=True)
+    b_stop: float = param(2.0, "N.m.s/rad", 0.0, 1e4, "joint-stop damping, all fingers",
+                          "estimate: damping ratio ≈ 0.8 at the stop", estimate=True)
+    eps_stop: float = param(1e-4, "rad", 1e-8, 0.1, "rounding length of the joint stops", "numerics: smoothing",
+                            lo_open=True)
 
 
 class Fingers:
@@ -90,16 +109,22 @@ class Fingers:
             load = Fx * jxw + Fy * jyw                      # generalised force of the object on the finger
             elastic = g.mu_sf * sm.zeta_f(th, g)
             b.add_power("stored", count * sm.finger_strain_energy(th, g))
+            k_s, eps = q.k_stop / n, q.eps_stop
+            s_hi, s_lo = (th - q.theta_max) / eps, (q.theta_min - th) / eps
+            stop = k_s * eps * (exp_ramp(s_lo) - exp_ramp(s_hi))          # spring part of the stops
+            b.add_power("stored", count * k_s * eps * eps * (exp_ramp_integral(s_hi) + exp_ramp_integral(s_lo)))
             if self.level == "quasi-static":
-                p_out = (elastic - load) / A1
+                p_out = (elastic - load - stop) / A1
                 rate = q_in / (n * A1)
                 b.der(th, rate)
             else:
                 rate = self.rate[k]
                 J, damp, fric = q.J_theta / n, q.b_theta / n, q.tau_c / n
                 friction = damp * rate + fric * smooth_sign(rate, q.thetadot_s)
+                stop_damp = q.b_stop / n * (exp_ramp_slope(s_hi) + exp_ramp_slope(s_lo)) * rate
                 b.der(th, rate)
-                b.der(rate, (A1 * p_h - elastic + load - friction) / J)
+                b.der(rate, (A1 * p_h - elastic + load - friction + stop - stop_damp) / J)
+                b.add_power("loss", count * stop_damp * rate)
                 flow = flow + count * A1 * rate
                 b.add_power("stored", count * 0.5 * J * rate * rate)
                 b.add_power("loss", count * friction * rate)

@@ -19,6 +19,14 @@ Levels
 
 The capacitance is taken at the nominal volume V_nom (fingers straight + dead volume), a documented
 simplification that keeps volume and energy balances exact.
+
+Vapour floor (both compressible levels): the absolute pressure cannot fall below the oil's
+vapour/air-release pressure ``p_vap``: a void (vapour and released air) opens instead. The oil law's
+pressure ``p_lin = G⁻¹(ΔV)`` is floored smoothly, ``p = f + r(p_lin − f)`` with ``f = p_vap − p_atm``
+(gauge) and the sqrt ramp ``r(z) = (z + √(z² + ε²))/2`` of length ``ε = eps_vap``
+(:mod:`.limits`), so ``p ≥ f`` always and ``p = p_lin`` to within ``ε²/(4 (p_lin − f))`` above the
+floor (≤ 6e-3 Pa at the default ε = 50 Pa for any p_lin ≥ 0). The stored energy stays exact:
+``E = ∫ p dG(p_lin) = E_lin(p_lin) + ∫ r(f − t) G'(t) dt`` (closed form, :func:`floor_energy`).
 """
 
 from __future__ import annotations
@@ -27,8 +35,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from ..parameters import ParamSet, param
+from ..parameters import ParameterError, ParamSet, param
 from .interfaces import ModelBuilder
+from .limits import smooth_floor, sqrt_ramp_integral
+from .viscosity import NU_40, NU_100, T_ROOM, viscosity
 
 LEVELS = ("incompressible", "constant-bulk", "air")
 
@@ -48,9 +58,28 @@ class OilParams(ParamSet):
     beta_line: float = param(0.5e9, "Pa", 1e5, 1e12, "hose wall bulk modulus (air level)",
                              "estimate: nylon/rubber hose, PARAMETERS.md §5.4", estimate=True, lo_open=True)
     V_port: float = param(1e-6, "m3", 0.0, 1e-3, "pump port dead volume (high side)", "estimate: PARAMETERS.md §2", estimate=True)
-    nu: float = param(70e-6, "m2/s", 1e-7, 1e-2, "kinematic viscosity at operating temperature",
-                      "ISO VG 32 at ~22 °C, PARAMETERS.md §4", estimate=True, lo_open=True)
+    T: float = param(T_ROOM, "K", 253.15, 393.15, "oil temperature (sets the viscosity, Walther/ASTM D341)",
+                     "estimate: room temperature, 70 cSt for ISO VG 32 (PARAMETERS.md §4)", estimate=True)
+    nu_40: float = param(NU_40, "m2/s", 1e-6, 1e-2, "kinematic viscosity at 40 °C (the ISO VG grade)",
+                         "ISO 3448: VG 32 mid-point, PARAMETERS.md §4", lo_open=True)
+    nu_100: float = param(NU_100, "m2/s", 1e-7, 1e-3, "kinematic viscosity at 100 °C",
+                          "VG 32 with viscosity index ≈ 100 (PARAMETERS.md §4: VI ≈ 100)", estimate=True, lo_open=True)
     rho: float = param(860.0, "kg/m3", 100.0, 3000.0, "oil density", "PARAMETERS.md §4")
+    p_vap: float = param(2e3, "Pa", 1.0, 9e4, "absolute vapour/air-release pressure (the oil's pressure floor)",
+                         "estimate: mineral oil air release, order 1–10 kPa abs", estimate=True)
+    eps_vap: float = param(50.0, "Pa", 1e-3, 1e4, "smoothing length of the vapour floor", "numerics: smoothing",
+                           lo_open=True)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.nu_100 < self.nu_40:
+            raise ParameterError(f"OilParams.nu_100 = {self.nu_100:g} m2/s must be below OilParams.nu_40 = "
+                                 f"{self.nu_40:g} m2/s (oil thins as it warms)")
+
+    @property
+    def nu(self) -> float:
+        """Kinematic viscosity [m²/s] at ``T`` (Walther curve through ``nu_40``, ``nu_100``)."""
+        return viscosity(self.T, self.nu_40, self.nu_100)
 
 
 def compression(level, q, p, V_nom):
@@ -63,7 +92,12 @@ def compression(level, q, p, V_nom):
 
 
 def pressure(level, q, dV, V_nom):
-    """Inverse of :func:`compression`: gauge pressure p_h [Pa] for compression volume dV [m³]."""
+    """Gauge pressure p_h [Pa] for compression volume dV [m³]: the oil law floored at the vapour pressure."""
+    return smooth_floor(pressure_linear(level, q, dV, V_nom), q.p_vap - q.p_atm, q.eps_vap)
+
+
+def pressure_linear(level, q, dV, V_nom):
+    """Inverse of :func:`compression` (no vapour floor): gauge pressure [Pa] for compression volume dV [m³]."""
     if level == "constant-bulk":
         return dV * q.beta / V_nom
     c1 = V_nom / q.beta_L + q.V_line / q.beta_line
@@ -75,8 +109,36 @@ def pressure(level, q, dV, V_nom):
     return ca.if_else(B > 0, 2.0 * dV * pa / (B + disc), (disc - B) / (2.0 * c1))
 
 
+def floor_energy(level, q, p_lin, V_nom):
+    """Energy of the vapour floor, ``∫_0^{p_lin} r(f − t) G'(t) dt`` [J] (closed form).
+
+    ``G' = c1`` (+ ``c2 p_a/(p_a + t)²`` at the air level); with ``u = p_a + t``, ``a = p_vap``
+    (the floor, absolute), ``S = √((u − a)² + ε²)`` and ``γ = a² + ε²``:
+    ``∫ r(a − u)/u² du = ½ (−a/u − ln u − S/u + asinh((u − a)/ε) + (a/√γ) ln((2γ − 2au + 2√γ S)/u))``.
+    """
+    f, e = q.p_vap - q.p_atm, q.eps_vap
+    if level == "constant-bulk":
+        c1, c2 = V_nom / q.beta, 0.0
+    else:
+        c1 = V_nom / q.beta_L + q.V_line / q.beta_line
+        c2 = q.alpha0 * V_nom
+    W = c1 * (sqrt_ramp_integral(f, e) - sqrt_ramp_integral(f - p_lin, e))
+    if level == "constant-bulk":
+        return W
+    a, pa = q.p_vap, q.p_atm
+    g = a * a + e * e
+    sg = ca.sqrt(g)
+
+    def prim(u):
+        S = ca.sqrt((u - a) * (u - a) + e * e)
+        return 0.5 * (-a / u - ca.log(u) - S / u + ca.asinh((u - a) / e)
+                      + a / sg * ca.log((2.0 * g - 2.0 * a * u + 2.0 * sg * S) / u))
+    return W + c2 * pa * (prim(pa + p_lin) - prim(pa))
+
+
 def energy(level, q, p, V_nom):
-    """Elastic energy ∫ p dG stored in the compressed oil and hose [J]."""
+    """Elastic energy ∫ p dG stored in the compressed oil and hose at the oil law's pressure ``p`` [J]
+    (without the vapour floor's part, :func:`floor_energy`)."""
     if level == "constant-bulk":
         return 0.5 * V_nom / q.beta * p * p
     c1 = V_nom / q.beta_L + q.V_line / q.beta_line
@@ -103,6 +165,9 @@ def finish(b: ModelBuilder, level: str, q, V_oil, V_h, V_nom, q_in):
     if level == "incompressible":
         return None
     b.der(V_oil, q_in)
-    p_h = pressure(level, q, V_oil - V_h, V_nom)
-    b.add_power("stored", energy(level, q, p_h, V_nom))
+    p_lin = pressure_linear(level, q, V_oil - V_h, V_nom)
+    p_h = smooth_floor(p_lin, q.p_vap - q.p_atm, q.eps_vap)
+    b.add_power("stored", energy(level, q, p_lin, V_nom) + floor_energy(level, q, p_lin, V_nom))
+    b.output("p_high_unfloored", p_lin, "Pa",
+             "the oil law's gauge pressure before the vapour floor (below p_vap − p_atm: cavitating)")
     return p_h

@@ -7,7 +7,9 @@ Levels
 ``leakage``
     Internal laminar leakage from b back to a, ``Q = D_r ω − K_l Δp`` with ``K_l = K_leak ν_ref/ν``
     (Hagen–Poiseuille: ∝ 1/viscosity), and the Wilson-type torque
-    ``τ = D_r Δp + b_p ω + (T_c + C_f D_r |Δp|) tanh(ω/ω_s)`` (PARAMETERS.md §6).
+    ``τ = D_r Δp + b_v ω + (T_c + C_f D_r |Δp|) tanh(ω/ω_s)`` with the viscous term ∝ viscosity,
+    ``b_v = b_p ν/ν_fric`` (Stribeck/Wilson: viscous shear ∝ μ) (PARAMETERS.md §6). ν is the oil's
+    viscosity at its temperature (``oil.T``, :mod:`.viscosity`).
 
 Losses: ``K_l Δp²`` (leakage) and ``(τ − D_r Δp) ω`` (friction), both ≥ 0.
 """
@@ -33,7 +35,9 @@ class PumpParams(ParamSet):
                           "estimate: η_v = 0.9 at 4 MPa, PARAMETERS.md §2", estimate=True)
     nu_ref: float = param(32e-6, "m2/s", 1e-7, 1e-2, "viscosity at which K_leak is given", "ISO VG 32 at 40 °C", lo_open=True)
     T_c: float = param(5e-3, "N.m", 0.0, 1.0, "pump Coulomb friction", "estimate: 20-sim 2 % rule, PARAMETERS.md §2", estimate=True)
-    b_p: float = param(2e-6, "N.m.s/rad", 0.0, 1.0, "pump viscous friction", "estimate: PARAMETERS.md §2", estimate=True)
+    b_p: float = param(2e-6, "N.m.s/rad", 0.0, 1.0, "pump viscous friction at ν_fric", "estimate: PARAMETERS.md §2", estimate=True)
+    nu_fric: float = param(70e-6, "m2/s", 1e-7, 1e-2, "viscosity at which b_p is given",
+                           "estimate: room temperature, ISO VG 32 (PARAMETERS.md §4)", estimate=True, lo_open=True)
     C_f: float = param(0.176, "1", 0.0, 2.0, "pressure-proportional torque loss (η_m = 1/(1 + C_f) = 0.85)",
                        "estimate: η_m = 0.85, PARAMETERS.md §2", estimate=True)
     omega_s: float = param(1.0, "rad/s", 1e-4, 1e3, "speed scale of the smooth Coulomb friction", "numerics: smoothing", lo_open=True)
@@ -50,7 +54,7 @@ def build(b: ModelBuilder, level: str, ps: PumpParams, omega, p_a, p_b, nu):
     elif level == "leakage":
         K_l = q.K_leak * q.nu_ref / nu
         Q = q.D_r * omega - K_l * dp
-        tau_loss = q.b_p * omega + (q.T_c + q.C_f * q.D_r * smooth_abs(dp, q.dp_s)) * smooth_sign(omega, q.omega_s)
+        tau_loss = q.b_p * nu / q.nu_fric * omega + (q.T_c + q.C_f * q.D_r * smooth_abs(dp, q.dp_s)) * smooth_sign(omega, q.omega_s)
         tau = q.D_r * dp + tau_loss
         b.add_power("loss", K_l * dp * dp + tau_loss * omega)
     else:

@@ -1,0 +1,59 @@
+"""Pressure-relief valve from the high side (fingers) to the low side (reservoir).
+
+Levels
+------
+``none``
+    No valve: nothing guards the fingers against over-pressure.
+``valve``
+    A direct-acting relief valve with a linear flow characteristic above its cracking pressure:
+    ``q = K_rv · max(Δp − p_crack, 0)`` from high to low side, ``Δp = p_high − p_low``. The kink is
+    rounded with the softplus of :mod:`.limits` (length ``dp_rv_s``, numerics: within
+    ``K_rv dp_rv_s ln 2`` of the hard law, and exactly zero flow ~40 ``dp_rv_s`` below cracking).
+    The pressure above cracking needed to pass a flow is the *override* ``q/K_rv``: the default gain
+    passes the pump's full no-load delivery (D_r · V_supply/K_e ≈ 1.9e-5 m³/s) at 0.47 MPa above
+    cracking. Loss ``q Δp ≥ 0``.
+
+Cracking pressure default 4.0 MPa: the pressure at which the paper's FEM check of the fingertip
+parts was made (235 MPa in the A5052 cap against 260 MPa strength) — the valve keeps the structure
+within what was checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..parameters import ParamSet, param
+from .interfaces import ModelBuilder
+from .limits import softplus
+
+LEVELS = ("none", "valve")
+
+
+@dataclass(frozen=True)
+class ReliefParams(ParamSet):
+    """Relief valve (an estimate: the paper has no valve; sized to guard the FEM-checked 4 MPa)."""
+
+    p_crack: float = param(4.0e6, "Pa", 1e4, 1e8, "cracking pressure (differential, high − low side)",
+                           "paper: FEM check of the fingertip parts at 4 MPa", estimate=True, lo_open=True)
+    K_rv: float = param(4.0e-11, "m3/(s.Pa)", 1e-16, 1e-6, "flow gain above cracking",
+                        "estimate: full pump delivery at 0.47 MPa override", estimate=True, lo_open=True)
+    dp_rv_s: float = param(1e4, "Pa", 1e-3, 1e6, "rounding length of the cracking kink", "numerics: smoothing",
+                           lo_open=True)
+
+
+def flow(q, dp):
+    """Flow through the valve from high to low side [m³/s] at differential pressure ``dp`` [Pa]."""
+    return q.K_rv * q.dp_rv_s * softplus((dp - q.p_crack) / q.dp_rv_s)
+
+
+def build(b: ModelBuilder, level: str, ps: ReliefParams, dp):
+    """Declare the valve; returns its flow from high to low side [m³/s] (0 for ``none``)."""
+    if level == "none":
+        return 0.0
+    if level != "valve":
+        raise ValueError(level)
+    q = b.params("relief", ps)
+    Q = flow(q, dp)
+    b.add_power("loss", Q * dp)
+    b.output("relief.flow", Q, "m3/s", "flow through the relief valve, high to low side")
+    return Q
