@@ -26,6 +26,17 @@ Equations (SI; per finger ``A1 = a² π d``):
   ``quasi-static``: ``p_h = (μ_sf ζ_f − L)/A1`` and ``n A1 dθ/dt = Q``.
   ``ζ_f(θ) = ∫∫ (λ − λ⁻³) ∂λ/∂θ l0 (a + r) dr dφ`` with ``λ = 1 + (d + (a + r) sin φ) θ / l0``.
 * sensors ``lag``: ``τ_θ ṡ_θ = θ̄ − s_θ``, ``τ_p ṡ_p = Δp − s_p``.
+* limits (issue 12): drive voltage ``u = sat(u_d)``, ``sat(v) = v − ε sp((v − V)/ε) + ε sp((−V − v)/ε)``,
+  ``ε = dV_s``; ``ideal``: ``i = i_ref − (u_d − u)/R`` with ``u_d = R i_ref + K_t ω``; ``current-loop``:
+  ``u_d = R i + K_t ω + L (i_ref − i)/τ_i``, ``di/dt = (i_ref − i)/τ_i + (u − u_d)/L``; ``rl``: ``u = clip(u, ±V)``;
+  thermal ``two-node``: ``R(T_w) = R (1 + α (T_w − T_ref))``, ``C_w Ṫ_w = R(T_w) i² − (T_w − T_h)/R_wh``,
+  ``C_h Ṫ_h = (T_w − T_h)/R_wh − (T_h − T_amb)/R_ha``, ``C_w = τ_w/R_wh``, ``C_h = τ_h/R_ha``.
+  Relief valve: ``q_rv = K_rv ε sp((Δp − p_crack)/ε)`` high → low. Vapour floor of the oil law:
+  ``p = f + (p_lin − f + √((p_lin − f)² + ε²))/2``, ``f = p_vap − p_atm``. Joint stops per finger
+  (``k = k_stop/n``, ``b = b_stop/n``): ``τ = k ε (h(s_lo) − h(s_hi)) − b θ̇ (e^{min(s_hi,0)} + e^{min(s_lo,0)})``,
+  ``h(s) = e^{min(s,0)} + max(s,0)``, ``s_hi = (θ − θ_max)/ε``, ``s_lo = (θ_min − θ)/ε`` (the spring part also
+  at the quasi-static level). Viscosity (Walther/ASTM D341) through (40 °C, ν_40), (100 °C, ν_100):
+  ``log10 log10(ν_cSt + 0.7) = A − B log10 T``; pump viscous friction ``b_p ν/ν_fric``.
 """
 
 from __future__ import annotations
@@ -37,6 +48,18 @@ import numpy as np
 
 def _softplus(z):
     return np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
+
+
+def _sp(z):
+    return max(z, 0.0) + math.log1p(math.exp(-abs(z)))
+
+
+def _walther_nu(T, nu40, nu100):
+    y40 = math.log10(math.log10(nu40 * 1e6 + 0.7))
+    y100 = math.log10(math.log10(nu100 * 1e6 + 0.7))
+    B = (y40 - y100) / (math.log10(373.15) - math.log10(313.15))
+    A = y40 + B * math.log10(313.15)
+    return (10.0 ** (10.0 ** (A - B * math.log10(T))) - 0.7) * 1e-6
 
 
 class NumpyPlant:
@@ -54,6 +77,8 @@ class NumpyPlant:
         self.ns = int(g.n_s)
         self.g, self.mo, self.pu, self.oil, self.fi, self.ob, self.se = (
             g, P.motor, P.pump, P.oil, P.finger, P.object, P.sensor)
+        self.rv = P.relief
+        self.nu = _walther_nu(P.oil.T, P.oil.nu_40, P.oil.nu_100)
         self.w = np.asarray(P.w, dtype=float)
         self.cw = np.cumsum(self.w)                       # Σ_{i≤k} w_i
         L = np.full(self.ns, g.link_fraction * g.l0)
@@ -86,6 +111,8 @@ class NumpyPlant:
         if fidelity.oil != "incompressible":
             names.append("high.V_oil")
         names += ["reservoir.V", "motor.omega"]
+        if getattr(fidelity, "thermal", "off") == "two-node":
+            names += ["motor.T_w", "motor.T_h"]
         if fidelity.motor != "ideal":
             names.append("motor.i")
         if fidelity.sensors == "lag":
@@ -148,6 +175,25 @@ class NumpyPlant:
         disc = math.sqrt(B * B + 4.0 * c1 * dV * pa)
         return 2.0 * dV * pa / (B + disc) if B > 0 else (disc - B) / (2.0 * c1)
 
+    def _floored(self, p_lin):
+        f = self.oil.p_vap - self.oil.p_atm
+        z = p_lin - f
+        return f + 0.5 * (z + math.sqrt(z * z + self.oil.eps_vap ** 2))
+
+    def _stop(self, th, om):
+        """(spring torque, damping torque) of the joint stops on one finger."""
+        fi = self.fi
+        k, b, e = fi.k_stop / self.n, fi.b_stop / self.n, fi.eps_stop
+        s_hi, s_lo = (th - fi.theta_max) / e, (fi.theta_min - th) / e
+        h = lambda s: math.exp(min(s, 0.0)) + max(s, 0.0)  # noqa: E731
+        spring = k * e * (h(s_lo) - h(s_hi))
+        damp = b * (math.exp(min(s_hi, 0.0)) + math.exp(min(s_lo, 0.0))) * om
+        return spring, damp
+
+    def _sat(self, v):
+        V, e = self.mo.V_supply, self.mo.dV_s
+        return v - e * _sp((v - V) / e) + e * _sp((-V - v) / e)
+
     # --- the ODE ---------------------------------------------------------------------------------
     def rhs(self, t, x, u):
         """ẋ = f(x, u) (``t`` unused; inputs ``u`` in :attr:`input_names` order)."""
@@ -165,32 +211,47 @@ class NumpyPlant:
         loads = [self._load(th, F_d, F_h if k == 0 else 0.0) for k, th in enumerate(thetas)]
         if fid.oil == "incompressible":
             th = thetas[0]
-            p_h = (g.mu_sf * self.zeta_f(th) - loads[0]) / A1
+            p_h = (g.mu_sf * self.zeta_f(th) - loads[0] - self._stop(th, 0.0)[0]) / A1
         else:
             V_h = self.V_dead + sum(cnt * g.a ** 2 * math.pi * (g.l0 + g.d * th)
                                     for (cnt, _), th in zip(self.groups, thetas))
-            p_h = self._oil_pressure(x[ix["high.V_oil"]] - V_h)
+            p_h = self._floored(self._oil_pressure(x[ix["high.V_oil"]] - V_h))
         dp = p_h - p_low
         # pump
         if fid.pump == "leakage":
-            K_l = pu.K_leak * pu.nu_ref / self.oil.nu
+            K_l = pu.K_leak * pu.nu_ref / self.nu
             Q = pu.D_r * omega - K_l * dp
             sabs = math.sqrt(dp * dp + pu.dp_s ** 2) - pu.dp_s
-            tau_p = pu.D_r * dp + pu.b_p * omega + (pu.T_c + pu.C_f * pu.D_r * sabs) * math.tanh(omega / pu.omega_s)
+            tau_p = (pu.D_r * dp + pu.b_p * self.nu / pu.nu_fric * omega
+                     + (pu.T_c + pu.C_f * pu.D_r * sabs) * math.tanh(omega / pu.omega_s))
         else:
             Q = pu.D_r * omega
             tau_p = pu.D_r * dp
+        if getattr(fid, "relief", "none") == "valve":
+            rv = self.rv
+            Q = Q - rv.K_rv * rv.dp_rv_s * _sp((dp - rv.p_crack) / rv.dp_rv_s)
         # motor
+        thermal = getattr(fid, "thermal", "off") == "two-node"
+        R = mo.R * (1.0 + mo.alpha_cu * (x[ix["motor.T_w"]] - mo.T_ref)) if thermal else mo.R
         if fid.motor == "ideal":
-            i = min(max(act, -mo.i_max), mo.i_max)
+            i_ref = min(max(act, -mo.i_max), mo.i_max)
+            u_d = R * i_ref + mo.K_t * omega
+            i = i_ref - (u_d - self._sat(u_d)) / R
             tau_f = 0.0
         else:
             i = x[ix["motor.i"]]
             if fid.motor == "current-loop":
-                xd[ix["motor.i"]] = (min(max(act, -mo.i_max), mo.i_max) - i) / mo.tau_i
+                loop = (min(max(act, -mo.i_max), mo.i_max) - i) / mo.tau_i
+                u_d = R * i + mo.K_t * omega + mo.L * loop
+                xd[ix["motor.i"]] = loop + (self._sat(u_d) - u_d) / mo.L
             else:
-                xd[ix["motor.i"]] = (act - mo.R * i - mo.K_t * omega) / mo.L
+                xd[ix["motor.i"]] = (min(max(act, -mo.V_supply), mo.V_supply) - R * i - mo.K_t * omega) / mo.L
             tau_f = mo.b_m * omega + mo.T_c * math.tanh(omega / mo.omega_s)
+        if thermal:
+            Tw, Th = x[ix["motor.T_w"]], x[ix["motor.T_h"]]
+            q_wh = (Tw - Th) / mo.R_th_wh
+            xd[ix["motor.T_w"]] = (R * i * i - q_wh) / (mo.tau_w / mo.R_th_wh)
+            xd[ix["motor.T_h"]] = (q_wh - (Th - mo.T_amb) / mo.R_th_ha) / (mo.tau_h / mo.R_th_ha)
         xd[ix["motor.omega"]] = (mo.K_t * i - tau_f - tau_p) / (mo.J_m + pu.J_p)
         xd[ix["reservoir.V"]] = -Q
         # fingers
@@ -200,9 +261,10 @@ class NumpyPlant:
             J, damp, fric = fi.J_theta / n, fi.b_theta / n, fi.tau_c / n
             for (cnt, pre), th, load in zip(self.groups, thetas, loads):
                 om = x[ix[pre + "omega"]]
+                spring, sdamp = self._stop(th, om)
                 xd[ix[pre + "theta"]] = om
                 xd[ix[pre + "omega"]] = (A1 * p_h - g.mu_sf * self.zeta_f(th) + load - damp * om
-                                         - fric * math.tanh(om / fi.thetadot_s)) / J
+                                         - fric * math.tanh(om / fi.thetadot_s) + spring - sdamp) / J
             xd[ix["high.V_oil"]] = Q
         if fid.sensors == "lag":
             th_mean = sum(cnt * th for (cnt, _), th in zip(self.groups, thetas)) / n
@@ -232,10 +294,10 @@ class NumpyPlant:
             thetas = [xk[ix[pre + "theta"]] for _, pre in self.groups]
             if self.fid.oil == "incompressible":
                 load = self._load(thetas[0], u[k, 1], u[k, 2] if u.shape[1] > 2 else 0.0)
-                p_h = (g.mu_sf * self.zeta_f(thetas[0]) - load) / self.A1
+                p_h = (g.mu_sf * self.zeta_f(thetas[0]) - load - self._stop(thetas[0], 0.0)[0]) / self.A1
             else:
                 V_h = self.V_dead + sum(cnt * g.a ** 2 * math.pi * (g.l0 + g.d * th)
                                         for (cnt, _), th in zip(self.groups, thetas))
-                p_h = self._oil_pressure(xk[ix["high.V_oil"]] - V_h)
+                p_h = self._floored(self._oil_pressure(xk[ix["high.V_oil"]] - V_h))
             out[k] = p_h - p_low
         return out

@@ -25,7 +25,7 @@ vapour/air-release pressure ``p_vap``: a void (vapour and released air) opens in
 pressure ``p_lin = G⁻¹(ΔV)`` is floored smoothly, ``p = f + r(p_lin − f)`` with ``f = p_vap − p_atm``
 (gauge) and the sqrt ramp ``r(z) = (z + √(z² + ε²))/2`` of length ``ε = eps_vap``
 (:mod:`.limits`), so ``p ≥ f`` always and ``p = p_lin`` to within ``ε²/(4 (p_lin − f))`` above the
-floor (≤ 6e-3 Pa at the default ε = 50 Pa for any p_lin ≥ 0). The stored energy stays exact:
+floor (≤ 3e-4 Pa at the default ε = 10 Pa for any p_lin ≥ 0). The stored energy stays exact:
 ``E = ∫ p dG(p_lin) = E_lin(p_lin) + ∫ r(f − t) G'(t) dt`` (closed form, :func:`floor_energy`).
 """
 
@@ -67,7 +67,7 @@ class OilParams(ParamSet):
     rho: float = param(860.0, "kg/m3", 100.0, 3000.0, "oil density", "PARAMETERS.md §4")
     p_vap: float = param(2e3, "Pa", 1.0, 9e4, "absolute vapour/air-release pressure (the oil's pressure floor)",
                          "estimate: mineral oil air release, order 1–10 kPa abs", estimate=True)
-    eps_vap: float = param(50.0, "Pa", 1e-3, 1e4, "smoothing length of the vapour floor", "numerics: smoothing",
+    eps_vap: float = param(10.0, "Pa", 1e-3, 1e4, "smoothing length of the vapour floor", "numerics: smoothing",
                            lo_open=True)
 
     def __post_init__(self):

@@ -135,7 +135,7 @@ def _oil_fns(level, ps=OIL):
     dv = ca.SX.sym("dV")
     q = numeric(ps)
     Gp = oil_volume.compression(level, q, sp, V_NOM)
-    return (ca.Function("G", [sp], [Gp]), ca.Function("p", [dv], [oil_volume.pressure(level, q, dv, V_NOM)]),
+    return (ca.Function("G", [sp], [Gp]), ca.Function("p", [dv], [oil_volume.pressure_linear(level, q, dv, V_NOM)]),
             ca.Function("beta", [sp], [V_NOM / ca.jacobian(Gp, sp)]),
             ca.Function("E", [sp], [oil_volume.energy(level, q, sp, V_NOM)]),
             ca.Function("dEdp", [sp], [ca.jacobian(oil_volume.energy(level, q, sp, V_NOM), sp) - sp * ca.jacobian(Gp, sp)]))

@@ -137,11 +137,15 @@ def test_step_budget_in_the_stepper(standard):
 
 
 def test_emptied_reservoir_is_an_error_with_its_time():
-    """1.5 A on the minimal rung (ideal motor, no friction) pumps all of V0 = 17.8 cm³ into the fingers."""
-    m = PlantModel(Fidelity.named("minimal", object="none"))
+    """2.5 A on the minimal rung (ideal motor, no friction) pumps all of V0 = 17.8 cm³ into the fingers
+    (216° of bend: the joint stop is moved past it and the relief valve taken out, which would otherwise
+    stop the fingers at 150° and return the oil; 1.5 A no longer empties it since the 24 V supply caps
+    the pump near 5600 rpm and the fingers settle at ~190°)."""
+    m = PlantModel(Fidelity.named("minimal", object="none", relief="none"),
+                   PlantParams().with_overrides({"finger.theta_max": 4.0}))
     x0, _ = m.rest_state(0.0)
     with pytest.raises(SolverError) as e:
-        simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.05, 1.5)]}, 3.0, SimOptions(dt_out=0.01))
+        simulate(m, x0, {"i_cmd": [(0.0, 0.0), (0.05, 2.5)]}, 3.0, SimOptions(dt_out=0.01))
     assert e.value.reason in ("reservoir empty", "non-finite state") or "NaN" in e.value.reason \
         or "RHSFUNC" in e.value.reason
     assert 0.3 < e.value.t < 3.0
@@ -226,4 +230,4 @@ def test_collocation_newton_failure_is_a_clear_error(standard):
     with pytest.raises(SolverError) as e:
         simulate(m, x0, STEP, 1.0, SimOptions(solver="collocation", fixed_step=5e-3, dt_out=0.01))
     assert "Newton" in e.value.reason
-    assert 0.0 < e.value.t < 1.0
+    assert 0.0 <= e.value.t < 1.0   # with the drive's voltage limit it now fails in the first output interval
