@@ -436,7 +436,26 @@ class PlantModel:
         _, _, _, _, _, other_u = self._op_solver
         return np.array([inputs.get(self.input_names[i], 0.0) for i in other_u], dtype=float)
 
+    #: how far into a joint stop a steady state may sit [rad] (the stop's compliance: 0.57° is ~8 MPa at
+    #: the default stiffness); a start further in is refused
+    STOP_DEPTH = 0.01
+
+    def _stop_range(self, p=None) -> tuple[float, float]:
+        """The joint stops ``(θ_min, θ_max)`` [rad] in parameter vector ``p``, widened by :attr:`STOP_DEPTH`."""
+        p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        return (float(p[self.index("p", "finger.theta_min")]) - self.STOP_DEPTH,
+                float(p[self.index("p", "finger.theta_max")]) + self.STOP_DEPTH)
+
+    def _check_within_stops(self, theta: float, p=None):
+        lo, hi = self._stop_range(p)
+        if not lo <= theta <= hi:
+            lo, hi = lo + self.STOP_DEPTH, hi - self.STOP_DEPTH
+            name, lim = ("finger.theta_max", hi) if theta > hi else ("finger.theta_min", lo)
+            raise InputError(f"theta = {np.degrees(theta):.3f} deg is beyond the joint stop {name} = "
+                             f"{np.degrees(lim):.3f} deg: no steady state with the fingers there")
+
     def _operating_point(self, theta: float, p, check_limit: bool, **inputs):
+        self._check_within_stops(float(theta), p)
         rf, G, free, theta_idx, act, other_u = self._op_solver
         p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
         p, limit = self._lifted(p)
@@ -483,6 +502,8 @@ class PlantModel:
             return self._operating_point(th, p, False, **inputs)[1][self.index("u", self.actuator)] - actuator
 
         lo, hi = theta_guess
+        s_lo, s_hi = self._stop_range(p)
+        lo, hi = max(lo, s_lo), min(hi, s_hi)   # no steady state beyond a joint stop
         grid = np.linspace(lo, hi, 26)
         # the scan: every grid point's Newton solve in one call (a point that does not converge is skipped)
         Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_input_values(inputs))
@@ -507,7 +528,8 @@ class _QuasiStaticPressure:
         th = fingers.theta[0]
         Fx, Fy, x, y, Jx, Jy = contact.tip_forces(obj_level, q_obj, g, th, fingers.w, F_d)
         wv = ca.DM(list(fingers.w))
-        self.p = (g.mu_sf * sm.zeta_f(th, g) - (Fx * ca.mtimes(Jx, wv) + Fy * ca.mtimes(Jy, wv))) / fingers.A1
+        self.p = (g.mu_sf * sm.zeta_f(th, g) - (Fx * ca.mtimes(Jx, wv) + Fy * ca.mtimes(Jy, wv))
+                  - finger.stop_spring(fingers.q, th, int(g.n))) / fingers.A1
 
     def finish(self, Q):
         """Write the fingers' continuity with the net pump flow Q [m³/s] into the high side."""

@@ -291,6 +291,8 @@ def _finite_or_none(v):
 
 
 def _summary(sr, options, wall: float) -> dict:
+    from hydrogrip.limits_report import peaks_and_limits
+
     st = dict(sr.result.stats)
     keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples")
     sim = getattr(options, "sim", options)
@@ -313,6 +315,7 @@ def _summary(sr, options, wall: float) -> dict:
         "stats": {k: st[k] for k in keep if k in st},
         "final": sr.final_display(),
         "metrics": sr.metrics_display(),
+        **peaks_and_limits(sr),
     })
 
 
@@ -329,6 +332,9 @@ def _text(s: dict, args) -> str:
              f"slip margin {f['slip_margin_n']:.4f} N"]
     m = " ".join(f"{k}={_fmt(v)}" for k, v in s["metrics"].items())
     lines.append(f"metrics: {m}")
+    pk = " ".join(f"{k}={_fmt(v)}" for k, v in s["peak"].items())
+    lo = " ".join(f"{k}={_fmt(v)}" for k, v in s["min"].items())
+    lines.append(f"peak: {pk}; min: {lo}; limits hit: {', '.join(s['limits_hit']) or 'none'}")
     for flag, path in (("csv", args.out), ("plot", args.plot)):
         if path:
             lines.append(f"wrote {flag}: {path}")

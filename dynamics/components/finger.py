@@ -58,12 +58,18 @@ class FingerParams(ParamSet):
                              "estimate: hinge plates close a little past straight", estimate=True)
     theta_max: float = param(2.6179938779914944, "rad", 0.5, 4.0, "joint stop: largest total bend (150°)",
                              "estimate: hinge plates collide", estimate=True)
-    k_stop: float = param(400.0, "N.m/rad", 1e-3, 1e7, "joint-stop stiffness, all fingers", "estimate: stiff against "
-                          "the fingers' ~6 N.m/rad", estimate=True, lo_open=True)
-    b_stop: float = param(2.0, "N.m.s/rad", 0.0, 1e4, "joint-stop damping, all fingers",
-                          "estimate: damping ratio ≈ 0.8 at the stop", estimate=True)
-    eps_stop: float = param(1e-4, "rad", 1e-8, 0.1, "rounding length of the joint stops", "numerics: smoothing",
+    k_stop: float = param(4000.0, "N.m/rad", 1e-3, 1e7, "joint-stop stiffness, all fingers", "estimate: stiff against "
+                          "the fingers' ~6 N.m/rad (0.2° per finger at 4 MPa)", estimate=True, lo_open=True)
+    b_stop: float = param(6.0, "N.m.s/rad", 0.0, 1e4, "joint-stop damping, all fingers",
+                          "estimate: damping ratio ≈ 0.75 at the stop", estimate=True)
+    eps_stop: float = param(1e-5, "rad", 1e-8, 0.1, "rounding length of the joint stops", "numerics: smoothing",
                             lo_open=True)
+
+
+def stop_spring(q, theta, n):
+    """Spring part of the joint stops on one finger [N·m] (``q``: finger parameter namespace)."""
+    k_s, eps = q.k_stop / n, q.eps_stop
+    return k_s * eps * (exp_ramp((q.theta_min - theta) / eps) - exp_ramp((theta - q.theta_max) / eps))
 
 
 class Fingers:
@@ -111,7 +117,7 @@ class Fingers:
             b.add_power("stored", count * sm.finger_strain_energy(th, g))
             k_s, eps = q.k_stop / n, q.eps_stop
             s_hi, s_lo = (th - q.theta_max) / eps, (q.theta_min - th) / eps
-            stop = k_s * eps * (exp_ramp(s_lo) - exp_ramp(s_hi))          # spring part of the stops
+            stop = stop_spring(q, th, n)                                   # spring part of the stops
             b.add_power("stored", count * k_s * eps * eps * (exp_ramp_integral(s_hi) + exp_ramp_integral(s_lo)))
             if self.level == "quasi-static":
                 p_out = (elastic - load - stop) / A1
