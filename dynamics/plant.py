@@ -460,6 +460,7 @@ class PlantModel:
         p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
         p, limit = self._lifted(p)
         uo = self._other_input_values(inputs)
+        self._check_oil_budget(float(theta), p, uo)
         Z, res = self._op_columns(np.array([float(theta)]), p, uo)
         z = Z[:, 0]
         if not np.all(np.isfinite(z)) or res[0] > 1e-6:
@@ -489,6 +490,45 @@ class PlantModel:
                                  f"{torque[j]:.3g} N.m (asymmetric inputs such as F_h = "
                                  f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")
         return x, u
+
+    def _check_oil_budget(self, theta: float, p, uo):
+        """:class:`InputError` naming the cause when the steady state at ``theta`` needs more oil than the
+        reservoir holds (a negative reservoir volume: an infeasible start, whatever the command).
+
+        The budget is exact: the steady state's high-side pressure is the fingers' static balance, so the
+        oil moved out of the reservoir is the fingers' bend volume plus the high side's compression volume
+        at that pressure (the same numbers as the steady-state solver's starting point)."""
+        if "reservoir.V" not in self._guess_names:
+            return
+        Xg = np.zeros((self.n_states, 1))
+        for i, nme in enumerate(self.state_names):
+            if nme.startswith("finger") and nme.endswith(".theta"):
+                Xg[i] = theta
+        Ug = np.zeros((len(self.inputs), 1))
+        _, _, _, _, _, other_u = self._op_solver
+        Ug[other_u, 0] = uo
+        guess = np.asarray(self._guess_fn(Xg, Ug, p)).ravel()
+        V_r = float(guess[self._guess_names.index("reservoir.V")])
+        if np.isfinite(V_r) and V_r > 0:
+            return
+        g = self.params.gripper
+        V0 = float(p[self.index("p", "gripper.V0")])
+        n = float(g.n)
+        bend = n * float(p[self.index("p", "gripper.a")]) ** 2 * np.pi * float(p[self.index("p", "gripper.d")]) * theta
+        comp = V0 - V_r - bend if np.isfinite(V_r) else float("nan")
+        if np.isfinite(comp) and comp > bend:
+            if self.fidelity.oil == "air":
+                cause = (f"the oil is too compressible: oil.alpha0 = {float(p[self.index('p', 'oil.alpha0')]):g} "
+                         "entrained air (lower it)")
+            else:
+                cause = (f"the oil is too compressible: oil.beta = {float(p[self.index('p', 'oil.beta')]):g} Pa "
+                         "(raise it)")
+        else:
+            cause = (f"{n:g} fingers bent to {np.degrees(theta):.1f} deg hold more oil than the reservoir has "
+                     "(lower gripper.n or the angle, or raise gripper.V0)")
+        raise InputError(f"infeasible start at theta = {np.degrees(theta):.1f} deg: its steady state leaves the "
+                         f"reservoir with {V_r * 1e6:.3g} cm3 of oil (it holds V0 = {V0 * 1e6:.3g} cm3; bending takes "
+                         f"{bend * 1e6:.3g} cm3, compressing the high side takes {comp * 1e6:.3g} cm3): {cause}")
 
     def _V_h_guess(self, theta):
         g, o = self.params.gripper, self.params.oil

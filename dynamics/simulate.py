@@ -578,9 +578,14 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
         V = x[:, model.index("x", "reservoir.V")]
         if np.any(V <= 0):
             k = int(np.argmax(V <= 0))
+            if k == 0:  # not the command's doing: the start itself has no oil left in the reservoir
+                raise SolverError(f"infeasible start: the reservoir holds {V[0] * 1e6:.3g} cm3 of oil at t = "
+                                  f"{t[0]:.6g} s (the start state needs more oil in the fingers and the compressed "
+                                  f"high side than V0 = {model.params.gripper.V0 * 1e6:.3g} cm3)",
+                                  t=float(t[k]), reason="reservoir empty")
             raise SolverError(f"the reservoir ran empty at t = {t[k]:.6g} s (V0 = "
-                              f"{model.params.gripper.V0 * 1e6:.3g} cm3 of oil is all in the fingers); "
-                              "lower the command", t=float(t[k]), reason="reservoir empty")
+                              f"{model.params.gripper.V0 * 1e6:.3g} cm3 of oil is all in the fingers and the "
+                              "compressed high side); lower the command", t=float(t[k]), reason="reservoir empty")
 
 
 def _outputs(model, x, u, p):

@@ -10,8 +10,9 @@ Levels
     rounded with the softplus of :mod:`.limits` (length ``dp_rv_s``, numerics: within
     ``K_rv dp_rv_s ln 2`` of the hard law, and exactly zero flow ~40 ``dp_rv_s`` below cracking).
     The pressure above cracking needed to pass a flow is the *override* ``q/K_rv``: the default gain
-    passes the pump's full no-load delivery (D_r · V_supply/K_e ≈ 1.9e-5 m³/s) at 0.47 MPa above
-    cracking. Loss ``q Δp ≥ 0``.
+    passes the pump's full no-load delivery (D_r · V_supply/K_e ≈ 1.9e-5 m³/s) at 0.19 MPa above
+    cracking (a 500 N push that crushes the fingers at ~50 cm³/s needs ~0.5 MPa). The valve's time
+    constant against the oil's capacitance, C/K_rv ≈ 0.4 ms, is kept above the closed loop's RK4 substep. Loss ``q Δp ≥ 0``.
 
 Cracking pressure default 4.0 MPa: the pressure at which the paper's FEM check of the fingertip
 parts was made (235 MPa in the A5052 cap against 260 MPa strength) — the valve keeps the structure
@@ -35,8 +36,8 @@ class ReliefParams(ParamSet):
 
     p_crack: float = param(4.0e6, "Pa", 1e4, 1e8, "cracking pressure (differential, high − low side)",
                            "paper: FEM check of the fingertip parts at 4 MPa", estimate=True, lo_open=True)
-    K_rv: float = param(4.0e-11, "m3/(s.Pa)", 1e-16, 1e-6, "flow gain above cracking",
-                        "estimate: full pump delivery at 0.47 MPa override", estimate=True, lo_open=True)
+    K_rv: float = param(1.0e-10, "m3/(s.Pa)", 1e-16, 1e-6, "flow gain above cracking",
+                        "estimate: full pump delivery at 0.19 MPa override", estimate=True, lo_open=True)
     dp_rv_s: float = param(1e4, "Pa", 1e-3, 1e6, "rounding length of the cracking kink", "numerics: smoothing",
                            lo_open=True)
 
