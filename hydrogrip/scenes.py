@@ -305,7 +305,7 @@ def names() -> list[str]:
 
 
 #: modules that register more scenes (closed-loop scenes live with the controllers' users)
-PLUGINS = ("hydrogrip.closed_loop",)
+PLUGINS = ("hydrogrip.closed_loop", "hydrogrip.scenes_limits")
 #: plugin module → one-line reason it failed to import. A broken plugin does not take the other
 #: scenes down; asking for one of its scenes names the failure (never a silent "unknown scene").
 PLUGIN_ERRORS: dict[str, str] = {}

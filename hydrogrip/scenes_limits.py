@@ -1,0 +1,71 @@
+"""Scenes about the gripper's physical limits (registered into :mod:`hydrogrip.scenes` on import).
+
+``long-hold``
+    The paper's 20 kg payload (``object.m``) held for ten minutes at its 3.5 MPa design pressure
+    (``dp_target``): the open-loop hold current of the steady state whose Δp is 3.5 MPa, the motor's
+    thermal level switched on (winding and housing start at ambient). Reports the winding
+    temperature (final, peak, and the time it passes the datasheet's 125 °C if it does) and the
+    angle creep θ(end) − θ(0). The hold needs about 3.6 A against the motor's 3.29 A continuous rating,
+    so the winding heats far more than in the short scenes; with the copper's R(T) the winding
+    settles near 110 °C (thermal time constants 43 s and 127 s, so 600 s is ~5 housing time constants).
+    At a constant current the fingers do not creep (the pump's leakage is made up by its speed); the
+    creep is reported so that a plant with a temperature-dependent path (e.g. ``oil.T``) shows it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrogrip import scenes
+from hydrogrip.dynamics.plant import PlantModel
+from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
+
+_TARGET = 3.5e6
+_MASS = 20.0
+
+
+def _long_hold(model, a):
+    x0, u0 = scenes._steady_input_where(model, "dp", a["dp_target"], f"dp = {a['dp_target'] / 1e6:g} MPa "
+                                        f"holding {model.params.object.m:g} kg", "MPa",
+                                        theta_range=(model.params.object.theta_c + 1e-3, math.radians(140.0)))
+    i_hold = float(u0[model.index("u", model.actuator)])
+    for name in ("motor.T_w", "motor.T_h"):   # the motor starts cold (at ambient), the hydraulics at rest
+        x0[model.index("x", name)] = model.params.motor.T_amb
+    return x0, InputSchedule({model.actuator: i_hold, "F_d": 0.0})
+
+
+def _run(model, a, options, t_end):
+    """Open loop: the hold current from the steady state at Δp = dp_target with the scene's mass."""
+    if model.params.object.m != a["mass"]:
+        model = PlantModel(model.fidelity, model.params.with_overrides({"object.m": float(a["mass"])}))
+    x0, sched = _long_hold(model, a)
+    sim = getattr(options, "sim", options)
+    res = simulate(model, x0, sched, t_end, sim if isinstance(sim, SimOptions) else SimOptions())
+    m = scenes.open_loop_metrics(res, model=model)
+    m.update(_metrics(model, a, res))
+    return scenes.SceneResult(scenes.get("long-hold"), model, res, metrics=m)
+
+
+def _metrics(model, a, res: SimResult) -> dict:
+    th = res.output("theta")
+    Tw = res.output("motor.winding_temp")
+    Tmax = model.params.motor.T_w_max
+    over = np.nonzero(Tw > Tmax)[0]
+    return {"dp_target": float(a["dp_target"]), "theta_hold": float(th[0]),
+            "theta_creep": float(th[-1] - th[0]),
+            "winding_final_c": float(Tw[-1]) - 273.15, "winding_peak_c": float(np.max(Tw)) - 273.15,
+            "winding_max_c": Tmax - 273.15, "mass": float(model.params.object.m),
+            "winding_over_max_at_s": float(res.t[over[0]]) if over.size else None,
+            "hold_current_a": float(res.output("motor.current")[-1]),
+            "continuous_current_a": 3.29}
+
+
+scenes.METRIC_UNITS.setdefault("theta_creep", "deg")
+if "long-hold" not in scenes.REGISTRY:
+    scenes.register(scenes.Scene(
+        "long-hold", "20 kg held at the paper's 3.5 MPa for 600 s: winding temperature and angle creep",
+        object="weight-contact", requires={"thermal": "two-node"}, t_end=600.0, run=_run,
+        defaults={"dp_target": _TARGET, "mass": _MASS}, outputs=("theta", "dp", "motor.winding_temp"),
+        key_metrics=("winding_final_c", "theta_creep")))
