@@ -78,6 +78,7 @@ class NumpyPlant:
         self.g, self.mo, self.pu, self.oil, self.fi, self.ob, self.se = (
             g, P.motor, P.pump, P.oil, P.finger, P.object, P.sensor)
         self.rv = P.relief
+        self.th = P.thermal
         self.nu = _walther_nu(P.oil.T, P.oil.nu_40, P.oil.nu_100)
         self.w = np.asarray(P.w, dtype=float)
         self.cw = np.cumsum(self.w)                       # Σ_{i≤k} w_i
@@ -111,12 +112,12 @@ class NumpyPlant:
         if fidelity.oil != "incompressible":
             names.append("high.V_oil")
         names += ["reservoir.V", "motor.omega"]
-        if getattr(fidelity, "thermal", "off") == "two-node":
-            names += ["motor.T_w", "motor.T_h"]
         if fidelity.motor != "ideal":
             names.append("motor.i")
         if fidelity.sensors == "lag":
             names += ["sensor.theta", "sensor.dp"]
+        if getattr(fidelity, "thermal", "off") == "two-node":
+            names += ["motor.T_w", "motor.T_h"]
         self.state_names = names
         self._ix = {nm: k for k, nm in enumerate(names)}
         self.input_names = ["u" if fidelity.motor == "rl" else "i_cmd", "F_d"] + (
@@ -232,7 +233,8 @@ class NumpyPlant:
             Q = Q - rv.K_rv * rv.dp_rv_s * _sp((dp - rv.p_crack) / rv.dp_rv_s)
         # motor
         thermal = getattr(fid, "thermal", "off") == "two-node"
-        R = mo.R * (1.0 + mo.alpha_cu * (x[ix["motor.T_w"]] - mo.T_ref)) if thermal else mo.R
+        T_w = x[ix["motor.T_w"]] if thermal else self.th.T_amb
+        R = mo.R * (1.0 + mo.alpha_cu * (T_w - mo.T_ref))
         if fid.motor == "ideal":
             i_ref = min(max(act, -mo.i_max), mo.i_max)
             u_d = R * i_ref + mo.K_t * omega
@@ -249,9 +251,10 @@ class NumpyPlant:
             tau_f = mo.b_m * omega + mo.T_c * math.tanh(omega / mo.omega_s)
         if thermal:
             Tw, Th = x[ix["motor.T_w"]], x[ix["motor.T_h"]]
-            q_wh = (Tw - Th) / mo.R_th_wh
-            xd[ix["motor.T_w"]] = (R * i * i - q_wh) / (mo.tau_w / mo.R_th_wh)
-            xd[ix["motor.T_h"]] = (q_wh - (Th - mo.T_amb) / mo.R_th_ha) / (mo.tau_h / mo.R_th_ha)
+            th_ = self.th
+            q_wh = (Tw - Th) / th_.R_th_wh
+            xd[ix["motor.T_w"]] = (R * i * i - q_wh) / (th_.tau_w / th_.R_th_wh)
+            xd[ix["motor.T_h"]] = (q_wh - (Th - th_.T_amb) / th_.R_th_ha) / (th_.tau_h / th_.R_th_ha)
         xd[ix["motor.omega"]] = (mo.K_t * i - tau_f - tau_p) / (mo.J_m + pu.J_p)
         xd[ix["reservoir.V"]] = -Q
         # fingers

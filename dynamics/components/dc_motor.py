@@ -23,14 +23,15 @@ identity more than ~2 V inside the supply). Outputs ``motor.voltage`` [V] (termi
 ``motor.voltage_demand`` [V] (what the drive would need; > V_supply: the voltage limit is hit),
 ``motor.power_in`` [W] (electrical input ``u i``, copper loss ``R i²`` included).
 
-Thermal level (component ``thermal``: ``off`` | ``two-node``): the maxon two-node network, winding
+Thermal level (component ``thermal``, :mod:`.motor_thermal`, on the motor's ``winding`` port): the maxon two-node network, winding
 and housing, ``C_w dT_w/dt = P_cu − (T_w − T_h)/R_th_wh``, ``C_h dT_h/dt = (T_w − T_h)/R_th_wh −
 (T_h − T_amb)/R_th_ha`` with ``C_w = tau_w/R_th_wh``, ``C_h = tau_h/R_th_ha`` (maxon's definition of
 the two time constants) and ``P_cu = R(T_w) i²``, ``R(T_w) = R (1 + α_cu (T_w − T_ref))``; output
 ``motor.winding_temp`` [K]. With ``off`` the winding stays at ``T_ref`` (R constant) and nothing is added.
 
-Mechanics (all levels): ``(J_m + J_p) dω/dt = K_t i − τ_f − τ_pump`` where ``τ_pump`` is the pump's
-load torque on the shaft (``flange.tau = −τ_pump``). States: ``motor.i`` (not ``ideal``), ``motor.omega``.
+Mechanics (all levels): ``(J_m + J) dω/dt = K_t i − τ_f + τ_flange`` on the rotational port ``flange``:
+the motor defines the speed ω, the driven side (the pump) defines the torque ``τ_flange = −τ_pump`` and
+its rotor inertia ``J``. States: ``motor.i`` (not ``ideal``), ``motor.omega``.
 """
 
 from __future__ import annotations
@@ -40,11 +41,10 @@ from dataclasses import dataclass
 import casadi as ca
 
 from ..parameters import ParamSet, param
-from .interfaces import Flange, ModelBuilder, smooth_sign
+from .interfaces import Component, Port, smooth_sign
 from .limits import soft_clip
 
 LEVELS = ("ideal", "current-loop", "rl")
-THERMAL_LEVELS = ("off", "two-node")
 
 
 @dataclass(frozen=True)
@@ -64,18 +64,9 @@ class MotorParams(ParamSet):
                             "datasheet [S16]: 24 V winding, nominal voltage")
     dV_s: float = param(0.05, "V", 1e-6, 1.0, "rounding length of the drive's voltage limit", "numerics: smoothing",
                         lo_open=True)
-    R_th_wh: float = param(6.64, "K/W", 1e-3, 1e3, "thermal resistance winding–housing", "datasheet [S16]", lo_open=True)
-    R_th_ha: float = param(2.55, "K/W", 1e-3, 1e3, "thermal resistance housing–ambient", "datasheet [S16]", lo_open=True)
-    tau_w: float = param(43.1, "s", 1e-3, 1e5, "thermal time constant of the winding", "maxon catalogue, EC 45 flat 70 W",
-                         lo_open=True)
-    tau_h: float = param(127.0, "s", 1e-3, 1e6, "thermal time constant of the motor (housing)",
-                         "maxon catalogue, EC 45 flat 70 W", lo_open=True)
-    T_amb: float = param(298.15, "K", 200.0, 400.0, "ambient temperature", "datasheet rating condition: 25 °C")
-    T_ref: float = param(298.15, "K", 200.0, 400.0, "temperature at which R is given", "datasheet: 25 °C")
+    T_ref: float = param(298.15, "K", 200.0, 400.0, "winding temperature at which R is given", "datasheet: 25 °C")
     alpha_cu: float = param(0.0039, "1/K", 0.0, 0.01, "temperature coefficient of the copper winding's resistance",
                             "copper: 0.39 %/K")
-    T_w_max: float = param(398.15, "K", 250.0, 600.0, "maximum permissible winding temperature",
-                           "datasheet [S16]: 125 °C")
 
 
 def clip(v, lim):
@@ -83,77 +74,65 @@ def clip(v, lim):
     return ca.fmin(ca.fmax(v, -lim), lim)
 
 
-def build(b: ModelBuilder, level: str, ps: MotorParams, thermal: str = "off"):
-    """Declare the motor on ``b``.
+class Motor(Component):
+    """The motor on its ``flange`` (rotational port: it reads the speed it defines, the load torque and the
+    inertia of what it drives)."""
 
-    Returns
-    -------
-    flange : Flange
-        The shaft (speed state ``motor.omega``); the caller sets ``flange.tau`` (pump load, on the motor).
-    finish : callable
-        ``finish(tau_load, J_load)`` writes the shaft equation once the load torque [N·m] and the
-        inertia of what the shaft drives (pump rotor) [kg·m²] are known.
-    """
-    if thermal not in THERMAL_LEVELS:
-        raise ValueError(thermal)
-    q = b.params("motor", ps)
-    omega = b.state("motor.omega", "rad/s", "pump shaft speed", 0.0, nominal=100.0)
-    if thermal == "two-node":
-        T_w = b.state("motor.T_w", "K", "winding temperature", float(ps.T_amb), nominal=300.0)
-        T_h = b.state("motor.T_h", "K", "housing temperature", float(ps.T_amb), nominal=300.0)
-        R = q.R * (1.0 + q.alpha_cu * (T_w - q.T_ref))
-    else:
-        T_w = T_h = None
-        R = q.R
-    emf = q.K_t * omega
-    if level == "ideal":
-        i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
-        i_ref = clip(i_cmd, q.i_max)
-        u_d = R * i_ref + emf
-        u = soft_clip(u_d, -q.V_supply, q.V_supply, q.dV_s)
-        i = i_ref - (u_d - u) / R     # the current the supply allows (= i_ref inside the limit)
-        tau_f = 0.0
-        b.add_power("in", u * i)
-        b.add_power("loss", R * i * i)
-    elif level in ("current-loop", "rl"):
-        i = b.state("motor.i", "A", "motor current", 0.0, nominal=1.0)
-        if level == "current-loop":
-            i_cmd = b.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3)
+    LEVELS = LEVELS
+    ELEC = ("R", "K_t", "J_m", "V_supply", "T_ref", "alpha_cu")
+    USES = {"ideal": ELEC + ("i_max", "dV_s"),
+            "current-loop": ELEC + ("i_max", "L", "tau_i", "T_c", "b_m", "omega_s", "dV_s"),
+            "rl": ELEC + ("L", "T_c", "b_m", "omega_s")}
+
+    def ports(self):
+        return {"flange": Port("rotational", description="the pump shaft"),
+                "winding": Port("heat", description="copper loss out, winding temperature in (thermal component)")}
+
+    def build(self, c):
+        level = self.level
+        q = c.params("motor", *self.USES[level])
+        omega = c.state("motor.omega", "rad/s", "pump shaft speed", 0.0, nominal=100.0)
+        wnd = c.port("winding")
+        R = q.R * (1.0 + q.alpha_cu * (wnd.T - q.T_ref))     # copper resistance at the winding temperature
+        emf = q.K_t * omega
+        if level == "ideal":
+            i_cmd = c.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3, actuator=True, limit="motor.i_max")
             i_ref = clip(i_cmd, q.i_max)
-            loop = (i_ref - i) / q.tau_i
-            u_d = R * i + emf + q.L * loop
+            u_d = R * i_ref + emf
             u = soft_clip(u_d, -q.V_supply, q.V_supply, q.dV_s)
-            b.der(i, loop + (u - u_d) / q.L)   # = loop exactly inside the supply
+            i = i_ref - (u_d - u) / R          # the current the supply allows (= i_ref inside the limit)
+            tau_f = 0.0
+            c.power("in", u * i)
+            c.power("loss", R * i * i)
         else:
-            u_cmd = b.input("u", "V", "motor terminal voltage command", 0.0, -1e3, 1e3)
-            u_d = u_cmd
-            u = clip(u_cmd, q.V_supply)
-            b.der(i, (u - R * i - emf) / q.L)
-        b.add_power("in", u * i)
-        b.add_power("loss", R * i * i)
-        b.add_power("stored", 0.5 * q.L * i * i)
-        tau_f = q.b_m * omega + q.T_c * smooth_sign(omega, q.omega_s)
-        b.add_power("loss", tau_f * omega)
-    else:
-        raise ValueError(level)
-    b.output("motor.current", i, "A", "motor current")
-    b.output("motor.torque", q.K_t * i, "N.m", "electromagnetic torque")
-    b.output("motor.voltage", u, "V", "terminal voltage applied by the drive")
-    b.output("motor.voltage_demand", u_d, "V",
-             "terminal voltage the command needs (|·| > V_supply: the supply limits the current)")
-    b.output("motor.power_in", u * i, "W", "electrical input power u·i (copper loss included)")
-    if thermal == "two-node":
-        P_cu = R * i * i
-        C_w, C_h = q.tau_w / q.R_th_wh, q.tau_h / q.R_th_ha
-        q_wh = (T_w - T_h) / q.R_th_wh
-        b.der(T_w, (P_cu - q_wh) / C_w)
-        b.der(T_h, (q_wh - (T_h - q.T_amb) / q.R_th_ha) / C_h)
-        b.output("motor.winding_temp", T_w, "K", "winding temperature")
-        b.output("motor.housing_temp", T_h, "K", "housing temperature")
-
-    def finish(tau_load, J_load):
-        J = q.J_m + J_load
-        b.add_power("stored", 0.5 * J * omega * omega)
-        b.der(omega, (q.K_t * i - tau_f - tau_load) / J)
-
-    return Flange(omega=omega, tau=None), finish
+            i = c.state("motor.i", "A", "motor current", 0.0, nominal=1.0)
+            if level == "current-loop":
+                i_cmd = c.input("i_cmd", "A", "motor current command", 0.0, -1e3, 1e3, actuator=True,
+                                limit="motor.i_max")
+                loop = (clip(i_cmd, q.i_max) - i) / q.tau_i
+                u_d = R * i + emf + q.L * loop
+                u = soft_clip(u_d, -q.V_supply, q.V_supply, q.dV_s)
+                c.der(i, loop + (u - u_d) / q.L)   # = loop exactly inside the supply
+            else:
+                u_cmd = c.input("u", "V", "motor terminal voltage command", 0.0, -1e3, 1e3, actuator=True)
+                u_d = u_cmd
+                u = clip(u_cmd, q.V_supply)
+                c.der(i, (u - R * i - emf) / q.L)
+            c.power("in", u * i)
+            c.power("loss", R * i * i)
+            c.power("stored", 0.5 * q.L * i * i)
+            tau_f = q.b_m * omega + q.T_c * smooth_sign(omega, q.omega_s)
+            c.power("loss", tau_f * omega)
+        c.define("winding", "P", R * i * i)
+        c.output("motor.current", i, "A", "motor current")
+        c.output("motor.torque", q.K_t * i, "N.m", "electromagnetic torque")
+        c.output("motor.voltage", u, "V", "terminal voltage applied by the drive")
+        c.output("motor.voltage_demand", u_d, "V",
+                 "terminal voltage the command needs (|·| > V_supply: the supply limits the current)")
+        c.output("motor.power_in", u * i, "W", "electrical input power u·i (copper loss included)")
+        c.output("omega", omega, "rad/s", "pump shaft speed")
+        f = c.port("flange")
+        c.define("flange", "omega", omega)
+        J = q.J_m + f.J                      # the driven rotor's inertia rides on the shaft
+        c.power("stored", 0.5 * J * omega * omega)
+        c.der(omega, (q.K_t * i - tau_f + f.tau) / J)   # flange.tau = −(the pump's load torque)

@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..parameters import ParamSet, param
-from .interfaces import ModelBuilder
+from .interfaces import Component, Port
 from .limits import softplus
 
 LEVELS = ("none", "valve")
@@ -47,14 +47,38 @@ def flow(q, dp):
     return q.K_rv * q.dp_rv_s * softplus((dp - q.p_crack) / q.dp_rv_s)
 
 
-def build(b: ModelBuilder, level: str, ps: ReliefParams, dp):
-    """Declare the valve; returns its flow from high to low side [m³/s] (0 for ``none``)."""
-    if level == "none":
-        return 0.0
-    if level != "valve":
-        raise ValueError(level)
-    q = b.params("relief", ps)
-    Q = flow(q, dp)
-    b.add_power("loss", Q * dp)
-    b.output("relief.flow", Q, "m3/s", "flow through the relief valve, high to low side")
-    return Q
+class ReliefValve(Component):
+    """The manifold between the pump and the two sides, with the relief valve across it.
+
+    Ports: ``low`` (to the reservoir), ``pump_a`` (to the pump inlet), ``pump_b`` (to the pump outlet),
+    ``high`` (to the high-side oil). The pressures pass through (the pump sees the reservoir's and the
+    high side's); the flows pass through too, less the valve's flow ``q`` from high to low:
+    the high side receives the pump's delivery − q, the reservoir gives the pump's intake − q.
+    ``none``: a plain pass-through.
+    """
+
+    LEVELS = LEVELS
+    PARAMS = {"relief": ReliefParams}
+    USES = {"none": (), "valve": ("p_crack", "K_rv", "dp_rv_s")}
+
+    def ports(self):
+        return {"low": Port("hydraulic", description="to the reservoir"),
+                "pump_a": Port("hydraulic", description="to the pump inlet"),
+                "pump_b": Port("hydraulic", description="to the pump outlet"),
+                "high": Port("hydraulic", description="to the high-side oil")}
+
+    def build(self, c):
+        low, a, b, high = c.port("low"), c.port("pump_a"), c.port("pump_b"), c.port("high")
+        c.define("pump_a", "p", low.p)
+        c.define("pump_b", "p", high.p)
+        if self.level == "valve":
+            q = c.params("relief", *self.USES["valve"])
+            dp = high.p - low.p
+            Q = flow(q, dp)
+            c.power("loss", Q * dp)
+            c.output("relief.flow", Q, "m3/s", "flow through the relief valve, high to low side")
+        else:
+            Q = 0.0
+        # flows into this component: at pump_b the pump's delivery comes in, at pump_a its intake goes out
+        c.define("high", "q", Q - b.q)        # the high side receives b.q − Q
+        c.define("low", "q", -a.q - Q)        # the reservoir gives −a.q (the intake) less the returned Q
