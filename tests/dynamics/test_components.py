@@ -36,18 +36,19 @@ def test_pump_flow_torque_and_losses_at_a_hand_state():
     omega, p_a, p_b = c.ports["shaft"].omega, c.ports["a"].p, c.ports["b"].p
     loss = sum(c.builder.energy["loss"])
     w, pa, pb, nuv = 100.0, 1.0e5, 2.1e6, 70e-6
-    assert oil_volume.OilParams().nu == nuv                        # the leakage reads the oil's viscosity
+    # the leakage reads the oil's viscosity (Walther curve at oil.T; default: the temperature of 70 cSt)
+    assert oil_volume.OilParams().nu == pytest.approx(nuv, rel=1e-13)
     d = c.defined
     Q, qb, t, L = c.evaluate([omega, p_a, p_b], [d["a", "q"], d["b", "q"], d["shaft", "tau"], loss], [w, pa, pb])
     dp = pb - pa
     K_l = P.K_leak * P.nu_ref / nuv                              # 1.142857e-13 m³/(s·Pa)
-    assert K_l == pytest.approx(2.5e-13 * 32 / 70, rel=1e-15)
+    assert K_l == pytest.approx(2.5e-13 * 32 / 70, rel=1e-13)
     Q_hand = P.D_r * w - K_l * dp                                 # 3.183e-6 − 2.286e-7 m³/s
     abs_dp = math.sqrt(dp ** 2 + P.dp_s ** 2) - P.dp_s
     tau_loss = P.b_p * w + (P.T_c + P.C_f * P.D_r * abs_dp) * math.tanh(w / P.omega_s)
-    assert Q == pytest.approx(Q_hand, rel=1e-14)
-    assert qb == pytest.approx(-Q_hand, rel=1e-14)               # what leaves port a arrives at port b
-    assert t == pytest.approx(P.D_r * dp + tau_loss, rel=1e-14)
+    assert Q == pytest.approx(Q_hand, rel=1e-13)
+    assert qb == pytest.approx(-Q_hand, rel=1e-13)               # what leaves port a arrives at port b
+    assert t == pytest.approx(P.D_r * dp + tau_loss, rel=1e-13)
     # the losses are what the shaft puts in minus the hydraulic power delivered
     assert L == pytest.approx(t * w - Q * dp, rel=1e-12)
     assert L > 0
@@ -90,8 +91,11 @@ class _MotorAlone:
         f = self.c.ports["flange"]
         self.x, self.u = self.c.builder.x, self.c.builder.u
         self.tau_load = f.tau
-        self.xdot = [ca.substitute(e, f.J, ca.SX(1e-6)) for e in self.c.xdot()]
-        self.energy = {k: [ca.substitute(e, f.J, ca.SX(1e-6)) for e in v] for k, v in self.c.builder.energy.items()}
+        T = self.c.ports["winding"].T       # the winding at its reference temperature (thermal level off)
+        T_ref = PlantParams().motor.T_ref
+        sub = lambda e: ca.substitute(ca.substitute(e, f.J, ca.SX(1e-6)), T, ca.SX(T_ref))  # noqa: E731
+        self.xdot = [sub(e) for e in self.c.xdot()]
+        self.energy = {k: [sub(e) for e in v] for k, v in self.c.builder.energy.items()}
 
     def evaluate(self, syms, exprs, values):
         # syms end with the load torque on the pump; the flange carries minus that

@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 
 from hydrogrip.dynamics import static_model as sm
 from hydrogrip.dynamics.components import dc_motor, limits, oil_volume, relief_valve, viscosity
-from hydrogrip.dynamics.components.interfaces import ModelBuilder
+from hydrogrip.dynamics.assembly import build_alone
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.simulate import SimOptions, energy_audit, simulate
 from hydrogrip.dynamics.symbolic import numeric
@@ -38,15 +38,17 @@ MOTOR = dc_motor.MotorParams()
 # drive
 # ----------------------------------------------------------------------------------------------
 def _motor_alone(level):
-    """The motor component with no load (no pump): ẋ = f(x, u) as a CasADi Function."""
-    b = ModelBuilder()
-    _, finish = dc_motor.build(b, level, MOTOR)
-    finish(0.0, 0.0)
-    x, u = ca.vertcat(*b.x), ca.vertcat(*b.u)
-    p = ca.vertcat(*b.p_syms)
-    f = ca.Function("f", [x, u, p], [ca.vertcat(*[b.xdot[v.name] for v in b.states])])
-    y = ca.Function("y", [x, u, p], [ca.vertcat(*b.y)])
-    return b, f, y, np.array(b.p_values)
+    """The motor component with no load (no pump, no inertia on the shaft), winding at 25 °C:
+    ẋ = f(x, u) and its outputs as CasADi Functions."""
+    c = build_alone(dc_motor.Motor, level, PlantParams())
+    fl, wnd = c.ports["flange"], c.ports["winding"]
+    sub = lambda e: ca.substitute(ca.substitute(ca.substitute(e, fl.J, ca.SX(0.0)), fl.tau, ca.SX(0.0)),  # noqa: E731
+                                  wnd.T, ca.SX(MOTOR.T_ref))
+    b = c.builder
+    x, u, p = ca.vertcat(*b.x), ca.vertcat(*b.u), ca.vertcat(*c.p)
+    f = ca.Function("f", [x, u, p], [ca.vertcat(*[sub(e) for e in c.xdot()])])
+    y = ca.Function("y", [x, u, p], [ca.vertcat(*[sub(e) for e in b.y])])
+    return b, f, y, np.array(c.p_values)
 
 
 def test_voltage_limited_no_load_speed_is_supply_over_ke_minus_friction():
@@ -105,13 +107,13 @@ def test_thermal_steady_state_is_the_closed_form():
     m = PlantModel(Fidelity.named("standard", object="none", thermal="two-node"))
     x, u = m.operating_point(math.radians(80.0))
     y = m.outputs_at(x, u)
-    M = m.params.motor
+    M, H = m.params.motor, m.params.thermal
     i = y["motor.current"]
-    Rth = M.R_th_wh + M.R_th_ha
+    Rth = H.R_th_wh + H.R_th_ha
     dT = M.R * i * i * Rth / (1.0 - M.alpha_cu * M.R * i * i * Rth)
-    assert y["motor.winding_temp"] == pytest.approx(M.T_amb + dT, rel=1e-10)
+    assert y["motor.winding_temp"] == pytest.approx(H.T_amb + dT, rel=1e-10)
     P = M.R * (1 + M.alpha_cu * dT) * i * i
-    assert y["motor.housing_temp"] == pytest.approx(M.T_amb + P * M.R_th_ha, rel=1e-10)
+    assert y["motor.housing_temp"] == pytest.approx(H.T_amb + P * H.R_th_ha, rel=1e-10)
 
 
 def test_thermal_transient_against_the_matrix_exponential():
@@ -119,11 +121,11 @@ def test_thermal_transient_against_the_matrix_exponential():
     P = PlantParams().with_overrides({"motor.alpha_cu": 0.0})
     m = PlantModel(Fidelity.named("standard", object="none", thermal="two-node"), P)
     x0, u0 = m.operating_point(math.radians(80.0))
-    M = P.motor
+    M = P.thermal
     x0[m.index("x", "motor.T_w")] = x0[m.index("x", "motor.T_h")] = M.T_amb
     res = simulate(m, x0, {"i_cmd": float(u0[0])}, 300.0, SimOptions(rtol=1e-10, atol=1e-10, dt_out=10.0))
     i = float(res.output("motor.current")[-1])
-    Pcu = M.R * i * i
+    Pcu = P.motor.R * i * i
     Cw, Ch = M.tau_w / M.R_th_wh, M.tau_h / M.R_th_ha
     A = np.array([[-1 / (M.R_th_wh * Cw), 1 / (M.R_th_wh * Cw)],
                   [1 / (M.R_th_wh * Ch), -1 / (M.R_th_wh * Ch) - 1 / (M.R_th_ha * Ch)]])
