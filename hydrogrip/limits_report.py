@@ -68,7 +68,7 @@ def peaks_and_limits(sr) -> dict:
     if _has(res, "motor.winding_temp"):
         Tw = out("motor.winding_temp")
         peak["winding_c"] = float(np.max(Tw)) - 273.15
-        if np.max(Tw) > P.motor.T_w_max:
+        if np.max(Tw) > P.thermal.T_w_max:
             hit.add("winding temperature")
     # --- hydraulics
     dp = out("dp")

@@ -10,6 +10,12 @@
     settles near 110 °C (thermal time constants 43 s and 127 s, so 600 s is ~5 housing time constants).
     At a constant current the fingers do not creep (the pump's leakage is made up by its speed); the
     creep is reported so that a plant with a temperature-dependent path (e.g. ``oil.T``) shows it.
+
+    The contact law of the ``weight-contact`` object bounds the hold pressure: with FEM joint weights the
+    tip's outward travel turns back at 51.4°, so a 20 kg hold reaches at most ≈ 2.1 MPa at the default
+    contact angle. When ``dp_target`` cannot be reached the scene holds at the largest Δp the object allows
+    and reports ``dp_target_reached = false`` with ``dp_hold_mpa`` (never a silent substitute); raise
+    ``--set object.k_c=…`` or lower ``--contact-angle-deg`` to press harder.
 """
 
 from __future__ import annotations
@@ -26,32 +32,63 @@ _TARGET = 3.5e6
 _MASS = 20.0
 
 
+def _hold_state(model, target):
+    """The steady hold with the object at Δp = target, or — when the contact law cannot press that hard
+    with this object at any angle within the stops — at the largest Δp it reaches (and say so)."""
+    from scipy.optimize import brentq, minimize_scalar
+
+    lo, hi = model.params.object.theta_c + 1e-3, model.params.finger.theta_max
+    grid = np.linspace(lo, hi, 40)
+
+    def dp_at(th):
+        x, u = model.operating_point(th)
+        return model.outputs_at(x, u)["dp"]
+    vals = []
+    for th in grid:
+        try:
+            vals.append(dp_at(th))
+        except Exception:  # noqa: BLE001 - a point without a steady state is skipped
+            vals.append(np.nan)
+    vals = np.array(vals)
+    for k in range(len(grid) - 1):
+        if np.isfinite(vals[k]) and np.isfinite(vals[k + 1]) and (vals[k] - target) * (vals[k + 1] - target) <= 0:
+            th = brentq(lambda t: dp_at(t) - target, grid[k], grid[k + 1], xtol=1e-12)
+            return th, True
+    if not np.any(np.isfinite(vals)):
+        raise scenes.InputError("scene 'long-hold': no steady hold of the object at any angle")
+    k = int(np.nanargmax(vals))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    r = minimize_scalar(lambda t: -dp_at(t), bounds=(a, b), method="bounded", options={"xatol": 1e-9})
+    return float(r.x), False
+
+
 def _long_hold(model, a):
-    x0, u0 = scenes._steady_input_where(model, "dp", a["dp_target"], f"dp = {a['dp_target'] / 1e6:g} MPa "
-                                        f"holding {model.params.object.m:g} kg", "MPa",
-                                        theta_range=(model.params.object.theta_c + 1e-3, math.radians(140.0)))
+    th, reached = _hold_state(model, a["dp_target"])
+    x0, u0 = model.operating_point(th)
     i_hold = float(u0[model.index("u", model.actuator)])
     for name in ("motor.T_w", "motor.T_h"):   # the motor starts cold (at ambient), the hydraulics at rest
-        x0[model.index("x", name)] = model.params.motor.T_amb
-    return x0, InputSchedule({model.actuator: i_hold, "F_d": 0.0})
+        x0[model.index("x", name)] = model.params.thermal.T_amb
+    return x0, InputSchedule({model.actuator: i_hold, "F_d": 0.0}), reached
 
 
 def _run(model, a, options, t_end):
     """Open loop: the hold current from the steady state at Δp = dp_target with the scene's mass."""
     if model.params.object.m != a["mass"]:
         model = PlantModel(model.fidelity, model.params.with_overrides({"object.m": float(a["mass"])}))
-    x0, sched = _long_hold(model, a)
+    x0, sched, reached = _long_hold(model, a)
     sim = getattr(options, "sim", options)
     res = simulate(model, x0, sched, t_end, sim if isinstance(sim, SimOptions) else SimOptions())
     m = scenes.open_loop_metrics(res, model=model)
     m.update(_metrics(model, a, res))
+    m["dp_target_reached"] = bool(reached)
+    m["dp_hold"] = float(res.output("dp")[0])
     return scenes.SceneResult(scenes.get("long-hold"), model, res, metrics=m)
 
 
 def _metrics(model, a, res: SimResult) -> dict:
     th = res.output("theta")
     Tw = res.output("motor.winding_temp")
-    Tmax = model.params.motor.T_w_max
+    Tmax = model.params.thermal.T_w_max
     over = np.nonzero(Tw > Tmax)[0]
     return {"dp_target": float(a["dp_target"]), "theta_hold": float(th[0]),
             "theta_creep": float(th[-1] - th[0]),
@@ -63,6 +100,7 @@ def _metrics(model, a, res: SimResult) -> dict:
 
 
 scenes.METRIC_UNITS.setdefault("theta_creep", "deg")
+scenes.METRIC_UNITS.setdefault("dp_hold", "MPa")
 if "long-hold" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "long-hold", "20 kg held at the paper's 3.5 MPa for 600 s: winding temperature and angle creep",

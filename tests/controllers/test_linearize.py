@@ -47,8 +47,10 @@ def test_jacobians_match_central_differences(rung, standard, minimal):
     Cfd = _central(lambda xx: np.asarray(m.out(xx, u, m.p_nominal)).ravel(), x, hx)
     Dfd = _central(lambda uu: np.asarray(m.out(x, uu, m.p_nominal)).ravel(), u, hu)
     for exact, fd in ((A, Afd), (B, Bfd), (C, Cfd), (D, Dfd)):
-        # relative to the size of each row (entries of one equation share units)
-        scale = np.maximum(np.max(np.abs(exact), axis=1, keepdims=True), 1e-300)
+        # relative to the size of each row (entries of one equation share units); rows below 1e-30 in
+        # SI (the shut relief valve's exp(−300) leak) are zero for any purpose, and their exponential is
+        # far steeper than the difference step
+        scale = np.maximum(np.max(np.abs(exact), axis=1, keepdims=True), 1e-30)
         assert np.max(np.abs(exact - fd) / scale) <= 1e-6
 
 
