@@ -16,12 +16,12 @@ from hydrogrip.dynamics import units
 
 from .spec import FmuSpec
 
-#: SI base-unit exponents (kg, m, s, A, rad) of the named derived units
+#: SI base-unit exponents (kg, m, s, A, K, rad) of the named derived units
 _DERIVED = {
     "m": dict(m=1), "kg": dict(kg=1), "s": dict(s=1), "A": dict(A=1), "rad": dict(rad=1),
     "Pa": dict(kg=1, m=-1, s=-2), "N": dict(kg=1, m=1, s=-2), "J": dict(kg=1, m=2, s=-2),
     "W": dict(kg=1, m=2, s=-3), "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2),
-    "H": dict(kg=1, m=2, s=-2, A=-2), "Hz": dict(s=-1), "1": {},
+    "H": dict(kg=1, m=2, s=-2, A=-2), "Hz": dict(s=-1), "1": {}, "K": dict(K=1),
 }
 
 

@@ -200,7 +200,7 @@ def test_bad_calls_return_an_error_status_with_a_message(plant2):
         assert any("parameter pump.K_leak" in m for m in msgs)
         assert any("unknown value reference 99999" in m for m in msgs)
         # a rejected set changed nothing; the instance still works
-        assert inst.get(["i_cmd"])[0] == 0.0
+        assert abs(inst.get(["i_cmd"])[0]) < 1e-12   # the rest state's current (round-off zero)
         f.doStep(0.0, H)
         assert np.all(np.isfinite(inst.get(["theta", "dp", "omega", "slip_margin"])))
     finally:
