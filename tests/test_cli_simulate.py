@@ -222,7 +222,8 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
     (["payload-hold", "--component", "oil=mud"], "unknown level 'mud'"),
     (["payload-hold", "--params", "missing.toml"], "does not exist"),
     (["payload-hold", "--out", "x.txt"], "must end in .csv"),
-    (["free-bending", "--fidelity", "minimal", "--current-a", "1.5", "--t-end", "2"], "reservoir ran empty"),
+    (["free-bending", "--fidelity", "minimal", "--current-a", "2.5", "--t-end", "2", "--component", "relief=none",
+      "--set", "finger.theta_max=4.0"], "reservoir ran empty"),   # past the stop (150° holds 12 cm³ < V0) and no relief
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
     rc, out, err = run_cli(capsys, *argv, "--quiet")
