@@ -29,7 +29,10 @@ def _json(capsys, *argv):
 
 def test_step_scene_stays_within_the_supply_and_says_so(capsys):
     """The shipped step (30° → 60°): 24 V at most, speed below the 5600 rpm no-load speed, 'voltage' hit
-    (before the drive limit it reached 5863 rpm, ≈ 26 V)."""
+    (before the drive limit it reached 5863 rpm, ≈ 26 V).
+
+    Source: analytic — the 24 V supply and the datasheet's 5600 rpm no-load speed bound the run.
+    """
     d = _json(capsys, "step")
     assert PEAK <= set(d["peak"]) and MIN <= set(d["min"])
     assert d["peak"]["motor_voltage_v"] <= 24.0
@@ -39,6 +42,10 @@ def test_step_scene_stays_within_the_supply_and_says_so(capsys):
 
 
 def test_payload_hold_reports_no_limits_and_absolute_pressures(capsys):
+    """The default hold hits no limit; the floors are the absolute pressures of the final state.
+
+    Check: consistency — the JSON blocks against the run's own final values.
+    """
     d = _json(capsys, "payload-hold")
     assert d["limits_hit"] == []
     assert "winding_c" not in d["peak"]                       # no thermal level in this rung
@@ -55,6 +62,10 @@ def test_payload_hold_reports_no_limits_and_absolute_pressures(capsys):
     (["disturbance", "--set", "gripper.n=64"], "gripper.n"),
 ])
 def test_infeasible_starts_are_one_line_errors_naming_the_cause(capsys, argv, names):
+    """The issue's infeasible starts: one line, exit 2, the cause named, never a LinAlgError.
+
+    Check: interface — one line, exit 2, the cause named.
+    """
     rc = main(["simulate", *argv, "--quiet"])
     out, err = capsys.readouterr()
     assert rc == 2
@@ -66,7 +77,10 @@ def test_infeasible_starts_are_one_line_errors_naming_the_cause(capsys, argv, na
 
 def test_infeasible_start_budget_by_hand(capsys):
     """β = 1e6 Pa at 60°: the high side's ~60 cm³ compress by V/β · p ≈ 60 cm³ at ~1 MPa — more than the
-    17.8 cm³ reservoir; the message's bend volume is n a² π d θ."""
+    17.8 cm³ reservoir; the message's bend volume is n a² π d θ.
+
+    Source: analytic — the bend volume n a² π d θ.
+    """
     main(["simulate", "disturbance", "--component", "oil=constant-bulk", "--set", "oil.beta=1e6", "--quiet"])
     err = capsys.readouterr().err
     bend = 4 * 0.005 ** 2 * math.pi * 0.015 * math.radians(60.0) * 1e6
@@ -75,7 +89,10 @@ def test_infeasible_start_budget_by_hand(capsys):
 
 def test_long_hold_heats_the_winding_and_reports_creep(capsys):
     """60 s of the long hold: the winding warms from 25 °C (two-node network on), the angle does not
-    creep at a constant current, and whether the 3.5 MPa target was reachable is stated."""
+    creep at a constant current, and whether the 3.5 MPa target was reachable is stated.
+
+    Check: consistency — the scene's metrics against its own peaks.
+    """
     d = _json(capsys, "long-hold", "--t-end", "60")
     m = d["metrics"]
     assert d["fidelity"]["thermal"] == "two-node"

@@ -5,7 +5,7 @@ viscosities that define the grade: ``nu_40`` at 40 °C (ISO VG 32: 32 cSt, the I
 and ``nu_100`` at 100 °C (5.4 cSt for a VI ≈ 100 mineral VG 32 oil). The curve feeds the pump's
 leakage (∝ 1/ν, Hagen–Poiseuille) and is what ``oil.T`` changes. The default temperature,
 :data:`T_ROOM`, is the one at which this curve gives 70 cSt, the room-temperature viscosity of
-PARAMETERS.md §4 used before temperature was a parameter (23.8 °C).
+docs/parameters.md §4 used before temperature was a parameter (23.8 °C).
 
 Valid (ASTM D341) for ν ≥ 2 cSt; ``oil.T`` is limited to −20 … 120 °C.
 """

@@ -34,7 +34,10 @@ def _state(m: PlantModel, seed=3):
 
 
 def test_a_hose_with_no_resistance_is_the_standard_plant_exactly():
-    """R_h = 0: same states, inputs and derivatives, bit for bit; the outputs add only hose.dp = 0."""
+    """R_h = 0: same states, inputs and derivatives, bit for bit; the outputs add only hose.dp = 0.
+
+    Source: analytic — the R → 0 limit of the hose is the plant without it, bit for bit.
+    """
     base = PlantModel(Fidelity.named("standard"))
     hose = PlantModel(Fidelity.named("standard"), PlantParams().with_group("hose", HoseParams(R_h=0.0)),
                       system=WITH_HOSE)
@@ -50,7 +53,10 @@ def test_a_hose_with_no_resistance_is_the_standard_plant_exactly():
 
 def test_hose_pressure_drop_and_dissipation_by_hand():
     """R_h > 0: the fingers see p_high − R_h q with q = n A1 θ̇ (their displacement flow); the hose
-    dissipates R_h q²; a steady state (no flow) is the standard plant's."""
+    dissipates R_h q²; a steady state (no flow) is the standard plant's.
+
+    Source: analytic — the laminar drop R_h q with q = n A1 θ̇ and the dissipation R_h q².
+    """
     R = 4e10
     base = PlantModel(Fidelity.named("standard"))
     m = PlantModel(Fidelity.named("standard"), PlantParams().with_group("hose", HoseParams(R_h=R)), system=WITH_HOSE)
@@ -75,7 +81,10 @@ def test_hose_pressure_drop_and_dissipation_by_hand():
 
 def test_energy_balance_closes_with_the_hose():
     """Conservation law: over a transient with the hose, E_in − E_loss − E_object = ΔE_stored (the
-    hose's R q² counted in E_loss) to the integration tolerance."""
+    hose's R q² counted in E_loss) to the integration tolerance.
+
+    Source: conservation — E_in − E_loss − E_object = ΔE_stored with the hose.
+    """
     m = PlantModel(Fidelity.named("standard", object="none"),
                    PlantParams().with_group("hose", HoseParams(R_h=2e11)), system=WITH_HOSE)
     x0, _ = m.rest_state(0.0)
@@ -86,7 +95,10 @@ def test_energy_balance_closes_with_the_hose():
 
 
 def test_component_order_sets_only_the_vector_order():
-    """Listing the components backwards gives the same equations, variable by variable."""
+    """Listing the components backwards gives the same equations, variable by variable.
+
+    Check: consistency — the component order changes only the vector order.
+    """
     rev = System(tuple(reversed(GRIPPER.components)), GRIPPER.connections)
     a = PlantModel(Fidelity.named("full"))
     b = PlantModel(Fidelity.named("full"), system=rev)
@@ -111,6 +123,7 @@ def test_component_order_sets_only_the_vector_order():
     (lambda c: c + (("pump.c", "oil.pump"),), "has no port 'c'"),
 ])
 def test_connection_errors_name_the_ports(conns, message):
+    """Check: interface — connection errors name the ports."""
     bad = System(GRIPPER.components, conns(GRIPPER.connections))
     with pytest.raises(AssemblyError) as e:
         PlantModel(Fidelity.named("standard"), system=bad)
@@ -118,7 +131,10 @@ def test_connection_errors_name_the_ports(conns, message):
 
 
 def test_a_variable_defined_by_both_sides_is_refused():
-    """The hose needs the fingers to define the flow; quasi-static fingers define the pressure instead."""
+    """The hose needs the fingers to define the flow; quasi-static fingers define the pressure instead.
+
+    Check: interface — a variable defined by both sides of a connection is refused.
+    """
     with pytest.raises(AssemblyError, match="both sides define it"):
         PlantModel(Fidelity.named("minimal"), system=WITH_HOSE)
 
@@ -127,7 +143,10 @@ def test_unused_parameters_are_not_model_parameters():
     """Only what reaches an equation is a parameter: oil.rho nowhere, the drive's current-loop time
     constant not at the voltage-driven (rl) motor, the thermal network only at its level, the oil
     stiffness by oil level. (Since the drive's voltage limit, the current-loop level uses the armature's
-    R and L too: the voltage it needs is R i + K_e ω + L di/dt.)"""
+    R and L too: the voltage it needs is R i + K_e ω + L di/dt.)
+
+    Check: interface — only parameters that reach an equation are model parameters.
+    """
     std = PlantModel(Fidelity.named("standard"))
     assert "oil.rho" not in std.param_names and "thermal.tau_w" not in std.param_names
     assert {"motor.L", "motor.R", "motor.V_supply"} <= set(std.param_names)

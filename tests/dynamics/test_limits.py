@@ -9,7 +9,7 @@
   against scipy.integrate.quad of ∫ r(f − t) G'(t) dt, for both compressible levels.
 * Joint stops: the static penetration at a stop converges to the hard stop's (A1 p − μ_sf ζ_f)/k as the
   rounding ε is halved three times, the change shrinking each time.
-* Walther (ASTM D341) viscosity: through the grade's two viscosities, PARAMETERS.md's room-temperature band.
+* Walther (ASTM D341) viscosity: through the grade's two viscosities, docs/parameters.md's room-temperature band.
 * The energy balance closes when the fingers cavitate and hit the stop (constant-bulk retraction).
 """
 
@@ -53,7 +53,10 @@ def _motor_alone(level):
 
 def test_voltage_limited_no_load_speed_is_supply_over_ke_minus_friction():
     """8 A commanded with no load: the speed saturates where the 24 V supply is used up,
-    V = R i + K_e ω with K_t i = b_m ω + T_c tanh(ω/ω_s) (about 5570 rpm; datasheet no-load 5600 rpm)."""
+    V = R i + K_e ω with K_t i = b_m ω + T_c tanh(ω/ω_s) (about 5570 rpm; datasheet no-load 5600 rpm).
+
+    Source: independent — scipy solve_ivp of the motor alone against brentq on V = R i + K_e ω, K_t i = friction.
+    """
     b, f, y, p = _motor_alone("current-loop")
     names = [v.name for v in b.states]
     sol = solve_ivp(lambda t, x: np.asarray(f(x, [8.0], p)).ravel(), (0.0, 0.5), np.zeros(len(names)),
@@ -76,7 +79,10 @@ def test_voltage_limited_no_load_speed_is_supply_over_ke_minus_friction():
 
 
 def test_ideal_drive_spins_up_to_supply_over_ke():
-    """Ideal level (no friction, no inductance): i = (V − K_e ω)/R at the limit, so ω → V/K_e."""
+    """Ideal level (no friction, no inductance): i = (V − K_e ω)/R at the limit, so ω → V/K_e.
+
+    Source: analytic — ω → V_supply/K_e.
+    """
     b, f, y, p = _motor_alone("ideal")
     sol = solve_ivp(lambda t, x: np.asarray(f(x, [8.0], p)).ravel(), (0.0, 0.3), [0.0], rtol=1e-10, atol=1e-10)
     assert sol.y[0, -1] == pytest.approx(MOTOR.V_supply / MOTOR.K_t, rel=1e-4)
@@ -84,7 +90,10 @@ def test_ideal_drive_spins_up_to_supply_over_ke():
 
 def test_back_driven_drive_brakes_at_minus_supply():
     """Spun backwards faster than the supply allows (K_e ω < −V): the drive applies −V, so the current is
-    (−V − K_e ω)/R, whatever the command."""
+    (−V − K_e ω)/R, whatever the command.
+
+    Source: analytic — i = (−V − K_e ω)/R at −V_supply.
+    """
     b, f, y, p = _motor_alone("current-loop")
     names = [v.name for v in b.states]
     w = -1.5 * MOTOR.V_supply / MOTOR.K_t
@@ -103,7 +112,10 @@ def test_back_driven_drive_brakes_at_minus_supply():
 # ----------------------------------------------------------------------------------------------
 def test_thermal_steady_state_is_the_closed_form():
     """At a hold the winding sits at T_amb + R(T_w) i² (R_wh + R_ha), R(T) = R (1 + α (T − T_ref)), T_ref = T_amb:
-    ΔT = R i² R_th/(1 − α R i² R_th)."""
+    ΔT = R i² R_th/(1 − α R i² R_th).
+
+    Source: analytic — the network's steady state with R(T) solved by hand.
+    """
     m = PlantModel(Fidelity.named("standard", object="none", thermal="two-node"))
     x, u = m.operating_point(math.radians(80.0))
     y = m.outputs_at(x, u)
@@ -117,7 +129,10 @@ def test_thermal_steady_state_is_the_closed_form():
 
 
 def test_thermal_transient_against_the_matrix_exponential():
-    """Constant copper loss (α_cu = 0): T(t) = T_ss + e^{At} (T0 − T_ss) of the linear two-node network."""
+    """Constant copper loss (α_cu = 0): T(t) = T_ss + e^{At} (T0 − T_ss) of the linear two-node network.
+
+    Source: independent — scipy.linalg.expm of the linear two-node network.
+    """
     P = PlantParams().with_overrides({"motor.alpha_cu": 0.0})
     m = PlantModel(Fidelity.named("standard", object="none", thermal="two-node"), P)
     x0, u0 = m.operating_point(math.radians(80.0))
@@ -141,6 +156,10 @@ def test_thermal_transient_against_the_matrix_exponential():
 # relief valve
 # ----------------------------------------------------------------------------------------------
 def test_relief_valve_flow_law_at_known_pressures():
+    """The valve's flow at known Δp: linear above cracking, rounded at it, shut below.
+
+    Source: analytic — the linear law K_rv (Δp − p_crack).
+    """
     q = numeric(relief_valve.ReliefParams())
     f = lambda dp: float(relief_valve.flow(q, dp))  # noqa: E731
     assert f(q.p_crack + 0.5e6) == pytest.approx(q.K_rv * 0.5e6, rel=1e-12)   # linear above cracking
@@ -152,7 +171,10 @@ def test_relief_valve_flow_law_at_known_pressures():
 
 def test_relief_valve_holds_a_blocked_pump_at_crack_plus_override():
     """Fingers against their stop (θ_max lowered to 80°) with the pump spinning: all pump flow returns
-    through the valve, Δp = p_crack + Q_pump/K_rv (Q_pump = D_r ω − K_l Δp at the final state)."""
+    through the valve, Δp = p_crack + Q_pump/K_rv (Q_pump = D_r ω − K_l Δp at the final state).
+
+    Source: conservation — all the pump's delivery returns through the valve at p_crack + Q/K_rv.
+    """
     P = PlantParams().with_overrides({"finger.theta_max": math.radians(80.0)})
     m = PlantModel(Fidelity.named("standard", object="none"), P)
     x0, _ = m.rest_state(0.0)
@@ -173,6 +195,10 @@ V_NOM = OIL.V_port + OIL.V_line + sm.PAPER.n * sm.PAPER.a ** 2 * math.pi * sm.PA
 
 @pytest.mark.parametrize("level", ["constant-bulk", "air"])
 def test_vapour_floor_bounds_the_pressure(level):
+    """The floored oil law never goes below the vapour pressure and stays within ε/2 of the hard max.
+
+    Source: analytic — p ≥ the floor and within ε/2 of max(p_lin, f).
+    """
     q = numeric(OIL)
     f = OIL.p_vap - OIL.p_atm
     dv = ca.SX.sym("dv")
@@ -188,7 +214,10 @@ def test_vapour_floor_bounds_the_pressure(level):
 @pytest.mark.parametrize("level", ["constant-bulk", "air"])
 @pytest.mark.parametrize("p_lin", [2e6, 1e3, -5e4, -9.9e4, -99.4e3, -101e3])
 def test_vapour_floor_energy_against_quadrature(level, p_lin):
-    """Closed form of ∫_0^{p_lin} r(f − t) G'(t) dt against scipy.quad (G' by hand)."""
+    """Closed form of ∫_0^{p_lin} r(f − t) G'(t) dt against scipy.quad (G' by hand).
+
+    Source: independent — scipy.integrate.quad of the integrand written by hand.
+    """
     if level == "air" and p_lin <= -OIL.p_atm:
         pytest.skip("below absolute zero: not reachable by the air level's law")
     q = numeric(OIL)
@@ -212,7 +241,10 @@ def test_vapour_floor_energy_against_quadrature(level, p_lin):
 def test_joint_stop_penetration_converges_to_the_hard_stop():
     """Minimal rung, the fingers pushed against θ_max = 100° by a steady current: the static balance
     A1 Δp = μ_sf ζ_f(θ) + τ_stop (per finger, no object) → penetration (A1 Δp − μ_sf ζ_f(θ_max))/k for a hard
-    stop. ε halved three times from 1e-3 rad: the error shrinks each time (the law's k ε offset)."""
+    stop. ε halved three times from 1e-3 rad: the error shrinks each time (the law's k ε offset).
+
+    Source: analytic — the hard stop's penetration (A1 Δp − μ_sf ζ_f)/k.
+    """
     g = sm.PAPER
     S = sm.StaticModel()
     th_max = math.radians(100.0)
@@ -233,7 +265,10 @@ def test_joint_stop_penetration_converges_to_the_hard_stop():
 
 def test_retraction_cavitates_and_stops_with_the_energy_balance_closed():
     """Constant-bulk oil, −8 A from a 30° hold: the pump empties the fingers, the high side cavitates at
-    the vapour floor and the fingers land on θ_min; the energy balance still closes (1e-6 of throughput)."""
+    the vapour floor and the fingers land on θ_min; the energy balance still closes (1e-6 of throughput).
+
+    Source: conservation — the energy balance while cavitating and on the stop.
+    """
     m = PlantModel(Fidelity.named("standard", object="none"))
     x0, u0 = m.operating_point(math.radians(30.0))
     a = energy_audit(m, x0, {"i_cmd": [(0.0, float(u0[0])), (0.05, -8.0)]}, 1.5,
@@ -252,7 +287,10 @@ def test_retraction_cavitates_and_stops_with_the_energy_balance_closed():
 # viscosity
 # ----------------------------------------------------------------------------------------------
 def test_walther_curve_through_the_grade_points():
-    """ISO VG 32: 32 cSt at 40 °C; 5.4 cSt at 100 °C (VI ≈ 100); PARAMETERS.md §4: 55–100 cSt at 20–25 °C."""
+    """ISO VG 32: 32 cSt at 40 °C; 5.4 cSt at 100 °C (VI ≈ 100); docs/parameters.md §4: 55–100 cSt at 20–25 °C.
+
+    Source: analytic — the grade's printed viscosities (ISO 3448) and the docs' room-temperature band.
+    """
     assert viscosity.viscosity(313.15) == pytest.approx(32e-6, rel=1e-12)
     assert viscosity.viscosity(373.15) == pytest.approx(5.4e-6, rel=1e-12)
     for T in (293.15, 298.15):
@@ -267,7 +305,10 @@ def test_walther_curve_through_the_grade_points():
 
 
 def test_oil_temperature_feeds_the_leakage():
-    """40 °C oil: leakage ∝ 1/ν, so the speed that holds a pressure rises by 70/32."""
+    """40 °C oil: leakage ∝ 1/ν, so the speed that holds a pressure rises by 70/32.
+
+    Source: analytic — hold speed ∝ 1/ν: the ratio 70/32.
+    """
     hold = {}
     for T in (viscosity.T_ROOM, 313.15):
         m = PlantModel(Fidelity.named("standard", object="none"), PlantParams().with_overrides({"oil.T": T}))
@@ -280,7 +321,10 @@ def test_oil_temperature_feeds_the_leakage():
 
 
 def test_smooth_forms_converge_to_their_hard_limits():
-    """soft_clip → clip, exp_ramp·ε → max(z, 0), sqrt_ramp → max(z, 0) as ε shrinks (error ≤ ε·const)."""
+    """soft_clip → clip, exp_ramp·ε → max(z, 0), sqrt_ramp → max(z, 0) as ε shrinks (error ≤ ε·const).
+
+    Source: analytic — the hard clip and ramps, error ≤ ε·const.
+    """
     for eps in (1.0, 0.1, 0.01):
         for v in np.linspace(-30, 30, 61):
             assert abs(float(limits.soft_clip(v, -24.0, 24.0, eps)) - min(max(v, -24.0), 24.0)) <= eps * math.log(2) + 1e-12
