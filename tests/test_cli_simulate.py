@@ -261,8 +261,9 @@ def test_argparse_errors_and_a_real_process(tmp_path):
                  # explicit RK4 with h = 2 ms on the current loop (τ_i = 0.3 ms, hλ ≈ −6.7, outside RK4's
                  # stability region) diverges; CasADi's C++ may print a warning per failed step on fd 2:
                  # the command holds those back and reports one line
+                 # (--quiet: on a loaded machine the run passes 2 s wall and would print a progress line)
                  ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "2e-3", "--dt-out", "2e-3",
-                  "--t-end", "1"]):
+                  "--t-end", "1", "--quiet"]):
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)
         assert p.returncode == 2 and p.stdout == ""
         assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
