@@ -5,9 +5,11 @@
     (``dp_target``): the open-loop hold current of the steady state whose Δp is 3.5 MPa, the motor's
     thermal level switched on (winding and housing start at ambient). Reports the winding
     temperature (final, peak, and the time it passes the datasheet's 125 °C if it does) and the
-    angle creep θ(end) − θ(0). The hold needs about 3.6 A against the motor's 3.29 A continuous rating,
-    so the winding heats far more than in the short scenes; with the copper's R(T) the winding
-    settles near 110 °C (thermal time constants 43 s and 127 s, so 600 s is ~5 housing time constants).
+    angle creep θ(end) − θ(0). A 3.5 MPa hold needs about 3.6 A against the motor's 3.29 A continuous
+    rating (by hand, with the copper's R(T): ≈ 111 °C at steady state; thermal time constants 43 s and
+    127 s, so 600 s is ~5 housing time constants). Measured with the defaults (``hydrogrip simulate
+    long-hold``): the target is not reachable (below), the hold is at 2.53 MPa, 2.57 A, and the winding
+    reaches 64.8 °C after 600 s.
     At a constant current the fingers do not creep (the pump's leakage is made up by its speed); the
     creep is reported so that a plant with a temperature-dependent path (e.g. ``oil.T``) shows it.
 
