@@ -17,6 +17,7 @@ import pytest
 
 from hydrogrip import plotting, scenes
 from hydrogrip.dynamics.errors import InputError, SolverError
+from hydrogrip.dynamics.plant import PlantParams
 from hydrogrip.dynamics.simulate import SimOptions, simulate
 
 OPTS = SimOptions(rtol=1e-8, dt_out=1e-2)
@@ -127,16 +128,22 @@ def test_free_bending_standard_settles_on_the_no_load_curve(free_std):
 
 
 def test_free_bending_too_much_current_empties_the_reservoir_clearly():
-    """Check: interface — emptying the reservoir is a clear one-line error with its time."""
+    """2.5 A with the joint stop past 216° of bend and no relief valve (at the defaults the 24 V supply,
+    the 150° stop and the relief valve keep 1.5 A from emptying it).
+
+    Check: interface — emptying the reservoir is a clear one-line error with its time.
+    """
+    P = PlantParams().with_overrides({"finger.theta_max": 4.0})
+    kw = dict(fidelity="minimal", overrides={"relief": "none"}, params=P, options=SimOptions(dt_out=1e-2),
+              t_end=3.0, current=2.5)
     with pytest.raises(SolverError) as e:
-        scenes.run("free-bending", fidelity="minimal", options=SimOptions(dt_out=1e-2), t_end=3.0, current=1.5)
+        scenes.run("free-bending", **kw)
     assert e.value.reason == "reservoir empty"
     assert 0.5 < e.value.t < 1.5
     assert "reservoir ran empty" in str(e.value) and "\n" not in str(e.value)
     # the same failure, run in pieces for progress: reported at the same scene time
     with pytest.raises(SolverError) as e2:
-        scenes.run("free-bending", fidelity="minimal", options=SimOptions(dt_out=1e-2), t_end=3.0, current=1.5,
-                   progress=lambda t, T: None)
+        scenes.run("free-bending", **kw, progress=lambda t, T: None)
     assert e2.value.t == pytest.approx(e.value.t, abs=1e-9)
     assert f"t = {e.value.t:.6g} s" in str(e2.value)
 
