@@ -17,8 +17,8 @@ Levels
     The same equation for each finger j with its own θ_j, all sharing p_h (asymmetric loads such as a
     sideways push on finger 1). States θ_j, θ̇_j.
 
-The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. volume). At rest the lumped balance is the
-static model's eq. (balance_equation) exactly.
+The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. (2)). At rest the lumped balance is the
+static model's eq. (25) exactly.
 
 Joint stops (every level): the exoskeleton's hinges limit the total bend to ``[θ_min, θ_max]``. Each
 finger gets the stiff smooth stop torque of :mod:`.limits`' C¹ ramp ``h``,
