@@ -268,13 +268,20 @@ def _summary(sr, options, wall: float) -> dict:
     from hydrogrip.limits_report import peaks_and_limits
 
     st = dict(sr.result.stats)
-    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples")
+    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples", "error_control",
+            "substeps_start", "substep_changes", "error_estimate_max")
     sim = getattr(options, "sim", options)
     solver, rtol, atol = sim.solver, sim.rtol, sim.atol
     if st.get("engine") == "fixed":        # a closed-loop scene: RK4 substeps per sample, no tolerances
         solver, rtol, atol = f"closed-loop fixed (RK4, {st.get('substeps')} substeps per sample)", None, None
     elif st.get("engine") == "stepper":
         solver = f"closed-loop stepper ({sim.solver})"
+    from hydrogrip.object_report import object_report
+
+    extra = {}
+    obj = object_report(sr.model, sr.result)
+    if obj is not None:
+        extra["object"] = obj
     return _finite_or_none({
         "scene": sr.scene.name,
         "fidelity": sr.model.fidelity.as_dict(),
@@ -289,6 +296,7 @@ def _summary(sr, options, wall: float) -> dict:
         "stats": {k: st[k] for k in keep if k in st},
         "final": sr.final_display(),
         "metrics": sr.metrics_display(),
+        **extra,
         **peaks_and_limits(sr),
     })
 
@@ -306,6 +314,8 @@ def _text(s: dict, args) -> str:
              f"slip margin {f['slip_margin_n']:.4f} N"]
     m = " ".join(f"{k}={_fmt(v)}" for k, v in s["metrics"].items())
     lines.append(f"metrics: {m}")
+    if "object" in s:
+        lines.append("object: " + " ".join(f"{k}={_fmt(v)}" for k, v in s["object"].items() if k != "note"))
     pk = " ".join(f"{k}={_fmt(v)}" for k, v in s["peak"].items())
     lo = " ".join(f"{k}={_fmt(v)}" for k, v in s["min"].items())
     lines.append(f"peak: {pk}; min: {lo}; limits hit: {', '.join(s['limits_hit']) or 'none'}")

@@ -12,7 +12,14 @@ Levels
     ``F_x = k_c ε softplus(δ/ε)`` (smooth, unilateral, C∞). An optional sideways force F_h on finger 1
     (input of the n-finger rung) adds to that finger's F_x.
 
-Port: ``tip`` (see :class:`GraspedObject`); :func:`tip_forces` is the same law for one tip.
+``body``
+    The object as a rigid ball with its own states, touching each pad (:mod:`.ball`): states, laws and
+    outputs there.
+
+Port: ``tip`` (see :class:`GraspedObject`); :func:`tip_forces` is the same law for one tip. The object also
+defines, per tip, the contact point ``s`` along the last link (1: the tip; the fingers take the force
+there) and the normal and tangential forces ``F_n``, ``F_t`` of its contact frame (the friction margins
+μ_f F_n ± F_t): at ``none`` and ``weight-contact`` the paper's tip frame, F_v and F_u (eq. (29)).
 
 Outputs per finger: the tip-frame forces F_v, F_u and the friction margin μ_f F_v − |F_u| [N]
 (negative = slipping; eq. (29)).
@@ -25,9 +32,10 @@ from dataclasses import dataclass
 
 from .. import static_model as sm
 from ..parameters import ParamSet, param
+from . import ball
 from .interfaces import Component, Port, softplus
 
-LEVELS = ("none", "weight-contact")
+LEVELS = ("none", "weight-contact", "body")
 
 
 @dataclass(frozen=True)
@@ -59,9 +67,10 @@ class GraspedObject(Component):
     finger 1's tip)."""
 
     LEVELS = LEVELS
-    USES = {"none": (), "weight-contact": ("m", "theta_c", "k_c", "eps_c")}
+    USES = {"none": (), "weight-contact": ("m", "theta_c", "k_c", "eps_c"), "body": ("m",)}
     #: the weight's share per tip and the tip position at contact (finger geometry of Table 1)
     GRIPPER = ("n", "g", "n_s", "theta0", "l0", "base_link_fraction", "link_fraction", "contact_fraction", "tilt_sign")
+    PARAMS = {"ball": ball.BallParams}
 
     def ports(self):
         return {"tip": Port("tip", size=None, description="the fingertips")}
@@ -73,11 +82,21 @@ class GraspedObject(Component):
         F_d = c.input("F_d", "N", "external downward force on the object", 0.0, -1e5, 1e5)
         F_h = c.input("F_h", "N", "sideways (outward) force on finger 1's tip", 0.0, -1e5, 1e5) if k > 1 else None
         extra = [F_h if (F_h is not None and j == 0) else 0.0 for j in range(k)]
-        if self.level == "none":
-            c.define("tip", "F_x", [0.0 + e for e in extra])
-            c.define("tip", "F_y", [0.0] * k)
+        if self.level == "body":
+            ball.build_body(c, self.plant_params.w, q.m, F_d, F_h, tip, k)
             return
-        g = c.params("gripper", *self.GRIPPER)
-        xc, _, _, _ = sm.tip_kinematics(q.theta_c, self.plant_params.w, g)
-        c.define("tip", "F_x", [q.k_c * q.eps_c * softplus((xc - tip.x[j]) / q.eps_c) + extra[j] for j in range(k)])
-        c.define("tip", "F_y", [(q.m * g.g + F_d) / g.n] * k)
+        if self.level == "none":
+            Fx, Fy = [0.0 + e for e in extra], [0.0] * k
+        else:
+            g = c.params("gripper", *self.GRIPPER)
+            xc, _, _, _ = sm.tip_kinematics(q.theta_c, self.plant_params.w, g)
+            Fx = [q.k_c * q.eps_c * softplus((xc - tip.x[j]) / q.eps_c) + extra[j] for j in range(k)]
+            Fy = [(q.m * g.g + F_d) / g.n] * k
+        c.define("tip", "F_x", Fx)
+        c.define("tip", "F_y", Fy)
+        c.define("tip", "s", [1.0] * k)
+        # the paper's tip frame: F_v = F_x cos α + F_y sin α, F_u = F_x sin α − F_y cos α, α = θ + s θ0
+        ga = c.params("gripper", "theta0", "tip_angle_sign")
+        frame = [sm.contact_forces(tip.theta[j], Fx[j], Fy[j], ga) for j in range(k)]
+        c.define("tip", "F_n", [f[0] for f in frame])
+        c.define("tip", "F_t", [f[1] for f in frame])

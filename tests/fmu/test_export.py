@@ -43,15 +43,15 @@ def test_plant_interface_names_units_and_starts(plant2, free_model):
     md = read_model_description(plant2.path)
     v = {x.name: x for x in md.modelVariables}
     outs = {x.name for x in md.modelVariables if x.causality == "output"}
-    assert outs == set(PLANT_OUTPUTS)
-    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"i_cmd", "F_d"}
+    # no object: the slip margin (identically 0), F_d and the object's parameters are not exported
+    assert outs == set(PLANT_OUTPUTS) - {"slip_margin"}
+    assert {x.name for x in md.modelVariables if x.causality == "input"} == {"i_cmd"}
     assert (v["theta"].unit, v["theta"].displayUnit) == ("rad", "deg")
     assert (v["dp"].unit, v["dp"].displayUnit) == ("Pa", "MPa")
     assert (v["omega"].unit, v["omega"].displayUnit) == ("rad/s", "rpm")
-    assert v["slip_margin"].unit == "N" and v["i_cmd"].unit == "A" and v["F_d"].unit == "N"
-    # free bending has no object: its parameters (the mass m, the contact) reach no equation and are not
-    # exported; every model parameter keeps its dotted name (the mass would be called m: test_cmd_fmu)
-    assert "m" not in v and "object.m" not in v and not any(n.startswith("object.") for n in v)
+    assert v["i_cmd"].unit == "A"
+    # every model parameter keeps its dotted name; those of the absent object reach no equation
+    assert "m" not in v and not any(n.startswith("object.") for n in v)
     assert {x.name for x in md.modelVariables if x.causality == "parameter"} >= set(free_model.param_names) - {"object.m"}
     assert float(v["pump.K_leak"].start) == free_model.params.pump.K_leak
     assert v["gripper.a"].variability == "fixed" and v["pump.K_leak"].variability == "tunable"
@@ -106,7 +106,7 @@ def test_fmi3_structure_and_independent_time(plant3, free_model):
     md = read_model_description(plant3.path)
     indep = [v for v in md.modelVariables if v.causality == "independent"]
     assert [v.name for v in indep] == ["time"]
-    assert {v.name for v in md.modelVariables if v.causality == "output"} == set(PLANT_OUTPUTS)
+    assert {v.name for v in md.modelVariables if v.causality == "output"} == set(PLANT_OUTPUTS) - {"slip_margin"}
     with zipfile.ZipFile(plant3.path) as z:  # (fmpy does not read the FMI 3 capability flags)
         root = ET.fromstring(z.read("modelDescription.xml"))
     for kind in ("ModelExchange", "CoSimulation"):
@@ -147,3 +147,48 @@ def test_sources_rebuild_from_the_build_description(plant3, tmp_path):
     for fn in ("fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation", "fmi3DoStep",
                "fmi3GetDirectionalDerivative", "fmi3SerializeFMUState"):
         assert fn in syms
+
+
+@pytest.mark.parametrize("which", ["plant2", "plant3"])
+def test_binary_rebuilt_from_the_listed_sources_alone_reproduces_the_trajectory(which, request, tmp_path):
+    """Source FMU: compile only the files the FMU lists (FMI 2: ``SourceFiles`` in the modelDescription;
+    FMI 3: ``sources/buildDescription.xml`` with its preprocessor definitions) with a plain gcc call,
+    put the library in place of the shipped one and co-simulate 0.3 s of a 1 A step: the same
+    trajectory as the shipped binary (independent build from the archive's own contents).
+
+    Check: consistency — a binary compiled from the FMU's listed sources alone against the shipped one.
+    """
+    from fmpy import simulate_fmu
+
+    built = request.getfixturevalue(which)
+    src = tmp_path / "fmu"
+    with zipfile.ZipFile(built.path) as z:
+        z.extractall(src)
+        names = z.namelist()
+    root = ET.parse(src / "modelDescription.xml").getroot()
+    defines = []
+    if root.get("fmiVersion") == "2.0":
+        files = [f.get("name") for f in root.find("CoSimulation").iter("File")]
+        assert files == [f.get("name") for f in root.find("ModelExchange").iter("File")]
+        lib = "binaries/linux64/hydrogrip_plant.so"
+    else:
+        bd = ET.parse(src / "sources" / "buildDescription.xml").getroot()
+        files = [f.get("name") for f in bd.iter("SourceFile")]
+        defines = [f"-D{d.get('name')}={d.get('value')}" for d in bd.iter("PreprocessorDefinition")]
+        lib = "binaries/x86_64-linux/hydrogrip_plant.so"
+    assert files and all(f"sources/{f}" in names for f in files)
+    (src / lib).unlink()
+    r = subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *defines, "-o", str(src / lib),
+                        *[str(src / "sources" / f) for f in files], "-lm"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for p in sorted(src.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(src).as_posix())
+    kw = dict(fmi_type="CoSimulation", stop_time=0.3, output_interval=1e-3, output=["theta", "dp"],
+              start_values={"i_cmd": 1.0, "init": 2})
+    a, b = simulate_fmu(built.path, **kw), simulate_fmu(str(rebuilt), **kw)
+    assert b["theta"][-1] - b["theta"][0] > math.radians(5.0)  # a real transient
+    for n in ("theta", "dp"):
+        np.testing.assert_allclose(b[n], a[n], rtol=1e-12, atol=1e-12 * np.max(np.abs(a[n])))
