@@ -456,6 +456,11 @@ class PlantModel:
         zero slope, which makes the Newton matrix singular; whether the limit allows the result is
         checked afterwards."""
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        if "relief.K_rv" in self.param_names:
+            # the relief valve shut while solving: its exponential opening would throw the Newton iterates
+            # off (far-off starts, e.g. the ball body); a hold above cracking is refused afterwards
+            p = p.copy()
+            p[self.index("p", "relief.K_rv")] = 0.0
         if self._actuator_limit is not None and self._actuator_limit in self.param_names:
             k = self.index("p", self._actuator_limit)
             q = p.copy()
@@ -511,6 +516,13 @@ class PlantModel:
             raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs {self.actuator} = {u[act]:.4g} {unit}, "
                              f"beyond the drive's limit {self._actuator_limit} = {limit:g} {unit}")
         p = p_true
+        if "relief.K_rv" in self.param_names:
+            y = self.outputs_at(x, u, p)
+            crack = float(p[self.index("p", "relief.p_crack")])
+            if y["dp"] > crack - 40.0 * float(p[self.index("p", "relief.dp_rv_s")]):
+                raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs dp = {y['dp'] / 1e6:.4g} MPa, at or "
+                                 f"above the relief valve's cracking pressure relief.p_crack = {crack / 1e6:g} MPa "
+                                 "(the valve would open: no steady hold)")
         # the solve balances the first symmetric state only (identical fingers under symmetric loads);
         # an asymmetric input such as F_h has no steady state with every finger at θ: say so
         rates = self._symmetric()
