@@ -271,10 +271,13 @@ def friction_terms(theta, m, P, g, w):
 
 def hold_torque(dp, pu, oil, mo):
     """Motor torque K_t i [N·m] of a steady hold at pump pressure Δp [Pa] (no net flow; see module doc)."""
-    K_l = pu.K_leak * pu.nu_ref / oil.nu
+    from hydrogrip.dynamics.components.viscosity import viscosity
+
+    nu = viscosity(oil.T, oil.nu_40, oil.nu_100)   # the oil's viscosity at its temperature (Walther)
+    K_l = pu.K_leak * pu.nu_ref / nu
     omega = K_l * dp / pu.D_r
     sabs = ca.sqrt(dp * dp + pu.dp_s ** 2) - pu.dp_s
-    return (pu.D_r * dp + (pu.b_p + mo.b_m) * omega + (pu.T_c + pu.C_f * pu.D_r * sabs) * ca.tanh(omega / pu.omega_s)
+    return (pu.D_r * dp + (pu.b_p * nu / pu.nu_fric + mo.b_m) * omega + (pu.T_c + pu.C_f * pu.D_r * sabs) * ca.tanh(omega / pu.omega_s)
             + mo.T_c * ca.tanh(omega / mo.omega_s))
 
 

@@ -94,7 +94,9 @@ def test_linearize_is_exact(held):
         C_fd[:, j] = (h(x + e, u) - h(x - e, u)) / (2 * e[j])
     scale_A = np.max(np.abs(lin.A * nom[None, :]), axis=1, keepdims=True)
     assert np.max(np.abs((A_fd - lin.A) * nom[None, :]) / scale_A) <= 1e-6
-    scale_C = np.maximum(np.max(np.abs(lin.C * nom[None, :]), axis=1, keepdims=True), 1e-300)
+    # rows below 1e-30 (the shut relief valve's e^-300 leak) are zero for any purpose and far steeper
+    # than the difference step
+    scale_C = np.maximum(np.max(np.abs(lin.C * nom[None, :]), axis=1, keepdims=True), 1e-30)
     assert np.max(np.abs((C_fd - lin.C) * nom[None, :]) / scale_C) <= 1e-6
     # parameters per call: the same as a model built with the override
     p2 = control.linearize(held, x, u, params={"pump.K_leak": 5e-13})
