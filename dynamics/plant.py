@@ -22,7 +22,7 @@ import numpy as np
 
 from . import static_model as sm
 from .assembly import System, assemble
-from .components import ball, contact, dc_motor, finger, oil_volume, pump, reservoir, sensors
+from .components import ball, contact, dc_motor, finger, motor_thermal, oil_volume, pump, relief_valve, reservoir, sensors
 from .derived import DerivedFunctions
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
@@ -32,11 +32,15 @@ from .parameters import ParameterError, ParamSet, parse_assignments, read_table
 GRIPPER = System(
     components=(("fingers", finger.Fingers), ("oil", oil_volume.HighSideOil), ("reservoir", reservoir.Reservoir),
                 ("motor", dc_motor.Motor), ("pump", pump.Pump), ("object", contact.GraspedObject),
-                ("sensors", sensors.Sensors)),
+                ("sensors", sensors.Sensors), ("relief", relief_valve.ReliefValve),
+                ("thermal", motor_thermal.MotorThermal)),
     connections=(
         ("motor.flange", "pump.shaft"),        # shaft: speed from the motor, torque and rotor inertia from the pump
-        ("reservoir.port", "pump.a"),          # low side
-        ("pump.b", "oil.pump"),                # high side: pump outlet into the high-side oil
+        ("reservoir.port", "relief.low"),      # low side, through the manifold with the relief valve …
+        ("relief.pump_a", "pump.a"),
+        ("pump.b", "relief.pump_b"),           # high side: pump outlet through the manifold …
+        ("relief.high", "oil.pump"),           # … into the high-side oil
+        ("motor.winding", "thermal.winding"),  # copper loss to the thermal network, winding temperature back
         ("oil.fingers", "fingers.port"),       # the fingers' chambers on the high-side node
         ("fingers.tip", "object.tip"),         # fingertips on the object
         ("fingers.bend", "sensors.bend"),      # bend sensor
@@ -47,7 +51,8 @@ GRIPPER = System(
 _CLASSES = dict(GRIPPER.components)
 #: the levels of each component of the gripper, in the order of :class:`Fidelity`'s fields
 COMPONENT_LEVELS: dict[str, tuple[str, ...]] = {name: _CLASSES[name].LEVELS for name in
-                                                ("motor", "pump", "oil", "reservoir", "fingers", "object", "sensors")}
+                                                ("motor", "pump", "oil", "reservoir", "fingers", "object", "sensors",
+                                                 "relief", "thermal")}
 
 #: Named fidelity rungs. ``object`` is set by the scene (what it needs), not by the rung.
 PRESETS: dict[str, dict[str, str]] = {
@@ -76,6 +81,8 @@ class Fidelity:
     fingers: str = "lumped"
     object: str = "weight-contact"
     sensors: str = "ideal"
+    relief: str = "valve"
+    thermal: str = "off"
 
     def __post_init__(self):
         for comp, levels in COMPONENT_LEVELS.items():
@@ -128,11 +135,13 @@ class PlantParams:
     object: contact.ObjectParams = field(default_factory=contact.ObjectParams)
     ball: ball.BallParams = field(default_factory=ball.BallParams)
     sensor: sensors.SensorParams = field(default_factory=sensors.SensorParams)
+    relief: relief_valve.ReliefParams = field(default_factory=relief_valve.ReliefParams)
+    thermal: motor_thermal.ThermalParams = field(default_factory=motor_thermal.ThermalParams)
 
     #: parameter sets of components beyond the gripper's own: ``(("hose", HoseParams()), ...)``
     extra: tuple = ()
 
-    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "ball", "sensor")
+    GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "ball", "sensor", "relief", "thermal")
 
     def __post_init__(self):
         object.__setattr__(self, "w", tuple(sm.joint_weights(self.w, self.gripper.n_s)))
@@ -447,6 +456,11 @@ class PlantModel:
         zero slope, which makes the Newton matrix singular; whether the limit allows the result is
         checked afterwards."""
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        if "relief.K_rv" in self.param_names:
+            # the relief valve shut while solving: its exponential opening would throw the Newton iterates
+            # off (far-off starts, e.g. the ball body); a hold above cracking is refused afterwards
+            p = p.copy()
+            p[self.index("p", "relief.K_rv")] = 0.0
         if self._actuator_limit is not None and self._actuator_limit in self.param_names:
             k = self.index("p", self._actuator_limit)
             q = p.copy()
@@ -458,11 +472,31 @@ class PlantModel:
         _, _, _, _, _, other_u = self._op_solver
         return np.array([inputs.get(self.input_names[i], 0.0) for i in other_u], dtype=float)
 
+    #: how far into a joint stop a steady state may sit [rad] (the stop's compliance: 0.57° is ~8 MPa at
+    #: the default stiffness); a start further in is refused
+    STOP_DEPTH = 0.01
+
+    def _stop_range(self, p=None) -> tuple[float, float]:
+        """The joint stops ``(θ_min, θ_max)`` [rad] in parameter vector ``p``, widened by :attr:`STOP_DEPTH`."""
+        p = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        return (float(p[self.index("p", "finger.theta_min")]) - self.STOP_DEPTH,
+                float(p[self.index("p", "finger.theta_max")]) + self.STOP_DEPTH)
+
+    def _check_within_stops(self, theta: float, p=None):
+        lo, hi = self._stop_range(p)
+        if not lo <= theta <= hi:
+            lo, hi = lo + self.STOP_DEPTH, hi - self.STOP_DEPTH
+            name, lim = ("finger.theta_max", hi) if theta > hi else ("finger.theta_min", lo)
+            raise InputError(f"theta = {np.degrees(theta):.3f} deg is beyond the joint stop {name} = "
+                             f"{np.degrees(lim):.3f} deg: no steady state with the fingers there")
+
     def _operating_point(self, theta: float, p, check_limit: bool, **inputs):
+        self._check_within_stops(float(theta), p)
         rf, G, free, theta_idx, act, other_u = self._op_solver
         p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
         p, limit = self._lifted(p)
         uo = self._other_input_values(inputs)
+        self._check_oil_budget(float(theta), p, uo)
         Z, res = self._op_columns(np.array([float(theta)]), p, uo)
         z = Z[:, 0]
         if not np.all(np.isfinite(z)) or res[0] > 1e-6:
@@ -482,6 +516,13 @@ class PlantModel:
             raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs {self.actuator} = {u[act]:.4g} {unit}, "
                              f"beyond the drive's limit {self._actuator_limit} = {limit:g} {unit}")
         p = p_true
+        if "relief.K_rv" in self.param_names:
+            y = self.outputs_at(x, u, p)
+            crack = float(p[self.index("p", "relief.p_crack")])
+            if y["dp"] > crack - 40.0 * float(p[self.index("p", "relief.dp_rv_s")]):
+                raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs dp = {y['dp'] / 1e6:.4g} MPa, at or "
+                                 f"above the relief valve's cracking pressure relief.p_crack = {crack / 1e6:g} MPa "
+                                 "(the valve would open: no steady hold)")
         # the solve balances the first symmetric state only (identical fingers under symmetric loads);
         # an asymmetric input such as F_h has no steady state with every finger at θ: say so
         rates = self._symmetric()
@@ -498,6 +539,45 @@ class PlantModel:
                                  f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")
         return x, u
 
+    def _check_oil_budget(self, theta: float, p, uo):
+        """:class:`InputError` naming the cause when the steady state at ``theta`` needs more oil than the
+        reservoir holds (a negative reservoir volume: an infeasible start, whatever the command).
+
+        The budget is exact: the steady state's high-side pressure is the fingers' static balance, so the
+        oil moved out of the reservoir is the fingers' bend volume plus the high side's compression volume
+        at that pressure (the same numbers as the steady-state solver's starting point)."""
+        if "reservoir.V" not in self._guess_names:
+            return
+        Xg = np.zeros((self.n_states, 1))
+        for i, nme in enumerate(self.state_names):
+            if nme.startswith("finger") and nme.endswith(".theta"):
+                Xg[i] = theta
+        Ug = np.zeros((len(self.inputs), 1))
+        _, _, _, _, _, other_u = self._op_solver
+        Ug[other_u, 0] = uo
+        guess = np.asarray(self._guess_fn(Xg, Ug, p)).ravel()
+        V_r = float(guess[self._guess_names.index("reservoir.V")])
+        if np.isfinite(V_r) and V_r > 0:
+            return
+        g = self.params.gripper
+        V0 = float(p[self.index("p", "gripper.V0")])
+        n = float(g.n)
+        bend = n * float(p[self.index("p", "gripper.a")]) ** 2 * np.pi * float(p[self.index("p", "gripper.d")]) * theta
+        comp = V0 - V_r - bend if np.isfinite(V_r) else float("nan")
+        if np.isfinite(comp) and comp > bend:
+            if self.fidelity.oil == "air":
+                cause = (f"the oil is too compressible: oil.alpha0 = {float(p[self.index('p', 'oil.alpha0')]):g} "
+                         "entrained air (lower it)")
+            else:
+                cause = (f"the oil is too compressible: oil.beta = {float(p[self.index('p', 'oil.beta')]):g} Pa "
+                         "(raise it)")
+        else:
+            cause = (f"{n:g} fingers bent to {np.degrees(theta):.1f} deg hold more oil than the reservoir has "
+                     "(lower gripper.n or the angle, or raise gripper.V0)")
+        raise InputError(f"infeasible start at theta = {np.degrees(theta):.1f} deg: its steady state leaves the "
+                         f"reservoir with {V_r * 1e6:.3g} cm3 of oil (it holds V0 = {V0 * 1e6:.3g} cm3; bending takes "
+                         f"{bend * 1e6:.3g} cm3, compressing the high side takes {comp * 1e6:.3g} cm3): {cause}")
+
     def rest_state(self, actuator: float = 0.0, theta_guess=(0.0, 2.5), p=None, **inputs):
         """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ."""
         from scipy.optimize import brentq
@@ -506,6 +586,8 @@ class PlantModel:
             return self._operating_point(th, p, False, **inputs)[1][self.index("u", self.actuator)] - actuator
 
         lo, hi = theta_guess
+        s_lo, s_hi = self._stop_range(p)
+        lo, hi = max(lo, s_lo), min(hi, s_hi)   # no steady state beyond a joint stop
         grid = np.linspace(lo, hi, 26)
         # the scan: every grid point's Newton solve in one call (a point that does not converge is skipped)
         Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_input_values(inputs))

@@ -371,6 +371,8 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
     if first is not None:
         k, i, v = first
         what = v.bound_message or f"{v.name} left its valid range {v.bound_text()}"
+        if k == 0:   # the start state itself is out of bounds: not what any command did
+            what = f"the start state is infeasible: {v.name} is outside its valid range {v.bound_text()}"
         raise SolverError(f"at t = {t[k]:.6g} s {what} ({v.name} = {x[k, i]:.4g} {v.unit}, must be {v.bound_text()})",
                           t=float(t[k]), reason=v.bound_reason or f"{v.name} out of bounds")
 

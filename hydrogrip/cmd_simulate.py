@@ -265,6 +265,8 @@ def _finite_or_none(v):
 
 
 def _summary(sr, options, wall: float) -> dict:
+    from hydrogrip.limits_report import peaks_and_limits
+
     st = dict(sr.result.stats)
     keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples", "error_control",
             "substeps_start", "substep_changes", "error_estimate_max")
@@ -295,6 +297,7 @@ def _summary(sr, options, wall: float) -> dict:
         "final": sr.final_display(),
         "metrics": sr.metrics_display(),
         **extra,
+        **peaks_and_limits(sr),
     })
 
 
@@ -313,6 +316,9 @@ def _text(s: dict, args) -> str:
     lines.append(f"metrics: {m}")
     if "object" in s:
         lines.append("object: " + " ".join(f"{k}={_fmt(v)}" for k, v in s["object"].items() if k != "note"))
+    pk = " ".join(f"{k}={_fmt(v)}" for k, v in s["peak"].items())
+    lo = " ".join(f"{k}={_fmt(v)}" for k, v in s["min"].items())
+    lines.append(f"peak: {pk}; min: {lo}; limits hit: {', '.join(s['limits_hit']) or 'none'}")
     for flag, path in (("csv", args.out), ("plot", args.plot)):
         if path:
             lines.append(f"wrote {flag}: {path}")

@@ -242,7 +242,8 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
     (["payload-hold", "--component", "oil=mud"], "unknown level 'mud'"),
     (["payload-hold", "--params", "missing.toml"], "does not exist"),
     (["payload-hold", "--out", "x.txt"], "must end in .csv"),
-    (["free-bending", "--fidelity", "minimal", "--current-a", "1.5", "--t-end", "2"], "reservoir ran empty"),
+    (["free-bending", "--fidelity", "minimal", "--current-a", "2.5", "--t-end", "2", "--component", "relief=none",
+      "--set", "finger.theta_max=4.0"], "reservoir ran empty"),   # past the stop (150° holds 12 cm³ < V0) and no relief
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
     """Check: interface — bad input is one line, exit 2."""
@@ -262,6 +263,7 @@ def test_argparse_errors_and_a_real_process(tmp_path):
                  # explicit RK4 with h = 2 ms on the current loop (τ_i = 0.3 ms, hλ ≈ −6.7, outside RK4's
                  # stability region) diverges; CasADi's C++ may print a warning per failed step on fd 2:
                  # the command holds those back and reports one line
+                 # (--quiet: on a loaded machine the run passes 2 s wall and would print a progress line)
                  ["simulate", "free-bending", "--solver", "rk", "--fixed-step", "2e-3", "--dt-out", "2e-3",
                   "--t-end", "1", "--quiet"]):   # --quiet: no progress line when a loaded machine takes > 2 s
         p = subprocess.run([sys.executable, "-m", "hydrogrip", *argv], capture_output=True, text=True, cwd=tmp_path)

@@ -19,6 +19,14 @@ Levels
 
 The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. (2)). At rest the lumped balance is the
 static model's eq. (25) exactly.
+
+Joint stops (every level): the exoskeleton's hinges limit the total bend to ``[θ_min, θ_max]``. Each
+finger gets the stiff smooth stop torque of :mod:`.limits`' C¹ ramp ``h``,
+``τ_stop = −k ε h((θ − θ_max)/ε) + k ε h((θ_min − θ)/ε) − b θ̇ (h'((θ − θ_max)/ε) + h'((θ_min − θ)/ε))``
+(per finger ``k = k_stop/n``, ``b = b_stop/n``, ``ε = eps_stop``), stored energy
+``k ε² (H((θ − θ_max)/ε) + H((θ_min − θ)/ε))`` and loss ``b θ̇² (h' + h')``. Inside the range the
+torque is exp(−distance/ε): exactly zero more than ~40 ε from a stop; at a stop it is the hard stop
+``k·penetration`` plus ``k ε`` (0.01 N·m per finger at the defaults), which vanishes as ``ε → 0``.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ import numpy as np
 from .. import static_model as sm
 from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_sign
+from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 
 LEVELS = ("quasi-static", "lumped", "n-fingers")
 #: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
@@ -48,6 +57,22 @@ class FingerParams(ParamSet):
                            "estimate: tan δ = 0.2 at 5 Hz, docs/parameters.md §7.1", estimate=True)
     tau_c: float = param(0.08, "N.m", 0.0, 10.0, "hinge Coulomb friction, all fingers", "estimate: docs/parameters.md §7.1", estimate=True)
     thetadot_s: float = param(0.05, "rad/s", 1e-5, 10.0, "rate scale of the smooth hinge friction", "numerics: smoothing", lo_open=True)
+    theta_min: float = param(-0.0872664625997165, "rad", -1.0, 0.5, "joint stop: smallest total bend (−5°)",
+                             "estimate: hinge plates close a little past straight", estimate=True)
+    theta_max: float = param(2.6179938779914944, "rad", 0.5, 4.0, "joint stop: largest total bend (150°)",
+                             "estimate: hinge plates collide", estimate=True)
+    k_stop: float = param(4000.0, "N.m/rad", 1e-3, 1e7, "joint-stop stiffness, all fingers", "estimate: stiff against "
+                          "the fingers' ~6 N.m/rad (0.2° per finger at 4 MPa)", estimate=True, lo_open=True)
+    b_stop: float = param(6.0, "N.m.s/rad", 0.0, 1e4, "joint-stop damping, all fingers",
+                          "estimate: damping ratio ≈ 0.75 at the stop", estimate=True)
+    eps_stop: float = param(1e-5, "rad", 1e-8, 0.1, "rounding length of the joint stops", "numerics: smoothing",
+                            lo_open=True)
+
+
+def stop_spring(q, theta, n):
+    """Spring part of the joint stops on one finger [N·m] (``q``: finger parameter namespace)."""
+    k_s, eps = q.k_stop / n, q.eps_stop
+    return k_s * eps * (exp_ramp((q.theta_min - theta) / eps) - exp_ramp((theta - q.theta_max) / eps))
 
 
 class Fingers(Component):
@@ -59,8 +84,9 @@ class Fingers(Component):
     """
 
     LEVELS = LEVELS
-    USES = {"quasi-static": (), "lumped": ("J_theta", "b_theta", "tau_c", "thetadot_s"),
-            "n-fingers": ("J_theta", "b_theta", "tau_c", "thetadot_s")}
+    STOPS = ("theta_min", "theta_max", "k_stop", "eps_stop")
+    USES = {"quasi-static": STOPS, "lumped": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS,
+            "n-fingers": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS}
     #: the paper's finger geometry and materials this component reads (Table 1)
     GRIPPER = GRIPPER_FIELDS
 
@@ -109,8 +135,11 @@ class Fingers(Component):
             jxw, jyw = ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
             load = Fx * jxw + Fy * jyw                      # generalised force of the object on the finger
             elastic = g.mu_sf * sm.zeta_f(th, g)
+            stop = stop_spring(q, th, n)                     # spring part of the joint stops
+            s_hi, s_lo = (th - q.theta_max) / q.eps_stop, (q.theta_min - th) / q.eps_stop
+            c.power("stored", count * q.k_stop / n * q.eps_stop ** 2 * (exp_ramp_integral(s_hi) + exp_ramp_integral(s_lo)))
             if k == 0:   # the pressure that holds finger 1 at rest here (static balance)
-                p_static = (elastic - load) / A1
+                p_static = (elastic - load - stop) / A1
                 c.define("port", "p_rest", p_static)
             c.power("stored", count * sm.finger_strain_energy(th, g))
             if level == "quasi-static":
@@ -123,8 +152,10 @@ class Fingers(Component):
                 omegas.append(rate)
                 J, damp, fric = q.J_theta / n, q.b_theta / n, q.tau_c / n
                 friction = damp * rate + fric * smooth_sign(rate, q.thetadot_s)
+                stop_damp = q.b_stop / n * (exp_ramp_slope(s_hi) + exp_ramp_slope(s_lo)) * rate
                 c.der(th, rate)
-                c.der(rate, (A1 * ch.p - elastic + load - friction) / J)
+                c.der(rate, (A1 * ch.p - elastic + load - friction + stop - stop_damp) / J)
+                c.power("loss", count * stop_damp * rate)
                 flow = flow + count * A1 * rate
                 c.power("stored", count * 0.5 * J * rate * rate)
                 c.power("loss", count * friction * rate)

@@ -30,6 +30,8 @@ Sign conventions (written once, here):
   the rotor inertia ``J`` [kg·m²] of the driven side, which rides on the connection to the driving side.
 * ``tip``: the fingertip contact, one entry per finger group: bend ``theta`` [rad], tip position ``x``,
   ``y`` [m] (from the finger), and the force of the object on the tip ``F_x``, ``F_y`` [N] (from the object).
+* ``heat``: a heat source's loss ``P`` [W] (from the source) and the temperature ``T`` [K] it sits at
+  (from the thermal network): the motor winding and its thermal component.
 * ``signal`` ports carry one measured quantity: ``pressure`` (``p`` [Pa]) and ``angle`` (``theta`` [rad]).
 
 Volumes in the hydraulic balance are *uncompressed* oil volumes (oil volume at zero gauge pressure),
@@ -61,6 +63,7 @@ PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
             "F_n": ("N", "across"), "F_t": ("N", "across")},
     "pressure": {"p": ("Pa", "across")},
     "angle": {"theta": ("rad", "across")},
+    "heat": {"P": ("W", "across"), "T": ("K", "across")},
 }
 
 

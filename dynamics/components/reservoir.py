@@ -67,4 +67,5 @@ class Reservoir(Component):
         # this state closes the oil balance in the steady-state solve
         c.conserve("oil", V, g.V0, balance=V, nominal=1e-5)
         c.output("p_low", p, "Pa", "low-side (reservoir) gauge pressure")
+        c.output("p_low_abs", p + c.params("oil", "p_atm").p_atm, "Pa", "low-side absolute pressure")
         c.output("reservoir.volume", V, "m3", "oil volume in the reservoir")
