@@ -333,7 +333,10 @@ def _id(argv):
 
 @pytest.mark.parametrize("argv, needles", CLI, ids=[_id(a) for a, _ in CLI])
 def test_cli_bad_input(workdir, capsys, argv, needles):
-    """Exit 2, one stderr line naming the quantity and its range, no traceback, nothing left behind."""
+    """Exit 2, one stderr line naming the quantity and its range, no traceback, nothing left behind.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     rc = main(list(argv))
     out, err = capsys.readouterr()
     assert rc == 2, (rc, out, err)
@@ -346,7 +349,10 @@ def test_cli_bad_input(workdir, capsys, argv, needles):
 
 
 def test_sweep_dask_missing_names_the_extra(workdir, capsys, monkeypatch):
-    """`sweep --dask` without dask installed: one line naming the extra (checked before any work)."""
+    """`sweep --dask` without dask installed: one line naming the extra (checked before any work).
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     monkeypatch.setitem(sys.modules, "dask", None)
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     rc = main(SW + ["--dask", "tcp://127.0.0.1:1"])
@@ -355,7 +361,10 @@ def test_sweep_dask_missing_names_the_extra(workdir, capsys, monkeypatch):
 
 
 def test_catalogue_size():
-    """The issue asks for at least 150 cases across the CLI and the API."""
+    """The issue asks for at least 150 cases across the CLI and the API.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     assert len(CLI) + len(API) + 1 >= 150
 
 
@@ -480,7 +489,10 @@ API = _api_cases()
 
 @pytest.mark.parametrize("name, call, needles", API, ids=[c[0] for c in API])
 def test_api_bad_input(sm, grasp_model, name, call, needles):
-    """InputError (a ValueError) with the quantity, its unit and valid range — the CLI's words."""
+    """InputError (a ValueError) with the quantity, its unit and valid range — the CLI's words.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     with pytest.raises(InputError) as e:
         call(sm, grasp_model)
     msg = str(e.value)
@@ -491,7 +503,10 @@ def test_api_bad_input(sm, grasp_model, name, call, needles):
 
 def test_api_good_values_still_work(sm):
     """The checks refuse only what is outside the range: the paper's operating point passes (the paper: a
-    payload above 20 kg at 3.5 MPa), and the ends of the ranges (θ = 0, P = 0) are accepted."""
+    payload above 20 kg at 3.5 MPa), and the ends of the ranges (θ = 0, P = 0) are accepted.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     assert float(sm.max_payload(3.5e6, math.radians(40))) > 20.0
     assert math.isfinite(float(sm.f(0.0))) and math.isfinite(float(sm.f(math.pi)))
     assert sm.payload_map([0.0, 0.5], [0.0, 4e6])[1].shape == (2, 2)
@@ -501,7 +516,10 @@ def test_api_good_values_still_work(sm):
 # Warnings: results outside the validated domain are computed, and say so (text and JSON)
 # ---------------------------------------------------------------------------------------------
 def test_static_above_fem_checked_pressure_warns(capsys):
-    """Above 4 MPa (the paper's FEM check ends there) the result carries a warning; at 2 MPa it does not."""
+    """Above 4 MPa (the paper's FEM check ends there) the result carries a warning; at 2 MPa it does not.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     import json
 
     assert main(["static", "--angle-deg", "40", "--pressure-mpa", "6", "--json"]) == 0
@@ -514,7 +532,10 @@ def test_static_above_fem_checked_pressure_warns(capsys):
 
 
 def test_static_negative_friction_margin_warns(capsys):
-    """A mass outside the grasp window at (θ, P): margin < 0, held = no, and a warning says it slips."""
+    """A mass outside the grasp window at (θ, P): margin < 0, held = no, and a warning says it slips.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     import json
 
     assert main(["static", "--angle-deg", "40", "--pressure-mpa", "0.1", "--mass-kg", "20", "--json"]) == 0
@@ -524,7 +545,10 @@ def test_static_negative_friction_margin_warns(capsys):
 
 
 def test_push_outside_the_horizon_warns():
-    """The disturbance pushes at 1 s: a 0.5 s horizon has no push — a warning, not a silent '0 deviation'."""
+    """The disturbance pushes at 1 s: a 0.5 s horizon has no push — a warning, not a silent '0 deviation'.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     from hydrogrip import scenes
 
     w = scenes.check_work(scenes.get("disturbance"), _FakeModel(), {"push": 20.0, "push_start": 1.0,
@@ -549,7 +573,10 @@ class _FakeModel:
 # ---------------------------------------------------------------------------------------------
 def test_force_replaces_and_failed_plot_keeps_the_old_csv(tmp_path, monkeypatch, capsys):
     """With --force an existing CSV is replaced — but only when every output succeeds: a plot that fails
-    after the CSV is written leaves the old CSV untouched and no temporary (all or none)."""
+    after the CSV is written leaves the old CSV untouched and no temporary (all or none).
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     from hydrogrip import plotting
 
     old = tmp_path / "run.csv"
@@ -584,6 +611,7 @@ def _run(args, cwd, **kw):
     ["export-fmu", "--start-theta-deg", "500", "--out", "x.fmu"],
 ])
 def test_real_process_exit_2_one_line(tmp_path, argv):
+    """Check: interface — bad input, outputs and warnings (the catalogue of issue 14)."""
     p = _run(argv, tmp_path)
     assert p.returncode == 2 and p.stdout == "" and "Traceback" not in p.stderr
     assert p.stderr.count("\n") == 1
@@ -592,7 +620,10 @@ def test_real_process_exit_2_one_line(tmp_path, argv):
 
 def test_documented_negative_list_form_works(tmp_path):
     """`--w -0.2,0,0.1,0.3,0.8` (the FEM weights typed out) equals `--w fem`: argparse alone would read
-    '-0.2,…' as an unknown option."""
+    '-0.2,…' as an unknown option.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     a = _run(["static", "--angle-deg", "40", "--pressure-mpa", "2", "--w", "-0.2,0,0.1,0.3,0.8", "--json"], tmp_path)
     b = _run(["static", "--angle-deg", "40", "--pressure-mpa", "2", "--w", "fem", "--json"], tmp_path)
     assert a.returncode == 0 and a.stdout == b.stdout
@@ -627,7 +658,10 @@ _STAGED = textwrap.dedent("""
 @pytest.mark.parametrize("mode", ["mid-write", "staged"])
 def test_signal_removes_temporaries(tmp_path, sig, code, mode):
     """SIGTERM / Ctrl-C while a file is half written or staged: the process ends, no temporary and no
-    target remain (all or none)."""
+    target remain (all or none).
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     target = tmp_path / "out.csv"
     p = subprocess.Popen([sys.executable, "-c", _STAGED, str(target), mode], stdout=subprocess.PIPE, text=True,
                          cwd=tmp_path)
@@ -640,7 +674,10 @@ def test_signal_removes_temporaries(tmp_path, sig, code, mode):
 
 
 def test_sigterm_during_a_simulation_leaves_nothing(tmp_path):
-    """A real `hydrogrip simulate … --out` killed with SIGTERM while it integrates: exit 143, no file."""
+    """A real `hydrogrip simulate … --out` killed with SIGTERM while it integrates: exit 143, no file.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     p = subprocess.Popen([sys.executable, "-m", "hydrogrip", "simulate", "free-bending", "--t-end", "600",
                           "--quiet", "--out", "run.csv"], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     time.sleep(2.5)
@@ -658,7 +695,10 @@ def test_sigterm_during_a_simulation_leaves_nothing(tmp_path):
 
 def test_docs_ranges_are_generated_from_the_declaration():
     """docs/ranges.md is the one declaration printed (quantities, scene arguments, units): regenerate it
-    with `python -m hydrogrip.cmdutil > docs/ranges.md` when a range changes."""
+    with `python -m hydrogrip.cmdutil > docs/ranges.md` when a range changes.
+
+    Check: interface — bad input, outputs and warnings (the catalogue of issue 14).
+    """
     from pathlib import Path
 
     from hydrogrip.cmdutil import ranges_markdown
