@@ -156,6 +156,17 @@ def _metrics(model, ctrl: Controller, cl, theta_ref: float, t0: float) -> dict:
                               current=res.output("motor.current"), voltage=drive_voltage(model, res),
                               i_limit=min(ctrl.params.i_limit, model.params.motor.i_max),
                               v_supply=ctrl.params.v_supply))
+    if model.fidelity.object == "body":
+        # the ball as a body: "held" is the body's own verdict (it can slide and drop), not only the margins
+        from hydrogrip.object_report import object_report
+
+        rep = object_report(model, res)
+        if rep is not None and rep.get("held") is False:
+            m["held"] = False
+            m["stable"] = False
+            why = f"dropped: the ball left the fingers at t = {rep['dropped_at_s']:.4g} s" \
+                if rep.get("dropped_at_s") is not None else "dropped: the ball left the fingers"
+            m["verdict"] = why if m["verdict"] == "ok" else f"{m['verdict']}; {why}"
     m["structure"] = ctrl.structure
     m["p_limit_mpa"] = ctrl.params.p_limit / 1e6
     m["wall_solve_s"] = float(cl.stats.get("wall_solve_s", float("nan")))

@@ -66,6 +66,10 @@ def object_report(model, result) -> dict | None:
            "min_margin_slide_n": out["min_margin_slide_n"], "min_margin_palm_n": out["min_margin_palm_n"],
            "level": level, "height_final_mm": float(y[-1]) * 1e3, "height_change_mm": float(y[-1] - y[0]) * 1e3,
            "velocity_final_m_per_s": float(result.output("object.velocity")[-1])}
+    if dropped:
+        # after the drop nothing catches the ball: its later height and speed are free fall, not a result
+        res.update(height_final_mm=None, height_change_mm=None, velocity_final_m_per_s=None,
+                   note="after the drop the ball falls freely; its final height and speed are not reported")
     fn = [n for n in names if n.startswith("contact") and n.endswith(".F_n")]
     res["peak_normal_force_n"] = max(float(np.max(result.output(n))) for n in fn)
     return res

@@ -44,7 +44,7 @@ ITEMS = [[i, 0.1 * i] for i in range(23)]
 def test_rows_in_item_order_for_any_chunking(chunk_size):
     """Serial and 2 processes return the independently computed rows, in item order, for any chunk size.
 
-    Source: independent — the rows computed by plain Python here"""
+    Check: consistency — the rows computed by plain Python here"""
     for workers in (1, 2):
         rows, info = batch.run_study(toy_chunk, Toy(1.3), ITEMS, workers=workers, chunk_size=chunk_size,
                                      progress=False)

@@ -46,7 +46,7 @@ def test_free_bending_matches_native_simulation(free):
     """A 1 A current step from rest, no object, 0.3 s: python-control (LSODA, rtol 1e-12) and the native CVODES
     run (rtol 1e-12) agree to ≤ 1e-8 of each output's largest magnitude and of each state's nominal scale.
 
-    Source: independent — scipy LSODA through python-control vs CVODES"""
+    Check: consistency — scipy LSODA through python-control vs CVODES"""
     from hydrogrip.dynamics.simulate import SimOptions, simulate
 
     m = free.model
@@ -113,7 +113,7 @@ def test_find_eqpt_matches_native_steady_state(held):
     and its rate, a duplicate of the high side's, left free; i_cmd free, F_d = 0) finds the native Newton
     steady state and its current.
 
-    Source: independent — scipy root (find_eqpt) vs the native Newton solve"""
+    Check: consistency — scipy root (find_eqpt) vs the native Newton solve"""
     m = held.model
     th = math.radians(60)
     x, u = m.operating_point(th)
@@ -134,7 +134,7 @@ def test_interconnect_closed_loop_matches_scipy(free):
     """A proportional angle loop i_cmd = i_ff + k (θ_ref − θ) built with interconnect, against the same loop's
     right-hand side written here and integrated by scipy (Radau).
 
-    Source: independent — the loop's right-hand side written here, scipy Radau"""
+    Check: consistency — the loop's right-hand side written here, scipy Radau"""
     m = free.model
     k, i_ff, th_ref = 2.0, 0.5, 0.8
     ctrl = control.nlsys(None, lambda t, x, u, p: np.array([u[2] + k * (u[0] - u[1])]),

@@ -28,12 +28,14 @@ def _json(capsys, *argv):
 
 
 def test_step_scene_stays_within_the_supply_and_says_so(capsys):
-    """The shipped step (30° → 60°): 24 V at most, speed below the 5600 rpm no-load speed, 'voltage' hit
-    (before the drive limit it reached 5863 rpm, ≈ 26 V).
+    """The step the issue measured (30° → 60°, the paper's law, no prefilter): 24 V at most, speed below the
+    5600 rpm no-load speed, 'voltage' hit (before the drive limit it reached 5863 rpm, ≈ 26 V). The shipped
+    step (60° → 75°, prefiltered, load feedforward) stays far from the limit and is checked elsewhere.
 
     Source: analytic — the 24 V supply and the datasheet's 5600 rpm no-load speed bound the run.
     """
-    d = _json(capsys, "step")
+    d = _json(capsys, "step", "--theta-start-deg", "30", "--theta-ref-deg", "60", "--ref-tau-s", "0",
+              "--load-ff", "0", "--speed-feedback-nms-per-rad", "0", "--kp", "1.57e6", "--ki", "2.21e5")
     assert PEAK <= set(d["peak"]) and MIN <= set(d["min"])
     assert d["peak"]["motor_voltage_v"] <= 24.0
     assert d["peak"]["omega_rpm"] < 5600.0

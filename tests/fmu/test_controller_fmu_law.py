@@ -15,7 +15,7 @@ from hydrogrip.fmu.export import export_fmu
 
 @pytest.mark.parametrize("name", ["step", "disturbance"])
 def test_controller_fmu_equals_the_native_loop(name, fmu_dir):
-    """Source: independent — the FMU's generated C code run by fmpy against the native compiled loop."""
+    """Check: consistency — the FMU's generated C code run by fmpy against the native compiled loop."""
     sc = scenes.get(name)
     a, params = scenes.resolve_args(sc, {}, None)
     model = scenes.build_model(sc, None, None, params)

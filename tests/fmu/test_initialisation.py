@@ -88,7 +88,7 @@ def test_steady_state_initialisation_is_the_native_operating_point(which, kind, 
     initialise; the FMU's state equals the native operating point (1e-9 of each state's nominal) and
     its derivatives vanish (≤ 1e-9 nominal/s).
 
-    Source: independent — the native operating point (CasADi's rootfinder in Python, not the FMU's C Newton solve) and the definition of a steady state (der(x) = 0).
+    Check: consistency — the native operating point (CasADi's rootfinder in Python, not the FMU's C Newton solve) and the definition of a steady state (der(x) = 0).
     """
     built = request.getfixturevalue(which)
     model = hold_setup["model"]
@@ -113,7 +113,7 @@ def test_a_changed_mass_with_the_old_current_starts_at_its_own_equilibrium(hold_
     """The issue's case: the 60° hold FMU with m = 5 kg and the exported (2 kg) holding current. The FMU
     starts at the native steady state for that current (PlantModel.rest_state), not at 60°.
 
-    Source: independent — the native rest_state (Python, CasADi rootfinder + brentq) for the same current and mass.
+    Check: consistency — the native rest_state (Python, CasADi rootfinder + brentq) for the same current and mass.
     """
     model = hold_setup["model"]
     i_hold = float(hold_setup["u0"][model.index("u", model.actuator)])
@@ -135,7 +135,7 @@ def test_start_values_mode_keeps_the_states_as_set(hold_plant2, hold_setup):
     """init = start-values: the exported 60° state with m = 5 kg is not a steady state; the FMU's der(ω)
     at t = 0 is the native model's derivative there (the issue measured −223 rad/s²).
 
-    Source: independent — the native model's derivatives at that state, and the −223 rad/s² the issue measured with fmpy.
+    Check: consistency — the native model's derivatives at that state, and the −223 rad/s² the issue measured with fmpy.
     """
     model = hold_setup["model"]
     x0, u0 = hold_setup["x0"], hold_setup["u0"]
@@ -158,7 +158,7 @@ def test_structural_parameter_reinitialises_the_oil_volumes(hold_plant2, hold_se
     at the same current (with init = start-values the exported 60° state is far from it: p_high starts
     at −126 MPa and θ ends near 98° after 5 s).
 
-    Source: independent — the native rest_state of a model assembled with l0 = 0.2 m.
+    Check: consistency — the native rest_state of a model assembled with l0 = 0.2 m.
     """
     model = hold_setup["model"]
     i_hold = float(hold_setup["u0"][model.index("u", model.actuator)])
