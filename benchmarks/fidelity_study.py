@@ -109,7 +109,12 @@ def run(mode="quick"):
                                  per_output_of_excursion=""))
                 continue
             errs, exc = _error(r, full), _error(r, full, "excursion")
-            merr = {k: abs(v - full["metrics"][k]) / max(abs(full["metrics"][k]), 1e-300) for k, v in r["metrics"].items()}
+            # relative error of each key metric; an angle metric also passes within 1e-4 deg (the criterion of
+            # tests/test_scene_defaults.py): the load-feedforward law holds the sideways push to a 0.0018 deg dip,
+            # where 1 % would be 2e-5 deg, far below anything the scene can mean
+            merr = {k: abs(v - full["metrics"][k]) / max(abs(full["metrics"][k]), 1e-300)
+                    if not (k.endswith("_deg") and abs(v - full["metrics"][k]) <= 1e-4) else 0.0
+                    for k, v in r["metrics"].items()}
             mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
                              first_run_s=r["first"], wall_s=r["wall"], engine_s=r["engine"],
                              err_vs_full=max(errs.values()), metric_err=max(merr.values(), default=0.0),
