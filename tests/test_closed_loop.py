@@ -133,9 +133,9 @@ def test_cli_sweep_writes_table_and_heatmap(tmp_path, capsys):
     assert "2 runs (2 stable)" in capsys.readouterr().out
 
 
-def test_cli_errors_exit_2_with_one_line(capsys):
+def test_cli_errors_exit_2_with_one_line(capsys, tmp_path):
     """Check: interface — CLI errors are one line, exit 2."""
-    rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", "/tmp/unused-sweep"])
+    rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", str(tmp_path / "unused-sweep")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "K_P of the angle controller = -1 Pa/rad is outside its valid range [0, 1e+10] Pa/rad" in err
     rc = main(["tune", "--rate-hz", "50", "--robust", "none"])

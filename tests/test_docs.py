@@ -47,7 +47,8 @@ def test_every_parameter_is_documented():
 # names of files outside the repository that only the developers have, and the paper's LaTeX labels
 _OUTSIDE = re.compile(r"\.\./shared|PARAMETERS\.md|DESIGN\.md|STYLE\.md")
 _LABEL = re.compile(r"\b(?:eqs?|Eq|Fig|Figs)\. \(?[a-z]+_[a-z_0-9]+\)?")
-_MACHINE = re.compile(r"(?<![\w.])/(?:work|root|home)/\w|/tmp/venv")
+# written with character classes so that this file does not itself carry the paths it looks for
+_MACHINE = re.compile(r"(?<![\w.])/(?:w[o]rk|r[o]ot|h[o]me)/\w|/tmp/v[e]nv")
 
 
 def test_shipped_files_cite_nothing_outside_the_repository():
