@@ -48,7 +48,7 @@ def test_every_parameter_is_documented():
 _OUTSIDE = re.compile(r"\.\./shared|PARAMETERS\.md|DESIGN\.md|STYLE\.md")
 _LABEL = re.compile(r"\b(?:eqs?|Eq|Fig|Figs)\. \(?[a-z]+_[a-z_0-9]+\)?")
 # written with character classes so that this file does not itself carry the paths it looks for
-_MACHINE = re.compile(r"(?<![\w.])/(?:w[o]rk|r[o]ot|h[o]me)/\w|/tmp/v[e]nv")
+_MACHINE = re.compile(r"(?<![\w.])/(?:w[o]rk|r[o]ot|h[o]me)/\w|/t[m]p/v[e]nv")
 
 
 def test_shipped_files_cite_nothing_outside_the_repository():
