@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 
 from hydrogrip.dynamics.errors import InputError
@@ -53,13 +52,11 @@ def _bounds(text):
 
 
 def _check_out_dir(flag, path):
-    if path is None:
-        return
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise InputError(f"{flag} '{path}' exists and is not a folder")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise InputError(f"{flag} '{path}': parent folder '{parent}' does not exist")
+    """The shared output-folder rule (:class:`~hydrogrip.dynamics.fileio.Outputs`): checked before any work."""
+    if path is not None:
+        from hydrogrip.dynamics.fileio import Outputs
+
+        Outputs(force=True).folder(path, flag)
 
 
 def register(subparsers) -> None:
