@@ -143,7 +143,10 @@ def _check_rate(model, ctrl: Controller, theta: float):
 
 
 def drive_voltage(model, res) -> np.ndarray:
-    """The drive's terminal voltage R i + K_e ω [V] over a run (K_e = K_t in SI), from the outputs."""
+    """The drive's terminal voltage [V] over a run: the plant's own ``motor.voltage`` output (the one symbolic
+    model, with the supply limit), or R i + K_e ω at a motor level without it."""
+    if "motor.voltage" in model.output_names:
+        return res.output("motor.voltage")
     mp = model.params.motor
     return mp.R * res.output("motor.current") + mp.K_t * res.output("omega")
 
