@@ -70,12 +70,44 @@ def summarise_native(text: str, limit: int = 3) -> list[str]:
     return out
 
 
+class _HoldCasadi(io.TextIOBase):
+    """The real stderr for Python's own lines (progress bars, log lines) with CasADi's messages taken out: in
+    Python, CasADi writes its warnings through ``sys.stderr`` in pieces (``"CasADi - "``, the date, …, a
+    piece ending in a newline), so a program that points ``sys.stderr`` at the real stderr inside
+    :func:`native_log` would stream them. Those go to the held file with the native lines instead."""
+
+    def __init__(self, real, held_fd: int):
+        self._real, self._fd, self._in = real, held_fd, False
+
+    def write(self, text):
+        if not self._in and text.startswith("CasADi - "):
+            self._in = True
+        if self._in:
+            os.write(self._fd, text.encode(errors="replace"))
+            if "\n" in text:
+                self._in = False
+            return len(text)
+        return self._real.write(text)
+
+    def flush(self):
+        self._real.flush()
+
+    def isatty(self):
+        return self._real.isatty()
+
+    def fileno(self):
+        return self._real.fileno()
+
+    def close(self):
+        self._real.close()
+
+
 @contextlib.contextmanager
 def native_log(label: str = "hydrogrip", show: bool = True):
     """Hold back what native code writes to file descriptor 2 inside the block; at the end print a
     summary (one line per distinct message with its count, prefixed ``label: native solver log:``) to
     the real stderr if ``show`` and the block succeeded (after an error the error line is the report). Yields ``(stream, held)``: a text stream to the real stderr (for
-    progress bars) and a dict that receives ``held["lines"]`` (the summary) at the end."""
+    progress bars; CasADi's messages written to it are held too, :class:`_HoldCasadi`) and a dict that receives ``held["lines"]`` (the summary) at the end."""
     held_info: dict = {"lines": []}
     try:
         fd = sys.stderr.fileno()
@@ -86,7 +118,7 @@ def native_log(label: str = "hydrogrip", show: bool = True):
     saved = os.dup(fd)
     held = tempfile.TemporaryFile()
     os.dup2(held.fileno(), fd)
-    stream = os.fdopen(os.dup(saved), "w", buffering=1)
+    stream = _HoldCasadi(os.fdopen(os.dup(saved), "w", buffering=1), held.fileno())
     failed = True
     try:
         yield stream, held_info
