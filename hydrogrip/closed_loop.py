@@ -20,13 +20,16 @@ RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper
 :func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
 chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
 
-Measured with the defaults (each scene's default fidelity, 1 kHz; the default law is the load-pressure
-feedforward with speed feedback, ``load_ff`` = 1, ``k_speed`` = 1e-3 N·m·s/rad, gains K_P = 2.69e7 Pa/rad,
-K_I = 2.05e7 Pa/(rad·s) from ``hydrogrip tune``; docs/control.md): ``disturbance`` — θ dips 0.168° and never
-leaves 0.2° of θ_ref, Δp 0.927 → 1.133 MPa, friction margin ≥ 2.22 N, peak drive voltage 1.04 V (the paper's
-law, :data:`PAPER_LAW`: 1.333°, back within 0.5° 1.18 s after the push starts). ``step`` (60° → 75°, prefilter
-0.3 s) — overshoot 1.37 %, margin ≥ 2.22 N, peak 5.6 V. The old default 30° → 60° crosses angles where the
-object slips even at rest (friction margin −0.52 N at 30°, −0.67 N at 54°) and is reported ``stable: false``.
+Measured with the defaults (each scene's default fidelity, the ball as a body, 1 kHz; the default law is the
+load-pressure feedforward with speed feedback, ``load_ff`` = 1, ``k_speed`` = 1e-3 N·m·s/rad, gains
+K_P = 2.69e7 Pa/rad, K_I = 2.05e7 Pa/(rad·s) from ``hydrogrip tune``; docs/control.md): ``disturbance`` — θ dips
+0.196° and never leaves 0.2° of θ_ref, Δp 0.871 → 1.112 MPa, the ball slides 0.20 mm and is held (margins
+≥ 6.48 N slide / 10.4 N palm), peak drive voltage 1.06 V. ``horizontal-disturbance`` — dip 0.0018°, margins
+≥ 12.1 N. ``step`` (60° → 75°, prefilter 0.3 s) — overshoot 1.37 %, peak 5.6 V; the ball slides 7.7 mm while
+the fingers close further and is held (slide margin ≥ 0.14 N). (``hydrogrip simulate SCENE --json``; on the
+``weight-contact`` object the disturbance dip is 0.168°, the paper's law, :data:`PAPER_LAW`, 1.333°.) The old
+default 30° → 60° crosses angles where the object slips even at rest (friction margin −0.52 N at 30°, −0.67 N
+at 54°) and is reported ``stable: false``.
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
@@ -234,7 +237,9 @@ _COMMON = {"kp": TUNED["kp"], "ki": TUNED["ki"], "kp_p": TUNED["kp_p"], "ki_p": 
            **STRUCTURE}
 _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 
-# Default fidelities: the cheapest model found within 1 % of the full one on each scene's outputs at
+# Default object level: the ball as a body in every scene (the weight-contact wall gives no held verdict: its
+# margins move with the contact smoothing length; docs/model.md §3.1). Default fidelities: the cheapest model
+# found within 1 % of the full one on each scene's outputs at
 # every 1 kHz sample *and* on its key metrics (benchmarks/fidelity_study.py; tests/test_scene_defaults.py
 # keeps the promise):
 # * disturbance: entrained-air oil (constant-bulk oil misses the Δp spike when the push ends by 4 % and the
@@ -247,20 +252,20 @@ _NAMES = {"F_d": "disturbance", "F_h": "horizontal-disturbance"}
 if "disturbance" not in scenes.REGISTRY:
     scenes.register(scenes.Scene(
         "disturbance", "closed loop: hold the 2 kg ball at θ_ref, then a downward push on the object",
-        object="weight-contact", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air",
+        object="body", t_end=5.0, run=_hold_and_push("F_d"), default_overrides="oil=air",
         defaults=dict(_COMMON, push=20.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
         "horizontal-disturbance", "closed loop: hold the ball, then a sideways push on finger 1 (n fingers)",
-        object="weight-contact", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
+        object="body", requires={"fingers": "n-fingers"}, t_end=5.0, run=_hold_and_push("F_h"),
         default_overrides="motor=ideal,oil=air",
         defaults=dict(_COMMON, push=2.0, push_start=1.0, push_duration=1.0),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
         "step", "closed loop: reference step θ_ref 60° → 75° with the object (prefiltered, 0.3 s)",
-        object="weight-contact", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
+        object="body", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
         defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(75.0), t_step=0.5, ref_tau=0.3),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))

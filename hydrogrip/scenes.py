@@ -32,11 +32,13 @@ The open-loop scenes and their defaults (parameter set ``default``; numbers meas
     so the final Δp is the target at any fidelity), no object; θ settles near 75° (2 % at
     29–39 s), horizon 60 s.
 ``payload-hold``
-    The 2 kg object (``object.m``) held at rest at θ_hold = 46°, 1° past the contact angle
-    θ_c = 45° (``object.theta_c``), with the current that holds it. The 1° of penetration gives
-    F_x ≈ 5.0 N per tip (contact stiffness 3·10⁴ N/m, smoothing 0.2 mm), F_v ≈ 6.5 N and a friction
-    margin of +2.0 N: the object is held. At 50° (the old default) F_x = 7.3 N squeezed too hard and
-    the margin was −0.24 N (the grasp window at 2 kg is narrow: 0.79–0.80 MPa at 50°).
+    The 2 kg ball (``object.m``) held at rest at θ_hold = 46° with the current that holds it. Default
+    object level: the ball as a body (``object=body``; the pads touch it where the geometry puts it): Δp
+    0.7696 MPa, normal force 17.2 N per pad, both margins +12.07 N, ``slipping: false`` (the verdict does not
+    depend on a smoothing length). At ``--component object=weight-contact`` (a wall at the contact angle
+    θ_c = 45°, ``object.theta_c``): the 1° of penetration gives F_x ≈ 5.0 N per tip (contact stiffness
+    3·10⁴ N/m, smoothing 0.2 mm), F_v ≈ 6.5 N and a friction margin of +2.0 N, but no verdict
+    (``slipping: null``: that margin moves with the smoothing length ``object.eps_c``).
 """
 
 from __future__ import annotations
@@ -724,8 +726,8 @@ register(Scene("pressure-step", "step to the steady-state current for a differen
                default_overrides="oil=air",
                outputs=("theta", "dp", "omega"), key_metrics=("theta_peak", "dp_peak", "theta_final"),
                metrics=_pressure_step_metrics, t_start="t_step"))
-register(Scene("payload-hold", "the object (2 kg) held at rest 1° past the contact angle (46° vs 45°)",
-               object="weight-contact", t_end=5.0, setup=_payload_hold,
+register(Scene("payload-hold", "the 2 kg ball held at rest at 46° (the ball as a body)",
+               object="body", t_end=5.0, setup=_payload_hold,
                defaults={"theta_hold": math.radians(46.0)}, outputs=("theta", "dp", "slip_margin"),
                key_metrics=("dp_final", "min_slip_margin"),
                validate=_validate_payload_hold, metrics=_payload_hold_metrics))

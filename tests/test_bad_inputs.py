@@ -183,7 +183,7 @@ CLI = [
     (["simulate", "pressure-step", "--quiet", "--dp-mpa", "30"], ["--dp-mpa", "(0, 20] MPa"]),
     (PH + ["--theta-hold-deg", "200"], ["--theta-hold-deg", "(0, 180] deg"]),
     (PH + ["--theta-hold-deg", "0"], ["--theta-hold-deg", "(0, 180] deg"]),
-    (PH + ["--theta-hold-deg", "30"], ["short of the contact angle"]),
+    (PH + ["--component", "object=weight-contact", "--theta-hold-deg", "30"], ["short of the contact angle"]),
     (PH + ["--mass-kg", "-1"], ["--mass-kg", "[0, 1000] kg"]),
     (PH + ["--contact-angle-deg", "0"], ["--contact-angle-deg", "(0, 180] deg"]),
     (PH + ["--contact-angle-deg", "-10"], ["--contact-angle-deg", "(0, 180] deg"]),

@@ -48,7 +48,8 @@ def hold_json():
     for rung in ("minimal", "standard"):
         buf = io.StringIO()  # capsys is function-scoped
         with contextlib.redirect_stdout(buf):
-            rc = main(["simulate", "payload-hold", "--fidelity", rung, "--rtol", "1e-8", "--json", "--quiet"])
+            rc = main(["simulate", "payload-hold", "--fidelity", rung, "--component", "object=weight-contact",  # the wall
+                       "--rtol", "1e-8", "--json", "--quiet"])
         assert rc == 0
         out[rung] = json.loads(buf.getvalue())
     return out
@@ -84,7 +85,7 @@ def test_hold_dp_equals_static_model(hold_json, rung, bound):
     d = hold_json[rung]
     m = d["metrics"]
     assert m["theta_drift_deg"] < 1e-7  # stays at its operating point
-    S = scenes.static_model_for(scenes.build_model("payload-hold", rung))
+    S = scenes.static_model_for(scenes.build_model("payload-hold", rung, {"object": "weight-contact"}))
     P = float(np.asarray(S.pressure(math.radians(d["final"]["theta_deg"]), 2.0, m["contact_force_n"])).ravel()[0])
     assert abs(d["final"]["dp_mpa"] * 1e6 - P) <= bound * P
 
@@ -110,8 +111,8 @@ def test_set_leakage_raises_the_hold_speed(capsys, hold_json):
     """
     base = hold_json["minimal"]["final"]
     k0 = PlantParams().pump.K_leak
-    d = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--rtol", "1e-8", "--t-end", "0.5",
-                 "--set", f"pump.K_leak={2 * k0!r}")
+    d = run_json(capsys, "payload-hold", "--fidelity", "minimal", "--component", "object=weight-contact", "--rtol",
+                 "1e-8", "--t-end", "0.5", "--set", f"pump.K_leak={2 * k0!r}")
     f = d["final"]
     assert f["dp_mpa"] == pytest.approx(base["dp_mpa"], rel=1e-12)
     assert f["omega_rpm"] == pytest.approx(2.0 * base["omega_rpm"], rel=1e-9)
@@ -183,7 +184,7 @@ def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
     assert d["n_states"] == expected
     if not sc.requires and sc.object != "body":
         assert expected == {"minimal": 3, "standard": 6}[rung]
-    if sc.object == "body":  # lumped fingers at any rung below full (the ball needs finger inertia), + 4 ball states
+    if sc.object == "body" and not sc.requires:  # lumped fingers below full (the ball needs finger inertia) + 4 ball states
         assert expected == 6 + 4 + {"minimal": -1, "standard": 0}[rung] and d["object"]["level"] == "body"
     assert d["final"]["theta_deg"] > 0 and math.isfinite(d["final"]["dp_mpa"])
     assert d["t_end_s"] == pytest.approx(t_end)

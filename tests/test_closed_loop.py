@@ -19,9 +19,16 @@ def dist():
     return scenes.run("disturbance")
 
 
-def test_disturbance_pressure_rises_and_angle_recovers(dist):
+@pytest.fixture(scope="module")
+def dist_wall():
+    """The same scene on the weight-contact object (a wall: its steady state under the push is unique; the
+    ball body's, stuck by stiction, is one of a range)."""
+    return scenes.run("disturbance", overrides={"object": "weight-contact"})
+
+
+def test_disturbance_pressure_rises_and_angle_recovers(dist, dist_wall):
     """Source: paper — Fig. 13: under the push the pressure rises and the angle returns; during the push Δp equals the
-    plant's own steady state at (θ, F_d)."""
+    plant's own steady state at (θ, F_d) (on the weight-contact object), and the ball body is at rest then."""
     r, m = dist.result, dist.metrics
     t, th, dp = r.t, r.output("theta"), r.output("dp")
     a = dist.scene.defaults
@@ -34,8 +41,10 @@ def test_disturbance_pressure_rises_and_angle_recovers(dist):
     assert 0.01 < m["max_angle_deviation_deg"] <= 0.5
     # during the push the hold is quasi-static: Δp equals the plant's steady state at (θ, F_d)
     k = int(np.searchsorted(t, t2 - 0.01))
-    x, u = dist.model.operating_point(float(th[k]), F_d=a["push"])
-    assert dp[k] == pytest.approx(dist.model.outputs_at(x, u)["dp"], rel=0.02)
+    assert abs(r.output("object.velocity")[k]) < 1e-4           # [m/s]: the ball is carried, not sliding
+    rw = dist_wall.result
+    x, u = dist_wall.model.operating_point(float(rw.output("theta")[k]), F_d=a["push"])
+    assert rw.output("dp")[k] == pytest.approx(dist_wall.model.outputs_at(x, u)["dp"], rel=0.02)
     # the angle comes back within 0.5° of θ_ref after the push and stays there
     assert abs(m["final_angle_error_deg"]) < 0.5
     assert math.isfinite(m["recovery_time_s"]) and m["recovery_time_s"] < a["push_duration"] + 1.0

@@ -197,7 +197,7 @@ def test_plant_fmu_matches_reference(stem, cases, request):
 def test_closed_loop_default_engine_matches_stepper_reference():
     """Check: consistency — the fixed engine against the CVODES-stepper reference."""
     ref = load("disturbance_standard")
-    r = scenes.run("disturbance", fidelity="standard", t_end=G.CL_T_END, **G.CL_ARGS)
+    r = scenes.run("disturbance", fidelity="standard", overrides=G.OBJECT, t_end=G.CL_T_END, **G.CL_ARGS)
     assert r.metrics["engine"] == "fixed"
     res = r.result
     k = np.arange(0, len(res.t), G.CL_EVERY)

@@ -38,3 +38,28 @@ def test_default_fidelity_is_within_one_percent_of_full(name):
         # sensors' 1 ms lags alone move by 3e-5° (1.6 %)
         floor = 1e-4 if k.endswith("_deg") else 0.0
         assert md[k] == pytest.approx(mf[k], rel=0.01, abs=floor), f"{name}: {k}"
+
+
+#: long-hold is registered by hydrogrip/scenes_limits.py; on this branch it still holds the weight-contact
+#: object (its move to the body is another change), so its verdict is checked once it is on the body
+_NOT_YET_BODY = {"long-hold"}
+
+
+@pytest.mark.parametrize("name", [n for n in scenes.names() if scenes.get(n).object != "none"])
+def test_every_scene_with_an_object_gives_a_held_verdict(name):
+    """Source: analytic — issue 12 item 2: every scene with an object reports ``object.held`` as a bool, from the
+    ball body (its drop event: the centre more than a radius below the lowest tip, a length of the geometry, not
+    of the contact smoothing). Short horizons (0.3 s): the verdict is a bool at any horizon; a 0.3 s hold of
+    the 2 kg ball at rest is held (the support-free ball falls 0.44 m in 0.3 s, so a ball that were not
+    carried would have dropped: g t² / 2 = 9.81 · 0.09 / 2 m = 0.44 m, well past its 0.12 m radius)."""
+    from hydrogrip.object_report import object_report
+
+    sc = scenes.get(name)
+    if name in _NOT_YET_BODY and sc.object == "weight-contact":
+        pytest.skip(f"{name} is registered at object=weight-contact by its own module")
+    assert sc.object == "body"
+    run = scenes.run(sc, t_end=0.3 + sc.defaults.get("t_step", 0.0))   # step: past its step
+    rep = object_report(run.model, run.result)
+    assert isinstance(rep["held"], bool)
+    assert rep["held"] is True and rep["dropped_at_s"] is None
+    assert run.model.fidelity.object == "body"

@@ -26,9 +26,15 @@ OPTS = SimOptions(rtol=1e-8, dt_out=1e-2)
 COMPRESSIBLE_BOUND = 1e-3
 
 
+#: the weight-contact object (the paper's wall at θ_c), asked for explicitly: payload-hold's default is the
+#: ball as a body (tests/test_object_body.py checks the body's hold against the same balance)
+WALL = {"object": "weight-contact"}
+
+
 @pytest.fixture(scope="module")
 def hold():
-    return {rung: scenes.run("payload-hold", fidelity=rung, options=OPTS) for rung in ("minimal", "standard")}
+    return {rung: scenes.run("payload-hold", fidelity=rung, overrides=WALL, options=OPTS)
+            for rung in ("minimal", "standard")}
 
 
 @pytest.fixture(scope="module")
@@ -86,11 +92,11 @@ def test_light_object_breaks_the_upper_friction_bound_and_mass_sets_the_paramete
     Source: analytic — the two-sided window of eq. (29): a light object slips at the same squeeze; Δp rises linearly
     with m (load term −F_y J_y·w).
     """
-    m = scenes.build_model("payload-hold", "minimal")
+    m = scenes.build_model("payload-hold", "minimal", WALL)
     sc = scenes.get("payload-hold")
     a, params = scenes.resolve_args(sc, {"mass": 0.5})
     assert params.object.m == 0.5 and "mass" not in a
-    light = scenes.build_model(sc, "minimal", params=params)
+    light = scenes.build_model(sc, "minimal", WALL, params=params)
     th = math.radians(46.0)
     y2 = m.outputs_at(*m.operating_point(th))
     y05 = light.outputs_at(*light.operating_point(th))
@@ -172,9 +178,10 @@ def test_pressure_step_ends_at_its_target(rung):
     ("pressure-step", {"dp_target": 8e6}, "no steady state"),
 ])
 def test_scene_validation_is_one_clear_line(scene, args, needle):
-    """Check: interface — scene validation is one clear line."""
+    """Check: interface — scene validation is one clear line (the contact-angle rule is the weight-contact
+    level's: the body's contact follows from the pad and ball geometry)."""
     with pytest.raises(InputError) as e:
-        scenes.run(scene, fidelity="minimal", t_end=0.1, **args)
+        scenes.run(scene, fidelity="minimal", overrides=WALL if scene == "payload-hold" else None, t_end=0.1, **args)
     assert needle in str(e.value) and "\n" not in str(e.value)
 
 

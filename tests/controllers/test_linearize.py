@@ -161,3 +161,29 @@ def test_a_closed_loop_scene_does_not_import_python_control():
             "print('control.statesp' in sys.modules)")          # a submodule: loaded only when control runs
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out[-1] == "False"
+
+
+def test_conserved_modes_of_the_ball_body_are_not_a_closed_loop_instability():
+    """Check: consistency — with the ball as a body the plant has modes at z = 1 that the feedback cannot move
+    (the accumulated slip distance feeds nothing back; LuGre's pre-sliding state at rest is an invariant):
+    the sampled loop's stability radius leaves them out and is the same as on the weight-contact object to
+    1e-5 (it was 1.0000 and the disturbance scene warned "unstable")."""
+    import math
+
+    from hydrogrip import closed_loop, scenes
+    from hydrogrip.controllers.linearize import closed_loop_bandwidth_hz, jacobians
+
+    th = math.radians(60.0)
+    sc = scenes.get("disturbance")
+    radius = {}
+    for obj in ("weight-contact", "body"):
+        model = scenes.build_model(sc, "standard", {"object": obj, "oil": "air"})
+        ctrl = closed_loop.make_controller(model, dict(sc.defaults))
+        radius[obj] = closed_loop_bandwidth_hz(model, ctrl, th)[1]
+        if obj == "body":
+            x, u = model.operating_point(th)
+            A = jacobians(model, x, u, model.p_nominal)[0]
+            slip = model.index("x", "contact.slip")
+            assert np.all(A[:, slip] == 0.0)               # nothing depends on the slip distance
+    assert radius["body"] < 1.0
+    assert radius["body"] == pytest.approx(radius["weight-contact"], abs=1e-5)

@@ -65,7 +65,8 @@ def plant3(fmu_dir, free_model):
 def hold_setup():
     sc = scenes.get("disturbance")
     a, params = scenes.resolve_args(sc, {}, None)
-    model = scenes.build_model(sc, "standard", None, params)  # the rung of the reference files (tests/reference)
+    # the rung and object level of the reference files (tests/reference; the FMU has no body level)
+    model = scenes.build_model(sc, "standard", {"object": "weight-contact"}, params)
     ctrl = closed_loop.make_controller(model, a)
     x0, u0 = model.operating_point(THETA_HOLD)
     xc0 = ctrl.steady_state(x0, u0, THETA_HOLD)

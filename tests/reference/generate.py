@@ -74,6 +74,11 @@ CL_T_END = 5.0
 CL_EVERY = 20
 CL_RTOL = 1e-10
 
+#: the object level of the cases with an object: the weight-contact wall, which the independent numpy RHS
+#: implements (the scenes' default is now the ball as a body; the references test the plant and its
+#: integrators, not the object level)
+OBJECT = {"object": "weight-contact"}
+
 COLUMNS = ("t [s]", "theta [rad]", "dp [Pa]", "omega [rad/s]", "p_high [Pa]", "p_low [Pa]")
 
 
@@ -82,7 +87,7 @@ def scene_setup(scene: str, rung: str):
     payload-hold scene's constant F_d replaced by the pulse. Shared with the test."""
     sc = scenes.get(scene)
     a, params = scenes.resolve_args(sc, {}, None)
-    model = scenes.build_model(sc, rung, None, params)
+    model = scenes.build_model(sc, rung, OBJECT, params)
     x0, sched = sc.setup(model, a)
     if scene == "payload-hold":
         spec = dict(sched.spec)
@@ -138,7 +143,7 @@ def reference_open_loop(scene: str, rung: str):
 
 
 def reference_closed_loop(scene: str, rung: str):
-    r = scenes.run(scene, fidelity=rung, options=closed_loop_options(), t_end=CL_T_END, **CL_ARGS)
+    r = scenes.run(scene, fidelity=rung, overrides=OBJECT, options=closed_loop_options(), t_end=CL_T_END, **CL_ARGS)
     res = r.result
     k = np.arange(0, len(res.t), CL_EVERY)
     cols = {"t [s]": res.t[k]}
