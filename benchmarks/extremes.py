@@ -237,7 +237,8 @@ def closed_loop_error_control(mode):
         err = max(float(np.max(np.abs(res.output(k) - ref.output(k))) / max(float(np.max(np.abs(ref.output(k)))), 1e-300))
                   for k in ("theta", "dp"))
         st = res.stats
-        what = (f"substeps {st.get('substeps_start')} -> {st.get('substeps')} at "
+        what = (f"substeps {st.get('substeps_start')} -> {st.get('substeps')} (max {st.get('substeps_max')}; "
+                f"{st.get('estimated_samples')} of {st.get('n_samples')} samples estimated) at "
                 f"{[round(t, 3) for t, _ in st.get('substep_changes', [])]} s, error estimate max "
                 f"{st.get('error_estimate_max', float('nan')):.2g} x tol")
         status = "PASSED" if np.isfinite(err) and err <= 1e-3 else "SILENT"

@@ -3,9 +3,14 @@
 Two engines, one controller law (the same CasADi ``update`` Function):
 
 ``fixed`` (default)
-    With automatic substeps (the default) every sample also estimates its RK4 error by step doubling and the
-    run is repeated from the first sample over ``LoopOptions.tol`` with more substeps (:func:`_adaptive_fixed`;
-    the result's ``stats`` say what it did: ``substeps_start``, ``substep_changes``, ``error_estimate_max``).
+    With automatic substeps (the default) the run goes in chunks, and after each chunk the RK4 error of every
+    8th sample, of the samples after a reference or disturbance change, of the samples where the states moved
+    fast and of the chunk's last sample is estimated by step doubling; from the first estimate over
+    ``LoopOptions.tol`` the run is repeated with more substeps, which come back down once the chunk's estimates
+    are small (:func:`_adaptive_fixed`; the result's ``stats`` say what it did: ``substeps_start``,
+    ``substeps_max``, ``substep_changes``, ``error_estimate_max``, ``estimated_samples``). Estimating every
+    sample inside the compiled loop (the earlier form) cost 1.45× the loop's CPU time on ``disturbance``; after
+    the fact on the subset it costs ~1.1× (``estimated at 706 of 5000 samples``).
     One CasADi Function for one sample — measure, controller update, output row, then the plant over
     the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
     in a single call, with no Python per sample. The sample is one gcc-compiled C function, so the run
@@ -50,6 +55,17 @@ from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, St
 from .control_law import LOG_NAMES, Controller, ControllerState
 
 ENGINES = ("fixed", "stepper")
+
+#: samples per call of the compiled horizon loop under error control: a failed estimate costs at most the
+#: rest of one chunk (the whole rest of the horizon before), and the substeps may come down at a chunk's end
+CHUNK = 500
+#: the error control estimates every ``ESTIMATE_EVERY``-th sample, the ``ESTIMATE_AFTER_CHANGE`` samples from a
+#: change of the reference or a disturbance input, the last sample of every chunk, and every sample whose
+#: states moved by more than ``FAST_CHANGE`` of (|x| + nominal) (contact made or lost, the relief valve
+#: opening, a drop: the events the schedule does not announce)
+ESTIMATE_EVERY = 8
+ESTIMATE_AFTER_CHANGE = 16
+FAST_CHANGE = 0.02
 
 
 @dataclass(frozen=True)
@@ -302,8 +318,10 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
             u_start[model.index("u", n)] = W[k, 0]
         adaptive = options.substeps is None
         nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
-        if compiled:  # compile (or load) the first sample function before the clock starts
-            horizon_loop(model, ctrl, nsub, options.tol if adaptive else None)
+        if compiled:  # compile (or load) the first sample function (and the error estimate) before the clock starts
+            horizon_loop(model, ctrl, nsub, None)
+            if adaptive:
+                _sample_errors(model, ctrl, nsub, options.tol, x0[None, :], x0[None, :], u_start[None, :], p, True)
         setup = time.perf_counter() - t_setup
         t0 = time.perf_counter()
         if adaptive:
@@ -371,45 +389,134 @@ def _fixed_run(model, ctrl, nsub, x0, xc, ref, W, WP, p, compiled, estimate):
     return tuple(np.asarray(o).T for o in outs)
 
 
+def sample_error_function(model, dt: float, substeps: int, tol: float) -> ca.Function:
+    """The local RK4 error of one sample, after the fact, by step doubling over the whole sample:
+    ``([x_k; x_k+1], u_k, p) -> err`` relative to ``tol`` · (|x| + nominal), max over the states that feed back
+    (accumulated slip distances do not). ``substeps`` steps of h gave x_k+1; ``substeps/2`` steps of 2h from x_k
+    give the coarse answer, and Richardson makes the fine answer's error their difference / 15 (one substep:
+    two steps of h/2 give the fine answer, and the error of x_k+1 is 16/15 of the difference)."""
+    def build():
+        step = rk4_step_function(model)
+        nx = model.n_states
+        XX, U, P = ca.MX.sym("xx", 2 * nx), ca.MX.sym("u", len(model.inputs)), ca.MX.sym("p", model.p.numel())
+        x0, x1 = XX[:nx], XX[nx:]
+        h = dt / substeps
+        nominal = ca.DM([v.nominal for v in model.states])
+        weight = ca.DM([0.0 if v.name.endswith(".slip") else 1.0 for v in model.states])
+        if substeps >= 2:
+            other = x0
+            for _ in range(substeps // 2):
+                other = step(other, U, P, 2 * h)
+            ref, factor = x1, 1.0 / 15.0
+        else:
+            other = step(step(x0, U, P, h / 2), U, P, h / 2)
+            ref, factor = other, 16.0 / 15.0
+        err = factor * ca.mmax(weight * ca.fabs(x1 - other) / (tol * (ca.fabs(ref) + nominal)))
+        return ca.Function("hydrogrip_loop_error", [XX, U, P], [err])
+    return model.derived.get(("closed_loop_error", float(dt), int(substeps), float(tol)), build)
+
+
+def _sample_errors(model, ctrl, nsub, tol, X0, X1, U, p, compiled) -> np.ndarray:
+    """:func:`sample_error_function` on the rows (x_k, x_k+1, u_k): compiled C over the rows with gcc."""
+    F = sample_error_function(model, ctrl.dt, nsub, tol)
+    XX = np.hstack([X0, X1])
+    if compiled:
+        from hydrogrip.dynamics.compiled import ColumnMap
+
+        C = model.derived.get(("closed_loop_error_columns", float(ctrl.dt), int(nsub), float(tol)),
+                              lambda: ColumnMap(F))
+        return C(XX, U, p)[:, 0]
+    return np.asarray(F.map(XX.shape[0])(XX.T, U.T, p)).ravel()
+
+
+def estimate_flags(ref, W, every: int = ESTIMATE_EVERY, after: int = ESTIMATE_AFTER_CHANGE) -> np.ndarray:
+    """True at the samples the schedule always has estimated: every ``every``-th sample, and the first
+    ``after`` samples from the start and from each change of a reference or disturbance column."""
+    N = ref.shape[1]
+    flag = np.zeros(N, dtype=bool)
+    flag[::every] = True
+    rows = np.vstack([ref, W]) if W.size else ref
+    changed = np.r_[True, np.any(rows[:, 1:] != rows[:, :-1], axis=0)]
+    for k in np.nonzero(changed)[0]:
+        flag[k:k + after] = True
+    return flag
+
+
 def _adaptive_fixed(model, ctrl, nsub, x0, xc0, ref, W, p, compiled, options, T_dt):
-    """The ``fixed`` engine with error control: every sample estimates its local RK4 error by step doubling
-    (:func:`sample_function` with ``estimate``); from the first sample whose estimate exceeds the tolerance
-    the run is repeated with twice the substeps (the samples before it are kept), until the run reaches the
-    horizon. Substeps only grow. Returns ``(X, LOG, U, Y, stats)`` with ``substeps`` (last), ``substeps_start``,
-    ``substep_changes`` [(t [s], substeps)], ``error_estimate_max`` (relative to the tolerance, ≤ 1) and ``rhs``."""
+    """The ``fixed`` engine with error control. The run goes in chunks of :data:`CHUNK` samples of the plain
+    compiled loop; after each chunk the local RK4 error of the samples :func:`estimate_flags` names, of the
+    chunk's last sample and of every sample whose states moved fast (:data:`FAST_CHANGE`) is estimated by step
+    doubling over the sample (:func:`sample_error_function`, one C loop over those rows). From the first
+    estimate over the tolerance (or a non-finite state) the run is repeated, from the last estimated sample
+    that passed, with more substeps; after a chunk whose every estimate is below 1/64 of the tolerance (RK4:
+    halving the substeps raises the error about 16×) the substeps are halved again, not below the start value —
+    a stiff moment (a drop, the relief valve opening) no longer sets the substeps for the rest of the run.
+    Returns ``(X, LOG, U, Y, stats)`` with ``substeps`` (last), ``substeps_start``, ``substeps_max``,
+    ``substep_changes`` [(t [s], substeps)], ``error_estimate_max`` (relative to the tolerance, ≤ 1),
+    ``estimated_samples`` and ``rhs``."""
     N = ref.shape[1]
     WP = held_before(W)
+    flags = estimate_flags(ref, W)
+    nominal = np.array([v.nominal for v in model.states])
+    weight = np.array([0.0 if v.name.endswith(".slip") else 1.0 for v in model.states])
     k, x, xc = 0, np.asarray(x0, dtype=float), np.asarray(xc0, dtype=float)
-    parts, changes, err_max, rhs = [], [], 0.0, 0
-    start = nsub
+    parts, changes, err_max, rhs, n_est = [], [], 0.0, 0, 0
+    start = top = nsub
     nlog = len(LOG_NAMES)
     while k < N:
-        Xn, XCn, LOG, U, Y = _fixed_run(model, ctrl, nsub, x, xc, ref[:, k:], W[:, k:], WP[:, k:], p, compiled,
-                                       options.tol)
-        err = LOG[:, nlog]
-        bad = np.nonzero(~(err <= 1.0))[0]
-        j = int(bad[0]) if bad.size else N - k
-        rhs += (4 * nsub + (4 if nsub >= 2 else 8)) * (N - k)
+        n = min(CHUNK, N - k)
+        Xn, XCn, LOG, U, Y = _fixed_run(model, ctrl, nsub, x, xc, ref[:, k:k + n], W[:, k:k + n], WP[:, k:k + n], p,
+                                       compiled, None)
+        X0 = np.vstack([x[None, :], Xn[:-1]])
+        finite = np.all(np.isfinite(Xn), axis=1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            moved = np.max(weight * np.abs(Xn - X0) / (np.abs(X0) + nominal), axis=1)
+        ask = flags[k:k + n] | ~(moved <= FAST_CHANGE)
+        ask[-1] = True
+        ask &= finite                                  # a non-finite state fails without an estimate
+        idx = np.nonzero(ask)[0]
+        err = np.full(n, np.nan)
+        if idx.size:
+            err[idx] = _sample_errors(model, ctrl, nsub, options.tol, X0[idx], Xn[idx], U[idx], p, compiled)
+        rhs += 4 * nsub * n + (2 * nsub if nsub >= 2 else 8) * int(idx.size)
+        checked = ask
+        bad = np.nonzero((checked & ~(err <= 1.0)) | ~finite)[0]
+        if bad.size:
+            j_bad = int(bad[0])
+            good = np.nonzero(checked[:j_bad])[0]
+            j = int(good[-1]) + 1 if good.size else 0   # keep the samples up to the last estimated one
+        else:
+            j = n
         if j > 0:
-            parts.append((Xn[:j], LOG[:j, :nlog], U[:j], Y[:j]))
-            err_max = max(err_max, float(np.max(err[:j])))
+            parts.append((Xn[:j], LOG[:j], U[:j], Y[:j]))
+            e = err[:j][checked[:j]]
+            n_est += int(e.size)
+            err_max = max(err_max, float(np.max(e)) if e.size else 0.0)
             x, xc = Xn[j - 1], XCn[j - 1]
         k += j
-        if k < N:
+        if bad.size:
+            t_bad = (k + j_bad - j) * T_dt
+            e_bad = float(err[j_bad])
             if 2 * nsub > options.max_substeps:
-                raise SolverError(f"the closed loop's RK4 error estimate at t = {k * T_dt:.6g} s is "
-                                  f"{err[j]:.3g} × the tolerance {options.tol:g} with {nsub} substeps per sample, "
+                raise SolverError(f"the closed loop's RK4 error estimate at t = {t_bad:.6g} s is "
+                                  f"{e_bad:.3g} × the tolerance {options.tol:g} with {nsub} substeps per sample, "
                                   f"and max_substeps = {options.max_substeps} allows no more (use engine='stepper')",
-                                  t=float(k * T_dt), reason="error control: step size limit")
+                                  t=float(t_bad), reason="error control: step size limit")
             # RK4's error over a sample scales as substeps⁻⁴: jump to the power of two that should meet the
             # tolerance with a margin (one recompile rather than one per doubling), at least twice as many
-            want = nsub * (1.5 * float(err[j])) ** 0.25 if np.isfinite(err[j]) else 4.0 * nsub
+            want = nsub * (1.5 * e_bad) ** 0.25 if np.isfinite(e_bad) else 4.0 * nsub
             nsub = int(min(options.max_substeps, max(2 * nsub, 2 ** math.ceil(math.log2(want)))))
+            top = max(top, nsub)
+            changes.append((float(k * T_dt), nsub))
+        elif k < N and nsub > start and np.nanmax(err) <= 1.0 / 64.0:
+            nsub //= 2
             changes.append((float(k * T_dt), nsub))
     X, LOG, U, Y = (np.vstack([pt[i] for pt in parts]) for i in range(4))
-    return X, LOG, U, Y, {"error_control": f"step doubling, local error <= {options.tol:g}",
-                          "substeps": nsub, "substeps_start": start, "substep_changes": changes,
-                          "error_estimate_max": err_max, "rhs": rhs}
+    return X, LOG, U, Y, {"error_control": f"step doubling, local error <= {options.tol:g}, estimated at "
+                                           f"{n_est} of {N} samples",
+                          "substeps": nsub, "substeps_start": start, "substeps_max": top,
+                          "substep_changes": changes, "error_estimate_max": err_max, "estimated_samples": n_est,
+                          "rhs": rhs}
 
 
 def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, options: LoopOptions | None = None,

@@ -268,7 +268,7 @@ def _summary(sr, options, wall: float) -> dict:
     from hydrogrip.limits_report import peaks_and_limits
 
     st = dict(sr.result.stats)
-    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "rate_hz", "n_samples", "error_control",
+    keep = ("steps", "rhs", "jac", "calls", "compiled", "engine", "substeps", "substeps_max", "rate_hz", "n_samples", "error_control",
             "substeps_start", "substep_changes", "error_estimate_max")
     sim = getattr(options, "sim", options)
     solver, rtol, atol = sim.solver, sim.rtol, sim.atol

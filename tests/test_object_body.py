@@ -264,3 +264,22 @@ def test_grasp_scene_holds_the_ball_after_the_support_goes():
     assert res.output("object.support_force")[-1] == 0.0
     assert abs(res.output("object.velocity")[-1]) < 1e-3
     assert res.output("object.contacts")[-1] == 4
+
+
+def test_closed_loop_error_control_comes_back_down_and_meets_a_converged_run():
+    """Check: consistency — the closed loop's error control (estimates on a subset of samples, chunks, substeps
+    that grow at the stiff moment and come back down): a 500 N push on the 2 kg ball (the relief valve opens,
+    the ball is torn out) against the same run at a fixed 64 RK4 substeps per sample (converged: 32 → 64 moves
+    θ by 4.3e-8 and Δp by 8.1e-8 of their ranges); θ and Δp within 1e-3 of their ranges (the extremes matrix's
+    criterion; measured 1.9e-4 / 5.3e-5), the substeps grew (16) and came back down (8 by 2.2 s), and fewer
+    than half the samples were estimated (527 of 2200)."""
+    from hydrogrip.controllers.loop import LoopOptions
+
+    auto = scenes.run("disturbance", push=500.0, t_end=2.2, options=LoopOptions())
+    fine = scenes.run("disturbance", push=500.0, t_end=2.2, options=LoopOptions(substeps=64))
+    st = auto.result.stats
+    assert st["substeps_max"] >= 8 and st["substeps"] < st["substeps_max"]
+    assert st["estimated_samples"] < st["n_samples"] / 2
+    for k in ("theta", "dp"):
+        a, f = auto.result.output(k), fine.result.output(k)
+        assert np.max(np.abs(a - f)) <= 1e-3 * np.ptp(f), k
