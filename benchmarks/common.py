@@ -127,6 +127,22 @@ def replay_schedule(model: PlantModel, t: np.ndarray, u: np.ndarray, rel=1e-12) 
 
 _CLOSED_LOOP_CASES: dict = {}
 
+#: the object level of the benchmark cases with an object. The scenes' default is the ball as a body; the
+#: cases keep the weight-contact object because their independent baseline, the numpy RHS of
+#: ``numpy_rhs.py``, has no body on this code (scipy's runs integrate that RHS). Set to "body" once it has.
+BENCH_OBJECT = "weight-contact"
+
+
+def _with_object(sc, overrides):
+    """``overrides`` with the benchmark's object level for a scene with an object (unless it names one)."""
+    if sc.object == "none":
+        return overrides
+    if overrides is None:
+        return {"object": BENCH_OBJECT}
+    pairs = dict(overrides) if isinstance(overrides, dict) else scenes.parse_assignments(overrides, "overrides", "C=L")
+    pairs.setdefault("object", BENCH_OBJECT)
+    return pairs
+
 
 def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=None, dt_out=None,
               overrides=None, open_loop=False, **scene_args) -> Case:
@@ -141,7 +157,7 @@ def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=No
                 return _CLOSED_LOOP_CASES[key]
             from hydrogrip.controllers.loop import LoopOptions
             sc = scenes.get("disturbance")
-            model = scenes.build_model(sc, rung, overrides, params)
+            model = scenes.build_model(sc, rung, _with_object(sc, overrides), params)
             # the input record of a tight closed-loop run (CVODES stepper at rtol 1e-10)
             opts = LoopOptions(engine="stepper", sim=SimOptions(rtol=1e-10, atol=1e-12))
             res = scenes.run(sc, model=model, options=opts, t_end=t_end, **scene_args).result
@@ -154,12 +170,12 @@ def make_case(scene: str, rung: str, params: PlantParams | None = None, t_end=No
                 _CLOSED_LOOP_CASES[key] = case
             return case
         sc = scenes.get("payload-hold")
-        model = scenes.build_model(sc, rung, overrides, params)
+        model = scenes.build_model(sc, rung, _with_object(sc, overrides), params)
         x0, sched = stand_in_disturbance(model, **scene_args)
         return Case("disturbance", scene, rung, model, x0, sched, t_end or 3.0, dt_out or 1e-2, params,
                     note="open-loop stand-in: payload-hold + 20 N F_d pulse at 0.5-1.5 s")
     sc = scenes.get(scene)
-    model = scenes.build_model(sc, rung, overrides, params)
+    model = scenes.build_model(sc, rung, _with_object(sc, overrides), params)
     a = dict(sc.defaults, **scene_args)
     x0, sched = sc.setup(model, a)
     return Case(scene, scene, rung, model, x0, sched, t_end or sc.t_end, dt_out or 1e-2, params)

@@ -1,7 +1,8 @@
 """Fidelity study: each rung's cost and its error against the full model, for every registered scene.
 
 Declared parameters: every scene of the registry over a shortened horizon (``CONFIGS``); rungs minimal,
-standard, the registry's own default (rung + per-component overrides) and full; open-loop scenes with
+standard, the registry's own default (rung + per-component overrides), the default with one of issue 12's
+levels switched (relief valve off, thermal network on, weight-contact object) and full; open-loop scenes with
 cvodes rtol 1e-8 and a 1 ms output grid, closed-loop scenes with their own engine (1 kHz samples).
 
 Error: on each scene's judged outputs (``Scene.outputs``) at **every output sample** (both runs share the
@@ -41,7 +42,11 @@ from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
 
 #: the named rungs, and "default": the scene registry's own default (rung + per-component overrides);
 #: "full" stays last (the reference)
-RUNGS = ("minimal", "standard", "default", "full")
+#: "default+COMP=LEVEL": the registry default with one of issue 12's levels switched, to say which scenes need
+#: it: the relief valve off, the motor's two-node thermal network on, the ball as the weight-contact wall
+#: instead of a body (scenes with an object only)
+RUNGS = ("minimal", "standard", "default", "default+relief=none", "default+thermal=two-node",
+         "default+object=weight-contact", "full")
 TOL = 0.01
 CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
            "quick": dict(scenes={"free-bending": 5.0, "pressure-step": 2.0, "payload-hold": 2.0,
@@ -54,8 +59,11 @@ HEADLINE = ("free-bending", "payload-hold", "disturbance")
 
 def _run(scene, rung, t_end, repeats):
     sc = scenes.get(scene)
+    base, _, switch = rung.partition("+")
+    if switch.startswith("object=") and sc.object == "none":
+        return dict(label=rung, na="the scene has no object")
     try:
-        model = scenes.build_model(sc, None if rung == "default" else rung)
+        model = scenes.build_model(sc, None if base == "default" else base, switch or None)
     except InputError as e:
         return dict(label=rung, na=str(e))
     opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3)
@@ -73,6 +81,8 @@ def _run(scene, rung, t_end, repeats):
     metrics = {k: r.metrics[k] for k in sc.key_metrics}
     fid = model.fidelity.as_dict()
     label = rung if rung != "default" else "default (" + ",".join(f"{k}={v}" for k, v in fid.items() if k != "object") + ")"
+    if switch:
+        label = f"default + {switch}"
     return dict(t=np.asarray(res.t), out=out, metrics=metrics, wall=statistics.median(walls), engine=statistics.median(engine),
                 first=first, label=label, n_states=model.n_states,
                 engine_name=res.stats.get("engine", res.stats.get("solver")))
@@ -131,13 +141,22 @@ def run(mode="quick"):
         cands = [row for row in mine if row["err_vs_full"] is not None and row["err_vs_full"] <= TOL
                  and row["metric_err"] <= TOL]
         best = min(cands, key=lambda row: row["wall_s"])
+        # which of issue 12's levels the scene needs: the default with the level switched, within 1 % or not
+        needs = {}
+        for rung, row in zip(RUNGS, mine):
+            if "+" in rung:
+                comp = rung.partition("+")[2]
+                needs[comp] = None if row["err_vs_full"] is None else dict(
+                    err=row["err_vs_full"], metric_err=row["metric_err"], per_metric=row["per_metric"],
+                    within=bool(row["err_vs_full"] <= TOL and row["metric_err"] <= TOL),
+                    wall_vs_default=row["wall_s"] / default["wall_s"])
         recs[scene] = dict(recommended=best["rung"], registry_default=default["rung"],
                            speedup_vs_full=mine[-1]["wall_s"] / best["wall_s"],
                            default_speedup_vs_full=mine[-1]["wall_s"] / default["wall_s"],
                            engine_speedup_vs_full=mine[-1]["engine_s"] / max(best["engine_s"], 1e-9),
                            default_engine_speedup_vs_full=mine[-1]["engine_s"] / max(default["engine_s"], 1e-9),
                            err=best["err_vs_full"], default_err=default["err_vs_full"],
-                           default_metric_err=default["metric_err"])
+                           default_metric_err=default["metric_err"], needs=needs)
     return rows, recs
 
 
@@ -184,6 +203,22 @@ def write(rows, recs, mode, outdir=None):
                      f"{rec['default_speedup_vs_full']:.3g}× |")
     lines += ["", f"`fidelity_speedup` (summary) = smallest registry-default speedup over {', '.join(HEADLINE)}: "
               f"{headline(recs):.3g}×."]
+    switches = [r.partition("+")[2] for r in RUNGS if "+" in r]
+    lines += ["", "## Which scenes need issue 12's levels (the registry default with one level switched, against full)",
+              "", "A level is *needed* when switching it takes the default outside 1 % of the full model on the outputs "
+              "or the key metrics. Cell: needed / not needed, output err, key-metric err, wall time vs the default.", "",
+              "| scene | " + " | ".join(switches) + " |", "|---|" + "---|" * len(switches)]
+    for sc, rec in recs.items():
+        cells = []
+        for sw in switches:
+            n = rec["needs"].get(sw)
+            cells.append("n/a" if n is None else
+                         f"{'not needed' if n['within'] else '**needed**'} ({n['err']:.2g}, {n['metric_err']:.2g}; "
+                         f"{n['wall_vs_default']:.2f}×)")
+        lines.append(f"| {sc} | " + " | ".join(cells) + " |")
+    lines += ["", "Hose, viscosity and joint stops have one level each (the laminar hose; viscosity from `oil.T` by "
+              "the Walther curve, a parameter; the smooth stops at −5° and 150°, a part of every finger level): "
+              "always on, nothing to skip."]
     (outdir / "fidelity.md").write_text("\n".join(lines) + "\n")
 
 

@@ -367,18 +367,25 @@ class Controller:
         """Exact Jacobians of the law (CasADi): ``(xc, meas, ref) -> (A, Bm, Br, C, Dm, Dr)`` with
         ``xc_next ≈ A xc + Bm meas + Br ref`` and ``i_cmd ≈ C xc + Dm meas + Dr ref`` about the point
         (:func:`hydrogrip.controllers.linearize.linear_law` uses it: the tuner's linear controller is this
-        graph's linearisation, not a copy)."""
-        (xc, meas, ref), (xn, i, _) = self.update_expressions()
-        return ca.Function("law_jacobian", [xc, meas, ref],
-                           [ca.jacobian(xn, xc), ca.jacobian(xn, meas), ca.jacobian(xn, ref),
-                            ca.jacobian(i, xc), ca.jacobian(i, meas), ca.jacobian(i, ref)],
-                           ["xc", "meas", "ref"], ["A", "Bm", "Br", "C", "Dm", "Dr"])
+        graph's linearisation, not a copy). Kept on the model per control law, like the compiled closed-loop
+        sample: every closed-loop scene run checks its rate on it, and building it took 70 ms a run."""
+        def build():
+            (xc, meas, ref), (xn, i, _) = self.update_expressions()
+            return ca.Function("law_jacobian", [xc, meas, ref],
+                               [ca.jacobian(xn, xc), ca.jacobian(xn, meas), ca.jacobian(xn, ref),
+                                ca.jacobian(i, xc), ca.jacobian(i, meas), ca.jacobian(i, ref)],
+                               ["xc", "meas", "ref"], ["A", "Bm", "Br", "C", "Dm", "Dr"])
+        key = (self.pressure, self.params, self.anti_windup, self.feedforward, self.friction_ff, self.structure)
+        return self.model.derived.get(("law_jacobian",) + key, build)
 
     @cached_property
     def f_slope(self) -> ca.Function:
-        """df/dθ [Pa/rad] of the feedforward, exact (CasADi's derivative of the static model's f)."""
-        th = ca.SX.sym("theta")
-        return ca.Function("df_dtheta", [th], [ca.jacobian(self.f_symbolic(th), th)])
+        """df/dθ [Pa/rad] of the feedforward, exact (CasADi's derivative of the static model's f; kept on the
+        model per feedforward)."""
+        def build():
+            th = ca.SX.sym("theta")
+            return ca.Function("df_dtheta", [th], [ca.jacobian(self.f_symbolic(th), th)])
+        return self.model.derived.get(("law_f_slope", self.feedforward), build)
 
     def f_symbolic(self, theta):
         """f(θ) [Pa] of the no-load curve as a CasADi expression (0 for ``feedforward='none'``)."""

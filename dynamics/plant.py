@@ -429,7 +429,27 @@ class PlantModel:
         from .quantities import QUANTITIES  # the one declaration of ranges: θ in [0, π] rad
 
         theta = QUANTITIES["theta"].check(theta, "PlantModel.operating_point: theta")
-        return self._operating_point(theta, p, True, **inputs)
+        return self._remembered(("op", float(theta)), p, inputs,
+                                lambda: self._operating_point(theta, p, True, **inputs))
+
+    #: steady states kept per model (the last few: a scene's run asks for the same one three times, and a second
+    #: run of a scene for all of them again; a Newton solve costs 5–10 ms)
+    _STEADY_MEMO = 32
+
+    def _remembered(self, key, p, inputs, solve):
+        """``solve()`` → ``(x, u)``, kept for the same key, parameter vector and inputs (copies handed out; an
+        error is not kept, it is raised again by the next call's solve)."""
+        memo = self.__dict__.setdefault("_steady_memo", {})
+        pv = self.p_nominal if p is None else np.asarray(p, dtype=float)
+        full = key + (pv.tobytes(), tuple(sorted((k, float(v)) for k, v in inputs.items())))
+        hit = memo.get(full)
+        if hit is None:
+            hit = solve()
+            if len(memo) >= self._STEADY_MEMO:
+                memo.pop(next(iter(memo)))
+            memo[full] = (np.array(hit[0], dtype=float), np.array(hit[1], dtype=float))
+            hit = memo[full]
+        return hit[0].copy(), hit[1].copy()
 
     def _op_columns(self, thetas: np.ndarray, p: np.ndarray, uo: np.ndarray):
         """Newton solves at every θ of ``thetas`` in one call: scaled unknowns Z (one column per θ) and
@@ -579,7 +599,12 @@ class PlantModel:
                          f"{bend * 1e6:.3g} cm3, compressing the high side takes {comp * 1e6:.3g} cm3): {cause}")
 
     def rest_state(self, actuator: float = 0.0, theta_guess=(0.0, 2.5), p=None, **inputs):
-        """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ."""
+        """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ (kept per model
+        for the same input, bracket and parameters, as :meth:`operating_point`)."""
+        return self._remembered(("rest", float(actuator), tuple(float(v) for v in theta_guess)), p, inputs,
+                                lambda: self._rest_state(actuator, theta_guess, p, **inputs))
+
+    def _rest_state(self, actuator, theta_guess, p, **inputs):
         from scipy.optimize import brentq
 
         def gap(th):  # the current needed at θ (limit not applied while searching)
