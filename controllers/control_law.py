@@ -45,7 +45,8 @@ import numpy as np
 
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.parameters import ParamSet
-from hydrogrip.dynamics.parameters import param
+from hydrogrip.dynamics.parameters import param, param_of
+from hydrogrip.dynamics.quantities import QUANTITIES
 from hydrogrip.dynamics.static_model import StaticModel
 
 #: FEM-safe differential pressure (paper's FEM table: 235 MPa von Mises in the A5052 cap at 4 MPa).
@@ -68,8 +69,9 @@ STRUCTURES = ("load-ff", "pressure")
 class AngleGains(ParamSet):
     """PI gains of the paper's angle loop (eq. (30))."""
 
-    kp: float = param(1.0e6, "Pa/rad", 0.0, 1e10, "proportional gain K_P", "tuned: hydrogrip tune")
-    ki: float = param(2.0e6, "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I", "tuned: hydrogrip tune")
+    # unit and range: the one declaration (QUANTITIES "kp"/"ki"), which the CLI flags use too
+    kp: float = param_of(QUANTITIES["kp"], 1.0e6, "tuned: hydrogrip tune", "proportional gain K_P")
+    ki: float = param_of(QUANTITIES["ki"], 2.0e6, "tuned: hydrogrip tune", "integral gain K_I")
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,7 @@ class PressureGains(ParamSet):
 class ControllerParams(ParamSet):
     """Sample rate and limits of the discrete controller."""
 
-    rate_hz: float = param(1000.0, "Hz", 1.0, 1e6, "controller sample rate (ZOH on the plant)", "assumed: 1 kHz")
+    rate_hz: float = param_of(QUANTITIES["rate_hz"], 1000.0, "assumed: 1 kHz", "controller sample rate (ZOH on the plant)")
     p_limit: float = param(FEM_SAFE_PRESSURE, "Pa", 1e4, 5e7, "largest differential pressure commanded",
                            "paper FEM table: 235 MPa in the A5052 cap at 4 MPa vs 260 MPa strength ⇒ 3.5 MPa")
     p_min: float = param(0.0, "Pa", -5e7, 5e7, "smallest differential pressure commanded", "assumed: no suction")

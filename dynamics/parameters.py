@@ -53,6 +53,19 @@ def param(default: float, unit: str, lo: float, hi: float, description: str, sou
     return field(default=default, metadata=meta)
 
 
+def param_of(q: Quantity, default: float, source: str, description: str | None = None, *,
+             estimate: bool = False):
+    """A parameter field whose unit and range are those of a declared :class:`Quantity`.
+
+    For a number that is both a parameter and a command-line or API argument (the controller's gains):
+    its range is written once, in :mod:`hydrogrip.dynamics.quantities`, and the field takes it from there.
+    """
+    if q.hi_open:
+        raise ValueError(f"{q.name}: a parameter range is closed above")
+    return param(default, q.unit, q.lo, q.hi, description or q.description, source, lo_open=q.lo_open,
+                 integer=q.integer, estimate=estimate)
+
+
 def _fmt_range(m: dict) -> str:
     return m["quantity"].range_text(display=False)
 

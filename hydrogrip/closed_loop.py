@@ -41,6 +41,7 @@ drive voltage R i + K_e ω, ``peak_voltage_v``), with ``verdict`` naming what fa
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -65,20 +66,27 @@ PAPER_LAW = {"load_ff": 0.0, "k_speed": 0.0, "kp": 1.57e6, "ki": 2.21e5}
 #: recovery band [rad]
 BAND = BAND_RAD
 
+
+def _field_arg(cls, field: str, name: str, flag: str, display: str | None = None, description: str | None = None):
+    """A scene argument whose unit and range are those of a controller parameter's own declaration."""
+    q = next(f for f in dataclasses.fields(cls) if f.name == field).metadata["quantity"]
+    return scenes.SceneArg.of(q.with_(name=name, display=display), flag, description or q.description)
+
+
 for _arg in (
-    scenes.SceneArg("kp_p", "A/Pa", "--pressure-kp", "A/Pa", 0.0, 1e-2, "proportional gain of the pressure loop"),
-    scenes.SceneArg("ki_p", "A/(Pa.s)", "--pressure-ki", "A/(Pa.s)", 0.0, 1.0, "integral gain of the pressure loop"),
-    scenes.SceneArg("p_limit", "Pa", "--p-limit-mpa", "MPa", 1e4, 5e7, "largest differential pressure commanded",
-                    lo_open=False),
+    _field_arg(PressureGains, "kp", "kp_p", "--pressure-kp", description="proportional gain of the pressure loop"),
+    _field_arg(PressureGains, "ki", "ki_p", "--pressure-ki", description="integral gain of the pressure loop"),
+    _field_arg(ControllerParams, "p_limit", "p_limit", "--p-limit-mpa", "MPa"),
     scenes.SceneArg("allow_above_fem", "1", "--allow-above-fem", "1", 0.0, 1.0,
                     "1 permits a pressure limit above the FEM-checked 4.0 MPa"),
-    scenes.SceneArg("ref_tau", "s", "--ref-tau-s", "s", 0.0, 100.0,
-                    "time constant of the reference prefilter (0 = none, the paper's law)"),
+    _field_arg(ControllerParams, "ref_tau", "ref_tau", "--ref-tau-s",
+               description="time constant of the reference prefilter (0 = none, the paper's law)"),
     scenes.SceneArg("load_ff", "1", "--load-ff", "1", 0.0, 1.0,
                     "1 = load-pressure feedforward structure (P_ref += Δp_meas − f(θ_meas)), 0 = the paper's "
                     "2-DOF law over the pressure loop"),
-    scenes.SceneArg("k_speed", "N.m.s/rad", "--speed-feedback-nms-per-rad", "N.m.s/rad", 0.0, 10.0,
-                    "speed feedback of the inner loop (motor torque per rad/s below the leakage-replacing speed)"),
+    _field_arg(ControllerParams, "k_speed", "k_speed", "--speed-feedback-nms-per-rad",
+               description="speed feedback of the inner loop (motor torque per rad/s below the leakage-replacing "
+                           "speed)"),
     scenes.SceneArg("theta_start", "rad", "--theta-start-deg", "deg", 0.0, math.pi, "initial reference of the step",
                     lo_open=True),
 ):

@@ -705,3 +705,32 @@ def test_docs_ranges_are_generated_from_the_declaration():
 
     doc = Path(__file__).resolve().parents[1] / "docs" / "ranges.md"
     assert doc.read_text() == ranges_markdown()
+
+
+def test_controller_ranges_are_declared_once():
+    """Every command-line flag that sets a controller parameter takes that parameter's own unit and range
+    (no second copy: the flag, the API and the error message cannot disagree), and the angle gains' range
+    is the one of the shared quantities that `hydrogrip tune`/`sweep` check.
+
+    Check: interface — one declaration of ranges (issue 11 item 5).
+    """
+    import dataclasses
+
+    from hydrogrip import closed_loop  # noqa: F401  (registers the controller's scene arguments)
+    from hydrogrip import scenes
+    from hydrogrip.controllers.control_law import AngleGains, ControllerParams, PressureGains
+    from hydrogrip.dynamics.quantities import QUANTITIES
+
+    def meta(cls, name):
+        return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
+
+    pairs = [("kp_p", PressureGains, "kp"), ("ki_p", PressureGains, "ki"), ("p_limit", ControllerParams, "p_limit"),
+             ("ref_tau", ControllerParams, "ref_tau"), ("k_speed", ControllerParams, "k_speed")]
+    for arg, cls, field in pairs:
+        a, m = scenes.ARGS[arg], meta(cls, field)
+        assert (a.unit, a.lo, a.hi, a.lo_open) == (m["unit"], m["lo"], m["hi"], m["lo_open"]), arg
+    for field in ("kp", "ki"):
+        q, m = QUANTITIES[field], meta(AngleGains, field)
+        assert (q.unit, q.lo, q.hi, q.lo_open) == (m["unit"], m["lo"], m["hi"], m["lo_open"]), field
+    q, m = QUANTITIES["rate_hz"], meta(ControllerParams, "rate_hz")
+    assert (q.lo, q.hi) == (m["lo"], m["hi"])
