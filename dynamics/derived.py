@@ -5,8 +5,8 @@ from ``ode``/``out``/``energy`` — state and input Jacobians, directional deriv
 the RK4 step, column maps, compiled variants, integrator factories, the closed-loop sample — is built
 here on first use and cached on that object, so it is built once per model and dies with it. Simulation
 (:mod:`.simulate`), linearisation and tuning (:mod:`hydrogrip.controllers.linearize`), the closed loop
-(:mod:`hydrogrip.controllers.loop`), the FMU spec (:mod:`hydrogrip.fmu.spec`) and the benchmarks ask it;
-nothing else builds a Jacobian of the model.
+(:mod:`hydrogrip.controllers.loop`), the FMU spec (:mod:`hydrogrip.fmu.spec`, including the Jacobian of its
+steady-state initialisation) and the benchmarks ask it; nothing else builds a Jacobian of the model.
 
 Callers that derive something of their own (the closed-loop sample needs the controller's law) use
 :meth:`DerivedFunctions.get` with a key and a builder: the result is cached here too, never in a module
@@ -16,11 +16,24 @@ global keyed by ``id(model)``.
 from __future__ import annotations
 
 from functools import cached_property
+from typing import NamedTuple
 
 import casadi as ca
 
 from . import compiled as cc
 from .errors import SolverError
+
+
+class SteadyStateProblem(NamedTuple):
+    """The steady-state initialisation as CasADi expressions of the model's own symbols (see
+    :attr:`DerivedFunctions.steady_state_problem`)."""
+
+    w: ca.SX            #: unknowns: the free states scaled by their nominal values, then θ [rad]
+    resid: ca.SX        #: the residual (rows of PlantModel.operating_point's G)
+    jac: ca.SX          #: ∂resid/∂w, dense
+    x_of_w: ca.SX       #: the state vector in terms of w
+    w_guess: ca.SX      #: the native first guess, in terms of the model's x, u, p
+    theta_idx: list     #: indices of the finger angles in x
 
 
 class DerivedFunctions:
@@ -96,6 +109,51 @@ class DerivedFunctions:
             syms = {"xu": ca.vertcat(m.x, m.u), "xup": ca.vertcat(m.x, m.u, m.p)}[wrt]
             return ca.jacobian(expr, syms).sparsity()
         return self.get(("sparsity", of, wrt), build)
+
+    # --- the steady-state initialisation (the FMU's) ----------------------------------------------
+    @cached_property
+    def steady_state_problem(self) -> SteadyStateProblem:
+        """The steady-state initialisation as CasADi expressions of the model's own symbols.
+
+        The residual is the one of :meth:`PlantModel.operating_point` (its Newton function ``G``: every
+        free state's derivative scaled by its nominal except the finger rates and the reservoir, the oil
+        conservation, θ̇_j = 0 and the first finger's balance as a torque), with the roles swapped the way
+        :meth:`PlantModel.rest_state` uses it: the actuator input is given, the unknowns are the free states
+        (scaled) and the common finger angle θ. ``jac`` = ∂resid/∂w is the residual's exact Jacobian (the
+        FMU's Newton solve); ``w_guess`` is the native starting point (``_guess_fn`` at the mean finger angle
+        of ``model.x``).
+        """
+        model = self._model
+        rf, G, free, theta_idx, act, other_u = model._op_solver
+        nx, nf = model.n_states, len(free)
+        w = ca.SX.sym("w", nf + 1)
+        th = w[nf]
+        uo = ca.vertcat(*[model.u[i] for i in other_u])
+        resid = G(ca.vertcat(w[:nf], model.u[act]), ca.vertcat(th, uo, model.p))
+        nom = [float(model.states[i].nominal) for i in free]
+        xs = [None] * nx
+        for k, i in enumerate(free):
+            xs[i] = w[k] * nom[k]
+        for i in theta_idx:
+            xs[i] = th
+        x_of_w = ca.vertcat(*xs)
+        # the guess: as PlantModel._op_columns, at the mean of the finger angles of the start state
+        th0 = sum(model.x[i] for i in theta_idx) / len(theta_idx)
+        Xg = [ca.SX(0)] * nx
+        for i in theta_idx:
+            Xg[i] = th0
+        Ug = [ca.SX(0)] * len(model.inputs)
+        for i in other_u:
+            Ug[i] = model.u[i]
+        guess = model._guess_fn(ca.vertcat(*Xg), ca.vertcat(*Ug), model.p)
+        w0 = [ca.SX(0)] * (nf + 1)
+        for k, i in enumerate(free):
+            nme = model.state_names[i]
+            if nme in model._guess_names:
+                w0[k] = guess[model._guess_names.index(nme)] / nom[k]
+        w0[nf] = th0
+        return SteadyStateProblem(w, resid, ca.densify(ca.jacobian(resid, w)), x_of_w, ca.vertcat(*w0),
+                                  list(theta_idx))
 
     # --- steps and maps ----------------------------------------------------------------------------
     @cached_property

@@ -180,47 +180,6 @@ def _depends(expr, sym) -> bool:
     return expr.numel() > 0 and bool(ca.depends_on(expr, sym))
 
 
-def steady_state_problem(model: PlantModel):
-    """The steady-state initialisation as CasADi expressions of the model's own symbols.
-
-    The residual is the one of :meth:`PlantModel.operating_point` (its Newton function ``G``: every
-    free state's derivative scaled by its nominal except the finger rates and the reservoir, the oil
-    conservation, θ̇_j = 0 and the first finger's balance as a torque), with the roles swapped the way
-    :meth:`PlantModel.rest_state` uses it: the actuator input is given, the unknowns are the free states
-    (scaled) and the common finger angle θ. Returns ``(w, resid, x_of_w, w_guess, theta_idx)``:
-    ``w_guess`` is the native starting point (``_guess_fn`` at the mean finger angle of ``model.x``).
-    """
-    rf, G, free, theta_idx, act, other_u = model._op_solver
-    nx, nf = model.n_states, len(free)
-    w = ca.SX.sym("w", nf + 1)
-    th = w[nf]
-    uo = ca.vertcat(*[model.u[i] for i in other_u])
-    resid = G(ca.vertcat(w[:nf], model.u[act]), ca.vertcat(th, uo, model.p))
-    nom = [float(model.states[i].nominal) for i in free]
-    xs = [None] * nx
-    for k, i in enumerate(free):
-        xs[i] = w[k] * nom[k]
-    for i in theta_idx:
-        xs[i] = th
-    x_of_w = ca.vertcat(*xs)
-    # the guess: as PlantModel._op_columns, at the mean of the finger angles of the start state
-    th0 = sum(model.x[i] for i in theta_idx) / len(theta_idx)
-    Xg = [ca.SX(0)] * nx
-    for i in theta_idx:
-        Xg[i] = th0
-    Ug = [ca.SX(0)] * len(model.inputs)
-    for i in other_u:
-        Ug[i] = model.u[i]
-    guess = model._guess_fn(ca.vertcat(*Xg), ca.vertcat(*Ug), model.p)
-    w0 = [ca.SX(0)] * (nf + 1)
-    for k, i in enumerate(free):
-        nme = model.state_names[i]
-        if nme in model._guess_names:
-            w0[k] = guess[model._guess_names.index(nme)] / nom[k]
-    w0[nf] = th0
-    return w, resid, x_of_w, ca.vertcat(*w0), theta_idx
-
-
 def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrogrip_plant",
                outputs=PLANT_OUTPUTS, stop_time: float = 10.0, meta: dict | None = None) -> FmuSpec:
     """The FMU view of an assembled plant: only what the chosen levels use.
@@ -231,7 +190,7 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     * parameters: those the derivatives, the kept outputs or the steady-state residual depend on
       (structural dependency, CasADi ``depends_on``), with the model's names;
     * ``init`` (enumeration, default ``steady-state``): the FMU solves its steady state in
-      initialisation mode (:func:`steady_state_problem`), or starts from the states' start values.
+      initialisation mode (``model.derived.steady_state_problem``), or starts from the states' start values.
 
     Parameters
     ----------
@@ -256,7 +215,8 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     if missing:
         raise ValueError(f"the model has no output(s) {missing}")
     outputs = tuple(o for o in outputs if model.index("y", o) in y_keep)
-    w, resid, x_of_w, w_guess, theta_idx = steady_state_problem(model)
+    ss = model.derived.steady_state_problem
+    w, resid, x_of_w, w_guess, theta_idx = ss.w, ss.resid, ss.x_of_w, ss.w_guess, ss.theta_idx
     dyn = ca.vertcat(model.xdot, y_fmu)
     u_keep = [i for i in range(len(model.inputs)) if _depends(dyn, u[i])]
     p_keep = [i for i in range(len(model.param_names)) if _depends(ca.vertcat(dyn, resid), p[i])]
@@ -307,7 +267,7 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
         "dir": ca.Function("dir", [x, uf, pf, dx, du, dp], [dxdot, ca.vertcat(*[dy[i] for i in y_keep])]),
         # the steady-state residual is the FMU's own (PlantModel.operating_point's G with the roles swapped)
         "init_guess": ca.Function("init_guess", [x, uf, pf], [w_guess]),
-        "init_res": ca.Function("init_res", [w, uf, pf], [resid, ca.densify(ca.jacobian(resid, w))]),
+        "init_res": ca.Function("init_res", [w, uf, pf], [resid, ss.jac]),
         "init_x": ca.Function("init_x", [w, uf, pf], [x_of_w]),
     }
     col_vrs = [off["x"] + i for i in range(nx)] + [None] * len(model.inputs)
