@@ -14,6 +14,7 @@ A different plant (an extra hose, a valve, another object) is another :class:`~.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -579,8 +580,23 @@ class PlantModel:
                          f"{bend * 1e6:.3g} cm3, compressing the high side takes {comp * 1e6:.3g} cm3): {cause}")
 
     def rest_state(self, actuator: float = 0.0, theta_guess=(0.0, 2.5), p=None, **inputs):
-        """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ."""
+        """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ within
+        ``theta_guess`` [rad] (and the joint stops)."""
         from scipy.optimize import brentq
+
+        from .quantities import QUANTITIES
+
+        act = self.inputs[self.index("u", self.actuator)]
+        a = float(actuator)
+        if not (math.isfinite(a) and act.lo <= a <= act.hi):
+            raise InputError(f"PlantModel.rest_state: {act.name} = {a:g} {act.unit} is outside its valid range "
+                             f"[{act.lo:g}, {act.hi:g}] {act.unit}")
+        if len(theta_guess) != 2:
+            raise InputError("PlantModel.rest_state: theta_guess must be two angles (lo, hi) [rad]")
+        theta_guess = [QUANTITIES["theta"].check(v, "PlantModel.rest_state: theta_guess") for v in theta_guess]
+        if not theta_guess[0] < theta_guess[1]:
+            raise InputError("PlantModel.rest_state: theta_guess must be increasing (lo < hi) [rad]")
+        actuator = a
 
         def gap(th):  # the current needed at θ (limit not applied while searching)
             return self._operating_point(th, p, False, **inputs)[1][self.index("u", self.actuator)] - actuator
