@@ -30,7 +30,7 @@ import numpy as np
 from hydrogrip.controllers import control_law
 from hydrogrip.controllers.control_law import Controller, ControllerState, GainSchedule
 
-from .spec import FmuSpec, FmuVariable, inclusive_lo, vr_offsets
+from .spec import FmuSpec, FmuVariable, check_spec_args, inclusive_lo, vr_offsets
 
 #: tunable parameters: (FMU name, where in the Controller, unit, description)
 PARAMS = (
@@ -74,6 +74,7 @@ def controller_spec(ctrl: Controller, xc0: ControllerState | None = None, *,
                     identifier: str = "hydrogrip_controller", stop_time: float = 5.0, meta=None) -> FmuSpec:
     """The FMU view of a :class:`Controller` (constant angle gains; the reference prefilter as in the native
     loop: ``θ_f,k = a θ_f,k−1 + (1 − a) θ_ref,k``, ``a = exp(−T/ref_tau)``, started at the first sample's value)."""
+    stop_time = check_spec_args("controller_spec", identifier, stop_time)
     if isinstance(ctrl.angle, GainSchedule):
         raise ValueError("the controller FMU takes constant angle gains (kp, ki), not a gain schedule")
     xc0 = xc0 or ControllerState()

@@ -21,6 +21,8 @@ import casadi as ca
 import numpy as np
 
 from hydrogrip.dynamics import units
+from hydrogrip.dynamics.errors import InputError
+from hydrogrip.dynamics.quantities import QUANTITIES
 from hydrogrip.dynamics.plant import PlantModel
 
 #: the plant FMU's outputs (when the model has them and they are not constant); other model outputs are
@@ -180,6 +182,15 @@ def _depends(expr, sym) -> bool:
     return expr.numel() > 0 and bool(ca.depends_on(expr, sym))
 
 
+def check_spec_args(where: str, identifier: str, stop_time: float) -> float:
+    """The FMU's model identifier (a C identifier: it names the shared library and every exported symbol)
+    and its default-experiment stop time [s], checked before any code is generated."""
+    if not (isinstance(identifier, str) and identifier.isidentifier() and identifier.isascii()):
+        raise InputError(f"{where}: identifier {identifier!r} must be a C identifier (ASCII letters, digits and _, "
+                         "not starting with a digit)")
+    return QUANTITIES["stop_time"].check(stop_time, f"{where}: stop_time")
+
+
 def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrogrip_plant",
                outputs=PLANT_OUTPUTS, stop_time: float = 10.0, meta: dict | None = None) -> FmuSpec:
     """The FMU view of an assembled plant: only what the chosen levels use.
@@ -202,8 +213,14 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
         Model outputs that become FMU outputs (the others are local variables); with lagging sensors
         ``theta_meas`` and ``dp_meas`` are outputs too.
     """
+    stop_time = check_spec_args("plant_spec", identifier, stop_time)
     if x0 is None or u0 is None:
         x0, u0 = model.rest_state(0.0)
+    for name, v, n in (("x0", x0, model.n_states), ("u0", u0, len(model.inputs))):
+        v = np.asarray(v, dtype=float)
+        if v.shape != (n,) or not np.all(np.isfinite(v)):
+            raise InputError(f"plant_spec: {name} must be {n} finite values (the model's "
+                             f"{'states' if name == 'x0' else 'inputs'}), got shape {v.shape}")
     if model.fidelity.sensors != "ideal":  # what a controller should read when the sensors lag
         outputs = tuple(outputs) + tuple(n for n in ("theta_meas", "dp_meas") if n not in outputs)
     x0, u0 = np.asarray(x0, float), np.asarray(u0, float)

@@ -393,6 +393,8 @@ def _api_cases():
     from hydrogrip.dynamics.plant import PlantParams
     from hydrogrip.dynamics.simulate import SimOptions, check_horizon
     from hydrogrip.dynamics.static_model import PAPER, joint_weights, resolve_params
+    from hydrogrip.fmu.controller import controller_spec
+    from hydrogrip.fmu.spec import plant_spec
 
     R = "[0, 3.14159] rad (= [0, 180] deg)"
     P = "[0, inf) Pa (= [0, inf) MPa)"
@@ -483,6 +485,14 @@ def _api_cases():
         ("simulate memory", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, 1e9),
          ["simulate would store about 1e+12 samples", "memory limit", "lengthen dt_out"]),
         ("Stepper dt", lambda s, g: Stepper(g, 0.0), ["dt = 0", "> 0"]),
+        # the FMU API: checked before any code is generated
+        ("plant_spec stop_time", lambda s, g: plant_spec(g, stop_time=-1.0),
+         ["plant_spec: stop_time", "(0, 1e+06] s"]),
+        ("plant_spec identifier", lambda s, g: plant_spec(g, identifier="my plant"), ["identifier 'my plant'", "C identifier"]),
+        ("plant_spec x0", lambda s, g: plant_spec(g, x0=[0.0], u0=[0.0]), ["plant_spec: x0", "finite values"]),
+        ("controller_spec stop_time", lambda s, g: controller_spec(closed_loop.make_controller(
+            g, closed_loop._COMMON), stop_time=math.nan),
+         ["controller_spec: stop_time", "not a finite number"]),
         ("sweep_problem scene", lambda s, g: closed_loop.sweep_problem("free-bending"), ["cannot be swept"]),
         ("sweep_problem push", lambda s, g: closed_loop.sweep_problem("disturbance", push=1e6),
          ["push", "[-100000, 100000] N"]),
