@@ -37,7 +37,7 @@ from hydrogrip.dynamics.errors import HydrogripError, InputError
 from ._lazy import lazy_module
 from .control_law import (AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits,
                           check_rate)
-from .linearize import bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name
+from .linearize import closed_loop_bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name
 
 control = lazy_module("control")  # python-control, imported when first used
 
@@ -473,7 +473,8 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
     cparams = (params or ControllerParams()).replace(rate_hz=rate_hz)
     ctrl = Controller(model, params=cparams, structure=structure)
     dt = ctrl.dt
-    check_rate(rate_hz, bandwidth_hz(model, theta, p=_p_variant(model, mass, ())), "plant")
+    # the sample rate is checked after the design, against the closed loop's crossovers (a stable fast plant
+    # pole above Nyquist needs no sampling: the design works on the exact ZOH discretisation)
     f = np.logspace(-3, math.log10(0.999 / (2 * dt)), n_freq)
     # nominal point first so that it sets the gains
     nom_set = RobustSet(theta_deg=(math.degrees(theta),), mass_kg=(mass,), spread=((),))
@@ -524,6 +525,9 @@ def tune(model, theta: float = math.radians(60.0), mass: float = 2.0, robust: Ro
                                  adesign.gain_margin_db, adesign.crossover_range_hz, bool(all(feas)), "")
     res = TuneResult(adesign, pdesign, sched, specs, rate_hz, len(pts), skipped, objective=objective,
                      structure=structure, params=cparams)
+    bw, radius = closed_loop_bandwidth_hz(model, res.controller(model), theta, p=_p_variant(model, mass, ()))
+    if radius < 1.0:
+        check_rate(rate_hz, bw, "closed-loop")
     if verify:
         res.verified, res.per_point = verify_design(model, res, pts, f)
         if sched is not None:

@@ -157,3 +157,24 @@ def test_freq_response_matches_python_control(standard):
     mine = freq_response(lp.angle_loop, f)
     ref = np.asarray(control.frequency_response(lp.angle_loop, 2 * np.pi * f).complex).ravel()
     assert np.allclose(mine, ref, rtol=1e-9)
+
+
+def test_tune_checks_the_rate_against_the_closed_loop_not_a_stable_fast_pole():
+    """10× sharper hinge-friction smoothing (finger.thetadot_s 0.05 → 0.005 rad/s) adds a stable plant pole
+    near 640 Hz, above the 500 Hz Nyquist frequency of a 1 kHz controller. The design works on the exact ZOH
+    discretisation, so that pole needs no sampling: tune accepts 1 kHz (it refused it before, "below twice
+    the plant bandwidth"), and what it designs meets its margins at a crossover far below Nyquist, with the
+    closed loop's poles inside the unit circle.
+    Check: consistency — tune's rate check agrees with the closed-loop scenes' (the same sampled-loop poles and
+    crossovers)."""
+    from hydrogrip.controllers.linearize import bandwidth_hz, closed_loop_bandwidth_hz
+    from hydrogrip.dynamics.plant import PlantParams
+
+    P = PlantParams().with_overrides({"finger.thetadot_s": 0.005})
+    m = PlantModel(Fidelity.named("standard", object="weight-contact"), P)
+    assert bandwidth_hz(m, THETA) > 500.0                       # the fast pole is above Nyquist
+    res = tune(m, theta=THETA, mass=2.0, robust=RobustSet(theta_deg=(60.0,), mass_kg=(2.0,), spread=((),)),
+               verify=False, n_freq=300)
+    bw, radius = closed_loop_bandwidth_hz(m, res.controller(m), THETA)
+    assert radius < 1.0 and bw < 50.0                           # stable, crossing far below 500 Hz
+    assert res.angle.phase_margin_deg >= 60.0 - 0.5 and res.angle.gain_margin_db >= 10.0 - 0.1
