@@ -149,9 +149,14 @@ def sweep(problem: SweepProblem, kp_values, ki_values, workers: int | None = Non
     rows, info
         Rows in grid order; ``info`` has ``backend``, ``workers``, ``tasks``, ``wall_s``.
     """
-    kp_values, ki_values = np.asarray(kp_values, dtype=float), np.asarray(ki_values, dtype=float)
-    if np.any(kp_values < 0) or np.any(ki_values < 0):
-        raise InputError("gains kp [Pa/rad] and ki [Pa/(rad.s)] must be >= 0")
+    from hydrogrip.dynamics.quantities import QUANTITIES as Q  # the one declaration of ranges
+
+    kp_values = np.atleast_1d(Q["kp"].check_array(kp_values, "sweep: kp_values"))
+    ki_values = np.atleast_1d(Q["ki"].check_array(ki_values, "sweep: ki_values"))
+    if workers is not None:
+        workers = int(Q["workers"].check(workers, "sweep: workers"))
+    if chunk_size is not None:
+        chunk_size = int(Q["chunk"].check(chunk_size, "sweep: chunk_size"))
     pairs = [(float(kp), float(ki)) for kp in kp_values for ki in ki_values]
     if not pairs:
         raise InputError("empty gain grid")

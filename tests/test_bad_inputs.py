@@ -388,7 +388,7 @@ def grasp_model():
 def _api_cases():
     from hydrogrip import closed_loop, cmd_control, cmd_static, scenes
     from hydrogrip.dynamics.simulate import Stepper, simulate
-    from hydrogrip.controllers.sweep import parse_range
+    from hydrogrip.controllers.sweep import parse_range, sweep
     from hydrogrip.controllers.tuning import tune
     from hydrogrip.dynamics.plant import PlantParams
     from hydrogrip.dynamics.simulate import SimOptions, check_horizon
@@ -493,6 +493,12 @@ def _api_cases():
         ("controller_spec stop_time", lambda s, g: controller_spec(closed_loop.make_controller(
             g, closed_loop._COMMON), stop_time=math.nan),
          ["controller_spec: stop_time", "not a finite number"]),
+        ("sweep kp nan", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [math.nan], [1.0]),
+         ["sweep: kp_values", "not a finite number", "[0, 1e+10] Pa/rad"]),
+        ("sweep workers", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [1e6], [1e5],
+                                             workers=0), ["sweep: workers", "[1, 1024]"]),
+        ("sweep chunk", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [1e6], [1e5],
+                                           chunk_size=2.5), ["sweep: chunk_size", "whole number"]),
         ("sweep_problem scene", lambda s, g: closed_loop.sweep_problem("free-bending"), ["cannot be swept"]),
         ("sweep_problem push", lambda s, g: closed_loop.sweep_problem("disturbance", push=1e6),
          ["push", "[-100000, 100000] N"]),

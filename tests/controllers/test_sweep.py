@@ -71,7 +71,7 @@ def test_ranges_and_bad_input(problem):
         parse_range("-1e5:1e6:3", "kp")
     with pytest.raises(InputError, match="A:B:N"):
         parse_range("1e5:1e6", "kp")
-    with pytest.raises(InputError, match=">= 0"):
+    with pytest.raises(InputError, match=r"sweep: kp_values.*valid range \[0, 1e\+10\] Pa/rad"):
         sweep(problem, [-1.0], [1.0], workers=1, progress=False)
     with pytest.raises(InputError, match="cannot be swept"):
         sweep_problem("payload-hold")
