@@ -8,9 +8,9 @@ Two engines, one controller law (the same CasADi ``update`` Function):
     fast and of the chunk's last sample is estimated by step doubling; from the first estimate over
     ``LoopOptions.tol`` the run is repeated with more substeps, which come back down once the chunk's estimates
     are small (:func:`_adaptive_fixed`; the result's ``stats`` say what it did: ``substeps_start``,
-    ``substeps_max``, ``substep_changes``, ``error_estimate_max``, ``estimated_samples``). Estimating every
-    sample inside the compiled loop (the earlier form) cost 1.45× the loop's CPU time on ``disturbance``; after
-    the fact on the subset it costs ~1.1× (``estimated at 706 of 5000 samples``).
+    ``substeps_max``, ``substep_changes``, ``error_estimate_max``, ``estimated_samples``). On ``disturbance``
+    (5000 samples, 2 substeps, CPU time of the loop, min of 11): 0.053 s without error control, 0.078–0.089 s
+    estimating inside every sample (the earlier form), 0.064–0.067 s after the fact on 706 of the 5000 samples.
     One CasADi Function for one sample — measure, controller update, output row, then the plant over
     the sample with the command held, by ``substeps`` classical RK4 steps — repeated over the horizon
     in a single call, with no Python per sample. The sample is one gcc-compiled C function, so the run
