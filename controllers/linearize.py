@@ -338,12 +338,17 @@ def closed_loop_bandwidth_hz(model, ctrl: Controller, theta: float, p=None, n: i
     _, _, wc = margins_from_response(np.vstack([L_angle, L_inner]), f)
     bw = float(np.nanmax(wc)) if np.any(np.isfinite(wc)) else 0.0
     Mcl = closed_loop_matrix(Ad, Bd, Cm, Dm, law0, dt, kp, ki)
+    return bw, stability_radius(Mcl, Ad)
+
+
+def stability_radius(Mcl, Ad) -> float:
+    """Largest |pole| of the sampled closed loop ``Mcl`` that counts for stability. A plant mode at z = 1 (of
+    ``Ad``) that the feedback leaves at z = 1 is a quantity the plant conserves or only accumulates (the ball's
+    slip distance, LuGre's pre-sliding invariant at rest), not a closed-loop instability: as many closed-loop
+    poles at 1 as the plant has are left out."""
     lam = np.linalg.eigvals(Mcl)
-    # a plant mode at z = 1 that the feedback leaves at z = 1 is a quantity the plant conserves or only
-    # accumulates (the ball's slip distance, LuGre's pre-sliding invariant at rest), not a closed-loop
-    # instability: drop as many closed-loop poles at 1 as the plant has
     n_one = int(np.sum(np.abs(np.linalg.eigvals(Ad) - 1.0) < 1e-7))
     if n_one:
         at_one = np.argsort(np.abs(lam - 1.0))[:n_one]
         lam = np.delete(lam, [k for k in at_one if abs(lam[k] - 1.0) < 1e-7])
-    return bw, float(np.max(np.abs(lam)))
+    return float(np.max(np.abs(lam)))

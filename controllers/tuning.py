@@ -37,7 +37,8 @@ from hydrogrip.dynamics.errors import HydrogripError, InputError
 from ._lazy import lazy_module
 from .control_law import (AngleGains, Controller, ControllerParams, GainSchedule, PressureGains, _check_limits,
                           check_rate)
-from .linearize import closed_loop_bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name
+from .linearize import (closed_loop_bandwidth_hz, discretize, linearize, loop_margins, loops, signal_name,
+                        stability_radius)
 
 control = lazy_module("control")  # python-control, imported when first used
 
@@ -569,7 +570,7 @@ def closed_loop_radius(pt: PlantPoint, act: str, dt: float, kp: float, ki: float
     D = np.asarray(Pd.D)[:, Pd.input_labels.index(act)]
     rows = [Pd.output_labels.index(k) for k in ("theta_meas", "dp_meas", "omega")]
     M = closed_loop_matrix(A, B, C[rows], D[rows], pt.law(kpp, kip), dt, kp, ki)
-    return float(np.max(np.abs(np.linalg.eigvals(M))))
+    return stability_radius(M, A)
 
 
 def verify_design(model, res: TuneResult, pts, f, n_check: int = 2) -> tuple[dict, list]:

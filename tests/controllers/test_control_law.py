@@ -249,7 +249,9 @@ def test_loop_rows_are_the_left_limit_a_replay_reports(engine):
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
 
     opts = LoopOptions(engine=engine, substeps=8) if engine == "fixed" else LoopOptions(engine="stepper")
-    sr = scenes.run("disturbance", fidelity="minimal", options=opts, t_end=0.4, push_start=0.1, push_duration=0.2)
+    # the weight-contact object: with it the minimal rung keeps quasi-static fingers, where Δp feeds through
+    sr = scenes.run("disturbance", fidelity="minimal", overrides={"object": "weight-contact"}, options=opts, t_end=0.4,
+                    push_start=0.1, push_duration=0.2)
     res = sr.result
     m = sr.model
     sched = InputSchedule({n: [(float(t), float(v)) for t, v in zip(res.t[:-1], res.u[:-1, j])]

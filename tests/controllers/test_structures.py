@@ -61,13 +61,15 @@ def test_shipped_step_meets_its_goal():
 def test_a_step_through_a_slipping_hold_is_not_a_success():
     """The old default step 30° → 60° crosses angles where even the static hold slips (friction margin at
     rest < 0 at 30° and near 53°, from the plant's own steady states): reported stable = False with the
-    slip in the verdict.
+    slip in the verdict. On the weight-contact wall, asked for explicitly: the scenes hold the ball as a body,
+    which holds at those angles (the pads touch it where the geometry puts it).
     Check: consistency — the plant's own steady states against the verdict."""
-    model = scenes.build_model("step")
+    wall = {"object": "weight-contact"}
+    model = scenes.build_model("step", None, wall)
     for deg in (30.0, 53.0):
         x, u = model.operating_point(math.radians(deg))
         assert model.outputs_at(x, u)["slip_margin"] < 0
-    m = scenes.run("step", theta_start=math.radians(30.0), theta_ref=math.radians(60.0)).metrics
+    m = scenes.run("step", overrides=wall, theta_start=math.radians(30.0), theta_ref=math.radians(60.0)).metrics
     assert not m["held"] and not m["stable"] and "slip" in m["verdict"]
 
 
