@@ -138,9 +138,9 @@ def test_cli_errors_exit_2_with_one_line(capsys, tmp_path):
     rc = main(["sweep", "--kp=-1:1e6:2", "--ki", "1", "--out", str(tmp_path / "unused-sweep")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "K_P of the angle controller = -1 Pa/rad is outside its valid range [0, 1e+10] Pa/rad" in err
-    rc = main(["tune", "--rate-hz", "50", "--robust", "none"])
+    rc = main(["tune", "--rate-hz", "0.5", "--robust", "none"])
     err = capsys.readouterr().err
-    assert rc == 2 and err.count("\n") == 1 and "below twice the plant bandwidth" in err
+    assert rc == 2 and err.count("\n") == 1 and "--rate-hz" in err and "[1, 1e+06] Hz" in err
 
 
 def test_cli_demo(tmp_path, capsys):
