@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from hydrogrip.cli import main
@@ -89,17 +90,80 @@ def test_infeasible_start_budget_by_hand(capsys):
     assert f"bending takes {bend:.3g} cm3" in err
 
 
-def test_long_hold_heats_the_winding_and_reports_creep(capsys):
-    """60 s of the long hold: the winding warms from 25 °C (two-node network on), the angle does not
-    creep at a constant current, and whether the 3.5 MPa target was reachable is stated.
+def _two_node_winding(t, segments, motor, thermal):
+    """T_w(t) [K] of the two-node network from ambient under piecewise-constant current ``[(t0, i), ...]``:
+    with copper's R(T) the network is linear at a constant current, so each piece is one matrix exponential."""
+    from scipy.linalg import expm
 
-    Check: consistency — the scene's metrics against its own peaks.
+    R1, R2 = thermal.R_th_wh, thermal.R_th_ha
+    Cw, Ch, Ta = thermal.tau_w / R1, thermal.tau_h / R2, thermal.T_amb
+    T, now = np.array([Ta, Ta]), 0.0
+    for (t0, i), t1 in zip(segments, [s[0] for s in segments[1:]] + [np.inf]):
+        dt = min(t, t1) - now
+        if dt <= 0:
+            break
+        k = motor.R * i * i
+        M = np.zeros((3, 3))
+        M[:2, :2] = [[(k * motor.alpha_cu - 1 / R1) / Cw, 1 / (R1 * Cw)], [1 / (R1 * Ch), -(1 / R1 + 1 / R2) / Ch]]
+        M[:2, 2] = [k * (1 - motor.alpha_cu * motor.T_ref) / Cw, Ta / (R2 * Ch)]
+        T = (expm(M * dt) @ np.array([T[0], T[1], 1.0]))[:2]
+        now += dt
+    return T
+
+
+def test_long_hold_body_reaches_the_papers_pressure_and_heats_as_the_network_says():
+    """long-hold with the ball body, 20 s (the 600 s run is the CLI's): the 20 kg ball squeezed on its
+    support, then carried by the pads' friction at 3.5 MPa; the fingers stay at θ_hold.
+
+    Source: paper — at t = 0 (ball on the support) Δp is the paper's balance P(θ, 0, F_x) with the pad's
+    squeeze, and after the release P(θ, m, F_x) with the weight on the tips (eq. 25, contact point s).
+    Source: analytic — the winding temperature equals the two-node network's matrix-exponential solution
+    under the run's piecewise-constant current (linear at constant current with copper's R(T)), and the
+    model's thermal derivatives vanish at the closed-form steady state T_w = T_amb + R(T_w) i² (R_th1 + R_th2)
+    found here by fixed-point iteration.
     """
-    d = _json(capsys, "long-hold", "--t-end", "60")
+    from hydrogrip import scenes
+    from hydrogrip.dynamics.static_model import StaticModel
+
+    sr = scenes.run("long-hold", t_end=20.0)
+    m, res, model = sr.metrics, sr.result, sr.model
+    P = model.params
+    assert m["dp_target_reached"] and m["held"]
+    assert m["dp_hold"] == pytest.approx(3.5e6, rel=1e-6)
+    assert abs(m["theta_release_shift"]) < math.radians(0.1)
+    assert m["hold_current_a"] > m["continuous_current_a"]        # 3.5 MPa needs more than the 3.29 A rating
+    th, dp = res.output("theta"), res.output("dp")
+    for k, mass in ((0, 0.0), (-1, float(P.object.m))):           # support carries the ball / friction does
+        s = float(res.output("contact.s")[k])
+        S = StaticModel.shared(P.gripper.replace(contact_fraction=s), P.w)
+        p_paper = float(np.ravel(S.pressure(float(th[k]), mass, float(res.output("contact.F_x")[k])))[0])
+        assert dp[k] == pytest.approx(p_paper, rel=2e-3), (k, dp[k], p_paper)
+    seg = [(0.0, m["squeeze_current_a"]), (m["support_off"], m["hold_current_a"])]
+    Tw = res.output("motor.winding_temp")
+    for k in (len(res.t) // 4, len(res.t) // 2, -1):
+        assert Tw[k] == pytest.approx(_two_node_winding(float(res.t[k]), seg, P.motor, P.thermal)[0], abs=2e-3)
+    i = m["hold_current_a"]
+    T = P.thermal.T_amb
+    for _ in range(200):
+        T = P.thermal.T_amb + P.motor.R * (1 + P.motor.alpha_cu * (T - P.motor.T_ref)) * i * i * (
+            P.thermal.R_th_wh + P.thermal.R_th_ha)
+    assert m["winding_steady_c"] == pytest.approx(T - 273.15, abs=1e-9)
+    P_cu = P.motor.R * (1 + P.motor.alpha_cu * (T - P.motor.T_ref)) * i * i
+    x = res.x[-1].copy()
+    x[model.index("x", "motor.T_w")], x[model.index("x", "motor.T_h")] = T, P.thermal.T_amb + P_cu * P.thermal.R_th_ha
+    xd = model.derivatives(x, res.u[-1])
+    assert abs(xd[model.index("x", "motor.T_w")]) < 1e-9 and abs(xd[model.index("x", "motor.T_h")]) < 1e-9
+
+
+def test_long_hold_weight_contact_says_the_target_is_out_of_reach(capsys):
+    """At the weight-contact level the tip's travel turns back at 51.4°, so a 20 kg hold cannot reach 3.5 MPa:
+    the scene says so and holds at the largest Δp the object allows, and the winding warms from 25 °C.
+
+    Check: consistency — the scene's verdict against its own hold pressure and peaks.
+    """
+    d = _json(capsys, "long-hold", "--t-end", "5", "--component", "object=weight-contact")
     m = d["metrics"]
     assert d["fidelity"]["thermal"] == "two-node"
     assert 25.0 < d["peak"]["winding_c"] < 125.0
-    assert m["winding_final_c"] == pytest.approx(d["peak"]["winding_c"], rel=1e-9)   # still heating
+    assert m["dp_target_reached"] is False and m["dp_hold_mpa"] < 3.5
     assert abs(m["theta_creep_deg"]) < 1e-6
-    assert m["dp_target_mpa"] == 3.5
-    assert m["dp_target_reached"] == (abs(m["dp_hold_mpa"] - 3.5) < 1e-6)
