@@ -15,7 +15,9 @@ A key is present whenever the rung has the quantity (``winding_c`` only with ``t
     the drive's demanded terminal voltage exceeds its supply, ``|motor.voltage_demand| > V_supply``
     (the current is then what the voltage allows, not what was commanded);
 ``current``
-    the command exceeds the drive's current limit, ``|i_cmd| > i_max`` (it is clipped);
+    the command exceeds the drive's current limit, ``|i_cmd| > i_max`` (it is clipped), or at the
+    voltage-driven ``rl`` level the command's voltage is beyond what the current limiter allows
+    (``motor.current_limit_excess > 0``);
 ``relief``
     ``Δp > p_crack`` with the relief valve in the model (``relief=valve``), or, without it, Δp above
     the default cracking pressure 4.0 MPa (the structure is then over-pressured, nothing guards it);
@@ -61,7 +63,10 @@ def peaks_and_limits(sr) -> dict:
             hit.add("voltage")
     peak["omega_rpm"] = float(np.max(np.abs(out("omega")))) * 60.0 / (2.0 * math.pi)
     peak["current_a"] = float(np.max(np.abs(out("motor.current"))))
-    if model.actuator == "i_cmd":
+    if _has(res, "motor.current_limit_excess"):   # rl: the command's voltage beyond the current limiter's
+        if np.max(out("motor.current_limit_excess")) > 0:
+            hit.add("current")
+    elif model.actuator == "i_cmd":
         i_cmd = np.asarray(res.u[:, model.index("u", "i_cmd")], dtype=float)
         if np.max(np.abs(i_cmd)) > P.motor.i_max:
             hit.add("current")

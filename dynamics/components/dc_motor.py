@@ -16,7 +16,13 @@ Levels
     ``τ_f = b_m ω + T_c tanh(ω/ω_s)``. Input ``i_cmd`` [A].
 ``rl``
     Voltage-driven RL armature ``L di/dt = u − R i − K_e ω`` with friction as above; the terminal
-    voltage is the input clamped to the supply, ``u = clip(u_cmd, ±V_supply)``. Input ``u`` [V].
+    voltage is the input clamped to the supply, ``u_c = clip(u_cmd, ±V_supply)``, and held within the
+    drive's current limit: ``u = clip(sat_i(u_c), ±V_supply)`` with ``sat_i`` the smooth clip to
+    ``[u_−, u_+]`` (rounding length ``L di_s/τ_i``: exact more than ~40 di_s = 40 mA inside the limit),
+    ``u_± = R i + K_e ω + L (±i_max − i)/τ_i`` — the voltage at which the drive's
+    current limiter (its current loop, time constant ``τ_i``) takes over and drives the current to
+    ``±i_max`` (so ``|i| → i_max`` when the command asks for more; e.g. a locked rotor settles at
+    ``min(|u_c|/R, i_max)``). Input ``u`` [V].
 
 ``sat`` is the smooth clip to ``±V_supply`` of :func:`.limits.soft_clip` (length ``dV_s``; exactly the
 identity more than ~2 V inside the supply). Outputs ``motor.voltage`` [V] (terminal voltage),
@@ -64,6 +70,8 @@ class MotorParams(ParamSet):
                             "datasheet [S16]: 24 V winding, nominal voltage")
     dV_s: float = param(0.05, "V", 1e-6, 1.0, "rounding length of the drive's voltage limit", "numerics: smoothing",
                         lo_open=True)
+    di_s: float = param(1e-3, "A", 1e-9, 1.0, "rounding length of the drive's current limit (rl level)",
+                        "numerics: smoothing", lo_open=True)
     T_ref: float = param(298.15, "K", 200.0, 400.0, "winding temperature at which R is given", "datasheet: 25 °C")
     alpha_cu: float = param(0.0039, "1/K", 0.0, 0.01, "temperature coefficient of the copper winding's resistance",
                             "copper: 0.39 %/K")
@@ -82,7 +90,7 @@ class Motor(Component):
     ELEC = ("R", "K_t", "J_m", "V_supply", "T_ref", "alpha_cu")
     USES = {"ideal": ELEC + ("i_max", "dV_s"),
             "current-loop": ELEC + ("i_max", "L", "tau_i", "T_c", "b_m", "omega_s", "dV_s"),
-            "rl": ELEC + ("L", "T_c", "b_m", "omega_s")}
+            "rl": ELEC + ("i_max", "L", "tau_i", "T_c", "b_m", "omega_s", "di_s")}
 
     def ports(self):
         return {"flange": Port("rotational", description="the pump shaft"),
@@ -116,8 +124,14 @@ class Motor(Component):
             else:
                 u_cmd = c.input("u", "V", "motor terminal voltage command", 0.0, -1e3, 1e3, actuator=True)
                 u_d = u_cmd
-                u = clip(u_cmd, q.V_supply)
+                u_c = clip(u_cmd, q.V_supply)
+                # the drive's current limiter: the voltage that takes the current to ±i_max at its loop's rate
+                u_hi = R * i + emf + q.L * (q.i_max - i) / q.tau_i
+                u_lo = R * i + emf + q.L * (-q.i_max - i) / q.tau_i
+                u = clip(soft_clip(u_c, u_lo, u_hi, q.L * q.di_s / q.tau_i), q.V_supply)   # rounded over ~di_s
                 c.der(i, (u - R * i - emf) / q.L)
+                c.output("motor.current_limit_excess", ca.fmax(u_c - u_hi, u_lo - u_c), "V",
+                         "how far the command's voltage is beyond what the current limit allows (> 0: limiting)")
             c.power("in", u * i)
             c.power("loss", R * i * i)
             c.power("stored", 0.5 * q.L * i * i)

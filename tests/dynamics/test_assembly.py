@@ -141,7 +141,7 @@ def test_a_variable_defined_by_both_sides_is_refused():
 
 def test_unused_parameters_are_not_model_parameters():
     """Only what reaches an equation is a parameter: oil.rho nowhere, the drive's current-loop time
-    constant not at the voltage-driven (rl) motor, the thermal network only at its level, the oil
+    constant not at the ideal motor (the voltage-driven rl motor's current limiter has it), the thermal network only at its level, the oil
     stiffness by oil level. (Since the drive's voltage limit, the current-loop level uses the armature's
     R and L too: the voltage it needs is R i + K_e ω + L di/dt.)
 
@@ -150,11 +150,11 @@ def test_unused_parameters_are_not_model_parameters():
     std = PlantModel(Fidelity.named("standard"))
     assert "oil.rho" not in std.param_names and "thermal.tau_w" not in std.param_names
     assert {"motor.L", "motor.R", "motor.V_supply"} <= set(std.param_names)
-    assert "motor.tau_i" not in PlantModel(Fidelity.named("standard", motor="rl")).param_names
+    assert "motor.tau_i" not in PlantModel(Fidelity.named("standard", motor="ideal")).param_names
     assert "thermal.tau_w" in PlantModel(Fidelity.named("standard", thermal="two-node")).param_names
     assert "oil.beta" in std.param_names and "oil.beta_L" not in std.param_names
     rl = PlantModel(Fidelity.named("standard", motor="rl"))
-    assert {"motor.L", "motor.R"} <= set(rl.param_names) and "motor.i_max" not in rl.param_names
+    assert {"motor.L", "motor.R", "motor.i_max", "motor.tau_i"} <= set(rl.param_names)   # its current limiter
     air = PlantModel(Fidelity.named("standard", oil="air"))
     assert "oil.beta" not in air.param_names and "oil.beta_L" in air.param_names
     with pytest.raises(Exception, match="no parameter 'oil.rho'"):

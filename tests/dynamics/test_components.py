@@ -134,14 +134,36 @@ def test_rl_armature_and_back_emf():
     syms = b.x + b.u + [tau_load]
     wdot, idot = b.evaluate(syms, xdot, [w, i, u, 0.0])
     assert idot == pytest.approx((u - M.R * i - M.K_t * w) / M.L, rel=1e-13)
-    # stall: back-EMF zero, steady current u/R
-    _, idot0 = b.evaluate(syms, xdot, [0.0, u / M.R, u, 0.0])
+    # stall: back-EMF zero, steady current u/R (3 V: 5.2 A, inside the drive's 8 A current limit)
+    _, idot0 = b.evaluate(syms, xdot, [0.0, 3.0 / M.R, 3.0, 0.0])
     assert abs(idot0) < 1e-9
     # no-load speed: u = K_e ω + R i with friction current
     P_in, P_loss = (sum(b.energy[k]) for k in ("in", "loss"))
     pin, ploss = b.evaluate(syms, [P_in, P_loss], [w, i, u, 0.0])
     assert pin == pytest.approx(u * i)
     assert ploss == pytest.approx(M.R * i * i + (M.b_m * w + M.T_c * math.tanh(w / M.omega_s)) * w)
+
+
+@pytest.mark.parametrize("u", [2.0, 4.5, 24.0, -24.0, 100.0])
+def test_rl_locked_rotor_settles_at_the_drive_current_limit(u):
+    """A locked rotor (ω = 0) under a constant terminal-voltage command: the armature alone settles at
+    u_c/R (u_c = the command within the 24 V supply); the drive's current limiter caps it at ±i_max = 8 A,
+    reached on the limiter's first-order lag τ_i once the armature's own rise has got there.
+
+    Source: analytic — locked rotor, i(∞) = sign(u) min(|clip(u, ±V_supply)|/R, i_max); integrated by scipy.
+    """
+    from scipy.integrate import solve_ivp
+
+    b, M, tau_load, xdot = _motor("rl")
+    syms = b.x + b.u + [tau_load]
+    didt = lambda t, y: [b.evaluate(syms, xdot, [0.0, y[0], u, 0.0])[1]]  # noqa: E731
+    sol = solve_ivp(didt, (0.0, 0.05), [0.0], method="Radau", rtol=1e-10, atol=1e-12)
+    u_c = max(-M.V_supply, min(M.V_supply, u))
+    expected = math.copysign(min(abs(u_c) / M.R, M.i_max), u)
+    assert sol.y[0, -1] == pytest.approx(expected, rel=1e-9)
+    if abs(u_c) / M.R > M.i_max:   # inside the limit the limiter's loop, di/dt = (i_max − i)/τ_i, exactly
+        i = 0.9 * expected
+        assert didt(0.0, [i])[0] == pytest.approx((expected - i) / M.tau_i, rel=1e-12)
 
 
 def test_ideal_motor_zero_input_is_a_rest_state():
