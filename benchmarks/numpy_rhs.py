@@ -3,7 +3,7 @@
 This is the ONE deliberate second copy of the equations (docs/architecture.md: nothing else
 re-implements the equations; an independent baseline in benchmarks/ is the exception).
 It is written from the component docstrings (dc_motor, pump, oil_volume, reservoir, finger, contact,
-sensors) and the static model's docstring, with every derivative taken by hand — it does not call
+sensors), the static model's docstring and docs/model.md (§2.6b, the ball body), with every derivative taken by hand — it does not call
 CasADi. ``tests/dynamics/test_numpy_rhs.py`` checks it equals ``PlantModel.ode`` at random states to
 ~1e-10 relative, so a scipy ``solve_ivp`` on it is a fair, independent baseline.
 
@@ -37,6 +37,19 @@ Equations (SI; per finger ``A1 = a² π d``):
   ``h(s) = e^{min(s,0)} + max(s,0)``, ``s_hi = (θ − θ_max)/ε``, ``s_lo = (θ_min − θ)/ε`` (the spring part also
   at the quasi-static level). Viscosity (Walther/ASTM D341) through (40 °C, ν_40), (100 °C, ν_100):
   ``log10 log10(ν_cSt + 0.7) = A − B log10 T``; pump viscous friction ``b_p ν/ν_fric``.
+  ``rl`` current limiter: ``u = clip(sp_clip(clip(u, ±V), u_−, u_+; L di_s/τ_i), ±V)``,
+  ``u_± = R i + K_t ω + L (±i_max − i)/τ_i``.
+* object ``body`` (docs/model.md §2.6b): a ball (m, r) centred at ``C_j = (−R_g + X cos φ_j, y)`` in finger j's
+  plane (φ_j = 2πj/n; X only at ``n-fingers``). Pad = last link from the last hinge A to the tip end B;
+  ``s* = clamp((C − A)·(B − A)/|B − A|², 0, 1)``, ``P = A + s*(B − A)``, ``d = |C − P|``, ``δ = r − d``,
+  ``n = (C − P)/d``, ``t`` = n turned +90°, flipped to point from B towards A. ``v_P = ((1 − s*) dA/dθ + s* dB/dθ) θ̇``,
+  relative velocity ``v_rel = v_C − v_P``, ``δ̇ = −v_rel·n``, slip ``v = v_rel·t``.
+  Hunt–Crossley ``F_n = f_e(δ) max(1 + c_hc δ̇, 0)``, ``f_e`` = 0 | ``k_n δ²/(2ε_n)`` | ``k_n (δ − ε_n/2)``;
+  LuGre ``ż = v − σ0 |v|_s z/μ(v)``, ``|v|_s = √(v² + v_s²) − v_s``, ``σ0 = μ_s/z_s``,
+  ``μ(v) = μ_k + (μ_s − μ_k) e^{−(v/v_st)²}``, ``F_t = −F_n (σ0 z + σ1 ż)``; out of contact ``ż = −z/τ_z``, no slip.
+  Ball: ``m ÿ = m g + F_d + Σ count_j (F_n n + F_t t)_y − support · F_n(y − y_support, ẏ)``,
+  ``m Ẍ = Σ (F_n n + F_t t)_x cos φ_j``; the tip feels the opposite force at P (+F_h on finger 1): finger load
+  ``L = F_x (dP/dθ)_x + F_y (dP/dθ)_y`` with ``dP/dθ = (1 − s*) dA/dθ + s* dB/dθ``.
 """
 
 from __future__ import annotations
@@ -114,6 +127,14 @@ class NumpyPlant:
         names += ["reservoir.V", "motor.omega"]
         if fidelity.motor != "ideal":
             names.append("motor.i")
+        self.body = fidelity.object == "body"
+        if self.body:
+            self.bl = P.ball
+            k = len(self.groups)
+            names += ["object.y", "object.v"] + (["object.X", "object.vX"] if k > 1 else [])
+            pre = ["contact."] if k == 1 else [f"contact{j + 1}." for j in range(k)]
+            names += [p + "z" for p in pre] + [p + "slip" for p in pre]
+            self._cpre = pre
         if fidelity.sensors == "lag":
             names += ["sensor.theta", "sensor.dp"]
         if getattr(fidelity, "thermal", "off") == "two-node":
@@ -121,7 +142,8 @@ class NumpyPlant:
         self.state_names = names
         self._ix = {nm: k for k, nm in enumerate(names)}
         self.input_names = ["u" if fidelity.motor == "rl" else "i_cmd", "F_d"] + (
-            ["F_h"] if fidelity.fingers == "n-fingers" else [])
+            ["F_h"] if fidelity.fingers == "n-fingers" else []) + (
+            ["object.support", "object.y_support"] if self.body else [])
         self._xc = self._tip_x(self.ob.theta_c)
         self.nfev = 0
 
@@ -143,6 +165,76 @@ class NumpyPlant:
         dxdth = -float(np.dot(self.L * c, self.cw))
         dydth = -float(np.dot(self.L * s, self.cw))
         return x, dxdth, dydth
+
+    def _pad(self, th):
+        """Last hinge A, tip end B and their rates dA/dθ, dB/dθ at total bend θ (joints w θ)."""
+        ph = self._angles(th)
+        s, c = np.sin(ph), np.cos(ph)
+        bx = -self.L0 * math.sin(self.phi0) - float(np.dot(self.L, s))
+        by = self.L0 * math.cos(self.phi0) + float(np.dot(self.L, c))
+        ax, ay = bx + self.L[-1] * s[-1], by - self.L[-1] * c[-1]
+        dbx, dby = -float(np.dot(self.L * c, self.cw)), -float(np.dot(self.L * s, self.cw))
+        dax, day = dbx + self.L[-1] * c[-1] * self.cw[-1], dby + self.L[-1] * s[-1] * self.cw[-1]
+        return (ax, ay), (bx, by), (dax, day), (dbx, dby)
+
+    def _penalty(self, delta, delta_dot):
+        """Hunt–Crossley normal force with the C¹ penalty elastic part."""
+        b = self.bl
+        if delta <= 0:
+            return 0.0
+        fe = b.k_n * delta * delta / (2 * b.eps_n) if delta < b.eps_n else b.k_n * (delta - b.eps_n / 2)
+        return fe * max(1.0 + b.c_hc * delta_dot, 0.0)
+
+    def _body(self, x, thetas, rates, u):
+        """Per finger group the tip load L_j, and the ball's state derivatives {name: value}."""
+        b, g, ix = self.bl, self.g, self._ix
+        y, vy = x[ix["object.y"]], x[ix["object.v"]]
+        side = len(self.groups) > 1
+        X, vX = (x[ix["object.X"]], x[ix["object.vX"]]) if side else (0.0, 0.0)
+        F_d = u[1]
+        F_h = u[2] if side else 0.0
+        support, y_sup = u[-2], u[-1]
+        mu_s = g.mu_f
+        sig0 = mu_s / b.z_s
+        d_out, loads = {}, []
+        Fy_sum = FX_sum = 0.0
+        for j, ((cnt, _), th, om, pre) in enumerate(zip(self.groups, thetas, rates, self._cpre)):
+            phi = 2.0 * math.pi * j / self.n
+            cx = -b.R_g + X * math.cos(phi)
+            vcx = vX * math.cos(phi)
+            (ax, ay), (bx, by), (dax, day), (dbx, dby) = self._pad(th)
+            ex, ey = bx - ax, by - ay
+            sc = min(max(((cx - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+            px, py = ax + sc * ex, ay + sc * ey
+            d = math.hypot(cx - px, y - py)
+            nx, ny = (cx - px) / max(d, 1e-12), (y - py) / max(d, 1e-12)
+            tx, ty = -ny, nx
+            if tx * (ax - bx) + ty * (ay - by) < 0:
+                tx, ty = -tx, -ty
+            jx, jy = (1 - sc) * dax + sc * dbx, (1 - sc) * day + sc * dby      # dP/dθ of the material point
+            rvx, rvy = vcx - jx * om, vy - jy * om
+            delta = b.r - d
+            Fn = self._penalty(delta, -(rvx * nx + rvy * ny))
+            v = rvx * tx + rvy * ty
+            z = x[ix[pre + "z"]]
+            vabs = math.sqrt(v * v + b.v_s ** 2) - b.v_s
+            mu = b.mu_k + (mu_s - b.mu_k) * math.exp(-(v / b.v_st) ** 2)
+            zd = v - sig0 * vabs * z / mu
+            Ft = -Fn * (sig0 * z + b.sigma1 * zd)
+            fx, fy = Fn * nx + Ft * tx, Fn * ny + Ft * ty      # on the ball
+            d_out[pre + "z"] = zd if delta > 0 else -z / b.tau_z
+            d_out[pre + "slip"] = vabs if delta > 0 else 0.0
+            Fy_sum += cnt * fy
+            FX_sum += cnt * fx * math.cos(phi)
+            loads.append((-fx + (F_h if j == 0 else 0.0)) * jx + (-fy) * jy)
+        Fs = support * self._penalty(y - y_sup, vy)
+        mass = max(self.ob.m, 1e-3)
+        d_out["object.y"] = vy
+        d_out["object.v"] = (self.ob.m * g.g + F_d + Fy_sum - Fs) / mass
+        if side:
+            d_out["object.X"] = vX
+            d_out["object.vX"] = FX_sum / mass
+        return loads, d_out
 
     def membrane_pressure(self, V):
         g = self.g
@@ -209,7 +301,13 @@ class NumpyPlant:
         V_r = x[ix["reservoir.V"]]
         p_low = self.membrane_pressure(V_r) if fid.reservoir == "membrane" else self.res_p_tank
         thetas = [x[ix[pre + "theta"]] for _, pre in self.groups]
-        loads = [self._load(th, F_d, F_h if k == 0 else 0.0) for k, th in enumerate(thetas)]
+        if self.body:
+            rates = [x[ix[pre + "omega"]] for _, pre in self.groups]
+            loads, body_d = self._body(x, thetas, rates, u)
+            for k, val in body_d.items():
+                xd[ix[k]] = val
+        else:
+            loads = [self._load(th, F_d, F_h if k == 0 else 0.0) for k, th in enumerate(thetas)]
         if fid.oil == "incompressible":
             th = thetas[0]
             p_h = (g.mu_sf * self.zeta_f(th) - loads[0] - self._stop(th, 0.0)[0]) / A1
@@ -247,7 +345,13 @@ class NumpyPlant:
                 u_d = R * i + mo.K_t * omega + mo.L * loop
                 xd[ix["motor.i"]] = loop + (self._sat(u_d) - u_d) / mo.L
             else:
-                xd[ix["motor.i"]] = (min(max(act, -mo.V_supply), mo.V_supply) - R * i - mo.K_t * omega) / mo.L
+                u_c = min(max(act, -mo.V_supply), mo.V_supply)
+                u_hi = R * i + mo.K_t * omega + mo.L * (mo.i_max - i) / mo.tau_i
+                u_lo = R * i + mo.K_t * omega + mo.L * (-mo.i_max - i) / mo.tau_i
+                e = mo.L * mo.di_s / mo.tau_i
+                u_a = u_c - e * _sp((u_c - u_hi) / e) + e * _sp((u_lo - u_c) / e)
+                u_a = min(max(u_a, -mo.V_supply), mo.V_supply)
+                xd[ix["motor.i"]] = (u_a - R * i - mo.K_t * omega) / mo.L
             tau_f = mo.b_m * omega + mo.T_c * math.tanh(omega / mo.omega_s)
         if thermal:
             Tw, Th = x[ix["motor.T_w"]], x[ix["motor.T_h"]]
