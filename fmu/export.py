@@ -42,6 +42,20 @@ class ExportError(HydrogripError):
     """The FMU could not be built (compiler missing or failed)."""
 
 
+
+#: why a start state can be out of a state's domain (the FMU's message when the *start* is infeasible: the
+#: state's own bound message says what a command did to it, e.g. "lower the command", which is not the cause)
+_START_CAUSES = {
+    "reservoir.V": "its steady state needs more oil than the reservoir holds: the oil is too compressible "
+                   "(oil.alpha0 or oil.beta) or the fingers hold too much (gripper.n, the start angle, gripper.V0)",
+}
+
+
+def _start_message(name: str) -> str:
+    """The message of a start state outside ``name``'s domain (no command has acted yet)."""
+    cause = _START_CAUSES.get(name)
+    return f"the start state is infeasible: {name} is outside its valid range" + (f" ({cause})" if cause else "")
+
 def c_dir() -> Path:
     """hydrogrip's own generic C layer (``fmu/c``)."""
     return Path(str(resources.files("hydrogrip.fmu") / "c"))
@@ -136,6 +150,8 @@ def model_source(spec: FmuSpec) -> str:
     L.append(_c_array("double", "x_nominal", [v.nominal or 1.0 for v in xs], _num))
     L.append(_c_array("double", "x_min", [spec.x_domain.get(i, (-np.inf, None))[0] for i in range(spec.nx)], _num))
     L.append(_c_array("char *const", "x_min_msg", [spec.x_domain.get(i, (None, None))[1] for i in range(spec.nx)], _cstr))
+    L.append(_c_array("char *const", "x_start_msg", [_start_message(xs[i].name) if i in spec.x_domain else None
+                                                     for i in range(spec.nx)], _cstr))
     L.append(_c_array("char *const", "x_names", [v.name for v in xs], _cstr))
     L.append(_c_array("double", "u_start", [v.start for v in us], _num))
     L.append(_c_array("double", "u_min", [lo(v) for v in us], _num))
@@ -183,6 +199,7 @@ def model_source(spec: FmuSpec) -> str:
     L.append(f"    .model_name = {_cstr(spec.model_name)}, .token = {_cstr(spec.token)},")
     L.append(f"    .nx = {spec.nx}, .nu = {spec.nu}, .ny = {spec.ny}, .np = {spec.np}, .nz = {spec.nz},")
     L.append("    .x_start = x_start, .x_nominal = x_nominal, .x_min = x_min, .x_names = x_names, .x_min_msg = x_min_msg,")
+    L.append("    .x_start_msg = x_start_msg,")
     L.append("    .u_start = u_start, .u_min = u_min, .u_max = u_max, .u_names = u_names, .y_names = y_names,")
     L.append("    .p_start = p_start, .p_min = p_min, .p_max = p_max, .p_tunable = p_tunable, .p_names = p_names,")
     L.append("    .z_start = z_start, .y_init_z = y_init_z,")

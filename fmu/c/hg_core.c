@@ -209,7 +209,9 @@ fail:
     return HG_ERROR;
 }
 
-static hg_status check_domain(hg_instance *inst, const double *x) {
+/* at_start: the state is the start state (initialisation, or no step taken yet), so a state outside its
+ * domain is an infeasible start, named by its cause -- never the run-time message ("lower the command") */
+static hg_status check_domain(hg_instance *inst, const double *x, int at_start) {
     const hg_model *m = inst->m;
     for (int i = 0; i < m->nx; i++) {
         if (!isfinite(x[i])) {
@@ -217,8 +219,12 @@ static hg_status check_domain(hg_instance *inst, const double *x) {
             return HG_ERROR;
         }
         if (m->x_min_msg[i] && !(x[i] > m->x_min[i])) {
-            hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g)", m->x_min_msg[i], inst->h.time,
-                    m->x_names[i], x[i]);
+            if (at_start && m->x_start_msg[i])
+                hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g, must be > %g)", m->x_start_msg[i],
+                        inst->h.time, m->x_names[i], x[i], m->x_min[i]);
+            else
+                hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g)", m->x_min_msg[i], inst->h.time,
+                        m->x_names[i], x[i]);
             return HG_ERROR;
         }
     }
@@ -334,7 +340,7 @@ hg_status hg_exit_init(hg_instance *inst) {
         hg_status s0 = steady_state(inst);
         if (s0 != HG_OK) return s0;
     }
-    hg_status st = check_domain(inst, inst->x);
+    hg_status st = check_domain(inst, inst->x, 1);
     if (st != HG_OK) return st;
     if (inst->m->nz > 0) {
         if (!(sample_time(inst) > 0.0)) {
@@ -578,7 +584,7 @@ hg_status hg_get_nominals(hg_instance *inst, double *v, size_t n) {
 }
 
 hg_status hg_completed_step(hg_instance *inst, int *terminate) {
-    hg_status st = check_domain(inst, inst->x);
+    hg_status st = check_domain(inst, inst->x, inst->h.time == inst->h.t_start);
     if (terminate) *terminate = st != HG_OK;
     if (st == HG_OK) inst->h.last_ok_time = inst->h.time;
     return st;

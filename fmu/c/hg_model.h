@@ -31,6 +31,7 @@ typedef struct {
     const double *x_start, *x_nominal, *x_min; /* x_min: states that must stay above a bound (domain) */
     const char *const *x_names;
     const char *const *x_min_msg; /* message when a state leaves its domain (NULL = none) */
+    const char *const *x_start_msg; /* message when the start state is already outside it (the cause, not a command) */
     const double *u_start, *u_min, *u_max;
     const char *const *u_names;
     const char *const *y_names;

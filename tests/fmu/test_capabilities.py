@@ -280,3 +280,34 @@ def test_every_parameter_accepts_exactly_its_modelDescription_range(which, reque
     finally:
         f.freeInstance()
     assert checked >= (60 if which == "hold_plant2" else 8)
+
+
+def test_infeasible_start_names_its_cause_not_the_command(hold_plant2, plant2, free_model):
+    """An infeasible start is refused at initialisation with its cause, never "lower the command" (no command
+    has acted yet): the 60° hold with oil of bulk modulus 3 MPa (its steady state needs more oil than the
+    reservoir has — the native path refuses the same start, naming oil.beta), and a free plant at 0 A started from
+    values with an empty reservoir. A reservoir that runs dry during a run keeps its run-time message
+    (test_solver_failure_is_a_discard_with_finite_outputs).
+
+    Check: interface — the FMU's initialisation error names the infeasible start and its cause.
+    """
+    from hydrogrip.dynamics.errors import InputError
+
+    with pytest.raises(InputError, match="oil.beta"):   # the native path, same start
+        hold_plant2.model.operating_point(math.radians(60.0), p=hold_plant2.model.param_vector({"oil.beta": 3e6}))
+    x0, _ = free_model.rest_state(0.0)
+    starts = {**dict(zip(free_model.state_names, x0)), "reservoir.V": -1e-8, "i_cmd": 0.0, "init": 2}
+    for built, setting, cause in ((hold_plant2, {"oil.beta": 3e6}, "oil.beta"), (plant2, starts, None)):
+        inst = Fmu2(built.path)
+        try:
+            inst.fmu.setupExperiment(startTime=0.0)
+            inst.set(setting)
+            inst.fmu.enterInitializationMode()
+            assert inst.status_of(inst.fmu.exitInitializationMode) == 3   # fmi2Error
+            errors = [m for st, _, m in inst.messages if st == 3]
+            assert any("the start state is infeasible: reservoir.V" in m for m in errors), errors
+            assert not any("lower the command" in m for m in errors), errors
+            if cause:
+                assert any(cause in m for m in errors), errors
+        finally:
+            inst.close()
