@@ -136,6 +136,9 @@ class DerivedFunctions:
             xs[i] = w[k] * nom[k]
         for i in theta_idx:
             xs[i] = th
+        for i in range(nx):   # "held" states (the ball body's bristles and slip) keep their start value, as in G
+            if xs[i] is None:
+                xs[i] = ca.SX(model.states[i].start)
         x_of_w = ca.vertcat(*xs)
         # the guess: as PlantModel._op_columns, at the mean of the finger angles of the start state
         th0 = sum(model.x[i] for i in theta_idx) / len(theta_idx)

@@ -261,15 +261,13 @@ def _check_plant(args, meta, problems, t_end):
     obj = model.fidelity.object
     name = args.scene or ("free-bending" if obj == "none" else "payload-hold")
     sc = scenes.get(name)
-    if sc.object != obj:
+    if (sc.object == "none") != (obj == "none"):   # a scene with an object runs at either object level
         raise InputError(f"scene '{name}' needs object={sc.object}, the FMU was exported with object={obj}")
     if sc.setup is None:
         if name != "disturbance":
             raise InputError(f"scene '{name}' is closed loop; check-fmu runs the closed loop for 'disturbance' "
                              "and open-loop scenes (free-bending, pressure-step, payload-hold)")
         return _check_plant_closed_loop(args, meta, problems, t_end, model, sc)
-    if sc.object != obj:
-        raise InputError(f"scene '{name}' needs object={sc.object}, the FMU was exported with object={obj}")
     a, _ = scenes.resolve_args(sc, {}, model.params)
     x0, sched = sc.setup(model, a)
     native, runs = check.compare_with_native(args.fmu, model, x0, sched, t_end, me_rtol=args.me_rtol,

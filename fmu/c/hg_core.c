@@ -233,8 +233,20 @@ static hg_status check_domain(hg_instance *inst, const double *x, int at_start) 
 
 /* ------------------------------------------------------------------------ steady-state initialisation */
 /* Newton's method on init_res(w) = 0 from w (the native PlantModel.operating_point's settings: full steps,
- * stop at max|r| <= abstol or max|dw| <= steptol, at most max_iter iterations). Returns max|r| at the
+ * stop at max|r| <= abstol or max|dw| <= steptol, at most max_iter iterations; a step onto an unusable
+ * point -- non-finite residual, singular Jacobian -- is halved, see below). Returns max|r| at the
  * final w (HUGE_VAL if an evaluation failed or the Jacobian was singular). */
+/* the residual at w is finite and its Jacobian can be factored (clobbers the residual/Jacobian scratch) */
+static int usable_point(hg_instance *inst, const double *w) {
+    const hg_model *m = inst->m;
+    const int n = m->nw;
+    double *r = inst->work, *J = r + n;
+    if (m->init_res(w, inst->u, inst->p, r, J)) return 0;
+    for (int i = 0; i < n; i++)
+        if (!isfinite(r[i])) return 0;
+    return hg_lu_factor(n, J, inst->iwork) == 0;
+}
+
 static double newton(hg_instance *inst, double *w, int *iters) {
     const hg_model *m = inst->m;
     const int n = m->nw;
@@ -251,11 +263,19 @@ static double newton(hg_instance *inst, double *w, int *iters) {
         if (hg_lu_factor(n, J, inst->iwork)) return HUGE_VAL;
         memcpy(dw, r, sizeof(double) * (size_t)n);
         hg_lu_solve(n, J, inst->iwork, dw);
-        double step = 0.0;
+        double step = 0.0, lam = 1.0;
         for (int i = 0; i < n; i++) {
             w[i] -= dw[i];
             if (fabs(dw[i]) > step) step = fabs(dw[i]);
         }
+        /* a full step onto a point where the residual is not finite or its Jacobian is singular (e.g. the
+         * ball body lifted off the pads: its height no longer meets a force) is halved until it is not, at
+         * most 30 times; any other step is the native solver's full Newton step */
+        for (int h = 0; h < 30 && !usable_point(inst, w); h++) {
+            lam *= 0.5;
+            for (int i = 0; i < n; i++) w[i] += lam * dw[i];
+        }
+        step *= lam;
         *iters = it + 1;
         if (!(step > m->newton_steptol)) {
             if (m->init_res(w, inst->u, inst->p, r, J)) return HUGE_VAL;
