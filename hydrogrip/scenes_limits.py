@@ -131,13 +131,20 @@ def fit_ball(model, theta, target):
         y = model.outputs_at(x, u, p)
         return zz, x, u, y
 
+    fn = "contact.F_n" if "contact.F_n" in model.output_names else "contact1.F_n"   # finger 1 at n-fingers
     steps = [(reach + 2e-3, Z[:, 0], *solve(reach + 2e-3, Z[:, 0])[1:])]
-    while steps[-1][4]["dp"] < target or steps[-1][4]["contact.F_n"] < F_sq:
-        r_next = steps[-1][0] + 5e-4
+    dr = 5e-4
+    while steps[-1][4]["dp"] < target or steps[-1][4][fn] < F_sq:
+        r_next = steps[-1][0] + dr
         if r_next > reach + 0.06:
             raise scenes.InputError(f"scene 'long-hold': no ball up to {2e3 * r_next:.0f} mm diameter is squeezed "
                                     f"to dp_target = {target / 1e6:g} MPa at theta_hold = {math.degrees(theta):.1f} deg")
-        steps.append((r_next, *solve(r_next, steps[-1][1])))
+        try:
+            steps.append((r_next, *solve(r_next, steps[-1][1])))
+        except scenes.InputError:
+            if dr < 1e-5:      # the continuation cannot follow the squeeze any further
+                raise
+            dr /= 2            # a smaller step from the last solution
 
     def crossing(key, level):
         k = next(j for j, st in enumerate(steps) if st[4][key] >= level)
@@ -149,7 +156,7 @@ def fit_ball(model, theta, target):
 
     r_dp, z_dp = crossing("dp", target)
     i_hold = float(solve(r_dp, z_dp)[2][act])
-    r_fit, z_fit = crossing("contact.F_n", F_sq)
+    r_fit, z_fit = crossing(fn, F_sq)
     _, x0, u0, _ = solve(r_fit, z_fit)
     return dict(r=r_fit, x0=x0, u0=u0, y_support=y_support, i_hold=i_hold, F_squeeze=F_sq)
 
