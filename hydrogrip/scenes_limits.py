@@ -185,10 +185,7 @@ def _run_body(model, a, options, t_end):
     i0, i_hold = float(fit["u0"][model.index("u", act)]), fit["i_hold"]
     for name in ("motor.T_w", "motor.T_h"):   # the motor starts cold (at ambient), the hydraulics at rest
         x0[model.index("x", name)] = model.params.thermal.T_amb
-    t_off = float(a["support_off"])
-    if not t_off < t_end:
-        raise scenes.InputError(f"scene 'long-hold': the support is removed at --support-off-s {t_off:g} s, not "
-                                f"before the end of the run (--t-end {t_end:g} s)")
+    t_off = float(a["support_off"])   # a run that ends before the release is the squeeze on the support only
     sched = InputSchedule({act: [(0.0, i0), (t_off, i_hold)], "F_d": 0.0, "object.y_support": fit["y_support"],
                            "object.support": [(0.0, 1.0), (t_off, 0.0)]})
     sim = getattr(options, "sim", options)
@@ -200,7 +197,8 @@ def _run_body(model, a, options, t_end):
     rep = object_report(model, res)
     m.update({"ball_radius": fit["r"], "support_off": t_off, "squeeze_current_a": i0,
               "squeeze_force_n": fit["F_squeeze"], "dp_hold": float(dp[-1]),
-              "dp_target_reached": bool(rep["held"] and abs(dp[-1] - a["dp_target"]) <= 1e-3 * a["dp_target"]),
+              "dp_target_reached": bool(rep["held"] and t_off < float(res.t[-1])
+                                        and abs(dp[-1] - a["dp_target"]) <= 1e-3 * a["dp_target"]),
               "theta_release_shift": float(th_out[k_set] - th_out[0]),
               "theta_creep": float(th_out[-1] - th_out[k_set]),
               "winding_steady_c": winding_steady(i_hold, model.params.motor, model.params.thermal) - 273.15,

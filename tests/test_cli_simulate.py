@@ -184,7 +184,8 @@ def test_every_scene_runs_at_the_requested_rung(capsys, scene, rung):
     if not sc.requires and sc.object != "body":
         assert expected == {"minimal": 3, "standard": 6}[rung]
     if sc.object == "body":  # lumped fingers at any rung below full (the ball needs finger inertia), + 4 ball states
-        assert expected == 6 + 4 + {"minimal": -1, "standard": 0}[rung] and d["object"]["level"] == "body"
+        thermal = 2 if sc.requires.get("thermal") == "two-node" else 0   # long-hold: winding and housing
+        assert expected == 6 + 4 + thermal + {"minimal": -1, "standard": 0}[rung] and d["object"]["level"] == "body"
     assert d["final"]["theta_deg"] > 0 and math.isfinite(d["final"]["dp_mpa"])
     assert d["t_end_s"] == pytest.approx(t_end)
 
