@@ -14,7 +14,7 @@
     that once the support is removed (``support_off``, 2 s) and the current steps to the 3.5 MPa hold
     current, the pads carry the weight by friction with the fingers where they were. 253.0 mm diameter
     for 20 kg, inside the paper's 20–30 cm objects. A hold angle where a larger bend needs less pressure
-    (past ≈ 24°, e.g. 40°: the fingers run open to 8.8°) cannot be held at a constant current and is
+    (past ≈ 24–26°, e.g. 40°: the fingers ran open to 8.8°) cannot be held at a constant current and is
     refused. ``theta_release_shift`` is the angle's change 10 s after the release, ``theta_creep`` the
     drift after that. ``hydrogrip simulate long-hold`` (600 s): 3.50 MPa at 3.470 A (continuous rating
     3.29 A), winding 107.46 °C after 600 s (steady state 109.23 °C), release shift −0.017°, creep
