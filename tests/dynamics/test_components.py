@@ -8,6 +8,7 @@ CasADi expressions.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import casadi as ca
@@ -144,6 +145,14 @@ def test_rl_armature_and_back_emf():
     assert ploss == pytest.approx(M.R * i * i + (M.b_m * w + M.T_c * math.tanh(w / M.omega_s)) * w)
 
 
+@functools.lru_cache(maxsize=1)
+def _rl_rhs():
+    """(ẋ(omega, i, u, load) as one CasADi function, its parameter values, MotorParams) of the rl motor alone."""
+    b, M, tau_load, xdot = _motor("rl")
+    syms = b.x + b.u + [tau_load]
+    return ca.Function("f", [ca.vertcat(*syms), ca.vertcat(*b.c.p)], [ca.vertcat(*xdot)]), b.c.p_values, M
+
+
 @pytest.mark.parametrize("u", [2.0, 4.5, 24.0, -24.0, 100.0])
 def test_rl_locked_rotor_settles_at_the_drive_current_limit(u):
     """A locked rotor (ω = 0) under a constant terminal-voltage command: the armature alone settles at
@@ -154,10 +163,10 @@ def test_rl_locked_rotor_settles_at_the_drive_current_limit(u):
     """
     from scipy.integrate import solve_ivp
 
-    b, M, tau_load, xdot = _motor("rl")
-    syms = b.x + b.u + [tau_load]
-    didt = lambda t, y: [b.evaluate(syms, xdot, [0.0, y[0], u, 0.0])[1]]  # noqa: E731
-    sol = solve_ivp(didt, (0.0, 0.05), [0.0], method="Radau", rtol=1e-10, atol=1e-12)
+    f, p_values, M = _rl_rhs()
+    didt = lambda t, y: [float(f([0.0, y[0], u, 0.0], p_values)[1])]  # noqa: E731  (load torque 0: the
+    #                                     locked rotor's speed is held at 0, only the current is integrated)
+    sol = solve_ivp(didt, (0.0, 0.02), [0.0], method="Radau", rtol=1e-10, atol=1e-12)   # 38 L/R, 67 τ_i
     u_c = max(-M.V_supply, min(M.V_supply, u))
     expected = math.copysign(min(abs(u_c) / M.R, M.i_max), u)
     assert sol.y[0, -1] == pytest.approx(expected, rel=1e-9)
