@@ -128,8 +128,9 @@ def replay_schedule(model: PlantModel, t: np.ndarray, u: np.ndarray, rel=1e-12) 
 _CLOSED_LOOP_CASES: dict = {}
 
 #: the object level of the benchmark cases with an object. The scenes' default is the ball as a body; the
-#: cases keep the weight-contact object because their independent baseline, the numpy RHS of
-#: ``numpy_rhs.py``, has no body on this code (scipy's runs integrate that RHS). Set to "body" once it has.
+#: committed work-precision and extremes figures (results/summary.md, 2026-12-17 17:08) are on the
+#: weight-contact object, because their independent baseline, the numpy RHS of ``numpy_rhs.py``, had no body
+#: when they were run (it has one since; "body" measures the body, not run yet).
 BENCH_OBJECT = "weight-contact"
 
 

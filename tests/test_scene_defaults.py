@@ -40,11 +40,6 @@ def test_default_fidelity_is_within_one_percent_of_full(name):
         assert md[k] == pytest.approx(mf[k], rel=0.01, abs=floor), f"{name}: {k}"
 
 
-#: long-hold is registered by hydrogrip/scenes_limits.py; on this branch it still holds the weight-contact
-#: object (its move to the body is another change), so its verdict is checked once it is on the body
-_NOT_YET_BODY = {"long-hold"}
-
-
 @pytest.mark.parametrize("name", [n for n in scenes.names() if scenes.get(n).object != "none"])
 def test_every_scene_with_an_object_gives_a_held_verdict(name):
     """Source: analytic — issue 12 item 2: every scene with an object reports ``object.held`` as a bool, from the
@@ -55,8 +50,6 @@ def test_every_scene_with_an_object_gives_a_held_verdict(name):
     from hydrogrip.object_report import object_report
 
     sc = scenes.get(name)
-    if name in _NOT_YET_BODY and sc.object == "weight-contact":
-        pytest.skip(f"{name} is registered at object=weight-contact by its own module")
     assert sc.object == "body"
     run = scenes.run(sc, t_end=0.3 + sc.defaults.get("t_step", 0.0))   # step: past its step
     rep = object_report(run.model, run.result)

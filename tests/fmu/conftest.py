@@ -65,7 +65,7 @@ def plant3(fmu_dir, free_model):
 def hold_setup():
     sc = scenes.get("disturbance")
     a, params = scenes.resolve_args(sc, {}, None)
-    # the rung and object level of the reference files (tests/reference; the FMU has no body level)
+    # the rung and object level of the reference files (tests/reference: the weight-contact wall)
     model = scenes.build_model(sc, "standard", {"object": "weight-contact"}, params)
     ctrl = closed_loop.make_controller(model, a)
     x0, u0 = model.operating_point(THETA_HOLD)
