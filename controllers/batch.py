@@ -18,11 +18,14 @@ rows are put back in item order — so the three backends give the same rows bit
 
 **Resumable result file.** With ``result_file``, every finished chunk is appended (one JSON line, floats
 written by ``repr`` so they read back exactly) to a journal ``<result_file>.partial`` whose first line is
-the study's fingerprint (a SHA-256 of the function, the problem, the items and the chunk size). A study
-that is killed leaves the journal; running the same study again reads the finished chunks and computes
-only the rest, and a different study refuses to reuse it. When every chunk is in, the result file is
-written atomically (header + rows in item order) and the journal removed, so a resumed study's file is
-byte-for-byte the file of an uninterrupted run.
+the study's fingerprint (a SHA-256 of the function, the problem, the items and the chunk size) and the
+**code version** (:func:`code_version`: hydrogrip's version, a SHA-256 of its source files, the CasADi and
+NumPy versions). A study that is killed leaves the journal; running the same study again with the same
+code reads the finished chunks and computes only the rest. A journal or a finished file of a different
+study, or written by another code version, is refused with a one-line error (its rows would be mixed
+with, or stand in for, rows this code computes), unless ``force=True`` (``--force``), which deletes it and
+starts over. When every chunk is in, the result file is written atomically (header + rows in item order)
+and the journal removed, so a resumed study's file is byte-for-byte the file of an uninterrupted run.
 
 Progress: a ``tqdm`` bar over runs on stderr (``progress=False`` to silence; no bar without tqdm,
 the optional ``progress`` extra).
@@ -39,7 +42,7 @@ import time
 
 from hydrogrip.dynamics.errors import InputError
 
-FORMAT = "hydrogrip-batch/1"
+FORMAT = "hydrogrip-batch/2"   # /2: the header carries the code version
 BACKENDS = ("serial", "processes", "dask")
 
 
@@ -63,6 +66,61 @@ def fingerprint(fn, problem, items, chunk_size: int) -> str:
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
+
+
+#: the packages whose source decides a run's rows (folders of hydrogrip, hydrogrip.dynamics, hydrogrip.controllers)
+CODE_PACKAGES = ("hydrogrip", "hydrogrip.dynamics", "hydrogrip.controllers")
+_CODE: dict = {}
+
+
+def code_version() -> dict:
+    """The version of the code that computes the rows: ``hydrogrip`` (the package version), ``source``
+    (SHA-256 of every ``.py``/``.c``/``.h`` file under the folders of :data:`CODE_PACKAGES`, by relative path
+    and content — so an edit that does not bump the version still counts), ``casadi`` and ``numpy``
+    (their arithmetic is in every row). Computed once per process."""
+    if _CODE:
+        return dict(_CODE)
+    import importlib
+    from importlib import metadata
+
+    import casadi
+    import numpy
+
+    h = hashlib.sha256()
+    for pkg in CODE_PACKAGES:
+        root = os.path.dirname(importlib.import_module(pkg).__file__)
+        files = []
+        for folder, dirs, names in os.walk(root):
+            dirs[:] = sorted(d for d in dirs if not d.startswith((".", "__pycache__")))
+            files += [os.path.join(folder, n) for n in names if n.endswith((".py", ".c", ".h"))]
+        for path in sorted(files):
+            h.update(f"{pkg}/{os.path.relpath(path, root)}".encode() + b"\0")
+            with open(path, "rb") as f:
+                h.update(f.read())
+            h.update(b"\0")
+    try:
+        version = metadata.version("hydrogrip")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    _CODE.update(hydrogrip=version, source=h.hexdigest()[:16], casadi=casadi.__version__, numpy=numpy.__version__)
+    return dict(_CODE)
+
+
+def _code_text(code) -> str:
+    if not isinstance(code, dict):
+        return "an older hydrogrip (no code version recorded)"
+    return ", ".join(f"{k} {code.get(k)}" for k in ("hydrogrip", "source", "casadi", "numpy"))
+
+
+def _check_header(path: str, head, header: dict) -> None:
+    """One-line refusal when a result file or journal is not this study computed by this code."""
+    if not isinstance(head, dict) or head.get("fingerprint") != header["fingerprint"]:
+        raise InputError(f"result file '{path}' belongs to a different study (other problem, runs or chunk size); "
+                         "use --force to start over, delete it, or choose another --out")
+    if head.get("code") != header["code"]:
+        raise InputError(f"result file '{path}' was written by another code version ({_code_text(head.get('code'))}; "
+                         f"this is {_code_text(header['code'])}): its rows cannot be continued; use --force to "
+                         "start over, or delete it")
 
 
 def _plain(v):
@@ -108,9 +166,7 @@ class _Journal:
             head = json.loads(lines[0])
         except (ValueError, IndexError):
             head = None
-        if not isinstance(head, dict) or head.get("fingerprint") != self.header["fingerprint"]:
-            raise InputError(f"result file '{self.partial}' belongs to a different study (other problem, runs or "
-                             "chunk size); delete it or choose another --out")
+        _check_header(self.partial, head, self.header)
         for ln in lines[1:]:
             if not ln.strip():
                 continue
@@ -191,7 +247,7 @@ def _bar(total: int, label: str, enabled: bool, stream, initial: int):
 
 def run_study(fn, problem, items: list, *, workers: int | None = None, dask_address=None,
               chunk_size: int | None = None, progress: bool = True, result_file: str | None = None,
-              label: str = "runs", stream=None, prepare=None) -> tuple[list[dict], dict]:
+              label: str = "runs", stream=None, prepare=None, force: bool = False) -> tuple[list[dict], dict]:
     """Run ``fn(problem, chunk)`` over the chunks of ``items``; rows in item order.
 
     Parameters
@@ -212,6 +268,8 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
         Resumable result file (see the module docstring).
     prepare : callable, optional
         ``prepare(problem)`` run in this process before the pool forks (warm caches).
+    force : bool
+        Delete a result file or journal of another study or code version and start over (default: refuse).
 
     Returns
     -------
@@ -231,18 +289,25 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
         raise InputError(f"chunk size = {cs!r} runs must be a whole number >= 1")
     chunks = make_chunks(items, cs)
     fp = fingerprint(fn, problem, items, cs)
-    header = {"format": FORMAT, "label": label, "fingerprint": fp, "runs": len(items), "chunk_size": cs,
-              "chunks": len(chunks)}
+    header = {"format": FORMAT, "label": label, "fingerprint": fp, "code": code_version(), "runs": len(items),
+              "chunk_size": cs, "chunks": len(chunks)}
     t0 = time.perf_counter()
     results: dict[int, list] = {}
     journal = None
     if result_file is not None:
+        if force:
+            for path in (result_file, result_file + ".partial"):
+                if os.path.exists(path):
+                    os.remove(path)
         if os.path.exists(result_file) and not os.path.exists(result_file + ".partial"):
-            head, rows = read_result_file(result_file)
-            if head.get("fingerprint") == fp:  # already complete
-                return rows, dict(backend="none", workers=0, chunks=len(chunks), chunk_size=cs, runs=len(items),
-                                  resumed_chunks=len(chunks), computed_runs=0, wall_s=time.perf_counter() - t0,
-                                  fingerprint=fp)
+            try:
+                head, rows = read_result_file(result_file)
+            except (ValueError, KeyError, AttributeError, TypeError):
+                head, rows = None, None
+            _check_header(result_file, head, header)   # already complete: this study, this code
+            return rows, dict(backend="none", workers=0, chunks=len(chunks), chunk_size=cs, runs=len(items),
+                              resumed_chunks=len(chunks), computed_runs=0, wall_s=time.perf_counter() - t0,
+                              fingerprint=fp)
         journal = _Journal(result_file, header)
         results.update(journal.load())
         journal.open()

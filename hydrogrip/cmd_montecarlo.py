@@ -2,8 +2,11 @@
 
 Example — with these uncertainties, how likely is the 2 kg ball to drop under a 20 N push?::
 
-    hydrogrip montecarlo --scene disturbance --runs 1000 --seed 1 \\
-        --vary pump.K_leak=lognormal:nom:0.5,oil.alpha0=uniform:0.001:0.02,object.k_c=loguniform:1e4:1e5
+    hydrogrip montecarlo --scene disturbance --object body --runs 1000 --seed 1 \\
+        --vary pump.K_leak=lognormal:nom:0.5,oil.alpha0=uniform:0.001:0.02,ball.k_n=loguniform:1e4:1e5
+
+``--object body`` (the default) runs the ball as a body and takes "dropped" from its own drop event;
+``--object weight-contact`` runs the fixed contact, whose verdict is the friction-margin proxy.
 
 Writes into ``--out``: ``runs.json`` (the batch engine's resumable result file: a killed study started
 again with the same arguments continues where it stopped), ``runs.csv`` (one row per run, SI parameter
@@ -33,11 +36,15 @@ def register(subparsers) -> None:
         description="Sample the parameter estimates, run a closed-loop hold-and-push scene once per sample with the "
                     "nominal controller, and report the drop probability (Wilson and Clopper-Pearson intervals), "
                     "quantiles of the angle dip, recovery time, peak pressure and friction margin (distribution-free "
-                    "intervals) and plots. 'Dropped': the friction margin at the fingertips goes negative at any "
-                    "sample (or the model's own object.held signal when it has one), or the hold is impossible or "
-                    "unstable.")
+                    "intervals) and plots. 'Dropped': with --object body (default) the ball's own drop event (its "
+                    "centre more than a radius below the lowest tip end); with --object weight-contact the proxy "
+                    "'the friction margin at the fingertips goes negative at some sample'; an impossible hold "
+                    "counts as dropped.")
     m.add_argument("--scene", default="disturbance", help="hold-and-push scene: disturbance (default) or "
                                                            "horizontal-disturbance")
+    m.add_argument("--object", default="body", choices=["body", "weight-contact"],
+                   help="object level, asked for explicitly whatever the scene's default: body (default; the "
+                        "ball's own drop event) or weight-contact (fixed contact; the friction-margin proxy)")
     m.add_argument("--runs", type=int, default=200, help="number of runs, 1 to 1000000 (default 200)")
     m.add_argument("--vary", action="append", default=[], metavar="GROUP.NAME=DIST:A:B", help=VARY_HELP)
     m.add_argument("--seed", type=int, default=1, help="random seed, >= 0 (default 1)")
@@ -57,6 +64,9 @@ def register(subparsers) -> None:
                    help="run on a Dask scheduler (tcp://host:8786) instead of local processes")
     m.add_argument("--chunk", type=int, default=None, help="runs per task, >= 1 (default: about 32 tasks)")
     m.add_argument("--out", default="out/montecarlo", help="output folder (default out/montecarlo)")
+    m.add_argument("--force", action="store_true",
+                   help="start the study over when --out holds a result file (runs.json) of another study or "
+                        "another hydrogrip version (default: refuse; the same study resumes)")
     m.add_argument("--no-plots", action="store_true", help="skip the figures")
     m.add_argument("--quiet", action="store_true", help="no progress bar")
     m.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -101,22 +111,23 @@ def _montecarlo(args) -> int:
         extra["theta_ref"] = math.radians(args.theta_ref_deg)
     from hydrogrip import scenes
 
-    sc = scenes.get(args.scene)  # unknown scene: one-line error
-    model = scenes.build_model(sc, args.fidelity, None, _params(args))
+    scenes.get(args.scene)  # unknown scene: one-line error
+    model = mc.study_model(args.scene, object=args.object, fidelity=args.fidelity, params=_params(args))
     dists = mc.parse_vary(args.vary, model)
     samples = mc.draw(dists, args.runs, args.seed, model)
-    problem = mc.study_problem(args.scene, names=[d.name for d in dists], kp=args.kp, ki=args.ki,
+    problem = mc.study_problem(args.scene, names=[d.name for d in dists], object=args.object, kp=args.kp, ki=args.ki,
                                fidelity=args.fidelity, params=_params(args), t_end=args.t_end_s, **extra)
     os.makedirs(args.out, exist_ok=True)
     rows, info = mc.run_study(problem, samples, workers=args.workers, dask_address=args.dask, chunk_size=args.chunk,
-                              progress=not args.quiet, result_file=os.path.join(args.out, "runs.json"))
+                              progress=not args.quiet, result_file=os.path.join(args.out, "runs.json"),
+                              force=args.force)
     names = [d.name for d in dists]
     s = mc.summarize(rows, names, args.confidence)
     push = problem.base.schedule.get("F_d", problem.base.schedule.get("F_h"))[1][1]
-    question = (f"{args.scene}: {push:g} N push at θ_ref = {math.degrees(problem.base.theta_start):.1f} deg, "
+    question = (f"{args.scene} (object={args.object}): {push:g} N push at θ_ref = {math.degrees(problem.base.theta_start):.1f} deg, "
                 f"{args.runs} runs, seed {args.seed}; varied " + ", ".join(d.describe() for d in dists))
     s.update(question=question, distributions=[d.describe() for d in dists], seed=args.seed,
-             scene=args.scene, kp=problem.kp, ki=problem.ki, batch={k: v for k, v in info.items()})
+             scene=args.scene, object=args.object, kp=problem.kp, ki=problem.ki, batch={k: v for k, v in info.items()})
     csv_path = os.path.join(args.out, "runs.csv")
     text = mc.rows_csv(rows, names)
     write_atomic(csv_path, lambda f: f.write(text))

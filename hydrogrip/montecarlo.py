@@ -16,13 +16,25 @@ Per run (SI in, display units in the key): the plant starts at its own exact ste
   ``unstable``
   (non-finite, oscillating (:func:`~hydrogrip.controllers.metrics.response_metrics`), or a state left its
   declared bounds, e.g. the reservoir emptied);
-* ``held``: the object stays gripped over the whole run. When the model reports the object's state (an
-  output ``object.held``, 1 while held) that is used; otherwise the **proxy** is the friction margin at the
-  fingertips, ``min_friction_margin_n ≥ 0`` at every sample (static friction can still carry the object);
-  ``outcome_source`` says which;
-* ``dropped`` = not held (``cannot_hold`` and ``unstable`` runs count as dropped);
+* ``held``: the object stays gripped over the whole run. With the ball as a **body** (``object=body``, the
+  default of a study: :func:`study_problem`) it is the body's own drop event
+  (:func:`hydrogrip.object_report.drop_event`, the scene JSON's ``object.held`` / ``object.dropped_at_s``:
+  the ball's centre more than one radius below the lowest tip end); ``dropped_at_s`` [s] is when the last
+  pad let go and ``slip_mm`` the largest accumulated slip over the pads. With ``object=weight-contact`` the
+  object cannot move, and the only verdict is the **proxy** "friction margin at the fingertips
+  ``min_friction_margin_n ≥ 0`` at every sample" (a stable run; unstable runs count as dropped there).
+  ``outcome_source`` says which (``body`` or ``proxy``), and every run also carries the proxy as the
+  labelled secondary column ``margin_negative`` (the margin went below 0 N at some sample);
+* ``dropped`` = not held; a ``cannot_hold`` run counts as dropped, an ``unstable`` body run (not settled,
+  or a state left its bounds) counts by its drop event when the run finished, else as dropped;
 * ``dip_deg`` (largest |θ − θ_ref| after the push starts), ``recovery_s`` (until |θ − θ_ref| stays within
-  0.5°; inf if never), ``peak_dp_mpa``, ``min_margin_n``, ``final_error_deg``.
+  0.5°; inf if never), ``peak_dp_mpa``, ``min_margin_n``, ``final_error_deg``, ``within_limits`` (Δp,
+  current and drive voltage within the controller's limits).
+
+The body runs are integrated by the closed loop's ``fixed`` engine with its error control
+(:func:`hydrogrip.controllers.loop.run_closed_loop`, RK4 substeps doubled where the sample's step-doubling
+estimate asks for it: sliding and a falling ball are stiffer than the hold); the weight-contact runs by
+the compiled batch loop (:func:`~hydrogrip.controllers.loop.run_batch`) with the substeps of the start.
 
 Statistics (:func:`summarize`): the drop probability with Wilson and Clopper–Pearson intervals
 (:func:`wilson_interval`, :func:`clopper_pearson_interval`), distribution-free confidence intervals of
@@ -48,11 +60,16 @@ DISTRIBUTIONS = {"uniform": 2, "loguniform": 2, "normal": 2, "lognormal": 2, "tr
 SCENES = ("disturbance", "horizontal-disturbance")
 #: outcome columns: (key, header with unit)
 COLUMNS = (("run", "run"), ("status", "status"), ("held", "held"), ("dropped", "dropped"),
+           ("outcome_source", "held/dropped from"), ("dropped_at_s", "dropped_at [s]"), ("slip_mm", "slip [mm]"),
            ("dip_deg", "dip [deg]"), ("recovery_s", "recovery [s]"), ("peak_dp_mpa", "peak_dp [MPa]"),
-           ("min_margin_n", "min_friction_margin [N]"), ("final_error_deg", "final_error [deg]"),
-           ("substeps", "substeps"))
+           ("min_margin_n", "min_friction_margin [N]"),
+           ("margin_negative", "proxy: friction margin < 0 at some sample"), ("within_limits", "within_limits"),
+           ("final_error_deg", "final_error [deg]"), ("substeps", "substeps"))
+#: object levels a study can run at
+OBJECTS = ("body", "weight-contact")
 OUTCOMES = (("dip_deg", "angle dip after the push [deg]"), ("recovery_s", "recovery time [s]"),
-            ("peak_dp_mpa", "peak Δp [MPa]"), ("min_margin_n", "min friction margin [N]"))
+            ("peak_dp_mpa", "peak Δp [MPa]"), ("min_margin_n", "min friction margin [N]"),
+            ("slip_mm", "largest slip over the pads [mm]"))
 
 
 # --------------------------------------------------------------------------------------------- distributions
@@ -227,39 +244,98 @@ def _setup(problem: MonteCarloProblem):
 
 
 def prepare(problem: MonteCarloProblem) -> None:
-    """Build the plant and compile its closed loop in this process (inherited by forked workers)."""
-    from hydrogrip.controllers.loop import horizon_loop, _want_compiled
+    """Build the plant and compile its closed loop in this process (inherited by forked workers): the batch
+    loop at the problem's substeps (weight-contact), or the error-controlled sample at the substeps of the
+    nominal start (body; a run that doubles them compiles, or loads from the disk cache, the next one)."""
+    from hydrogrip.controllers.loop import LoopOptions, horizon_loop, _want_compiled
 
     model, ctrl = _setup(problem)
-    if _want_compiled("auto"):
+    if not _want_compiled("auto"):
+        return
+    if problem.base.fidelity.object == "body":
+        horizon_loop(model, ctrl, problem.base.substeps, LoopOptions().tol)
+    else:
         horizon_loop(model, ctrl, problem.base.substeps)
 
 
-def _held_from_model(model, r) -> bool | None:
-    """The model's own held/dropped signal when it has one (``object.held`` in the run's record)."""
-    v = r.get("object.held")
-    if v is None:
-        return None
-    return bool(np.all(np.asarray(v) > 0.5))
+def _base_row(index, names, values) -> dict:
+    nan = float("nan")
+    row = {"run": int(index)}
+    for n, v in zip(names, values):
+        row[n] = float(v)
+    row.update(status="ok", held=False, dropped=True, outcome_source="proxy", dropped_at_s=nan, slip_mm=nan,
+               dip_deg=nan, recovery_s=nan, peak_dp_mpa=nan, min_margin_n=nan, margin_negative=False,
+               within_limits=False, final_error_deg=nan, substeps=0, reason="")
+    return row
+
+
+def _outcomes(m: dict) -> dict:
+    return {"dip_deg": m["max_angle_deviation_deg"], "recovery_s": m["recovery_time_s"],
+            "peak_dp_mpa": m["peak_dp_mpa"], "min_margin_n": m["min_friction_margin_n"],
+            "margin_negative": bool(m["min_friction_margin_n"] < 0.0), "within_limits": bool(m["within_limits"]),
+            "final_error_deg": m["final_angle_error_deg"]}
+
+
+def _run_body(model, ctrl, b, x0, xc0, p, row) -> dict:
+    """One run with the ball as a body: the closed loop with error control, the body's drop event."""
+    from hydrogrip.controllers.loop import LoopOptions, run_closed_loop
+    from hydrogrip.controllers.metrics import response_metrics
+    from hydrogrip.object_report import object_report
+
+    row["outcome_source"] = "body"
+    try:
+        cl = run_closed_loop(model, ctrl, x0, xc0, b.schedule, b.t_end, LoopOptions(engine="fixed"), p=p)
+    except SolverError as e:
+        # the error control's step limit: the integrator gave up, no verdict; anything else (NaN, a state
+        # out of its bounds, divergence) is an unstable run, counted as dropped
+        failed = str(getattr(e, "reason", "")).startswith("error control")
+        return {**row, "status": "solver_failed" if failed else "unstable", "dropped": not failed,
+                "reason": str(e)[:200]}
+    res = cl.result
+    m = response_metrics(res.t, res.output("theta"), cl.signals["theta_ref"], res.output("dp"), cl.signals["P_unsat"],
+                         res.output("slip_margin"), b.t0, ctrl.params.p_limit,
+                         current=res.output("motor.current"),
+                         voltage=res.output("motor.voltage") if "motor.voltage" in model.output_names else None,
+                         i_limit=min(ctrl.params.i_limit, model.params.motor.i_max), v_supply=ctrl.params.v_supply)
+    rep = object_report(model, res)
+    held = bool(rep["held"])
+    settled = bool(m["settled"]) and bool(np.all(np.isfinite(res.x)))
+    return {**row, **_outcomes(m), "status": "ok" if settled else "unstable", "held": held, "dropped": not held,
+            "dropped_at_s": float("nan") if rep["dropped_at_s"] is None else float(rep["dropped_at_s"]),
+            "slip_mm": float(rep["slip_mm"]), "substeps": int(cl.stats["substeps"]),
+            "reason": "" if settled else str(m["verdict"])[:200]}
+
+
+def _run_weight(model, ctrl, problem, b, x0, u0, xc0, p, row) -> dict:
+    """One run with the weight-contact object (it cannot move): the compiled batch loop, the proxy verdict."""
+    from hydrogrip.controllers.loop import LoopOptions, auto_substeps, run_batch
+    from hydrogrip.controllers.metrics import response_metrics
+
+    nsub = max(int(b.substeps or 1), auto_substeps(model, x0, u0, ctrl.dt, p))
+    try:
+        r = run_batch(model, ctrl, x0, xc0, b.schedule, b.t_end, [(problem.kp, problem.ki)],
+                      LoopOptions(engine="fixed", substeps=nsub), p=p)[0]
+    except HydrogripError as e:
+        return {**row, "status": "unstable", "substeps": nsub, "reason": str(e)[:200]}
+    m = response_metrics(r["t"], r["theta"], r["theta_ref"], r["dp"], r["P_unsat"], r["slip_margin"], b.t0,
+                         ctrl.params.p_limit)
+    stable = bool(m["stable"] and r["finite"] and r["in_domain"])
+    held = bool(m["min_friction_margin_n"] >= 0.0 and stable)
+    return {**row, **_outcomes(m), "status": "ok" if stable else "unstable", "held": held, "dropped": not held,
+            "substeps": nsub}
 
 
 def run_chunk(problem: MonteCarloProblem, items: list) -> list[dict]:
     """Runs ``[[index, [v1, v2, ...]], ...]`` (values SI, in ``problem.names`` order) → outcome rows."""
-    from hydrogrip.controllers.loop import LoopOptions, auto_substeps, run_batch
-    from hydrogrip.controllers.metrics import response_metrics
-
     model, ctrl = _setup(problem)
     b = problem.base
+    body = b.fidelity.object == "body"
     rows = []
-    nan = float("nan")
     for index, values in items:
-        row = {"run": int(index)}
-        for n, v in zip(problem.names, values):
-            row[n] = float(v)
+        row = _base_row(index, problem.names, values)
+        if body:
+            row["outcome_source"] = "body"
         p = model.param_vector(dict(zip(problem.names, values)))
-        base = {"status": "ok", "held": False, "dropped": True, "dip_deg": nan, "recovery_s": nan,
-                "peak_dp_mpa": nan, "min_margin_n": nan, "final_error_deg": nan, "substeps": 0,
-                "outcome_source": "proxy", "reason": ""}
         try:
             x0, u0 = model.operating_point(b.theta_start, p=p)
             i0 = float(u0[model.index("u", model.actuator)])
@@ -267,42 +343,47 @@ def run_chunk(problem: MonteCarloProblem, items: list) -> list[dict]:
                 raise InputError(f"holding needs {i0:.3g} A, above the controller's limit {ctrl.params.i_limit:g} A")
             xc0 = ctrl.steady_state(x0, u0, b.theta_start, p=p)
         except SolverError as e:  # Newton did not converge: no verdict (reported, left out of the statistics)
-            rows.append({**row, **base, "status": "solver_failed", "dropped": False, "reason": str(e)[:200]})
+            rows.append({**row, "status": "solver_failed", "dropped": False, "reason": str(e)[:200]})
             continue
         except HydrogripError as e:
-            rows.append({**row, **base, "status": "cannot_hold", "reason": str(e)[:200]})
+            rows.append({**row, "status": "cannot_hold", "reason": str(e)[:200]})
             continue
-        nsub = max(int(b.substeps or 1), auto_substeps(model, x0, u0, ctrl.dt, p))
-        try:
-            r = run_batch(model, ctrl, x0, xc0, b.schedule, b.t_end, [(problem.kp, problem.ki)],
-                          LoopOptions(engine="fixed", substeps=nsub), p=p)[0]
-        except HydrogripError as e:
-            rows.append({**row, **base, "status": "unstable", "substeps": nsub, "reason": str(e)[:200]})
-            continue
-        m = response_metrics(r["t"], r["theta"], r["theta_ref"], r["dp"], r["P_unsat"], r["slip_margin"], b.t0,
-                             ctrl.params.p_limit)
-        stable = bool(m["stable"] and r["finite"] and r["in_domain"])
-        held_model = _held_from_model(model, r)
-        held = held_model if held_model is not None else bool(m["min_friction_margin_n"] >= 0.0)
-        held = bool(held and stable)
-        rows.append({**row, **base, "status": "ok" if stable else "unstable", "held": held, "dropped": not held,
-                     "dip_deg": m["max_angle_deviation_deg"], "recovery_s": m["recovery_time_s"],
-                     "peak_dp_mpa": m["peak_dp_mpa"], "min_margin_n": m["min_friction_margin_n"],
-                     "final_error_deg": m["final_angle_error_deg"], "substeps": nsub,
-                     "outcome_source": "model" if held_model is not None else "proxy"})
+        if body:
+            rows.append(_run_body(model, ctrl, b, x0, xc0, p, row))
+        else:
+            rows.append(_run_weight(model, ctrl, problem, b, x0, u0, xc0, p, row))
     return rows
 
 
-def study_problem(scene: str = "disturbance", *, names, kp=None, ki=None, fidelity=None, params=None,
-                  t_end=None, **args) -> MonteCarloProblem:
-    """The :class:`MonteCarloProblem` of a closed-loop hold-and-push scene with its arguments."""
-    from hydrogrip.closed_loop import TUNED, sweep_problem
-    from hydrogrip.controllers.sweep import resolve_substeps
+def study_model(scene: str = "disturbance", *, object: str = "body", fidelity=None, params=None):
+    """The plant a study of ``scene`` runs (the scene's fidelity with the object level asked for explicitly,
+    never the scene's default object) — the model whose estimates :func:`parse_vary` accepts."""
+    from hydrogrip import scenes
 
+    _check_scene_object(scene, object)
+    return scenes.build_model(scenes.get(scene), fidelity, f"object={object}", params)
+
+
+def _check_scene_object(scene, object):
     if scene not in SCENES:
         raise InputError(f"--scene '{scene}': Monte Carlo of the drop question needs a hold-and-push scene "
                          f"({', '.join(SCENES)})")
-    base = resolve_substeps(sweep_problem(scene, fidelity=fidelity, params=params, t_end=t_end, **args))
+    if object not in OBJECTS:
+        raise InputError(f"--object '{object}' is not an object level a study can run at (valid: "
+                         f"{', '.join(OBJECTS)}; 'body' gives the ball's own drop event)")
+
+
+def study_problem(scene: str = "disturbance", *, names, object: str = "body", kp=None, ki=None, fidelity=None,
+                  params=None, t_end=None, **args) -> MonteCarloProblem:
+    """The :class:`MonteCarloProblem` of a closed-loop hold-and-push scene with its arguments, at the object
+    level ``object`` (``body``: the ball's own drop event; ``weight-contact``: the friction-margin proxy),
+    asked for explicitly whatever the scene's default object level is."""
+    from hydrogrip.closed_loop import TUNED, sweep_problem
+    from hydrogrip.controllers.sweep import resolve_substeps
+
+    _check_scene_object(scene, object)
+    base = resolve_substeps(sweep_problem(scene, fidelity=fidelity, overrides=f"object={object}", params=params,
+                                          t_end=t_end, **args))
     kp = TUNED["kp"] if kp is None else float(kp)
     ki = TUNED["ki"] if ki is None else float(ki)
     for nm, v, unit in (("--kp", kp, "Pa/rad"), ("--ki", ki, "Pa/(rad.s)")):
@@ -378,7 +459,12 @@ def quantile_interval(x, q: float, confidence: float = 0.95) -> tuple[float, flo
 
 
 def summarize(rows: list[dict], names, confidence: float = 0.95) -> dict:
-    """Drop probability with intervals, status counts, outcome quantiles with intervals, rank correlations."""
+    """Drop probability with intervals, status counts, outcome quantiles with intervals, rank correlations.
+
+    The quantiles and correlations are over the ``ok`` runs that **held** when the verdict is the body's (a
+    dropped ball's later dip is the fingers closing on nothing), over every ``ok`` run with the proxy
+    (``quantiles_over`` says which); ``spearman["dropped"]`` is the rank correlation of the 0/1 drop
+    outcome with each parameter over every run with a verdict."""
     from scipy.stats import spearmanr
 
     failed = [r for r in rows if r["status"] == "solver_failed"]
@@ -390,28 +476,34 @@ def summarize(rows: list[dict], names, confidence: float = 0.95) -> dict:
     status = {"solver_failed": len(failed)} if failed else {}
     for r in rows:
         status[r["status"]] = status.get(r["status"], 0) + 1
-    sources = sorted({r.get("outcome_source", "proxy") for r in rows if r["status"] == "ok"})
+    sources = sorted({r.get("outcome_source", "proxy") for r in rows})
+    neg = sum(1 for r in rows if r["status"] == "ok" and r.get("margin_negative"))
     out = {"runs": n, "solver_failed": len(failed), "dropped": k, "confidence": confidence, "p_drop": k / n,
+           "proxy_margin_negative": {"runs": neg, "of_ok_runs": sum(1 for r in rows if r["status"] == "ok"),
+                                     "meaning": "secondary, not the verdict: runs whose fingertip friction margin "
+                                                "went below 0 N at some sample"},
            "p_drop_wilson": list(wilson_interval(k, n, confidence)),
            "p_drop_clopper_pearson": list(clopper_pearson_interval(k, n, confidence)),
            "status": status, "outcome_source": sources, "quantiles": {}, "spearman": {}}
-    ok = [r for r in rows if r["status"] == "ok"]
+    body = "body" in sources
+    ok = [r for r in rows if r["status"] == "ok" and not (body and r["dropped"])]
+    out["quantiles_over"] = f"{len(ok)} ok runs that held (body verdict)" if body else f"{len(ok)} ok runs"
+
+    def rank(pv, vals):
+        good = np.isfinite(vals) & np.isfinite(pv)
+        if good.sum() >= 3 and np.ptp(vals[good]) > 0 and np.ptp(pv[good]) > 0:
+            return float(spearmanr(pv[good], vals[good]).statistic)
+        return float("nan")
+    drop01 = np.array([1.0 if r["dropped"] else 0.0 for r in rows])
+    out["spearman"]["dropped"] = {nm: rank(np.array([r[nm] for r in rows], dtype=float), drop01) for nm in names}
     for key, _ in OUTCOMES:
-        vals = np.array([r[key] for r in ok], dtype=float)
+        vals = np.array([r.get(key, float("nan")) for r in ok], dtype=float)
         qd = {}
         for q in (0.05, 0.5, 0.95):
             est, lo, hi = quantile_interval(vals, q, confidence)
             qd[f"q{int(round(q * 100)):02d}"] = {"value": est, "lo": lo, "hi": hi}
         out["quantiles"][key] = qd
-        sp = {}
-        for nm in names:
-            pv = np.array([r[nm] for r in ok], dtype=float)
-            good = np.isfinite(vals) & np.isfinite(pv)
-            if good.sum() >= 3 and np.ptp(vals[good]) > 0 and np.ptp(pv[good]) > 0:
-                sp[nm] = float(spearmanr(pv[good], vals[good]).statistic)
-            else:
-                sp[nm] = float("nan")
-        out["spearman"][key] = sp
+        out["spearman"][key] = {nm: rank(np.array([r[nm] for r in ok], dtype=float), vals) for nm in names}
     return out
 
 
@@ -426,8 +518,15 @@ def summary_text(s: dict, question: str = "") -> str:
                  f"Wilson [{w[0]:.4f}, {w[1]:.4f}], Clopper–Pearson [{cp[0]:.4f}, {cp[1]:.4f}]")
     lines.append("runs by status    " + ", ".join(f"{k}: {v}" for k, v in sorted(s["status"].items())) +
                  f"; held/dropped from: {', '.join(s['outcome_source']) or '-'}")
+    if "body" in s["outcome_source"] and s.get("proxy_margin_negative"):
+        pm = s["proxy_margin_negative"]
+        lines.append(f"proxy (secondary) friction margin < 0 at some sample in {pm['runs']} of {pm['of_ok_runs']} ok runs")
+    if s.get("quantiles_over"):
+        lines.append(f"quantiles [{c:g} % CI] over {s['quantiles_over']}")
     for key, label in OUTCOMES:
         q = s["quantiles"][key]
+        if all(math.isnan(d["value"]) for d in q.values()):
+            continue  # no data (e.g. slip without the body)
         lines.append(f"{label:<34}" + "  ".join(
             f"{nm} {d['value']:.4g} [{d['lo']:.4g}, {d['hi']:.4g}]" for nm, d in q.items()))
     return "\n".join(lines)
@@ -459,8 +558,14 @@ def plots(rows: list[dict], names, folder: str, title: str = "", units: dict | N
         plt.close(fig)
         paths.append(path)
 
-    fig, axs = plt.subplots(2, 2, figsize=(10, 7))
-    for ax, (key, label) in zip(axs.ravel(), OUTCOMES):
+    def has(key):
+        return any(not math.isnan(float(r.get(key, float("nan")))) for r in ok)
+    shown = [(k, lab) for k, lab in OUTCOMES if has(k)] or list(OUTCOMES[:1])
+    ncol = 2 if len(shown) <= 4 else 3
+    fig, axs = plt.subplots(2, ncol, figsize=(5 * ncol, 7), squeeze=False)
+    for ax in axs.ravel()[len(shown):]:
+        ax.set_visible(False)
+    for ax, (key, label) in zip(axs.ravel(), shown):
         v = np.array([r[key] for r in ok], dtype=float)
         fin = v[np.isfinite(v)]
         if fin.size:
@@ -475,7 +580,7 @@ def plots(rows: list[dict], names, folder: str, title: str = "", units: dict | N
     fig.suptitle(title)
     save(fig, "montecarlo_hist.png")
 
-    keys = [k for k, _ in OUTCOMES if k != "recovery_s"]
+    keys = [k for k, _ in shown if k != "recovery_s"] or [shown[0][0]]
     fig, axs = plt.subplots(len(keys), len(names), figsize=(3.6 * len(names) + 1, 2.6 * len(keys)), squeeze=False)
     for i, key in enumerate(keys):
         for j, nm in enumerate(names):

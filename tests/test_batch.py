@@ -121,6 +121,86 @@ def test_journal_of_another_study_is_refused(tmp_path):
         FAIL_AT["chunk_first_item"] = None
     with pytest.raises(InputError, match="different study"):
         batch.run_study(toy_chunk, Toy(2.5), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+    # a finished file of another study is not overwritten silently either; --force starts over
+    g = tmp_path / "done.json"
+    batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(g))
+    with pytest.raises(InputError, match="different study.*--force"):
+        batch.run_study(toy_chunk, Toy(2.5), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(g))
+    rows, info = batch.run_study(toy_chunk, Toy(2.5), ITEMS, workers=1, chunk_size=3, progress=False,
+                                 result_file=str(g), force=True)
+    assert rows == expected(Toy(2.5), ITEMS) and info["computed_runs"] == len(ITEMS)
+
+
+def _other_code(path, what):
+    """Rewrite the code version in a journal or result file as another hydrogrip version would have written it."""
+    lines = path.read_text().split("\n")
+    head = json.loads(lines[0])
+    head["code"] = dict(head["code"], source="0" * 16) if what == "source" else None
+    if what == "none":          # a file of the previous format, written before the code version was recorded
+        head.pop("code")
+    lines[0] = json.dumps(head)
+    path.write_text("\n".join(lines))
+
+
+@pytest.mark.parametrize("what", ["source", "none"])
+@pytest.mark.parametrize("finished", [False, True])
+def test_result_file_of_another_code_version_is_refused(tmp_path, what, finished):
+    """A journal or a finished result file written by another code version (another source hash, or a file of the
+    previous format without one) is not continued or reused silently: a one-line InputError naming --force;
+    with force=True the study starts over and computes every run.
+
+    Check: interface — code version in the resume fingerprint"""
+    f = tmp_path / "study.json"
+    if finished:
+        batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+        target = f
+    else:
+        FAIL_AT["chunk_first_item"] = 6
+        try:
+            with pytest.raises(RuntimeError):
+                batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False,
+                                result_file=str(f))
+        finally:
+            FAIL_AT["chunk_first_item"] = None
+        target = f.with_name(f.name + ".partial")
+    _other_code(target, what)
+    with pytest.raises(InputError, match="another code version") as e:
+        batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False, result_file=str(f))
+    assert "--force" in str(e.value) and "\n" not in str(e.value)
+    rows, info = batch.run_study(toy_chunk, Toy(2.0), ITEMS, workers=1, chunk_size=3, progress=False,
+                                 result_file=str(f), force=True)
+    assert info["resumed_chunks"] == 0 and info["computed_runs"] == len(ITEMS) and rows == expected(Toy(2.0), ITEMS)
+    assert json.loads(f.read_text())["code"] == batch.code_version()
+
+
+def test_code_version_follows_the_source(tmp_path, monkeypatch):
+    """The code version hashes the packages' source: a copy of the package folders gives the same hash, and one
+    changed byte in one module gives another.
+
+    Check: interface — code version is a hash of the source"""
+    import importlib
+    import shutil
+
+    here = batch.code_version()
+    assert here["hydrogrip"] and len(here["source"]) == 16
+    monkeypatch.setattr(batch, "_CODE", {})
+    roots = {}
+    for pkg in batch.CODE_PACKAGES:
+        src = os.path.dirname(importlib.import_module(pkg).__file__)
+        dst = tmp_path / pkg
+        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+        roots[pkg] = dst
+
+    class Fake:
+        def __init__(self, root):
+            self.__file__ = str(root / "__init__.py")
+
+    monkeypatch.setattr(importlib, "import_module", lambda name: Fake(roots[name]))
+    assert batch.code_version()["source"] == here["source"]
+    monkeypatch.setattr(batch, "_CODE", {})
+    mod = roots["hydrogrip.controllers"] / "batch.py"
+    mod.write_text(mod.read_text() + "\n# changed\n")
+    assert batch.code_version()["source"] != here["source"]
 
 
 def test_floats_round_trip_exactly(tmp_path):
@@ -144,13 +224,12 @@ def float_chunk(problem, items):
 @pytest.fixture(scope="module")
 def mc_study():
     from hydrogrip import montecarlo as mc
-    from hydrogrip import scenes
 
-    model = scenes.build_model(scenes.get("disturbance"))
+    model = mc.study_model("disturbance", object="weight-contact")
     dists = mc.parse_vary(["pump.K_leak=lognormal:nom:0.5,object.theta_c=uniform:0.74:0.84"], model)
     samples = mc.draw(dists, 6, 3, model)
     problem = mc.study_problem("disturbance", names=[d.name for d in dists], t_end=1.5, push_start=0.5,
-                               push_duration=0.5)
+                               push_duration=0.5, object="weight-contact")
     return mc, problem, samples
 
 
@@ -184,19 +263,19 @@ def test_real_study_killed_midway_resumes_identically(mc_study, tmp_path, monkey
     ref = tmp_path / "ref.json"
     mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False, result_file=str(ref))
     calls = {"n": 0}
-    real = mc._held_from_model
+    real = mc._run_weight
 
-    def dying(model, r):
+    def dying(*a):
         calls["n"] += 1
         if calls["n"] > 4:
             raise KeyboardInterrupt  # like a Ctrl-C during the 3rd chunk
-        return real(model, r)
+        return real(*a)
 
     f = tmp_path / "runs.json"
-    monkeypatch.setattr(mc, "_held_from_model", dying)
+    monkeypatch.setattr(mc, "_run_weight", dying)
     with pytest.raises(KeyboardInterrupt):
         mc.run_study(problem, samples, workers=1, chunk_size=2, progress=False, result_file=str(f))
-    monkeypatch.setattr(mc, "_held_from_model", real)
+    monkeypatch.setattr(mc, "_run_weight", real)
     assert not f.exists() and os.path.exists(str(f) + ".partial")
     rows, info = mc.run_study(problem, samples, workers=2, chunk_size=2, progress=False, result_file=str(f))
     assert info["resumed_chunks"] == 2 and info["computed_runs"] == 2

@@ -4,7 +4,9 @@ Independent references: scipy.stats for the interval maths (``binomtest(...).pro
 Wilson and exact methods, ``quantile_test(...).confidence_interval``) and a Kolmogorov–Smirnov test of the
 sampled distributions; the deterministic ``disturbance`` scene (``scenes.run``: the closed loop through
 ``run_closed_loop``, another code path) for a study whose distributions are points at the nominal values;
-and the friction-margin definition (dropped ⇔ min margin < 0) for the outcome.
+and the friction-margin definition (dropped ⇔ min margin < 0) for the proxy outcome of the weight-contact
+object; the body's own drop event in the deterministic scene (``scenes.run`` with ``object=body`` →
+``object_report``) for the body's outcome.
 """
 
 import json
@@ -57,7 +59,8 @@ def test_quantile_interval_matches_scipy(n, q):
 
 @pytest.fixture(scope="module")
 def model():
-    return scenes.build_model(scenes.get("disturbance"))
+    """The weight-contact plant, asked for explicitly (the scene's default object level may change)."""
+    return mc.study_model("disturbance", object="weight-contact")
 
 
 def test_parse_vary_and_draw(model):
@@ -110,9 +113,9 @@ def test_point_distribution_reproduces_the_scene(model):
     Check: consistency — the deterministic scene (run_closed_loop path)"""
     nom = float(model.p_nominal[model.param_names.index("pump.K_leak")])
     d = mc.parse_vary([f"pump.K_leak=uniform:{nom * (1 - 1e-12)!r}:{nom * (1 + 1e-12)!r}"], model)
-    prob = mc.study_problem("disturbance", names=[x.name for x in d])
+    prob = mc.study_problem("disturbance", names=[x.name for x in d], object="weight-contact")
     rows, _ = mc.run_study(prob, mc.draw(d, 2, 1, model), workers=1, progress=False)
-    ref = scenes.run("disturbance").metrics
+    ref = scenes.run("disturbance", overrides="object=weight-contact").metrics
     for r in rows:
         assert r["status"] == "ok" and r["held"] and not r["dropped"] and r["outcome_source"] == "proxy"
         assert r["dip_deg"] == pytest.approx(ref["max_angle_deviation_deg"], rel=1e-6)
@@ -129,10 +132,11 @@ def test_contact_angle_spread_drops_exactly_the_negative_margins(model):
 
     Check: consistency — dropped ⇔ min margin < 0; scipy Spearman"""
     d = mc.parse_vary(["object.theta_c=uniform:0.70:0.90"], model)
-    prob = mc.study_problem("disturbance", names=[x.name for x in d], t_end=2.0)
+    prob = mc.study_problem("disturbance", names=[x.name for x in d], t_end=2.0, object="weight-contact")
     rows, _ = mc.run_study(prob, mc.draw(d, 8, 2, model), workers=1, progress=False)
     ok = [r for r in rows if r["status"] == "ok"]
-    assert ok and all(r["dropped"] == (r["min_margin_n"] < 0) for r in ok)
+    assert ok and all(r["dropped"] == (r["min_margin_n"] < 0) == r["margin_negative"] for r in ok)
+    assert all(r["outcome_source"] == "proxy" for r in rows)
     s = mc.summarize(rows, [x.name for x in d])
     k = sum(r["dropped"] for r in rows)
     assert 0 < k < len(rows)
@@ -146,6 +150,7 @@ def test_cli_writes_results_and_plots(tmp_path, capsys):
     """Check: interface — command line, files."""
     out = tmp_path / "mc"
     rc = main(["montecarlo", "--runs", "4", "--seed", "3", "--t-end-s", "1.5", "--workers", "1", "--quiet",
+               "--object", "weight-contact",
                "--vary", "pump.K_leak=lognormal:nom:0.3,oil.alpha0=uniform:0.002:0.01", "--out", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
@@ -164,6 +169,8 @@ def test_cli_writes_results_and_plots(tmp_path, capsys):
     (["--scene", "step"], "hold-and-push"),
     ([], "--vary"),
     (["--vary", "object.m=uniform:1:3"], "not an estimate"),
+    (["--object", "weight-contact", "--vary", "ball.k_n=uniform:1e4:2e4"], "does not enter"),
+    (["--object", "none"], "--object"),
 ])
 def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, argv, msg):
     """Check: interface — command-line errors."""
@@ -190,3 +197,61 @@ def test_summary_leaves_out_runs_without_verdict():
     assert s["p_drop_wilson"] == list(mc.wilson_interval(2, 3))
     assert s["status"] == {"solver_failed": 1, "ok": 2, "cannot_hold": 1}
     assert "1 without a verdict" in mc.summary_text(s)
+
+
+# --- the ball as a body: the drop event ---------------------------------------------------------------------
+@pytest.mark.parametrize("push, drops", [(20.0, False), (600.0, True)])
+def test_body_outcome_is_the_bodys_drop_event(push, drops):
+    """A study at the nominal parameters (a point distribution) with the ball as a body: a 20 N push holds, a
+    600 N push drops it; 'held', 'dropped' and 'dropped_at_s' are the body's own drop event in the deterministic
+    scene (scenes.run with object=body, another code path: run_closed_loop inside the scene → object_report),
+    the 20 N push and the 2 kg ball's weight (19.6 N) are far below the push the nominal grip lets go at
+    (the drop-test scene: 400 N with 20 N steps), 600 N far above it.
+
+    Check: consistency — the body's drop event of the deterministic scene (object_report)"""
+    from hydrogrip.object_report import object_report
+
+    m = mc.study_model("disturbance", object="body")
+    nom = float(m.p_nominal[m.param_names.index("pump.K_leak")])
+    d = mc.parse_vary([f"pump.K_leak=uniform:{nom * (1 - 1e-12)!r}:{nom * (1 + 1e-12)!r}"], m)
+    args = dict(t_end=0.8, push_start=0.5, push_duration=0.3, push=push)
+    prob = mc.study_problem("disturbance", names=[x.name for x in d], object="body", **args)
+    (row,), _ = mc.run_study(prob, mc.draw(d, 1, 1, m), workers=1, progress=False)
+    sr = scenes.run("disturbance", overrides="object=body", **args)
+    rep = object_report(sr.model, sr.result)
+    assert row["outcome_source"] == "body"
+    if not drops:
+        assert row["status"] == "ok"          # settled (a dropped run's fingers may still swing at the end)
+    assert row["held"] == rep["held"] == (not drops) and row["dropped"] == drops
+    if drops:
+        assert row["dropped_at_s"] == pytest.approx(rep["dropped_at_s"], abs=1.5e-3)   # one 1 kHz sample
+        assert 0.5 < row["dropped_at_s"] < 0.8                                          # during the push
+    else:
+        assert math.isnan(row["dropped_at_s"]) and rep["dropped_at_s"] is None
+        assert row["min_margin_n"] > 0 and not row["margin_negative"]
+    assert row["slip_mm"] == pytest.approx(rep["slip_mm"], rel=1e-6, abs=1e-6)
+    s = mc.summarize([row], ["pump.K_leak"])
+    assert s["outcome_source"] == ["body"] and s["dropped"] == int(drops)
+
+
+def test_cli_refuses_a_result_file_of_another_code_version(tmp_path, capsys):
+    """``runs.json`` written by another hydrogrip version: one line naming --force, exit 2, nothing rewritten;
+    ``--force`` starts the study over.
+
+    Check: interface — command line, resume fingerprint with the code version"""
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--runs", "2", "--t-end-s", "0.5", "--workers", "1", "--quiet", "--no-plots",
+            "--object", "weight-contact", "--vary", "pump.K_leak=lognormal:nom:0.3", "--out", str(out)]
+    assert main(argv) == 0
+    f = out / "runs.json"
+    d = json.loads(f.read_text())
+    d["code"]["source"] = "f" * 16
+    f.write_text(json.dumps(d) + "\n")
+    before = f.read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "another code version" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert f.read_bytes() == before
+    assert main(argv + ["--force"]) == 0
+    assert json.loads(f.read_text())["code"]["source"] != "f" * 16
