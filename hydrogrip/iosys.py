@@ -108,6 +108,23 @@ def plant_iosys(model: PlantModel | None = None, *, fidelity: str | Fidelity = "
 
     The oil in the circuit is conserved (output ``oil_total``), so the full-state Jacobian A is singular;
     :func:`hydrogrip.controllers.linearize.linearize` gives the reduced minimal realisation.
+
+    **Equilibria with** :func:`control.find_eqpt`. The steady states form a one-parameter family (one per
+    amount of oil), so a well-posed call fixes the oil and drops one of the volume rates (which repeats the
+    others). Two ways:
+
+    * fix the reservoir volume: ``ix=[iV]`` and ``idx`` = every state but ``iV`` (``iV =
+      sys.state_labels.index("reservoir_V")``), with an output constraint such as θ:
+      ``find_eqpt(sys, x0, u0, y0=y0, ix=[iV], iu=[iF_d], iy=[iθ], idx=...)``;
+    * with every input given and **no output** to hold, constrain the conserved oil itself:
+      ``iy=[sys.output_labels.index("oil_total")]`` with ``y0[that] =`` the oil of ``x0``, ``iu`` = every input,
+      ``idx`` = every state but ``iV``.
+
+    Do not pass an empty list (``iy=[]``, ``ix=[]``, ``idx=[]``): python-control 0.10's ``find_operating_point``
+    checks these index lists with ``min(...)``, which raises ``ValueError: min() arg is an empty sequence``
+    before it evaluates this system (only ``iu`` is guarded); ``None`` means "all outputs/derivatives" there,
+    not "none", so the oil constraint above is the way to ask for no output
+    (``tests/test_iosys.py::test_find_eqpt_without_output_constraint``).
     """
     if model is None:
         fid = fidelity if isinstance(fidelity, Fidelity) else \

@@ -156,3 +156,38 @@ def test_interconnect_closed_loop_matches_scipy(free):
     th_ref_run = np.array([float(np.asarray(m.out(xx, [0.0, 0.0], m.p_nominal))[ith, 0]) for xx in ref.y.T])
     assert np.max(np.abs(r.outputs[0] - th_ref_run)) <= 1e-6 * np.max(np.abs(th_ref_run))
     assert th_ref_run[-1] > 0.05  # it moved
+
+
+def test_find_eqpt_without_output_constraint(held):
+    """A user who gives every input (the native holding current at 60°, no push) and wants the steady state with
+    no output held: ``iy=[]`` fails inside python-control 0.10 (its index check calls ``min()`` on the empty
+    list; the system is never evaluated), and the documented way — constrain the conserved oil ``oil_total`` to
+    the start's, drop the reservoir's repeated rate — finds the native Newton steady state.
+
+    Check: consistency — scipy root (find_eqpt) vs the native Newton solve"""
+    m = held.model
+    x, u = m.operating_point(math.radians(60))
+    iv = held.state_labels.index("reservoir_V")
+    io = held.output_labels.index("oil_total")
+    idx = [j for j in range(held.nstates) if j != iv]
+    guess = x * (1 + 1e-3)
+    calls = {"n": 0}
+    real = held.updfcn
+
+    def counting(*a):
+        calls["n"] += 1
+        return real(*a)
+    held.updfcn = counting
+    try:
+        with pytest.raises(ValueError, match="empty"):
+            control.find_eqpt(held, guess, u, iu=list(range(held.ninputs)), iy=[], idx=idx)
+    finally:
+        held.updfcn = real
+    assert calls["n"] == 0          # python-control's argument check, before our update function runs
+    y0 = np.zeros(held.noutputs)
+    y0[io] = float(m.outputs_at(x, u)[held.model_names["oil_total"]])
+    xe, ue = control.find_eqpt(held, guess, u, y0=y0, iu=list(range(held.ninputs)), iy=[io], idx=idx)
+    nom = np.array([v.nominal for v in m.states])
+    assert np.max(np.abs(xe - x) / nom) <= 1e-9
+    assert np.array_equal(ue, u)
+    assert abs(float(m.outputs_at(xe, ue)["theta"]) - math.radians(60)) <= 1e-9
