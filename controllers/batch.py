@@ -350,15 +350,30 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
     return rows, info
 
 
+#: the chunk function and problem of the study a pool worker serves (set once per worker by _init_worker)
+_WORKER: dict = {}
+
+
+def _init_worker(fn, problem):
+    """Pool initializer: keep the study's function and problem in the worker (handed over once, at the
+    worker's start — inherited with fork — instead of pickled with every chunk)."""
+    _WORKER["fn"], _WORKER["problem"] = fn, problem
+
+
+def _worker_chunk(chunk):
+    return _WORKER["fn"](_WORKER["problem"], chunk)
+
+
 def _run_processes(fn, problem, chunks, todo, n_workers, record):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx)
+    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(fn, problem))
     try:
-        futs = {ex.submit(fn, problem, chunks[k]): k for k in todo}
+        futs = {ex.submit(_worker_chunk, chunks[k]): k for k in todo}
         for fut in as_completed(futs):
             record(futs[fut], fut.result())
     except BaseException:
