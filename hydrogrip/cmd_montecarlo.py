@@ -132,7 +132,7 @@ def _montecarlo(args) -> int:
     text = mc.rows_csv(rows, names)
     write_atomic(csv_path, lambda f: f.write(text))
     if not args.no_plots:
-        s["plots"] = mc.plots(rows, names, args.out, title=question if len(question) < 110 else args.scene,
+        s["plots"] = mc.plots(rows, names, args.out, title=mc.short_title(args.scene, args.object, push, args.runs),
                               units=mc.param_units(model, names))
     write_atomic(os.path.join(args.out, "summary.json"),
                  lambda f: json.dump(s, f, indent=1, default=_json_default))

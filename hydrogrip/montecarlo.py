@@ -533,6 +533,11 @@ def summary_text(s: dict, question: str = "") -> str:
 
 
 # --------------------------------------------------------------------------------------------- plots
+def short_title(scene: str, object: str, push_n: float, runs: int) -> str:
+    """A figure title: ``disturbance, object=body: 20 N push, 1000 runs``."""
+    return f"{scene}, object={object}: {push_n:g} N push, {runs} runs"
+
+
 def param_units(model, names) -> dict:
     """``{parameter name: SI unit}`` of the varied parameters."""
     return {n: _param_meta(model, n)["unit"] for n in names}
