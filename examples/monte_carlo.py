@@ -27,6 +27,8 @@ def main():
     p.add_argument("--runs", type=int, default=None, help="number of runs (default 500; --small: 8)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--push-n", type=float, default=20.0, help="downward push on the ball [N] (default 20)")
+    p.add_argument("--force", action="store_true",
+                   help="start over when --out holds the result file of another study or hydrogrip version")
     args = parse(p)
     runs = args.runs or (8 if args.small else 500)
     model = mc.study_model("disturbance", object="body")          # the ball as a body, asked for explicitly
@@ -37,7 +39,7 @@ def main():
     small = dict(t_end=1.5, push_start=0.5, push_duration=0.5) if args.small else {}
     problem = mc.study_problem("disturbance", names=names, object="body", push=args.push_n, **small)
     rows, info = mc.run_study(problem, samples, workers=args.workers, progress=not args.small,
-                              result_file=os.path.join(args.out, "runs.json"))
+                              result_file=os.path.join(args.out, "runs.json"), force=args.force)
     s = mc.summarize(rows, names)
     print(mc.summary_text(s, f"{runs} runs on {info['backend']} ({info['workers']} workers), {info['wall_s']:.1f} s"))
     for path in mc.plots(rows, names, args.out, title=f"disturbance, ball as a body, {args.push_n:g} N push: {runs} runs",
