@@ -24,7 +24,8 @@ Objectives (all over a grid of bend angles θ_k spanning ``theta_range``):
 
 Constraints (every objective): pressures ≤ ``p_max`` (4 MPa: the pressure of the paper's FEM stress check);
 at every hold the motor current ≤ its continuous rating and the steady winding temperature ≤ its maximum
-(:class:`MotorRating`, datasheet values); the reservoir holds the fingers' stroke volume at the top of the
+(:class:`MotorRating`: the datasheet's continuous current, and the steady state of the plant's own
+two-node thermal component for the winding temperature); the reservoir holds the fingers' stroke volume at the top of the
 angle range (V0 ≥ n a² π d θ_max); geometry a + b + c_min ≤ d (the tube stays clear of the hinge plate);
 the largest stretch of the finger tube and of the reservoir sheet ≤ ``stretch_max``; and, for
 ``max-payload``, every mass of ``masses`` must be graspable at every θ_k at some P ≤ p_max (the friction
@@ -94,19 +95,32 @@ W_LO, W_HI = -0.5, 1.0
 
 @dataclass(frozen=True)
 class MotorRating:
-    """Thermal rating of the motor (maxon EC 45 flat 70 W, 24 V datasheet; docs/parameters.md §3).
+    """Continuous rating and thermal data of the motor at a hold.
 
     Units: ``i_cont`` [A], ``R_th_wh`` and ``R_th_ha`` [K/W], temperatures [°C], ``alpha_cu`` [1/K].
-    The steady winding temperature at current i solves ``T_w − T_amb = i² R25 (1 + α (T_w − 25 °C)) R_th``
-    (copper loss only; iron and friction losses neglected), in closed form.
+    ``i_cont`` is the datasheet's continuous current (maxon EC 45 flat 70 W, 24 V; docs/parameters.md §3).
+    The thermal values are the plant's own: :meth:`of_plant` takes them from the thermal component
+    (``thermal.R_th_wh``, ``thermal.R_th_ha``, ``thermal.T_amb``, ``thermal.T_w_max``) and the motor
+    (``motor.alpha_cu``, ``motor.T_ref``), so the constraint's winding temperature is the steady state of
+    the ``two-node`` thermal level: ``T_w − T_amb = i² R (1 + α (T_w − T_ref)) (R_th_wh + R_th_ha)``
+    (copper loss only, as the model), in closed form.
     """
 
     i_cont: float = 3.29        # nominal (max. continuous) current [A], datasheet
-    R_th_wh: float = 6.64       # thermal resistance winding–housing [K/W], datasheet
-    R_th_ha: float = 2.55       # thermal resistance housing–ambient [K/W], datasheet
-    T_max: float = 125.0        # max winding temperature [°C], datasheet
-    T_amb: float = 25.0         # ambient temperature [°C], assumed (datasheet reference)
-    alpha_cu: float = 0.00393   # temperature coefficient of copper resistance [1/K]
+    R_th_wh: float = 6.64       # thermal resistance winding–housing [K/W]
+    R_th_ha: float = 2.55       # thermal resistance housing–ambient [K/W]
+    T_max: float = 125.0        # max winding temperature [°C]
+    T_amb: float = 25.0         # ambient temperature [°C]
+    alpha_cu: float = 0.0039    # temperature coefficient of copper resistance [1/K]
+    T_ref: float = 25.0         # winding temperature at which the motor's R is given [°C]
+
+    @classmethod
+    def of_plant(cls, plant: PlantParams, i_cont: float = 3.29) -> "MotorRating":
+        """The rating with the thermal data of ``plant``'s thermal component and motor."""
+        th, mo = plant.thermal, plant.motor
+        return cls(i_cont=float(i_cont), R_th_wh=float(th.R_th_wh), R_th_ha=float(th.R_th_ha),
+                   T_max=float(th.T_w_max) - 273.15, T_amb=float(th.T_amb) - 273.15,
+                   alpha_cu=float(mo.alpha_cu), T_ref=float(mo.T_ref) - 273.15)
 
 
 @dataclass
@@ -151,9 +165,11 @@ class DesignProblem:
     stretch_max: float = 2.0
     hoop_stress_max: float | None = None
     plant: PlantParams = field(default_factory=PlantParams)
-    rating: MotorRating = field(default_factory=MotorRating)
+    rating: MotorRating | None = None
 
     def __post_init__(self):
+        if self.rating is None:      # the plant's thermal component and motor (MotorRating.of_plant)
+            self.rating = MotorRating.of_plant(self.plant)
         if self.objective not in OBJECTIVES:
             raise InputError(f"--objective '{self.objective}' is unknown (valid: {', '.join(OBJECTIVES)})")
         self.vary = tuple(self.vary)
@@ -294,8 +310,8 @@ def winding_temperature(torque, K_t0, R0, rating: MotorRating):
     """
     i0 = torque / K_t0
     x = i0 * i0 * R0 * (rating.R_th_wh + rating.R_th_ha)
-    dT_ref = rating.T_amb - 25.0
-    # T − T_amb = x (1 + α (T − 25)) ⇒ T − T_amb = x (1 + α dT_ref)/(1 − α x)
+    dT_ref = rating.T_amb - rating.T_ref
+    # T − T_amb = x (1 + α (T − T_ref)) ⇒ T − T_amb = x (1 + α dT_ref)/(1 − α x)
     return rating.T_amb + x * (1.0 + rating.alpha_cu * dT_ref) / (1.0 - rating.alpha_cu * x)
 
 
@@ -303,7 +319,7 @@ def copper_power(torque, K_t0, R0, rating: MotorRating):
     """Copper loss [W] at motor torque [N·m] and the steady winding temperature."""
     T = winding_temperature(torque, K_t0, R0, rating)
     i0 = torque / K_t0
-    return i0 * i0 * R0 * (1.0 + rating.alpha_cu * (T - 25.0))
+    return i0 * i0 * R0 * (1.0 + rating.alpha_cu * (T - rating.T_ref))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -74,16 +74,42 @@ def test_hold_current_matches_plant_steady_state():
 
 def test_winding_temperature_solves_its_equation():
     """Source: independent — fixed-point iteration of the thermal balance.
-    T_w − T_amb = i² R25 (1 + α (T_w − 25)) R_th, checked by fixed-point iteration (independent of the closed
+    T_w − T_amb = i² R25 (1 + α (T_w − T_ref)) R_th, checked by fixed-point iteration (independent of the closed
     form); at the continuous current the winding stays below the 125 °C limit."""
     r = design.MotorRating()
     K_t, R = 40.4e-3, 0.573
     for i in (1.0, r.i_cont):
         T = r.T_amb
         for _ in range(200):
-            T = r.T_amb + i * i * R * (1 + r.alpha_cu * (T - 25.0)) * (r.R_th_wh + r.R_th_ha)
+            T = r.T_amb + i * i * R * (1 + r.alpha_cu * (T - r.T_ref)) * (r.R_th_wh + r.R_th_ha)
         assert float(design.winding_temperature(i * K_t, K_t, R, r)) == pytest.approx(T, rel=1e-10)
     assert T < r.T_max
+
+
+def test_thermal_constraint_is_the_thermal_levels_steady_state():
+    """Source: analytic — the two-node network's steady state T_w = T_amb + R (1 + α (T_w − T_ref)) i² (R_th_wh + R_th_ha),
+    solved here by fixed-point iteration from the plant's thermal and motor parameters.
+    With thermal data other than the defaults (40 °C ambient, a housing–ambient resistance of 5 K/W), the
+    optimiser's winding-temperature constraint at a hold equals that analytic steady state, and so does the
+    winding temperature of the plant's ``two-node`` thermal level at its own steady state (the plant's Newton
+    solver) at the same hold: the constraint reads the thermal component, not a second copy of its data."""
+    plant = PlantParams().with_overrides({"thermal.T_amb": 313.15, "thermal.R_th_ha": 5.0})
+    prob = design.DesignProblem(plant=plant)
+    ev = design.DesignEvaluator(prob)
+    model = PlantModel(Fidelity.named("minimal", motor="current-loop", object="none", thermal="two-node"), plant)
+    tp, mo = plant.thermal, plant.motor
+    for deg in (30.0, 60.0):
+        x, u = model.operating_point(math.radians(deg))
+        y = model.outputs_at(x, u)
+        _, i, T_c, _ = ev.hold(prob.baseline(), y["dp"])
+        assert i == pytest.approx(y["motor.current"], rel=1e-6)
+        T = tp.T_amb
+        for _ in range(200):
+            T = tp.T_amb + i * i * mo.R * (1 + mo.alpha_cu * (T - mo.T_ref)) * (tp.R_th_wh + tp.R_th_ha)
+        assert T - tp.T_amb > 1.0                                   # a measurable heating, not the ambient
+        assert T_c + 273.15 == pytest.approx(T, rel=1e-9)
+        assert y["motor.winding_temp"] == pytest.approx(T, rel=1e-9)
+    assert prob.rating.T_max == pytest.approx(tp.T_w_max - 273.15)
 
 
 def test_max_payload_optimum_is_verified():
