@@ -143,3 +143,28 @@ class DerivedFunctions:
             except (OSError, ValueError, SolverError):
                 return None
         return self.get(("columns", name), build)
+
+    # --- Jacobians of functions built from the model (calibration's shooting steps) ----------------
+    def jacobian_of(self, key, f: ca.Function, wrt, of: int = 0) -> ca.Function:
+        """``f``'s inputs ``-> [∂f_of/∂in_w for w in wrt]``: the exact Jacobians of output ``of`` of a
+        Function ``f`` built from this model (a multiple-shooting step, an output selection, a rest
+        residual) with respect to its inputs numbered ``wrt``, cached under ``("jacobian_of", key)``.
+
+        ``f`` is expanded to SX where it can be (cheap exact derivatives); a Function that cannot be
+        expanded is differentiated in MX. The key names what ``f`` is: the same key gives the cached
+        Function, whatever ``f`` is passed the second time."""
+        wrt = tuple(int(w) for w in wrt)
+
+        def build():
+            try:
+                g = f.expand() if not f.is_a("SXFunction") else f
+                sym = ca.SX.sym
+            except RuntimeError:
+                g, sym = f, ca.MX.sym
+            args = [sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
+            y = g(*args)
+            y = y[of] if isinstance(y, (list, tuple)) else y
+            return ca.Function(f"{g.name()}_jac", args, [ca.jacobian(y, args[w]) for w in wrt],
+                               [g.name_in(i) for i in range(g.n_in())],
+                               [f"d{g.name_out(of)}_d{g.name_in(w)}" for w in wrt])
+        return self.get(("jacobian_of", key), build)

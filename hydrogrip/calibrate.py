@@ -18,13 +18,17 @@ The estimation problem (multiple shooting):
   error is numerics and shrinks as dt_max²: the tests check it against CVODES;
 * the trace starts at rest (every scene here does): ẋ(X_0, u_0, p) = 0 with the oil total fixed, so the
   initial state follows the parameters (``initial="free"`` estimates it instead);
-* least squares Σ ((y_o(X_k) − d_ok)/σ_o)² over the measured samples, σ_o the noise level of output o
-  estimated from the trace's second differences (robust: median absolute deviation); after the fit σ_o is
-  re-estimated from the residuals (σ_o² = RSS_o/(N_o − n_θ N_o/N)) for the intervals.
+* least squares Σ ((y_o(X_k) − d_ok)/σ_o)² over the measured samples, σ_o the noise level of output o,
+  first estimated from the trace's second differences (robust: median absolute deviation) for IPOPT's
+  fit, then re-estimated from the residuals (σ_o² = RSS_o/(N_o − n_θ N_o/N)) and the fit continued by
+  re-weighted Gauss–Newton steps in θ (single shooting from IPOPT's optimum through the same interval
+  map, exact sensitivities) until the weights agree with the residuals within 2 % and the step is below
+  1e-3 standard deviations (feasible generalised least squares; usually 2–4 steps).
 
-Confidence intervals: the Gauss–Newton covariance C = σ²(JᵀJ)⁻¹ of the weighted residuals, with J the
-total sensitivity of the outputs to θ through the chain of interval Jacobians (and the implicit initial
-state). ci95 = value ± 1.96 √C_jj. A parameter is reported *unidentifiable* when it has a weight > 0.3 in an
+Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹ with
+J the total sensitivity of the weighted outputs to θ through the chain of interval Jacobians (and the
+implicit initial state), σ_w,o the weights of the last pass and σ_o its residual noise levels (the
+Gauss–Newton (JᵀJ)⁻¹ when the two agree). ci95 = value ± t_0.975(N − n_θ) √C_jj. A parameter is reported *unidentifiable* when it has a weight > 0.3 in an
 eigenvector of the scaled information matrix whose eigenvalue is below 1e-8 of the largest (the data do not
 move the fit along that direction), or when |correlation| > 0.999 with another estimated parameter.
 A tiny pull towards the start values (weight 1e-8 per scaled parameter) keeps IPOPT's problem regular along
@@ -143,6 +147,7 @@ class CalibrationResult:
     wall: float
     n_evals: dict
     fit: dict = field(default_factory=dict)
+    passes: int = 1
 
     def as_dict(self) -> dict:
         est = {}
@@ -152,7 +157,7 @@ class CalibrationResult:
         return {"estimates": est, "correlation": self.correlation, "unidentifiable": self.unidentifiable,
                 "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
                 "ipopt": {"converged": self.converged, "status": self.status, "iterations": self.iterations,
-                          "evaluations": self.n_evals},
+                          "evaluations": self.n_evals, "reweighted_passes": self.passes},
                 "wall_s": round(self.wall, 3)}
 
 
@@ -177,6 +182,9 @@ class Calibration:
         Longest shooting interval [s].
     dt_max : float
         Largest integration step [s]: each interval takes ceil(h_max/dt_max) equal ROS2 steps.
+    max_passes : int
+        Most re-weighted Gauss–Newton steps after IPOPT's fit (each weighted by the previous residuals'
+        noise levels; usually 2–4).
     input_hold : str
         How the input columns were sampled: ``left-limit`` (default; what ``hydrogrip simulate --out``
         writes: a row at a step time shows the value *before* the step, so the input on [t_k, t_k+1) is
@@ -186,7 +194,7 @@ class Calibration:
 
     def __init__(self, model, trace: Trace, estimate, outputs=None, schedule=None, start=None, p=None,
                  h_max: float = 0.05, dt_max: float = 1.25e-3, initial: str = "rest", input_hold: str = "left-limit",
-                 default_outputs=("theta", "dp", "omega", "motor.current")):
+                 default_outputs=("theta", "dp", "omega", "motor.current"), max_passes: int = 8):
         self.model = model
         self.trace = trace
         if input_hold not in ("left-limit", "sample-and-hold"):
@@ -259,6 +267,12 @@ class Calibration:
             if v == 0:
                 raise InputError(f"--estimate {n}: the start value is 0; give a nonzero start (scaling)")
         self.n_steps = max(1, int(math.ceil(h_max / dt_max - 1e-9)))
+        self.max_passes = int(max_passes)
+        # (output, sample nodes, sample indices) of the measured samples (the residuals' order)
+        sn = np.nonzero(self.sample_of >= 0)[0]
+        si = self.sample_of[sn]
+        self._mask = [(o, sn[np.isfinite(self.meas[o][si])], si[np.isfinite(self.meas[o][si])])
+                      for o in self.outputs]
         self._build()
 
     # ------------------------------------------------------------------------------------------
@@ -267,13 +281,10 @@ class Calibration:
         parameters, start values, step count) and cached on the model's derived-function owner, so that
         repeated fits (noise seeds, new traces) reuse them and CasADi's own derivative caches."""
         m = self.model
-        key = ("calibrate", tuple(self.estimate), tuple(float(v) for v in self.start), self.n_steps,
-               tuple(self.outputs), self.initial)
-        owner = getattr(m, "derived", None)
-        if owner is not None and hasattr(owner, "get"):
-            parts = owner.get(key, self._build_parts)
-        else:
-            parts = self._build_parts()
+        # the other parameters are constants of the built Functions: they are part of the key
+        key = self._key = ("calibrate", tuple(self.estimate), tuple(float(v) for v in self.start), self.n_steps,
+                           tuple(self.outputs), self.initial, tuple(float(v) for v in self.p_nom))
+        parts = m.derived.get(key, self._build_parts)
         self.xnom, self.pfun, self.F, self.yfun, self.restfun, self._Jf, self._Jy, self._Jr = parts
 
     def _build_parts(self):
@@ -292,7 +303,10 @@ class Calibration:
         self.pfun = ca.Function("pfun", [th], [pv])
         x = xs * ca.DM(xnom)
         fs = m.ode(x, u, pv) / ca.DM(xnom)
-        fJ = ca.Function("fJ", [xs, u, th], [fs, ca.jacobian(fs, xs)])
+        fsf = ca.Function("fs", [xs, u, th], [fs], ["xs", "u", "th"], ["fs"])
+        key = self._key
+        dfs = m.derived.jacobian_of(key + ("fs",), fsf, (0,))
+        fJ = ca.Function("fJ", [xs, u, th], [fs, dfs(xs, u, th)])
         # ROS2 (Verwer et al. 1999): two-stage, second-order, L-stable linearly implicit Rosenbrock method;
         # M equal steps of h/M per interval, all in SX (cheap exact derivatives for IPOPT)
         M = self.n_steps
@@ -325,16 +339,10 @@ class Calibration:
                 ref = ca.substitute(ca.SX(d["reference_total"]), m.p, pv)
                 rows.append((tot - ref) / d["nominal"])
             rest = ca.Function("rest", [xs, u, th], [ca.vertcat(*rows)])
-        xs2, us2, ths2, hs2 = (ca.SX.sym("xs", nx), ca.SX.sym("us", nu), ca.SX.sym("ths", len(self.idx)),
-                               ca.SX.sym("hs"))
-        fx = F(xs2, us2, ths2, hs2)
-        Jf = ca.Function("Jf", [xs2, us2, ths2, hs2], [ca.jacobian(fx, xs2), ca.jacobian(fx, ths2)])
-        yv = self.yfun(xs2, us2, ths2)
-        Jy = ca.Function("Jy", [xs2, us2, ths2], [ca.jacobian(yv, xs2), ca.jacobian(yv, ths2)])
-        Jr = None
-        if rest is not None:
-            r = rest(xs2, us2, ths2)
-            Jr = ca.Function("Jr", [xs2, us2, ths2], [ca.jacobian(r, xs2), ca.jacobian(r, ths2)])
+        # the interval, output and rest Jacobians (the covariance's chain) from the model's derived-function owner
+        Jf = m.derived.jacobian_of(key + ("F",), F, (0, 2))
+        Jy = m.derived.jacobian_of(key + ("y",), self.yfun, (0, 2))
+        Jr = m.derived.jacobian_of(key + ("rest",), rest, (0, 2)) if rest is not None else None
         return xnom, self.pfun, F, self.yfun, rest, Jf, Jy, Jr
 
     def _initial_guess(self, theta_s):
@@ -348,15 +356,29 @@ class Calibration:
             x0 = np.array([v.start for v in m.states])
         X = np.zeros((m.n_states, self.nodes.size))
         X[:, 0] = x0 / self.xnom
-        Fm = self.F
-        for k in range(self.h.size):
-            X[:, k + 1] = np.asarray(Fm(X[:, k], self.U[self.u_of[k]], theta_s, self.h[k])).ravel()
+        n = self.h.size
+        Fa = self.model.derived.get(self._key + ("mapaccum", n), lambda: self.F.mapaccum("Facc", n))
+        X[:, 1:] = np.asarray(Fa(X[:, 0], self.U[self.u_of].T, np.tile(np.asarray(theta_s, float)[:, None], (1, n)),
+                                 self.h[None, :]))
         if not np.all(np.isfinite(X)):
             raise SolverError("calibrate: the start parameters give no finite trajectory", t=None,
                               reason="initial simulation failed")
         return X
 
-    def _nlp(self, sigma, X0, theta0):
+    def cost(self, theta_s, sigma) -> float:
+        """The least-squares cost ½ Σ ((y_o − d_o)/σ_o)² of a single-shooting simulation at the scaled
+        parameters ``theta_s`` (rest start, the same interval map as the fit); ``sigma`` {output: SI}.
+        The fit's objective without the multiple-shooting nodes (the derivative-free baseline's)."""
+        X = self._initial_guess(np.asarray(theta_s, dtype=float))
+        c = 0.0
+        for o, nodes_, si in self._mask:
+            r = (self._fit_output(X, theta_s, o)[nodes_] - self.meas[o][si]) / sigma[o]
+            c += 0.5 * float(np.dot(r, r))
+        return c
+
+    def _nlp(self, X0, theta0):
+        """The NLP; the weights 1/σ_o of the outputs are its parameter ``w`` (one solver for every
+        weighting). Returns ``(z, f, g, w, lbz, ubz, z0)``."""
         m = self.model
         nx, N = m.n_states, self.nodes.size
         nth = len(self.idx)
@@ -376,15 +398,16 @@ class Calibration:
         Y = Ymap(X[:, sn.tolist()], ca.DM(self.U[si].T), ca.repmat(th, 1, sn.size))
         res = []
         self._mask = []
+        w = ca.MX.sym("w", len(self.outputs))
+        f = 0.5 * 1e-8 * ca.sumsqr(th - 1.0)
         for j, o in enumerate(self.outputs):
             d = self.meas[o][si]
             ok = np.isfinite(d)
             cols = np.nonzero(ok)[0].tolist()
-            r = (Y[j, cols] - ca.DM(d[ok]).T) / sigma[o]
-            res.append(ca.vec(r))
+            r = ca.vec(Y[j, cols] - ca.DM(d[ok]).T)
+            res.append(r)
+            f = f + 0.5 * w[j] ** 2 * ca.sumsqr(r)
             self._mask.append((o, sn[ok], si[ok]))
-        rvec = ca.vertcat(*res)
-        f = 0.5 * ca.sumsqr(rvec) + 0.5 * 1e-8 * ca.sumsqr(th - 1.0)
         z = ca.vertcat(ca.vec(X), th)
         g = ca.vertcat(*cons)
         meta = [v for v in m.param_meta]
@@ -396,7 +419,7 @@ class Calibration:
         lbz = np.concatenate([np.full(nx * N, -np.inf), lo_])
         ubz = np.concatenate([np.full(nx * N, np.inf), hi_])
         z0 = np.concatenate([X0.T.ravel(), theta0])
-        return z, f, g, rvec, lbz, ubz, z0
+        return z, f, g, w, lbz, ubz, z0
 
     def solve(self, progress_stream=None) -> CalibrationResult:
         t0 = time.perf_counter()
@@ -414,43 +437,40 @@ class Calibration:
             sigma[o] = max(mad, float(np.std(d)) * 1e-4, 1e-12)
         total_evals = {}
         it_total = 0
-        z, f, g, rvec, lbz, ubz, z0 = self._nlp(sigma, X0, theta)
+        z, f, g, wsym, lbz, ubz, z0 = self._nlp(X0, theta)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
                 "ipopt.max_iter": 300, "ipopt.hessian_approximation": "limited-memory",
                 "ipopt.limited_memory_max_history": 20}
         if progress_stream is not None:
             from hydrogrip.design import _Progress
             opts["iteration_callback"] = _Progress(z.numel(), g.numel(), "calibrate", progress_stream, 1.0)
-        S = ca.nlpsol("calib", "ipopt", {"x": z, "f": f, "g": g}, opts)
-        sol = S(x0=z0, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+        S = ca.nlpsol("calib", "ipopt", {"x": z, "f": f, "g": g, "p": wsym}, opts)
+        wv = np.array([1.0 / sigma[o] for o in self.outputs])
+        sol = S(x0=z0, p=wv, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
         if progress_stream is not None:
             progress_stream.write("\n")
         st = S.stats()
         for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g"):
             total_evals[k] = total_evals.get(k, 0) + int(st.get(f"n_call_{k}", 0))
         it_total += int(st.get("iter_count", 0))
-        zs = np.asarray(sol["x"]).ravel()
-        X0 = zs[: nx * N].reshape(N, nx).T
-        theta = zs[nx * N:]
-        r = np.asarray(ca.Function("r", [z], [rvec])(zs)).ravel()
-        off = 0
-        n_tot = sum(len(a[1]) for a in self._mask)
-        new = {}
-        for o, nodes_, _ in self._mask:
-            n_o = len(nodes_)
-            ro = r[off:off + n_o] * sigma[o]
-            off += n_o
-            dof = max(n_o - len(self.idx) * n_o / n_tot, 1.0)
-            new[o] = max(float(np.sqrt(np.sum(ro ** 2) / dof)), 1e-15)
-        sigma = new
         success = bool(st.get("success", False))
         status = st.get("return_status", "?")
         if not success and status not in ("Solved_To_Acceptable_Level",):
             raise SolverError(f"calibrate: IPOPT did not converge ({status}) after {it_total} iterations",
                               t=None, reason=status)
+        zs = np.asarray(sol["x"]).ravel()
+        X0 = zs[: nx * N].reshape(N, nx).T
+        theta = zs[nx * N:]
+        self._dof = max(sum(len(a[1]) for a in self._mask) - len(self.idx), 1)
+        self._theta_bounds = (lbz[nx * N:], ubz[nx * N:])
+        self.ipopt_theta = theta.copy()
+        self.passes = [{"sigma_used": dict(sigma), "theta": theta.copy(), "step_sd": None}]
+        X0, theta, weights_used, sigma, total_evals["reweighting_simulations"] = \
+            self._reweight(X0, theta, sigma, self._noise_levels(X0, theta))
         # covariance from the total output sensitivities
-        J, resid_raw = self._sensitivities(X0, theta, sigma)
-        est, corr, unident = self._statistics(J, theta, sigma)
+        J, _ = self._sensitivities(X0, theta, weights_used)
+        rows_var = np.concatenate([np.full(len(nd), (sigma[o] / weights_used[o]) ** 2) for o, nd, _ in self._mask])
+        est, corr, unident = self._statistics(J, theta, rows_var)
         rms = {}
         for o, nodes_, si in self._mask:
             unit = units.display_unit(m.unit("y", o))
@@ -462,7 +482,65 @@ class Calibration:
                     float(units.from_si(s, units.display_unit(m.unit('y', o)))) for o, s in sigma.items()}
         fit = {"nodes": self.nodes, "X": X0, "theta": theta}
         return CalibrationResult(est, corr, unident, rms, sig_disp, success, status, it_total,
-                                 time.perf_counter() - t0, total_evals, fit)
+                                 time.perf_counter() - t0, total_evals, fit, len(self.passes))
+
+    def _residuals(self, X, theta) -> dict:
+        """Raw residuals (SI) of the fitted outputs at the measured samples, ``{output: array}``."""
+        return {o: self._fit_output(X, theta, o)[nd] - self.meas[o][si] for o, nd, si in self._mask}
+
+    def _noise_levels(self, X, theta) -> dict:
+        """σ_o from the residuals: σ_o² = RSS_o / (N_o − n_θ N_o / N)."""
+        res = self._residuals(X, theta)
+        n_tot = sum(r.size for r in res.values())
+        out = {}
+        for o, r in res.items():
+            dof = max(r.size - len(self.idx) * r.size / n_tot, 1.0)
+            out[o] = max(float(np.sqrt(np.dot(r, r) / dof)), 1e-15)
+        return out
+
+    def _reweight(self, X, theta, used, sigma):
+        """Re-weighted Gauss–Newton (feasible generalised least squares) from IPOPT's optimum: weight the
+        residuals by 1/σ_o, take Gauss–Newton steps in θ (the trajectory simulated from its rest state with
+        the same interval map, so the continuity of the fit holds exactly), re-estimate σ_o from the new
+        residuals, until the step is below 1e-3 standard deviations and the weights agree with the
+        residuals within 2 %. ``used``: the weights of the fit (X, θ); ``sigma``: its residuals' noise
+        levels. Returns ``(X, θ, weights used, σ from the residuals, simulations)``."""
+        lo, hi = self._theta_bounds
+        n_sim = 0
+        for _ in range(self.max_passes):
+            J, _ = self._sensitivities(X, theta, sigma)
+            res = self._residuals(X, theta)
+            r = np.concatenate([res[o] / sigma[o] for o, _, _ in self._mask])
+            A_inv = np.linalg.pinv(J.T @ J, rcond=1e-12)
+            step = -A_inv @ (J.T @ r)
+            c0 = 0.5 * float(r @ r)
+            lam, accepted = 1.0, False
+            while lam > 1e-3:
+                th_n = np.clip(theta + lam * step, lo, hi)
+                try:
+                    X_n = self._initial_guess(th_n)
+                    n_sim += 1
+                except SolverError:
+                    lam *= 0.5
+                    continue
+                res_n = self._residuals(X_n, th_n)
+                c_n = 0.5 * sum(float(np.dot(res_n[o], res_n[o])) / sigma[o] ** 2 for o, _, _ in self._mask)
+                if c_n <= c0 * (1 + 1e-12):
+                    accepted = True
+                    break
+                lam *= 0.5
+            sd = np.sqrt(np.maximum(np.diag(A_inv), 1e-300))
+            if accepted:
+                X, theta = X_n, th_n
+            new = self._noise_levels(X, theta)
+            step_sd = float(np.max(np.abs(lam * step) / sd)) if accepted else 0.0
+            self.passes.append({"sigma_used": dict(sigma), "theta": theta.copy(), "step_sd": step_sd})
+            change = max(abs(math.log(new[o] / sigma[o])) for o in self.outputs)
+            done = (step_sd < 1e-3 or not accepted) and change < 0.02
+            used, sigma = sigma, new
+            if done:
+                break
+        return X, theta, used, sigma, n_sim
 
     def _fit_output(self, X, theta, o):
         j = self.outputs.index(o)
@@ -497,7 +575,13 @@ class Calibration:
                 rows.append((Cx[j] @ Ss[nd] + Ct[j]) / sigma[o])
         return np.array(rows), None
 
-    def _statistics(self, J, theta, sigma):
+    def _statistics(self, J, theta, rows_var=None):
+        """Intervals, correlations and identifiability from J = d(weighted residuals)/dθ. ``rows_var``:
+        the residual variance of each row in units of its weight (σ_o²/σ_w,o²; 1 when the weights are the
+        noise levels): the covariance is the sandwich (JᵀJ)⁻¹ Jᵀ diag(rows_var) J (JᵀJ)⁻¹ of the weighted
+        fit, which is (JᵀJ)⁻¹ when they agree. ci95 uses Student's t with N − n_θ degrees of freedom."""
+        from scipy.stats import t as student_t
+
         names = self.estimate
         nth = len(names)
         Fi = J.T @ J                                   # information in scaled parameters θ
@@ -509,8 +593,13 @@ class Calibration:
             for j in range(nth):
                 if abs(V[j, k]) > 0.3:
                     unident.add(names[j])
-        cov = np.linalg.pinv(Fi, rcond=1e-12)
+        Fi_inv = np.linalg.pinv(Fi, rcond=1e-12)
+        if rows_var is None:
+            cov = Fi_inv
+        else:
+            cov = Fi_inv @ (J.T @ (np.asarray(rows_var)[:, None] * J)) @ Fi_inv
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        q = float(student_t.ppf(0.975, getattr(self, "_dof", 10 ** 6)))
         corr = {}
         for i in range(nth):
             corr[names[i]] = {}
@@ -522,7 +611,7 @@ class Calibration:
         est = []
         for k, n in enumerate(names):
             val = theta[k] * self.start[k]
-            half = 1.96 * sd[k] * abs(self.start[k])
+            half = q * sd[k] * abs(self.start[k])
             ci = (val - half, val + half) if n not in unident else (float("nan"), float("nan"))
             est.append(Estimate(n, float(val), ci, self.model.param_meta[self.idx[k]]["unit"], float(self.start[k])))
         return est, corr, sorted(unident)
