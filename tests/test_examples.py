@@ -57,3 +57,38 @@ def test_every_example_is_tested():
     Check: interface — coverage of examples/"""
     scripts = {p.stem for p in EXAMPLES.glob("*.py") if not p.stem.startswith("_")}
     assert scripts - {"cosim_libcosim"} <= set(CASES), scripts - set(CASES)
+
+
+# --- the design and calibration examples (registered here, after the table above, with their own tests) ---
+CASES["design_optimisation"] = ["design_sweeps.png", "design_payload.png"]
+CASES["calibration"] = ["calibration_fit.png"]
+
+
+def _figures(out: Path, name: str):
+    for png in CASES[name]:
+        data = (out / png).read_bytes()
+        assert data[:4] == b"\x89PNG" and len(data) > 5000, png
+
+
+def test_design_optimisation_example(tmp_path):
+    """Check: interface — examples/design_optimisation.py runs and writes its two figures; the optimum it prints
+    improves on the paper's design and no restart or grid point of its verification is better."""
+    text = _run(EXAMPLES / "design_optimisation.py", tmp_path)
+    _figures(tmp_path, "design_optimisation")
+    base, opt = map(float, re.search(r"paper's design: ([\d.]+) kg; optimum: ([\d.]+) kg", text).groups())
+    assert opt > base > 0
+    assert re.search(r"verification: [1-9]\d* restarts and [1-9]\d* grid slices, 0 better than the optimum", text)
+
+
+def test_calibration_example(tmp_path):
+    """Source: independent — the example's trace is a CVODES simulation with a known K_leak (3.0e-13 m³/(s·Pa))
+    plus seeded noise. examples/calibration.py runs, writes its trace CSV and figure, and the 95 % interval it
+    prints contains that true value while its estimate moved away from the 2.5e-13 start."""
+    text = _run(EXAMPLES / "calibration.py", tmp_path)
+    _figures(tmp_path, "calibration")
+    assert (tmp_path / "trace.csv").read_text().startswith("t [s],")
+    m = re.search(r"pump.K_leak: estimate ([\d.e+-]+) .*interval \[([\d.e+-]+), ([\d.e+-]+)\], truth ([\d.e+-]+)", text)
+    est, lo, hi, truth = map(float, m.groups())
+    assert truth == 3.0e-13
+    assert lo <= truth <= hi
+    assert abs(est - 2.5e-13) > 0.05 * 2.5e-13
