@@ -24,12 +24,18 @@ def trace():
                                      fidelity="minimal")
 
 
-def test_recovers_leakage_within_interval(trace):
+@pytest.fixture(scope="module")
+def fit_leakage(trace):
+    model, tr, _ = trace
+    cal = calibrate.Calibration(model, tr, ["pump.K_leak"], dt_max=2.5e-3)
+    return cal, cal.solve()
+
+
+def test_recovers_leakage_within_interval(fit_leakage):
     """Source: independent — a CVODES trace made with a known K_leak plus seeded noise.
     K_leak from a noisy free-bending trace: the true value lies in the 95 % interval, the interval is
     narrow (< ±5 %), and the residual RMS matches the injected noise (0.2°, 10 kPa) within 30 %."""
-    model, tr, _ = trace
-    res = calibrate.calibrate(model, tr, ["pump.K_leak"], dt_max=2.5e-3)
+    _, res = fit_leakage
     e = res.estimates[0]
     assert res.converged
     assert e.ci95[0] <= TRUE_K_LEAK <= e.ci95[1]
@@ -37,6 +43,25 @@ def test_recovers_leakage_within_interval(trace):
     assert res.residual_rms["theta_deg"] == pytest.approx(0.2, rel=0.3)
     assert res.residual_rms["dp_mpa"] == pytest.approx(0.01, rel=0.3)
     assert res.unidentifiable == []
+
+
+def test_reweighted_fit_is_the_minimum_of_its_cost(fit_leakage):
+    """Source: independent — scipy's bounded Brent minimisation of the same single-shooting least-squares cost.
+    After IPOPT and the re-weighted Gauss–Newton steps, the estimate minimises the cost weighted by the
+    noise levels of the last pass (Brent, tolerance 1e-10, finds the same θ within 0.02 standard
+    deviations), and those weights agree with the residuals' own noise levels within 2 %."""
+    from scipy.optimize import minimize_scalar
+
+    cal, res = fit_leakage
+    last = cal.passes[-1]["sigma_used"]
+    th = res.fit["theta"][0]
+    sd = (res.estimates[0].ci95[1] - res.estimates[0].ci95[0]) / 2 / 1.96 / cal.start[0]
+    r = minimize_scalar(lambda t: cal.cost(np.array([t]), last), bounds=(th - 5 * sd, th + 5 * sd),
+                        method="bounded", options={"xatol": 1e-10 * th})
+    assert abs(r.x - th) < 0.02 * sd
+    resid = cal._noise_levels(res.fit["X"], res.fit["theta"])
+    for o in cal.outputs:
+        assert resid[o] == pytest.approx(last[o], rel=0.02)
 
 
 def test_reports_unidentifiable_pair(trace):
