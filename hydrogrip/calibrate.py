@@ -148,6 +148,7 @@ class CalibrationResult:
     n_evals: dict
     fit: dict = field(default_factory=dict)
     passes: int = 1
+    warnings: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
         est = {}
@@ -158,7 +159,7 @@ class CalibrationResult:
                 "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
                 "ipopt": {"converged": self.converged, "status": self.status, "iterations": self.iterations,
                           "evaluations": self.n_evals, "reweighted_passes": self.passes},
-                "wall_s": round(self.wall, 3)}
+                "warnings": self.warnings, "wall_s": round(self.wall, 3)}
 
 
 class Calibration:
@@ -465,8 +466,19 @@ class Calibration:
         self._theta_bounds = (lbz[nx * N:], ubz[nx * N:])
         self.ipopt_theta = theta.copy()
         self.passes = [{"sigma_used": dict(sigma), "theta": theta.copy(), "step_sd": None}]
+        sigma_data = dict(sigma)
         X0, theta, weights_used, sigma, total_evals["reweighting_simulations"] = \
             self._reweight(X0, theta, sigma, self._noise_levels(X0, theta))
+        # a fit whose residuals are far above the data's own noise level (second differences) is not a fit of
+        # the noise: a local minimum, or a model that does not describe the trace; the intervals assume it does
+        warnings = []
+        for o in self.outputs:
+            if sigma[o] > self.POOR_FIT * sigma_data[o]:
+                u_ = units.display_unit(m.unit("y", o))
+                warnings.append(f"the residuals of {o} ({units.from_si(sigma[o], u_):.4g} {u_} rms) are "
+                                f"{sigma[o] / sigma_data[o]:.1f}x the noise level of the data's second differences "
+                                f"({units.from_si(sigma_data[o], u_):.4g} {u_}): a local minimum, or the model does "
+                                "not describe the trace; the intervals assume it does")
         # covariance from the total output sensitivities
         J, _ = self._sensitivities(X0, theta, weights_used)
         rows_var = np.concatenate([np.full(len(nd), (sigma[o] / weights_used[o]) ** 2) for o, nd, _ in self._mask])
@@ -482,7 +494,10 @@ class Calibration:
                     float(units.from_si(s, units.display_unit(m.unit('y', o)))) for o, s in sigma.items()}
         fit = {"nodes": self.nodes, "X": X0, "theta": theta}
         return CalibrationResult(est, corr, unident, rms, sig_disp, success, status, it_total,
-                                 time.perf_counter() - t0, total_evals, fit, len(self.passes))
+                                 time.perf_counter() - t0, total_evals, fit, len(self.passes), warnings)
+
+    #: residual noise level above this multiple of the data's second-difference level: reported as a poor fit
+    POOR_FIT = 3.0
 
     def _residuals(self, X, theta) -> dict:
         """Raw residuals (SI) of the fitted outputs at the measured samples, ``{output: array}``."""
@@ -665,19 +680,20 @@ SYNTHETIC_NOISE = {"theta": math.radians(0.2), "dp": 1.0e4, "motor.current": 0.0
 
 
 def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: int, fidelity=None,
-                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None):
+                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None, args=None):
     """A trace of ``scene`` simulated (CVODES, rtol 1e-10) with the parameters ``truth`` ({name: SI}) plus
     Gaussian noise (:data:`SYNTHETIC_NOISE` unless ``noise``), sampled every ``dt`` [s].
 
     ``push`` = (t_on [s], t_off [s], F [N]) adds a downward push F_d on the object (payload-hold).
     Returns ``(model, Trace, SimResult)``; the model is the scene's at ``fidelity`` with nominal parameters.
-    ``models`` = (model, truth_model) from an earlier call reuses both (repeated seeds).
+    ``models`` = (model, truth_model) from an earlier call reuses both (repeated seeds). ``args``: scene
+    arguments (``{"dp_target": 0.5e6}``).
     """
     from hydrogrip import scenes
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
 
     sc = scenes.get(scene)
-    a, params = scenes.resolve_args(sc, {})
+    a, params = scenes.resolve_args(sc, dict(args or {}))
     if models is None:
         model = scenes.build_model(sc, fidelity, None, params)
         # the scene's initial state and schedule at the true parameters

@@ -221,6 +221,8 @@ def run_calibrate(args) -> int:
     print("residual RMS         " + ", ".join(f"{k} = {v:.3g}" for k, v in out["residual_rms"].items()))
     if out["unidentifiable"]:
         print("unidentifiable       " + ", ".join(out["unidentifiable"]))
+    for w in out["warnings"]:
+        print(f"warning              {w}")
     for p in out.get("plots", []):
         print(f"plot                 {p}")
     return 0

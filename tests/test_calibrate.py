@@ -43,6 +43,7 @@ def test_recovers_leakage_within_interval(fit_leakage):
     assert res.residual_rms["theta_deg"] == pytest.approx(0.2, rel=0.3)
     assert res.residual_rms["dp_mpa"] == pytest.approx(0.01, rel=0.3)
     assert res.unidentifiable == []
+    assert res.warnings == []
 
 
 def test_reweighted_fit_is_the_minimum_of_its_cost(fit_leakage):
@@ -62,6 +63,19 @@ def test_reweighted_fit_is_the_minimum_of_its_cost(fit_leakage):
     resid = cal._noise_levels(res.fit["X"], res.fit["theta"])
     for o in cal.outputs:
         assert resid[o] == pytest.approx(last[o], rel=0.02)
+
+
+def test_poor_fit_is_reported(trace):
+    """Source: independent — the trace was made with the nominal pump displacement; the fit is given one 40 %
+    larger, which no leakage value can make up for. The residuals then lie far above the data's own noise
+    level (second differences), and the result says so in ``warnings`` instead of presenting the intervals
+    as those of a good fit; the good fit above has no warning."""
+    model, tr, _ = trace
+    p = model.p_nominal.copy()
+    p[model.index("p", "pump.D_r")] *= 1.4
+    res = calibrate.calibrate(model, tr, ["pump.K_leak"], dt_max=5e-3, p=p)
+    assert any("theta" in w and "local minimum" in w for w in res.warnings), res.warnings
+    assert res.residual_rms["theta_deg"] > 3 * 0.2
 
 
 def test_reports_unidentifiable_pair(trace):
