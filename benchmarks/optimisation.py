@@ -127,12 +127,12 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0):
     model, tr, _ = calibrate.synthetic_trace("free-bending", case["truth"], t_end=3.0, dt=0.05, seed=seed,
                                              fidelity="minimal")
     t0 = time.perf_counter()
-    cal = calibrate.Calibration(model, tr, names, dt_max=dt_max, max_passes=1)   # one pass: fixed weights
+    cal = calibrate.Calibration(model, tr, names, dt_max=dt_max, max_passes=0)   # IPOPT alone: fixed weights
     t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
     res = cal.solve()
     t_ipopt = time.perf_counter() - t1
-    sigma = cal.passes[0]["sigma_used"]                 # the weights of that pass: the shared objective
+    sigma = cal.passes[0]["sigma_used"]                 # the weights of its fit: the shared objective
     th_ip = res.fit["theta"]
     c_ip = cal.cost(th_ip, sigma)
     n_ip = sum(res.n_evals.values())
@@ -164,7 +164,8 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0):
     lines = ["# IPOPT (exact derivatives) vs Nelder–Mead on the calibration problem", "",
              f"Problem: the free-bending trace of the coverage study (seed {seed}, `minimal` rung, 3 s at 20 Hz, "
              f"θ 0.2° and Δp 10 kPa noise), K_leak and T_c from the nominal values, ROS2 step {dt_max * 1e3:g} ms. "
-             "One cost for both: ½ Σ ((y − d)/σ)² with the weights of IPOPT's single pass. IPOPT solves it by "
+             "One cost for both: ½ Σ ((y − d)/σ)² with IPOPT's weights (the data's second-difference noise "
+             "levels; no re-weighting). IPOPT solves it by "
              "multiple shooting (node states and parameters, exact first derivatives, L-BFGS Hessian); "
              "Nelder–Mead by single shooting (one rest state and one simulation of the same interval map per "
              "evaluation), from the same start. Model evaluations: IPOPT's calls of f, g, ∇f and ∂g (each one "
@@ -194,8 +195,9 @@ CASES = {
     "pressure-step": dict(truth={"pump.K_leak": 3.0e-13, "pump.C_f": 0.22}, push=None, args={"dp_target": 0.5e6}),
     "payload-hold": dict(truth={"object.k_c": 4.0e4, "pump.K_leak": 3.0e-13}, push=(1.0, 2.0, 10.0)),
     # the scene's default rung (standard, oil=air: dynamic fingers, compressible oil with entrained air, the
-    # current loop), where the air fraction is a parameter
-    "free-bending-default": dict(scene="free-bending", fidelity=None,
+    # current loop), where the air fraction is a parameter. ROS2 step 1.25 ms: at 2.5 ms its step error
+    # biases both estimates by −1.3 and −1.1 standard deviations (−0.30 and −0.24 at 1.25 ms)
+    "free-bending-default": dict(scene="free-bending", fidelity=None, dt_max=1.25e-3,
                                  truth={"oil.alpha0": 0.008, "pump.K_leak": 3.0e-13}, push=None),
 }
 
@@ -221,7 +223,7 @@ def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.
                                                      push=case["push"], models=models, args=case.get("args"))
             models = calibrate.synthetic_trace.last_models
             try:
-                res = calibrate.calibrate(model, tr, list(case["truth"]), dt_max=dt_max)
+                res = calibrate.calibrate(model, tr, list(case["truth"]), dt_max=case.get("dt_max", dt_max))
             except Exception as e:  # noqa: BLE001 - a failed fit is a row of the study
                 rows.append(dict(scene=scene, seed=seed, parameter="*", truth=float("nan"), value=float("nan"),
                                  lo=float("nan"), hi=float("nan"), inside=False, converged=False, note=str(e)[:80],
@@ -246,7 +248,8 @@ def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
     lines = ["# Calibration: coverage of the 95 % intervals on synthetic traces", "",
              f"{t_end:g} s traces sampled every {dt:g} s, θ noise 0.2°, Δp noise 10 kPa, seeds 0–{seeds - 1} (the "
              "seeds a case completed are counted); fit from the nominal parameters (ROS2 step "
-             f"{dt_max * 1e3:g} ms, shooting interval = sample interval), IPOPT then re-weighted Gauss–Newton "
+             f"{dt_max * 1e3:g} ms at the `minimal` rung, 1.25 ms at the default rung; shooting interval = sample "
+             "interval), IPOPT then re-weighted Gauss–Newton "
              "(docs/calibration.md). pressure-step: a 0.5 MPa step. payload-hold: the 2 kg object with a 10 N "
              "downward push from 1 s to 2 s. "
              "z = (estimate − truth)/σ_j with σ_j the reported standard deviation: a calibrated interval has "

@@ -28,9 +28,10 @@ The estimation problem (multiple shooting):
 Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹ with
 J the total sensitivity of the weighted outputs to θ through the chain of interval Jacobians (and the
 implicit initial state), σ_w,o the weights of the last pass and σ_o its residual noise levels (the
-Gauss–Newton (JᵀJ)⁻¹ when the two agree). ci95 = value ± t_0.975(N − n_θ) √C_jj. A parameter is reported *unidentifiable* when it has a weight > 0.3 in an
-eigenvector of the scaled information matrix whose eigenvalue is below 1e-8 of the largest (the data do not
-move the fit along that direction), or when |correlation| > 0.999 with another estimated parameter.
+Gauss–Newton (JᵀJ)⁻¹ when the two agree). ci95 = value ± t_0.975(N − n_θ) √C_jj.
+A parameter is reported *unidentifiable* when it has a weight > 0.3 in an eigenvector of the scaled
+information matrix whose eigenvalue is below 1e-8 of the largest (the data do not move the fit along that
+direction), or when |correlation| > 0.999 with another estimated parameter.
 A tiny pull towards the start values (weight 1e-8 per scaled parameter) keeps IPOPT's problem regular along
 such directions; it is reported, and negligible against the data term otherwise.
 """

@@ -14,7 +14,8 @@ from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 def test_jacobian_of_matches_finite_differences_and_is_cached():
     """Source: independent — central finite differences (step 1e-6 relative) of the Function itself.
     The Jacobian of a function built from the model (its ODE with the leakage as a scaled parameter),
-    with respect to the state and that parameter, matches the finite differences to 1e-5 relative; asking again with the same key returns the cached Function."""
+    with respect to the state and that parameter, matches the finite differences to 1e-5 relative;
+    asking again with the same key returns the cached Function."""
     m = PlantModel(Fidelity.named("standard"), PlantParams())
     nx, nu, npar = m.n_states, len(m.inputs), m.p.numel()
     x, u, s = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("s", 1)
