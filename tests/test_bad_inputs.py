@@ -388,11 +388,13 @@ def grasp_model():
 def _api_cases():
     from hydrogrip import closed_loop, cmd_control, cmd_static, scenes
     from hydrogrip.dynamics.simulate import Stepper, simulate
-    from hydrogrip.controllers.sweep import parse_range
+    from hydrogrip.controllers.sweep import parse_range, sweep
     from hydrogrip.controllers.tuning import tune
     from hydrogrip.dynamics.plant import PlantParams
     from hydrogrip.dynamics.simulate import SimOptions, check_horizon
     from hydrogrip.dynamics.static_model import PAPER, joint_weights, resolve_params
+    from hydrogrip.fmu.controller import controller_spec
+    from hydrogrip.fmu.spec import plant_spec
 
     R = "[0, 3.14159] rad (= [0, 180] deg)"
     P = "[0, inf) Pa (= [0, inf) MPa)"
@@ -473,11 +475,30 @@ def _api_cases():
         ("operating_point deg", lambda s, g: g.operating_point(60.0), ["operating_point: theta", R, "60 deg"]),
         ("operating_point <0", lambda s, g: g.operating_point(-0.1), ["operating_point: theta", R]),
         ("operating_point None", lambda s, g: g.operating_point(None), ["operating_point: theta", "None"]),
+        ("rest_state nan", lambda s, g: g.rest_state(math.nan), ["rest_state: i_cmd = nan A", "[-1000, 1000] A"]),
+        ("rest_state huge", lambda s, g: g.rest_state(1e9), ["rest_state: i_cmd", "[-1000, 1000] A"]),
+        ("rest_state guess deg", lambda s, g: g.rest_state(1.0, theta_guess=(0.0, 150.0)),
+         ["rest_state: theta_guess", R, "150 deg"]),
+        ("rest_state guess order", lambda s, g: g.rest_state(1.0, theta_guess=(1.0, 0.5)), ["lo < hi", "rad"]),
         ("simulate t_end", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, -1.0), ["t_end", "(0, 1e+10] s"]),
         ("simulate x0", lambda s, g: simulate(g, [0.0], {}, 1.0), ["x0 has 1 values"]),
         ("simulate memory", lambda s, g: simulate(g, g.rest_state(0.0)[0], {}, 1e9),
          ["simulate would store about 1e+12 samples", "memory limit", "lengthen dt_out"]),
         ("Stepper dt", lambda s, g: Stepper(g, 0.0), ["dt = 0", "> 0"]),
+        # the FMU API: checked before any code is generated
+        ("plant_spec stop_time", lambda s, g: plant_spec(g, stop_time=-1.0),
+         ["plant_spec: stop_time", "(0, 1e+06] s"]),
+        ("plant_spec identifier", lambda s, g: plant_spec(g, identifier="my plant"), ["identifier 'my plant'", "C identifier"]),
+        ("plant_spec x0", lambda s, g: plant_spec(g, x0=[0.0], u0=[0.0]), ["plant_spec: x0", "finite values"]),
+        ("controller_spec stop_time", lambda s, g: controller_spec(closed_loop.make_controller(
+            g, closed_loop._COMMON), stop_time=math.nan),
+         ["controller_spec: stop_time", "not a finite number"]),
+        ("sweep kp nan", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [math.nan], [1.0]),
+         ["sweep: kp_values", "not a finite number", "[0, 1e+10] Pa/rad"]),
+        ("sweep workers", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [1e6], [1e5],
+                                             workers=0), ["sweep: workers", "[1, 1024]"]),
+        ("sweep chunk", lambda s, g: sweep(closed_loop.sweep_problem("disturbance", t_end=0.3), [1e6], [1e5],
+                                           chunk_size=2.5), ["sweep: chunk_size", "whole number"]),
         ("sweep_problem scene", lambda s, g: closed_loop.sweep_problem("free-bending"), ["cannot be swept"]),
         ("sweep_problem push", lambda s, g: closed_loop.sweep_problem("disturbance", push=1e6),
          ["push", "[-100000, 100000] N"]),
@@ -705,3 +726,32 @@ def test_docs_ranges_are_generated_from_the_declaration():
 
     doc = Path(__file__).resolve().parents[1] / "docs" / "ranges.md"
     assert doc.read_text() == ranges_markdown()
+
+
+def test_controller_ranges_are_declared_once():
+    """Every command-line flag that sets a controller parameter takes that parameter's own unit and range
+    (no second copy: the flag, the API and the error message cannot disagree), and the angle gains' range
+    is the one of the shared quantities that `hydrogrip tune`/`sweep` check.
+
+    Check: interface — one declaration of ranges (issue 11 item 5).
+    """
+    import dataclasses
+
+    from hydrogrip import closed_loop  # noqa: F401  (registers the controller's scene arguments)
+    from hydrogrip import scenes
+    from hydrogrip.controllers.control_law import AngleGains, ControllerParams, PressureGains
+    from hydrogrip.dynamics.quantities import QUANTITIES
+
+    def meta(cls, name):
+        return next(f for f in dataclasses.fields(cls) if f.name == name).metadata
+
+    pairs = [("kp_p", PressureGains, "kp"), ("ki_p", PressureGains, "ki"), ("p_limit", ControllerParams, "p_limit"),
+             ("ref_tau", ControllerParams, "ref_tau"), ("k_speed", ControllerParams, "k_speed")]
+    for arg, cls, field in pairs:
+        a, m = scenes.ARGS[arg], meta(cls, field)
+        assert (a.unit, a.lo, a.hi, a.lo_open) == (m["unit"], m["lo"], m["hi"], m["lo_open"]), arg
+    for field in ("kp", "ki"):
+        q, m = QUANTITIES[field], meta(AngleGains, field)
+        assert (q.unit, q.lo, q.hi, q.lo_open) == (m["unit"], m["lo"], m["hi"], m["lo_open"]), field
+    q, m = QUANTITIES["rate_hz"], meta(ControllerParams, "rate_hz")
+    assert (q.lo, q.hi) == (m["lo"], m["hi"])
