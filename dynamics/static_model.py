@@ -289,13 +289,16 @@ def tip_kinematics(theta, w, q):
     """Tip position and the Jacobians at joint angles θ_i = w_i θ.
 
     Returns ``(x, y, Jx, Jy)`` with ``Jx``, ``Jy`` row vectors ∂x/∂θ_i, ∂y/∂θ_i (eq. (20)); note
-    ``Jx·w = dx/dθ``.
+    ``Jx·w = dx/dθ``. ``w`` is a sequence of numbers or a CasADi column.
     """
     js = ca.SX.sym("joints", int(q.n_s))
     xs, ys = tip_position(js, q)
     Jx = ca.jacobian(xs, js)
     Jy = ca.jacobian(ys, js)
-    angles = ca.vertcat(*[float(wi) * theta for wi in w])
+    if isinstance(w, (ca.SX, ca.MX)):  # symbolic joint weights (hydrogrip.design varies them)
+        angles = w * theta
+    else:
+        angles = ca.vertcat(*[float(wi) * theta for wi in w])
     sub = lambda e: ca.substitute(e, js, angles)  # noqa: E731
     return sub(xs), sub(ys), sub(Jx), sub(Jy)
 

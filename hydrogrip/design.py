@@ -259,13 +259,9 @@ def _namespace(prob: DesignProblem, design: dict):
 
 def _tip_jacobians(theta, w, g):
     """(J_x·w, J_y·w) at joint angles w θ: dx/dθ and dy/dθ of the tip [m/rad] (eq. (20))."""
-    ns = int(g.n_s)
-    js = ca.SX.sym("js", ns)
-    xs, ys = sm.tip_position(js, g)
-    Jx, Jy = ca.jacobian(xs, js), ca.jacobian(ys, js)
     wv = w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(np.asarray(w, dtype=float))
-    ang = wv * theta
-    return (ca.substitute(ca.mtimes(Jx, wv), js, ang), ca.substitute(ca.mtimes(Jy, wv), js, ang))
+    _, _, Jx, Jy = sm.tip_kinematics(theta, wv if isinstance(w, (ca.SX, ca.MX)) else w, g)
+    return ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
 
 
 def friction_terms(theta, m, P, g, w):
