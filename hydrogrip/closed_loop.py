@@ -219,6 +219,9 @@ def _hold_and_push(force: str):
 def _step(model, a, options, t_end):
     ctrl = make_controller(model, a)
     th0, th1, ts = float(a["theta_start"]), float(a["theta_ref"]), float(a["t_step"])
+    if ts >= t_end:   # nothing after the step to measure: refused before the run
+        raise InputError(f"step: the step at {scenes.ARGS['t_step'].flag} {ts:g} s is not inside the run "
+                         f"(--t-end {t_end:g} s): lengthen the run or step earlier")
     x0, u0 = _check_reference(model, ctrl, th0, "theta_start")
     _check_reference(model, ctrl, th1)
     _check_rate(model, ctrl, th1)

@@ -199,6 +199,7 @@ CLI = [
     (DI + ["--rate-hz", "0"], ["--rate-hz", "sample rate", "[1, 1e+06] Hz"]),
     (DI + ["--rate-hz", "1e7"], ["--rate-hz", "[1, 1e+06] Hz"]),
     (DI + ["--pressure-kp", "-1"], ["--pressure-kp", "A/Pa"]),
+    (["simulate", "step", "--quiet", "--t-end", "0.3"], ["--t-step-s 0.5 s", "--t-end 0.3 s"]),   # step after the end
     (DI + ["--p-limit-mpa", "0"], ["--p-limit-mpa", "MPa"]),
     (SIM + ["--theta-hold-deg", "50"], ["--theta-hold-deg does not apply to scene 'free-bending'"]),
     (SIM + ["--arg", "t_step=abc"], ["--arg t_step=abc", "not a number"]),
