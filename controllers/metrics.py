@@ -114,21 +114,17 @@ def response_metrics(t, theta, theta_ref, dp, P_unsat, slip, t0: float, p_limit:
         within = False
         reasons.append(f"pressure {dp[k] / 1e6:.4g} MPa above the {p_limit / 1e6:.4g} MPa limit at t = {t[k]:.4g} s")
     out = {}
-    if current is not None:
-        current = np.asarray(current, dtype=float)
-        k = int(np.argmax(np.abs(current)))
-        out["peak_current_a"] = float(abs(current[k]))
-        if i_limit is not None and abs(current[k]) > i_limit * (1 + LIMIT_SLACK):
+    # the drive's limits: the peak of |signal| against its bound (None: not checked)
+    for sig, bound, key, name, unit, what in ((current, i_limit, "peak_current_a", "current", "A", "limit"),
+                                              (voltage, v_supply, "peak_voltage_v", "drive voltage", "V", "supply")):
+        if sig is None:
+            continue
+        mag = np.abs(np.asarray(sig, dtype=float))
+        k = int(np.argmax(mag))
+        out[key] = float(mag[k])
+        if bound is not None and mag[k] > bound * (1 + LIMIT_SLACK):
             within = False
-            reasons.append(f"current {abs(current[k]):.4g} A above the {i_limit:g} A limit at t = {t[k]:.4g} s")
-    if voltage is not None:
-        voltage = np.asarray(voltage, dtype=float)
-        k = int(np.argmax(np.abs(voltage)))
-        out["peak_voltage_v"] = float(abs(voltage[k]))
-        if v_supply is not None and abs(voltage[k]) > v_supply * (1 + LIMIT_SLACK):
-            within = False
-            reasons.append(f"drive voltage {abs(voltage[k]):.4g} V above the {v_supply:g} V supply at "
-                           f"t = {t[k]:.4g} s")
+            reasons.append(f"{name} {mag[k]:.4g} {unit} above the {bound:g} {unit} {what} at t = {t[k]:.4g} s")
     res = {"stable": bool(settled and held and within), "settled": settled, "held": held, "within_limits": within,
            "verdict": "; ".join(reasons) if reasons else "ok",
            "max_angle_deviation_deg": math.degrees(float(np.max(dev[after]))),

@@ -259,8 +259,8 @@ def _namespace(prob: DesignProblem, design: dict):
 
 def _tip_jacobians(theta, w, g):
     """(J_x·w, J_y·w) at joint angles w θ: dx/dθ and dy/dθ of the tip [m/rad] (eq. (20))."""
+    _, _, Jx, Jy = sm.tip_kinematics(theta, w, g)
     wv = w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(np.asarray(w, dtype=float))
-    _, _, Jx, Jy = sm.tip_kinematics(theta, wv if isinstance(w, (ca.SX, ca.MX)) else w, g)
     return ca.mtimes(Jx, wv), ca.mtimes(Jy, wv)
 
 
