@@ -193,7 +193,10 @@ CASES = {
     # fingers to about 140° (the joint stop is at 143°) and the drive to its 24 V limit, where the fit has
     # other local minima (docs/calibration.md)
     "pressure-step": dict(truth={"pump.K_leak": 3.0e-13, "pump.C_f": 0.22}, push=None, args={"dp_target": 0.5e6}),
-    "payload-hold": dict(truth={"object.k_c": 4.0e4, "pump.K_leak": 3.0e-13}, push=(1.0, 2.0, 10.0)),
+    # the object as a weight against a compliant wall (``object=weight-contact``; the scene's default is now the
+    # ball as a body, whose contact stiffness is ball.k_n): the contact stiffness object.k_c with the leakage
+    "payload-hold": dict(truth={"object.k_c": 4.0e4, "pump.K_leak": 3.0e-13}, push=(1.0, 2.0, 10.0),
+                         overrides="object=weight-contact"),
     # the scene's default rung (standard, oil=air: dynamic fingers, compressible oil with entrained air, the
     # current loop), where the air fraction is a parameter. ROS2 step 1.25 ms: at 2.5 ms its step error
     # biases both estimates by −1.3 and −1.1 standard deviations (−0.30 and −0.24 at 1.25 ms)
@@ -220,7 +223,8 @@ def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.
             t0 = time.perf_counter()
             model, tr, _ = calibrate.synthetic_trace(case.get("scene", scene), case["truth"], t_end=t_end, dt=dt,
                                                      seed=seed, fidelity=case.get("fidelity", "minimal"),
-                                                     push=case["push"], models=models, args=case.get("args"))
+                                                     push=case["push"], models=models, args=case.get("args"),
+                                                     overrides=case.get("overrides"))
             models = calibrate.synthetic_trace.last_models
             try:
                 res = calibrate.calibrate(model, tr, list(case["truth"]), dt_max=case.get("dt_max", dt_max))

@@ -681,14 +681,15 @@ SYNTHETIC_NOISE = {"theta": math.radians(0.2), "dp": 1.0e4, "motor.current": 0.0
 
 
 def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: int, fidelity=None,
-                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None, args=None):
+                    outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None, args=None,
+                    overrides=None):
     """A trace of ``scene`` simulated (CVODES, rtol 1e-10) with the parameters ``truth`` ({name: SI}) plus
     Gaussian noise (:data:`SYNTHETIC_NOISE` unless ``noise``), sampled every ``dt`` [s].
 
     ``push`` = (t_on [s], t_off [s], F [N]) adds a downward push F_d on the object (payload-hold).
     Returns ``(model, Trace, SimResult)``; the model is the scene's at ``fidelity`` with nominal parameters.
     ``models`` = (model, truth_model) from an earlier call reuses both (repeated seeds). ``args``: scene
-    arguments (``{"dp_target": 0.5e6}``).
+    arguments (``{"dp_target": 0.5e6}``). ``overrides``: component levels (``"object=weight-contact"``).
     """
     from hydrogrip import scenes
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
@@ -696,9 +697,9 @@ def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: i
     sc = scenes.get(scene)
     a, params = scenes.resolve_args(sc, dict(args or {}))
     if models is None:
-        model = scenes.build_model(sc, fidelity, None, params)
+        model = scenes.build_model(sc, fidelity, overrides, params)
         # the scene's initial state and schedule at the true parameters
-        tm = scenes.build_model(sc, fidelity, None, params.with_overrides(dict(truth)))
+        tm = scenes.build_model(sc, fidelity, overrides, params.with_overrides(dict(truth)))
     else:
         model, tm = models
     p = model.param_vector(truth)
