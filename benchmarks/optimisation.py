@@ -117,71 +117,183 @@ def design_part():
     print("\n".join(lines))
 
 
-def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0):
-    """IPOPT (multiple shooting, exact derivatives) against scipy Nelder–Mead (single shooting) on the same
-    least-squares cost: the free-bending case of the coverage study (K_leak and T_c, ``minimal`` rung)."""
+#: the derivative-free baseline's problems: the coverage study's two-parameter free-bending fit, and four
+#: parameters from the same trace (leakage, Coulomb and viscous friction, displacement: 2.4 %, 4.2 %, 30 % and
+#: 0.14 % relative standard deviation at θ 0.2° / Δp 10 kPa noise; T_c and b_p correlated −0.995), the
+#: truths of b_p and D_r 30 % above and 5 % below their nominal values
+BASELINE_PROBLEMS = {
+    "2 parameters": {"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3},
+    "4 parameters": {"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3, "pump.b_p": 1.3 * 2.0e-6,
+                     "pump.D_r": 0.95 * 3.183098861837907e-08},
+}
+
+
+class _Iterates:
+    """IPOPT iteration callback recording (wall time [s], θ) of every iterate."""
+
+    def __new__(cls, nz, ng, nth, t_start):
+        import casadi as ca
+
+        class CB(ca.Callback):
+            def __init__(self):
+                ca.Callback.__init__(self)
+                self.rec = []
+                self.construct("iterates", {})
+
+            def get_n_in(self):
+                return ca.nlpsol_n_out()
+
+            def get_n_out(self):
+                return 1
+
+            def get_name_in(self, i):
+                return ca.nlpsol_out(i)
+
+            def get_name_out(self, i):
+                return "ret"
+
+            def get_sparsity_in(self, i):
+                n = ca.nlpsol_out(i)
+                if n == "f":
+                    return ca.Sparsity.dense(1)
+                if n in ("x", "lam_x"):
+                    return ca.Sparsity.dense(nz)
+                if n in ("g", "lam_g"):
+                    return ca.Sparsity.dense(ng)
+                return ca.Sparsity(0, 0)
+
+            def eval(self, arg):
+                self.rec.append((time.perf_counter() - t_start, np.asarray(arg[0]).ravel()[nz - nth:].copy()))
+                return [0]
+
+        return CB()
+
+
+def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=None, methods=None):
+    """IPOPT (multiple shooting, exact first derivatives; Gauss–Newton or L-BFGS Hessian) against scipy
+    Nelder–Mead (single shooting) on the same least-squares cost: the free-bending trace of the coverage
+    study (``minimal`` rung), two and four estimated parameters."""
     from scipy.optimize import minimize
 
-    case = CASES["free-bending"]
-    names = list(case["truth"])
-    model, tr, _ = calibrate.synthetic_trace("free-bending", case["truth"], t_end=3.0, dt=0.05, seed=seed,
-                                             fidelity="minimal")
-    t0 = time.perf_counter()
-    cal = calibrate.Calibration(model, tr, names, dt_max=dt_max, max_passes=0)   # IPOPT alone: fixed weights
-    t_build = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    res = cal.solve()
-    t_ipopt = time.perf_counter() - t1
-    sigma = cal.passes[0]["sigma_used"]                 # the weights of its fit: the shared objective
-    th_ip = res.fit["theta"]
-    c_ip = cal.cost(th_ip, sigma)
-    n_ip = sum(res.n_evals.values())
-    rows = [dict(method="IPOPT (multiple shooting, exact derivatives)", cost=c_ip, evals_total=n_ip,
-                 evals_to_optimum=n_ip, time_s=t_ipopt, time_to_optimum_s=t_ipopt,
-                 **{n: float(v * s0) for n, v, s0 in zip(names, th_ip, cal.start)})]
-    trace = []
-    t_start = time.perf_counter()
+    methods = methods or ("gauss-newton", "limited-memory", "nelder-mead")
+    rows = []
+    from hydrogrip import scenes
+    nominal = scenes.build_model("free-bending", "minimal")
+    for label, truth in (problems or BASELINE_PROBLEMS).items():
+        names = list(truth)
+        for n in ("pump.b_p", "pump.D_r"):     # the factors above are relative to these nominal values
+            assert n not in truth or abs(nominal.p_nominal[nominal.index("p", n)] / {"pump.b_p": 2.0e-6,
+                                         "pump.D_r": 3.183098861837907e-08}[n] - 1) < 1e-9, n
+        model, tr, _ = calibrate.synthetic_trace("free-bending", truth, t_end=3.0, dt=0.05, seed=seed,
+                                                 fidelity="minimal")
+        t0 = time.perf_counter()
+        cals = {h: calibrate.Calibration(model, tr, names, dt_max=dt_max, max_passes=0, hessian=h)
+                for h in ("gauss-newton", "limited-memory")}
+        t_build = time.perf_counter() - t0          # the interval map and its Jacobians (shared, cached)
+        sigma = cals["gauss-newton"].data_noise_levels()   # one weighting: the shared objective
+        cal = cals["gauss-newton"]
+        res_rows = []
+        for h in [m for m in methods if m != "nelder-mead"]:
+            c = cals[h]
+            t1 = time.perf_counter()
+            nth = len(names)
+            cbs = []
+            S, args = c.ipopt_solver(sigma, callback=lambda nz, ng: cbs.append(_Iterates(nz, ng, nth, t1)) or cbs[0])
+            cb, nz = cbs[0], args["x0"].size
+            t_setup = time.perf_counter() - t1
+            sol = S(**args)
+            t_total = time.perf_counter() - t1
+            st = S.stats()
+            th = np.asarray(sol["x"]).ravel()[nz - nth:]
+            n_ev = sum(int(st.get(f"n_call_{k}", 0)) for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
+            res_rows.append(dict(problem=label, method=f"IPOPT ({'Gauss–Newton' if h == 'gauss-newton' else 'L-BFGS'} "
+                                 "Hessian, multiple shooting, exact first derivatives)", th=th, evals_total=n_ev,
+                                 time_s=t_total, setup_s=t_setup, iterations=int(st.get("iter_count", 0)),
+                                 status=st.get("return_status"), iterates=cb.rec))
+        c_ref = cal.cost(res_rows[0]["th"], sigma) if res_rows else None
+        for r in res_rows:
+            r["cost"] = cal.cost(r["th"], sigma)
+            # the first iterate whose single-shooting cost is within 1e-6 of the reference (outside the timing)
+            k_hit = next((k for k, (_, thk) in enumerate(r["iterates"]) if np.all(thk > 0)
+                          and cal.cost(thk, sigma) <= c_ref * (1 + 1e-6)), None)
+            r["iter_to_optimum"] = k_hit
+            # IPOPT's evaluations and time to the optimum are its totals (to its own tolerance 1e-8): conservative
+            r["evals_to_optimum"] = r["evals_total"]
+            r["time_to_optimum_s"] = r["time_s"]
+        if "nelder-mead" in methods:
+            trace = []
+            t_start = time.perf_counter()
 
-    def f(th):
-        c = cal.cost(th, sigma) if np.all(np.asarray(th) > 0) else 1e30
-        trace.append((time.perf_counter() - t_start, c, np.array(th, dtype=float)))
-        return c
+            class Reached(Exception):
+                pass
 
-    minimize(f, np.ones(len(names)), method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-9, "maxfev": 2000})
-    vals = np.array([c for _, c, _ in trace])
-    best = np.minimum.accumulate(vals)
-    hit = np.nonzero(best <= c_ip * (1 + 1e-6))[0]
-    k = int(hit[0]) if hit.size else None
-    kb = int(np.argmin(vals))
-    rows.append(dict(method="scipy Nelder-Mead (single shooting)", cost=float(vals[kb]), evals_total=len(trace),
-                     evals_to_optimum=(k + 1 if k is not None else None), time_s=trace[-1][0],
-                     time_to_optimum_s=(trace[k][0] if k is not None else None),
-                     **{n: float(v * s0) for n, v, s0 in zip(names, trace[kb][2], cal.start)}))
-    ip = rows[0]
-    for r in rows:
-        r["eval_ratio_vs_ipopt"] = r["evals_to_optimum"] / ip["evals_to_optimum"] if r["evals_to_optimum"] else None
-        r["time_ratio_vs_ipopt"] = r["time_to_optimum_s"] / ip["time_to_optimum_s"] if r["time_to_optimum_s"] else None
+            def f(th):
+                cst = cal.cost(th, sigma) if np.all(np.asarray(th) > 0) else 1e30
+                trace.append((time.perf_counter() - t_start, cst, np.array(th, dtype=float)))
+                if c_ref is not None and cst <= c_ref * (1 + 1e-6):
+                    raise Reached
+                return cst
+
+            stopped = "its own tolerance"
+            try:
+                minimize(f, np.ones(len(names)), method="Nelder-Mead",
+                         options={"xatol": 1e-9, "fatol": 1e-9, "maxfev": 4000, "adaptive": len(names) > 2})
+            except Reached:
+                stopped = "reaching the optimum"
+            vals = np.array([cst for _, cst, _ in trace])
+            kb = int(np.argmin(vals))
+            hit = np.nonzero(vals <= c_ref * (1 + 1e-6))[0] if c_ref is not None else np.array([])
+            k = int(hit[0]) if hit.size else None
+            if k is None and len(trace) >= 4000:
+                stopped = "4000 evaluations"
+            res_rows.append(dict(problem=label, method="scipy Nelder–Mead (single shooting)", th=trace[kb][2],
+                                 cost=float(vals[kb]), evals_total=len(trace),
+                                 evals_to_optimum=(k + 1 if k is not None else None), time_s=trace[-1][0],
+                                 time_to_optimum_s=(trace[k][0] if k is not None else None), setup_s=0.0,
+                                 iterations=None, status=f"stopped at {stopped}", iter_to_optimum=None))
+        ref = res_rows[0]
+        for r in res_rows:
+            r["eval_ratio_vs_first"] = r["evals_to_optimum"] / ref["evals_to_optimum"] if r["evals_to_optimum"] else None
+            r["time_ratio_vs_first"] = r["time_to_optimum_s"] / ref["time_to_optimum_s"] if r["time_to_optimum_s"] else None
+            for n, v, s0 in zip(names, r.pop("th"), cal.start):
+                r[n] = float(v * s0)
+            r.pop("iterates", None)
+            r["build_s"] = t_build
+            r["cost_ref"] = c_ref
+        rows += res_rows
+        print(label, [(r["method"][:14], r["cost"], r["evals_to_optimum"], round(r["time_s"], 1)) for r in res_rows],
+              flush=True)
+    baseline_report(rows, dt_max, seed)
+
+
+def baseline_report(rows, dt_max, seed):
     lines = ["# IPOPT (exact derivatives) vs Nelder–Mead on the calibration problem", "",
-             f"Problem: the free-bending trace of the coverage study (seed {seed}, `minimal` rung, 3 s at 20 Hz, "
-             f"θ 0.2° and Δp 10 kPa noise), K_leak and T_c from the nominal values, ROS2 step {dt_max * 1e3:g} ms. "
-             "One cost for both: ½ Σ ((y − d)/σ)² with IPOPT's weights (the data's second-difference noise "
-             "levels; no re-weighting). IPOPT solves it by "
-             "multiple shooting (node states and parameters, exact first derivatives, L-BFGS Hessian); "
-             "Nelder–Mead by single shooting (one rest state and one simulation of the same interval map per "
-             "evaluation), from the same start. Model evaluations: IPOPT's calls of f, g, ∇f and ∂g (each one "
-             "pass over the whole trace; ∂g costs more than one simulation), Nelder–Mead's cost calls. "
-             "\"Same optimum\": cost within 1e-6 (relative) of IPOPT's. IPOPT's time includes building its "
-             f"solver (derivative generation); the interval maps were built once before both ({t_build:.1f} s). "
-             "Shared 2-core machine: compare the ratios.", "",
-             "| method | cost | K_leak [m³/(s·Pa)] | T_c [N·m] | evaluations (total) | evaluations to the optimum | "
-             "time [s] | time to optimum [s] | eval ratio | time ratio |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"Problems: the free-bending trace of the coverage study (seed {seed}, `minimal` rung, 3 s at 20 Hz, "
+             f"θ 0.2° and Δp 10 kPa noise), from the nominal values, ROS2 step {dt_max * 1e3:g} ms; two parameters "
+             "(K_leak, T_c) and four (K_leak, T_c, b_p, D_r). One cost for all: ½ Σ ((y − d)/σ)² with the data's "
+             "second-difference noise levels as weights (no re-weighting). IPOPT solves it by multiple shooting "
+             "(node states and parameters, exact first derivatives) with a Gauss–Newton Hessian (RᵀR of the "
+             "weighted residuals) or L-BFGS; Nelder–Mead by single shooting (one rest state and one simulation of "
+             "the same interval map per evaluation), from the same start (adaptive coefficients for 4 parameters). "
+             "**Evaluations**: IPOPT's calls of f, g, ∇f, ∂g and ∇²L (each one pass over the whole trace: f, g, "
+             "∇f and ∇²L cost about one simulation or less, ∂g, the interval Jacobians, about 6 simulations), "
+             "Nelder–Mead's cost calls (one simulation each). \"Same optimum\": single-shooting cost within 1e-6 "
+             "(relative) of the Gauss–Newton IPOPT's. IPOPT's figures are its totals to its own tolerance (1e-8), "
+             "including building its solver (`setup`); the interval map and its Jacobians were built once before "
+             "all methods (`build`). Nelder–Mead is stopped when it reaches the optimum. Ratios: method / first "
+             "row of the problem. Shared 2-core machine: compare the ratios.", "",
+             "| problem | method | cost | evaluations | evaluations to the optimum | IPOPT iterations (to 1e-6) | "
+             "time [s] (setup) | time to optimum [s] | eval ratio | time ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        er, tr_ = r["eval_ratio_vs_ipopt"], r["time_ratio_vs_ipopt"]
+        er, tr_ = r["eval_ratio_vs_first"], r["time_ratio_vs_first"]
         tto = "—" if r["time_to_optimum_s"] is None else f"{r['time_to_optimum_s']:.3g}"
         eto = "never" if r["evals_to_optimum"] is None else str(r["evals_to_optimum"])
-        lines.append(f"| {r['method']} | {r['cost']:.8g} | {r['pump.K_leak']:.6g} | {r['pump.T_c']:.6g} | "
-                     f"{r['evals_total']} | {eto} | {r['time_s']:.3g} | {tto} | "
-                     f"{'—' if er is None else f'{er:.1f}×'} | {'—' if tr_ is None else f'{tr_:.1f}×'} |")
+        its = "—" if r["iterations"] is None else f"{r['iterations']} ({r['iter_to_optimum']})"
+        lines.append(f"| {r['problem']} | {r['method']} | {r['cost']:.8g} | {r['evals_total']} | {eto} | {its} | "
+                     f"{r['time_s']:.3g} ({r['setup_s']:.2g}) | {tto} | {'—' if er is None else f'{er:.2f}×'} | "
+                     f"{'—' if tr_ is None else f'{tr_:.2f}×'} |")
+    lines += ["", f"Interval map and Jacobians built once: {rows[0]['build_s']:.1f} s (2 parameters)."]
     write_rows(RESULTS / "optimisation_calibration.csv", rows)
     write_text_atomic(RESULTS / "optimisation_calibration.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
@@ -247,6 +359,131 @@ def calibration_part(seeds: int, scenes=None, t_end: float = 3.0, dt: float = 0.
     coverage_report(rows, seeds, t_end, dt, dt_max)
 
 
+def linear_coverage_part(seeds: int = 2000, dt_max_minimal: float = 2.5e-3, cases=None):
+    """Why seeds 0–19 cover less than 95 %: for each coverage case,
+
+    * the noise-free trace fitted with the true noise levels as fixed weights (IPOPT, from the nominal
+      values): its offset from the truth in standard deviations is the bias of the fit model (ROS2 step,
+      interval map, rest start) against the generator (CVODES, rtol 1e-10);
+    * the estimator linearised at the truth, fed with *exactly* the noise the generator draws for seed s
+      (the same generator calls as :func:`hydrogrip.calibrate.synthetic_trace`): a Gauss–Newton step from
+      the truth on the noisy trace, σ_o re-estimated from its residuals, the step re-weighted by 1/σ_o and
+      its interval ± t_0.975(N − n_θ) sd, as ``calibrate`` does. It is checked against the full fits of
+      seeds 0–19 (calibration_coverage.csv) and then run for ``seeds`` seeds: the coverage a calibrated
+      estimator has, and how far a block of 20 seeds scatters around it.
+    """
+    import csv
+
+    from scipy.stats import t as student_t
+
+    full = {}
+    path = RESULTS / "calibration_coverage.csv"
+    if path.exists():
+        with open(path) as f:
+            for r in csv.DictReader(f):
+                if r["parameter"] != "*":
+                    tv, lo, hi = float(r["truth"]), float(r["lo"]), float(r["hi"])
+                    q = float(student_t.ppf(0.975, 118))
+                    full[(r["scene"], int(r["seed"]), r["parameter"])] = (float(r["value"]) - tv) / ((hi - lo) / 2 / q)
+    rows, inside_by_case = [], {}
+    for name, case in CASES.items():
+        if cases is not None and name not in cases:
+            continue
+        t0 = time.perf_counter()
+        dt_max = case.get("dt_max", dt_max_minimal)
+        names = list(case["truth"])
+        model, tr0, _ = calibrate.synthetic_trace(case.get("scene", name), case["truth"], t_end=3.0, dt=0.05, seed=0,
+                                                  fidelity=case.get("fidelity", "minimal"), push=case["push"],
+                                                  args=case.get("args"), overrides=case.get("overrides"),
+                                                  noise={"theta": 0.0, "dp": 0.0})
+        sig = {o: calibrate.SYNTHETIC_NOISE[o] for o in ("theta", "dp")}
+        # noise-free fit, fixed true weights, from the nominal values
+        cal_n = calibrate.Calibration(model, tr0, names, dt_max=dt_max, max_passes=0)
+        S, args = cal_n.ipopt_solver(sig)
+        sol = S(**args)
+        th_n = np.asarray(sol["x"]).ravel()[-len(names):]
+        p_fit = th_n * cal_n.start
+        # the linearisation at the truth
+        cal = calibrate.Calibration(model, tr0, names, start=case["truth"], dt_max=dt_max, max_passes=0)
+        one = np.ones(len(names))
+        X = cal._initial_guess(one)
+        J, _ = cal._sensitivities(X, one, sig)
+        A = np.linalg.inv(J.T @ J)
+        sd = np.sqrt(np.diag(A))
+        bias_fit = (p_fit / cal.start - 1.0) / sd
+        r0 = cal._residuals(X, one)
+        r0w = np.concatenate([r0[o] / sig[o] for o, _, _ in cal._mask])
+        bias_lin = -(A @ J.T @ r0w) / sd
+        n_res = r0w.size
+        q = float(student_t.ppf(0.975, n_res - len(names)))
+        Z = np.empty((seeds, len(names)))
+        for s_ in range(seeds):
+            rng = np.random.default_rng(s_)
+            nz = {o: rng.normal(0.0, calibrate.SYNTHETIC_NOISE[o], tr0.t.size) for o in ("theta", "dp")}
+            rw = r0w - np.concatenate([nz[o][si] / sig[o] for o, _, si in cal._mask])
+            d = -(A @ J.T @ rw)
+            rr = rw + J @ d
+            wv, k = [], 0
+            for o, nd, _ in cal._mask:
+                ro = rr[k:k + len(nd)]
+                k += len(nd)
+                sh = math.sqrt(float(ro @ ro) / (len(nd) - len(names) * len(nd) / n_res))
+                wv.append(np.full(len(nd), sh))
+            wv = np.concatenate(wv)
+            Jh = J / wv[:, None]
+            Ah = np.linalg.inv(Jh.T @ Jh)
+            Z[s_] = -(Ah @ Jh.T @ (rw / wv)) / np.sqrt(np.diag(Ah))
+        inside = np.abs(Z) <= q
+        inside_by_case[name] = inside
+        for j, n in enumerate(names):
+            zf = [full.get((name, s_, n)) for s_ in range(20)]
+            dz = [abs(a - b) for a, b in zip(zf, Z[:20, j]) if a is not None]
+            blocks = inside[: seeds // 20 * 20, j].reshape(-1, 20).sum(1)
+            rows.append(dict(case=name, rung=_rung(case), parameter=n, dt_max_ms=dt_max * 1e3,
+                             bias_noise_free_fit_sd=float(bias_fit[j]), bias_linearised_sd=float(bias_lin[j]),
+                             max_dz_vs_full_fits=(max(dz) if dz else None), full_fits_compared=len(dz),
+                             inside_seeds_0_19=int(inside[:20, j].sum()), mean_z_0_19=float(Z[:20, j].mean()),
+                             std_z_0_19=float(Z[:20, j].std(ddof=1)), seeds=seeds, coverage=float(inside[:, j].mean()),
+                             mean_z=float(Z[:, j].mean()), std_z=float(Z[:, j].std(ddof=1)),
+                             blocks_of_20_below_18=int(np.sum(blocks < 18)), blocks=int(blocks.size)))
+        print(name, f"{time.perf_counter() - t0:.1f} s", [(r["parameter"], round(r["bias_noise_free_fit_sd"], 3),
+              round(r["coverage"], 4)) for r in rows if r["case"] == name], flush=True)
+    # the minimal rung's 120 intervals per block of 20 seeds
+    mins = [k for k in inside_by_case if _rung(CASES[k]) == "minimal"]
+    nb = seeds // 20
+    counts = np.sum([inside_by_case[k][: nb * 20].reshape(nb, 20, -1).sum(axis=(1, 2)) for k in mins], axis=0) \
+        if mins else np.zeros(0)
+    n_int = 20 * sum(inside_by_case[k].shape[1] for k in mins)
+    lines = ["# Calibration coverage: bias and the scatter of 20 seeds (linearised estimator)", "",
+             "Cases of calibration_coverage.md (3 s at 20 Hz, θ 0.2°, Δp 10 kPa). **Noise-free fit**: the noise-free "
+             "trace fitted (IPOPT, from the nominal values, the true noise levels as fixed weights); its offset from "
+             "the truth in standard deviations is the fit model's bias against the generator. **Linearised "
+             "estimator**: a Gauss–Newton step from the truth on the trace with exactly the noise the generator "
+             "draws for each seed, σ re-estimated from its residuals and the step re-weighted, interval "
+             "± t_0.975 sd, as `calibrate` does; `max |Δz|` compares its z with the full fits of seeds 0–19 "
+             "(calibration_coverage.csv). z = (estimate − truth)/sd.", "",
+             "| case | parameter | ROS2 step [ms] | noise-free fit bias [sd] | linearised bias [sd] | max abs Δz vs "
+             "full fits (n) | seeds 0–19: inside, mean z, std z | "
+             f"{seeds} seeds: coverage, mean z, std z | blocks of 20 with < 18 inside |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        dz = "—" if r["max_dz_vs_full_fits"] is None else f"{r['max_dz_vs_full_fits']:.2f} ({r['full_fits_compared']})"
+        lines.append(f"| {r['case']} | {r['parameter']} | {r['dt_max_ms']:g} | {r['bias_noise_free_fit_sd']:+.3f} | "
+                     f"{r['bias_linearised_sd']:+.3f} | {dz} | {r['inside_seeds_0_19']}/20, {r['mean_z_0_19']:+.2f}, "
+                     f"{r['std_z_0_19']:.2f} | {r['coverage']:.1%}, {r['mean_z']:+.3f}, {r['std_z']:.3f} | "
+                     f"{r['blocks_of_20_below_18']}/{r['blocks']} |")
+    if counts.size:
+        lines += ["", f"`minimal` rung, {n_int} intervals per block of 20 seeds ({nb} blocks, seeds 20b…20b+19): "
+                  f"seeds 0–19 {int(counts[0])}/{n_int} ({counts[0] / n_int:.1%}); over all blocks mean "
+                  f"{counts.mean() / n_int:.1%}, 5th–95th percentile {np.percentile(counts, 5) / n_int:.1%}–"
+                  f"{np.percentile(counts, 95) / n_int:.1%}; blocks below 90 % ({math.ceil(0.9 * n_int)} intervals): "
+                  f"{int(np.sum(counts < math.ceil(0.9 * n_int)))}/{nb} ({np.mean(counts < math.ceil(0.9 * n_int)):.1%})."]
+    tag = f"_{dt_max_minimal * 1e3:g}ms" if dt_max_minimal != 2.5e-3 else ""
+    write_rows(RESULTS / f"calibration_linear{tag}.csv", rows)
+    write_text_atomic(RESULTS / f"calibration_linear{tag}.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
     write_rows(RESULTS / "calibration_coverage.csv", rows)
     lines = ["# Calibration: coverage of the 95 % intervals on synthetic traces", "",
@@ -287,7 +524,10 @@ def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--part", choices=("design", "calibration", "calibration-baseline", "all"), default="all")
+    ap.add_argument("--part", choices=("design", "calibration", "calibration-baseline", "calibration-linear", "all"),
+                    default="all")
+    ap.add_argument("--dt-max-ms", type=float, default=2.5, help="calibration-linear: the ROS2 step of the "
+                                                                  "minimal-rung cases [ms] (default 2.5)")
     ap.add_argument("--seeds", type=int, default=20, help="noise seeds per scene (default 20)")
     ap.add_argument("--scenes", default=None, help="calibration: only these scenes (comma-separated), into a "
                                                    "per-scene CSV (run several at once, then --merge)")
@@ -322,6 +562,9 @@ def main(argv=None):
         design_part()
     if a.part in ("calibration-baseline", "all"):
         calibration_baseline_part()
+    if a.part in ("calibration-linear", "all"):
+        linear_coverage_part(a.seeds if a.seeds != 20 else 2000, a.dt_max_ms * 1e-3,
+                             a.scenes.split(",") if a.scenes else None)
     if a.part in ("calibration", "all"):
         calibration_part(a.seeds, a.scenes.split(",") if a.scenes else None, first_seed=a.first_seed)
 

@@ -192,15 +192,22 @@ class Calibration:
         writes: a row at a step time shows the value *before* the step, so the input on [t_k, t_k+1) is
         row k+1's) or ``sample-and-hold`` (row k's value applies from t_k on, as a data logger records a
         command it then applies).
+    hessian : str
+        IPOPT's Hessian: ``gauss-newton`` (default; RᵀR of the weighted residuals, exact first derivatives,
+        no second derivatives of the interval map) or ``limited-memory`` (L-BFGS).
     """
 
     def __init__(self, model, trace: Trace, estimate, outputs=None, schedule=None, start=None, p=None,
                  h_max: float = 0.05, dt_max: float = 1.25e-3, initial: str = "rest", input_hold: str = "left-limit",
-                 default_outputs=("theta", "dp", "omega", "motor.current"), max_passes: int = 8):
+                 default_outputs=("theta", "dp", "omega", "motor.current"), max_passes: int = 8,
+                 hessian: str = "gauss-newton"):
         self.model = model
         self.trace = trace
         if input_hold not in ("left-limit", "sample-and-hold"):
             raise InputError(f"--input-hold '{input_hold}': valid values left-limit, sample-and-hold")
+        if hessian not in ("gauss-newton", "limited-memory"):
+            raise InputError(f"hessian '{hessian}': valid values gauss-newton, limited-memory")
+        self.hessian = hessian
         estimate = list(estimate)
         if not estimate:
             raise InputError("--estimate: name at least one parameter (GROUP.NAME)")
@@ -398,7 +405,7 @@ class Calibration:
         si = self.sample_of[sn]
         Ymap = self.yfun.map(sn.size, "serial")
         Y = Ymap(X[:, sn.tolist()], ca.DM(self.U[si].T), ca.repmat(th, 1, sn.size))
-        res = []
+        res, wres = [], []
         self._mask = []
         w = ca.MX.sym("w", len(self.outputs))
         f = 0.5 * 1e-8 * ca.sumsqr(th - 1.0)
@@ -409,9 +416,14 @@ class Calibration:
             r = ca.vec(Y[j, cols] - ca.DM(d[ok]).T)
             res.append(r)
             f = f + 0.5 * w[j] ** 2 * ca.sumsqr(r)
+            wres.append(w[j] * Y[j, cols].T)
             self._mask.append((o, sn[ok], si[ok]))
         z = ca.vertcat(ca.vec(X), th)
+        # the weighted outputs at the samples as a function of z: their Jacobian R gives the Gauss–Newton
+        # Hessian RᵀR of the objective (the data d are constants: R does not depend on them)
+        self._resw = ca.Function("resw", [z, w], [ca.vertcat(*wres)], ["z", "w"], ["rw"])
         g = ca.vertcat(*cons)
+        self._ng = g.numel()
         meta = [v for v in m.param_meta]
         lbth = np.array([max(meta[i]["lo"], 1e-300 if meta[i]["lo"] <= 0 and self.start[k] > 0 else meta[i]["lo"])
                          / self.start[k] for k, i in enumerate(self.idx)])
@@ -423,36 +435,75 @@ class Calibration:
         z0 = np.concatenate([X0.T.ravel(), theta0])
         return z, f, g, w, lbz, ubz, z0
 
-    def solve(self, progress_stream=None) -> CalibrationResult:
-        t0 = time.perf_counter()
+    def _gauss_newton_hessian(self, z, wsym) -> ca.Function:
+        """IPOPT's ``hess_lag``: the Gauss–Newton Hessian λ_f (RᵀR + 1e-8 I_θ) of the least-squares objective,
+        R = ∂(weighted outputs at the samples)/∂z (exact, from the model's derived-function owner), the
+        constraints' curvature left out (generalised Gauss–Newton for multiple shooting, Bock 1983): exact
+        where the residuals vanish, and it needs no second derivatives of the interval map."""
         m = self.model
-        nx, N = m.n_states, self.nodes.size
-        theta = np.ones(len(self.idx))
-        X0 = self._initial_guess(theta)
-        # σ_o from the data themselves: the noise of a densely sampled smooth signal from its second
-        # differences (std(Δ²d)/√6); the fit is then weighted by 1/σ_o and σ_o re-estimated from its residuals
+        nth = len(self.idx)
+        sig = tuple((o, tuple(int(v) for v in nd)) for o, nd, _ in self._mask)
+        R = m.derived.jacobian_of(self._key + ("resw", self.nodes.size, sig), self._resw, (0,))
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", self._ng)
+        Rz = R(z, wsym)
+        nz = z.numel()
+        reg = ca.DM(ca.Sparsity.diag(nz), 0.0)
+        reg[nz - nth:, nz - nth:] = 1e-8 * ca.DM.eye(nth)
+        H = lam_f * (ca.mtimes(Rz.T, Rz) + reg)
+        return ca.Function("nlp_hess_l", [z, wsym, lam_f, lam_g], [ca.triu(H)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def data_noise_levels(self) -> dict:
+        """σ_o from the data themselves: the noise of a densely sampled smooth signal from its second
+        differences (std(Δ²d)/√6, robust: median absolute deviation), ``{output: SI}``: IPOPT's weights."""
         sigma = {}
         for o in self.outputs:
             d = self.meas[o][np.isfinite(self.meas[o])]
             d2 = np.diff(d, 2)
             mad = float(np.median(np.abs(d2 - np.median(d2)))) * 1.4826 / math.sqrt(6.0)
             sigma[o] = max(mad, float(np.std(d)) * 1e-4, 1e-12)
-        total_evals = {}
-        it_total = 0
+        return sigma
+
+    def ipopt_solver(self, sigma, progress_stream=None, options=None, callback=None):
+        """IPOPT on the multiple-shooting NLP weighted by 1/σ_o, from the start parameters' simulated
+        trajectory: returns ``(solver, its call arguments)``. ``options`` are added to the solver's;
+        ``callback(n_z, n_g)`` makes its iteration callback."""
+        theta = np.ones(len(self.idx))
+        X0 = self._initial_guess(theta)
         z, f, g, wsym, lbz, ubz, z0 = self._nlp(X0, theta)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
-                "ipopt.max_iter": 300, "ipopt.hessian_approximation": "limited-memory",
-                "ipopt.limited_memory_max_history": 20}
+                "ipopt.max_iter": 300}
+        if self.hessian == "gauss-newton":
+            opts["hess_lag"] = self._gauss_newton_hessian(z, wsym)
+        else:
+            opts.update({"ipopt.hessian_approximation": "limited-memory", "ipopt.limited_memory_max_history": 20})
         if progress_stream is not None:
             from hydrogrip.design import _Progress
             opts["iteration_callback"] = _Progress(z.numel(), g.numel(), "calibrate", progress_stream, 1.0)
+        if callback is not None:
+            opts["iteration_callback"] = callback(z.numel(), g.numel())
+        opts.update(options or {})
         S = ca.nlpsol("calib", "ipopt", {"x": z, "f": f, "g": g, "p": wsym}, opts)
         wv = np.array([1.0 / sigma[o] for o in self.outputs])
-        sol = S(x0=z0, p=wv, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+        self._theta_bounds = (lbz[self.model.n_states * self.nodes.size:], ubz[self.model.n_states * self.nodes.size:])
+        return S, dict(x0=z0, p=wv, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+
+    def solve(self, progress_stream=None) -> CalibrationResult:
+        t0 = time.perf_counter()
+        m = self.model
+        nx, N = m.n_states, self.nodes.size
+        # IPOPT's fit is weighted by the data's own noise levels, then σ_o is re-estimated from its residuals
+        sigma = self.data_noise_levels()
+        total_evals = {}
+        it_total = 0
+        S, args = self.ipopt_solver(sigma, progress_stream)
+        sol = S(**args)
         if progress_stream is not None:
             progress_stream.write("\n")
         st = S.stats()
-        for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g"):
+        self.ipopt_stats = st
+        for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"):
             total_evals[k] = total_evals.get(k, 0) + int(st.get(f"n_call_{k}", 0))
         it_total += int(st.get("iter_count", 0))
         success = bool(st.get("success", False))
@@ -464,7 +515,6 @@ class Calibration:
         X0 = zs[: nx * N].reshape(N, nx).T
         theta = zs[nx * N:]
         self._dof = max(sum(len(a[1]) for a in self._mask) - len(self.idx), 1)
-        self._theta_bounds = (lbz[nx * N:], ubz[nx * N:])
         self.ipopt_theta = theta.copy()
         self.passes = [{"sigma_used": dict(sigma), "theta": theta.copy(), "step_sd": None}]
         sigma_data = dict(sigma)

@@ -150,3 +150,30 @@ def test_cli_unknown_parameter(tmp_path, capsys):
                                        "0.2,3,0.2,1,0\n")
     rc = main(["calibrate", "--data", path, "--fidelity", "minimal", "--estimate", "pump.K_lek", "--quiet"])
     assert rc == 2 and "--estimate" in capsys.readouterr().err
+
+
+def test_gauss_newton_hessian_is_RtR_of_the_weighted_residuals(fit_leakage):
+    """Source: independent — central finite differences of the weighted outputs at the samples.
+    IPOPT's Hessian (the default ``hessian="gauss-newton"``) is λ_f (RᵀR + 1e-8 I_θ) with R the Jacobian of
+    the weighted outputs w_o y_o(X_k, θ) with respect to the decision variables z = (node states, θ): built
+    at the start point and compared with RᵀR from finite differences (step 1e-6 of each scaled variable), to
+    1e-6 of its largest entry; the constraint multipliers do not enter it."""
+    import casadi as ca
+
+    cal, _ = fit_leakage
+    sigma = cal.data_noise_levels()
+    one = np.ones(1)
+    z0 = np.asarray(cal._nlp(cal._initial_guess(one), one)[-1], float)
+    w = np.array([1.0 / sigma[o] for o in cal.outputs])
+    H = cal._gauss_newton_hessian(ca.MX.sym("z", z0.size), ca.MX.sym("w", w.size))
+    Hz = np.asarray(ca.DM(H(z0, w, 2.0, np.ones(cal._ng)))).copy()
+    Hz = np.triu(Hz) + np.triu(Hz, 1).T
+    rw = lambda z: np.asarray(cal._resw(z, w)).ravel()  # noqa: E731
+    R = np.empty((rw(z0).size, z0.size))
+    for k in range(z0.size):
+        e = np.zeros(z0.size)
+        e[k] = 1e-6
+        R[:, k] = (rw(z0 + e) - rw(z0 - e)) / 2e-6
+    ref = 2.0 * (R.T @ R)
+    ref[-1, -1] += 2.0 * 1e-8
+    assert np.max(np.abs(Hz - ref)) < 1e-6 * np.max(np.abs(ref))
