@@ -209,7 +209,7 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=N
             res_rows.append(dict(problem=label, method=f"IPOPT ({'Gauss–Newton' if h == 'gauss-newton' else 'L-BFGS'} "
                                  "Hessian, multiple shooting, exact first derivatives)", th=th, evals_total=n_ev,
                                  time_s=t_total, setup_s=t_setup, iterations=int(st.get("iter_count", 0)),
-                                 status=st.get("return_status"), iterates=cb.rec))
+                                 status=st.get("return_status"), iterates=cb.rec, hessian=h))
         c_ref = cal.cost(res_rows[0]["th"], sigma) if res_rows else None
         for r in res_rows:
             r["cost"] = cal.cost(r["th"], sigma)
@@ -217,9 +217,19 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=N
             k_hit = next((k for k, (_, thk) in enumerate(r["iterates"]) if np.all(thk > 0)
                           and cal.cost(thk, sigma) <= c_ref * (1 + 1e-6)), None)
             r["iter_to_optimum"] = k_hit
-            # IPOPT's evaluations and time to the optimum are its totals (to its own tolerance 1e-8): conservative
-            r["evals_to_optimum"] = r["evals_total"]
-            r["time_to_optimum_s"] = r["time_s"]
+            # evaluations and time to the optimum counted as for Nelder–Mead: IPOPT run again, stopped after the
+            # iterate that reached it (deterministic: the same iterates); its totals where it never did before
+            # its own tolerance (1e-8)
+            r["evals_to_optimum"], r["time_to_optimum_s"] = r["evals_total"], r["time_s"]
+            if k_hit is not None and k_hit < r["iterations"]:
+                c = cals[r["hessian"]]
+                t1 = time.perf_counter()
+                S, args = c.ipopt_solver(sigma, options={"ipopt.max_iter": max(k_hit, 1), "error_on_fail": False})
+                S(**args)
+                st = S.stats()
+                r["time_to_optimum_s"] = time.perf_counter() - t1
+                r["evals_to_optimum"] = sum(int(st.get(f"n_call_{k}", 0))
+                                            for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"))
         if "nelder-mead" in methods:
             trace = []
             t_start = time.perf_counter()
@@ -250,7 +260,8 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=N
                                  cost=float(vals[kb]), evals_total=len(trace),
                                  evals_to_optimum=(k + 1 if k is not None else None), time_s=trace[-1][0],
                                  time_to_optimum_s=(trace[k][0] if k is not None else None), setup_s=0.0,
-                                 iterations=None, status=f"stopped at {stopped}", iter_to_optimum=None))
+                                 iterations=None, status=f"stopped at {stopped}", iter_to_optimum=None,
+                                 hessian=None))
         ref = res_rows[0]
         for r in res_rows:
             r["eval_ratio_vs_first"] = r["evals_to_optimum"] / ref["evals_to_optimum"] if r["evals_to_optimum"] else None
@@ -278,8 +289,9 @@ def baseline_report(rows, dt_max, seed):
              "**Evaluations**: IPOPT's calls of f, g, ∇f, ∂g and ∇²L (each one pass over the whole trace: f, g, "
              "∇f and ∇²L cost about one simulation or less, ∂g, the interval Jacobians, about 6 simulations), "
              "Nelder–Mead's cost calls (one simulation each). \"Same optimum\": single-shooting cost within 1e-6 "
-             "(relative) of the Gauss–Newton IPOPT's. IPOPT's figures are its totals to its own tolerance (1e-8), "
-             "including building its solver (`setup`); the interval map and its Jacobians were built once before "
+             "(relative) of the Gauss–Newton IPOPT's. IPOPT's evaluations and time to the optimum: IPOPT run again "
+             "with its iteration limit at the first iterate whose single-shooting cost reached it (the same "
+             "iterates), including building its solver (`setup`); its totals run to its own tolerance (1e-8). The interval map and its Jacobians were built once before "
              "all methods (`build`). Nelder–Mead is stopped when it reaches the optimum. Ratios: method / first "
              "row of the problem. Shared 2-core machine: compare the ratios.", "",
              "| problem | method | cost | evaluations | evaluations to the optimum | IPOPT iterations (to 1e-6) | "
@@ -294,7 +306,10 @@ def baseline_report(rows, dt_max, seed):
                      f"{r['time_s']:.3g} ({r['setup_s']:.2g}) | {tto} | {'—' if er is None else f'{er:.2f}×'} | "
                      f"{'—' if tr_ is None else f'{tr_:.2f}×'} |")
     lines += ["", f"Interval map and Jacobians built once: {rows[0]['build_s']:.1f} s (2 parameters)."]
-    write_rows(RESULTS / "optimisation_calibration.csv", rows)
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    write_rows(RESULTS / "optimisation_calibration.csv", [{k: r.get(k) for k in keys} for r in rows])
     write_text_atomic(RESULTS / "optimisation_calibration.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -14,7 +14,8 @@ The estimation problem (multiple shooting):
   θ_j = p_j / p_j,start are the decision variables;
 * continuity X_{k+1} = F(X_k, u_k, p, h_k), F a fixed number of steps of the L-stable, second-order
   linearly implicit Rosenbrock method ROS2 (stable on the stiff current loop and oil), written in CasADi SX
-  so that IPOPT gets exact first derivatives cheaply (its Hessian is approximated by L-BFGS). The step
+  so that IPOPT gets exact first derivatives cheaply (its Hessian is the Gauss–Newton RᵀR of the weighted
+  residuals by default, or L-BFGS). The step
   error is numerics and shrinks as dt_max²: the tests check it against CVODES;
 * the trace starts at rest (every scene here does): ẋ(X_0, u_0, p) = 0 with the oil total fixed, so the
   initial state follows the parameters (``initial="free"`` estimates it instead);
