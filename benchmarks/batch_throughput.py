@@ -6,9 +6,11 @@ middle third, sampling
 ``pump.K_leak`` (lognormal σ_ln 0.5), ``oil.alpha0`` (uniform 0.1–2 %) and ``object.theta_c`` (uniform
 42–50°), seed 1 — the same rows whatever the backend (checked: every backend's rows are identical to the
 serial ones, bit for bit). Backends: ``serial`` (1 worker, this process), ``processes`` (2 local workers,
-fork), ``dask`` (a 2-worker ``LocalCluster``, processes, 1 thread each; started once before the sizes,
-its start-up time reported separately; the workers build the plant on their first task, inside the
-first, smallest study).
+fork), ``dask`` (hydrogrip's 2-worker ``batch.local_cluster``: processes, 1 thread each, workers started
+without Dask's ``MALLOC_TRIM_THRESHOLD_``; what ``--dask local:2`` runs on) and ``dask-default`` (a stock
+2-worker ``LocalCluster`` with Dask's default worker environment, for comparison). Each cluster is started
+once before the sizes, its start-up time reported separately; the workers build the plant on their first
+task, inside the first, smallest study.
 
 Goals (issue 17): ≥ 1.8× on 2 workers at ≥ 1,000 runs; Dask within 10 % of processes at ≥ 1,000 runs;
 per-run overhead ≤ 2× a single run's engine time, where the engine time is the compiled closed loop of
@@ -128,7 +130,7 @@ def study_cpu_s(backend: str, a: dict, b: dict) -> tuple[float, float]:
     and the cluster's processes. The second also holds what the idle cluster used meanwhile."""
     d = {k: b[k] - a[k] for k in a}
     mine = {"serial": d["main"], "processes": d["main"] + d["children"],
-            "dask": d["process"] + d["descendants"]}[backend]
+            "dask": d["process"] + d["descendants"]}[backend.split("-")[0]]
     return mine, d["process"] + d["children"] + d["descendants"]
 
 
@@ -144,6 +146,9 @@ def machine_cpu_s() -> tuple[float, float]:
     return (user + nice + system + irq + softirq) / _tick(), steal / _tick()
 
 
+BACKENDS = ("serial", "processes", "dask", "dask-default")
+
+
 def canon(rows):
     return json.dumps(rows, sort_keys=True)
 
@@ -152,7 +157,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="16,100,1000,10000", help="study sizes [runs], comma-separated")
     ap.add_argument("--t-end-s", type=float, default=1.5, help="horizon of each run [s] (default 1.5)")
-    ap.add_argument("--backends", default="serial,processes,dask", help="subset of serial,processes,dask")
+    ap.add_argument("--backends", default="serial,processes,dask,dask-default",
+                    help="subset of serial,processes,dask,dask-default")
     ap.add_argument("--tag", default="", help="suffix of the result files (e.g. tiny)")
     ap.add_argument("--out", default=str(RESULTS), help="results folder")
     args = ap.parse_args(argv)
@@ -163,8 +169,8 @@ def main(argv=None):
         print(f"batch_throughput: error: --sizes '{args.sizes}' must be whole numbers >= 1 [runs]", file=sys.stderr)
         return 2
     backends = [b for b in args.backends.split(",") if b]
-    if not backends or set(backends) - {"serial", "processes", "dask"}:
-        print(f"batch_throughput: error: --backends '{args.backends}' must list serial, processes, dask",
+    if not backends or set(backends) - set(BACKENDS):
+        print(f"batch_throughput: error: --backends '{args.backends}' must list some of {', '.join(BACKENDS)}",
               file=sys.stderr)
         return 2
     if not (0 < args.t_end_s <= 60):
@@ -179,24 +185,31 @@ def main(argv=None):
         f"{one['engine_cpu_s'] * 1e3:.2f} ms, whole {one['whole_cpu_s'] * 1e3:.2f} ms)")
     import contextlib
 
-    cluster_s = float("nan")
+    cluster_s = {}
     rows = []
     with contextlib.ExitStack() as stack:
-        client = None
-        if "dask" in backends:
+        clients = {}
+        for be in ("dask", "dask-default"):
+            if be not in backends:
+                continue
             from dask.distributed import Client, LocalCluster
 
+            from hydrogrip.controllers import batch
+
             t0 = time.perf_counter()
-            cluster = stack.enter_context(LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                       dashboard_address=":0"))
-            client = stack.enter_context(Client(cluster))
-            cluster_s = time.perf_counter() - t0
+            if be == "dask":
+                cluster = stack.enter_context(batch.local_cluster(2))
+            else:
+                cluster = stack.enter_context(LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                                           dashboard_address=None))
+            clients[be] = stack.enter_context(Client(cluster))
+            cluster_s[be] = time.perf_counter() - t0
         for n in sizes:
             samples = mc.draw(dists, n, 1, model)
             ref = None
             for be in backends:
                 kw = {"workers": 1} if be == "serial" else ({"workers": 2} if be == "processes" else
-                                                             {"dask_address": client})
+                                                             {"dask_address": clients[be]})
                 log(f"[batch] {n} runs on {be}")
                 load = os.getloadavg()[0]
                 own0, (busy0, steal0) = own_cpu_s(), machine_cpu_s()
@@ -254,6 +267,7 @@ def write_md(path, rows, one, cluster_s, args):
     big = [r for r in rows if r["runs"] >= 1000]
     sp = [r["speedup_vs_serial"] for r in big if r["backend"] == "processes"]
     dk = [r["vs_processes"] for r in big if r["backend"] == "dask"]
+    dk0 = [r["vs_processes"] for r in big if r["backend"] == "dask-default"]
     ser = [r for r in rows if r["backend"] == "serial"]
     over_rows = [r for r in ser if r["runs"] >= 100] or ser
     over = [(r["per_run_ms"] / 1e3 - eng) / eng for r in over_rows]
@@ -278,7 +292,10 @@ def write_md(path, rows, one, cluster_s, args):
              f"**Machine:** 2 cores, {machine}. `cores busy` is the core-seconds the backend's computing processes "
              "used (serial: the main thread; processes: it and the pool's workers; dask: this process with the "
              "scheduler, and the cluster's nannies and workers) over the study's wall time: 2 workers that get both "
-             "cores show ≈ 2; `others` is the same for everything else on the machine (/proc/stat less all of this "
+             "cores show ≈ 2; `dask` is hydrogrip's `batch.local_cluster(2)` (the workers start without Dask's "
+             "`MALLOC_TRIM_THRESHOLD_=65536`, which switches glibc's dynamic mmap threshold off; see "
+             "controllers/batch.py), `dask-default` a stock `LocalCluster(n_workers=2, threads_per_worker=1)`; "
+             "`others` is the same for everything else on the machine (/proc/stat less all of this "
              "benchmark's processes), `steal` the cores the hypervisor gave to other machines.", "",
              f"Workload: Monte Carlo of the `disturbance` scene with the `{OBJECT}` object (asked for explicitly), "
              f"{args.t_end_s:g} s per run ({int(round(args.t_end_s * 1000))} "
@@ -289,8 +306,9 @@ def write_md(path, rows, one, cluster_s, args):
              f"{whole * 1e3:.2f} ms wall / {one['whole_cpu_s'] * 1e3:.2f} ms CPU, of which the steady state and "
              f"controller start {one['steady_cpu_s'] * 1e3:.2f} ms ({100 * share['steady_cpu_s']:.0f} %), the engine "
              f"{100 * share['engine_cpu_s']:.0f} %, the rest (metrics, row) "
-             f"{100 * (1 - share['steady_cpu_s'] - share['engine_cpu_s']):.0f} %. Dask LocalCluster start-up "
-             f"(2 workers): {cluster_s:.2f} s (not in the table's wall times; the workers' first plant build is).", "",
+             f"{100 * (1 - share['steady_cpu_s'] - share['engine_cpu_s']):.0f} %. Dask cluster start-up "
+             f"(2 workers): " + (", ".join(f"{k} {v:.2f} s" for k, v in cluster_s.items()) or "not run")
+             + " (not in the table's wall times; the workers' first plant build is).", "",
              "| runs | backend | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes "
              "| CPU per run [ms] | cores busy | others [cores] | steal [cores] | identical rows "
              "| load avg at start → end | machine |",
@@ -305,7 +323,9 @@ def write_md(path, rows, one, cluster_s, args):
               f"* 2 workers ≥ 1.8× serial: measured {', '.join(f'{v:.2f}×' for v in sp) or 'not run'}"
               f" → {'met' if sp and min(sp) >= 1.8 else 'NOT met' if sp else 'n/a'}",
               f"* Dask within 10 % of processes: measured {', '.join(f'{v:.3f}' for v in dk) or 'not run'}"
-              f" → {'met' if dk and min(dk) >= 0.9 else 'NOT met' if dk else 'n/a'}",
+              f" → {'met' if dk and min(dk) >= 0.9 else 'NOT met' if dk else 'n/a'}"
+              + (f" (Dask's stock worker environment, `dask-default`: {', '.join(f'{v:.3f}' for v in dk0)})"
+                 if dk0 else ""),
               f"* per-run overhead ≤ 2× engine time: (serial wall per run − engine) / engine = "
               f"{', '.join(f'{v:.2f}' for v in over) or 'n/a'} (serial, at {over_at or '-'} runs)"
               f" → {'met' if over and max(over) <= 2 else 'NOT met' if over else 'n/a'}; in CPU time "
@@ -323,7 +343,7 @@ def plot(path, rows, eng):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
-    for be, mk in (("serial", "o-"), ("processes", "s-"), ("dask", "^-")):
+    for be, mk in (("serial", "o-"), ("processes", "s-"), ("dask", "^-"), ("dask-default", "v--")):
         rr = [r for r in rows if r["backend"] == be]
         if rr:
             ax[0].semilogx([r["runs"] for r in rr], [r["runs_per_s"] for r in rr], mk, label=be)

@@ -8,8 +8,20 @@ them
 * ``serial``     — in this process;
 * ``processes``  — on a local process pool (``fork`` where it exists: the workers inherit whatever the
   parent built in ``prepare``, e.g. the plant and its compiled closed loop);
-* ``dask``       — on a Dask cluster: a ``distributed.Client``/``LocalCluster`` or a scheduler address
-  (``tcp://host:8786``); the problem is scattered to the workers once.
+* ``dask``       — on a Dask cluster: a ``distributed.Client``/``LocalCluster``, a scheduler address
+  (``tcp://host:8786``), or ``"local"`` / ``"local:N"`` for a local cluster of N workers that the study
+  starts and stops itself (:func:`local_cluster`); the problem is scattered to the workers once.
+
+**Dask workers and glibc's allocator.** Dask's nanny starts every worker with
+``MALLOC_TRIM_THRESHOLD_=65536`` (``distributed.nanny.pre-spawn-environ``), so that a worker holding large
+data returns freed memory to the OS soon. Setting the trim threshold also switches off glibc's dynamic mmap
+threshold: every block above 128 KiB (a run's logs, the closed loop's buffers) is then mapped and unmapped
+on each allocation and its pages faulted in afresh. On short runs this made a Dask worker's CPU per run
+about 20 % dearer than a forked pool worker's (``benchmarks/results/batch_throughput_short.md``).
+:func:`local_cluster` starts its workers with Dask's other pre-spawn settings but without that one; a
+cluster you start yourself can do the same with ``dask.config.set({"distributed.nanny.pre-spawn-environ":
+batch.worker_environ()})`` before it spawns workers (or ``MALLOC_TRIM_THRESHOLD_`` left unset in the
+workers' environment on a remote cluster). Results are the same bit for bit either way.
 
 **Identical results.** The chunks depend only on the number of items and ``chunk_size`` (never on the
 backend or the worker count), every item is computed by the same code whatever chunk it is in, and the
@@ -219,6 +231,63 @@ def read_result_file(path: str) -> tuple[dict, list[dict]]:
     return d, rows
 
 
+#: what ``dask_address="local[:N]"`` asks for: a local cluster started (and stopped) by the study
+LOCAL_PREFIX = "local"
+
+
+def worker_environ() -> dict:
+    """Dask's configured pre-spawn environment of its workers less ``MALLOC_TRIM_THRESHOLD_`` (see the
+    module docstring): the environment :func:`local_cluster` starts its workers with."""
+    require_dask()
+    import dask
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {})
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    return env
+
+
+def local_cluster(n_workers: int = 2, **kwargs):
+    """A ``distributed.LocalCluster`` for hydrogrip's studies: ``n_workers`` worker processes with one thread
+    each (the runs hold the GIL in CasADi's Python calls, so threads would share one core), no dashboard
+    unless asked, and workers started with :func:`worker_environ`. Close it (or use it as a context
+    manager) when done; ``kwargs`` go to ``LocalCluster``."""
+    dd = require_dask()
+    if not isinstance(n_workers, int) or n_workers < 1:
+        raise InputError(f"Dask workers = {n_workers!r} must be a whole number >= 1")
+    opts = dict(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    opts.update(kwargs)
+    import dask
+
+    # A nanny also writes its pre-spawn environment into this process's os.environ before spawning (Dask's
+    # nanny docs: "poisoning the process running the Nanny"), so after any earlier cluster in this process
+    # the variable would reach the workers through inheritance: keep it out while this cluster spawns.
+    saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": worker_environ()}):
+            return dd.LocalCluster(**opts)
+    finally:
+        if saved is not None:
+            os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
+
+
+def parse_local_address(address) -> int | None:
+    """The worker count of ``"local"`` (every core) or ``"local:N"``; None for any other address. A malformed
+    ``local:…`` is a one-line InputError."""
+    if not isinstance(address, str) or not (address == LOCAL_PREFIX or address.startswith(LOCAL_PREFIX + ":")):
+        return None
+    if address == LOCAL_PREFIX:
+        return os.cpu_count() or 1
+    text = address[len(LOCAL_PREFIX) + 1:]
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1 or n > 1024:
+        raise InputError(f"Dask address '{address}': the worker count after 'local:' must be a whole number "
+                         f"in [1, 1024]")
+    return n
+
+
 def require_dask(feature: str = "a study on a Dask cluster"):
     """``dask.distributed``, or a one-line InputError naming the extra that installs it (checked before any
     work starts)."""
@@ -261,7 +330,9 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
     workers : int, optional
         Local worker processes (default: every core); 1 runs serially in this process.
     dask_address : str, distributed.Client or LocalCluster, optional
-        Run on Dask instead of local processes.
+        Run on Dask instead of local processes: a client, a cluster, a scheduler address, or ``"local"`` /
+        ``"local:N"`` (a :func:`local_cluster` of every core / N workers, started and stopped by this call;
+        its start-up, about 1 s, is in ``wall_s``).
     chunk_size : int, optional
         Items per chunk (default :func:`default_chunk_size`); fixes the chunks for every backend.
     result_file : str, optional
@@ -282,6 +353,7 @@ def run_study(fn, problem, items: list, *, workers: int | None = None, dask_addr
         raise InputError("the study has no runs")
     if dask_address is not None:
         require_dask()
+        parse_local_address(dask_address)   # a malformed local:N fails before any work
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise InputError(f"workers = {workers!r} must be a whole number >= 1")
     cs = default_chunk_size(len(items)) if chunk_size is None else chunk_size
@@ -387,7 +459,14 @@ def _run_dask(fn, problem, chunks, todo, address, record) -> int:
     Client, as_completed = dd.Client, dd.as_completed
 
     own = not isinstance(address, Client)
-    client = Client(address) if own else address
+    n_local = parse_local_address(address)
+    cluster = local_cluster(n_local) if n_local is not None else None
+    try:
+        client = Client(cluster if cluster is not None else address) if own else address
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         if todo:
@@ -404,4 +483,6 @@ def _run_dask(fn, problem, chunks, todo, address, record) -> int:
     finally:
         if own:
             client.close()
+        if cluster is not None:
+            cluster.close()
     return n_workers

@@ -95,7 +95,8 @@ def register(subparsers) -> None:
     s.add_argument("--workers", type=Q["workers"].argtype("--workers"), default=None, metavar="N",
                    help=Q["workers"].help() + " (default: all cores)")
     s.add_argument("--dask", default=None, metavar="ADDRESS",
-                   help="run on the Dask scheduler at ADDRESS (needs the extra: pip install \"hydrogrip[dask]\")")
+                   help="run on the Dask scheduler at ADDRESS, or 'local' / 'local:N' for a local Dask cluster of "
+                        "every core / N workers (needs the extra: pip install \"hydrogrip[dask]\")")
     s.add_argument("--chunk", type=Q["chunk"].argtype("--chunk"), default=None, metavar="N",
                    help=Q["chunk"].help() + " (default: ~2 tasks per worker)")
     s.add_argument("--t-end", type=Q["t_end"].argtype("--t-end"), default=None, metavar="S",
@@ -364,7 +365,10 @@ def _sweep(args) -> int:
     outputs = Outputs(force=args.force)
     outputs.folder(args.out, "--out", ("sweep.csv", "sweep.png", "sweep.json"))
     if args.dask is not None:
+        from hydrogrip.controllers.batch import parse_local_address
+
         require("dask.distributed", "sweep --dask")
+        parse_local_address(args.dask)
     kp = parse_range(args.kp, "kp")
     ki = parse_range(args.ki, "ki")
     n_pairs = len(kp) * len(ki)

@@ -61,7 +61,8 @@ def register(subparsers) -> None:
                                                                   "(default 0.95)")
     m.add_argument("--workers", type=int, default=None, help="local worker processes, >= 1 (default: all cores)")
     m.add_argument("--dask", default=None, metavar="ADDRESS",
-                   help="run on a Dask scheduler (tcp://host:8786) instead of local processes")
+                   help="run on a Dask scheduler (tcp://host:8786) instead of local processes; 'local' or "
+                        "'local:N' starts a local Dask cluster of every core / N workers for the study")
     m.add_argument("--chunk", type=int, default=None, help="runs per task, >= 1 (default: about 32 tasks)")
     m.add_argument("--out", default="out/montecarlo", help="output folder (default out/montecarlo)")
     m.add_argument("--force", action="store_true",
@@ -103,7 +104,10 @@ def _montecarlo(args) -> int:
     if args.dask is not None:
         from hydrogrip.controllers.batch import require_dask
 
+        from hydrogrip.controllers.batch import parse_local_address
+
         require_dask("montecarlo on a Dask cluster")   # before any work
+        parse_local_address(args.dask)
     extra = {}
     if args.push_n is not None:
         extra["push"] = args.push_n

@@ -77,6 +77,12 @@ def test_bad_arguments_are_refused():
         batch.run_study(toy_chunk, Toy(1.0), ITEMS, workers=0, progress=False)
     with pytest.raises(InputError, match="chunk size"):
         batch.run_study(toy_chunk, Toy(1.0), ITEMS, chunk_size=0, progress=False)
+    if batch.parse_local_address("tcp://h:1") is None:   # only a local[:N] address is parsed
+        for bad in ("local:0", "local:x", "local:"):
+            with pytest.raises(InputError, match=r"local:'.*\[1, 1024\]"):
+                pytest.importorskip("dask.distributed")
+                batch.run_study(toy_chunk, Toy(1.0), ITEMS, dask_address=bad, progress=False)
+    assert batch.parse_local_address("local:3") == 3 and batch.parse_local_address("local") >= 1
 
 
 def test_killed_study_resumes_to_the_same_file(tmp_path):
@@ -250,8 +256,31 @@ def test_backends_identical_bit_for_bit(mc_study):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl:
         dsk, dinfo = mc.run_study(problem, samples, dask_address=cl.scheduler_address, chunk_size=2, progress=False)
     assert dinfo["backend"] == "dask" and dinfo["workers"] == 2
-    assert _canon(serial) == _canon(procs) == _canon(dsk)
+    own, oinfo = mc.run_study(problem, samples, dask_address="local:2", chunk_size=2, progress=False)
+    assert oinfo["backend"] == "dask" and oinfo["workers"] == 2
+    assert _canon(serial) == _canon(procs) == _canon(dsk) == _canon(own)
     assert all(np.isfinite(r["dip_deg"]) for r in serial if r["status"] == "ok")
+
+
+def test_local_cluster_workers_keep_glibc_default_trim():
+    """hydrogrip's local cluster starts its workers with Dask's pre-spawn environment less
+    MALLOC_TRIM_THRESHOLD_ (the setting that switches glibc's dynamic mmap threshold off), and nothing else
+    changed.
+
+    Check: interface — the workers' environment as the workers see it"""
+    distributed = pytest.importorskip("dask.distributed")
+    import dask
+
+    dask_env = dask.config.get("distributed.nanny.pre-spawn-environ")
+    assert "MALLOC_TRIM_THRESHOLD_" in dask_env   # what Dask does by default (else this test checks nothing)
+    with batch.local_cluster(1) as cl, distributed.Client(cl) as client:
+        seen = list(client.run(_worker_env, sorted(dask_env)).values())[0]
+    assert seen["MALLOC_TRIM_THRESHOLD_"] is None
+    assert all(seen[k] == str(v) for k, v in dask_env.items() if k != "MALLOC_TRIM_THRESHOLD_")
+
+
+def _worker_env(names):
+    return {k: os.environ.get(k) for k in names}
 
 
 def test_real_study_killed_midway_resumes_identically(mc_study, tmp_path, monkeypatch):
