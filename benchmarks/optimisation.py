@@ -506,8 +506,8 @@ def coverage_report(rows, seeds, t_end=3.0, dt=0.05, dt_max=2.5e-3):
              "seeds a case completed are counted); fit from the nominal parameters (ROS2 step "
              f"{dt_max * 1e3:g} ms at the `minimal` rung, 1.25 ms at the default rung; shooting interval = sample "
              "interval), IPOPT then re-weighted Gauss–Newton "
-             "(docs/calibration.md). pressure-step: a 0.5 MPa step. payload-hold: the 2 kg object with a 10 N "
-             "downward push from 1 s to 2 s. "
+             "(docs/calibration.md). pressure-step: a 0.5 MPa step. payload-hold: the 2 kg object as a weight "
+             "against a compliant wall (`object=weight-contact`) with a 10 N downward push from 1 s to 2 s. "
              "z = (estimate − truth)/σ_j with σ_j the reported standard deviation: a calibrated interval has "
              "std(z) ≈ 1.", "",
              "| case | rung | parameter | truth | seeds inside 95 % interval | median estimate | "
