@@ -177,3 +177,26 @@ def test_gauss_newton_hessian_is_RtR_of_the_weighted_residuals(fit_leakage):
     ref = 2.0 * (R.T @ R)
     ref[-1, -1] += 2.0 * 1e-8
     assert np.max(np.abs(Hz - ref)) < 1e-6 * np.max(np.abs(ref))
+
+
+def test_constraint_jacobian_matches_finite_differences(fit_leakage):
+    """Source: independent — central finite differences of the constraints along random directions.
+    IPOPT's ``jac_g`` is assembled from the interval Jacobians (A_k, B_k) and the rest conditions'
+    Jacobian; along three seeded random directions v of the decision variables (node states and θ),
+    J v equals (g(z + εv) − g(z − εv))/2ε with ε = 1e-6 to 1e-5 of its largest entry."""
+    import casadi as ca
+
+    cal, _ = fit_leakage
+    one = np.ones(1)
+    z, _, g, w, _, _, z0 = cal._nlp(cal._initial_guess(one), one)
+    gf = ca.Function("g", [z, w], [g])
+    jf = ca.Function("jg", [z, w], [cal._jac_g_expr])
+    wv = np.ones(len(cal.outputs))
+    rng = np.random.default_rng(7)
+    zp = np.asarray(z0, float) + 1e-3 * rng.normal(size=z0.size)
+    Jz = np.asarray(ca.DM(jf(zp, wv)))
+    for _ in range(3):
+        v = rng.normal(size=z0.size)
+        fd = (np.asarray(gf(zp + 1e-6 * v, wv)) - np.asarray(gf(zp - 1e-6 * v, wv))).ravel() / 2e-6
+        jv = Jz @ v
+        assert np.max(np.abs(jv - fd)) < 1e-5 * np.max(np.abs(jv))
