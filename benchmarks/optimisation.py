@@ -117,14 +117,19 @@ def design_part():
     print("\n".join(lines))
 
 
-#: the derivative-free baseline's problems: the coverage study's two-parameter free-bending fit, and four
-#: parameters from the same trace (leakage, Coulomb and viscous friction, displacement: 2.4 %, 4.2 %, 30 % and
-#: 0.14 % relative standard deviation at θ 0.2° / Δp 10 kPa noise; T_c and b_p correlated −0.995), the
-#: truths of b_p and D_r 30 % above and 5 % below their nominal values
+#: the derivative-free baseline's problems (free-bending, `minimal` rung): the coverage study's two-parameter
+#: fit; four parameters from the same trace (leakage, Coulomb and viscous friction, displacement: 2.4 %, 4.2 %,
+#: 30 % and 0.14 % relative standard deviation at θ 0.2° / Δp 10 kPa noise; T_c and b_p correlated −0.995);
+#: six from a current staircase (0.6, 1.0, 0.4, 0.8 A from 0.1, 0.8, 1.6, 2.3 s; θ 6–96°, Δp ≤ 1.25 MPa), which
+#: also separates the pressure-proportional friction C_f and the rotor inertia J_m (21, 4.7, 2.6, 26, 0.13 and
+#: 1.1 %; largest |correlation| 0.98). Truths: K_leak 3e-13, T_c 4e-3, the others the factor given × nominal.
 BASELINE_PROBLEMS = {
-    "2 parameters": {"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3},
-    "4 parameters": {"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3, "pump.b_p": 1.3 * 2.0e-6,
-                     "pump.D_r": 0.95 * 3.183098861837907e-08},
+    "2 parameters": dict(truth={"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3}),
+    "4 parameters": dict(truth={"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3}, factor={"pump.b_p": 1.3, "pump.D_r": 0.95}),
+    "6 parameters (current staircase)": dict(
+        truth={"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3},
+        factor={"pump.C_f": 1.1, "pump.b_p": 1.3, "pump.D_r": 0.95, "motor.J_m": 1.2},
+        inputs={"i_cmd": [(0.0, 0.0), (0.1, 0.6), (0.8, 1.0), (1.6, 0.4), (2.3, 0.8)]}),
 }
 
 
@@ -179,13 +184,13 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=N
     rows = []
     from hydrogrip import scenes
     nominal = scenes.build_model("free-bending", "minimal")
-    for label, truth in (problems or BASELINE_PROBLEMS).items():
+    for label, prob in (problems or BASELINE_PROBLEMS).items():
+        truth = dict(prob["truth"])
+        for n, fac in prob.get("factor", {}).items():
+            truth[n] = fac * float(nominal.p_nominal[nominal.index("p", n)])
         names = list(truth)
-        for n in ("pump.b_p", "pump.D_r"):     # the factors above are relative to these nominal values
-            assert n not in truth or abs(nominal.p_nominal[nominal.index("p", n)] / {"pump.b_p": 2.0e-6,
-                                         "pump.D_r": 3.183098861837907e-08}[n] - 1) < 1e-9, n
         model, tr, _ = calibrate.synthetic_trace("free-bending", truth, t_end=3.0, dt=0.05, seed=seed,
-                                                 fidelity="minimal")
+                                                 fidelity="minimal", inputs=prob.get("inputs"))
         t0 = time.perf_counter()
         cals = {h: calibrate.Calibration(model, tr, names, dt_max=dt_max, max_passes=0, hessian=h)
                 for h in ("gauss-newton", "limited-memory")}
@@ -247,15 +252,15 @@ def calibration_baseline_part(dt_max: float = 1.25e-3, seed: int = 0, problems=N
             stopped = "its own tolerance"
             try:
                 minimize(f, np.ones(len(names)), method="Nelder-Mead",
-                         options={"xatol": 1e-9, "fatol": 1e-9, "maxfev": 4000, "adaptive": len(names) > 2})
+                         options={"xatol": 1e-9, "fatol": 1e-9, "maxfev": 8000, "adaptive": len(names) > 2})
             except Reached:
                 stopped = "reaching the optimum"
             vals = np.array([cst for _, cst, _ in trace])
             kb = int(np.argmin(vals))
             hit = np.nonzero(vals <= c_ref * (1 + 1e-6))[0] if c_ref is not None else np.array([])
             k = int(hit[0]) if hit.size else None
-            if k is None and len(trace) >= 4000:
-                stopped = "4000 evaluations"
+            if k is None and len(trace) >= 8000:
+                stopped = "8000 evaluations"
             res_rows.append(dict(problem=label, method="scipy Nelder–Mead (single shooting)", th=trace[kb][2],
                                  cost=float(vals[kb]), evals_total=len(trace),
                                  evals_to_optimum=(k + 1 if k is not None else None), time_s=trace[-1][0],
@@ -281,11 +286,12 @@ def baseline_report(rows, dt_max, seed):
     lines = ["# IPOPT (exact derivatives) vs Nelder–Mead on the calibration problem", "",
              f"Problems: the free-bending trace of the coverage study (seed {seed}, `minimal` rung, 3 s at 20 Hz, "
              f"θ 0.2° and Δp 10 kPa noise), from the nominal values, ROS2 step {dt_max * 1e3:g} ms; two parameters "
-             "(K_leak, T_c) and four (K_leak, T_c, b_p, D_r). One cost for all: ½ Σ ((y − d)/σ)² with the data's "
+             "(K_leak, T_c), four (K_leak, T_c, b_p, D_r) and six (with C_f and J_m, from a current staircase; "
+             "`BASELINE_PROBLEMS`). One cost for all: ½ Σ ((y − d)/σ)² with the data's "
              "second-difference noise levels as weights (no re-weighting). IPOPT solves it by multiple shooting "
              "(node states and parameters, exact first derivatives) with a Gauss–Newton Hessian (RᵀR of the "
              "weighted residuals) or L-BFGS; Nelder–Mead by single shooting (one rest state and one simulation of "
-             "the same interval map per evaluation), from the same start (adaptive coefficients for 4 parameters). "
+             "the same interval map per evaluation), from the same start (adaptive coefficients above 2 parameters). "
              "**Evaluations**: IPOPT's calls of f, g, ∇f, ∂g and ∇²L (each one pass over the whole trace: f, g, "
              "∇f and ∇²L cost about one simulation or less, ∂g, the interval Jacobians, about 6 simulations), "
              "Nelder–Mead's cost calls (one simulation each). \"Same optimum\": single-shooting cost within 1e-6 "

@@ -749,7 +749,7 @@ SYNTHETIC_NOISE = {"theta": math.radians(0.2), "dp": 1.0e4, "motor.current": 0.0
 
 def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: int, fidelity=None,
                     outputs=("theta", "dp"), noise=None, push=None, rtol: float = 1e-10, models=None, args=None,
-                    overrides=None):
+                    overrides=None, inputs=None):
     """A trace of ``scene`` simulated (CVODES, rtol 1e-10) with the parameters ``truth`` ({name: SI}) plus
     Gaussian noise (:data:`SYNTHETIC_NOISE` unless ``noise``), sampled every ``dt`` [s].
 
@@ -757,6 +757,8 @@ def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: i
     Returns ``(model, Trace, SimResult)``; the model is the scene's at ``fidelity`` with nominal parameters.
     ``models`` = (model, truth_model) from an earlier call reuses both (repeated seeds). ``args``: scene
     arguments (``{"dp_target": 0.5e6}``). ``overrides``: component levels (``"object=weight-contact"``).
+    ``inputs``: ``{input: [(t [s], value [SI]), …]}`` replaces the scene's schedule of those inputs
+    (steps held until the next breakpoint).
     """
     from hydrogrip import scenes
     from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
@@ -772,6 +774,10 @@ def synthetic_trace(scene: str, truth: dict, *, t_end: float, dt: float, seed: i
     p = model.param_vector(truth)
     x0, sched = sc.setup(tm, a)
     spec = dict(sched.spec)
+    for n, v in (inputs or {}).items():
+        if n not in model.input_names:
+            raise InputError(f"synthetic_trace: the model has no input '{n}' (it has: {', '.join(model.input_names)})")
+        spec[n] = [(float(t_), float(u_)) for t_, u_ in v]
     if push is not None:
         t_on, t_off, F = push
         spec["F_d"] = [(0.0, 0.0), (float(t_on), float(F)), (float(t_off), 0.0)]
