@@ -501,6 +501,8 @@ class Calibration:
         if callback is not None:
             opts["iteration_callback"] = callback(z.numel(), g.numel())
         opts.update(options or {})
+        # CasADi holds no reference to a Python callback: keep it alive as long as the solver may run
+        self._iteration_callback = opts.get("iteration_callback")
         S = ca.nlpsol("calib", "ipopt", {"x": z, "f": f, "g": g, "p": wsym}, opts)
         wv = np.array([1.0 / sigma[o] for o in self.outputs])
         self._theta_bounds = (lbz[self.model.n_states * self.nodes.size:], ubz[self.model.n_states * self.nodes.size:])

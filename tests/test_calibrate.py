@@ -200,3 +200,16 @@ def test_constraint_jacobian_matches_finite_differences(fit_leakage):
         fd = (np.asarray(gf(zp + 1e-6 * v, wv)) - np.asarray(gf(zp - 1e-6 * v, wv))).ravel() / 2e-6
         jv = Jz @ v
         assert np.max(np.abs(jv - fd)) < 1e-5 * np.max(np.abs(jv))
+
+
+def test_progress_lines_during_the_solve(fit_leakage):
+    """Check: interface — with a progress stream, IPOPT's iteration callback writes one line per iteration
+    and the fit still converges to the same estimate (the callback object stays alive during the solve)."""
+    import io
+
+    cal, res = fit_leakage
+    buf = io.StringIO()
+    again = cal.solve(progress_stream=buf)
+    assert again.converged and again.iterations >= 1
+    assert buf.getvalue().count("IPOPT iteration") >= again.iterations
+    assert again.estimates[0].value == pytest.approx(res.estimates[0].value, rel=1e-6)
