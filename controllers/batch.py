@@ -18,10 +18,13 @@ data returns freed memory to the OS soon. Setting the trim threshold also switch
 threshold: every block above 128 KiB (a run's logs, the closed loop's buffers) is then mapped and unmapped
 on each allocation and its pages faulted in afresh. On short runs this made a Dask worker's CPU per run
 about 20 % dearer than a forked pool worker's (``benchmarks/results/batch_throughput_short.md``).
-:func:`local_cluster` starts its workers with Dask's other pre-spawn settings but without that one; a
-cluster you start yourself can do the same with ``dask.config.set({"distributed.nanny.pre-spawn-environ":
-batch.worker_environ()})`` before it spawns workers (or ``MALLOC_TRIM_THRESHOLD_`` left unset in the
-workers' environment on a remote cluster). Results are the same bit for bit either way.
+:func:`local_cluster` starts its workers with Dask's other pre-spawn settings but without that one, and
+with the workers' statistical profiler off (every 10 ms it takes the GIL to walk the computing thread's
+stack, for the dashboard's profile page). A cluster you start yourself can do the same with
+``dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
+"distributed.worker.profile.enabled": False})`` before it spawns workers (on a remote cluster: leave
+``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the profile option in their Dask
+configuration). Results are the same bit for bit either way.
 
 **Identical results.** The chunks depend only on the number of items and ``chunk_size`` (never on the
 backend or the worker count), every item is computed by the same code whatever chunk it is in, and the
@@ -246,11 +249,13 @@ def worker_environ() -> dict:
     return env
 
 
-def local_cluster(n_workers: int = 2, **kwargs):
+def local_cluster(n_workers: int = 2, profile: bool = False, **kwargs):
     """A ``distributed.LocalCluster`` for hydrogrip's studies: ``n_workers`` worker processes with one thread
     each (the runs hold the GIL in CasADi's Python calls, so threads would share one core), no dashboard
-    unless asked, and workers started with :func:`worker_environ`. Close it (or use it as a context
-    manager) when done; ``kwargs`` go to ``LocalCluster``."""
+    unless asked, workers started with :func:`worker_environ`, and — unless ``profile`` — without the
+    workers' statistical profiler (every 10 ms it takes the GIL from the computing thread to walk its stack;
+    it feeds only the dashboard's profile page). Close it (or use it as a context manager) when done;
+    ``kwargs`` go to ``LocalCluster``."""
     dd = require_dask()
     if not isinstance(n_workers, int) or n_workers < 1:
         raise InputError(f"Dask workers = {n_workers!r} must be a whole number >= 1")
@@ -263,7 +268,8 @@ def local_cluster(n_workers: int = 2, **kwargs):
     # the variable would reach the workers through inheritance: keep it out while this cluster spawns.
     saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": worker_environ()}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": worker_environ(),
+                              "distributed.worker.profile.enabled": bool(profile)}):
             return dd.LocalCluster(**opts)
     finally:
         if saved is not None:

@@ -264,8 +264,8 @@ def test_backends_identical_bit_for_bit(mc_study):
 
 def test_local_cluster_workers_keep_glibc_default_trim():
     """hydrogrip's local cluster starts its workers with Dask's pre-spawn environment less
-    MALLOC_TRIM_THRESHOLD_ (the setting that switches glibc's dynamic mmap threshold off), and nothing else
-    changed.
+    MALLOC_TRIM_THRESHOLD_ (the setting that switches glibc's dynamic mmap threshold off), nothing else of it
+    changed, and without the workers' statistical profiler.
 
     Check: interface — the workers' environment as the workers see it"""
     distributed = pytest.importorskip("dask.distributed")
@@ -275,12 +275,18 @@ def test_local_cluster_workers_keep_glibc_default_trim():
     assert "MALLOC_TRIM_THRESHOLD_" in dask_env   # what Dask does by default (else this test checks nothing)
     with batch.local_cluster(1) as cl, distributed.Client(cl) as client:
         seen = list(client.run(_worker_env, sorted(dask_env)).values())[0]
+        profiling = list(client.run(_worker_profiles).values())[0]
     assert seen["MALLOC_TRIM_THRESHOLD_"] is None
+    assert dask.config.get("distributed.worker.profile.enabled") and not profiling   # on by default, off here
     assert all(seen[k] == str(v) for k, v in dask_env.items() if k != "MALLOC_TRIM_THRESHOLD_")
 
 
 def _worker_env(names):
     return {k: os.environ.get(k) for k in names}
+
+
+def _worker_profiles(dask_worker):
+    return "profile" in dask_worker.periodic_callbacks
 
 
 def test_real_study_killed_midway_resumes_identically(mc_study, tmp_path, monkeypatch):
