@@ -457,7 +457,9 @@ def linear_coverage_part(seeds: int = 2000, dt_max_minimal: float = 2.5e-3, case
         inside = np.abs(Z) <= q
         inside_by_case[name] = inside
         for j, n in enumerate(names):
-            zf = [full.get((name, s_, n)) for s_ in range(20)]
+            # the full fits of calibration_coverage.csv ran at the study's step: compare only at that step
+            same_step = dt_max == case.get("dt_max", 2.5e-3)
+            zf = [full.get((name, s_, n)) if same_step else None for s_ in range(20)]
             dz = [abs(a - b) for a, b in zip(zf, Z[:20, j]) if a is not None]
             blocks = inside[: seeds // 20 * 20, j].reshape(-1, 20).sum(1)
             rows.append(dict(case=name, rung=_rung(case), parameter=n, dt_max_ms=dt_max * 1e3,
