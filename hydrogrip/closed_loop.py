@@ -133,16 +133,26 @@ def _check_reference(model, ctrl: Controller, theta_ref: float, name="theta_ref"
     return x0, u0
 
 
+def _closed_loop_bandwidth(model, ctrl: Controller, theta: float) -> tuple[float, float]:
+    """:func:`closed_loop_bandwidth_hz` at the model's nominal parameters, kept on the model per controller
+    (law, gains, rate) and θ: a deterministic function of those, so a scene run again with the same model and
+    controller (a study's repeats, a push sweep) makes the same check without linearising, discretising and
+    sweeping the frequency response again (15–30 ms a run, the same for every rung)."""
+    key = ("closed_loop_bandwidth", ctrl.pressure, ctrl.params, ctrl.anti_windup, ctrl.feedforward, ctrl.friction_ff,
+           ctrl.structure, ctrl.angle, float(theta))
+    return model.derived.get(key, lambda: closed_loop_bandwidth_hz(model, ctrl, theta))
+
+
 def _check_rate(model, ctrl: Controller, theta: float):
     """The sample rate against the closed loop's bandwidth (the highest loop crossover, not the plant's
     fastest pole: a stable fast pole needs no sampling). When the linearised sampled loop is unstable at this
     rate: an error if it is stable at 10× the rate (the sampling is too slow), else a warning (the gains
     are; the run shows what that does)."""
     rate = ctrl.params.rate_hz
-    bw, radius = closed_loop_bandwidth_hz(model, ctrl, theta)
+    bw, radius = _closed_loop_bandwidth(model, ctrl, theta)
     if radius >= 1.0:
         fast = ctrl.replace(params=ctrl.params.replace(rate_hz=min(10 * rate, 1e6)))
-        if closed_loop_bandwidth_hz(model, fast, theta)[1] < 1.0:
+        if _closed_loop_bandwidth(model, fast, theta)[1] < 1.0:
             raise InputError(f"controller rate {rate:g} Hz is too slow: the sampled closed loop is unstable at "
                              f"θ_ref = {math.degrees(theta):.1f} deg (largest |pole| {radius:.4f} ≥ 1) and stable at "
                              f"{10 * rate:g} Hz (the plant's fastest mode is {bandwidth_hz(model, theta):.3g} Hz)")
