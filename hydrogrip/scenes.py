@@ -380,13 +380,25 @@ def build_model(scene: Scene | str, fidelity=None, overrides=None, params: Plant
     return PlantModel(fidelity_for(sc, fidelity, overrides), params or PlantParams())
 
 
+def _default_params() -> PlantParams:
+    """The default parameter set, made once: ``PlantParams`` is frozen, and validating its ~55 groups again on
+    every scene run cost ~2 ms (a tenth of a rest-state scene's run)."""
+    global _DEFAULT_PARAMS
+    if _DEFAULT_PARAMS is None:
+        _DEFAULT_PARAMS = PlantParams()
+    return _DEFAULT_PARAMS
+
+
+_DEFAULT_PARAMS: PlantParams | None = None
+
+
 def resolve_args(sc: Scene, args: dict, params: PlantParams | None = None) -> tuple[dict, PlantParams]:
     """Split and check a scene's arguments: returns (scene arguments with defaults, plant parameters).
 
     Unknown keys, values out of range and parameter arguments on a scene without object are
     :class:`InputError`; parameter arguments (``mass``, ``theta_c``) are applied to ``params``.
     """
-    params = params or PlantParams()
+    params = params or _default_params()
     takes = sc.arguments()
     unknown = [k for k in args if k not in sc.defaults and k not in takes]
     if unknown:
@@ -602,7 +614,16 @@ def static_model_for(model: PlantModel):
 def _steady_input_where(model: PlantModel, output: str, target: float, what: str, display: str = "1",
                         theta_range=(1e-3, math.radians(180.0)), n_grid: int = 25):
     """Steady state (x, u) at which output ``output`` equals ``target``: bisection on θ over the
-    model's exact operating points (the output must be monotonic in θ on a bracket)."""
+    model's exact operating points (the output must be monotonic in θ on a bracket). The answer is kept on the
+    model (a function of the model, the output and the target alone): a scene run again with the same model
+    does not bracket and bisect again (~50 Newton solves, 5–10 ms a run at every rung)."""
+    key = ("steady_input_where", output, float(target), tuple(float(v) for v in theta_range), int(n_grid))
+    x, u = model.derived.get(key, lambda: _steady_input_search(model, output, target, what, display, theta_range,
+                                                               n_grid))
+    return np.array(x, dtype=float), np.array(u, dtype=float)
+
+
+def _steady_input_search(model, output, target, what, display, theta_range, n_grid):
     from scipy.optimize import brentq
 
     def gap(th):
@@ -696,7 +717,9 @@ def _payload_hold_metrics(model: PlantModel, a: dict, res: SimResult) -> dict:
     if model.fidelity.object == "body":  # the ball touches the last link at s* (1: the tip edge)
         s_star = float(res.output("contact.s")[-1]) if "contact.s" in model.output_names else \
             float(res.output("contact1.s")[-1])
-        S = StaticModel.shared(model.params.gripper.replace(contact_fraction=s_star), model.params.w)
+        # kept on the model per s*: a repeated run does not validate a new parameter group again (~2 ms)
+        S = model.derived.get(("static_model_at_s", s_star), lambda: StaticModel.shared(
+            model.params.gripper.replace(contact_fraction=s_star), model.params.w))
     P = float(np.asarray(S.pressure(float(th[-1]), m, Fx)).ravel()[0])
     return {"theta_hold": float(a["theta_hold"]), "theta_drift": float(np.max(np.abs(th - a["theta_hold"]))),
             "mass": m, "contact_force": Fx, "dp_static": P, "dp_static_error": float(res.output("dp")[-1]) - P,
