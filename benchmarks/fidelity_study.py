@@ -45,8 +45,13 @@ from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
 #: "default+COMP=LEVEL": the registry default with one of issue 12's levels switched, to say which scenes need
 #: it: the relief valve off, the motor's two-node thermal network on, the ball as the weight-contact wall
 #: instead of a body (scenes with an object only)
+#: "default+motor=ideal", "default+motor=ideal,relief=none": the drive's current loop (τ_i) is the mode that
+#: sets the closed loop's RK4 substeps (h·ρ ≤ 1.7 at 1 kHz gives 2); without it one substep is stable and within
+#: the error control's tolerance, so these rungs are the candidates that can halve a closed-loop run
 RUNGS = ("minimal", "standard", "default", "default+relief=none", "default+thermal=two-node",
-         "default+object=weight-contact", "full")
+         "default+object=weight-contact", "default+motor=ideal", "default+motor=ideal,relief=none", "full")
+#: the switches of issue 12's own levels (the "which scenes need it" table)
+ISSUE12_SWITCHES = ("relief=none", "thermal=two-node", "object=weight-contact")
 TOL = 0.01
 CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
            "quick": dict(scenes={"free-bending": 5.0, "pressure-step": 2.0, "payload-hold": 2.0,
@@ -57,7 +62,8 @@ CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
 HEADLINE = ("free-bending", "payload-hold", "disturbance")
 
 
-def _run(scene, rung, t_end, repeats):
+def _prepare(scene, rung, t_end):
+    """Build the rung's model and run it once (the warm-up: one-off compilations, the kept rest states)."""
     sc = scenes.get(scene)
     base, _, switch = rung.partition("+")
     if switch.startswith("object=") and sc.object == "none":
@@ -66,16 +72,12 @@ def _run(scene, rung, t_end, repeats):
         model = scenes.build_model(sc, None if base == "default" else base, switch or None)
     except InputError as e:
         return dict(label=rung, na=str(e))
+    if base == "default" and switch and model.fidelity == scenes.fidelity_for(sc):
+        return dict(label=rung, na="the registry default already has this level")
     opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3)
     t0 = time.perf_counter()
     r = scenes.run(sc, model=model, options=opts, t_end=t_end)
     first = time.perf_counter() - t0
-    walls, engine = [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = scenes.run(sc, model=model, options=opts, t_end=t_end)
-        walls.append(time.perf_counter() - t0)
-        engine.append(r.result.stats["wall_solve_s"] + r.result.stats["wall_setup_s"])
     res = r.result
     out = {name: np.asarray(res.output(name)) for name in sc.outputs}
     metrics = {k: r.metrics[k] for k in sc.key_metrics}
@@ -83,9 +85,37 @@ def _run(scene, rung, t_end, repeats):
     label = rung if rung != "default" else "default (" + ",".join(f"{k}={v}" for k, v in fid.items() if k != "object") + ")"
     if switch:
         label = f"default + {switch}"
-    return dict(t=np.asarray(res.t), out=out, metrics=metrics, wall=statistics.median(walls), engine=statistics.median(engine),
-                first=first, label=label, n_states=model.n_states,
-                engine_name=res.stats.get("engine", res.stats.get("solver")))
+    return dict(t=np.asarray(res.t), out=out, metrics=metrics, first=first, label=label, n_states=model.n_states,
+                engine_name=res.stats.get("engine", res.stats.get("solver")),
+                substeps=res.stats.get("substeps_max", ""), steps=res.stats.get("steps", ""),
+                walls=[], cpus=[], engines=[], _run=(sc, model, opts, t_end))
+
+
+def _time_once(r):
+    """One timed ``scenes.run`` of a prepared rung: wall time, CPU time of this process, engine time."""
+    sc, model, opts, t_end = r["_run"]
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = scenes.run(sc, model=model, options=opts, t_end=t_end)
+    r["walls"].append(time.perf_counter() - t0)
+    r["cpus"].append(time.process_time() - c0)
+    r["engines"].append(out.result.stats["wall_solve_s"] + out.result.stats["wall_setup_s"])
+
+
+def _run_scene(scene, t_end, repeats):
+    """Every rung of one scene, timed in rounds: each round runs every rung once, in turn, so that a change of
+    the machine's load during the study falls on all rungs alike rather than on the rungs timed at that moment."""
+    runs = {}
+    for rung in RUNGS:
+        log(f"[fidelity] {scene}/{rung}")
+        runs[rung] = _prepare(scene, rung, t_end)
+    live = [r for r in runs.values() if "na" not in r]
+    for _ in range(repeats):
+        for r in live:
+            _time_once(r)
+    for r in live:
+        r["wall"], r["cpu"], r["engine"] = (statistics.median(r[k]) for k in ("walls", "cpus", "engines"))
+        del r["_run"]
+    return runs
 
 
 def _error(r, full, scale="size"):
@@ -104,16 +134,14 @@ def run(mode="quick"):
     cfg = CONFIGS[mode]
     rows, recs = [], {}
     for scene, t_end in cfg["scenes"].items():
-        runs = {}
-        for rung in RUNGS:
-            log(f"[fidelity] {scene}/{rung}")
-            runs[rung] = _run(scene, rung, t_end, cfg["repeats"])
+        runs = _run_scene(scene, t_end, cfg["repeats"])
         full = runs["full"]
         mine = []
         for rung in RUNGS:
             r = runs[rung]
             if "na" in r:
-                mine.append(dict(scene=scene, rung=rung, n_states="", engine="", first_run_s=None, wall_s=None,
+                mine.append(dict(scene=scene, rung=rung, n_states="", engine="", substeps="", steps="",
+                                 first_run_s=None, wall_s=None, cpu_s=None,
                                  engine_s=None, err_vs_full=None, metric_err=None, per_metric="",
                                  per_output="not applicable: " + r["na"],
                                  per_output_of_excursion=""))
@@ -126,7 +154,8 @@ def run(mode="quick"):
                     if not (k.endswith("_deg") and abs(v - full["metrics"][k]) <= 1e-4) else 0.0
                     for k, v in r["metrics"].items()}
             mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
-                             first_run_s=r["first"], wall_s=r["wall"], engine_s=r["engine"],
+                             substeps=r["substeps"], steps=r["steps"],
+                             first_run_s=r["first"], wall_s=r["wall"], cpu_s=r["cpu"], engine_s=r["engine"],
                              err_vs_full=max(errs.values()), metric_err=max(merr.values(), default=0.0),
                              per_metric=";".join(f"{k}={v:.3g}" for k, v in merr.items()),
                              per_output=";".join(f"{k}={v:.3g}" for k, v in errs.items()),
@@ -144,7 +173,7 @@ def run(mode="quick"):
         # which of issue 12's levels the scene needs: the default with the level switched, within 1 % or not
         needs = {}
         for rung, row in zip(RUNGS, mine):
-            if "+" in rung:
+            if "+" in rung and rung.partition("+")[2] in ISSUE12_SWITCHES:
                 comp = rung.partition("+")[2]
                 needs[comp] = None if row["err_vs_full"] is None else dict(
                     err=row["err_vs_full"], metric_err=row["metric_err"], per_metric=row["per_metric"],
@@ -154,6 +183,7 @@ def run(mode="quick"):
                            speedup_vs_full=mine[-1]["wall_s"] / best["wall_s"],
                            default_speedup_vs_full=mine[-1]["wall_s"] / default["wall_s"],
                            engine_speedup_vs_full=mine[-1]["engine_s"] / max(best["engine_s"], 1e-9),
+                           cpu_speedup_vs_full=mine[-1]["cpu_s"] / max(best["cpu_s"], 1e-9),
                            default_engine_speedup_vs_full=mine[-1]["engine_s"] / max(default["engine_s"], 1e-9),
                            err=best["err_vs_full"], default_err=default["err_vs_full"],
                            default_metric_err=default["metric_err"], needs=needs)
@@ -167,6 +197,13 @@ def headline(recs, key="default_speedup_vs_full") -> float:
     return min(vals) if vals else float("nan")
 
 
+def goal(recs, key="speedup_vs_full") -> float:
+    """Issue 12's figure: the smallest, over every scene of the study, of the cheapest adequate rung's speedup
+    over the full model (``key="cpu_speedup_vs_full"``: on CPU time; ``"engine_speedup_vs_full"``: engine)."""
+    vals = [rec[key] for rec in recs.values()]
+    return min(vals) if vals else float("nan")
+
+
 def write(rows, recs, mode, outdir=None):
     outdir = Path(outdir or RESULTS)
     suffix = "_tiny" if mode == "tiny" else ""
@@ -176,34 +213,44 @@ def write(rows, recs, mode, outdir=None):
     g = lambda v, f=".3g": "–" if v is None else format(v, f)  # noqa: E731
     lines = [f"# Fidelity study ({mode})", "",
              "Error = max over the scene's outputs of max|y_rung − y_full| / max|y_full| at every output sample "
-             "(open loop: cvodes rtol 1e-8, 1 ms grid; closed loop: the scene's engine, 1 kHz). Cost = median wall "
-             "time of `scenes.run` after a warm-up run (`first run` includes one-off compilation); `engine` = the "
-             "integrator's own set-up + solve.", "",
+             "(open loop: cvodes rtol 1e-8, 1 ms grid; closed loop: the scene's engine, 1 kHz). **Cost = median wall "
+             "time of `scenes.run`** (everything a user waits for: operating point, controller set-up and rate check, "
+             "the run, outputs, metrics) over the repeats, after a warm-up run (`first run` includes one-off "
+             "compilation). The repeats go in rounds, every rung once per round, so a change of the machine's load "
+             "falls on all rungs alike. Second figures: `CPU` = the median CPU time of the same runs (this "
+             "process; less sensitive to a shared machine), `engine` = the integrator's own set-up + solve. "
+             "`substeps` = the closed loop's largest RK4 substeps per sample; `steps` = CVODES steps (open loop).", "",
              "Key metrics error = max over the scene's key metrics of |m − m_full| / |m_full|; a rung counts as within "
              "1 % when both errors are. The column 'of its excursion' divides the output error by the output's "
              "peak-to-peak instead of its size: pointwise, every rung without the sensors' lags is ~5 % of the θ dip "
              "off on the hold-and-push scenes (a slight shift in time), while the dip itself (a key metric) agrees "
              "to 0.1 % with entrained-air oil.", "",
-             "| scene | rung | states | engine | first run [s] | wall [s] | engine [s] | err vs full | key metrics "
-             "err | per output (of its size) | per output (of its excursion) | per key metric |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| scene | rung | states | engine | substeps / steps | first run [s] | wall [s] | CPU [s] | engine [s] | "
+             "err vs full | key metrics err | per output (of its size) | per output (of its excursion) | "
+             "per key metric |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | {g(r['first_run_s'])} | "
-                     f"{g(r['wall_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | "
+        lines.append(f"| {r['scene']} | {r['rung']} | {r['n_states']} | {r['engine']} | "
+                     f"{r['substeps'] if r['substeps'] != '' else r['steps']} | {g(r['first_run_s'])} | "
+                     f"{g(r['wall_s'])} | {g(r['cpu_s'])} | {g(r['engine_s'])} | {g(r['err_vs_full'], '.2g')} | "
                      f"{g(r['metric_err'], '.2g')} | {r['per_output']} | {r['per_output_of_excursion']} | "
                      f"{r['per_metric']} |")
     lines += ["", f"## Recommendation (cheapest model within {TOL:.0%} of full on the outputs and on the scene's key "
               "metrics, by wall time)", "",
-              "| scene | cheapest within 1 % | err | speedup vs full (wall) | engine only | registry default | "
+              "| scene | cheapest within 1 % | err | speedup vs full (wall) | CPU | engine only | registry default | "
               "its err | its speedup (wall) |",
-              "|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|"]
     for sc, rec in recs.items():
         lines.append(f"| {sc} | **{rec['recommended']}** | {rec['err']:.2g} | {rec['speedup_vs_full']:.3g}× | "
-                     f"{rec['engine_speedup_vs_full']:.3g}× | {rec['registry_default']} | {rec['default_err']:.2g} | "
-                     f"{rec['default_speedup_vs_full']:.3g}× |")
-    lines += ["", f"`fidelity_speedup` (summary) = smallest registry-default speedup over {', '.join(HEADLINE)}: "
-              f"{headline(recs):.3g}×."]
-    switches = [r.partition("+")[2] for r in RUNGS if "+" in r]
+                     f"{rec['cpu_speedup_vs_full']:.3g}× | {rec['engine_speedup_vs_full']:.3g}× | "
+                     f"{rec['registry_default']} | {rec['default_err']:.2g} | {rec['default_speedup_vs_full']:.3g}× |")
+    lines += ["", f"Issue 12's goal (the cheapest adequate level of every scene ≥ 3× cheaper than full, on the wall "
+              f"time above): the smallest speedup over the {len(recs)} scenes is **{goal(recs):.3g}×** "
+              f"({'met' if goal(recs) >= 3.0 else 'not met'}; on CPU time {goal(recs, 'cpu_speedup_vs_full'):.3g}×, "
+              f"on engine time {goal(recs, 'engine_speedup_vs_full'):.3g}×).", "",
+              f"`fidelity_speedup` (summary) = smallest registry-default speedup over {', '.join(HEADLINE)}: "
+              f"{headline(recs):.3g}× (the registry default, not the cheapest adequate rung)."]
+    switches = list(ISSUE12_SWITCHES)
     lines += ["", "## Which scenes need issue 12's levels (the registry default with one level switched, against full)",
               "", "A level is *needed* when switching it takes the default outside 1 % of the full model on the outputs "
               "or the key metrics. Cell: needed / not needed, output err, key-metric err, wall time vs the default.", "",
