@@ -21,6 +21,7 @@ import math
 import os
 import re
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -207,6 +208,8 @@ class _Integrators:
         # optional quadratures q(x, u, p) integrated along the trajectory (energy audit)
         self.quad = None if quad is None else ca.substitute(quad, model.x, ca.DM(self.N) * xs)
         self._cache: dict = {}
+        self._uniform: dict = {}      # (n, span) -> the uniform grid tuple and its integrator
+        self._buffers: dict = {}      # (id(integrator), thread) -> its function buffer (_call_into_numpy)
         self.counts = {"steps": 0, "rhs": 0, "jac": 0, "calls": 0}
 
     def _dae(self):
@@ -240,7 +243,23 @@ class _Integrators:
         f.counts = dict.fromkeys(f.counts, 0)
         return f
 
+    def uniform_grid(self, n: int, span: float) -> tuple:
+        """The output grid ``span/n, 2 span/n, …, span`` (relative to a segment's start) as a tuple, made once
+        per (n, span) and kept with its integrator: a 5000-point grid costs ~0.4 ms to build and ~0.3 ms to hash
+        at every lookup, paid twice per segment per run at every rung."""
+        key = (int(n), float(span))
+        hit = self._uniform.get(key)
+        if hit is None:
+            if len(self._uniform) > 64:
+                self._uniform.clear()
+            grid = tuple(np.linspace(0.0, span, n + 1)[1:].tolist())
+            hit = self._uniform[key] = (grid, self.get(grid))
+        return hit[0]
+
     def get(self, grid: tuple):
+        hit = self._uniform.get((len(grid), grid[-1])) if grid else None
+        if hit is not None and hit[0] is grid:
+            return hit[1]
         if grid in self._cache:
             return self._cache[grid]
         if len(self._cache) > 64:
@@ -274,10 +293,14 @@ class _Integrators:
         With ``with_quad`` returns ``(states, quadratures)``, the quadratures accumulated from the
         start of this call (len(grid) × nq).
         """
-        F = self.get(tuple(grid))
+        F = self.get(grid if isinstance(grid, tuple) else tuple(grid))
         try:
             with self._where():
-                r = F(x0=x0 / self.N, p=pu)
+                if with_quad:
+                    r = F(x0=x0 / self.N, p=pu)
+                    st = F.stats()
+                else:   # the states straight into a numpy array: no DM, no DM → numpy copy (~100 ns a number)
+                    xs, st = self._call_into_numpy(F, len(grid), x0, pu)
         except RuntimeError as e:
             msg = str(e)
             reason = _solver_reason(msg)
@@ -291,17 +314,40 @@ class _Integrators:
                 where = f" (last output time reached; the integration fails before t = {t0 + t_bad:.6g} s)"
             raise SolverError(f"{self.options.solver} failed at t = {t_fail:.6g} s{where}: {reason}",
                               t=t_fail, reason=reason) from None
-        st = F.stats()
         self.counts["calls"] += 1
         self.counts["steps"] += int(st.get("nsteps", st.get("n_call_step", 0)))
         self.counts["rhs"] += int(st.get("nfevals", 0))
         # Jacobian evaluations: CasADi's CVODES/IDAS report them as calls of the Jacobian function
         self.counts["jac"] += int(st.get("njevals", 0) or st.get("n_call_jacF", 0) or st.get("nlinsetups", 0)
                                   or st.get("nsetups", 0))
-        xs = np.asarray(r["xf"]).T * self.N
         if with_quad:
-            return xs, np.asarray(r["qf"]).T
+            return np.asarray(r["xf"]).T * self.N, np.asarray(r["qf"]).T
+        xs *= self.N
         return xs
+
+    def _call_into_numpy(self, F, n_grid, x0, pu):
+        """``F`` on (x0 scaled, pu) through its CasADi function buffer, the states of every grid point written
+        into a numpy array (n_grid × nx, the column-major xf): ``(xs, stats)``. The same integrator and result
+        as ``F(x0=…, p=…)``; converting that call's DM to numpy cost 1.9 ms on a 10-state, 2000-point run
+        and 4.8 ms on the 26-state one (a quarter of a rest-state scene)."""
+        key = (id(F), threading.get_ident())   # a buffer holds one work memory: one per thread
+        hit = self._buffers.get(key)
+        if hit is None or hit[0] is not F:
+            if len(self._buffers) > 256:
+                self._buffers.clear()
+            buf, ev = F.buffer()
+            hit = self._buffers[key] = (F, buf, ev, F.index_in("x0"), F.index_in("p"), F.index_out("xf"))
+        _, buf, ev, i_x0, i_p, i_xf = hit
+        xin = np.ascontiguousarray(np.asarray(x0, dtype=float) / self.N)
+        pin = np.ascontiguousarray(pu, dtype=float)
+        out = np.empty((n_grid, self.model.n_states))
+        buf.set_arg(i_x0, memoryview(xin))
+        buf.set_arg(i_p, memoryview(pin))
+        buf.set_res(i_xf, memoryview(out))
+        ev()
+        if buf.ret() != 0:
+            raise RuntimeError(f"integrator returned status {buf.ret()}")
+        return out, buf.stats()
 
 
     def _locate_failure(self, grid, x0, pu):
@@ -438,9 +484,8 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
     for a, b in zip(cuts[:-1], cuts[1:]):
         u = sched.vector(model, a)
         n = max(1, int(round((b - a) / options.dt_out)))
-        rel = tuple(np.linspace(0.0, b - a, n + 1)[1:].tolist())
         t0 = time.perf_counter()
-        integ.get(rel)
+        rel = integ.uniform_grid(n, b - a)
         grid_setup += time.perf_counter() - t0
         if quad is None:
             seg = integ.run(rel, x, np.concatenate([u, p]), a)

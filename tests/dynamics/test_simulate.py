@@ -126,6 +126,30 @@ def test_csv_has_units_in_headers_and_display_values(tmp_path, standard):
     assert not list(tmp_path.glob(".tmp-*"))                         # atomic write left nothing behind
 
 
+def test_states_read_through_the_function_buffer_equal_casadis_own_call(standard):
+    """The integrator's states are read through its CasADi function buffer straight into numpy (no DM): the
+    same integrator called the ordinary way, ``F(x0=…, p=…)`` and its DM converted, gives the same numbers
+    bit for bit, and the same step count; a repeated run reuses the kept grid and gives them again.
+
+    Check: consistency — the buffered read against CasADi's ordinary call of the same integrator."""
+    from hydrogrip.dynamics.simulate import _Integrators
+
+    m, x0 = standard
+    opts = SimOptions(dt_out=0.01)
+    integ = _Integrators.for_model(m, opts)
+    grid = integ.uniform_grid(100, 1.0)
+    assert integ.uniform_grid(100, 1.0) is grid and len(grid) == 100 and grid[-1] == 1.0
+    pu = np.concatenate([m.input_vector(i_cmd=1.0), m.p_nominal])
+    xs = integ.run(grid, x0, pu, 0.0)
+    steps = integ.counts["steps"]
+    F = integ.get(grid)
+    ref = np.asarray(F(x0=x0 / integ.N, p=pu)["xf"]).T * integ.N
+    assert xs.shape == (100, m.n_states)
+    assert np.array_equal(xs, ref)
+    assert steps == int(F.stats()["nsteps"]) > 0
+    assert np.array_equal(integ.run(grid, x0, pu, 0.0), xs)
+
+
 # ----------------------------------------------------------------------------------------------
 # failures: clear errors with time and reason
 # ----------------------------------------------------------------------------------------------
