@@ -480,10 +480,39 @@ class StaticModel:
             res.append(o.reshape(shape) if rows == 1 else o.reshape((rows,) + shape))
         return res[0] if len(res) == 1 else tuple(res)
 
+    #: distinct θ from which a one-output θ-only Function is evaluated by compiled C (:meth:`_columns`): a
+    #: prefiltered reference step asks f(θ_ref) at ~2000 distinct θ, 14 ms in CasADi's interpreter (1452
+    #: instructions a point), most of the controller's set-up in the ``step`` scene
+    COMPILED_FROM = 256
+
+    def _columns(self, name: str):
+        """Function ``name`` (θ, p) -> one row, as a gcc-compiled column map over θ (None without gcc or when it
+        cannot be built); built once per static model and Function."""
+        cache = self.__dict__.setdefault("_column_maps", {})
+        if name not in cache:
+            cache[name] = None
+            f = self.fn[name]
+            if f.n_in() == 2 and f.n_out() == 1 and f.size1_out(0) == 1 and f.size1_in(0) == 1:
+                from . import compiled as cc
+
+                if cc.have_gcc():
+                    th, dummy, P = ca.SX.sym("theta"), ca.SX.sym("unused"), ca.SX.sym("p", f.size1_in(1))
+                    g = ca.Function(f"static_{name}_columns", [th, dummy, P], [f(th, P)])
+                    try:
+                        cache[name] = cc.ColumnMap(g)
+                    except (OSError, ValueError, RuntimeError):
+                        cache[name] = None
+        return cache[name]
+
     def _call_theta(self, name: str, theta):
-        """Evaluate a θ-only Function once per distinct θ and scatter the results back to θ's shape."""
+        """Evaluate a θ-only Function once per distinct θ and scatter the results back to θ's shape (compiled C
+        over many distinct θ, the same arithmetic as CasADi's evaluation)."""
         theta = np.asarray(theta, dtype=float)
         uniq, inverse = np.unique(theta.ravel(), return_inverse=True)
+        cols = self._columns(name) if uniq.size >= self.COMPILED_FROM else None
+        if cols is not None:
+            y = cols(uniq[:, None], np.zeros((uniq.size, 1)), np.asarray(self.p, dtype=float).ravel())[:, 0]
+            return y[inverse].reshape(theta.shape)
         outs = self._call(name, uniq)
         outs = outs if isinstance(outs, tuple) else (outs,)
         res = [o[..., inverse].reshape(o.shape[:-1] + theta.shape) for o in outs]

@@ -453,3 +453,22 @@ def test_table1_as_printed_gives_far_lower_payloads():
     base = _baseline("table1", model.w)
     np.testing.assert_allclose(m, [base.max_payload(float(t), 2.0 * MPA) for t in th], rtol=1e-6)
     assert m[0] < 0.5 * 27.0 and m[1] < 0.25 * 20.0
+
+
+def test_f_over_many_angles_by_compiled_c_equals_casadis_evaluation():
+    """From ``StaticModel.COMPILED_FROM`` distinct angles on, f(θ) is evaluated by a gcc-compiled column map
+    (a prefiltered reference step asks ~2000 of them); it must give CasADi's own numbers bit for bit, in
+    θ's shape and order, and a short array (CasADi's path) the same values at the same angles.
+
+    Check: consistency — the compiled evaluation against CasADi's evaluation of the same Function."""
+    from hydrogrip.dynamics.compiled import have_gcc
+
+    if not have_gcc():
+        pytest.skip("no gcc: the compiled path is not used")
+    S = StaticModel.shared("paper", "fem")
+    th = np.linspace(0.2, 2.3, 2 * StaticModel.COMPILED_FROM)[::-1].reshape(2, -1)
+    ref = S._call("f", th.ravel()).reshape(th.shape)
+    got = S.f(th)
+    assert got.shape == th.shape
+    assert np.array_equal(got, ref)
+    assert np.array_equal(S.f(th[0, :5]), ref[0, :5])
