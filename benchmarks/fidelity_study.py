@@ -13,15 +13,20 @@ Key metrics (``Scene.key_metrics``: the θ dip, peak Δp, friction margin, overs
 |m_full|``. Both must be within 1 %: 1 % of θ's size is a lenient bound on a 1.3° dip (the ideal motor passes
 it on ``disturbance`` with a dip 6 % too deep), the metrics catch that.
 
-Cost: the median wall time of ``scenes.run`` — everything a user waits for (operating point, controller
-set-up, integration, outputs, metrics) — after one warm-up run that pays the one-off compilations (listed
-separately as ``first_run_s``). The engine's own set-up + solve time is listed too. The recommended default
-is the cheapest rung within 1 % of full on both; speedup = cost(full) / cost(recommended).
+Cost (the study's main figure): the median wall time of ``scenes.run`` — everything a user waits for
+(operating point, controller set-up and rate check, integration, outputs, metrics) — over ``repeats`` runs
+after one warm-up run that pays the one-off compilations (listed separately as ``first_run_s``). The repeats
+go in rounds, every rung of the scene once per round, so that a change of a shared machine's load falls on
+every rung alike. Listed too: the median CPU time of the same runs (``cpu_s``, this process) and the engine's
+own set-up + solve time. The recommended default is the cheapest rung within 1 % of full on both; speedup =
+cost(full) / cost(recommended). Issue 12's figure (:func:`goal`) is the smallest of those speedups over every
+scene; the summary's ``fidelity_speedup`` (:func:`headline`) is the registry default's over three scenes.
 
 Self-checks: the full rung's error against itself is 0, every error is finite, and the registry's default is
 within 1 % of the full model on its scene (the promise the registry makes). A rung a scene cannot use (its
 ``requires`` contradicts the rung) is listed as not applicable.
-Writes results/fidelity.csv and results/fidelity.md.
+Run: ``python benchmarks/fidelity_study.py [tiny|quick|full] [--out DIR]`` (``--help``); ``benchmarks/run.py``
+calls it too. Writes results/fidelity.csv and results/fidelity.md.
 """
 
 from __future__ import annotations
@@ -269,8 +274,22 @@ def write(rows, recs, mode, outdir=None):
     (outdir / "fidelity.md").write_text("\n".join(lines) + "\n")
 
 
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Fidelity study: each rung's cost and error against the full model, "
+                                             "for every scene; writes results/fidelity.{csv,md} (tiny: fidelity_tiny.csv).")
+    ap.add_argument("mode", nargs="?", default="quick", choices=sorted(CONFIGS),
+                    help="horizons and repeats (CONFIGS): tiny (free-bending 1 s), quick (default), full")
+    ap.add_argument("--out", default=None, help="folder for the result files (default: benchmarks/results)")
+    a = ap.parse_args(argv)
+    rows, recs = run(a.mode)
+    write(rows, recs, a.mode, a.out)
+    if recs:
+        log(f"issue 12's figure (cheapest adequate, every scene, wall): {goal(recs):.3g}x; "
+            f"CPU {goal(recs, 'cpu_speedup_vs_full'):.3g}x; summary fidelity_speedup {headline(recs):.3g}x")
+    return 0
+
+
 if __name__ == "__main__":
-    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
-    rows, recs = run(mode)
-    write(rows, recs, mode)
-    log(recs)
+    sys.exit(main())
