@@ -9,8 +9,9 @@ steady-input search, controller construction, its steady state and the rate chec
 (CVODES call, or the closed loop's compiled horizon loop) without the error estimates; ``error est.`` = the closed
 loop's step-doubling estimates; ``outputs`` = the output function over the grid (open loop); ``metrics`` = the
 scene's metrics and object report; ``other`` = the rest of ``scenes.run`` (argument checks, arrays, Python).
-cProfile adds its own cost per Python call, and the machine may be shared: read the shares, not the absolute
-times. Run: ``python benchmarks/fidelity_profile.py [--repeats N]``; writes results/fidelity_profile.md.
+Each run has its own profile and every bucket is the median over the runs (``total`` is the sum of the
+medians), so one preempted run does not show; cProfile adds its own cost per Python call, and the machine may be
+shared: read the shares, not the absolute times. Run: ``python benchmarks/fidelity_profile.py [--repeats N]``; writes results/fidelity_profile.md.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import statistics
 import sys
 from pathlib import Path
 
@@ -47,19 +49,20 @@ def profile(scene: str, rung: str | None, t_end: float, repeats: int) -> dict:
     model = scenes.build_model(sc, rung)
     opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3)
     scenes.run(sc, model=model, options=opts, t_end=t_end)
-    pr = cProfile.Profile()
-    pr.enable()
-    for _ in range(repeats):
+    runs = []
+    for _ in range(repeats):            # one profile per run: the median per bucket drops a preempted run
+        pr = cProfile.Profile()
+        pr.enable()
         scenes.run(sc, model=model, options=opts, t_end=t_end)
-    pr.disable()
-    stats = pstats.Stats(pr).stats
-    total = next(ct for (f, _, n), (_, _, _, ct, _) in stats.items() if f.endswith("scenes.py") and n == "run")
-    out = {}
-    for b, fns in BUCKETS.items():
-        out[b] = sum(ct for (f, _, n), (_, _, _, ct, _) in stats.items()
-                     if any(f.endswith(s) and n == name for s, name in fns)) / repeats
-    out["other"] = max(0.0, total / repeats - sum(out.values()))
-    out["total"] = total / repeats
+        pr.disable()
+        stats = pstats.Stats(pr).stats
+        one = {b: sum(ct for (f, _, n), (_, _, _, ct, _) in stats.items()
+                      if any(f.endswith(s) and n == name for s, name in fns)) for b, fns in BUCKETS.items()}
+        total = next(ct for (f, _, n), (_, _, _, ct, _) in stats.items() if f.endswith("scenes.py") and n == "run")
+        one["other"] = max(0.0, total - sum(one.values()))
+        runs.append(one)
+    out = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    out["total"] = sum(out.values())
     out["n_states"] = model.n_states
     return out
 
@@ -73,8 +76,9 @@ def main(argv=None):
         return 2
     names = list(BUCKETS) + ["other"]
     lines = ["# Where a scene run's time goes: full model vs registry default", "",
-             "`python benchmarks/fidelity_profile.py` (cProfile, per run after a warm-up; the fidelity study's quick "
-             "horizons and options; shared 2-core machine: read the shares). Buckets: see the script's docstring.", "",
+             "`python benchmarks/fidelity_profile.py` (cProfile, one profile per run after a warm-up, the median of "
+             "each bucket over the runs; the fidelity study's quick horizons and options; shared 2-core machine: "
+             "read the shares). Buckets: see the script's docstring.", "",
              "| scene | rung | states | total [ms] | " + " | ".join(f"{n} [ms] (share)" for n in names) + " |",
              "|---|---|---|---|" + "---|" * len(names)]
     for scene, t_end in CONFIGS["quick"]["scenes"].items():
