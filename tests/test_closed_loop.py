@@ -116,6 +116,20 @@ def test_bad_inputs_are_clear_errors():
         scenes.run("disturbance", rate_hz=50.0, t_end=0.1)
 
 
+def test_the_rate_check_kept_on_the_model_still_refuses_and_warns_on_every_run():
+    """The rate check's linearisation is kept on the model per controller and θ, so a second run with the same
+    model does not redo it: it must still refuse a too-slow rate and warn on a marginal one on every run, and a
+    different rate on the same model is checked on its own.
+
+    Check: interface — the kept check gives the same verdict on each repeated run."""
+    m = scenes.build_model("disturbance")
+    for _ in range(2):
+        with pytest.raises(InputError, match="rate 10 Hz is too slow"):
+            scenes.run("disturbance", model=m, rate_hz=10.0, t_end=0.1)
+        with pytest.warns(RuntimeWarning, match="less than 10x"):
+            scenes.run("disturbance", model=m, rate_hz=50.0, t_end=0.1)
+
+
 # ---------------------------------------------------------------------------------------------
 def test_cli_tune_json(capsys, tmp_path):
     """Check: interface — tune --json."""
