@@ -240,14 +240,17 @@ def run_hydrogrip(case: Case, solver: str, tol: float, compiled=False, repeats=3
                st["rhs"], st["jac"], st["steps"])
 
 
-def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
+def run_closed_loop(case: Case, engine: str, tol, repeats=3, refine=None) -> Run:
     """The closed-loop ``disturbance`` scene run natively by hydrogrip (controller in the loop):
-    ``engine="fixed"`` (RK4 mapaccum, ``tol`` = substeps per sample) or ``"stepper"`` (CVODES, rtol = tol).
-    Judged against the replayed reference like every other run (the record came from a tight stepper run)."""
+    ``engine="fixed"`` (the compiled RK4 loop with the error control off, ``tol`` = substeps per sample;
+    ``refine = (m, K)``: m substeps over the K samples after each input change, ``LoopOptions.refine``, method
+    ``hydrogrip/closed-loop-fixed+mxK``) or ``"stepper"`` (CVODES, rtol = tol). Judged against the replayed
+    reference like every other run (the record came from a tight stepper run)."""
     from hydrogrip.controllers.loop import LoopOptions
 
+    name = f"hydrogrip/closed-loop-{engine}" + (f"+{refine[0]}x{refine[1]}" if refine else "")
     if engine == "fixed":
-        opts = LoopOptions(engine="fixed", substeps=int(tol))
+        opts = LoopOptions(engine="fixed", substeps=int(tol), refine=tuple(refine) if refine else None)
     else:
         opts = LoopOptions(engine="stepper", sim=SimOptions(rtol=tol, atol=tol * 1e-2))
     setups, solves = [], []
@@ -258,13 +261,12 @@ def run_closed_loop(case: Case, engine: str, tol, repeats=3) -> Run:
             setups.append(res.stats["wall_setup_s"])
             solves.append(res.stats["wall_solve_s"])
     except HydrogripError as e:
-        return Run(f"hydrogrip/closed-loop-{engine}", tol, engine == "fixed", None, None, None,
-                   error=f"{type(e).__name__}: {e}")
+        return Run(name, tol, engine == "fixed", None, None, None, error=f"{type(e).__name__}: {e}")
     # the loop's rows are the outputs with the input held before each sample (the left limit), as every
     # replay of the record reports them (it matters where Δp feeds through from the current: minimal rung)
     th, dp = _on_grid(case, res.t, res.output("theta"), res.output("dp"))
     st = res.stats
-    return Run(f"hydrogrip/closed-loop-{engine}", tol, bool(st.get("compiled", False)), case.grid, th, dp,
+    return Run(name, tol, bool(st.get("compiled", False)), case.grid, th, dp,
                setups[0], _median(solves), int(st.get("rhs", 0)), int(st.get("jac", 0)), int(st.get("steps", 0)))
 
 

@@ -54,7 +54,8 @@ CONFIGS = {
                   scipy=["BDF", "Radau", "LSODA"], scipy_tols=[1e-4, 1e-6, 1e-8], control_tols=[1e-6, 1e-8],
                   repeats=3, t_end={"free-bending": 3.0, "payload-hold": 2.0, "disturbance": 3.0}, ref_tol=1e-12,
                   compiled_steps=[], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
-                  substeps=[1, 2, 4, 8, 16], stepper_tols=[1e-6, 1e-8], base_repeats={"disturbance": 1},
+                  substeps=[1, 2, 3, 4, 8, 16], stepper_tols=[1e-6, 1e-8], base_repeats={"disturbance": 1},
+                  refined=[(2, 4, 16), (2, 8, 16), (3, 8, 16)],
                   idas_check=("disturbance",), fmu_rungs=("standard",), fixed_repeats=1,
                   compiled_solvers=("cvodes",), collocation_rungs=("minimal",),
                   repeat_budget_s=0.5, collocation_scenes=("free-bending",), fmu_scenes=("free-bending", "disturbance"),
@@ -68,7 +69,8 @@ CONFIGS = {
                  control_tols=[1e-4, 1e-5, 1e-6, 1e-7, 1e-8], repeats=3,
                  t_end={"free-bending": 10.0, "payload-hold": 5.0, "disturbance": 3.0}, ref_tol=1e-12,
                  compiled_steps=[1e-4], collocation=True, speedup_at=("disturbance", "standard", 1e-6),
-                 substeps=[1, 2, 4, 8, 16, 32], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1},
+                 substeps=[1, 2, 3, 4, 8, 16, 32], stepper_tols=[1e-6, 1e-8, 1e-10], base_repeats={"disturbance": 1},
+                 refined=[(2, 4, 16), (2, 8, 16), (3, 8, 16)],
                  fmu_rungs=("minimal", "standard", "full"), fmu_me_tols=[1e-4, 1e-6, 1e-8, 1e-10],
                  # a run that took over a second is timed once (the median of 3 matters for ms runs; timing
                  # scipy's 1e-10 runs on the full rung three times made --full a multi-hour job)
@@ -152,6 +154,8 @@ def run(mode="quick", on_case=None, scenes=None, rungs=None, keep=((), ())):
             if "closed-loop" in case.note:
                 for sub in cfg.get("substeps", [1, 2, 4, 8]):
                     runs.append(run_closed_loop(case, "fixed", sub, repeats=cfg["repeats"]))
+                for sub, fine, K in cfg.get("refined", []):
+                    runs.append(run_closed_loop(case, "fixed", sub, repeats=cfg["repeats"], refine=(fine, K)))
                 for tol in cfg.get("stepper_tols", [1e-6, 1e-8]):
                     runs.append(run_closed_loop(case, "stepper", tol, repeats=1))
             for r in runs:

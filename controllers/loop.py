@@ -92,6 +92,12 @@ class LoopOptions:
     tol: float = 1e-2
     #: largest number of RK4 substeps the error control may reach before it reports a failure
     max_substeps: int = 1024
+    #: ``(substeps, samples)`` or None: with ``substeps`` given (``fixed``), this many RK4 substeps over the
+    #: ``samples`` samples from the start and from each change of a reference or disturbance input — the steps
+    #: the schedule announces, where a fixed step's error is born (on ``disturbance`` the first ~10 samples
+    #: after each edge of the push set the run's error; benchmarks/results/profile.md). The rest of the run
+    #: keeps ``substeps``.
+    refine: tuple | None = None
 
     def __post_init__(self):
         if self.engine not in ENGINES:
@@ -104,6 +110,14 @@ class LoopOptions:
             raise InputError(f"tol = {self.tol!r} (local error per sample, relative) must be in [1e-14, 0.1]")
         if not (isinstance(self.max_substeps, int) and 2 <= self.max_substeps <= 100000):
             raise InputError(f"max_substeps = {self.max_substeps!r} must be a whole number in [2, 100000]")
+        if self.refine is not None:
+            ok = (isinstance(self.refine, tuple) and len(self.refine) == 2
+                  and all(isinstance(v, int) and not isinstance(v, bool) for v in self.refine))
+            if not ok or not (1 <= self.refine[0] <= 10000 and 1 <= self.refine[1] <= 10 ** 7):
+                raise InputError(f"refine = {self.refine!r} must be (substeps in [1, 10000], samples in [1, 1e7]), "
+                                 "whole numbers")
+            if self.engine != "fixed" or self.substeps is None:
+                raise InputError("refine needs engine='fixed' with substeps given (the error control chooses its own)")
 
 
 @dataclass
@@ -320,6 +334,8 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         nsub = options.substeps or auto_substeps(model, x0, u_start, ctrl.dt, p)
         if compiled:  # compile (or load) the first sample function (and the error estimate) before the clock starts
             horizon_loop(model, ctrl, nsub, None)
+            if options.refine is not None:
+                horizon_loop(model, ctrl, options.refine[0], None)
             if adaptive:
                 _sample_errors(model, ctrl, nsub, options.tol, x0[None, :], x0[None, :], u_start[None, :], p, True)
         setup = time.perf_counter() - t_setup
@@ -327,6 +343,8 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         if adaptive:
             Xn, LOG, U, Y, ctl = _adaptive_fixed(model, ctrl, nsub, x0, xc, ref, W, p, compiled, options, T_dt=ctrl.dt)
             nsub = ctl["substeps"]
+        elif options.refine is not None:
+            Xn, LOG, U, Y, ctl = _refined_run(model, ctrl, nsub, options.refine, x0, xc, ref, W, p, compiled)
         else:
             Xn, _, LOG, U, Y = _fixed_run(model, ctrl, nsub, x0, xc, ref, W, held_before(W), p, compiled, None)
             ctl = {"error_control": "off (substeps fixed by the caller)"}
@@ -387,6 +405,29 @@ def _fixed_run(model, ctrl, nsub, x0, xc, ref, W, WP, p, compiled, estimate):
     F = loop_function(model, ctrl, ref.shape[1], nsub, False, estimate)
     outs = F(x0, xc, ref, W, WP, p)
     return tuple(np.asarray(o).T for o in outs)
+
+
+def _refined_run(model, ctrl, nsub, refine, x0, xc, ref, W, p, compiled):
+    """The ``fixed`` engine with ``refine = (m, K)``: ``m`` substeps over the ``K`` samples from the start and from
+    each change of a reference or disturbance column (:func:`estimate_flags`), ``nsub`` elsewhere; one compiled
+    loop call per stretch. Returns ``(X, LOG, U, Y, stats)``."""
+    m, K = refine
+    N = ref.shape[1]
+    WP = held_before(W)
+    fine = estimate_flags(ref, W, every=N + 1, after=K)
+    cuts = [0] + [k for k in range(1, N) if fine[k] != fine[k - 1]] + [N]
+    parts, x, c, rhs = [], np.asarray(x0, dtype=float), np.asarray(xc, dtype=float), 0
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        s = m if fine[a] else nsub
+        Xn, XCn, LOG, U, Y = _fixed_run(model, ctrl, s, x, c, ref[:, a:b], W[:, a:b], WP[:, a:b], p, compiled, None)
+        parts.append((Xn, LOG, U, Y))
+        x, c = Xn[-1], XCn[-1]
+        rhs += 4 * s * (b - a)
+    X, LOG, U, Y = (np.vstack([pt[i] for pt in parts]) for i in range(4))
+    n_fine = int(np.count_nonzero(fine))
+    return X, LOG, U, Y, {"error_control": f"off (substeps fixed by the caller: {nsub}, and {m} over the {K} samples "
+                                           f"after each input change, {n_fine} samples)",
+                          "refine": [m, K], "refined_samples": n_fine, "rhs": rhs}
 
 
 def sample_error_function(model, dt: float, substeps: int, tol: float) -> ca.Function:
