@@ -317,3 +317,30 @@ def test_batch_of_gain_pairs_equals_single_runs(model, ctrl, compiled):
         assert np.allclose(b["theta"], single.result.output("theta"), rtol=0, atol=1e-12)
         assert np.allclose(b["dp"], single.result.output("dp"), rtol=1e-12, atol=0)
     assert np.max(np.abs(batch[0]["theta"] - batch[1]["theta"])) > 1e-6   # the gains do change the response
+
+
+def test_refined_substeps_after_an_input_change_are_the_finer_run_there(model, ctrl):
+    """``LoopOptions.refine = (m, K)``: the K samples from the start and from the push run with m substeps, the
+    rest with the base count. The refined stretches are bit for bit the m-substep run's; refining with the
+    base count changes nothing; and the refined run is nearer a converged (64-substep) run than the plain one,
+    because a fixed step's error is born in the samples after the push.
+
+    Check: consistency — the refined run against plain runs at both substep counts and a converged run.
+    """
+    x0, u0 = model.operating_point(THETA)
+    xc0 = ctrl.steady_state(x0, u0, THETA)
+    sched = {"theta_ref": THETA, "F_d": [(0.0, 0.0), (0.05, 20.0)]}
+    T = 0.15
+    run = lambda **kw: run_closed_loop(model, ctrl, x0, xc0, sched, T, LoopOptions(**kw)).result  # noqa: E731
+    plain, fine, conv = run(substeps=2), run(substeps=8), run(substeps=64)
+    ref = run(substeps=2, refine=(8, 16))
+    assert ref.stats["refined_samples"] == 32 and ref.stats["rhs"] == 4 * (2 * 118 + 8 * 32)
+    assert np.array_equal(run(substeps=2, refine=(2, 16)).x, plain.x)
+    assert np.array_equal(ref.x[:17], fine.x[:17])            # samples 0..15 (rows 1..16) with 8 substeps
+    th = lambda r: r.output("theta")  # noqa: E731
+    # measured: 2.7e-9 rad refined against 8.6e-8 rad plain
+    assert np.max(np.abs(th(ref) - th(conv))) < 0.2 * np.max(np.abs(th(plain) - th(conv)))
+    with pytest.raises(InputError, match="refine"):
+        LoopOptions(substeps=2, refine=(8, 0))
+    with pytest.raises(InputError, match="refine"):
+        LoopOptions(refine=(8, 16))
