@@ -206,16 +206,23 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool, esti
     With ``compiled`` the whole sample is one gcc-compiled C function (once per model, controller law and
     substep count; the RK4 step is a C function called ``substeps`` times, so the code does not grow with
     them). Compiling the pieces separately and composing them in CasADi's MX virtual machine cost ~4 µs
-    of interpreter work per sample, more than the standard rung's arithmetic (4 RK4 stages × 0.7 µs)."""
+    of interpreter work per sample, more than the standard rung's arithmetic (4 RK4 stages × 0.7 µs).
+    The plant's parameter-only subexpressions are computed once per sample (``model.derived.ode_hoisted``,
+    bit for bit the same step): on ``disturbance`` (standard rung, weight-contact, 2 substeps) the bare C
+    loop's CPU time went 9.43 → 7.88 µs per sample (min of 40, shared machine)."""
     if compiled:
         return _compiled_sample(model, ctrl, substeps, estimate)[0]
     C = control_function(model, ctrl)
-    step = rk4_step_function(model)
     X, XC = ca.MX.sym("x", model.n_states), ca.MX.sym("xc", ControllerState.SIZE)
     R, W, P = ca.MX.sym("ref", 4), ca.MX.sym("w", C.size1_in(3)), ca.MX.sym("p", model.p.numel())
     WP = ca.MX.sym("w_prev", C.size1_in(3))
     xc_n, log, u, y = C(X, XC, R, W, WP, P)
     h = ctrl.dt / substeps
+    # the plant's parameter-only subexpressions once per sample, not at each of the 4·substeps right-hand sides
+    # (bit for bit the same step; on the standard rung about a fifth of a sample's arithmetic)
+    Q = model.derived.ode_hoisted[0](P)
+    stepq = model.derived.rk4_step_q
+    step = lambda x_, u_, p_, h_: stepq(x_, u_, p_, Q, h_)  # noqa: E731
     x = X
     done = 0
     if estimate is not None:
@@ -437,9 +444,10 @@ def sample_error_function(model, dt: float, substeps: int, tol: float) -> ca.Fun
     give the coarse answer, and Richardson makes the fine answer's error their difference / 15 (one substep:
     two steps of h/2 give the fine answer, and the error of x_k+1 is 16/15 of the difference)."""
     def build():
-        step = rk4_step_function(model)
         nx = model.n_states
         XX, U, P = ca.MX.sym("xx", 2 * nx), ca.MX.sym("u", len(model.inputs)), ca.MX.sym("p", model.p.numel())
+        Q, stepq = model.derived.ode_hoisted[0](P), model.derived.rk4_step_q   # as in sample_function
+        step = lambda x_, u_, p_, h_: stepq(x_, u_, p_, Q, h_)  # noqa: E731
         x0, x1 = XX[:nx], XX[nx:]
         h = dt / substeps
         nominal = ca.DM([v.nominal for v in model.states])

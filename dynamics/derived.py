@@ -67,7 +67,8 @@ class DerivedFunctions:
             self._memo = {k: v for k, v in self._memo.items() if isinstance(k, tuple) and k[0] in ("map", "sparsity")}
             return
         self._memo.clear()
-        for name in ("state_jacobian", "jacobians", "jac_x_dense", "directional", "rk4_step", "nominal"):
+        for name in ("state_jacobian", "jacobians", "jac_x_dense", "directional", "rk4_step", "nominal", "ode_hoisted",
+                     "rk4_step_q"):
             self.__dict__.pop(name, None)
 
     # --- Jacobians -------------------------------------------------------------------------------
@@ -171,6 +172,36 @@ class DerivedFunctions:
         k4 = m.ode(X + H * k3, U, P)
         return ca.Function("rk4", [X, U, P, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
                            ["x", "u", "p", "h"], ["x_next"])
+
+    @cached_property
+    def ode_hoisted(self) -> tuple[ca.Function, ca.Function]:
+        """The ``ode`` split at its parameter-only subexpressions (``casadi.extract_parametric``):
+        ``(params, ode_q)`` with ``params(p) -> q`` and ``ode_q(x, u, p, q) -> xdot``, so that
+        ``ode_q(x, u, p, params(p)) == ode(x, u, p)`` — the same operations on the same values, bit for bit. A loop
+        that holds ``p`` computes ``q`` once instead of at every right-hand side (on the standard rung: 148
+        values, about a quarter of the ode's arithmetic)."""
+        m = self._model
+        x, u, p = m.ode.sx_in()
+        e, syms, par = ca.extract_parametric(m.ode(x, u, p), p)
+        q = ca.vertcat(*syms) if syms else ca.SX(0, 1)
+        e = e[0] if isinstance(e, (list, tuple)) else e
+        params = ca.Function("ode_params", [p], [ca.vertcat(*par) if par else ca.SX(0, 1)], ["p"], ["q"])
+        return params, ca.Function("ode_q", [x, u, p, q], [e], ["x", "u", "p", "q"], ["xdot"])
+
+    @cached_property
+    def rk4_step_q(self) -> ca.Function:
+        """:attr:`rk4_step` on :attr:`ode_hoisted`: ``(x, u, p, q, h) -> x_next`` with ``q = params(p)``; bit for bit
+        the same step."""
+        m = self._model
+        ode_q = self.ode_hoisted[1]
+        X, U, P, Q, H = (ca.MX.sym(n, k) for n, k in (("x", m.n_states), ("u", len(m.inputs)), ("p", m.p.numel()),
+                                                     ("q", ode_q.size1_in(3)), ("h", 1)))
+        k1 = ode_q(X, U, P, Q)
+        k2 = ode_q(X + H / 2 * k1, U, P, Q)
+        k3 = ode_q(X + H / 2 * k2, U, P, Q)
+        k4 = ode_q(X + H * k3, U, P, Q)
+        return ca.Function("rk4q", [X, U, P, Q, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                           ["x", "u", "p", "q", "h"], ["x_next"])
 
     @cached_property
     def nominal(self):
