@@ -95,8 +95,8 @@ class LoopOptions:
     #: ``(substeps, samples)`` or None: with ``substeps`` given (``fixed``), this many RK4 substeps over the
     #: ``samples`` samples from the start and from each change of a reference or disturbance input — the steps
     #: the schedule announces, where a fixed step's error is born (on ``disturbance`` the first ~10 samples
-    #: after each edge of the push set the run's error; benchmarks/results/profile.md). The rest of the run
-    #: keeps ``substeps``.
+    #: after each edge of the push set the run's error: 6.1e-6 of the range at 2 substeps, 8.7e-7 with
+    #: ``refine=(4, 16)``; docs/model.md §7). The rest of the run keeps ``substeps``.
     refine: tuple | None = None
 
     def __post_init__(self):
