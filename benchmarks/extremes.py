@@ -426,8 +426,18 @@ def write(rows, mode, outdir=None):
     (outdir / "extremes.md").write_text("\n".join(lines) + "\n")
 
 
-if __name__ == "__main__":
-    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
-    rows = run_cases(mode)
-    write(rows, mode)
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("mode", nargs="?", default="quick", choices=("tiny", "quick", "full"),
+                    help="case set: tiny (a smoke run, CSV only), quick (default) or full")
+    args = ap.parse_args(argv)
+    rows = run_cases(args.mode)
+    write(rows, args.mode)
     log(summarize(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
