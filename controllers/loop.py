@@ -422,7 +422,7 @@ def _refined_run(model, ctrl, nsub, refine, x0, xc, ref, W, p, compiled):
     N = ref.shape[1]
     WP = held_before(W)
     fine = estimate_flags(ref, W, every=N + 1, after=K)
-    cuts = [0] + [k for k in range(1, N) if fine[k] != fine[k - 1]] + [N]
+    cuts = [0] + (np.flatnonzero(fine[1:] != fine[:-1]) + 1).tolist() + [N]
     parts, x, c, rhs = [], np.asarray(x0, dtype=float), np.asarray(xc, dtype=float), 0
     for a, b in zip(cuts[:-1], cuts[1:]):
         s = m if fine[a] else nsub
@@ -486,8 +486,11 @@ def estimate_flags(ref, W, every: int = ESTIMATE_EVERY, after: int = ESTIMATE_AF
     flag[::every] = True
     rows = np.vstack([ref, W]) if W.size else ref
     changed = np.r_[True, np.any(rows[:, 1:] != rows[:, :-1], axis=0)]
-    for k in np.nonzero(changed)[0]:
-        flag[k:k + after] = True
+    # sample j is flagged when a change lies in (j - after, j]: counts of changes by a cumulative sum (the
+    # per-change loop cost milliseconds on a prefiltered step, whose reference changes at every sample)
+    cs = np.r_[0, np.cumsum(changed)]
+    j = np.arange(N)
+    flag |= (cs[j + 1] - cs[np.maximum(0, j - after + 1)]) > 0
     return flag
 
 
