@@ -9,8 +9,9 @@ serial ones, bit for bit). Backends: ``serial`` (1 worker, this process), ``proc
 fork), ``dask`` (hydrogrip's 2-worker ``batch.local_cluster``: processes, 1 thread each, workers started
 without Dask's ``MALLOC_TRIM_THRESHOLD_``; what ``--dask local:2`` runs on) and ``dask-default`` (a stock
 2-worker ``LocalCluster`` with Dask's default worker environment, for comparison). Each cluster is started
-once before the sizes, its start-up time reported separately; the workers build the plant on their first
-task, inside the first, smallest study.
+for its own study and closed after it (idle Dask workers use 0.10–0.13 cores each, measured with two clusters
+kept alive: they slowed the serial and process studies), its start-up time reported separately; a warm-up
+run on each worker builds the plant before the clock starts, as the pool's forked workers inherit it.
 
 Goals (issue 17): ≥ 1.8× on 2 workers at ≥ 1,000 runs; Dask within 10 % of processes at ≥ 1,000 runs;
 per-run overhead ≤ 2× a single run's engine time, where the engine time is the compiled closed loop of
@@ -149,6 +150,28 @@ def machine_cpu_s() -> tuple[float, float]:
 BACKENDS = ("serial", "processes", "dask", "dask-default")
 
 
+def start_cluster(backend: str):
+    """(cluster, client) of a Dask backend: hydrogrip's ``batch.local_cluster(2)`` or a stock 2-worker one."""
+    from dask.distributed import Client, LocalCluster
+
+    from hydrogrip.controllers import batch
+
+    if backend == "dask":
+        cluster = batch.local_cluster(2)
+    else:
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    return cluster, Client(cluster)
+
+
+def warm_worker(problem, items):
+    """Run on every worker before the clock starts: builds the study's plant and compiled loop there, as the
+    process pool's workers inherit them from this process (``prepare``) and the serial study has them."""
+    from hydrogrip import montecarlo as mc
+
+    mc.run_chunk(problem, items)
+    return True
+
+
 def canon(rows):
     return json.dumps(rows, sort_keys=True)
 
@@ -183,57 +206,50 @@ def main(argv=None):
     eng, whole = one["engine_s"], one["whole_s"]
     log(f"[batch] engine {eng * 1e3:.2f} ms per run, whole run {whole * 1e3:.2f} ms (CPU: engine "
         f"{one['engine_cpu_s'] * 1e3:.2f} ms, whole {one['whole_cpu_s'] * 1e3:.2f} ms)")
-    import contextlib
 
     cluster_s = {}
     rows = []
-    with contextlib.ExitStack() as stack:
-        clients = {}
-        for be in ("dask", "dask-default"):
-            if be not in backends:
-                continue
-            from dask.distributed import Client, LocalCluster
-
-            from hydrogrip.controllers import batch
-
-            t0 = time.perf_counter()
-            if be == "dask":
-                cluster = stack.enter_context(batch.local_cluster(2))
-            else:
-                cluster = stack.enter_context(LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                           dashboard_address=None))
-            clients[be] = stack.enter_context(Client(cluster))
-            cluster_s[be] = time.perf_counter() - t0
-        for n in sizes:
-            samples = mc.draw(dists, n, 1, model)
-            ref = None
-            for be in backends:
-                kw = {"workers": 1} if be == "serial" else ({"workers": 2} if be == "processes" else
-                                                             {"dask_address": clients[be]})
-                log(f"[batch] {n} runs on {be}")
-                load = os.getloadavg()[0]
-                own0, (busy0, steal0) = own_cpu_s(), machine_cpu_s()
+    for n in sizes:
+        samples = mc.draw(dists, n, 1, model)
+        ref = None
+        for be in backends:
+            kw = {"workers": 1} if be == "serial" else {"workers": 2}
+            dask_parts = None
+            if be.startswith("dask"):
+                # a cluster for this study only: idle Dask workers use 0.10-0.13 cores each (measured), which
+                # a cluster kept alive would take from the other backends' studies
                 t0 = time.perf_counter()
-                res, info = mc.run_study(problem, samples, progress=False, **kw)
-                wall = time.perf_counter() - t0
-                own1, (busy1, steal1) = own_cpu_s(), machine_cpu_s()
-                load_end = os.getloadavg()[0]
-                # core-seconds used by the backend's computing processes, and by everything else on the machine
-                # (all of this benchmark's processes taken out), over the study's wall time
-                cpu, ours = study_cpu_s(be, own0, own1)
-                others = max(0.0, (busy1 - busy0) - ours) / wall
-                steal = (steal1 - steal0) / wall
-                c = canon(res)
-                if ref is None:
-                    ref = c
-                same = c == ref
-                assert same, f"{be} rows differ from {backends[0]} at {n} runs"
-                rows.append(dict(runs=n, backend=be, workers=info["workers"], chunks=info["chunks"], wall_s=wall,
-                                 runs_per_s=n / wall, per_run_ms=1e3 * wall / n, cpu_s=cpu,
-                                 cpu_per_run_ms=1e3 * cpu / n, cores_busy=cpu / wall, others_cores=others,
-                                 steal_cores=steal, dropped=sum(r["dropped"] for r in res), identical=same,
-                                 load_1min=load, load_1min_end=load_end, machine=machine_state(others)))
-            report(rows, out, suffix, one, cluster_s, args)   # after every size: a partial table survives
+                dask_parts = start_cluster(be)
+                cluster_s.setdefault(be, []).append(time.perf_counter() - t0)
+                dask_parts[1].run(warm_worker, problem, [[0, [float(v) for v in samples[0]]]])
+                kw = {"dask_address": dask_parts[1]}
+            log(f"[batch] {n} runs on {be}")
+            load = os.getloadavg()[0]
+            own0, (busy0, steal0) = own_cpu_s(), machine_cpu_s()
+            t0 = time.perf_counter()
+            res, info = mc.run_study(problem, samples, progress=False, **kw)
+            wall = time.perf_counter() - t0
+            own1, (busy1, steal1) = own_cpu_s(), machine_cpu_s()
+            load_end = os.getloadavg()[0]
+            # core-seconds used by the backend's computing processes, and by everything else on the machine
+            # (all of this benchmark's processes taken out), over the study's wall time
+            cpu, ours = study_cpu_s(be, own0, own1)
+            others = max(0.0, (busy1 - busy0) - ours) / wall
+            steal = (steal1 - steal0) / wall
+            c = canon(res)
+            if ref is None:
+                ref = c
+            same = c == ref
+            assert same, f"{be} rows differ from {backends[0]} at {n} runs"
+            if dask_parts is not None:
+                dask_parts[1].close()
+                dask_parts[0].close()
+            rows.append(dict(runs=n, backend=be, workers=info["workers"], chunks=info["chunks"], wall_s=wall,
+                             runs_per_s=n / wall, per_run_ms=1e3 * wall / n, cpu_s=cpu,
+                             cpu_per_run_ms=1e3 * cpu / n, cores_busy=cpu / wall, others_cores=others,
+                             steal_cores=steal, dropped=sum(r["dropped"] for r in res), identical=same,
+                             load_1min=load, load_1min_end=load_end, machine=machine_state(others)))
+        report(rows, out, suffix, one, cluster_s, args)   # after every size: a partial table survives
     log(f"[batch] wrote {out / f'batch_throughput{suffix}.md'}")
     return 0
 
@@ -307,8 +323,9 @@ def write_md(path, rows, one, cluster_s, args):
              f"controller start {one['steady_cpu_s'] * 1e3:.2f} ms ({100 * share['steady_cpu_s']:.0f} %), the engine "
              f"{100 * share['engine_cpu_s']:.0f} %, the rest (metrics, row) "
              f"{100 * (1 - share['steady_cpu_s'] - share['engine_cpu_s']):.0f} %. Dask cluster start-up "
-             f"(2 workers): " + (", ".join(f"{k} {v:.2f} s" for k, v in cluster_s.items()) or "not run")
-             + " (not in the table's wall times; the workers' first plant build is).", "",
+             f"(2 workers, median over its studies): " + (", ".join(f"{k} {statistics.median(v):.2f} s" for k, v in cluster_s.items()) or "not run")
+             + " (not in the table's wall times, nor is the workers' plant build: a warm-up run on each worker "
+             "before the clock starts). Each Dask cluster runs only during its own studies.", "",
              "| runs | backend | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes "
              "| CPU per run [ms] | cores busy | others [cores] | steal [cores] | identical rows "
              "| load avg at start → end | machine |",
