@@ -3,9 +3,11 @@
 The same Monte Carlo chunks (the ``batch_throughput`` workload: the closed-loop ``disturbance`` scene,
 ``--t-end-s`` per run, chunks of ``--chunk`` runs) are computed, in interleaved rounds, on
 
-* ``hydrogrip``  — ``batch.local_cluster(2)``: workers without Dask's ``MALLOC_TRIM_THRESHOLD_`` and
-  without the statistical profiler (what ``--dask local:2`` runs on);
-* ``no-trim``    — the same with the profiler on;
+* ``hydrogrip``  — ``batch.local_cluster(2)``: workers without Dask's ``MALLOC_TRIM_THRESHOLD_``, without
+  the statistical profiler, and with rarer event-loop housekeeping (``batch.QUIET_WORKER_LOOP``; what
+  ``--dask local:2`` runs on);
+* ``busy-loop``  — the same with Dask's default housekeeping intervals;
+* ``no-trim``    — the same as ``busy-loop`` with the profiler on;
 * ``no-profile`` — a stock ``LocalCluster`` with only the profiler off;
 * ``stock``      — a stock ``LocalCluster(n_workers=2, threads_per_worker=1)``;
 * ``fork``       — a 2-process ``ProcessPoolExecutor`` (fork), the ``processes`` backend's pool.
@@ -34,7 +36,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, log, write_text_atomic  # noqa: E402
 
-VARIANTS = ("hydrogrip", "no-trim", "no-profile", "stock", "fork")
+VARIANTS = ("hydrogrip", "busy-loop", "no-trim", "no-profile", "stock", "fork")
 
 
 def timed_chunk(problem, items):
@@ -46,6 +48,12 @@ def timed_chunk(problem, items):
     return time.process_time() - c0, time.perf_counter() - w0, len(rows)
 
 
+def dd_local(opts):
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(**opts)
+
+
 def clusters():
     """The four Dask clusters of :data:`VARIANTS` (started once)."""
     import dask
@@ -54,7 +62,13 @@ def clusters():
     from hydrogrip.controllers import batch
 
     stock = dict(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
-    out = {"hydrogrip": batch.local_cluster(2), "no-trim": batch.local_cluster(2, profile=True)}
+    dask_loop = {k: dask.config.get(k) for k in batch.QUIET_WORKER_LOOP}
+    out = {"hydrogrip": batch.local_cluster(2)}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
+                          "distributed.worker.profile.enabled": False, **dask_loop}):
+        out["busy-loop"] = dd_local(stock)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(), **dask_loop}):
+        out["no-trim"] = dd_local(stock)
     with dask.config.set({"distributed.worker.profile.enabled": False}):
         out["no-profile"] = LocalCluster(**stock)
     out["stock"] = LocalCluster(**stock)
@@ -126,8 +140,9 @@ def main(argv=None):
              "on 2 cores (this benchmark's two workers make 2).", "",
              "| variant | workers | CPU per run, median [ms] | per round [ms] | ÷ fork | study wall per run, median [ms] |",
              "|---|---|---|---|---|---|"]
-    desc = {"hydrogrip": "batch.local_cluster(2): no trim setting, no profiler",
-            "no-trim": "batch.local_cluster(2, profile=True)", "no-profile": "stock, profiler off",
+    desc = {"hydrogrip": "batch.local_cluster(2): no trim setting, no profiler, rarer loop housekeeping",
+            "busy-loop": "no trim setting, no profiler, Dask's housekeeping intervals",
+            "no-trim": "no trim setting only", "no-profile": "stock, profiler off",
             "stock": "LocalCluster(n_workers=2, threads_per_worker=1)", "fork": "ProcessPoolExecutor(2), fork"}
     for k in VARIANTS:
         lines.append(f"| {k} | {desc[k]} | {1e3 * med[k]:.3f} | "

@@ -20,9 +20,13 @@ on each allocation and its pages faulted in afresh. On short runs this made a Da
 about 20 % dearer than a forked pool worker's (``benchmarks/results/batch_throughput_short.md``).
 :func:`local_cluster` starts its workers with Dask's other pre-spawn settings but without that one, and
 with the workers' statistical profiler off (every 10 ms it takes the GIL to walk the computing thread's
-stack, for the dashboard's profile page). A cluster you start yourself can do the same with
+stack, for the dashboard's profile page) and the event loop's housekeeping made rarer
+(:data:`QUIET_WORKER_LOOP`: tick, memory check and system statistics every 1, 1 and 10 s instead of 20 ms,
+100 ms and 500 ms; each wake takes the GIL from the computing thread). Measured in-worker CPU per short run
+against a forked pool worker, interleaved on a quiet machine: stock 1.26×, profiler and trim setting off
+1.17×, all three 0.98× (``benchmarks/results/dask_worker_settings.md``). A cluster you start yourself can do the same with
 ``dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
-"distributed.worker.profile.enabled": False})`` before it spawns workers (on a remote cluster: leave
+"distributed.worker.profile.enabled": False, **batch.QUIET_WORKER_LOOP})`` before it spawns workers (on a remote cluster: leave
 ``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the profile option in their Dask
 configuration). Results are the same bit for bit either way.
 
@@ -249,12 +253,21 @@ def worker_environ() -> dict:
     return env
 
 
+#: the workers' event-loop housekeeping, made rarer: Dask's defaults (a tick every 20 ms, a memory check every
+#: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread; together they made a
+#: worker's CPU per short run ~17 % dearer than a forked pool worker's (benchmarks/dask_worker_settings.py)
+QUIET_WORKER_LOOP = {"distributed.admin.tick.interval": "1000ms",
+                     "distributed.worker.memory.monitor-interval": "1000ms",
+                     "distributed.admin.system-monitor.interval": "10000ms"}
+
+
 def local_cluster(n_workers: int = 2, profile: bool = False, **kwargs):
     """A ``distributed.LocalCluster`` for hydrogrip's studies: ``n_workers`` worker processes with one thread
     each (the runs hold the GIL in CasADi's Python calls, so threads would share one core), no dashboard
     unless asked, workers started with :func:`worker_environ`, and — unless ``profile`` — without the
     workers' statistical profiler (every 10 ms it takes the GIL from the computing thread to walk its stack;
-    it feeds only the dashboard's profile page). Close it (or use it as a context manager) when done;
+    it feeds only the dashboard's profile page), and with the event loop's housekeeping made rarer
+    (:data:`QUIET_WORKER_LOOP`: memory limits are checked every second instead of every 0.1 s). Close it (or use it as a context manager) when done;
     ``kwargs`` go to ``LocalCluster``."""
     dd = require_dask()
     if not isinstance(n_workers, int) or n_workers < 1:
@@ -269,7 +282,7 @@ def local_cluster(n_workers: int = 2, profile: bool = False, **kwargs):
     saved = os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
     try:
         with dask.config.set({"distributed.nanny.pre-spawn-environ": worker_environ(),
-                              "distributed.worker.profile.enabled": bool(profile)}):
+                              "distributed.worker.profile.enabled": bool(profile), **QUIET_WORKER_LOOP}):
             return dd.LocalCluster(**opts)
     finally:
         if saved is not None:

@@ -276,13 +276,22 @@ def test_local_cluster_workers_keep_glibc_default_trim():
     with batch.local_cluster(1) as cl, distributed.Client(cl) as client:
         seen = list(client.run(_worker_env, sorted(dask_env)).values())[0]
         profiling = list(client.run(_worker_profiles).values())[0]
+        loop_cfg = list(client.run(_worker_config, sorted(batch.QUIET_WORKER_LOOP)).values())[0]
     assert seen["MALLOC_TRIM_THRESHOLD_"] is None
     assert dask.config.get("distributed.worker.profile.enabled") and not profiling   # on by default, off here
+    assert loop_cfg == batch.QUIET_WORKER_LOOP
+    assert all(dask.config.get(k) != v for k, v in batch.QUIET_WORKER_LOOP.items())   # Dask's own differ
     assert all(seen[k] == str(v) for k, v in dask_env.items() if k != "MALLOC_TRIM_THRESHOLD_")
 
 
 def _worker_env(names):
     return {k: os.environ.get(k) for k in names}
+
+
+def _worker_config(names):
+    import dask
+
+    return {k: dask.config.get(k) for k in names}
 
 
 def _worker_profiles(dask_worker):
