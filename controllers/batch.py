@@ -22,9 +22,10 @@ about 20 % dearer than a forked pool worker's (``benchmarks/results/batch_throug
 with the workers' statistical profiler off (every 10 ms it takes the GIL to walk the computing thread's
 stack, for the dashboard's profile page) and the event loop's housekeeping made rarer
 (:data:`QUIET_WORKER_LOOP`: tick, memory check and system statistics every 1, 1 and 10 s instead of 20 ms,
-100 ms and 500 ms; each wake takes the GIL from the computing thread). Measured in-worker CPU per short run
-against a forked pool worker, interleaved on a quiet machine: stock 1.26×, profiler and trim setting off
-1.17×, all three 0.98× (``benchmarks/results/dask_worker_settings.md``). A cluster you start yourself can do the same with
+100 ms and 500 ms; each wake takes the GIL from the computing thread). In-worker CPU per short run against
+a forked pool worker, interleaved on a quiet machine (``benchmarks/results/dask_worker_settings.md``): stock
+1.17×, trim setting and profiler off 0.91×, all three 0.96× (rounds vary by ±20 % on the 2-core VM; the
+housekeeping's own share is not resolved by it). A cluster you start yourself can do the same with
 ``dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
 "distributed.worker.profile.enabled": False, **batch.QUIET_WORKER_LOOP})`` before it spawns workers (on a remote cluster: leave
 ``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the profile option in their Dask
@@ -254,8 +255,8 @@ def worker_environ() -> dict:
 
 
 #: the workers' event-loop housekeeping, made rarer: Dask's defaults (a tick every 20 ms, a memory check every
-#: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread; together they made a
-#: worker's CPU per short run ~17 % dearer than a forked pool worker's (benchmarks/dask_worker_settings.py)
+#: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread (one interleaved run:
+#: 1.00 → 0.98 of a forked worker's CPU per run; another could not tell; benchmarks/dask_worker_settings.py)
 QUIET_WORKER_LOOP = {"distributed.admin.tick.interval": "1000ms",
                      "distributed.worker.memory.monitor-interval": "1000ms",
                      "distributed.admin.system-monitor.interval": "10000ms"}
