@@ -137,39 +137,15 @@ class _Iterates:
     """IPOPT iteration callback recording (wall time [s], θ) of every iterate."""
 
     def __new__(cls, nz, ng, nth, t_start):
-        import casadi as ca
+        from hydrogrip.design import IterationCallback
 
-        class CB(ca.Callback):
+        class CB(IterationCallback):
             def __init__(self):
-                ca.Callback.__init__(self)
                 self.rec = []
-                self.construct("iterates", {})
+                super().__init__(nz, ng, "iterates")
 
-            def get_n_in(self):
-                return ca.nlpsol_n_out()
-
-            def get_n_out(self):
-                return 1
-
-            def get_name_in(self, i):
-                return ca.nlpsol_out(i)
-
-            def get_name_out(self, i):
-                return "ret"
-
-            def get_sparsity_in(self, i):
-                n = ca.nlpsol_out(i)
-                if n == "f":
-                    return ca.Sparsity.dense(1)
-                if n in ("x", "lam_x"):
-                    return ca.Sparsity.dense(nz)
-                if n in ("g", "lam_g"):
-                    return ca.Sparsity.dense(ng)
-                return ca.Sparsity(0, 0)
-
-            def eval(self, arg):
+            def on_iterate(self, arg):
                 self.rec.append((time.perf_counter() - t_start, np.asarray(arg[0]).ravel()[nz - nth:].copy()))
-                return [0]
 
         return CB()
 

@@ -386,13 +386,18 @@ def design_display(design: dict, vary) -> dict:
     return out
 
 
-class _Progress(ca.Callback):
-    """IPOPT iteration callback: one progress line on stderr (overwritten in place)."""
+class IterationCallback(ca.Callback):
+    """An IPOPT ``iteration_callback`` for an NLP of ``nx`` variables and ``ng`` constraints: takes nlpsol's
+    outputs (x, f, g, lam_x, lam_g) at every iterate and calls :meth:`on_iterate` with them (a list of DM in
+    ``casadi.nlpsol_out()`` order). Keep a reference to it while the solver lives (CasADi holds a weak one)."""
 
-    def __init__(self, nx, ng, label, stream, sign):
+    def __init__(self, nx: int, ng: int, name: str = "iterations"):
         ca.Callback.__init__(self)
-        self.nx, self.ng, self.label, self.stream, self.sign, self.k = nx, ng, label, stream, sign, 0
-        self.construct("progress", {})
+        self.nx, self.ng = int(nx), int(ng)
+        self.construct(name, {})
+
+    def on_iterate(self, arg) -> None:
+        raise NotImplementedError
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -408,7 +413,7 @@ class _Progress(ca.Callback):
 
     def get_sparsity_in(self, i):
         n = ca.nlpsol_out(i)
-        if n in ("f",):
+        if n == "f":
             return ca.Sparsity.dense(1)
         if n in ("x", "lam_x"):
             return ca.Sparsity.dense(self.nx)
@@ -417,12 +422,23 @@ class _Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        self.on_iterate(arg)
+        return [0]
+
+
+class _Progress(IterationCallback):
+    """IPOPT iteration callback: one progress line on stderr (overwritten in place)."""
+
+    def __init__(self, nx, ng, label, stream, sign):
+        self.label, self.stream, self.sign, self.k = label, stream, sign, 0
+        super().__init__(nx, ng, "progress")
+
+    def on_iterate(self, arg):
         self.k += 1
         if self.stream is not None:
             f = self.sign * float(arg[1])  # in the NLP's scaling (MPa for pressures)
             self.stream.write(f"\r{self.label}: IPOPT iteration {self.k:3d}, objective {f:.6g}   ")
             self.stream.flush()
-        return [0]
 
 
 class DesignNLP:
