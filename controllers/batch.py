@@ -12,24 +12,24 @@ them
   (``tcp://host:8786``), or ``"local"`` / ``"local:N"`` for a local cluster of N workers that the study
   starts and stops itself (:func:`local_cluster`); the problem is scattered to the workers once.
 
-**Dask workers and glibc's allocator.** Dask's nanny starts every worker with
-``MALLOC_TRIM_THRESHOLD_=65536`` (``distributed.nanny.pre-spawn-environ``), so that a worker holding large
-data returns freed memory to the OS soon. Setting the trim threshold also switches off glibc's dynamic mmap
-threshold: every block above 128 KiB (a run's logs, the closed loop's buffers) is then mapped and unmapped
-on each allocation and its pages faulted in afresh. On short runs this made a Dask worker's CPU per run
-about 20 % dearer than a forked pool worker's (``benchmarks/results/batch_throughput_short.md``).
-:func:`local_cluster` starts its workers with Dask's other pre-spawn settings but without that one, and
-with the workers' statistical profiler off (every 10 ms it takes the GIL to walk the computing thread's
-stack, for the dashboard's profile page) and the event loop's housekeeping made rarer
-(:data:`QUIET_WORKER_LOOP`: tick, memory check and system statistics every 1, 1 and 10 s instead of 20 ms,
-100 ms and 500 ms; each wake takes the GIL from the computing thread). In-worker CPU per short run against
-a forked pool worker, interleaved on a quiet machine (``benchmarks/results/dask_worker_settings.md``): stock
-1.17×, trim setting and profiler off 0.91×, all three 0.96× (rounds vary by ±20 % on the 2-core VM; the
-housekeeping's own share is not resolved by it). A cluster you start yourself can do the same with
+**Dask worker settings.** :func:`local_cluster` changes three of Dask's defaults for its workers:
+
+* no ``MALLOC_TRIM_THRESHOLD_=65536`` (the nanny's ``distributed.nanny.pre-spawn-environ``): setting any trim
+  threshold switches glibc's dynamic mmap threshold off, so every block above 128 KiB (a run's logs, the
+  closed loop's buffers) is mapped, faulted in and unmapped on each allocation;
+* no statistical profiler (every 10 ms it takes the GIL to walk the computing thread's stack, for the
+  dashboard's profile page);
+* rarer event-loop housekeeping (:data:`QUIET_WORKER_LOOP`: tick, memory check and system statistics every 1,
+  1 and 10 s instead of 20 ms, 100 ms and 500 ms; each wake takes the GIL from the computing thread).
+
+CPU per short run inside the worker against a forked pool worker, the same chunks in interleaved rounds on a
+quiet machine (``benchmarks/results/dask_worker_settings.md``): stock 1.17×, trim setting off 1.22×, profiler
+off 1.14×, both off 0.91×, all three 0.96× (rounds vary by ±20 % on the 2-core VM, so each setting's own share
+is not resolved). A cluster you start yourself gets the same with
 ``dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
-"distributed.worker.profile.enabled": False, **batch.QUIET_WORKER_LOOP})`` before it spawns workers (on a remote cluster: leave
-``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the profile option in their Dask
-configuration). Results are the same bit for bit either way.
+"distributed.worker.profile.enabled": False, **batch.QUIET_WORKER_LOOP})`` around its creation; on a remote
+cluster, leave ``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the other options in
+their Dask configuration. Results are the same bit for bit either way.
 
 **Identical results.** The chunks depend only on the number of items and ``chunk_size`` (never on the
 backend or the worker count), every item is computed by the same code whatever chunk it is in, and the
@@ -268,8 +268,8 @@ def local_cluster(n_workers: int = 2, profile: bool = False, **kwargs):
     unless asked, workers started with :func:`worker_environ`, and — unless ``profile`` — without the
     workers' statistical profiler (every 10 ms it takes the GIL from the computing thread to walk its stack;
     it feeds only the dashboard's profile page), and with the event loop's housekeeping made rarer
-    (:data:`QUIET_WORKER_LOOP`: memory limits are checked every second instead of every 0.1 s). Close it (or use it as a context manager) when done;
-    ``kwargs`` go to ``LocalCluster``."""
+    (:data:`QUIET_WORKER_LOOP`: memory limits are checked every second instead of every 0.1 s). Close it
+    (or use it as a context manager) when done; ``kwargs`` go to ``LocalCluster``."""
     dd = require_dask()
     if not isinstance(n_workers, int) or n_workers < 1:
         raise InputError(f"Dask workers = {n_workers!r} must be a whole number >= 1")
