@@ -256,7 +256,7 @@ def worker_environ() -> dict:
 
 #: the workers' event-loop housekeeping, made rarer: Dask's defaults (a tick every 20 ms, a memory check every
 #: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread (one interleaved run:
-#: 1.00 → 0.98 of a forked worker's CPU per run; another could not tell; benchmarks/dask_worker_settings.py)
+#: 1.17 → 0.98 of a forked worker's CPU per run; another could not tell; benchmarks/dask_worker_settings.py)
 QUIET_WORKER_LOOP = {"distributed.admin.tick.interval": "1000ms",
                      "distributed.worker.memory.monitor-interval": "1000ms",
                      "distributed.admin.system-monitor.interval": "10000ms"}
