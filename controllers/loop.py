@@ -199,6 +199,13 @@ def control_function(model, ctrl: Controller) -> ca.Function:
                        ["x", "xc", "ref", "w", "w_prev", "p"], ["xc_next", "log", "u", "y"])
 
 
+def _hoisted_step(model, P):
+    """``step(x, u, p, h)``: the RK4 step with the plant's parameter-only subexpressions of ``P`` computed once,
+    outside it (``model.derived.ode_hoisted`` / ``rk4_step_q``; bit for bit the plain step)."""
+    Q, stepq = model.derived.ode_hoisted[0](P), model.derived.rk4_step_q
+    return lambda x_, u_, p_, h_: stepq(x_, u_, p_, Q, h_)
+
+
 def sample_function(model, ctrl: Controller, substeps: int, compiled: bool, estimate: float | None = None) -> ca.Function:
     """One controller sample ``(x, xc, ref, w, w_prev, p) -> (x_next, xc_next, log, u, y)``: the control
     function, then ``substeps`` RK4 steps with the input held.
@@ -220,9 +227,7 @@ def sample_function(model, ctrl: Controller, substeps: int, compiled: bool, esti
     h = ctrl.dt / substeps
     # the plant's parameter-only subexpressions once per sample, not at each of the 4·substeps right-hand sides
     # (bit for bit the same step; on the standard rung about a fifth of a sample's arithmetic)
-    Q = model.derived.ode_hoisted[0](P)
-    stepq = model.derived.rk4_step_q
-    step = lambda x_, u_, p_, h_: stepq(x_, u_, p_, Q, h_)  # noqa: E731
+    step = _hoisted_step(model, P)
     x = X
     done = 0
     if estimate is not None:
@@ -446,8 +451,7 @@ def sample_error_function(model, dt: float, substeps: int, tol: float) -> ca.Fun
     def build():
         nx = model.n_states
         XX, U, P = ca.MX.sym("xx", 2 * nx), ca.MX.sym("u", len(model.inputs)), ca.MX.sym("p", model.p.numel())
-        Q, stepq = model.derived.ode_hoisted[0](P), model.derived.rk4_step_q   # as in sample_function
-        step = lambda x_, u_, p_, h_: stepq(x_, u_, p_, Q, h_)  # noqa: E731
+        step = _hoisted_step(model, P)   # as in sample_function
         x0, x1 = XX[:nx], XX[nx:]
         h = dt / substeps
         nominal = ca.DM([v.nominal for v in model.states])
@@ -514,7 +518,6 @@ def _adaptive_fixed(model, ctrl, nsub, x0, xc0, ref, W, p, compiled, options, T_
     k, x, xc = 0, np.asarray(x0, dtype=float), np.asarray(xc0, dtype=float)
     parts, changes, err_max, rhs, n_est = [], [], 0.0, 0, 0
     start = top = nsub
-    nlog = len(LOG_NAMES)
     while k < N:
         n = min(CHUNK, N - k)
         Xn, XCn, LOG, U, Y = _fixed_run(model, ctrl, nsub, x, xc, ref[:, k:k + n], W[:, k:k + n], WP[:, k:k + n], p,
