@@ -182,6 +182,10 @@ def main(argv=None):
     ap.add_argument("--t-end-s", type=float, default=1.5, help="horizon of each run [s] (default 1.5)")
     ap.add_argument("--backends", default="serial,processes,dask,dask-default",
                     help="subset of serial,processes,dask,dask-default")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="repeat every size's studies this many times, the backends interleaved (odd rounds in reverse "
+                         "order), so that a phase of the machine's speed falls on all backends alike; the goals use "
+                         "the median over the rounds of the ratios within a round (default 1)")
     ap.add_argument("--tag", default="", help="suffix of the result files (e.g. tiny)")
     ap.add_argument("--out", default=str(RESULTS), help="results folder")
     args = ap.parse_args(argv)
@@ -195,6 +199,9 @@ def main(argv=None):
     if not backends or set(backends) - set(BACKENDS):
         print(f"batch_throughput: error: --backends '{args.backends}' must list some of {', '.join(BACKENDS)}",
               file=sys.stderr)
+        return 2
+    if not (1 <= args.rounds <= 20):
+        print(f"batch_throughput: error: --rounds {args.rounds} must be a whole number in [1, 20]", file=sys.stderr)
         return 2
     if not (0 < args.t_end_s <= 60):
         print(f"batch_throughput: error: --t-end-s {args.t_end_s:g} s must be in (0, 60] s", file=sys.stderr)
@@ -212,7 +219,7 @@ def main(argv=None):
     for n in sizes:
         samples = mc.draw(dists, n, 1, model)
         ref = None
-        for be in backends:
+        for k, be in ((k, be) for k in range(args.rounds) for be in (backends if k % 2 == 0 else backends[::-1])):
             kw = {"workers": 1} if be == "serial" else {"workers": 2}
             dask_parts = None
             if be.startswith("dask"):
@@ -223,7 +230,7 @@ def main(argv=None):
                 cluster_s.setdefault(be, []).append(time.perf_counter() - t0)
                 dask_parts[1].run(warm_worker, problem, [[0, [float(v) for v in samples[0]]]])
                 kw = {"dask_address": dask_parts[1]}
-            log(f"[batch] {n} runs on {be}")
+            log(f"[batch] {n} runs on {be}" + (f", round {k + 1} of {args.rounds}" if args.rounds > 1 else ""))
             load = os.getloadavg()[0]
             own0, (busy0, steal0) = own_cpu_s(), machine_cpu_s()
             t0 = time.perf_counter()
@@ -244,7 +251,7 @@ def main(argv=None):
             if dask_parts is not None:
                 dask_parts[1].close()
                 dask_parts[0].close()
-            rows.append(dict(runs=n, backend=be, workers=info["workers"], chunks=info["chunks"], wall_s=wall,
+            rows.append(dict(runs=n, backend=be, round=k + 1, workers=info["workers"], chunks=info["chunks"], wall_s=wall,
                              runs_per_s=n / wall, per_run_ms=1e3 * wall / n, cpu_s=cpu,
                              cpu_per_run_ms=1e3 * cpu / n, cores_busy=cpu / wall, others_cores=others,
                              steal_cores=steal, dropped=sum(r["dropped"] for r in res), identical=same,
@@ -266,11 +273,11 @@ def machine_state(others_cores: float) -> str:
 
 
 def report(rows, out, suffix, one, cluster_s, args):
-    by = {(r["runs"], r["backend"]): r for r in rows}
+    by = {(r["runs"], r["backend"], r["round"]): r for r in rows}     # ratios within a round: studies close in time
     for r in rows:
-        s = by.get((r["runs"], "serial"))
+        s = by.get((r["runs"], "serial", r["round"]))
         r["speedup_vs_serial"] = s["wall_s"] / r["wall_s"] if s else float("nan")
-        pr = by.get((r["runs"], "processes"))
+        pr = by.get((r["runs"], "processes", r["round"]))
         r["vs_processes"] = r["runs_per_s"] / pr["runs_per_s"] if pr else float("nan")
     rows = [dict(r) for r in rows]
     write_rows(out / f"batch_throughput{suffix}.csv", [dict(r) for r in rows])
@@ -278,12 +285,30 @@ def report(rows, out, suffix, one, cluster_s, args):
     plot(out / f"batch_throughput{suffix}.png", rows, one["engine_s"])
 
 
+def per_size(rows, backend, key, unit=""):
+    """The goal's figure per study size: the median over the rounds of ``key`` (a ratio within one round), and a
+    text with the rounds' values when there are several."""
+    meds, parts = [], []
+    for n in sorted({r["runs"] for r in rows}):
+        vals = [r[key] for r in rows if r["runs"] == n and r["backend"] == backend]
+        if not vals:
+            continue
+        med = statistics.median(vals)
+        meds.append(med)
+        fmt = "{:.2f}" if unit else "{:.3f}"
+        txt = f"{fmt.format(med)}{unit} at {n} runs"
+        if len(vals) > 1:
+            txt += f" (median of {len(vals)} interleaved rounds: " + ", ".join(fmt.format(v) + unit for v in vals) + ")"
+        parts.append(txt)
+    return meds, "; ".join(parts)
+
+
 def write_md(path, rows, one, cluster_s, args):
     eng, whole = one["engine_s"], one["whole_s"]
     big = [r for r in rows if r["runs"] >= 1000]
-    sp = [r["speedup_vs_serial"] for r in big if r["backend"] == "processes"]
-    dk = [r["vs_processes"] for r in big if r["backend"] == "dask"]
-    dk0 = [r["vs_processes"] for r in big if r["backend"] == "dask-default"]
+    sp, sp_txt = per_size(big, "processes", "speedup_vs_serial", "×")
+    dk, dk_txt = per_size(big, "dask", "vs_processes")
+    dk0, dk0_txt = per_size(big, "dask-default", "vs_processes")
     ser = [r for r in rows if r["backend"] == "serial"]
     over_rows = [r for r in ser if r["runs"] >= 100] or ser
     over = [(r["per_run_ms"] / 1e3 - eng) / eng for r in over_rows]
@@ -304,7 +329,8 @@ def write_md(path, rows, one, cluster_s, args):
     share = {k: one[k] / one["whole_cpu_s"] for k in ("steady_cpu_s", "engine_cpu_s")}
     lines = [f"# Batch engine throughput{' (' + args.tag + ')' if args.tag else ''}", "",
              f"Command: `python benchmarks/batch_throughput.py --sizes {args.sizes} --t-end-s {args.t_end_s:g} "
-             f"--backends {args.backends}{' --tag ' + args.tag if args.tag else ''}`", "",
+             f"--backends {args.backends}{f' --rounds {args.rounds}' if args.rounds > 1 else ''}"
+             f"{' --tag ' + args.tag if args.tag else ''}`", "",
              f"**Machine:** 2 cores, {machine}. `cores busy` is the core-seconds the backend's computing processes "
              "used (serial: the main thread; processes: it and the pool's workers; dask: this process with the "
              "scheduler, and the cluster's nannies and workers) over the study's wall time: 2 workers that get both "
@@ -326,23 +352,22 @@ def write_md(path, rows, one, cluster_s, args):
              f"(2 workers, median over its studies): " + (", ".join(f"{k} {statistics.median(v):.2f} s" for k, v in cluster_s.items()) or "not run")
              + " (not in the table's wall times, nor is the workers' plant build: a warm-up run on each worker "
              "before the clock starts). Each Dask cluster runs only during its own studies.", "",
-             "| runs | backend | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes "
+             "| runs | backend | round | workers | chunks | wall [s] | runs/s | per run [ms] | × serial | ÷ processes "
              "| CPU per run [ms] | cores busy | others [cores] | steal [cores] | identical rows "
              "| load avg at start → end | machine |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['runs']} | {r['backend']} | {r['workers']} | {r['chunks']} | {r['wall_s']:.3g} | "
+        lines.append(f"| {r['runs']} | {r['backend']} | {r.get('round', 1)} | {r['workers']} | {r['chunks']} | {r['wall_s']:.3g} | "
                      f"{r['runs_per_s']:.3g} | {r['per_run_ms']:.3g} | {r['speedup_vs_serial']:.3g} | "
                      f"{r['vs_processes']:.3g} | {r['cpu_per_run_ms']:.3g} | {r['cores_busy']:.2f} | "
                      f"{r['others_cores']:.2f} | {r['steal_cores']:.2f} | {r['identical']} | "
                      f"{r['load_1min']:.2f} → {r['load_1min_end']:.2f} | {r['machine']} |")
     lines += ["", "Goals at ≥ 1,000 runs:", "",
-              f"* 2 workers ≥ 1.8× serial: measured {', '.join(f'{v:.2f}×' for v in sp) or 'not run'}"
+              f"* 2 workers ≥ 1.8× serial: measured {sp_txt or 'not run'}"
               f" → {'met' if sp and min(sp) >= 1.8 else 'NOT met' if sp else 'n/a'}",
-              f"* Dask within 10 % of processes: measured {', '.join(f'{v:.3f}' for v in dk) or 'not run'}"
+              f"* Dask within 10 % of processes: measured {dk_txt or 'not run'}"
               f" → {'met' if dk and min(dk) >= 0.9 else 'NOT met' if dk else 'n/a'}"
-              + (f" (Dask's stock worker environment, `dask-default`: {', '.join(f'{v:.3f}' for v in dk0)})"
-                 if dk0 else ""),
+              + (f" (Dask's stock worker environment, `dask-default`: {dk0_txt})" if dk0 else ""),
               f"* per-run overhead ≤ 2× engine time: (serial wall per run − engine) / engine = "
               f"{', '.join(f'{v:.2f}' for v in over) or 'n/a'} (serial, at {over_at or '-'} runs)"
               f" → {'met' if over and max(over) <= 2 else 'NOT met' if over else 'n/a'}; in CPU time "
@@ -363,8 +388,12 @@ def plot(path, rows, eng):
     for be, mk in (("serial", "o-"), ("processes", "s-"), ("dask", "^-"), ("dask-default", "v--")):
         rr = [r for r in rows if r["backend"] == be]
         if rr:
-            ax[0].semilogx([r["runs"] for r in rr], [r["runs_per_s"] for r in rr], mk, label=be)
-            ax[1].semilogx([r["runs"] for r in rr], [r["speedup_vs_serial"] for r in rr], mk, label=be)
+            ns = sorted({r["runs"] for r in rr})          # the line through the medians over rounds, every round a dot
+            for a, key in ((ax[0], "runs_per_s"), (ax[1], "speedup_vs_serial")):
+                med = [statistics.median(r[key] for r in rr if r["runs"] == n) for n in ns]
+                line, = a.semilogx(ns, med, mk, label=be)
+                if any(r.get("round", 1) > 1 for r in rr):
+                    a.plot([r["runs"] for r in rr], [r[key] for r in rr], ".", color=line.get_color(), alpha=0.5)
     ax[0].axhline(1.0 / eng, color="0.5", ls=":", label="1 / engine time (1 worker)")
     ax[0].set_ylabel("throughput [runs/s]")
     ax[1].axhline(1.8, color="r", ls=":", lw=0.8, label="goal 1.8×")
