@@ -53,8 +53,11 @@ from hydrogrip.dynamics.simulate import SimOptions  # noqa: E402
 #: "default+motor=ideal", "default+motor=ideal,relief=none": the drive's current loop (τ_i) is the mode that
 #: sets the closed loop's RK4 substeps (h·ρ ≤ 1.7 at 1 kHz gives 2); without it one substep is stable and within
 #: the error control's tolerance, so these rungs are the candidates that can halve a closed-loop run
+#: "default+fingers=n-fingers": every finger on its own; for horizontal-disturbance, whose default is the mirror
+#: groups (fingers 1, {2, 4}, 3: exact by symmetry), it is what that reduction saves
 RUNGS = ("minimal", "standard", "default", "default+relief=none", "default+thermal=two-node",
-         "default+object=weight-contact", "default+motor=ideal", "default+motor=ideal,relief=none", "full")
+         "default+object=weight-contact", "default+motor=ideal", "default+motor=ideal,relief=none",
+         "default+fingers=n-fingers", "full")
 #: the switches of issue 12's own levels (the "which scenes need it" table)
 ISSUE12_SWITCHES = ("relief=none", "thermal=two-node", "object=weight-contact")
 TOL = 0.01

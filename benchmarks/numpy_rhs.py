@@ -40,7 +40,7 @@ Equations (SI; per finger ``A1 = a² π d``):
   ``rl`` current limiter: ``u = clip(sp_clip(clip(u, ±V), u_−, u_+; L di_s/τ_i), ±V)``,
   ``u_± = R i + K_t ω + L (±i_max − i)/τ_i``.
 * object ``body`` (docs/model.md §2.6b): a ball (m, r) centred at ``C_j = (−R_g + X cos φ_j, y)`` in finger j's
-  plane (φ_j = 2πj/n; X only at ``n-fingers``). Pad = last link from the last hinge A to the tip end B;
+  plane (φ_j = 2πj/n; X only at ``n-fingers`` and ``mirror``, whose group j stands for fingers j and n − j). Pad = last link from the last hinge A to the tip end B;
   ``s* = clamp((C − A)·(B − A)/|B − A|², 0, 1)``, ``P = A + s*(B − A)``, ``d = |C − P|``, ``δ = r − d``,
   ``n = (C − P)/d``, ``t`` = n turned +90°, flipped to point from B towards A. ``v_P = ((1 − s*) dA/dθ + s* dB/dθ) θ̇``,
   relative velocity ``v_rel = v_C − v_P``, ``δ̇ = −v_rel·n``, slip ``v = v_rel·t``.
@@ -116,6 +116,8 @@ class NumpyPlant:
         names = []
         if fidelity.fingers == "n-fingers":
             self.groups = [(1, f"finger{j + 1}.") for j in range(self.n)]
+        elif fidelity.fingers == "mirror":        # finger 1, the pairs {j, n+2-j}, and finger n/2+1 alone (even n)
+            self.groups = [(2 - (j == 0) - (2 * j == self.n), f"finger{j + 1}.") for j in range(self.n // 2 + 1)]
         else:
             self.groups = [(self.n, "finger.")]
         for _, pre in self.groups:
@@ -142,7 +144,7 @@ class NumpyPlant:
         self.state_names = names
         self._ix = {nm: k for k, nm in enumerate(names)}
         self.input_names = ["u" if fidelity.motor == "rl" else "i_cmd", "F_d"] + (
-            ["F_h"] if fidelity.fingers == "n-fingers" else []) + (
+            ["F_h"] if fidelity.fingers in ("n-fingers", "mirror") else []) + (
             ["object.support", "object.y_support"] if self.body else [])
         self._xc = self._tip_x(self.ob.theta_c)
         self.nfev = 0

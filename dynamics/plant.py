@@ -92,11 +92,11 @@ class Fidelity:
                 raise InputError(f"fidelity: unknown level '{v}' for component '{comp}' "
                                  f"(valid: {', '.join(levels)})")
         if self.object == "body" and self.fingers == "quasi-static":
-            raise InputError("fidelity: object=body needs dynamic fingers (lumped or n-fingers): quasi-static "
+            raise InputError("fidelity: object=body needs dynamic fingers (lumped, n-fingers or mirror): quasi-static "
                              "fingers have no inertia to carry a moving ball; got fingers=quasi-static")
         if (self.fingers == "quasi-static") != (self.oil == "incompressible"):
             raise InputError("fidelity: fingers=quasi-static goes with oil=incompressible, and dynamic fingers "
-                             f"(lumped, n-fingers) with compressible oil; got fingers={self.fingers}, oil={self.oil}")
+                             f"(lumped, n-fingers, mirror) with compressible oil; got fingers={self.fingers}, oil={self.oil}")
 
     @classmethod
     def named(cls, name: str = "standard", overrides=None, **kw) -> "Fidelity":

@@ -1,7 +1,7 @@
 """Scenes: a plant + inputs (+ controller) + the outputs that matter, and the fidelity they need.
 
 A :class:`Scene` names its inputs, outputs, horizon and what it requires of the model (``object``
-level, minimum component levels such as ``fingers=n-fingers``); :func:`build_model` assembles only
+level, minimum component levels such as ``fingers=mirror`` or ``n-fingers``); :func:`build_model` assembles only
 those components. Open-loop scenes give an initial state and a piecewise-constant input schedule;
 closed-loop scenes (registered by :mod:`hydrogrip.closed_loop`) give a ``run`` function.
 
@@ -188,8 +188,9 @@ class Scene:
     object : str
         Object level the scene needs (``none`` or ``weight-contact``).
     requires : dict
-        Component levels the scene cannot do without (e.g. ``{"fingers": "n-fingers"}``); applied on
-        top of any requested fidelity.
+        Component levels the scene cannot do without, each a level or a tuple of acceptable levels (e.g.
+        ``{"fingers": ("mirror", "n-fingers")}``): a requested fidelity whose level is not acceptable gets the
+        first one.
     default_fidelity : str
         Rung used when the user does not ask for one.
     default_overrides : str
@@ -357,7 +358,10 @@ def fidelity_for(scene: Scene, fidelity: str | Fidelity | None = None, overrides
     # a scene with an object may be run at another object level (weight-contact ↔ body), never without one
     levels["object"] = asked["object"] if scene.object != "none" and asked.get("object", "none") != "none" \
         else scene.object
-    levels.update(scene.requires)
+    for comp, need in scene.requires.items():
+        ok = (need,) if isinstance(need, str) else tuple(need)
+        if levels[comp] not in ok:
+            levels[comp] = ok[0]
     if levels["object"] == "body" and levels["fingers"] == "quasi-static":
         levels["fingers"] = "lumped"  # the moving ball needs finger inertia
     # keep the oil/finger pairing valid when a scene requires dynamic fingers

@@ -69,13 +69,16 @@ def test_disturbance_display_metrics_and_defaults():
 
 
 def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
-    """Check: consistency — a sideways push on finger 1 moves finger 1 most."""
+    """Check: consistency — a sideways push on finger 1 moves finger 1 most (the scene's default fingers are the
+    mirror groups 1, {2, 4}, 3)."""
     r = scenes.run("horizontal-disturbance", t_end=2.5)
-    assert r.model.fidelity.fingers == "n-fingers"
+    assert r.model.fidelity.fingers == "mirror"
+    assert scenes.build_model("horizontal-disturbance", "standard").fidelity.fingers == "mirror"  # required
+    assert scenes.build_model("horizontal-disturbance", "full").fidelity.fingers == "n-fingers"   # acceptable
     res = r.result
-    dev = {j: np.max(np.abs(res.output(f"finger{j}.angle") - THETA)) for j in (1, 2, 3, 4)}
+    dev = {j: np.max(np.abs(res.output(f"finger{j}.angle") - THETA)) for j in (1, 2, 3)}
     # the sideways push opens finger 1 most; the mean angle is what the loop holds
-    assert dev[1] > 2 * max(dev[2], dev[3], dev[4])
+    assert dev[1] > 2 * max(dev[2], dev[3])
     assert abs(r.metrics["final_angle_error_deg"]) < 0.5
     assert r.metrics["min_friction_margin_n"] > 0  # the default 2 N push does not make a tip slip
     assert np.max(r.extra["F_h"][0]) == pytest.approx(scenes.get("horizontal-disturbance").defaults["push"])

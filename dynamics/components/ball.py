@@ -5,7 +5,7 @@ circle of radius ``ball.R_g`` around the gripper axis. In each finger's plane (x
 gripper axis through the finger base, y downward, origin at the finger base) the ball's centre is
 ``C_j = (−R_g + X cos φ_j, y)`` with φ_j = 2π j / n the finger's azimuth. States: the height ``y`` and
 its rate (every level), the sideways displacement ``X`` along finger 1's radial direction and its rate
-(``n-fingers`` only), and per contact the LuGre bristle deflection ``z`` and the accumulated slip
+(``n-fingers`` and ``mirror`` only), and per contact the LuGre bristle deflection ``z`` and the accumulated slip
 distance.
 
 Geometry. The pad is the last link, the segment from the last hinge A to the tip end B. The contact
@@ -174,7 +174,7 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
     q = c.params("ball", *BALL_FIELDS)
     g = c.params("gripper", *GRIPPER_FIELDS)
     n = int(g.n)
-    counts = [n] if k == 1 else [1] * k
+    counts = [tip.count[j] for j in range(k)]       # fingers per group (n lumped, 1 each, or mirror pairs)
     y = c.state("object.y", "m", "height of the ball's centre below the finger bases (downward)", 0.1, nominal=0.1)
     vy = c.state("object.v", "m/s", "downward velocity of the ball", 0.0, nominal=0.1)
     sideways = k > 1

@@ -16,6 +16,15 @@ Levels
 ``n-fingers``
     The same equation for each finger j with its own θ_j, all sharing p_h (asymmetric loads such as a
     sideways push on finger 1). States θ_j, θ̇_j.
+``mirror``
+    ``n-fingers`` reduced by the gripper's mirror symmetry about finger 1's plane: the plant's only
+    asymmetric input, the sideways push ``F_h``, acts on finger 1 along its radial direction, and the ball
+    moves only along it, so fingers j and n + 2 − j (azimuths ±2π(j − 1)/n) move alike from a symmetric
+    start. ⌊n/2⌋ + 1 groups — fingers 1, {2, n}, {3, n − 1}, … (and n/2 + 1 alone for even n) — each standing
+    for its ``count`` fingers: for n = 4, three groups (fingers 1, {2, 4}, 3) instead of four. The same
+    equations and outputs as ``n-fingers`` for groups 1 … ⌊n/2⌋ + 1 (``fingerK.*``, ``contactK.*``, group K
+    standing for finger K and its mirror image), with fewer states; it agrees with ``n-fingers`` to
+    round-off (tested).
 
 The volume the fingers hold is ``Σ a² π (l0 + d θ_j)`` (eq. (2)). At rest the lumped balance is the
 static model's eq. (25) exactly.
@@ -41,7 +50,7 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_sign
 from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 
-LEVELS = ("quasi-static", "lumped", "n-fingers")
+LEVELS = ("quasi-static", "lumped", "n-fingers", "mirror")
 #: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
 GRIPPER_FIELDS = ("n", "n_s", "theta0", "l0", "a", "b", "d", "mu_sf", "mu_f", "base_link_fraction", "link_fraction",
                   "contact_fraction", "tilt_sign", "tip_angle_sign", "n_r", "n_phi")
@@ -86,14 +95,16 @@ class Fingers(Component):
     LEVELS = LEVELS
     STOPS = ("theta_min", "theta_max", "k_stop", "eps_stop")
     USES = {"quasi-static": STOPS, "lumped": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS,
-            "n-fingers": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS}
+            "n-fingers": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS,
+            "mirror": ("J_theta", "b_theta", "tau_c", "thetadot_s", "b_stop") + STOPS}
     #: the paper's finger geometry and materials this component reads (Table 1)
     GRIPPER = GRIPPER_FIELDS
 
     def __init__(self, name, level, params):
         super().__init__(name, level, params)
         n = int(params.gripper.n)
-        self.groups = [(1, f"finger{j + 1}.") for j in range(n)] if level == "n-fingers" else [(n, "finger.")]
+        self.groups = [(count, f"finger{j + 1}.") for j, count in enumerate(finger_groups(n, level))] \
+            if level in ("n-fingers", "mirror") else [(n, "finger.")]
 
     def ports(self):
         return {"port": Port("chamber", description="to the high-side node"),
@@ -123,6 +134,7 @@ class Fingers(Component):
         # the last hinge's Jacobian: the object's force acts at the point s of the last link (s = 1: the tip)
         hinge = [_last_hinge_jacobian(th, w, g) for th in theta]
         c.define("tip", "theta", theta)
+        c.define("tip", "count", [float(count) for count, _ in self.groups])
         c.define("tip", "x", [k[0] for k in kin])
         c.define("tip", "y", [k[1] for k in kin])
         wv = ca.DM(list(w))
@@ -181,6 +193,15 @@ class Fingers(Component):
         if len(self.groups) > 1:
             for (count, pre), th in zip(self.groups, theta):
                 c.output(pre + "angle", th, "rad", "bend angle of " + pre[:-1])
+
+
+def finger_groups(n: int, level: str) -> list[int]:
+    """How many fingers each finger group stands for, group j at azimuth 2π j / n: ``n-fingers`` one group
+    per finger; ``mirror`` the groups j = 0 … ⌊n/2⌋ of fingers j and n − j (0-based; one finger at j = 0 and,
+    for even n, at j = n/2). The counts add up to n."""
+    if level == "n-fingers":
+        return [1] * n
+    return [1 if (j == 0 or 2 * j == n) else 2 for j in range(n // 2 + 1)]
 
 
 def _last_hinge_jacobian(theta, w, g):

@@ -29,7 +29,8 @@ Sign conventions (written once, here):
 * ``rotational``: speed ``omega`` [rad/s] (across), torque ``tau`` [N·m] on the component (through), and
   the rotor inertia ``J`` [kg·m²] of the driven side, which rides on the connection to the driving side.
 * ``tip``: the fingertip contact, one entry per finger group: bend ``theta`` [rad], tip position ``x``,
-  ``y`` [m] (from the finger), and the force of the object on the tip ``F_x``, ``F_y`` [N] (from the object).
+  ``y`` [m] and the number of fingers the entry stands for ``count`` [1] (from the finger), and the force of
+  the object on the tip ``F_x``, ``F_y`` [N] (from the object).
 * ``heat``: a heat source's loss ``P`` [W] (from the source) and the temperature ``T`` [K] it sits at
   (from the thermal network): the motor winding and its thermal component.
 * ``signal`` ports carry one measured quantity: ``pressure`` (``p`` [Pa]) and ``angle`` (``theta`` [rad]).
@@ -60,7 +61,7 @@ PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
     "rotational": {"omega": ("rad/s", "across"), "tau": ("N.m", "through"), "J": ("kg.m2", "across")},
     "tip": {"theta": ("rad", "across"), "omega": ("rad/s", "across"), "x": ("m", "across"), "y": ("m", "across"),
             "F_x": ("N", "across"), "F_y": ("N", "across"), "s": ("1", "across"),
-            "F_n": ("N", "across"), "F_t": ("N", "across")},
+            "F_n": ("N", "across"), "F_t": ("N", "across"), "count": ("1", "across")},
     "pressure": {"p": ("Pa", "across")},
     "angle": {"theta": ("rad", "across")},
     "heat": {"P": ("W", "across"), "T": ("K", "across")},

@@ -17,7 +17,8 @@ from numpy_rhs import NumpyPlant  # noqa: E402
 
 CASES = [(rung, obj, {}) for rung in ("minimal", "standard", "full") for obj in ("none", "weight-contact")]
 CASES += [("standard", "weight-contact", {"motor": "rl"}), ("standard", "none", {"pump": "ideal"}),
-          ("full", "weight-contact", {"sensors": "ideal", "oil": "constant-bulk"})]
+          ("full", "weight-contact", {"sensors": "ideal", "oil": "constant-bulk"}),
+          ("full", "weight-contact", {"fingers": "mirror"})]
 
 
 def _pair(rung, obj, over, params=None):
@@ -76,7 +77,7 @@ def test_rhs_with_overridden_parameters():
 
 
 BODY_CASES = [("standard", {}), ("standard", {"sensors": "lag", "thermal": "two-node", "motor": "rl"}),
-              ("full", {})]
+              ("full", {}), ("full", {"fingers": "mirror"})]
 
 
 @pytest.mark.parametrize("rung,over", BODY_CASES)
