@@ -490,7 +490,10 @@ def _run_dask(fn, problem, chunks, todo, address, record) -> int:
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         if todo:
-            pf = client.scatter(problem, broadcast=True)
+            # a key of its own (hash=False): under a content-hash key, a study that follows another of the same
+            # problem on the same client shares the key, and the first study's release of it can reach the
+            # scheduler after the second one's scatter — its chunks then fail with "lost dependencies"
+            pf = client.scatter(problem, broadcast=True, hash=False)
             futs = [client.submit(fn, pf, chunks[k], pure=False, key=f"hydrogrip-chunk-{k}-{time.time_ns()}")
                     for k in todo]
             index = {f.key: k for f, k in zip(futs, todo)}

@@ -262,6 +262,23 @@ def test_backends_identical_bit_for_bit(mc_study):
     assert all(np.isfinite(r["dip_deg"]) for r in serial if r["status"] == "ok")
 
 
+def test_back_to_back_studies_on_one_client():
+    """Studies of the same problem run one after another on one Client (a notebook's sweep, then its next
+    sweep) each return their rows. With the problem scattered under its content hash, the studies shared one
+    key and the first study's release of it could reach the scheduler after the second one's scatter: the
+    second study's chunks then failed with "lost dependencies" (seen with the Monte Carlo problem).
+
+    Source: independent — the toy rows computed here in plain Python"""
+    distributed = pytest.importorskip("dask.distributed")
+    problem = Toy(1.3)
+    with batch.local_cluster(2) as cl, distributed.Client(cl) as client:
+        for k in range(6):
+            items = ITEMS[:5 + 3 * k]
+            rows, info = batch.run_study(toy_chunk, problem, items, dask_address=client, chunk_size=2,
+                                         progress=False)
+            assert info["backend"] == "dask" and rows == expected(problem, items)
+
+
 def test_local_cluster_workers_keep_glibc_default_trim():
     """hydrogrip's local cluster starts its workers with Dask's pre-spawn environment less
     MALLOC_TRIM_THRESHOLD_ (the setting that switches glibc's dynamic mmap threshold off), nothing else of it
