@@ -9,8 +9,9 @@ Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` impo
     (the paper's Fig. 13).
 ``horizontal-disturbance``
     The same hold with a sideways (outward) push ``F_h`` on finger 1 (default 2 N; on the ball as a body the
-    friction margins stay ≥ 12.1 N, and a 0.6 s push of 80 N still leaves 3.1 N); needs the fingers one by one: ``fingers=mirror``
-    (the default: fingers 1, {2, 4}, 3, by the push's mirror symmetry) or ``n-fingers``.
+    friction margins stay ≥ 12.1 N, and a 0.6 s push of 80 N still leaves 3.1 N); needs the fingers one by
+    one: ``fingers=mirror`` (the default: fingers 1, {2, 4}, 3, by the push's mirror symmetry) or
+    ``n-fingers``.
 ``step``
     θ_ref steps from ``theta_start`` (30°) to ``theta_ref`` (60°) at ``t_step``: rise time, overshoot,
     settling time, peak pressure.
