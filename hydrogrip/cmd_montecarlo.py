@@ -102,9 +102,7 @@ def _montecarlo(args) -> int:
 
     _check(args)
     if args.dask is not None:
-        from hydrogrip.controllers.batch import require_dask
-
-        from hydrogrip.controllers.batch import parse_local_address
+        from hydrogrip.controllers.batch import parse_local_address, require_dask
 
         require_dask("montecarlo on a Dask cluster")   # before any work
         parse_local_address(args.dask)

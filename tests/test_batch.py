@@ -77,12 +77,15 @@ def test_bad_arguments_are_refused():
         batch.run_study(toy_chunk, Toy(1.0), ITEMS, workers=0, progress=False)
     with pytest.raises(InputError, match="chunk size"):
         batch.run_study(toy_chunk, Toy(1.0), ITEMS, chunk_size=0, progress=False)
-    if batch.parse_local_address("tcp://h:1") is None:   # only a local[:N] address is parsed
-        for bad in ("local:0", "local:x", "local:"):
-            with pytest.raises(InputError, match=r"local:'.*\[1, 1024\]"):
-                pytest.importorskip("dask.distributed")
-                batch.run_study(toy_chunk, Toy(1.0), ITEMS, dask_address=bad, progress=False)
+    assert batch.parse_local_address("tcp://h:1") is None   # only a local[:N] address is parsed
     assert batch.parse_local_address("local:3") == 3 and batch.parse_local_address("local") >= 1
+    for bad in ("local:0", "local:x", "local:", "local:1025"):
+        with pytest.raises(InputError, match=r"local:'.*\[1, 1024\]"):
+            batch.parse_local_address(bad)
+    pytest.importorskip("dask.distributed")   # run_study checks for Dask first, then the address
+    for bad in ("local:0", "local:x"):
+        with pytest.raises(InputError, match=r"local:'.*\[1, 1024\]"):
+            batch.run_study(toy_chunk, Toy(1.0), ITEMS, dask_address=bad, progress=False)
 
 
 def test_killed_study_resumes_to_the_same_file(tmp_path):

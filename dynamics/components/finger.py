@@ -201,7 +201,9 @@ def finger_groups(n: int, level: str) -> list[int]:
     for even n, at j = n/2). The counts add up to n."""
     if level == "n-fingers":
         return [1] * n
-    return [1 if (j == 0 or 2 * j == n) else 2 for j in range(n // 2 + 1)]
+    if level == "mirror":
+        return [1 if (j == 0 or 2 * j == n) else 2 for j in range(n // 2 + 1)]
+    raise ValueError(f"finger groups: level '{level}' keeps all fingers in one group (n-fingers or mirror only)")
 
 
 def _last_hinge_jacobian(theta, w, g):
