@@ -632,7 +632,9 @@ class PlantModel:
         Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_input_values(inputs))
         vals = np.where(np.isfinite(Z[-1]) & (res <= 1e-6), Z[-1] - actuator, np.nan)
         for a, b_, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
-            if va == 0:  # e.g. θ = 0 with an ideal tank: straight fingers need no current
+            # a grid point within rounding of the input is the root: θ = 0 with an ideal tank needs no current
+            # (1e-24 A, computed), and that zero does not change sign when the scan starts on it
+            if abs(va) <= 1e-12 * (1.0 + abs(actuator)):
                 return self.operating_point(a, p=p, **inputs)
             if va * vb < 0:
                 th = brentq(gap, a, b_, xtol=1e-13, rtol=1e-13)
