@@ -350,16 +350,17 @@ def test_zero_input_from_rest_stays_at_rest():
         assert res.output("theta")[-1] == pytest.approx(th0, abs=1e-9 if rung == "minimal" else 2e-3)
 
 
-@pytest.mark.parametrize("rung", ["minimal", "standard"])
-def test_zero_input_with_an_ideal_tank_rests_straight(rung):
+@pytest.mark.parametrize("rung, oil", [("minimal", "incompressible"), ("standard", "constant-bulk"), ("standard", "air")])
+def test_zero_input_with_an_ideal_tank_rests_straight(rung, oil):
     """Source: analytic — with an ideal tank at gauge 0 and no current the pump holds Δp = 0 on a low side at 0 Pa,
-    and straight fingers have ζ_f(0) = 0: the rest state is θ = 0. The needed current there comes out as 1e-24 A,
-    and the rest-state scan once refused it ("no steady state for i_cmd = 0 A") because it never changes sign."""
-    m = PlantModel(Fidelity.named(rung, {"reservoir": "tank"}, object="none"))
+    and straight fingers have ζ_f(0) = 0: the rest state is θ = 0. With entrained-air oil the needed current there
+    comes out as 1e-24 A, and the rest-state scan once refused it ("no steady state for i_cmd = 0 A") because it
+    never changes sign."""
+    m = PlantModel(Fidelity.named(rung, {"reservoir": "tank", "oil": oil}, object="none"))
     x0, u0 = m.rest_state(0.0)
     assert x0[m.index("x", "finger.theta")] == pytest.approx(0.0, abs=1e-12)
     assert abs(u0[m.index("u", m.actuator)]) < 1e-12
-    r = scenes.run("free-bending", fidelity=rung, overrides="reservoir=tank", t_end=0.5)
+    r = scenes.run("free-bending", fidelity=rung, overrides=f"reservoir=tank,oil={oil}", t_end=0.5)
     assert r.result.output("theta")[0] == pytest.approx(0.0, abs=1e-12)
 
 
