@@ -77,9 +77,11 @@ class GripperParams(ParamSet):
                                 "friction angle α = θ + s·θ0 (+1: tip-link angle, the default reading; -1: literal θ − θ0)",
                                 "assumed reading, docs/paper_reproduction.md", integer=True)
     n_r: int = param(8, "1", 1, 64, "Gauss–Legendre points across the tube wall (ζ_f quadrature)",
-                     "numerics (converged to 1e-10, see tests)", integer=True)
+                     "numerics: with n_phi = 24 within rounding of 16 × 48 on the paper's geometry (tested); "
+                     "1e-5 off at the thickest wall the ranges allow (b = 50 mm on a = 5 mm): raise both there",
+                     integer=True)
     n_phi: int = param(24, "1", 4, 512, "trapezoid points around the tube (ζ_f quadrature, periodic)",
-                       "numerics (converged to 1e-10, see tests)", integer=True)
+                       "numerics: see n_r", integer=True)
 
     def __post_init__(self):
         super().__post_init__()
