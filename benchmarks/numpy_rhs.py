@@ -101,15 +101,18 @@ class NumpyPlant:
         self.L = L
         self.phi0 = g.tilt_sign * g.theta0
         self.A1 = g.a ** 2 * math.pi * g.d
-        # ζ_f quadrature: Gauss–Legendre across the wall × periodic trapezoid around the tube
-        xg, wg = np.polynomial.legendre.leggauss(int(g.n_r))
-        r = g.b * (xg + 1.0) / 2.0
-        wr = wg * g.b / 2.0
-        nphi = int(g.n_phi)
-        phi = 2.0 * math.pi * np.arange(nphi) / nphi
-        R_, PH = np.meshgrid(r, phi, indexing="ij")
-        self._dl = ((g.d + (g.a + R_) * np.sin(PH)) / g.l0).ravel()
-        self._wq = (np.outer(wr, np.full(nphi, 2.0 * math.pi / nphi)) * g.l0 * (g.a + R_)).ravel()
+        # ζ_f quadrature over the tube's annular cross-section: the integrand depends on (r, φ) only through the
+        # height y = (a + r) sin φ, so ∫∫ … (a + r) dr dφ = ∫ G(y) chord(y) dy, outer disk minus inner disk, each by
+        # Gauss–Chebyshev of the second kind (weight √(1 − t²), the chord's shape) at the model's node count
+        # (the same node count keeps the baselines' cost per RHS fair; the rule is checked against the polar
+        # product rule in tests/dynamics/test_static_model.py)
+        nq = int(g.n_quad)
+        k = np.arange(1, nq + 1)
+        t, wt = np.cos(k * math.pi / (nq + 1)), math.pi / (nq + 1) * np.sin(k * math.pi / (nq + 1)) ** 2
+        Ro = g.a + g.b
+        y = np.concatenate([Ro * t, g.a * t])
+        self._dl = (g.d + y) / g.l0
+        self._wq = np.concatenate([2.0 * Ro ** 2 * wt, -2.0 * g.a ** 2 * wt]) * g.l0
         self.V_dead = self.oil.V_port + self.oil.V_line
         self.V_nom = self.V_dead + self.n * g.a ** 2 * math.pi * g.l0
         # state layout (same order as the CasADi assembly)

@@ -7,8 +7,9 @@ Equations (paper numbering by label):
 
 * finger volume ``Q = n a² π (l0 + d θ)`` (eq. (2))
 * finger stretch ``λ_f = (l0 + (d + (a + r) sin φ) θ)/l0`` (eq. (8)), neo-Hookean strain energy with
-  λ2 = 1, λ3 = 1/λ_f, ``ζ_f(θ) = ∫∫ (λ_f − λ_f⁻³) ∂λ_f/∂θ · l0 (a + r) dr dφ`` (eq. (10)), by
-  Gauss–Legendre in r and the periodic trapezoid rule in φ;
+  λ2 = 1, λ3 = 1/λ_f, ``ζ_f(θ) = ∫∫ (λ_f − λ_f⁻³) ∂λ_f/∂θ · l0 (a + r) dr dφ`` (eq. (10)); the integrand
+  depends on r and φ only through y = (a + r) sin φ, so the double integral is one over the height y across
+  the tube's annular cross-section, weighted by its chord, done by Gauss–Chebyshev (:func:`_finger_integral`);
 * reservoir: ``V = V0 − a² π d n θ``, ``h = 3V/(2πR²)``, Ramanujan's half perimeter
   ``L(h) = π/2 (3(R + h) − √((R + 3h)(h + 3R)))``, ``λ_r = L/(2R)``, biaxial neo-Hookean energy
   ``W_r = μ_sr/2 (2λ_r² + λ_r⁻⁴ − 3) π R² t`` and ``ζ_r = 2(λ_r − λ_r⁻⁵) dλ_r/dθ π R² t`` (eq. (18)),
@@ -76,12 +77,10 @@ class GripperParams(ParamSet):
     tip_angle_sign: int = param(1, "1", -1, 1,
                                 "friction angle α = θ + s·θ0 (+1: tip-link angle, the default reading; -1: literal θ − θ0)",
                                 "assumed reading, docs/paper_reproduction.md", integer=True)
-    n_r: int = param(8, "1", 1, 64, "Gauss–Legendre points across the tube wall (ζ_f quadrature)",
-                     "numerics: with n_phi = 24 within rounding of 16 × 48 on the paper's geometry (tested); "
-                     "1e-5 off at the thickest wall the ranges allow (b = 50 mm on a = 5 mm): raise both there",
-                     integer=True)
-    n_phi: int = param(24, "1", 4, 512, "trapezoid points around the tube (ζ_f quadrature, periodic)",
-                       "numerics: see n_r", integer=True)
+    n_quad: int = param(16, "1", 2, 256, "Gauss–Chebyshev points per disk of the ζ_f quadrature (the tube's annular "
+                        "cross-section as the outer disk minus the inner one)", "numerics: within rounding (8e-16) of "
+                        "the polar double integral on the paper's geometry over −5° … 150°, 1.2e-7 at the thickest "
+                        "wall the ranges allow (b = 50 mm on a = 5 mm; 24 points give 4e-12 there); tested", integer=True)
 
     def __post_init__(self):
         super().__post_init__()
@@ -169,44 +168,45 @@ def finger_volume(theta, q):
 
 
 def _quadrature(q):
-    """Gauss–Legendre nodes/weights across the wall, and the periodic trapezoid around the tube reduced to
-    its distinct values of sin φ: the integrand depends on φ only through sin φ, and sin φ_j = sin(π − φ_j)
-    pairs up the nodes of an even n_phi, so their equal weights are summed (13 nodes instead of 24 for
-    n_phi = 24: an exact rewriting of the same sum, which nearly halves the cost of every ζ_f evaluation)."""
-    x, wx = np.polynomial.legendre.leggauss(int(q.n_r))
-    nphi = int(q.n_phi)
-    sin_phi = np.sin(2.0 * math.pi * np.arange(nphi) / nphi)
-    _, first, count = np.unique(np.round(sin_phi, 12), return_index=True, return_counts=True)
-    return x, wx, sin_phi[first], count * (2.0 * math.pi / nphi)
+    """Gauss–Chebyshev nodes of the second kind on [−1, 1], ``n_quad`` of them: ``t_k = cos(kπ/(n + 1))`` and
+    weights ``π/(n + 1) sin²(kπ/(n + 1))``, exact for ``∫ f(t) √(1 − t²) dt`` with f a polynomial of degree
+    up to 2n − 1."""
+    n = int(q.n_quad)
+    k = np.arange(1, n + 1)
+    return np.cos(k * math.pi / (n + 1)), math.pi / (n + 1) * np.sin(k * math.pi / (n + 1)) ** 2
 
 
 def _finger_integral(theta, q, integrand):
-    """∫_0^{2π}∫_0^b integrand(λ, ∂λ/∂θ) l0 (a + r) dr dφ by Gauss–Legendre × trapezoid.
+    """∫_0^{2π}∫_0^b integrand(λ, ∂λ/∂θ) l0 (a + r) dr dφ over the tube wall, with λ = 1 + (d + y) θ / l0.
 
-    The n_r × (distinct sin φ) nodes are handled as one vector (CasADi when θ or a parameter is symbolic, numpy
-    otherwise, with θ broadcast over the trailing axes), so building the SX graph costs a few vector
-    operations rather than one Python operation per node; a + r is formed once per r-node and shared.
+    The integrand depends on (r, φ) only through the height y = (a + r) sin φ, and (a + r) dr dφ is the area
+    element of the annulus a ≤ ρ ≤ R = a + b; so the integral is ``l0 ∫ G(y) c(y) dy`` with the annulus's chord
+    ``c(y) = 2√(R² − y²) − 2√(a² − y²)`` (the second term for |y| < a only): the outer disk's integral minus the
+    inner disk's, each ``2ρ² ∫_{−1}^{1} G(ρ t) √(1 − t²) dt`` — Gauss–Chebyshev of the second kind, whose weight
+    is that chord exactly. G is analytic while λ > 0, so the rule converges geometrically: 2 × 16 nodes give
+    ζ_f to rounding (≤ 2e-15) on the paper's geometry, where the product rule of Gauss–Legendre in r and the
+    trapezoid in φ needed 8 × 24 nodes (104 after merging equal sin φ) for the same.
+
+    The 2·n_quad nodes are one vector (CasADi when θ or a parameter is symbolic, numpy otherwise, with θ
+    broadcast over the trailing axes).
     """
-    x, wx, sin_phi, wphi = _quadrature(q)
-    nr, nphi = x.size, sin_phi.size
-    half = (x + 1.0) / 2.0                            # r = b·half at the Gauss–Legendre nodes
-    sins = np.tile(sin_phi, nr)                       # node k = i·n_phi + j: r-node i, φ-node j
-    ws = np.repeat(wx, nphi) * np.tile(wphi / 2.0, nr)  # includes the ½ of the map [−1, 1] → [0, b]
+    t, w = _quadrature(q)
+    R = q.a + q.b
     symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (theta, q.a, q.b, q.d, q.l0))
     if symbolic:
-        ar = q.a + q.b * ca.DM(half)                  # a + r, one entry per r-node
-        ar = ar[np.repeat(np.arange(nr), nphi).tolist()]
-        sins, ws = ca.DM(sins), ca.DM(ws)
+        t, w = ca.DM(t), ca.DM(w)
+        y = ca.vertcat(R * t, q.a * t)
+        W = ca.vertcat(2.0 * R ** 2 * w, -2.0 * q.a ** 2 * w)
     else:
         theta = np.asarray(theta, dtype=float)
         shape = (-1,) + (1,) * theta.ndim
-        ar = np.repeat(q.a + q.b * half, nphi).reshape(shape)
-        sins, ws = sins.reshape(shape), ws.reshape(shape)
-    dl = (q.d + ar * sins) / q.l0
+        y = np.concatenate([R * t, q.a * t]).reshape(shape)
+        W = np.concatenate([2.0 * R ** 2 * w, -2.0 * q.a ** 2 * w]).reshape(shape)
+    dl = (q.d + y) / q.l0
     lam = 1.0 + dl * theta
-    vals = ws * integrand(lam, dl) * ar
+    vals = W * integrand(lam, dl)
     total = ca.sum1(vals) if symbolic else np.sum(vals, axis=0)
-    return q.b * q.l0 * total
+    return q.l0 * total
 
 
 def zeta_f(theta, q):

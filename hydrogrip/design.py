@@ -243,7 +243,7 @@ def _namespace(prob: DesignProblem, design: dict):
     """Parameter namespaces (gripper, pump, oil, motor) with the design's values (numbers or SX) put in."""
     P = prob.plant
     g = SimpleNamespace(**P.gripper.values())
-    for k in ("n", "n_s", "n_r", "n_phi", "tilt_sign", "tip_angle_sign"):
+    for k in ("n", "n_s", "n_quad", "tilt_sign", "tip_angle_sign"):
         setattr(g, k, int(getattr(P.gripper, k)))
     pu = SimpleNamespace(**P.pump.values())
     oil = SimpleNamespace(**P.oil.values())

@@ -53,7 +53,7 @@ from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 LEVELS = ("quasi-static", "lumped", "n-fingers", "mirror")
 #: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
 GRIPPER_FIELDS = ("n", "n_s", "theta0", "l0", "a", "b", "d", "mu_sf", "mu_f", "base_link_fraction", "link_fraction",
-                  "contact_fraction", "tilt_sign", "tip_angle_sign", "n_r", "n_phi")
+                  "contact_fraction", "tilt_sign", "tip_angle_sign", "n_quad")
 
 
 @dataclass(frozen=True)

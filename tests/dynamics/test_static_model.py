@@ -198,32 +198,64 @@ def test_zeta_f_quadrature_against_adaptive_dblquad(fem, q, deg):
     assert abs(float(fem.zeta_f(th)) - ref) / abs(ref) < 1e-8
 
 
-@pytest.mark.parametrize("n_phi", [24, 25, 8])
-def test_zeta_f_node_merging_is_the_plain_product_rule(q, n_phi):
-    """Summing the weights of nodes with equal sin φ is an exact rewriting of the n_r × n_phi product rule:
-    compare with the plain double sum over every node (odd n_phi: nothing merges).
+def _polar_product_rule(theta, g, n_r=32, n_phi=96, energy=False):
+    """The paper's double integral over (r, φ), eq. (10), by Gauss–Legendre in r × the periodic trapezoid in φ
+    over every node (no merging): written out here on its own, as the independent reference of the annulus
+    rule. ``energy``: the strain-energy integrand λ² + λ⁻² − 2 instead of ζ_f's (λ − λ⁻³) ∂λ/∂θ."""
+    x, wx = np.polynomial.legendre.leggauss(n_r)
+    total = 0.0
+    for xi, wi in zip(x, wx):
+        r = g.b * (xi + 1.0) / 2.0
+        for j in range(n_phi):
+            dl = (g.d + (g.a + r) * math.sin(2 * math.pi * j / n_phi)) / g.l0
+            lam = 1.0 + dl * theta
+            f = lam ** 2 + lam ** -2 - 2.0 if energy else (lam - lam ** -3) * dl
+            total += wi * (g.b / 2.0) * (2 * math.pi / n_phi) * f * g.l0 * (g.a + r)
+    return total
 
-    Source: independent — the plain n_r × n_phi product-rule double sum, written out in the test.
+
+@pytest.mark.parametrize("geometry, tol", [
+    ({}, 1e-14),                                               # the paper's reading, a = 5 mm, b = 4 mm
+    (dict(a=4e-3, b=5e-3), 1e-14),                             # Table 1 as printed
+    (dict(a=0.05, b=0.0002), 1e-10),                           # the widest, thinnest tube the ranges allow
+    (dict(a=0.005, b=0.05, d=0.0), 1e-6),                      # the thickest wall: λ down to 0.25 at 150°
+])
+def test_zeta_f_annulus_rule_against_the_polar_product_rule(geometry, tol):
+    """The quadrature over the annulus's height y (2 × n_quad Gauss–Chebyshev nodes, the default 16) equals the
+    paper's double integral over (r, φ), ζ_f and the strain energy both, over the joint-stop range −5° … 150°.
+
+    Source: independent — the polar product rule (Gauss–Legendre 32 × trapezoid 96, every node), written out in
+    the test (the rule the model used before; 8 × 24 of it was 2.7e-5 off on the thickest wall, where the
+    annulus rule is 1e-7 off).
     """
-    qq = numeric(PAPER.replace(n_phi=n_phi))
-    x, wx = np.polynomial.legendre.leggauss(int(qq.n_r))
-    for deg in (3.0, 45.0, 170.0):
-        th, total = deg * DEG, 0.0
-        for xi, wi in zip(x, wx):
-            r = qq.b * (xi + 1.0) / 2.0
-            for j in range(n_phi):
-                dl = (qq.d + (qq.a + r) * math.sin(2 * math.pi * j / n_phi)) / qq.l0
-                lam = 1.0 + dl * th
-                total += wi * (qq.b / 2.0) * (2 * math.pi / n_phi) * (lam - lam ** -3) * dl * qq.l0 * (qq.a + r)
-        assert float(smod.zeta_f(th, qq)) == pytest.approx(total, rel=1e-13)
-    n_sin = smod._quadrature(qq)[2].size
-    assert n_sin == (n_phi if n_phi % 2 else n_phi // 2 + 1)
+    qq = numeric(PAPER.replace(**geometry))
+    for deg in (-5.0, 3.0, 45.0, 90.0, 150.0):
+        th = deg * DEG
+        ref = _polar_product_rule(th, qq)
+        assert float(smod.zeta_f(th, qq)) == pytest.approx(ref, rel=tol, abs=tol * abs(_polar_product_rule(2.6, qq)))
+        e_ref = _polar_product_rule(th, qq, energy=True)
+        e = float(smod.finger_strain_energy(th, qq)) / (qq.mu_sf / 2.0)
+        assert e == pytest.approx(e_ref, rel=max(tol, 1e-12), abs=max(tol, 1e-12) * abs(_polar_product_rule(2.6, qq, energy=True)))
+
+
+def test_zeta_f_annulus_rule_is_exact_for_polynomials():
+    """Source: analytic — with λ ≡ 1 + (d + y) θ / l0 the integrand (λ − λ⁻³) ∂λ/∂θ is not polynomial, but the
+    rule's chord weights are exact: ∫_annulus dA = π (R² − a²) and ∫_annulus y² dA = π (R⁴ − a⁴)/4, which the
+    rule must give to rounding with any node count ≥ 2 (Gauss–Chebyshev of the second kind integrates
+    polynomials of degree ≤ 2n − 1 against √(1 − t²) exactly)."""
+    g = numeric(PAPER)
+    R, a = g.a + g.b, g.a
+    for n in (2, 5, 16):
+        qq = numeric(PAPER.replace(n_quad=n))
+        area = smod._finger_integral(0.0, qq, lambda lam, dl: 1.0 + 0.0 * dl) / g.l0
+        second = smod._finger_integral(0.0, qq, lambda lam, dl: (dl * g.l0 - g.d) ** 2) / g.l0
+        assert float(area) == pytest.approx(math.pi * (R ** 2 - a ** 2), rel=1e-14)
+        assert float(second) == pytest.approx(math.pi * (R ** 4 - a ** 4) / 4.0, rel=1e-13)
 
 
 def test_zeta_f_quadrature_is_converged(fem):
-    """Check: consistency — doubled quadrature orders give the same ζ_f (convergence, no outside reference)."""
-    # doubling both quadrature orders (n_r = 16, n_phi = 48) changes ζ_f by rounding only
-    fine = numeric(PAPER.replace(n_r=16, n_phi=48))
+    """Check: consistency — four times the nodes (n_quad = 64) give the same ζ_f (convergence, no outside reference)."""
+    fine = numeric(PAPER.replace(n_quad=64))
     for deg in (5.0, 40.0, 90.0, 180.0):
         assert float(fem.zeta_f(deg * DEG)) == pytest.approx(float(smod.zeta_f(deg * DEG, fine)), rel=1e-13)
 
