@@ -41,6 +41,10 @@ def _cpu(f, repeats=REPEATS):
 
 
 def main():
+    import argparse
+
+    # --help (this study takes no options; anything else is an error, not ignored)
+    argparse.ArgumentParser(description=" ".join(__doc__.strip().split("\n\n")[0].split())).parse_args()
     sc = scenes.get("disturbance")
     model = scenes.build_model(sc)
     a = dict(sc.defaults)

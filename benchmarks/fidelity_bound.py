@@ -1,18 +1,24 @@
-"""What bounds the fidelity speedup: the same study with the lumped finger's ζ_f made (almost) free.
+"""What bounds the fidelity speedup: every scene's registry default with its finger's ζ_f made (almost) free.
 
-Experiment, not a model: the registry default of each headline scene is timed three ways in one process —
-as it is, with the lumped finger's ζ_f(θ) replaced by a degree-24 Chebyshev series (fitted at the nominal
-geometry, exact to rounding on its interval: ~4e-15 relative), and the full rung as it is. The series cuts
-the default model's ode from ~1600 to ~300 CasADi instructions (the quadrature was ~80 % of it), so the
-ratio full / series is close to the largest speedup any cheaper finger could buy. Measured: free-bending
-3.5×, disturbance 5.3×, payload-hold 1.9× (a rest state: CVODES's per-output work and the run's fixed cost).
+Experiment, not a model: each scene of the fidelity study is timed four ways in one process, in rounds — its
+registry default as it is; the default with ζ_f(θ) replaced by a degree-24 Chebyshev series (fitted at the
+nominal geometry, exact to rounding on its interval: ~4e-15 relative); the full rung as it is; and the full
+rung with the same series. ``full / series`` is close to the largest speedup any cheaper finger law could buy
+the default; ``both with the series`` is the ratio when the full model gets the same numerics, which is the
+fair one (the series is a way to evaluate the same physics, not a lower level of it).
+
+Measured (quiet, 2026-12-18 00:25, after ζ_f moved to the annulus rule, 2 × 16 nodes): full / series 2.0–2.8×
+over the six scenes (reaching 3× on none), and with the series on both sides 1.5–2.5×. Before the annulus rule
+(8 × 24 product rule, 104 nodes) the same experiment gave full / series 2.2–6.3× and both-sides 1.3–2.6×: the
+quadrature was most of the full model's cost, so a cheaper rung looked cheaper than its physics made it.
 
 Why the series is not the default: it fixes the geometry (a, b, d, l0) at build time, while the plant takes
 it in its parameter vector (the FMU exposes it; sweeps change it without rebuilding), and it is valid only on
 its θ interval. Declared parameters: interval [-0.2, 2.2] rad, degree 24; the scenes and horizons of
 ``fidelity_study.CONFIGS["quick"]``. Self-check: the series equals the quadrature to 1e-12 relative on
 2001 points, and each scene's outputs with it equal the default's to 1e-6 of their size. Writes
-results/fidelity_bound.md. Run ``python benchmarks/fidelity_bound.py`` (about 30 s).
+results/fidelity_bound.md. Run ``python benchmarks/fidelity_bound.py [--scenes a,b] [--repeats N]``
+(``--help``; about 30 s).
 """
 
 from __future__ import annotations

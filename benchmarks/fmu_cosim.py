@@ -65,6 +65,10 @@ def median_run(fn):
 
 
 def main() -> int:
+    import argparse
+
+    # --help (this study takes no options; anything else is an error, not ignored)
+    argparse.ArgumentParser(description=" ".join(__doc__.strip().split("\n\n")[0].split())).parse_args()
     sc = scenes.get(SCENE)
     a, params = scenes.resolve_args(sc, {}, None)
     model = scenes.build_model(sc, None, None, params)

@@ -97,6 +97,10 @@ class ScipyBDF:
 
 
 def main():
+    import argparse
+
+    # --help (this study takes no options; anything else is an error, not ignored)
+    argparse.ArgumentParser(description=" ".join(__doc__.strip().split("\n\n")[0].split())).parse_args()
     rows = []
     for rung in RUNGS:
         sc = scenes.get(SCENE)

@@ -159,6 +159,10 @@ def _best(fun, repeat=REPEAT):
 
 
 def main() -> int:
+    import argparse
+
+    # --help (this study takes no options; anything else is an error, not ignored)
+    argparse.ArgumentParser(description=" ".join(__doc__.strip().split("\n\n")[0].split())).parse_args()
     from hydrogrip.dynamics.static_model import StaticModel, _interval, resolve_params
 
     RESULTS.mkdir(parents=True, exist_ok=True)
