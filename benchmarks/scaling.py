@@ -162,6 +162,11 @@ def write(rows, mode, outdir=None):
 
 
 if __name__ == "__main__":
-    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Scaling study: cost against horizon, finger count and gain-sweep size; "
+                                             "writes results/scaling.{csv,md,png} (benchmarks/run.py runs it too).")
+    ap.add_argument("mode", nargs="?", default="quick", choices=sorted(CONFIGS), help="sizes (CONFIGS; default quick)")
+    mode = ap.parse_args().mode
     rows = run(mode)
     write(rows, mode)

@@ -282,10 +282,18 @@ def read_csv(path):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 2 and sys.argv[1] == "--plot":   # re-draw from a CSV: --plot CSV PNG
-        plot(read_csv(sys.argv[2]), sys.argv[3])
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Work-precision study: error against cost for every engine and baseline; "
+                                             "writes results/work_precision.{csv,png} and work_precision_refs.csv "
+                                             "(benchmarks/run.py runs it too).")
+    ap.add_argument("mode", nargs="?", default="quick", choices=sorted(CONFIGS), help="grid (CONFIGS; default quick)")
+    ap.add_argument("--plot", nargs=2, metavar=("CSV", "PNG"), help="only re-draw the figure from a result CSV")
+    a = ap.parse_args()
+    if a.plot:   # re-draw from a CSV
+        plot(read_csv(a.plot[0]), a.plot[1])
         sys.exit(0)
-    mode = sys.argv[1] if len(sys.argv) > 1 else "quick"
+    mode = a.mode
     rows, refs = run(mode)
     write(rows, refs, mode)
     for k, v in speedups(rows).items():
