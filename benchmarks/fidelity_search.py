@@ -78,25 +78,20 @@ def _measure(scene, rungs, t_end, repeats, full=None):
         r["fidelity"] = model.fidelity.as_dict()
         prepared[rung] = r
     live = list(prepared.values())
-    rhs = {}
     for _ in range(repeats):
         for r in live:
             fs._time_once(r)
-    for rung, r in prepared.items():
-        sc, model, opts, t_end_ = r["_run"]
-        stats = scenes.run(sc, model=model, options=opts, t_end=t_end_).result.stats
-        rhs[rung] = int(stats["rhs"])
+    for r in live:
         r["wall"] = statistics.median(r["walls"])
         del r["_run"]
     ref = full if full is not None else prepared["full"]
     rows = []
     for rung, r in prepared.items():
-        merr = {k: abs(v - ref["metrics"][k]) / max(abs(ref["metrics"][k]), 1e-300)
-                if not (k.endswith("_deg") and abs(v - ref["metrics"][k]) <= 1e-4) else 0.0
-                for k, v in r["metrics"].items()}
+        merr = fs.metric_errors(r, ref)
+        rhs = int(r["stats"]["rhs"])     # the last timed run's count (the same every run)
         rows.append(dict(scene=scene, rung=rung, n_states=r["n_states"], instructions=r["instructions"],
-                         engine=r["engine_name"], evaluations=rhs[rung],
-                         minstr=r["instructions"] * rhs[rung] / 1e6, wall_s=r["wall"],
+                         engine=r["engine_name"], evaluations=rhs,
+                         minstr=r["instructions"] * rhs / 1e6, wall_s=r["wall"],
                          err_vs_full=max(fs._error(r, ref).values()), metric_err=max(merr.values(), default=0.0)))
     return prepared, rows
 

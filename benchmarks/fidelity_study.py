@@ -107,6 +107,7 @@ def _time_once(r):
     r["walls"].append(time.perf_counter() - t0)
     r["cpus"].append(time.process_time() - c0)
     r["engines"].append(out.result.stats["wall_solve_s"] + out.result.stats["wall_setup_s"])
+    r["stats"] = out.result.stats
 
 
 def _run_scene(scene, t_end, repeats):
@@ -138,6 +139,15 @@ def _error(r, full, scale="size"):
     return out
 
 
+def metric_errors(r, full) -> dict:
+    """Relative error of each key metric against the full rung's; an angle metric also passes within 1e-4 deg
+    (the criterion of tests/test_scene_defaults.py): the load-feedforward law holds the sideways push to a
+    0.0018 deg dip, where 1 % would be 2e-5 deg, far below anything the scene can mean."""
+    ref = full["metrics"]
+    return {k: abs(v - ref[k]) / max(abs(ref[k]), 1e-300) if not (k.endswith("_deg") and abs(v - ref[k]) <= 1e-4)
+            else 0.0 for k, v in r["metrics"].items()}
+
+
 def run(mode="quick"):
     cfg = CONFIGS[mode]
     rows, recs = [], {}
@@ -155,12 +165,7 @@ def run(mode="quick"):
                                  per_output_of_excursion=""))
                 continue
             errs, exc = _error(r, full), _error(r, full, "excursion")
-            # relative error of each key metric; an angle metric also passes within 1e-4 deg (the criterion of
-            # tests/test_scene_defaults.py): the load-feedforward law holds the sideways push to a 0.0018 deg dip,
-            # where 1 % would be 2e-5 deg, far below anything the scene can mean
-            merr = {k: abs(v - full["metrics"][k]) / max(abs(full["metrics"][k]), 1e-300)
-                    if not (k.endswith("_deg") and abs(v - full["metrics"][k]) <= 1e-4) else 0.0
-                    for k, v in r["metrics"].items()}
+            merr = metric_errors(r, full)
             mine.append(dict(scene=scene, rung=r["label"], n_states=r["n_states"], engine=r["engine_name"],
                              substeps=r["substeps"], steps=r["steps"],
                              first_run_s=r["first"], wall_s=r["wall"], cpu_s=r["cpu"], engine_s=r["engine"],

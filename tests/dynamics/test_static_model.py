@@ -217,8 +217,8 @@ def _polar_product_rule(theta, g, n_r=32, n_phi=96, energy=False):
 @pytest.mark.parametrize("geometry, tol", [
     ({}, 1e-14),                                               # the paper's reading, a = 5 mm, b = 4 mm
     (dict(a=4e-3, b=5e-3), 1e-14),                             # Table 1 as printed
-    (dict(a=0.05, b=0.0002), 1e-10),                           # the widest, thinnest tube the ranges allow
-    (dict(a=0.005, b=0.05, d=0.0), 1e-6),                      # the thickest wall: λ down to 0.25 at 150°
+    (dict(a=0.05, b=0.0002), 1e-11),                           # the widest, thinnest tube the ranges allow (3.9e-12)
+    (dict(a=0.005, b=0.05, d=0.0), 3e-7),                      # the thickest wall, λ down to 0.25 at 150° (1.2e-7)
 ])
 def test_zeta_f_annulus_rule_against_the_polar_product_rule(geometry, tol):
     """The quadrature over the annulus's height y (2 × n_quad Gauss–Chebyshev nodes, the default 16) equals the
