@@ -153,7 +153,7 @@ def support_height(model, theta_c: float) -> float:
     from hydrogrip.dynamics.components import ball
 
     g, q = model.params.gripper, model.params.ball
-    touch = float(ca.evalf(ball.touch_height(float(theta_c), model.params.w, g, -q.R_g, q.r)))
+    touch = float(ca.evalf(ball.touch_height(float(theta_c), model.params.w, g, -q.R_g + q.x_c, q.r)))
     return touch - float(model.params.object.m) * g.g / q.k_s - q.eps_n / 2
 
 

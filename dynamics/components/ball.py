@@ -71,6 +71,10 @@ class BallParams(ParamSet):
                          "numerics (no force acts while it relaxes)", lo_open=True)
     v_s: float = param(1e-6, "m/s", 1e-12, 1.0, "smoothing speed of |v| in the bristle law", "numerics: smoothing",
                        lo_open=True)
+    x_c: float = param(0.0, "m", 0.0, 1.0, "horizontal distance of the contact circle's centre from the gripper axis "
+                       "(0: a sphere of radius r; R_o − r: a flat-bottomed cylinder of radius R_o standing on the "
+                       "pads, its bottom rim rounded with radius r, such as a stack of dumbbell plates)",
+                       "geometry of the object (0: the paper's 240 mm sphere)")
     k_s: float = param(1e6, "N/m", 1.0, 1e10, "stiffness of the support under the ball (a table)",
                        "estimate: a rigid table under a rubber-skinned ball", estimate=True)
     delta0: float = param(1e-3, "m", 0.0, 0.05, "squeeze of the grasp: the pads' penetration into the ball on its "
@@ -196,7 +200,7 @@ def contact_geometry(theta, w, q, cx, cy):
 
 
 #: the ball's parameters and the gripper fields the body reads
-BALL_FIELDS = ("r", "R_g", "k_n", "eps_n", "c_hc", "mu_k", "v_st", "z_s", "sigma1", "tau_z", "v_s", "delta0", "k_s")
+BALL_FIELDS = ("r", "R_g", "x_c", "k_n", "eps_n", "c_hc", "mu_k", "v_st", "z_s", "sigma1", "tau_z", "v_s", "delta0", "k_s")
 GRIPPER_FIELDS = ("n", "n_s", "g", "mu_f", "theta0", "l0", "base_link_fraction", "link_fraction", "contact_fraction",
                   "tilt_sign")
 
@@ -226,7 +230,7 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
     # indeterminate): the ball sat on its support at y_grasp, centred, the pads pressed into it by δ0 at the
     # present bend; the support was removed and the ball moved (X, y − y_grasp) relative to the pads, slowly
     # enough to stick, so each bristle holds the pre-sliding deflection of that displacement
-    y_grasp = touch_height(tip.theta[0], w, g, -q.R_g, q.r - q.delta0)
+    y_grasp = touch_height(tip.theta[0], w, g, -q.R_g + q.x_c, q.r - q.delta0)
     closure_text = ("friction grasp: the pads closed on the ball on its support with squeeze ball.delta0 at the "
                     "held bend, then the support was removed (each bristle: the pre-sliding deflection of the "
                     "ball's displacement since; on the support: none)")
@@ -234,7 +238,7 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
     Fx_tip, Fy_tip = [], []
     for j in range(k):
         phi = 2 * math.pi * j / n
-        cx = -q.R_g + (X * math.cos(phi) if sideways else 0.0)
+        cx = -q.R_g + q.x_c + (X * math.cos(phi) if sideways else 0.0)
         vcx = vX * math.cos(phi) if sideways else 0.0
         theta, rate = tip.theta[j], tip.omega[j]
         geo = contact_geometry(theta, w, g, cx, y)
@@ -298,7 +302,7 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
     # steady-state start: touching the pad tips from above (lumped geometry), lowered into contact by the
     # sag that carries the weight on n pads tilted by β (sin β = rise / r); or resting on the support
     _, _, bx, by, _, _ = pad_kinematics(tip.theta[0], w, g)
-    h = q.R_g + bx
+    h = q.R_g - q.x_c + bx
     rise = ca.sqrt(ca.fmax(q.r ** 2 - h * h, 1e-8))
     sin_b = rise / q.r
     sag = m * g.g / (g.n * q.k_n * sin_b) + q.eps_n
