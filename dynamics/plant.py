@@ -141,6 +141,8 @@ class PlantParams:
 
     #: parameter sets of components beyond the gripper's own: ``(("hose", HoseParams()), ...)``
     extra: tuple = ()
+    #: the ``"group.name"`` parameters set by :meth:`with_overrides` (a user's ``--set``): scene defaults leave them be
+    given: frozenset = field(default=frozenset(), compare=False)
 
     GROUPS = ("gripper", "motor", "pump", "oil", "reservoir", "finger", "object", "ball", "sensor", "relief", "thermal")
 
@@ -199,7 +201,7 @@ class PlantParams:
         out = self
         for g, v in per_group.items():
             out = out.with_group(g, self.sets()[g].with_strings(v))
-        return out
+        return dataclasses.replace(out, given=self.given | frozenset(assignments))
 
     def sets(self) -> dict[str, ParamSet]:
         d = {g: getattr(self, g) for g in self.GROUPS}

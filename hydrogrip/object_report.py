@@ -90,6 +90,9 @@ def object_report(model, result) -> dict | None:
         # after the drop nothing catches the ball: its later height and speed are free fall, not a result
         res.update(height_final_mm=None, height_change_mm=None, velocity_final_m_per_s=None,
                    note="after the drop the ball falls freely; its final height and speed are not reported")
+    if "object.clearance" in names:   # the links short of the pads, while the object is in the hand
+        held_part = result.t < t_drop if dropped else np.ones(len(result.t), dtype=bool)
+        res["min_clearance_mm"] = float(np.min(result.output("object.clearance")[held_part])) * 1e3
     fn = [n for n in names if n.startswith("contact") and n.endswith(".F_n")]
     res["peak_normal_force_n"] = max(float(np.max(result.output(n))) for n in fn)
     return res

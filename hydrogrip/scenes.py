@@ -245,6 +245,9 @@ class Scene:
     #: whether a controller closes the loop (default: the scenes with a ``run``; long-hold has one but runs its
     #: current open loop)
     closed_loop: bool | None = None
+    #: plant parameters the scene sets unless the user set them (``--set``): payload-test's object, the paper's
+    #: stack of dumbbell plates, in place of the 240 mm sphere
+    param_defaults: dict = field(default_factory=dict)
 
     @property
     def is_closed_loop(self) -> bool:
@@ -411,6 +414,12 @@ def _default_params() -> PlantParams:
 _DEFAULT_PARAMS: PlantParams | None = None
 
 
+def _untouched(params: PlantParams, base: PlantParams, name: str) -> bool:
+    """Whether the user left parameter ``"group.name"`` alone (neither ``--set`` nor a parameter file changed it)."""
+    g, n = name.split(".")
+    return name not in params.given and getattr(getattr(params, g), n) == getattr(getattr(base, g), n)
+
+
 def resolve_args(sc: Scene, args: dict, params: PlantParams | None = None) -> tuple[dict, PlantParams]:
     """Split and check a scene's arguments: returns (scene arguments with defaults, plant parameters).
 
@@ -441,9 +450,11 @@ def resolve_args(sc: Scene, args: dict, params: PlantParams | None = None) -> tu
     for k in sc.defaults:
         arg = ARGS.get(k)
         if arg is not None and arg.param and sc.run is None and k not in args and arg.param not in to_params:
-            g, n = arg.param.split(".")
-            if getattr(getattr(params, g), n) == getattr(getattr(base, g), n):
+            if _untouched(params, base, arg.param):
                 to_params[arg.param] = a[k]
+    for name, v in sc.param_defaults.items():
+        if name not in to_params and _untouched(params, base, name):
+            to_params[name] = v
     if to_params:
         params = params.with_overrides(to_params)
     return a, params
@@ -565,7 +576,19 @@ def result_warnings(sr: SceneResult) -> list[str]:
     margin = None
     if sr.model.fidelity.object != "none" and "slip_margin" in names:
         margin = float(np.min(res.output("slip_margin")))
-    return domain_warnings(pressure=dp, friction_margin=margin)
+    out = domain_warnings(pressure=dp, friction_margin=margin)
+    if "object.clearance" in names:
+        clear = res.output("object.clearance")
+        k = int(np.argmin(clear))
+        if clear[k] < -CLEARANCE_TOL:
+            out.append(f"at t = {res.t[k]:.3g} s a finger passes {-clear[k] * 1e3:.3g} mm into the object short of its "
+                       f"pad (tolerance {CLEARANCE_TOL * 1e3:g} mm): the body's contact acts on the pads alone, so "
+                       "this grasp is outside its geometry (the object is too large for the hand, or a wrap grasp)")
+    return out
+
+
+#: how far [m] a link short of the pad may pass into the object before the result is flagged (object.clearance)
+CLEARANCE_TOL = 0.5e-3
 
 
 def _takes_progress(fn) -> bool:

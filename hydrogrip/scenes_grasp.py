@@ -240,13 +240,23 @@ def _validate_payload_test(model, a):
                          "cannot be released from a support")
 
 
+#: the paper's 20 kg object: "a set of dumbbells", its shape "largely different from the 240 mm diameter sphere"
+#: (paper, section 4.3). Modelled as a stack of plates standing on the pads: a flat-bottomed cylinder 250 mm across
+#: (the middle of the paper's 20–30 cm objects; the plates' size is not printed: an estimate), its bottom rim
+#: rounded with 10 mm (an estimate): ball.r is the rim's radius, ball.x_c the rim circle's distance from the axis
+PLATES = {"ball.r": 0.010, "ball.x_c": 0.125 - 0.010}
+#: the bend at which the pads first touch the plates' rim (an estimate: the paper's 20 kg is its maximum payload
+#: at 70°, and 60° puts the rim on the pad faces near their tips)
+PT_CONTACT_ANGLE = math.radians(60.0)
+
 if "payload-test" not in scenes.REGISTRY:
     for _k, _u in (("theta_grasp", "deg"), ("support_height", "mm"), ("hold_s", "s")):
         scenes.METRIC_UNITS.setdefault(_k, _u)
     scenes.register(scenes.Scene(
-        "payload-test", "the paper's payload test: the fingers close on the ball on its support under pressure "
-        "control, the support goes, the hold lasts 10 s", object="body", t_end=3.0 + _PT_RAMP + _PT_RISE + _PT_HOLD,
+        "payload-test", "the paper's payload test: the fingers close under pressure control on the object (a stack "
+        "of dumbbell plates, 250 mm across) on its support, the support goes, the hold lasts 10 s", object="body", t_end=3.0 + _PT_RAMP + _PT_RISE + _PT_HOLD,
         setup=_payload_test_setup, metrics=_payload_test_metrics, validate=_validate_payload_test,
         default_overrides="oil=air", body_contact_angle=True,
-        defaults={"dp_target": 2.0e6, "dp_close": 1.0e6, "mass": 20.0, "support_off": 3.0},
+        defaults={"dp_target": 2.0e6, "dp_close": 1.0e6, "mass": 20.0, "support_off": 3.0,
+                  "theta_c": PT_CONTACT_ANGLE}, param_defaults=dict(PLATES),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))

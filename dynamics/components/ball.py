@@ -182,6 +182,43 @@ def pad_kinematics(theta, w, q):
     return A[0], A[1], B[0], B[1], JA, JB
 
 
+def chain_points(theta, w, q):
+    """Points of the finger short of the pad, at total bend θ (finger plane): the ends and midpoints of the base link
+    and of every link before the last hinge A, as a list of ``(x, y)`` — where a link other than the pad would meet
+    the object (the contact law acts on the pad alone)."""
+    phi = q.tilt_sign * q.theta0
+    L0, L = q.base_link_fraction * q.l0, q.link_fraction * q.l0
+    x, y = -L0 * ca.sin(phi), L0 * ca.cos(phi)
+    pts = [(x / 2, y / 2), (x, y)]
+    for k in range(int(q.n_s) - 1):
+        phi = phi + float(w[k]) * theta
+        xm, ym = x - L / 2 * ca.sin(phi), y + L / 2 * ca.cos(phi)
+        x, y = x - L * ca.sin(phi), y + L * ca.cos(phi)
+        pts += [(xm, ym), (x, y)]
+    return pts
+
+
+def shape_distance(px, py, cx, cy, r, x_c):
+    """Signed distance [m] of the point (px, py) from the object (finger plane; x outward, y downward), the
+    object's contact circle centred at (cx, cy) with radius r. ``x_c = 0``: a sphere of radius r. ``x_c > 0``: a
+    flat-bottomed cylinder of radius x_c + r about the gripper axis (at cx − x_c), reaching up without end, its
+    bottom face at depth cy + r and its bottom rim rounded with radius r. Exact outside the object; inside, the
+    depth to the nearest face."""
+    dc = ca.sqrt((px - cx) ** 2 + (py - cy) ** 2) - r
+    rho = px - (cx - x_c)                     # the point's distance from the gripper axis (in this plane)
+    inner = ca.fmax(py - (cy + r), rho - (x_c + r))   # under the flat bottom, or outside the wall
+    cyl = ca.if_else(rho <= x_c, inner, ca.if_else(py <= cy, rho - (x_c + r), dc))
+    return ca.if_else(x_c > 0, cyl, dc)
+
+
+def tip_face_clearance(bx, by, cx, cy, r, x_c):
+    """Height [m] of a flat-bottomed object's bottom face above the pad's tip end B where B lies under it (``x_c >
+    0`` and B within x_c of the axis; negative: the tip has risen into the face, which the rim contact does not
+    see); 1 m otherwise (a sphere, or a tip outside the face)."""
+    under = bx - (cx - x_c) < x_c
+    return ca.if_else(ca.logic_and(x_c > 0, under), by - (cy + r), 1.0)
+
+
 def contact_geometry(theta, w, q, cx, cy):
     """Contact of the ball centred at (cx, cy) with the pad at θ (finger plane): returns a dict with
     s, P, d, the unit normal on the ball n, tangent t (towards the palm), and the Jacobian rows of the
@@ -262,7 +299,12 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
             FX_sum = FX_sum + counts[j] * fbx * math.cos(phi)
         Fx_tip.append(-fbx + (F_h if (F_h is not None and j == 0) else 0.0))
         Fy_tip.append(-fby)
-        rows.append(dict(count=counts[j], Fn=Fn, Fu=-Ft, v=v, delta=delta, s=geo["s"], by=geo["by"]))
+        # how far the rest of the finger stays from the object, and (a flat-bottomed object) the tip from its face
+        clear = [shape_distance(px_, py_, cx, y, q.r, q.x_c) for px_, py_ in chain_points(theta, w, g)]
+        # (the pad is pressed into the object's compliant skin by δ: the face beside it by the same depth)
+        clear.append(tip_face_clearance(geo["bx"], geo["by"], cx, y, q.r, q.x_c) + ca.fmax(delta, 0.0))
+        rows.append(dict(count=counts[j], Fn=Fn, Fu=-Ft, v=v, delta=delta, s=geo["s"], by=geo["by"],
+                         clear=ca.mmin(ca.vertcat(*clear))))
     c.define("tip", "F_x", Fx_tip)
     c.define("tip", "F_y", Fy_tip)
     c.define("tip", "s", [r["s"] for r in rows])
@@ -297,6 +339,10 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
                  "friction margin against sliding off the tips, μ_s F_n + F_t")
         c.output(p + "margin_palm", g.mu_f * r["Fn"] - r["Fu"], "N",
                  "friction margin against being pushed towards the palm, μ_s F_n − F_t")
+    c.output("object.clearance", ca.mmin(ca.vertcat(*[r["clear"] for r in rows])), "m",
+             "smallest distance of the fingers from the object short of the pad contact (the links before the pad, and "
+             "a flat-bottomed object's face above the tip); negative: a link passes into the object, which this "
+             "model (contact on the pads alone) does not resist")
     c.output("object.contacts", sum(r["count"] * ca.if_else(r["delta"] > 0, 1.0, 0.0) for r in rows), "1",
              "number of pads touching the ball")
     # steady-state start: touching the pad tips from above (lumped geometry), lowered into contact by the
