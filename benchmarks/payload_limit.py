@@ -1,14 +1,17 @@
 """The body's payload window under pressure control against the paper's static model (issue 24, item 3).
 
-For each differential pressure P (2.0, 3.0, 3.5 MPa, the paper's), the ``payload-test`` scene (the fingers close on
-the 240 mm ball on its support at 1.0 MPa, the support is lowered away, the pressure rises to P, the hold lasts
-10 s) is run over a coarse grid of masses, then the edges of the held set are bisected to ``TOL_KG``. A pressure-
+For each differential pressure P (2.0, 3.0, 3.5 MPa, the paper's), the ``payload-test`` scene (the fingers close at
+P on the object on its support — the scene's stack of dumbbell plates, the paper's 20 kg object — the support
+is lowered away, the hold lasts 10 s) is run over a coarse grid of masses; at 2.0 MPa the
+240 mm sphere too (``--set ball.r=0.12 --set ball.x_c=0 --contact-angle-deg 45``), then the edges of the held set are bisected to ``TOL_KG``. A pressure-
 controlled friction grasp has a *two-sided* window, as the static model's: a light ball cannot resist the
 pressure and the pads slide over it, a
 heavy one slides out (docs/paper_reproduction.md, "The payload window is two-sided"). Beside each edge: the
 angle the body settled at (the last held mass's final bend) and the
 static model's window [m_min, m_max] at that angle and P (FEM joint weights; the paper's eq. (29) friction
-condition in the tip frame).
+condition in the tip frame), and the same static model with its load point moved to where the body's contact sits
+on the pad (``contact_fraction`` = the contact's s): the paper loads the tip end, the plates' rim bears a little
+short of it.
 
 Run: ``python benchmarks/payload_limit.py [--quick]`` (project installed; ~80 payload-test runs, 3–6 s each;
 ``--quick`` scans 2.0 MPa only). Writes ``benchmarks/results/payload_limit.csv`` and ``payload_limit.md``.
@@ -26,32 +29,70 @@ from pathlib import Path
 import numpy as np
 
 from hydrogrip import scenes
+from hydrogrip.dynamics.plant import PlantParams
 from hydrogrip.dynamics.static_model import StaticModel
 from hydrogrip.object_report import object_report
 
 PRESSURES_MPA = (2.0, 3.0, 3.5)
-GRID_KG = (2.0, 5.0, 10.0, 15.0, 18.0, 20.0, 22.0, 24.0, 26.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 80.0)
+GRID_KG = (2.0, 5.0, 10.0, 15.0, 18.0, 20.0, 22.0, 24.0, 26.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 80.0, 100.0, 130.0)
 TOL_KG = 0.25
 OUT = Path(__file__).resolve().parent / "results"
 
 
-def trial(mass: float, dp_mpa: float) -> dict:
-    """One payload-test run: held, the final bend [deg] and Δp [MPa], the drop time [s] or None."""
-    r = scenes.run("payload-test", mass=float(mass), dp_target=dp_mpa * 1e6)
+#: the objects: the scene's own (the plates) and the 240 mm sphere of the paper's FEM
+PLATES_SETS = {"ball.r": 0.010, "ball.x_c": 0.115}   # payload-test's default object (hydrogrip.scenes_grasp.PLATES)
+OBJECTS = {"plates": ({}, None),
+           "sphere": ({"ball.r": 0.12, "ball.x_c": 0.0}, math.radians(45.0))}
+
+
+def trial(mass: float, dp_mpa: float, obj: str = "plates") -> dict:
+    """One payload-test run: held, the final bend [deg], Δp [MPa] and contact point s, the drop time [s] or None."""
+    sets, theta_c = OBJECTS[obj]
+    params = PlantParams.named().with_overrides(sets) if sets else None
+    kw = {"theta_c": theta_c} if theta_c is not None else {}
+    r = scenes.run("payload-test", params=params, mass=float(mass), dp_target=dp_mpa * 1e6, **kw)
     rep = object_report(r.model, r.result)
-    return {"mass_kg": float(mass), "dp_mpa": dp_mpa, "held": bool(rep["held"]),
+    return {"object": obj, "mass_kg": float(mass), "dp_mpa": dp_mpa, "held": bool(rep["held"]),
             "theta_deg": math.degrees(float(r.result.output("theta")[-1])),
+            "contact_s": float(r.result.output("contact.s")[-1]),
+            "height_mm": float(r.result.output("object.height")[-1]) * 1e3,
             "dp_final_mpa": float(r.result.output("dp")[-1]) / 1e6, "dropped_at_s": rep["dropped_at_s"],
-            "slip_mm": rep["slip_mm"]}
+            "slip_mm": rep["slip_mm"], "gross_slip_mm": rep["gross_slip_mm"],
+            "min_clearance_mm": rep.get("min_clearance_mm")}
 
 
-def edge(lo: float, hi: float, dp_mpa: float, held_at_lo: bool, log: list) -> tuple[float, dict]:
+def body_frame_window(dp_mpa: float, t: dict) -> tuple[float, float]:
+    """The paper's static balance (eq. (25), loaded at the body's contact point s) with its friction check (eq. (29))
+    taken in the body's own contact frame — the normal from the contact point to the contact circle's centre, which
+    on the pad face is the pad's normal (the paper's α = θ + θ0) and on the tip edge is not: the window [kg] at the
+    trial's final bend and height, scanned at 0.01 kg."""
+    import casadi as ca
+
+    from hydrogrip.dynamics.components import ball
+
+    sets, _ = OBJECTS[t["object"]]
+    P = PlantParams.named().with_overrides(sets or PLATES_SETS)
+    q, g = P.ball, P.gripper
+    th = math.radians(t["theta_deg"])
+    geo = ball.contact_geometry(th, P.w, g, -q.R_g + q.x_c, t["height_mm"] / 1e3)
+    nx, ny = (float(ca.evalf(geo[k])) for k in ("nx", "ny"))
+    ca_, sa = -nx, -ny                               # (cos α_b, sin α_b): the direction of F_v on the finger
+    S = StaticModel.shared(g.replace(contact_fraction=t["contact_s"]), P.w)
+    m = np.arange(0.0, 150.0, 0.01)
+    Fx = np.ravel(S.contact_force(np.full_like(m, th), m, np.full_like(m, dp_mpa * 1e6)))
+    Fy = m * g.g / g.n
+    Fv, Fu = Fx * ca_ + Fy * sa, Fx * sa - Fy * ca_
+    ok = g.mu_f * Fv - np.abs(Fu) >= 0
+    return (float(m[ok].min()), float(m[ok].max())) if ok.any() else (float("nan"), float("nan"))
+
+
+def edge(lo: float, hi: float, dp_mpa: float, held_at_lo: bool, log: list, obj: str) -> tuple[float, dict]:
     """Bisect between a mass ``lo`` whose verdict is ``held_at_lo`` and ``hi`` with the other verdict; returns the
     held side's mass within TOL_KG and its trial."""
     best = None
     while hi - lo > TOL_KG:
         mid = 0.5 * (lo + hi)
-        t = trial(mid, dp_mpa)
+        t = trial(mid, dp_mpa, obj)
         log.append(t)
         if t["held"] == held_at_lo:
             lo = mid
@@ -63,29 +104,35 @@ def edge(lo: float, hi: float, dp_mpa: float, held_at_lo: bool, log: list) -> tu
     return held_mass, best
 
 
-def window(dp_mpa: float, log: list) -> dict:
-    grid = [trial(m, dp_mpa) for m in GRID_KG]
+def window(dp_mpa: float, log: list, obj: str = "plates") -> dict:
+    grid = [trial(m, dp_mpa, obj) for m in GRID_KG]
     log.extend(grid)
     held = [t for t in grid if t["held"]]
     if not held:
-        return {"dp_mpa": dp_mpa, "held_min_kg": None, "held_max_kg": None}
+        return {"object": obj, "dp_mpa": dp_mpa, "held_min_kg": None, "held_max_kg": None}
     i0 = grid.index(held[0])
     i1 = grid.index(held[-1])
     lo_mass, hi_mass = held[0]["mass_kg"], held[-1]["mass_kg"]
     lo_trial, hi_trial = held[0], held[-1]
     if i0 > 0:
-        lo_mass, t = edge(grid[i0]["mass_kg"], grid[i0 - 1]["mass_kg"], dp_mpa, True, log)
+        lo_mass, t = edge(grid[i0]["mass_kg"], grid[i0 - 1]["mass_kg"], dp_mpa, True, log, obj)
         lo_trial = t or lo_trial
     if i1 < len(grid) - 1:
-        hi_mass, t = edge(grid[i1]["mass_kg"], grid[i1 + 1]["mass_kg"], dp_mpa, True, log)
+        hi_mass, t = edge(grid[i1]["mass_kg"], grid[i1 + 1]["mass_kg"], dp_mpa, True, log, obj)
         hi_trial = t or hi_trial
+    P = PlantParams.named()
     S = StaticModel.shared("paper", "fem")
-    out = {"dp_mpa": dp_mpa, "held_min_kg": min(lo_mass, hi_mass), "held_max_kg": max(lo_mass, hi_mass)}
+    out = {"object": obj, "dp_mpa": dp_mpa, "held_min_kg": min(lo_mass, hi_mass), "held_max_kg": max(lo_mass, hi_mass)}
     for name, t in (("min", lo_trial), ("max", hi_trial)):
         th = math.radians(t["theta_deg"])
         s_lo, s_hi = (float(np.ravel(v)[0]) for v in S.payload_window(dp_mpa * 1e6, th))
         out[f"theta_at_{name}_deg"] = t["theta_deg"]
+        out[f"s_at_{name}"] = t["contact_s"]
         out[f"static_min_at_{name}_kg"], out[f"static_max_at_{name}_kg"] = s_lo, s_hi
+        Ss = StaticModel.shared(P.gripper.replace(contact_fraction=t["contact_s"]), P.w)
+        c_lo, c_hi = (float(np.ravel(v)[0]) for v in Ss.payload_window(dp_mpa * 1e6, th))
+        out[f"static_s_min_at_{name}_kg"], out[f"static_s_max_at_{name}_kg"] = c_lo, c_hi
+        out[f"static_b_min_at_{name}_kg"], out[f"static_b_max_at_{name}_kg"] = body_frame_window(dp_mpa, t)
     return out
 
 
@@ -95,8 +142,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     log, rows = [], []
-    for P in (PRESSURES_MPA[:1] if args.quick else PRESSURES_MPA):
-        w = window(P, log)
+    cases = [(P, "plates") for P in (PRESSURES_MPA[:1] if args.quick else PRESSURES_MPA)] + [(2.0, "sphere")]
+    for P, obj in cases:
+        w = window(P, log, obj)
         rows.append(w)
         print(w, file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
@@ -105,21 +153,33 @@ def main(argv=None) -> int:
         wr = csv.DictWriter(f, fieldnames=list(log[0]))
         wr.writeheader()
         wr.writerows(log)
-    lines = ["# Payload window of the ball body under pressure control (payload-test) vs the static model", "",
+    lines = ["# Payload window of the object body under pressure control (payload-test) vs the static model", "",
              f"`python benchmarks/payload_limit.py` — {len(log)} payload-test runs, {wall:.0f} s wall "
-             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`.", "",
-             "| Δp [MPa] | body holds [kg] | settled at [deg] (lower, upper edge) | static window at the lower edge's "
-             "angle [kg] | static window at the upper edge's angle [kg] | upper edge: body vs static max |",
-             "|---|---|---|---|---|---|"]
+             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`. Static windows: the "
+             "paper's model at the bend the body settled at, loaded at the tip end (as printed) and at the body's "
+             "contact point s on the pad.", "",
+             "| object | Δp [MPa] | body holds [kg] | settled at [deg] (lower, upper edge) | contact s (lower, upper) | "
+             "static window at the lower edge [kg]: tip / at s / body frame | static window at the upper edge [kg]: tip / at "
+             "s / body frame | "
+             "upper edge vs static max: tip / at s / in the body's frame |",
+             "|---|---|---|---|---|---|---|---|"]
     for w in rows:
         if w["held_min_kg"] is None:
-            lines.append(f"| {w['dp_mpa']:.1f} | none of {GRID_KG} | | | | |")
+            lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | none of {GRID_KG} | | | | | |")
             continue
         dev = (w["held_max_kg"] - w["static_max_at_max_kg"]) / w["static_max_at_max_kg"] * 100
-        lines.append(f"| {w['dp_mpa']:.1f} | {w['held_min_kg']:.2f} – {w['held_max_kg']:.2f} | "
+        dev_s = (w["held_max_kg"] - w["static_s_max_at_max_kg"]) / w["static_s_max_at_max_kg"] * 100
+        dev_b = (w["held_max_kg"] - w["static_b_max_at_max_kg"]) / w["static_b_max_at_max_kg"] * 100
+        lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | {w['held_min_kg']:.2f} – {w['held_max_kg']:.2f} | "
                      f"{w['theta_at_min_deg']:.1f}, {w['theta_at_max_deg']:.1f} | "
-                     f"{w['static_min_at_min_kg']:.2f} – {w['static_max_at_min_kg']:.2f} | "
-                     f"{w['static_min_at_max_kg']:.2f} – {w['static_max_at_max_kg']:.2f} | {dev:+.1f} % |")
+                     f"{w['s_at_min']:.3f}, {w['s_at_max']:.3f} | "
+                     f"{w['static_min_at_min_kg']:.2f} – {w['static_max_at_min_kg']:.2f} / "
+                     f"{w['static_s_min_at_min_kg']:.2f} – {w['static_s_max_at_min_kg']:.2f} / "
+                     f"{w['static_b_min_at_min_kg']:.2f} – {w['static_b_max_at_min_kg']:.2f} | "
+                     f"{w['static_min_at_max_kg']:.2f} – {w['static_max_at_max_kg']:.2f} / "
+                     f"{w['static_s_min_at_max_kg']:.2f} – {w['static_s_max_at_max_kg']:.2f} / "
+                     f"{w['static_b_min_at_max_kg']:.2f} – {w['static_b_max_at_max_kg']:.2f} | "
+                     f"{dev:+.1f} % / {dev_s:+.1f} % / {dev_b:+.1f} % |")
     (OUT / "payload_limit.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -28,7 +28,8 @@ from hydrogrip.object_report import drop_event, object_report
 
 for _arg in (
     scenes.SceneArg("dp_close", "Pa", "--dp-close-mpa", "MPa", 0.0, 20e6,
-                    "differential pressure at which the fingers close on the object on its support", lo_open=True),
+                    "differential pressure at which the fingers close on the object on its support (payload-test: the hold "
+                    "pressure unless given)", lo_open=True),
     scenes.SceneArg("push_step", "N", "--push-step-n", "N", 0.0, 1e4, "increase of the push at each step", lo_open=True),
     scenes.SceneArg("step_duration", "s", "--step-duration-s", "s", 0.0, 100.0, "duration of each push step",
                     lo_open=True),
@@ -207,7 +208,8 @@ def _payload_test_setup(model, a):
     x0, u0 = open_on_support(model, th0, y_s, "payload-test", "raise --contact-angle-deg")
     act = model.actuator
     i0 = float(u0[model.index("u", act)])
-    i_close = pressure_current(model, float(a["dp_close"]))
+    dp_close = float(a["dp_target"] if a.get("dp_close") is None else a["dp_close"])
+    i_close = pressure_current(model, dp_close)
     i_hold = pressure_current(model, float(a["dp_target"]))
     off = float(a["support_off"])
     ramp = lambda t0, t1, v0, v1, n=20: [(t0 + (t1 - t0) * k / n, v0 + (v1 - v0) * k / n) for k in range(1, n + 1)]  # noqa: E731
@@ -257,6 +259,6 @@ if "payload-test" not in scenes.REGISTRY:
         "of dumbbell plates, 250 mm across) on its support, the support goes, the hold lasts 10 s", object="body", t_end=3.0 + _PT_RAMP + _PT_RISE + _PT_HOLD,
         setup=_payload_test_setup, metrics=_payload_test_metrics, validate=_validate_payload_test,
         default_overrides="oil=air", body_contact_angle=True,
-        defaults={"dp_target": 2.0e6, "dp_close": 1.0e6, "mass": 20.0, "support_off": 3.0,
+        defaults={"dp_target": 2.0e6, "dp_close": None, "mass": 20.0, "support_off": 3.0,
                   "theta_c": PT_CONTACT_ANGLE}, param_defaults=dict(PLATES),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))

@@ -223,3 +223,51 @@ def test_friction_at_rest_is_the_bristle_spring():
         assert Ft == pytest.approx(-Fn * mu_s * z / z_s, rel=1e-14)
     Ft, _ = (float(ca.evalf(e)) for e in ball.friction_force(Fn, 0.0, z_s / 2, mu_s, mu_k, v_st, z_s, v_s, sig1))
     assert abs(Ft) == pytest.approx(0.5 * mu_s * Fn, rel=1e-14)
+
+
+@pytest.mark.parametrize("pt", [(-0.05, 0.16), (-0.07, 0.139), (-0.058, 0.145), (-0.04, 0.10), (-0.09, 0.20),
+                                (-0.062, 0.1395), (-0.075, 0.125)])
+def test_shape_distance_of_the_plates_against_sampling(pt):
+    """The plates' signed distance (a flat-bottomed cylinder of radius R_o = x_c + r, bottom rim rounded with r)
+    outside the object equals the smallest distance to a dense sampling of its outline in the finger plane (the
+    wall, the quarter-circle rim, the bottom face); inside, it is negative. And for x_c = 0 it is the sphere's
+    |P − C| − r.
+
+    Source: independent — brute-force distance to 40,000 sampled outline points, written in the test
+    """
+    import numpy as np
+
+    R_g, x_c, r, yc = 0.186, 0.115, 0.010, 0.138
+    cx = -R_g + x_c                       # rim circle's centre (finger plane: x outward, y down, base at 0)
+    axis = cx - x_c
+    wall = np.column_stack([np.full(10000, axis + x_c + r), np.linspace(yc - 0.3, yc, 10000)])
+    a = np.linspace(0.0, math.pi / 2, 10000)
+    rim = np.column_stack([cx + r * np.cos(a), yc + r * np.sin(a)])
+    bottom = np.column_stack([np.linspace(axis - 0.2, cx, 20000), np.full(20000, yc + r)])
+    outline = np.vstack([wall, rim, bottom])
+    px, py = pt
+    d = float(ca.evalf(ball.shape_distance(px, py, cx, yc, r, x_c)))
+    brute = float(np.min(np.hypot(outline[:, 0] - px, outline[:, 1] - py)))
+    inside = (px - axis <= x_c + r) and (py <= yc + r) and not (px - axis > x_c and py > yc
+                                                                   and math.hypot(px - cx, py - yc) > r)
+    if inside:
+        assert d < 0 and abs(d) <= brute + 1e-6
+    else:
+        assert d == pytest.approx(brute, abs=2e-5)
+    sphere = float(ca.evalf(ball.shape_distance(px, py, -R_g, 0.12, 0.12, 0.0)))
+    assert sphere == pytest.approx(math.hypot(px + R_g, py - 0.12) - 0.12, abs=1e-15)
+
+
+def test_tip_face_clearance_is_the_tip_height_under_the_face():
+    """A tip inside the plates' rim radius reports the height of the bottom face above it (+: clear); outside the
+    rim, or for a sphere, 1 m (not under a face).
+
+    Source: analytic — the face at depth y_c + r, written out
+    """
+    cx, yc, r, x_c = -0.071, 0.138, 0.01, 0.115
+    axis = cx - x_c
+    f = lambda bx, by, xc=x_c: float(ca.evalf(ball.tip_face_clearance(bx, by, cx, yc, r, xc)))  # noqa: E731
+    assert f(axis + 0.10, 0.150) == pytest.approx(0.150 - (yc + r), abs=1e-15)
+    assert f(axis + 0.10, 0.145) == pytest.approx(-0.003, abs=1e-15)
+    assert f(axis + 0.12, 0.145) == 1.0
+    assert f(axis + 0.10, 0.145, 0.0) == 1.0

@@ -381,26 +381,36 @@ def test_friction_grasp_rest_equals_the_simulated_release():
     assert res.output("dp")[-1] == pytest.approx(model.outputs_at(x1, u1)["dp"], rel=2e-4)
 
 
-def test_payload_test_window_at_two_mpa():
-    """Two points of benchmarks/results/payload_limit.md (the body's window under 2.0 MPa pressure control):
-    22 kg is held for the whole 10 s and settles inside the static model's window at its angle (the paper's
-    eq. (29) friction condition, FEM w); 40 kg drops. The paper's 20 kg at 2.0 MPa is *not* held by the body
-    (docs/paper_reproduction.md: the light side of the window, the pads slide over the ball as the pressure rises);
-    the test pins that too, so a change of the body that alters it shows here.
-    Check: consistency — the body's payload-test against the project's static model and its own benchmark table
+def test_payload_test_holds_the_papers_20_kg_at_two_mpa():
+    """The paper's payload test (section 4.3: "grasped a dumbbells whose total weight is 20 kg and held it for 10 s by
+    the 2.0 MPa pressure control"): payload-test's default object, a stack of plates standing on the pads, is held
+    for the whole 10 s at Δp = 2.0 MPa within 0.2 %, and settles where the paper's static model, loaded where the
+    body's contact sits on the pad, admits 20 kg; 60 kg — beyond the static model's largest payload at 2.0 MPa at
+    any bend from 10° to 90° (computed here) — drops. The 240 mm sphere, pinched at its equator by the tip edges, is
+    not held at 20 kg (docs/paper_reproduction.md says why); the test pins that too.
+    Source: paper — the printed 20 kg / 2.0 MPa / 10 s; the static model's window as the second reference
     """
     S = sm.StaticModel.shared("paper", "fem")
-    r = scenes.run("payload-test", mass=22.0)
+    r = scenes.run("payload-test")
     rep = object_report(r.model, r.result)
-    assert rep["held"] and r.metrics["held"]
-    th = float(r.result.output("theta")[-1])
-    lo, hi = (float(np.ravel(v)[0]) for v in S.payload_window(2.0e6, th))
-    assert lo <= 22.0 <= hi
+    assert r.model.params.object.m == 20.0 and rep["held"] and r.metrics["held"] and rep["dropped_at_s"] is None
     assert r.result.output("dp")[-1] == pytest.approx(2.0e6, rel=2e-3)
     assert r.metrics["hold_s"] == pytest.approx(10.0)
-    for m in (20.0, 40.0):
-        rep = object_report(*(lambda s: (s.model, s.result))(scenes.run("payload-test", mass=m)))
-        assert not rep["held"] and rep["dropped_at_s"] is not None
+    th, s_c = float(r.result.output("theta")[-1]), float(r.result.output("contact.s")[-1])
+    P = r.model.params
+    Ss = sm.StaticModel.shared(P.gripper.replace(contact_fraction=s_c), P.w)
+    lo, hi = (float(np.ravel(v)[0]) for v in Ss.payload_window(2.0e6, th))
+    assert lo <= 20.0 <= hi
+    assert rep["min_clearance_mm"] > -0.5            # no link passes into the plates: the pads carry them
+    top = max(float(np.ravel(S.payload_window(2.0e6, math.radians(d))[1])[0]) for d in range(10, 91, 5))
+    assert top < 60.0
+    heavy = scenes.run("payload-test", mass=60.0)
+    rep = object_report(heavy.model, heavy.result)
+    assert not rep["held"] and rep["dropped_at_s"] is not None
+    sphere = scenes.run("payload-test", params=PlantParams.named().with_overrides({"ball.r": 0.12, "ball.x_c": 0.0}),
+                        theta_c=math.radians(45.0))
+    rep = object_report(sphere.model, sphere.result)
+    assert not rep["held"]
 
 
 def test_committed_contact_convergence_table():
