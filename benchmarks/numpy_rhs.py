@@ -39,7 +39,7 @@ Equations (SI; per finger ``A1 = a² π d``):
   ``log10 log10(ν_cSt + 0.7) = A − B log10 T``; pump viscous friction ``b_p ν/ν_fric``.
   ``rl`` current limiter: ``u = clip(sp_clip(clip(u, ±V), u_−, u_+; L di_s/τ_i), ±V)``,
   ``u_± = R i + K_t ω + L (±i_max − i)/τ_i``.
-* object ``body`` (docs/model.md §2.6b): a ball (m, r) centred at ``C_j = (−R_g + X cos φ_j, y)`` in finger j's
+* object ``body`` (docs/model.md §2.6b): a ball (m, r) centred at ``C_j = (−R_g + x_c + X cos φ_j, y)`` in finger j's
   plane (φ_j = 2πj/n; X only at ``n-fingers`` and ``mirror``, whose group j stands for fingers j and n − j). Pad = last link from the last hinge A to the tip end B;
   ``s* = clamp((C − A)·(B − A)/|B − A|², 0, 1)``, ``P = A + s*(B − A)``, ``d = |C − P|``, ``δ = r − d``,
   ``n = (C − P)/d``, ``t`` = n turned +90°, flipped to point from B towards A. ``v_P = ((1 − s*) dA/dθ + s* dB/dθ) θ̇``,
@@ -206,7 +206,7 @@ class NumpyPlant:
         Fy_sum = FX_sum = 0.0
         for j, ((cnt, _), th, om, pre) in enumerate(zip(self.groups, thetas, rates, self._cpre)):
             phi = 2.0 * math.pi * j / self.n
-            cx = -b.R_g + X * math.cos(phi)
+            cx = -b.R_g + b.x_c + X * math.cos(phi)
             vcx = vX * math.cos(phi)
             (ax, ay), (bx, by), (dax, day), (dbx, dby) = self._pad(th)
             ex, ey = bx - ax, by - ay

@@ -3,7 +3,11 @@
 The ball (mass ``object.m``, radius ``ball.r``) hangs between the n fingers; the finger bases sit on a
 circle of radius ``ball.R_g`` around the gripper axis. In each finger's plane (x outward from the
 gripper axis through the finger base, y downward, origin at the finger base) the ball's centre is
-``C_j = (−R_g + X cos φ_j, y)`` with φ_j = 2π j / n the finger's azimuth. States: the height ``y`` and
+``C_j = (−R_g + x_c + X cos φ_j, y)`` with φ_j = 2π j / n the finger's azimuth. With ``ball.x_c = 0`` the
+object is the sphere; with ``x_c > 0`` the circle is the rounded bottom rim (radius r) of a flat-bottomed
+cylinder of radius x_c + r standing on the pads (payload-test's stack of dumbbell plates): the same contact law,
+the circle off the axis. ``object.clearance`` reports how far the rest of the finger keeps from the object's
+whole shape (:func:`shape_distance`), which the pad-only contact does not resist. States: the height ``y`` and
 its rate (every level), the sideways displacement ``X`` along finger 1's radial direction and its rate
 (``n-fingers`` and ``mirror`` only), and per contact the LuGre bristle deflection ``z`` and the accumulated slip
 distance.

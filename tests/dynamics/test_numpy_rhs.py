@@ -76,12 +76,15 @@ def test_rhs_with_overridden_parameters():
     assert np.max(np.abs(a - b) / (np.abs(a) + 1e-12)) < 1e-10
 
 
-BODY_CASES = [("standard", {}), ("standard", {"sensors": "lag", "thermal": "two-node", "motor": "rl"}),
-              ("full", {}), ("full", {"fingers": "mirror"})]
+BODY_CASES = [("standard", {}, None), ("standard", {"sensors": "lag", "thermal": "two-node", "motor": "rl"}, None),
+              ("full", {}, None), ("full", {"fingers": "mirror"}, None),
+              # payload-test's stack of plates: the contact circle is the rim, off the axis (ball.x_c)
+              ("standard", {}, {"ball.r": 0.01, "ball.x_c": 0.115, "object.m": 20.0}),
+              ("full", {"fingers": "n-fingers"}, {"ball.r": 0.01, "ball.x_c": 0.115, "object.m": 20.0})]
 
 
-@pytest.mark.parametrize("rung,over", BODY_CASES)
-def test_rhs_equals_casadi_with_the_ball_body(rung, over):
+@pytest.mark.parametrize("rung,over,sets", BODY_CASES)
+def test_rhs_equals_casadi_with_the_ball_body(rung, over, sets):
     """ẋ of the CasADi model equals the numpy copy at random states around held balls at object=body:
     pads touching and not, bristles deflected both ways, ball moving, the support on and off, and (n fingers)
     the ball displaced sideways with the fingers at different angles.
@@ -89,7 +92,7 @@ def test_rhs_equals_casadi_with_the_ball_body(rung, over):
     Source: independent — the numpy right-hand side of benchmarks/numpy_rhs.py, written from docs/model.md
     §2.6b (Hunt–Crossley normal force, LuGre friction, closest point of the pad segment).
     """
-    m, npl = _pair(rung, "body", over)
+    m, npl = _pair(rung, "body", over, PlantParams().with_overrides(sets) if sets else None)
     assert npl.state_names == m.state_names
     assert npl.input_names == m.input_names
     rng = np.random.default_rng(7)
