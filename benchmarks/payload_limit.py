@@ -52,7 +52,9 @@ def trial(mass: float, dp_mpa: float, obj: str = "plates") -> dict:
     kw = {"theta_c": theta_c} if theta_c is not None else {}
     r = scenes.run("payload-test", params=params, mass=float(mass), dp_target=dp_mpa * 1e6, **kw)
     rep = object_report(r.model, r.result)
-    return {"object": obj, "mass_kg": float(mass), "dp_mpa": dp_mpa, "held": bool(rep["held"]),
+    # held = not dropped, and at rest at the end of the 10 s hold (a slowly sliding object is not a static hold)
+    return {"object": obj, "mass_kg": float(mass), "dp_mpa": dp_mpa, "held": r.metrics["verdict"] == "held",
+            "verdict": r.metrics["verdict"], "final_speed_mm_per_s": r.metrics["final_speed_mm_per_s"],
             "theta_deg": math.degrees(float(r.result.output("theta")[-1])),
             "contact_s": float(r.result.output("contact.s")[-1]),
             "height_mm": float(r.result.output("object.height")[-1]) * 1e3,
@@ -155,7 +157,8 @@ def main(argv=None) -> int:
         wr.writerows(log)
     lines = ["# Payload window of the object body under pressure control (payload-test) vs the static model", "",
              f"`python benchmarks/payload_limit.py` — {len(log)} payload-test runs, {wall:.0f} s wall "
-             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`. Static windows: the "
+             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`. Held: not dropped, and at rest "
+             "at the end of the 10 s hold (slower than 0.1 mm/s; a slowly sliding object counts as not held). Static windows: the "
              "paper's model at the bend the body settled at, loaded at the tip end (as printed) and at the body's "
              "contact point s on the pad.", "",
              "| object | Δp [MPa] | body holds [kg] | settled at [deg] (lower, upper edge) | contact s (lower, upper) | "

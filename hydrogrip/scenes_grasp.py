@@ -135,6 +135,7 @@ if "drop-test" not in scenes.REGISTRY:
         object="body", t_end=4.0, run=_grasp, default_overrides="oil=air", validate=_validate_grasp,
         defaults=dict(_BASE, theta_start=math.radians(10.0), t_step=0.2, support_off=2.0, support_gap=1e-3),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))
+    scenes.METRIC_UNITS.setdefault("contact_s", "1")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -220,17 +221,28 @@ def _payload_test_setup(model, a):
     return x0, InputSchedule({act: current, "object.support": lower, "object.y_support": y_s, "F_d": 0.0})
 
 
+#: the object is at rest at the end of the hold when it moves slower than this [m/s] (the 10 s hold of a slowly
+#: sliding object is "sliding", not "held": it would drop in a longer hold)
+V_REST = 1e-4
+
+
 def _payload_test_metrics(model, a, res):
     from hydrogrip.dynamics.static_model import StaticModel
     from hydrogrip.object_report import object_report
 
     rep = object_report(model, res)
     th, dp = float(res.output("theta")[-1]), float(res.output("dp")[-1])
-    S = StaticModel.shared(model.params.gripper, model.params.w)
+    s_c = float(res.output("contact.s")[-1])
+    # the paper's static model, loaded where the body's contact sits on the pad (the tip end: s = 1)
+    S = StaticModel.shared(model.params.gripper.replace(contact_fraction=min(max(s_c, 1e-3), 1.0)), model.params.w)
     lo, hi = (float(np.ravel(v)[0]) for v in S.payload_window(max(dp, 1.0), min(max(th, 1e-3), math.pi)))
     k_off = int(np.searchsorted(res.t, float(a["support_off"])))
+    v_end = abs(float(res.output("object.velocity")[-1]))
+    verdict = "dropped" if not rep["held"] else ("sliding" if v_end > V_REST else "held")
     return {"dp_target": float(a["dp_target"]), "dp_error": dp - float(a["dp_target"]),
-            "held": bool(rep["held"]), "theta_grasp": float(res.output("theta")[max(k_off - 1, 0)]),
+            "held": bool(rep["held"]), "verdict": verdict, "final_speed_mm_per_s": v_end * 1e3,
+            "rest_speed_mm_per_s": V_REST * 1e3, "contact_s": s_c,
+            "theta_grasp": float(res.output("theta")[max(k_off - 1, 0)]),
             "support_height": float(support_height(model, float(model.params.object.theta_c))),
             "static_payload_min_kg": lo, "static_payload_max_kg": hi,
             "hold_s": float(res.t[-1]) - float(a["support_off"]) - _PT_RAMP - _PT_RISE}
@@ -262,3 +274,4 @@ if "payload-test" not in scenes.REGISTRY:
         defaults={"dp_target": 2.0e6, "dp_close": None, "mass": 20.0, "support_off": 3.0,
                   "theta_c": PT_CONTACT_ANGLE}, param_defaults=dict(PLATES),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))
+    scenes.METRIC_UNITS.setdefault("contact_s", "1")
