@@ -92,7 +92,7 @@ def edge(lo: float, hi: float, dp_mpa: float, held_at_lo: bool, log: list, obj: 
     """Bisect between a mass ``lo`` whose verdict is ``held_at_lo`` and ``hi`` with the other verdict; returns the
     held side's mass within TOL_KG and its trial."""
     best = None
-    while hi - lo > TOL_KG:
+    while abs(hi - lo) > TOL_KG:      # (the lower edge bisects downwards: lo > hi)
         mid = 0.5 * (lo + hi)
         t = trial(mid, dp_mpa, obj)
         log.append(t)
@@ -138,10 +138,78 @@ def window(dp_mpa: float, log: list, obj: str = "plates") -> dict:
     return out
 
 
+DOC = Path(__file__).resolve().parents[1] / "docs" / "paper_reproduction.md"
+BEGIN, END = "<!-- payload_limit:begin -->", "<!-- payload_limit:end -->"
+
+
+def doc_table(text: str) -> list[str]:
+    """The table lines between the markers of docs/paper_reproduction.md (or of any text holding them)."""
+    body = text.split(BEGIN, 1)[1].split(END, 1)[0]
+    return [x for x in body.splitlines() if x.startswith("|")]
+
+
+def write_doc_table(table: list[str]) -> None:
+    """Put the table between the markers of docs/paper_reproduction.md (atomically: a temporary file, renamed)."""
+    text = DOC.read_text()
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    tmp = DOC.with_suffix(".md.tmp")
+    tmp.write_text(head + BEGIN + "\n" + "\n".join(table) + "\n" + END + tail)
+    tmp.replace(DOC)
+
+
+def render(rows: list[dict], n_runs: int, wall: float) -> list[str]:
+    """The markdown page of the windows ``rows`` (the dicts :func:`window` returns)."""
+    lines = ["# Payload window of the object body under pressure control (payload-test) vs the static model", "",
+             f"`python benchmarks/payload_limit.py` — {n_runs} payload-test runs, {wall:.0f} s wall "
+             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`; the windows: "
+             "`payload_limit.json` (`--render` rewrites this page and the docs' table from it). Held: not dropped, "
+             "and at rest at the end of the 10 s hold (slower than 0.1 mm/s; a slowly sliding object counts as not "
+             "held). Static windows: the paper's model at the bend the body settled at, loaded at the tip end (as "
+             "printed), at the body's contact point s on the pad, and with its friction check in the body's contact "
+             "frame (the normal from the contact point to the contact circle's centre).", "",
+             "| object | Δp [MPa] | body holds [kg] | settled at [deg] (lower, upper edge) | contact s (lower, upper) | "
+             "static window at the lower edge [kg]: tip / at s / body frame | static window at the upper edge [kg]: "
+             "tip / at s / body frame | lower edge vs static min: tip / at s / body frame | upper edge vs static max: "
+             "tip / at s / body frame |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    pct = lambda a, b: (a - b) / b * 100 if b else float("nan")  # noqa: E731
+    for w in rows:
+        if w["held_min_kg"] is None:
+            lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | none of {GRID_KG} | | | | | | |")
+            continue
+        lo = " / ".join(f"{pct(w['held_min_kg'], w[f'static{k}_min_at_min_kg']):+.1f} %" for k in ("", "_s", "_b"))
+        hi = " / ".join(f"{pct(w['held_max_kg'], w[f'static{k}_max_at_max_kg']):+.1f} %" for k in ("", "_s", "_b"))
+        win = lambda e: " / ".join(f"{w[f'static{k}_min_at_{e}_kg']:.2f} – {w[f'static{k}_max_at_{e}_kg']:.2f}"  # noqa: E731
+                                   for k in ("", "_s", "_b"))
+        lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | {w['held_min_kg']:.2f} – {w['held_max_kg']:.2f} | "
+                     f"{w['theta_at_min_deg']:.1f}, {w['theta_at_max_deg']:.1f} | "
+                     f"{w['s_at_min']:.3f}, {w['s_at_max']:.3f} | {win('min')} | {win('max')} | {lo} | {hi} |")
+    return lines
+
+
+def publish(rows: list[dict], n_runs: int, wall: float) -> list[str]:
+    """Write payload_limit.json, payload_limit.md and the docs' table."""
+    import json
+
+    (OUT / "payload_limit.json").write_text(json.dumps({"runs": n_runs, "wall_s": wall, "windows": rows}, indent=1))
+    lines = render(rows, n_runs, wall)
+    (OUT / "payload_limit.md").write_text("\n".join(lines) + "\n")
+    write_doc_table(lines[lines.index(next(x for x in lines if x.startswith("| object |"))):])
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2.0 MPa only")
+    ap.add_argument("--render", action="store_true", help="rewrite the page and the docs' table from payload_limit.json")
     args = ap.parse_args(argv)
+    if args.render:
+        import json
+
+        d = json.loads((OUT / "payload_limit.json").read_text())
+        print("\n".join(publish(d["windows"], d["runs"], d["wall_s"])))
+        return 0
     t0 = time.perf_counter()
     log, rows = [], []
     cases = [(P, "plates") for P in (PRESSURES_MPA[:1] if args.quick else PRESSURES_MPA)] + [(2.0, "sphere")]
@@ -155,36 +223,7 @@ def main(argv=None) -> int:
         wr = csv.DictWriter(f, fieldnames=list(log[0]))
         wr.writeheader()
         wr.writerows(log)
-    lines = ["# Payload window of the object body under pressure control (payload-test) vs the static model", "",
-             f"`python benchmarks/payload_limit.py` — {len(log)} payload-test runs, {wall:.0f} s wall "
-             f"(bisection to {TOL_KG} kg). Every run: `benchmarks/results/payload_limit.csv`. Held: not dropped, and at rest "
-             "at the end of the 10 s hold (slower than 0.1 mm/s; a slowly sliding object counts as not held). Static windows: the "
-             "paper's model at the bend the body settled at, loaded at the tip end (as printed) and at the body's "
-             "contact point s on the pad.", "",
-             "| object | Δp [MPa] | body holds [kg] | settled at [deg] (lower, upper edge) | contact s (lower, upper) | "
-             "static window at the lower edge [kg]: tip / at s / body frame | static window at the upper edge [kg]: tip / at "
-             "s / body frame | "
-             "upper edge vs static max: tip / at s / in the body's frame |",
-             "|---|---|---|---|---|---|---|---|"]
-    for w in rows:
-        if w["held_min_kg"] is None:
-            lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | none of {GRID_KG} | | | | | |")
-            continue
-        dev = (w["held_max_kg"] - w["static_max_at_max_kg"]) / w["static_max_at_max_kg"] * 100
-        dev_s = (w["held_max_kg"] - w["static_s_max_at_max_kg"]) / w["static_s_max_at_max_kg"] * 100
-        dev_b = (w["held_max_kg"] - w["static_b_max_at_max_kg"]) / w["static_b_max_at_max_kg"] * 100
-        lines.append(f"| {w['object']} | {w['dp_mpa']:.1f} | {w['held_min_kg']:.2f} – {w['held_max_kg']:.2f} | "
-                     f"{w['theta_at_min_deg']:.1f}, {w['theta_at_max_deg']:.1f} | "
-                     f"{w['s_at_min']:.3f}, {w['s_at_max']:.3f} | "
-                     f"{w['static_min_at_min_kg']:.2f} – {w['static_max_at_min_kg']:.2f} / "
-                     f"{w['static_s_min_at_min_kg']:.2f} – {w['static_s_max_at_min_kg']:.2f} / "
-                     f"{w['static_b_min_at_min_kg']:.2f} – {w['static_b_max_at_min_kg']:.2f} | "
-                     f"{w['static_min_at_max_kg']:.2f} – {w['static_max_at_max_kg']:.2f} / "
-                     f"{w['static_s_min_at_max_kg']:.2f} – {w['static_s_max_at_max_kg']:.2f} / "
-                     f"{w['static_b_min_at_max_kg']:.2f} – {w['static_b_max_at_max_kg']:.2f} | "
-                     f"{dev:+.1f} % / {dev_s:+.1f} % / {dev_b:+.1f} % |")
-    (OUT / "payload_limit.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    print("\n".join(publish(rows, len(log), wall)))
     return 0
 
 

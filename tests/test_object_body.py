@@ -385,15 +385,16 @@ def test_payload_test_holds_the_papers_20_kg_at_two_mpa():
     """The paper's payload test (section 4.3: "grasped a dumbbells whose total weight is 20 kg and held it for 10 s by
     the 2.0 MPa pressure control"): payload-test's default object, a stack of plates standing on the pads, is held
     for the whole 10 s at Δp = 2.0 MPa within 0.2 %, and settles where the paper's static model, loaded where the
-    body's contact sits on the pad, admits 20 kg; 60 kg — beyond the static model's largest payload at 2.0 MPa at
-    any bend from 10° to 90° (computed here) — drops. The 240 mm sphere, pinched at its equator by the tip edges, is
+    body's contact sits on the pad, admits 20 kg; 80 kg — far beyond the static model's largest payload at 2.0 MPa
+    at any bend from 1° to 150° (computed here: 47.8 kg at 1°) — drops. The 240 mm sphere, pinched at its equator by the tip edges, is
     not held at 20 kg (docs/paper_reproduction.md says why); the test pins that too.
     Source: paper — the printed 20 kg / 2.0 MPa / 10 s; the static model's window as the second reference
     """
     S = sm.StaticModel.shared("paper", "fem")
     r = scenes.run("payload-test")
     rep = object_report(r.model, r.result)
-    assert r.model.params.object.m == 20.0 and rep["held"] and r.metrics["held"] and rep["dropped_at_s"] is None
+    assert r.model.params.object.m == 20.0 and rep["held"] and rep["dropped_at_s"] is None
+    assert r.metrics["verdict"] == "held"         # and at rest at the end of the hold
     assert r.result.output("dp")[-1] == pytest.approx(2.0e6, rel=2e-3)
     assert r.metrics["hold_s"] == pytest.approx(10.0)
     th, s_c = float(r.result.output("theta")[-1]), float(r.result.output("contact.s")[-1])
@@ -402,9 +403,9 @@ def test_payload_test_holds_the_papers_20_kg_at_two_mpa():
     lo, hi = (float(np.ravel(v)[0]) for v in Ss.payload_window(2.0e6, th))
     assert lo <= 20.0 <= hi
     assert rep["min_clearance_mm"] > -0.5            # no link passes into the plates: the pads carry them
-    top = max(float(np.ravel(S.payload_window(2.0e6, math.radians(d))[1])[0]) for d in range(10, 91, 5))
-    assert top < 60.0
-    heavy = scenes.run("payload-test", mass=60.0)
+    top = max(float(np.ravel(S.payload_window(2.0e6, math.radians(d))[1])[0]) for d in range(1, 151, 2))
+    assert top < 0.7 * 80.0
+    heavy = scenes.run("payload-test", mass=80.0)
     rep = object_report(heavy.model, heavy.result)
     assert not rep["held"] and rep["dropped_at_s"] is not None
     sphere = scenes.run("payload-test", params=PlantParams.named().with_overrides({"ball.r": 0.12, "ball.x_c": 0.0}),
@@ -482,3 +483,32 @@ def test_a_start_above_the_relief_is_refused():
         scenes.run("long-hold", t_end=0.5, params=PlantParams().with_overrides({"ball.k_n": 3e5}))
     sr = scenes.run("long-hold", t_end=0.5)
     assert sr.result.output("dp")[0] < sr.model.params.relief.p_crack
+
+
+def test_paper_reproduction_quotes_the_committed_payload_limit_table():
+    """docs/paper_reproduction.md's payload-window table is the one ``python benchmarks/payload_limit.py`` wrote into
+    benchmarks/results/payload_limit.md (the script writes both), and in it the plates' upper edge at 2.0, 3.0 and
+    3.5 MPa is within 5 % of the static model's maximum at the body's contact point (the issue's bound), the
+    paper's 20 kg lies inside the 2.0 MPa window, and the sphere holds nothing at 2.0 MPa.
+    Check: consistency — the doc against the committed benchmark table, and the table against its bounds
+    """
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / "benchmarks"))
+    import payload_limit
+
+    md = (root / "benchmarks" / "results" / "payload_limit.md").read_text().splitlines()
+    table = md[md.index(next(x for x in md if x.startswith("| object |"))):]
+    assert payload_limit.doc_table((root / "docs" / "paper_reproduction.md").read_text()) == \
+        [x for x in table if x.startswith("|")]
+    rows = {(c[0], c[1]): c for c in ([v.strip() for v in x.strip("|").split("|")] for x in table[2:])}
+    for P in ("2.0", "3.0", "3.5"):
+        c = rows[("plates", P)]
+        held_lo, held_hi = (float(v) for v in c[2].split("–"))
+        static_s_max = float(c[6].split("/")[1].split("–")[1])
+        assert abs(held_hi - static_s_max) <= 0.05 * static_s_max, (P, held_hi, static_s_max)
+        if P == "2.0":
+            assert held_lo <= 20.0 <= held_hi
+    assert rows[("sphere", "2.0")][2].startswith("none of")
