@@ -3,8 +3,8 @@
 The two regularisation lengths of the contact are halved three times each, together (ε_n, the normal penalty's
 smoothing; z_s, the friction's pre-sliding length): ×1, ½, ¼, ⅛ of the defaults. Scenes:
 
-* ``payload-test`` at its defaults (20 kg, 2.0 MPa) and at 22 kg (inside the body's window): held, dropped_at_s,
-  gross sliding and pre-sliding, the worst margins;
+* ``payload-test`` at its defaults (the paper's 20 kg on the stack of plates, 2.0 MPa: held) and at 80 kg (beyond
+  every static window: dropped): held, dropped_at_s, gross sliding and pre-sliding, the worst margins;
 * ``drop-test`` (the 2 kg ball at 60°, push raised 20 N every 0.5 s): the push at which it drops.
 
 Run: ``python benchmarks/contact_convergence.py`` (project installed; 12 runs, a few minutes). Writes
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     rows = []
     for f in FACTORS:
         rows.append(run("payload-test", f))
-        rows.append(run("payload-test", f, mass=22.0))
+        rows.append(run("payload-test", f, mass=80.0))
         if not a.no_drop_test:
             rows.append(run("drop-test", f))
     OUT.mkdir(exist_ok=True)

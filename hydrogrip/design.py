@@ -1300,10 +1300,12 @@ def dynamic_check(prob: DesignProblem, design: dict, mass: float, dp: float, opt
         sr = scenes.run(sc, params=plant_parameters(prob, design), options=options, **args)
     except HydrogripError as e:
         return dict(out, reason=f"scene '{DYNAMIC_SCENE}' failed: {e}")
-    held = (sr.metrics or {}).get("held")
+    m = sr.metrics or {}
+    # held: at rest at the end of the hold where the scene says so (payload-test's verdict), else not dropped
+    held = (m["verdict"] == "held") if "verdict" in m else m.get("held")
     if held is None:
         return dict(out, reason=f"scene '{DYNAMIC_SCENE}' reports no 'held' metric")
-    return dict(out, held=bool(held), reason=None,
+    return dict(out, held=bool(held), reason=None, verdict=m.get("verdict"),
                 metrics={k: v for k, v in sr.metrics.items() if isinstance(v, (int, float, bool)) or v is None})
 
 

@@ -145,7 +145,8 @@ def test_optimum_reaches_every_angle_in_the_plant_and_the_old_budget_does_not():
 def test_cli_optimize_reports_pressure_stresses_and_checks(capsys):
     """Check: interface — `optimize --json` has the objective's pressure at the top, each part's stress and
     margin at the optimum (within the limit: margin ≥ −1e-6 MPa), the plant check (every steady state found) and
-    the dynamic check (held null with the reason when there is no payload-test scene, else a verdict)."""
+    the dynamic check (held null with the reason when there is no payload-test scene; with it, the 82.66 kg optimum
+    is held at rest on the paper's object, the stack of plates, at 2.0 MPa)."""
     rc = main(["optimize", "--json", "--quiet"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0
@@ -164,6 +165,8 @@ def test_cli_optimize_reports_pressure_stresses_and_checks(capsys):
                       "scene": "payload-test", "reason": "payload-test scene not available"}
     else:
         assert dc["scene"] == "payload-test" and (dc["held"] in (True, False) or dc["reason"])
+        # the optimum holds its own payload on the paper's object at the objective's pressure (at rest, not sliding)
+        assert dc["held"] is True and dc["verdict"] == "held" and dc["mass_kg"] == pytest.approx(opt["objective"])
 
 
 def test_dynamic_check_passes_the_design_mass_and_pressure(monkeypatch):
