@@ -87,7 +87,10 @@ def _prepare(scene, rung, t_end):
         return dict(label=rung, na="the registry default already has this level")
     opts = None if sc.run is not None else SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3)
     t0 = time.perf_counter()
-    r = scenes.run(sc, model=model, options=opts, t_end=t_end)
+    try:
+        r = scenes.run(sc, model=model, options=opts, t_end=t_end)
+    except InputError as e:     # the scene refuses the level (payload-test without the body)
+        return dict(label=rung, na=str(e))
     first = time.perf_counter() - t0
     res = r.result
     out = {name: np.asarray(res.output(name)) for name in sc.outputs}
