@@ -232,7 +232,9 @@ def _payload_test_metrics(model, a, res):
 
     rep = object_report(model, res)
     th, dp = float(res.output("theta")[-1]), float(res.output("dp")[-1])
-    s_c = float(res.output("contact.s")[-1])
+    # where the contact sits on the pad (s = 1: the tip end); with several contacts (n-fingers, mirror) their mean
+    names = [v.name for v in res.model_outputs if v.name.startswith("contact") and v.name.endswith(".s")]
+    s_c = float(np.mean([res.output(n)[-1] for n in names]))
     # the paper's static model, loaded where the body's contact sits on the pad (the tip end: s = 1)
     S = StaticModel.shared(model.params.gripper.replace(contact_fraction=min(max(s_c, 1e-3), 1.0)), model.params.w)
     lo, hi = (float(np.ravel(v)[0]) for v in S.payload_window(max(dp, 1.0), min(max(th, 1e-3), math.pi)))
