@@ -558,7 +558,14 @@ def check_work(sc: Scene, model: PlantModel, a: dict, options, horizon: float) -
 
 def result_warnings(sr: SceneResult) -> list[str]:
     """Warnings for a result outside the validated domain: Δp above the FEM-checked 4 MPa, a negative
-    friction margin (the object slips)."""
+    friction margin (the object slips); and the machine's limits of :func:`hydrogrip.limits_report.warnings_for`
+    (power pushed into the supply, the winding past or heading past 125 °C — estimated in every scene)."""
+    from hydrogrip.limits_report import warnings_for
+
+    return _domain_warnings(sr) + warnings_for(sr)
+
+
+def _domain_warnings(sr: SceneResult) -> list[str]:
     res = sr.result
     names = [v.name for v in res.model_outputs]
     dp = float(np.max(res.output("dp"))) if "dp" in names else None

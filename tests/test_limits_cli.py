@@ -58,7 +58,8 @@ def test_payload_hold_reports_no_limits_and_absolute_pressures(capsys):
     """
     d = _json(capsys, "payload-hold")
     assert d["limits_hit"] == []
-    assert "winding_c" not in d["peak"]                       # no thermal level in this rung
+    # no thermal level in this rung: the winding is estimated after the run (tests/test_limits_regen_thermal.py)
+    assert d["winding"]["source"].startswith("estimate") and 25.0 < d["peak"]["winding_c"] < 26.0
     p_atm = 0.101325
     assert d["min"]["p_high_abs_mpa"] == pytest.approx(d["final"]["p_high_mpa"] + p_atm, rel=1e-6)
     assert d["min"]["p_low_abs_mpa"] == pytest.approx(d["final"]["p_low_mpa"] + p_atm, rel=1e-6)
