@@ -262,7 +262,9 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
             FX_sum = FX_sum + counts[j] * fbx * math.cos(phi)
         Fx_tip.append(-fbx + (F_h if (F_h is not None and j == 0) else 0.0))
         Fy_tip.append(-fby)
-        rows.append(dict(count=counts[j], Fn=Fn, Fu=-Ft, v=v, delta=delta, s=geo["s"], by=geo["by"]))
+        rows.append(dict(count=counts[j], Fn=Fn, Fu=-Ft, v=v, delta=delta, s=geo["s"], by=geo["by"],
+                         power=(Fn - penalty_force(delta, q.k_n, q.eps_n)) * delta_dot, friction=-Ft * v,
+                         pad=fbx * vpx + fby * vpy))
     c.define("tip", "F_x", Fx_tip)
     c.define("tip", "F_y", Fy_tip)
     c.define("tip", "s", [r["s"] for r in rows])
@@ -299,6 +301,32 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
                  "friction margin against being pushed towards the palm, μ_s F_n − F_t")
     c.output("object.contacts", sum(r["count"] * ca.if_else(r["delta"] > 0, 1.0, 0.0) for r in rows), "1",
              "number of pads touching the ball")
+    # energy terms of the body (the whole grasp's balance, issue 24 item 8): the ball's kinetic energy and the pads'
+    # penalty energy are stored; the Hunt–Crossley damping (F_n − f_e(δ)) δ̇ ≥ 0 and the friction work −F_t v
+    # (the LuGre law's, including the bristles' small reversible share, ≤ μ_s F_n z_s per pad) are losses; gravity,
+    # the push F_d and the support (an environment: its compression is not stored here, so removing it loses no
+    # energy from the balance) do work on the ball. The fingers count the work their tips do on the ball as
+    # "object" power (finger.py); that work now arrives in the ball, so the ball's "object" term takes it back
+    # (−Σ f·v_pad) and adds what the ball gives the environment: the sum is the work on gravity, push and support.
+    kinetic = 0.5 * mass * (vy * vy + (vX * vX if sideways else 0.0))
+    elastic = sum(r["count"] * penalty_energy(r["delta"], q.k_n, q.eps_n) for r in rows)
+    damping = sum(r["count"] * r["power"] for r in rows)
+    friction = sum(r["count"] * r["friction"] for r in rows)
+    pads = sum(r["count"] * r["pad"] for r in rows)
+    P_grav, P_push = m * g.g * vy, F_d * vy
+    P_support = -Fs * vy + (FX_support * vX if sideways else 0.0)
+    c.power("stored", kinetic + elastic)
+    c.power("loss", damping + friction)
+    c.power("object", -pads - (P_grav + P_push + P_support))
+    c.output("object.energy", kinetic + elastic, "J", "energy stored in the body: the ball's kinetic energy and the "
+             "pads' penalty energy")
+    c.output("object.damping_power", damping, "W", "power dissipated by the contacts' Hunt–Crossley damping")
+    c.output("object.friction_power", friction, "W", "power taken by the pads' friction, −F_t v (dissipated, but for "
+             "the bristles' reversible share)")
+    c.output("object.gravity_power", P_grav, "W", "rate of work of gravity on the ball, m g v")
+    c.output("object.push_power", P_push, "W", "rate of work of the push F_d on the ball")
+    c.output("object.support_power", P_support, "W", "rate of work of the support on the ball")
+    c.output("object.pad_power", pads, "W", "rate of work of the pads on the ball through their motion, Σ f·v_pad")
     # steady-state start: touching the pad tips from above (lumped geometry), lowered into contact by the
     # sag that carries the weight on n pads tilted by β (sin β = rise / r); or resting on the support
     _, _, bx, by, _, _ = pad_kinematics(tip.theta[0], w, g)

@@ -122,3 +122,152 @@ def test_the_audit_sees_a_missing_loss_term():
     assert good.relative_error <= 1e-6
     assert bad.relative_error > 1e-3
     assert F.b_theta > 0 and F.tau_c > 0
+
+
+# ------------------------------------------------------------------------------------------------
+# The whole grasp with the ball as a body (issue 24, item 8): the body's contact dissipation (Hunt–Crossley
+# damping and pad friction), gravity's work, the push's work and the support's work in the balance; and runs
+# that hit the drive's supply limit and open the relief valve.
+# ------------------------------------------------------------------------------------------------
+BODY_OPTS = SimOptions(rtol=1e-10, atol=1e-12, dt_out=1e-3)
+BODY_TERMS = ("object.damping_power", "object.friction_power", "object.gravity_power", "object.push_power",
+              "object.support_power", "object.pad_power")
+
+
+def _payload_grasp(**overrides):
+    """The payload-test's grasp of the 20 kg ball, open loop: close on it on its support under the pressure's
+    current, lower the support away at ``support_off``, raise the pressure; ``overrides`` replace input schedules."""
+    from hydrogrip import scenes
+
+    sc = scenes.get("payload-test")
+    a, params = scenes.resolve_args(sc, {"mass": 20.0, "support_off": 2.2}, None)
+    model = scenes.build_model(sc, None, None, params)
+    x0, sched = sc.setup(model, a)
+    spec = dict(sched.spec)
+    spec.update(overrides)
+    return model, x0, spec
+
+
+def _cum(t, f):
+    f = np.asarray(f, dtype=float)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))])
+
+
+def _body_balance(a):
+    """The ball's own balance from its outputs, trapezoid on the output grid: work of the pads (through their
+    motion), gravity, push and support = its stored energy's change + damping + friction. Returns the worst
+    residual over its throughput."""
+    r = a.result
+    W = {k: _cum(r.t, r.output(k)) for k in BODY_TERMS}
+    E = np.asarray(r.output("object.energy"), dtype=float)
+    res = (W["object.pad_power"] + W["object.gravity_power"] + W["object.push_power"] + W["object.support_power"]
+           - (E - E[0]) - W["object.damping_power"] - W["object.friction_power"])
+    thr = sum(_cum(r.t, np.abs(r.output(k)))[-1] for k in BODY_TERMS)
+    return float(np.max(np.abs(res)) / thr), W
+
+
+def test_energy_balance_of_a_body_grasp_with_gravity_push_and_contact_dissipation():
+    """The 20 kg ball: closed on on its support, the support lowered away, the pressure raised to 2 MPa, then a
+    50 N downward push for 0.5 s. The whole plant's balance (the ball's kinetic and contact energy stored, its
+    contact damping and friction lost, the work of gravity, push and support on the environment's side) closes to
+    1e-6 of the throughput (quadratures with the states, rtol 1e-10); each of the body's terms is a sizeable part of
+    the budget (friction ≥ 1 %, gravity ≥ 1 %, push > 0, damping > 0); and the ball's own balance, from its outputs
+    on the 1 ms grid (trapezoid), closes to 1e-3 of its throughput. Leaving the body's dissipation out of the
+    audit breaks it by more than 1e-3: the check can fail.
+
+    Source: conservation — energy in = losses + stored + work on the environment; and the ball's work–energy
+    theorem (Σ forces · velocity = d/dt kinetic + contact energy + contact dissipation).
+    """
+    model, x0, spec = _payload_grasp(F_d=[(0.0, 0.0), (4.0, 50.0), (4.5, 0.0)])
+    a = energy_audit(model, x0, spec, 5.0, BODY_OPTS)
+    r = a.result
+    assert r.output("object.contacts")[-1] == 4                        # held at the end: a grasp, not a drop
+    assert a.relative_error <= 1e-6, (a.relative_error, a.throughput)
+    err_body, W = _body_balance(a)
+    assert err_body <= 1e-3, err_body
+    assert W["object.friction_power"][-1] >= 1e-2 * a.throughput
+    assert W["object.damping_power"][-1] > 0 and np.all(np.diff(W["object.damping_power"]) >= -1e-12)
+    assert abs(W["object.gravity_power"][-1]) >= 1e-2 * a.throughput
+    assert W["object.push_power"][-1] > 0                              # the push pulls the ball down: work on it
+    # without the body's dissipation the audit fails
+    P_in, P_loss, P_obj, E = model.energy_fn(model.x, model.u, model.p)
+    y = model.out(model.x, model.u, model.p)
+    names = [v.name for v in model.outputs]
+    body_loss = y[names.index("object.damping_power")] + y[names.index("object.friction_power")]
+    broken = ca.Function("energy", [model.x, model.u, model.p], [P_in, P_loss - body_loss, P_obj, E],
+                         ["x", "u", "p"], ["P_in", "P_loss", "P_object", "E_stored"])
+    saved = model.energy_fn
+    try:
+        model.energy_fn = broken
+        bad = energy_audit(model, x0, spec, 5.0, BODY_OPTS)
+    finally:
+        model.energy_fn = saved
+    assert bad.relative_error > 1e-3
+
+
+def test_energy_balance_at_the_supply_limit_through_the_relief_with_the_body():
+    """8 A on the ball held on its support: the drive runs into its 24 V supply (|u_d| > V_supply), the fingers
+    squeeze the ball until the relief valve passes oil (Δp > p_crack, > 1 cm³ returned) and the pads slide over it
+    (friction work ≥ 0.5 % of the budget). The balance still closes to 1e-6 of the throughput.
+
+    Source: conservation — energy in = losses (relief included) + stored + work on the environment.
+    """
+    model, x0, spec = _payload_grasp(i_cmd=None, **{"object.support": 1.0})
+    spec["i_cmd"] = [(0.0, float(np.asarray(x0)[model.index("x", "motor.i")])), (0.05, 8.0), (0.4, 5.0)]
+    a = energy_audit(model, x0, spec, 1.2, BODY_OPTS)
+    r, P = a.result, model.params
+    assert np.max(np.abs(r.output("motor.voltage_demand"))) > P.motor.V_supply
+    assert np.max(r.output("dp")) > P.relief.p_crack
+    assert _cum(r.t, r.output("relief.flow"))[-1] > 1e-6
+    assert a.relative_error <= 1e-6, (a.relative_error, a.throughput)
+    _, W = _body_balance(a)
+    assert W["object.friction_power"][-1] >= 5e-3 * a.throughput
+
+
+@pytest.mark.parametrize("current, limit", [(8.0, "supply"), (5.0, "relief")])
+def test_energy_balance_at_the_supply_limit_and_through_the_relief(current, limit):
+    """No object: a current step of 8 A takes the drive to its supply (the motor accelerates to the back-EMF
+    bound); 5 A bends the fingers to their stop and pushes the oil through the relief valve. Either way the balance
+    closes to 1e-6 of the throughput and the limit was really reached.
+
+    Source: conservation — energy in = losses (relief and joint stop included) + stored.
+    """
+    m = PlantModel(Fidelity.named("standard", object="none"))
+    x0, _ = m.rest_state(0.0)
+    a = energy_audit(m, x0, {"i_cmd": [(0.0, 0.0), (0.05, current)]}, 1.5, OPTS)
+    r, P = a.result, m.params
+    if limit == "supply":
+        assert np.max(np.abs(r.output("motor.voltage_demand"))) > P.motor.V_supply
+    else:
+        assert np.max(r.output("dp")) > P.relief.p_crack and _cum(r.t, r.output("relief.flow"))[-1] > 1e-7
+    assert a.relative_error <= 1e-6, (a.relative_error, a.throughput)
+
+
+@pytest.mark.slow
+def test_energy_balance_of_the_closed_loop_grasp_scene():
+    """The `grasp` scene (closed loop, ball body): its recorded inputs (the controller's current command, held
+    over each 1 ms sample, and the support) replayed through the audit's integrator close the balance to 1e-6 of
+    the throughput, and the replay follows the closed loop's own run (θ to 1e-5 rad). The closed loop's sampled
+    trace alone (trapezoid on the 1 ms samples, where the current loop's 0.3 ms time constant is not resolved)
+    closes to 5e-3.
+
+    Source: conservation — energy in = losses + stored + work on the environment, over the grasp's own inputs.
+    """
+    from hydrogrip import scenes
+
+    sr = scenes.run("grasp")
+    m, r = sr.model, sr.result
+    spec = {}
+    for j, v in enumerate(m.inputs):
+        col = r.u[:, j]
+        ch = np.flatnonzero(np.diff(col) != 0) + 1
+        spec[v.name] = [(0.0, float(col[0]))] + [(float(r.t[k]), float(col[k])) for k in ch]
+    a = energy_audit(m, r.x[0], spec, float(r.t[-1]), SimOptions(rtol=1e-8, atol=1e-10, dt_out=1e-3))
+    assert a.relative_error <= 1e-6, a.relative_error
+    assert np.max(np.abs(np.interp(r.t, a.result.t, a.result.output("theta")) - r.output("theta"))) < 1e-5
+    assert sr.metrics["held"]
+    emap = m.derived.map("energy", r.t.size, reduce_in=(2,))
+    Pin, Ploss, Pobj, E = (np.asarray(v).ravel() for v in emap(r.x.T, r.u.T, m.p_nominal))
+    res = _cum(r.t, Pin) - _cum(r.t, Ploss) - _cum(r.t, Pobj) - (E - E[0])
+    thr = _cum(r.t, np.abs(Pin) + Ploss + np.abs(Pobj))[-1]
+    assert np.max(np.abs(res)) / thr <= 5e-3
