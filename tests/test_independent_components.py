@@ -533,10 +533,10 @@ def _check_declared(P, want):
 def test_relief_valve_parameters_as_declared():
     """Check: interface — the relief valve's declared defaults, ranges, open ends and estimate flags (the one
     declaration the CLI, the FMU and the docs read): p_crack 4 MPa (the FEM-checked pressure) in (1e4, 1e8] Pa,
-    K_rv 1e-10 m³/(s·Pa) in (1e-16, 1e-6], dp_rv_s 1e4 Pa in (1e-3, 1e6]; every bound refuses beyond it."""
+    K_rv 1e-10 m³/(s·Pa) in (1e-16, 1e-6], dp_rv_s 1e3 Pa (converged: benchmarks/results/smoothing_convergence.md) in (1e-3, 1e6]; every bound refuses beyond it."""
     _check_declared(relief_valve.ReliefParams, {
         "p_crack": (4.0e6, 1e4, 1e8, True, True), "K_rv": (1.0e-10, 1e-16, 1e-6, True, True),
-        "dp_rv_s": (1e4, 1e-3, 1e6, True, False)})
+        "dp_rv_s": (1e3, 1e-3, 1e6, True, False)})
 
 
 def test_pump_parameters_as_declared():

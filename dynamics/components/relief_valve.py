@@ -38,8 +38,8 @@ class ReliefParams(ParamSet):
                            "paper: FEM check of the fingertip parts at 4 MPa", estimate=True, lo_open=True)
     K_rv: float = param(1.0e-10, "m3/(s.Pa)", 1e-16, 1e-6, "flow gain above cracking",
                         "estimate: full pump delivery at 0.19 MPa override", estimate=True, lo_open=True)
-    dp_rv_s: float = param(1e4, "Pa", 1e-3, 1e6, "rounding length of the cracking kink", "numerics: smoothing",
-                           lo_open=True)
+    dp_rv_s: float = param(1e3, "Pa", 1e-3, 1e6, "rounding length of the cracking kink",
+                           "numerics: smoothing, converged (benchmarks/results/smoothing_convergence.md)", lo_open=True)
 
 
 def flow(q, dp):
