@@ -271,3 +271,24 @@ def test_energy_balance_of_the_closed_loop_grasp_scene():
     res = _cum(r.t, Pin) - _cum(r.t, Ploss) - _cum(r.t, Pobj) - (E - E[0])
     thr = _cum(r.t, np.abs(Pin) + Ploss + np.abs(Pobj))[-1]
     assert np.max(np.abs(res)) / thr <= 5e-3
+
+
+def test_energy_balance_of_the_disturbance_scene_on_its_samples():
+    """The `disturbance` scene (closed loop at 1 kHz, the 2 kg ball body, the 20 N push on [1, 2) s): its sampled
+    trace closes the balance to 5e-4 of the throughput with the trapezoid on the 1 ms samples (measured 4.0e-5; the
+    current loop's 0.3 ms time constant is below the sample step, so this is the grid's error, not the model's), and
+    the push does positive work on the ball while it acts.
+
+    Source: conservation — energy in = losses + stored + work on the environment.
+    """
+    from hydrogrip import scenes
+
+    sr = scenes.run("disturbance")
+    m, r = sr.model, sr.result
+    emap = m.derived.map("energy", r.t.size, reduce_in=(2,))
+    Pin, Ploss, Pobj, E = (np.asarray(v).ravel() for v in emap(r.x.T, r.u.T, m.p_nominal))
+    res = _cum(r.t, Pin) - _cum(r.t, Ploss) - _cum(r.t, Pobj) - (E - E[0])
+    thr = _cum(r.t, np.abs(Pin) + Ploss + np.abs(Pobj))[-1]
+    assert thr > 1.0
+    assert np.max(np.abs(res)) / thr <= 5e-4
+    assert _cum(r.t, r.output("object.push_power"))[-1] > 0
