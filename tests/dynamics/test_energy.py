@@ -135,12 +135,18 @@ BODY_TERMS = ("object.damping_power", "object.friction_power", "object.gravity_p
 
 
 def _payload_grasp(**overrides):
-    """The payload-test's grasp of the 20 kg ball, open loop: close on it on its support under the pressure's
+    """The payload-test's grasp of a 20 kg ball, open loop: close on it on its support under the pressure's
     current, lower the support away at ``support_off``, raise the pressure; ``overrides`` replace input schedules."""
     from hydrogrip import scenes
 
+    from hydrogrip.dynamics.plant import PlantParams
+
     sc = scenes.get("payload-test")
-    a, params = scenes.resolve_args(sc, {"mass": 20.0, "support_off": 2.2}, None)
+    # the 240 mm sphere (not the scene's plates: the sphere's pads slide, so friction is a sizeable term), closed at
+    # 1.0 MPa with the pads touching at 45°
+    sphere = PlantParams.named().with_overrides({"ball.r": 0.12, "ball.x_c": 0.0})
+    a, params = scenes.resolve_args(sc, {"mass": 20.0, "support_off": 2.2, "dp_close": 1.0e6,
+                                         "theta_c": math.radians(45.0)}, sphere)
     model = scenes.build_model(sc, None, None, params)
     x0, sched = sc.setup(model, a)
     spec = dict(sched.spec)
