@@ -68,7 +68,8 @@ CONFIGS = {"tiny": dict(scenes={"free-bending": 1.0}, repeats=1),
                                 "disturbance": 5.0, "horizontal-disturbance": 5.0, "step": 5.0}, repeats=5),
            # the grasp scenes on the object body (issue 24, item 9): payload-test through the release into the hold,
            # grasp through the support's removal, drop-test to its drop; one timed repeat (they are long)
-           "grasp": dict(scenes={"payload-test": 6.0, "grasp": 4.0, "drop-test": 16.0}, repeats=1)}
+           "grasp": dict(scenes={"payload-test": 6.0, "grasp": 4.0, "drop-test": 16.0}, repeats=1,
+                         rungs=("default+sensors=lag",))}
 #: the scenes the issue names; ``fidelity_speedup`` in the summary is the smallest speedup over these
 HEADLINE = ("free-bending", "payload-hold", "disturbance")
 
@@ -106,6 +107,13 @@ def _prepare(scene, rung, t_end):
                 walls=[], cpus=[], engines=[], _run=(sc, model, opts, t_end))
 
 
+#: numbers of the JSON that are not results of the model: the run's own timing
+SKIP_NUMBERS = ("wall", "engine")
+#: final rates and speeds, zero at rest: a relative error of two numbers near 0 says nothing (the final state's
+#: *values* are compared instead)
+RATE_WORDS = ("rate_final", "velocity_final", "final_speed")
+
+
 def _all_numbers(sr) -> dict:
     """Every number the scene's JSON reports about the run: its metrics (peaks included) and, with an object, the
     object block (held, dropped_at_s, slip, margins, ...); booleans as 0/1, None left out."""
@@ -118,6 +126,8 @@ def _all_numbers(sr) -> dict:
         blocks.append(("object.", rep))
     for pre, blk in blocks:
         for k, v in blk.items():
+            if k.startswith(SKIP_NUMBERS) or any(w in k for w in RATE_WORDS):
+                continue
             if isinstance(v, bool):
                 out[pre + k] = float(v)
             elif isinstance(v, (int, float)) and v is not None and np.isfinite(v):
@@ -143,11 +153,11 @@ def _time_once(r):
     r["stats"] = out.result.stats
 
 
-def _run_scene(scene, t_end, repeats):
+def _run_scene(scene, t_end, repeats, extra=()):
     """Every rung of one scene, timed in rounds: each round runs every rung once, in turn, so that a change of
     the machine's load during the study falls on all rungs alike rather than on the rungs timed at that moment."""
     runs = {}
-    for rung in RUNGS:
+    for rung in RUNGS[:-1] + tuple(extra) + RUNGS[-1:]:
         log(f"[fidelity] {scene}/{rung}")
         runs[rung] = _prepare(scene, rung, t_end)
     live = [r for r in runs.values() if "na" not in r]
@@ -185,10 +195,12 @@ def run(mode="quick"):
     cfg = CONFIGS[mode]
     rows, recs = [], {}
     for scene, t_end in cfg["scenes"].items():
-        runs = _run_scene(scene, t_end, cfg["repeats"])
+        extra = tuple(cfg.get("rungs", ()))
+        runs = _run_scene(scene, t_end, cfg["repeats"], extra)
         full = runs["full"]
         mine = []
-        for rung in RUNGS:
+        order = RUNGS[:-1] + extra + RUNGS[-1:]
+        for rung in order:
             r = runs[rung]
             if "na" in r:
                 mine.append(dict(all_metric_err=None, worst_metric="",
@@ -213,7 +225,7 @@ def run(mode="quick"):
         assert mine[-1]["err_vs_full"] == 0.0
         assert all(np.isfinite(row["err_vs_full"]) for row in mine if row["err_vs_full"] is not None)
         # the registry's default must itself be within 1 % of the full model (what the scene promises)
-        default = mine[RUNGS.index("default")]
+        default = mine[order.index("default")]
         if mode != "grasp":
             assert default["err_vs_full"] <= TOL and default["metric_err"] <= TOL, \
                 f"{scene}: registry default is {default['err_vs_full']:.3g} / {default['metric_err']:.3g} from full"
@@ -222,7 +234,7 @@ def run(mode="quick"):
         best = min(cands, key=lambda row: row["wall_s"]) if cands else mine[-1]
         # which of issue 12's levels the scene needs: the default with the level switched, within 1 % or not
         needs = {}
-        for rung, row in zip(RUNGS, mine):
+        for rung, row in zip(order, mine):
             if "+" in rung and rung.partition("+")[2] in ISSUE12_SWITCHES:
                 comp = rung.partition("+")[2]
                 needs[comp] = None if row["err_vs_full"] is None else dict(
