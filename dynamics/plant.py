@@ -670,41 +670,10 @@ class PlantModel:
                                 lambda: self._rest_state(a, theta_guess, p, **inputs))
 
     def _rest_state(self, actuator, theta_guess, p, **inputs):
-        """The root-selection rule (:mod:`.rest_select`): scan order, roots whose Jacobian has an eigenvalue with
-        positive real part rejected, a rest against a joint stop accepted, every Newton bounded and timed. A model
-        whose components declare further starts of the fixed-angle solve (the ball body) scans with the model's
-        own batched solve and those starts (:meth:`_op_columns`); the rule's bounded Newton, which halves a step
-        onto an unusable point, follows another branch of the ball's steady states there."""
+        """The root-selection rule (:mod:`.rest_select`, the FMU's C initialisation's step for step): scan order,
+        roots whose Jacobian has an eigenvalue with positive real part rejected, a rest against a joint stop
+        accepted, every Newton bounded and timed; the components' further starts of the fixed-angle solve (the
+        ball body's) taken in their declared order."""
         from . import rest_select
 
-        if not self._retries:
-            return rest_select.rest_state(self, actuator, theta_guess, p, **inputs)
-        from scipy.optimize import brentq
-
-        def gap(th):  # the current needed at θ (limit not applied while searching)
-            return self._operating_point(th, p, False, **inputs)[1][self.index("u", self.actuator)] - actuator
-
-        lo, hi = theta_guess
-        s_lo, s_hi = self._stop_range(p)
-        lo, hi = max(lo, s_lo), min(hi, s_hi)   # no steady state beyond a joint stop
-        grid = np.linspace(lo, hi, rest_select.N_SCAN)
-        Z, res = self._op_columns(grid, self._lifted(p)[0], self._other_input_values(inputs))
-        vals = np.where(np.isfinite(Z[-1]) & (res <= 1e-6), Z[-1] - actuator, np.nan)
-        p_true = self.p_nominal if p is None else np.asarray(p, dtype=float)
-        rejected = []
-        for a, b_, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
-            if abs(va) <= 1e-12 * (1.0 + abs(actuator)):
-                th = a
-            elif va * vb < 0:
-                th = brentq(gap, a, b_, xtol=1e-13, rtol=1e-13)
-            else:
-                continue
-            x, u = self.operating_point(th, p=p, **inputs)
-            ok, re_max = rest_select.is_stable(np.asarray(self.derived.jac_x_dense(x, u, p_true)))
-            if ok:
-                return x, u
-            rejected.append((th, re_max))
-        why = f"; the steady states there are unstable: {rest_select.unstable_text(rejected)}" if rejected else ""
-        raise InputError(f"no steady state for {self.actuator} = {actuator:g} "
-                         f"{self.unit('u', self.actuator)} with θ in "
-                         f"[{np.degrees(lo):.0f}, {np.degrees(hi):.0f}] deg{why}")
+        return rest_select.rest_state(self, actuator, theta_guess, p, **inputs)

@@ -69,6 +69,12 @@ class Deadline:
                               f"search{', ' + where if where else ''})", t=None, reason="time-out")
 
 
+def scan_grid(lo: float, hi: float) -> np.ndarray:
+    """The scan's :data:`N_SCAN` angles [rad] over [lo, hi], ``lo + (hi − lo) k / (N_SCAN − 1)`` (the C's
+    expression, so that native and FMU solve at the same angles to the bit)."""
+    return np.array([lo + (hi - lo) * k / (N_SCAN - 1) for k in range(N_SCAN)], dtype=float)
+
+
 def scan_roots(grid, gaps) -> Iterator[tuple]:
     """The candidate roots in scan order: ``("point", θ)`` for a grid angle where the gap is zero to
     rounding, ``("bracket", θa, θb)`` for an interval where it changes sign. ``gaps``: ``a(θ) − input`` at
@@ -82,6 +88,55 @@ def scan_roots(grid, gaps) -> Iterator[tuple]:
             yield ("point", float(grid[k]))
         elif math.isfinite(vb) and va * vb < 0:
             yield ("bracket", float(grid[k]), float(grid[k + 1]))
+
+
+def brent(f: Callable, a: float, b: float, fa: float, fb: float, xtol: float = XTOL,
+          max_iter: int = BRENT_MAX_ITER) -> float:
+    """Brent's method for a root of ``f`` in [a, b] (``fa``, ``fb`` of opposite signs) to ``xtol`` [rad]:
+    inverse quadratic interpolation, secant and bisection (Brent 1973, as in Numerical Recipes' ``zbrent``),
+    at most ``max_iter`` evaluations — the C initialisation's ``ss_brent`` line for line, so that native and
+    FMU evaluate the gap at the same angles. Returns NaN when an evaluation is not finite (no steady state
+    with θ fixed there)."""
+    eps = 2.220446049250313e-16
+    c, fc, d = b, fb, b - a
+    e = d
+    for _ in range(max_iter):
+        if (fb > 0.0 and fc > 0.0) or (fb < 0.0 and fc < 0.0):
+            c, fc = a, fa
+            e = d = b - a
+        if abs(fc) < abs(fb):
+            a, b, c = b, c, b
+            fa, fb, fc = fb, fc, fb
+        tol = 2.0 * eps * abs(b) + 0.5 * xtol
+        xm = 0.5 * (c - b)
+        if abs(xm) <= tol or fb == 0.0:
+            return b
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:
+                pp, q = 2.0 * xm * s, 1.0 - s
+            else:
+                q, r = fa / fc, fb / fc
+                pp = s * (2.0 * xm * q * (q - r) - (b - a) * (r - 1.0))
+                q = (q - 1.0) * (r - 1.0) * (s - 1.0)
+            if pp > 0.0:
+                q = -q
+            pp = abs(pp)
+            min1, min2 = 3.0 * xm * q - abs(tol * q), abs(e * q)
+            if 2.0 * pp < min(min1, min2):
+                e, d = d, pp / q
+            else:
+                d = xm
+                e = d
+        else:
+            d = xm
+            e = d
+        a, fa = b, fb
+        b += d if abs(d) > tol else (tol if xm >= 0.0 else -tol)
+        fb = f(b)
+        if not math.isfinite(fb):
+            return math.nan
+    return b
 
 
 def max_real_eig(A) -> tuple[float, float]:
@@ -133,63 +188,69 @@ def unstable_text(rejected) -> str:
 # ------------------------------------------------------------------------------------------ native
 #: Newton's stopping rule (CasADi's "newton" settings of PlantModel._op_solver, and the C loop's)
 ABSTOL, STEPTOL = 1e-13, 1e-15
+#: the line search's bound: a Newton step is halved at most this often
+MAX_HALVINGS = 30
 
 
-def newton(F: Callable, w, deadline: Deadline | None = None, where: str = "", halve: bool = True):
-    """Newton's method on ``F(w) -> (r, J)`` from ``w``: full steps, stop at max|r| <= ABSTOL or a step
-    <= STEPTOL, at most :data:`MAX_ITER` iterations; a step onto a point where the residual is not finite
-    or the Jacobian singular is halved (at most 30 times) — the C initialisation's loop, step for step.
-    Returns ``(w, max|r|, halved)``, max|r| = inf on failure. (CasADi's own Newton can loop for minutes
-    once its Jacobian turns singular, e.g. at gripper.mu_sf = 1e8; this one cannot.)"""
+def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
+    """Newton's method with a backtracking line search on ``F(w) -> (r, J)`` from ``w`` — the C
+    initialisation's loop (``ss_newton`` in fmu/c/hg_core.c), step for step:
+
+    * stop at max|r| <= :data:`ABSTOL`, or after :data:`MAX_ITER` iterations;
+    * the step ``dw = J⁻¹ r`` is tried at λ = 1, ½, ¼, … (at most :data:`MAX_HALVINGS` halvings, and not
+      below a step of :data:`STEPTOL`): the first trial point whose residual is finite, whose Jacobian is
+      non-singular and whose max|r| is below the current one is taken;
+    * when no trial is taken (or the step taken is <= :data:`STEPTOL`) the solve stops where it is.
+
+    Returns ``(w, max|r|, halved)`` (``halved``: some step was shortened), max|r| = inf when the start itself
+    is unusable. The line search keeps the iterates on the branch of steady states the start is on: a full
+    step from a guess near a contact can throw the ball clear of the pads (a singular Jacobian: no contact) or
+    onto another branch (the ball slid far down, its bristles saturated), where a step halved only until the
+    point is usable lands. (CasADi's own Newton can loop for minutes once its Jacobian turns singular, e.g.
+    at gripper.mu_sf = 1e8; this one cannot.)"""
     w = np.array(w, dtype=float)
     halved = False
-    cache = {}
 
-    def usable(v):
+    def evaluate(v):
+        """(Newton step J⁻¹r, max|r|, usable) at v: usable where r and J are finite and J is non-singular."""
         r, J = F(v)
-        cache["w"], cache["rJ"] = v.copy(), (r, J)
-        if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
-            return False
+        r, J = np.asarray(r, dtype=float).ravel(), np.asarray(J, dtype=float)
+        if not np.all(np.isfinite(r)):
+            return None, math.inf, False
+        rmax = float(np.max(np.abs(r))) if r.size else 0.0
+        if not np.all(np.isfinite(J)):
+            return None, rmax, False
         try:
-            np.linalg.solve(J, r)
+            return np.linalg.solve(J, r), rmax, True
         except np.linalg.LinAlgError:
-            return False
-        return True
+            return None, rmax, False
 
-    def at(v):   # the residual at v, reusing the last evaluation when it was at v
-        if "w" in cache and np.array_equal(cache["w"], v):
-            return cache["rJ"]
-        return F(v)
-
-    for it in range(MAX_ITER + 1):
+    dw, rmax, ok = evaluate(w)
+    if rmax <= ABSTOL:
+        return w, rmax, halved
+    if not ok:
+        return w, math.inf, halved
+    for it in range(MAX_ITER):
         if deadline:
             deadline.check(where)
-        r, J = at(w)
-        if not np.all(np.isfinite(r)):
-            return w, math.inf, halved
-        rmax = float(np.max(np.abs(r))) if r.size else 0.0
-        if rmax <= ABSTOL or it == MAX_ITER:
-            return w, rmax, halved
-        try:
-            dw = np.linalg.solve(J, r)
-        except np.linalg.LinAlgError:
-            return w, math.inf, halved
-        w = w - dw
+        if rmax <= ABSTOL:
+            break
         step, lam = float(np.max(np.abs(dw))), 1.0
-        if not halve:   # a start that steps onto an unusable point fails (the caller has further starts)
-            if not usable(w):
-                return w, math.inf, halved
-        for _ in range(30 if halve else 0):
-            if usable(w):
+        taken = None
+        for _ in range(MAX_HALVINGS + 1):
+            if not lam * step > STEPTOL:
                 break
-            halved = True
+            trial = w - lam * dw
+            dwt, rtmax, ok = evaluate(trial)
+            if rtmax < rmax and (ok or rtmax <= ABSTOL):
+                taken = (trial, dwt, rtmax)
+                break
             lam *= 0.5
-            w = w + lam * dw
-        step *= lam
-        if not step > STEPTOL:
-            r, _ = at(w)
-            return w, (float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else math.inf), halved
-    return w, math.inf, halved
+        if taken is None:
+            break
+        halved |= lam < 1.0
+        w, dw, rmax = taken
+    return w, rmax, halved
 
 
 def _functions(model):
@@ -244,15 +305,14 @@ class _Native:
         par = np.concatenate([[th], self.uo, self.p_lift])
         where = f"Newton at {math.degrees(th):.3f} deg"
         retries = m.op_retries()
-        halve = True          # (the FMU's C halves a step onto an unusable point, then tries the further starts)
-        out = newton(lambda z: _call(self.op, z, par), z0, self.deadline, where, halve)
+        out = newton(lambda z: _call(self.op, z, par), z0, self.deadline, where)
         # where the first start fails: the component-declared further starts, in order (as the FMU's C)
         for k, off in retries:
             if out[1] <= ACCEPT and math.isfinite(out[0][-1]):
                 break
             z1 = z0.copy()
             z1[k] += off
-            out = newton(lambda z: _call(self.op, z, par), z1, self.deadline, where, halve)
+            out = newton(lambda z: _call(self.op, z, par), z1, self.deadline, where)
         return out
 
     def columns(self, thetas):
@@ -291,43 +351,48 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
     """The native rest state by the rule above: ``(x, u)``. ``model``: a PlantModel; ``actuator``: the
     actuator input (checked by the caller); ``theta_guess``: the scan's bracket [rad]; other inputs by name.
 
-    Each root is refined by Brent's method and then solved with θ free and the actuator given (as the FMU
-    does), so ``u`` holds the given input. When the fixed-angle solve at the root needed no halved step (the
-    normal case) the result is checked by :meth:`PlantModel.operating_point` (actuator limit, relief valve,
-    asymmetric inputs) and is its state. Raises :class:`InputError` when there is no stable rest (naming the
-    unstable roots passed over), :class:`SolverError` on the time-out."""
-    from scipy.optimize import brentq
-
+    Every step is the FMU's C initialisation's (``steady_state`` in fmu/c/hg_core.c): the scan's fixed-angle
+    solves (:meth:`_Native.op_solve`: the line-search Newton from the native guess, then the components'
+    further starts), Brent's method (:func:`brent`), the solve with θ free and the actuator given from the
+    fixed-angle solution at the root (so ``u`` holds the given input), the stability test and the joint
+    stops. The rest is then checked as :meth:`PlantModel.operating_point` checks a hold: the actuator's limit,
+    the relief valve's cracking pressure, and every derivative zero (an asymmetric input has no rest with every
+    finger at one angle). Raises :class:`InputError` when there is no stable rest (naming the unstable roots
+    passed over), :class:`SolverError` on the time-out."""
     unit = model.unit("u", model.actuator)
     deadline = Deadline(timeout_s, f"rest state for {model.actuator} = {actuator:g} {unit}")
     N = _Native(model, actuator, p, inputs, deadline)
     lo, hi = theta_guess
     s_lo, s_hi = model._stop_range(p)
     lo, hi = max(lo, s_lo), min(hi, s_hi)   # no steady state beyond a joint stop's compliance
-    grid = np.linspace(lo, hi, N_SCAN)
+    grid = scan_grid(lo, hi)
     gaps = np.array([N.gap(float(t)) for t in grid])
+    gap_at = dict(zip((float(t) for t in grid), (float(v) for v in gaps)))
     found = {}
 
     def refine(kind, a, b=None):
-        th = a if kind == "point" else brentq(lambda t: N.gap(t), a, b, xtol=XTOL, rtol=4 * np.finfo(float).eps,
-                                               maxiter=BRENT_MAX_ITER)
-        z, r, halved = N.op_solve(th)
+        th = a if kind == "point" else brent(N.gap, a, b, gap_at[a], gap_at[b])
+        if not math.isfinite(th):
+            raise SolverError(f"Brent's method left the branch in [{math.degrees(a):.3f}, {math.degrees(b):.3f}] deg",
+                              t=None, reason="newton did not converge")
+        z, r, _ = N.op_solve(th)
+        if not (r <= ACCEPT and math.isfinite(z[-1])):
+            raise SolverError(f"no steady state with θ fixed at the root {math.degrees(th):.4f} deg", t=None,
+                              reason="newton did not converge")
         w = np.concatenate([z[:-1], [th]])
         w1, r2, _ = newton(lambda v: _call(N.full, v, N.up), w, deadline, "Newton with θ free at the root")
-        if not r2 <= ACCEPT and r <= ACCEPT and abs(N.gap(th)) <= 1e-9:
-            # the polish with θ free left the branch (the ball's contact point jumps between the pad face and the
+        if not r2 <= ACCEPT and abs(N.gap(th)) <= POLISH_GAP:
+            # the solve with θ free left the branch (the ball's contact point jumps between the pad face and the
             # tip edge); the fixed-angle solve at Brent's root is the rest already
             w1, r2 = w, r
-        w = w1
         if not r2 <= ACCEPT:
             raise SolverError(f"the rest state near {math.degrees(th):.4f} deg did not converge (residual {r2:.3g})",
                               t=None, reason="newton did not converge")
-        found[float(w[-1])] = (w, th, halved)
-        return float(w[-1])
+        found[float(w1[-1])] = w1
+        return float(w1[-1])
 
     def stability(th):
-        w = found[th][0]
-        return N.stability(*N.state(w))
+        return N.stability(*N.state(found[th]))
 
     def stops():
         out = []
@@ -336,7 +401,7 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
                 continue
             w, r = N.full_solve(end)
             if np.all(np.isfinite(w)) and r <= ACCEPT and (w[-1] < lo if below else w[-1] > hi):
-                found[float(w[-1])] = (w, None, True)
+                found[float(w[-1])] = w
                 out.append(float(w[-1]))
         return out
 
@@ -345,13 +410,40 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
         why = f"; the steady states there are unstable: {unstable_text(rejected)}" if rejected else ""
         raise InputError(f"no stable steady state for {model.actuator} = {actuator:g} {unit} with θ in "
                          f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] deg or against a joint stop{why}")
-    w, th_scan, halved = found[th]
-    if th_scan is not None and not halved:
-        return model.operating_point(th_scan, p=p, **inputs)
-    x, u = N.state(w)
-    lim = model._lifted(p)[1]
-    if lim is not None and abs(u[N.act]) > lim:
-        raise InputError(f"no steady state for {model.actuator} = {actuator:g} {unit} within the drive's limit: the rest "
-                         f"at {math.degrees(th):.3f} deg needs {model.actuator} = {u[N.act]:.4g} {unit}, beyond "
-                         f"{model._actuator_limit} = {lim:g} {unit}")
+    x, u = N.state(found[th])
+    _check_rest(model, N, x, u, th, inputs, relief=lo <= th <= hi)
     return x, u
+
+
+#: the solve with θ free may fail at a root where the fixed-angle solve holds the input to this (relative)
+POLISH_GAP = 1e-9
+
+
+def _check_rest(model, N, x, u, th, inputs, relief=True):
+    """The checks :meth:`PlantModel.operating_point` applies to a hold, on the rest ``(x, u)`` at ``th`` [rad]:
+    :class:`InputError` beyond the actuator's limit, at the relief valve's cracking pressure (``relief``: a
+    rest within the scan; a rest against a joint stop is the physical rest it is, its pressure whatever the
+    stop takes), or where a derivative does not vanish (max |ẋ_i| > 1e-6 × nominal_i per second, as the FMU
+    checks)."""
+    unit = model.unit("u", model.actuator)
+    a = float(u[N.act])
+    lim = model._lifted(N.p_true)[1]
+    if lim is not None and abs(a) > lim:
+        raise InputError(f"no steady state for {model.actuator} = {a:g} {unit} within the drive's limit: the rest "
+                         f"at {math.degrees(th):.3f} deg needs {model.actuator} = {a:.4g} {unit}, beyond "
+                         f"{model._actuator_limit} = {lim:g} {unit}")
+    p = N.p_true
+    if relief and "relief.K_rv" in model.param_names:
+        dp = model.outputs_at(x, u, p)["dp"]
+        crack = float(p[model.index("p", "relief.p_crack")])
+        if dp > crack - 40.0 * float(p[model.index("p", "relief.dp_rv_s")]):
+            raise InputError(f"the rest at θ = {math.degrees(th):.3f} deg for {model.actuator} = {a:g} {unit} needs "
+                             f"dp = {dp / 1e6:.4g} MPa, at or above the relief valve's cracking pressure "
+                             f"relief.p_crack = {crack / 1e6:g} MPa (the valve would open: no steady hold)")
+    xd = model.derivatives(x, u, p)
+    nom = np.array([v.nominal for v in model.states])
+    k = int(np.argmax(np.abs(xd) / nom))
+    if not abs(xd[k]) <= 1e-6 * nom[k]:
+        raise InputError(f"no steady state with every finger at θ = {math.degrees(th):.3f} deg: der({model.state_names[k]})"
+                         f" = {xd[k]:.3g} {model.states[k].unit}/s, not 0 (asymmetric inputs such as F_h = "
+                         f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")

@@ -138,7 +138,7 @@ hg_instance *hg_new(const char *name, hg_kind kind, const char *token, hg_log_fn
     inst->iwork = calloc(nw + 1, sizeof(int));
     const size_t nxs = (size_t)m->nx;
     inst->x_set = calloc(nxs + 1, sizeof(double));
-    inst->init_work = calloc(nw * nw + 4 * nw + nxs * nxs + 4 * nxs + (size_t)(m->n_grid > 0 ? m->n_grid : 0) + 1, sizeof(double));
+    inst->init_work = calloc(nw * nw + 6 * nw + nxs * nxs + 4 * nxs + (size_t)(m->n_grid > 0 ? m->n_grid : 0) + 1, sizeof(double));
     inst->tmp = calloc((size_t)(2 * (m->nx + m->nu + m->np) + m->nx + m->ny + 1), sizeof(double));
     if (!inst->name || !inst->dyn || !inst->work || !inst->tmp || !inst->iwork || !inst->init_work || !inst->x_set) { hg_free(inst); return NULL; }
     strcpy(inst->name, name);
@@ -296,7 +296,7 @@ typedef struct {
     double t_end;      /* wall-clock deadline [s] */
     int timed_out;
     int newton_solves, newton_iters;
-    double *r, *J, *dw, *w, *z, *xg, *A, *wr, *wi, *gaps;
+    double *r, *J, *dw, *w, *z, *xg, *A, *wr, *wi, *gaps, *wt, *wfix;
 } ss_ctx;
 
 /* residual of the full problem (op = 0: w = free states scaled + theta, actuator given) or of the fixed-theta
@@ -306,55 +306,67 @@ static int ss_res(ss_ctx *c, int op, double th, const double *w, double *r, doub
     return op ? m->init_op(w, &th, c->inst->u, c->inst->p, r, J) : m->init_res(w, c->inst->u, c->inst->p, r, J);
 }
 
-static int ss_usable(ss_ctx *c, int op, double th, const double *w) {
+/* evaluate at w: *rmax = max|r| (HUGE_VAL if the residual is not finite); returns whether w is usable (r and J
+ * finite, J non-singular), J then holding its LU factors (pivots in iwork) */
+static int ss_eval(ss_ctx *c, int op, double th, const double *w, double *rmax) {
     const int n = c->inst->m->nw;
+    *rmax = HUGE_VAL;
     if (ss_res(c, op, th, w, c->r, c->J)) return 0;
-    for (int i = 0; i < n; i++)
+    double mx = 0.0;
+    for (int i = 0; i < n; i++) {
         if (!isfinite(c->r[i])) return 0;
+        if (fabs(c->r[i]) > mx) mx = fabs(c->r[i]);
+    }
+    *rmax = mx;
+    for (int i = 0; i < n * n; i++)
+        if (!isfinite(c->J[i])) return 0;
     return hg_lu_factor(n, c->J, c->inst->iwork) == 0;
 }
 
-/* Newton's method on the residual from w (in place): full steps (the native CasADi "newton" settings: stop at
- * max|r| <= abstol or max|dw| <= steptol, at most newton_max_iter iterations); a step onto a point where the
- * residual is not finite or its Jacobian singular is halved (at most 30 times). Returns max|r| at the final
- * w, HUGE_VAL on failure or time-out (c->timed_out set). */
+/* Newton's method with a backtracking line search on the residual from w (in place), the native rule's
+ * (hydrogrip.dynamics.rest_select.newton) step for step: stop at max|r| <= abstol or after newton_max_iter
+ * iterations; the step dw = J^-1 r is tried at lambda = 1, 1/2, 1/4, ... (at most HG_MAX_HALVINGS halvings and
+ * not below a step of steptol): the first trial point whose residual is finite, whose Jacobian is non-singular
+ * and whose max|r| is below the current one is taken (or whose max|r| is <= abstol); when none is, the solve
+ * stops where it is. The line search keeps the iterates on the branch of steady states the start is on.
+ * Returns max|r| at the final w, HUGE_VAL when the start is unusable or on time-out (c->timed_out set). */
+#define HG_MAX_HALVINGS 30
 static double ss_newton(ss_ctx *c, int op, double th, double *w) {
     hg_instance *inst = c->inst;
     const hg_model *m = inst->m;
     const int n = m->nw;
-    double *r = c->r, *J = c->J, *dw = c->dw;
+    double *dw = c->dw, *wt = c->wt;
+    double rmax, rt;
     c->newton_solves++;
-    for (int it = 0; it <= m->newton_max_iter; it++) {
+    int ok = ss_eval(c, op, th, w, &rmax);
+    if (rmax <= m->newton_abstol) return rmax;
+    if (!ok) return HUGE_VAL;
+    memcpy(dw, c->r, sizeof(double) * (size_t)n);
+    hg_lu_solve(n, c->J, inst->iwork, dw);
+    for (int it = 0; it < m->newton_max_iter; it++) {
         if (now_s() > c->t_end) { c->timed_out = 1; return HUGE_VAL; }
-        if (ss_res(c, op, th, w, r, J)) return HUGE_VAL;
-        double rmax = 0.0;
-        for (int i = 0; i < n; i++) {
-            if (!isfinite(r[i])) return HUGE_VAL;
-            if (fabs(r[i]) > rmax) rmax = fabs(r[i]);
-        }
-        if (rmax <= m->newton_abstol || it == m->newton_max_iter) return rmax;
-        if (hg_lu_factor(n, J, inst->iwork)) return HUGE_VAL;
-        memcpy(dw, r, sizeof(double) * (size_t)n);
-        hg_lu_solve(n, J, inst->iwork, dw);
+        if (rmax <= m->newton_abstol) break;
         double step = 0.0, lam = 1.0;
-        for (int i = 0; i < n; i++) {
-            w[i] -= dw[i];
+        for (int i = 0; i < n; i++)
             if (fabs(dw[i]) > step) step = fabs(dw[i]);
-        }
-        for (int h = 0; h < 30 && !ss_usable(c, op, th, w); h++) {
+        int taken = 0;
+        for (int h = 0; h <= HG_MAX_HALVINGS; h++) {
+            if (!(lam * step > m->newton_steptol)) break;
+            for (int i = 0; i < n; i++) wt[i] = w[i] - lam * dw[i];
+            ok = ss_eval(c, op, th, wt, &rt);
+            if (rt < rmax && (ok || rt <= m->newton_abstol)) { taken = 1; break; }
             lam *= 0.5;
-            for (int i = 0; i < n; i++) w[i] += lam * dw[i];
         }
-        step *= lam;
+        if (!taken) break;
+        memcpy(w, wt, sizeof(double) * (size_t)n);
+        rmax = rt;
         c->newton_iters++;
-        if (!(step > m->newton_steptol)) {
-            if (ss_res(c, op, th, w, r, J)) return HUGE_VAL;
-            rmax = 0.0;
-            for (int i = 0; i < n; i++) rmax = fmax(rmax, isfinite(r[i]) ? fabs(r[i]) : HUGE_VAL);
-            return rmax;
+        if (ok) {
+            memcpy(dw, c->r, sizeof(double) * (size_t)n);
+            hg_lu_solve(n, c->J, inst->iwork, dw);
         }
     }
-    return HUGE_VAL;
+    return rmax;
 }
 
 /* the native first guess at angle th: init_guess at the state with every finger at th (other inputs as set) */
@@ -442,6 +454,10 @@ static int ss_stable(ss_ctx *c, const double *w, double *x, double *re, int *ok)
 /* the full problem from w (theta free, the actuator given): converged? */
 static int ss_polish(ss_ctx *c, double *w) { return ss_newton(c, 0, 0.0, w) <= c->inst->m->accept_tol; }
 
+/* the fixed-angle solution at a root is taken as the rest where the solve with theta free fails and the gap
+ * there is at most this (relative; rest_select.POLISH_GAP) */
+#define HG_POLISH_GAP 1e-9
+
 static hg_status steady_state(hg_instance *inst) {
     const hg_model *m = inst->m;
     const int n = m->nw, nx = m->nx;
@@ -455,6 +471,8 @@ static hg_status steady_state(hg_instance *inst) {
     c.wi = c.wr + nx;
     c.gaps = c.wi + nx;
     double *x = c.gaps + m->n_grid, *w = c.w;
+    c.wt = x + nx;
+    c.wfix = c.wt + n;
     double lo = m->theta_lo, hi = m->theta_hi;
     if (m->p_theta_min >= 0 && inst->p[m->p_theta_min] - m->stop_depth > lo) lo = inst->p[m->p_theta_min] - m->stop_depth;
     if (m->p_theta_max >= 0 && inst->p[m->p_theta_max] + m->stop_depth < hi) hi = inst->p[m->p_theta_max] + m->stop_depth;
@@ -466,8 +484,10 @@ static hg_status steady_state(hg_instance *inst) {
     const char *how = "";
     int n_ok = 0;
     for (int g = 0; g < ng; g++) {
-        c.gaps[g] = ss_gap(&c, lo + (hi - lo) * g / (ng > 1 ? ng - 1 : 1), c.z);
+        const double th = lo + (hi - lo) * g / (ng > 1 ? ng - 1 : 1);
+        c.gaps[g] = ss_gap(&c, th, c.z);
         n_ok += isfinite(c.gaps[g]) != 0;
+        hg_logf(inst, HG_OK, "logSolver", "rest-state scan point %d: theta = %.17g rad, gap = %.17g", g, th, c.gaps[g]);
     }
     if (c.timed_out) goto timeout;
     hg_logf(inst, HG_OK, "logSolver", "rest-state scan: %d angles over [%.6g, %.6g] deg, %d with a steady state at a "
@@ -482,10 +502,20 @@ static hg_status steady_state(hg_instance *inst) {
         else if (isfinite(vb) && va * vb < 0.0) th = ss_brent(&c, ta, tb, va, vb);
         else continue;
         if (c.timed_out) goto timeout;
-        if (!isfinite(th) || !isfinite(ss_gap(&c, th, c.z))) continue;
+        if (!isfinite(th)) continue;
+        const double gap_th = ss_gap(&c, th, c.z);
+        if (c.timed_out) goto timeout;
+        if (!isfinite(gap_th)) continue;
         memcpy(w, c.z, sizeof(double) * (size_t)n);
         w[n - 1] = th;
-        if (!ss_polish(&c, w)) { if (c.timed_out) goto timeout; continue; }
+        memcpy(c.wfix, w, sizeof(double) * (size_t)n);
+        if (!ss_polish(&c, w)) {
+            if (c.timed_out) goto timeout;
+            /* the solve with theta free left the branch (the ball's contact point jumps between the pad face and
+             * the tip edge): the fixed-angle solve at Brent's root is the rest already when it holds the input */
+            if (!(fabs(gap_th) <= HG_POLISH_GAP)) continue;
+            memcpy(w, c.wfix, sizeof(double) * (size_t)n);
+        }
         n_roots++;
         double re;
         int ok;
