@@ -76,10 +76,6 @@ def test_body_fmu_initialises_to_the_native_steady_state(body_fmu, mass):
     assert np.max(np.abs(m2.derivatives(x_fmu, u)) / N) < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 24/27): on the friction-carrying rest the FMU's C initialisation "
-                   "misses the 5 kg ball's rest at 26.3 deg that the native batched solve finds (its Newton halves a "
-                   "step onto another branch of the ball's steady states); check-fmu's m = 5 kg run fails in "
-                   "fmi2ExitInitializationMode")
 def test_check_fmu_verifies_a_body_fmu(body_fmu, capsys):
     """`hydrogrip check-fmu` on the body FMU runs payload-hold at object=body: ME, CS, the initialisation and
     m = 5 kg, within 1e-6 (exit 0 with --tolerance).

@@ -47,6 +47,21 @@ def _all_roots(model, i, p):
     return out
 
 
+def _plain_newton(N, th0):
+    """Undamped Newton (full steps, 60 iterations) on the full problem (θ free) from the native guess at th0:
+    (w, max|r|) — a second implementation, without the rule's line search."""
+    x0 = np.zeros(N.m.n_states)
+    x0[N.theta_idx] = th0
+    w = np.asarray(N.guess(x0, N.up), dtype=float).ravel()
+    for _ in range(60):
+        r, J = rs._call(N.full, w, N.up)
+        if np.max(np.abs(r)) <= 1e-13:
+            break
+        w = w - np.linalg.solve(J, r)
+    r, _ = rs._call(N.full, w, N.up)
+    return w, float(np.max(np.abs(r)))
+
+
 # ------------------------------------------------------------------------------------------- the rule
 def test_select_takes_the_first_stable_root_in_scan_order():
     """Synthetic scan: a(θ) − input changes sign at 0.33 and 0.74 rad (and is zero at grid point 0.9); the
@@ -114,7 +129,8 @@ def test_c_eigenvalues_match_lapack(eig_harness):
 
 # ------------------------------------------------------------------------------------------- native
 def test_native_rest_is_the_stable_root(hold_setup):
-    """k_c = 9.9e7 at the 2 kg hold current: Newton from the 60° start (what the old FMU did) lands on 51.43°,
+    """k_c = 9.9e7 at the 2 kg hold current: undamped Newton from the 60° start (what the old FMU did; written
+    here) lands on 51.43°,
     whose Jacobian has an eigenvalue with real part +594 1/s; the rule returns 33.65° (stable). k_c = 1e6:
     the scan's roots are 42.18° (stable), 50.22° (unstable) and 64.22° (stable, the old FMU's); the rule
     returns 42.18°, the first in scan order.
@@ -126,8 +142,11 @@ def test_native_rest_is_the_stable_root(hold_setup):
     i = float(hold_setup["u0"][model.index("u", model.actuator)])
     p = model.param_vector({"object.k_c": 9.9e7})
     N = rs._Native(model, i, p, {}, None)
-    w, r = N.full_solve(math.radians(60.0))
+    w, r = _plain_newton(N, math.radians(60.0))
     assert r <= rs.ACCEPT and math.degrees(w[-1]) == pytest.approx(51.43, abs=0.01)
+    # the rule's own Newton (its line search) from the same start does not reach the unstable root
+    w_ls, r_ls = N.full_solve(math.radians(60.0))
+    assert r_ls <= rs.ACCEPT and abs(math.degrees(w_ls[-1]) - 51.43) > 1.0
     x_bad, u_bad = N.state(w)
     assert rs.max_real_eig(np.asarray(model.derived.jac_x_dense(x_bad, u_bad, p)))[0] == pytest.approx(594.0, rel=0.01)
     x, *_ = _native(model, {"object.k_c": 9.9e7}, i)
