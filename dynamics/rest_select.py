@@ -362,6 +362,10 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
     unit = model.unit("u", model.actuator)
     deadline = Deadline(timeout_s, f"rest state for {model.actuator} = {actuator:g} {unit}")
     N = _Native(model, actuator, p, inputs, deadline)
+    lim = model._lifted(N.p_true)[1]
+    if lim is not None and abs(actuator) > lim:
+        raise InputError(f"no steady state for {model.actuator} = {actuator:g} {unit} within the drive's limit: the "
+                         f"command is beyond {model._actuator_limit} = {lim:g} {unit}")
     lo, hi = theta_guess
     s_lo, s_hi = model._stop_range(p)
     lo, hi = max(lo, s_lo), min(hi, s_hi)   # no steady state beyond a joint stop's compliance
@@ -423,8 +427,7 @@ def _check_rest(model, N, x, u, th, inputs, relief=True):
     """The checks :meth:`PlantModel.operating_point` applies to a hold, on the rest ``(x, u)`` at ``th`` [rad]:
     :class:`InputError` beyond the actuator's limit, at the relief valve's cracking pressure (``relief``: a
     rest within the scan; a rest against a joint stop is the physical rest it is, its pressure whatever the
-    stop takes), or where a derivative does not vanish (max |ẋ_i| > 1e-6 × nominal_i per second, as the FMU
-    checks)."""
+    stop takes), or where the fingers are out of balance (an asymmetric input such as F_h)."""
     unit = model.unit("u", model.actuator)
     a = float(u[N.act])
     lim = model._lifted(N.p_true)[1]
@@ -440,10 +443,15 @@ def _check_rest(model, N, x, u, th, inputs, relief=True):
             raise InputError(f"the rest at θ = {math.degrees(th):.3f} deg for {model.actuator} = {a:g} {unit} needs "
                              f"dp = {dp / 1e6:.4g} MPa, at or above the relief valve's cracking pressure "
                              f"relief.p_crack = {crack / 1e6:g} MPa (the valve would open: no steady hold)")
-    xd = model.derivatives(x, u, p)
-    nom = np.array([v.nominal for v in model.states])
-    k = int(np.argmax(np.abs(xd) / nom))
-    if not abs(xd[k]) <= 1e-6 * nom[k]:
-        raise InputError(f"no steady state with every finger at θ = {math.degrees(th):.3f} deg: der({model.state_names[k]})"
-                         f" = {xd[k]:.3g} {model.states[k].unit}/s, not 0 (asymmetric inputs such as F_h = "
-                         f"{inputs.get('F_h', 0.0):g} N bend the fingers differently)")
+    # the solve balances the first symmetric state only (identical fingers under symmetric loads): an asymmetric
+    # input such as F_h has no rest with every finger at one angle (PlantModel.operating_point's check)
+    rates = model._symmetric()
+    if len(rates) > 1:
+        xd = model.derivatives(x, u, p)
+        torque = np.abs(xd[rates]) * np.asarray(model._symmetric_scale(p)).ravel()
+        unit_t = model._steady[model.states[rates[0]].name][2]
+        if np.max(torque) > 1e-9:
+            j = int(np.argmax(torque))
+            raise InputError(f"no steady state with every finger at θ = {math.degrees(th):.3f} deg: "
+                             f"{model.state_names[rates[j]].split('.')[0]} is out of balance by {torque[j]:.3g} {unit_t} "
+                             f"(asymmetric inputs such as F_h = {inputs.get('F_h', 0.0):g} N bend the fingers differently)")
