@@ -190,9 +190,11 @@ def unstable_text(rejected) -> str:
 ABSTOL, STEPTOL = 1e-13, 1e-15
 #: the line search's bound: a Newton step is halved at most this often
 MAX_HALVINGS = 30
+#: a stalled Newton stops: max|r| must fall below STALL_FACTOR of its value STALL_ITER iterations earlier
+STALL_ITER, STALL_FACTOR = 10, 0.5
 
 
-def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
+def newton(F: Callable, w, deadline: Deadline | None = None, where: str = "", R: Callable | None = None):
     """Newton's method with a backtracking line search on ``F(w) -> (r, J)`` from ``w`` — the C
     initialisation's loop (``ss_newton`` in fmu/c/hg_core.c), step for step:
 
@@ -200,19 +202,32 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
     * the step ``dw = J⁻¹ r`` is tried at λ = 1, ½, ¼, … (at most :data:`MAX_HALVINGS` halvings, and not
       below a step of :data:`STEPTOL`): the first trial point whose residual is finite, whose Jacobian is
       non-singular and whose max|r| is below the current one is taken;
-    * when no trial is taken (or the step taken is <= :data:`STEPTOL`) the solve stops where it is.
+    * when no trial is taken, the solve stops where it is; so it does when it stalls, max|r| above
+      :data:`STALL_FACTOR` of its value :data:`STALL_ITER` iterations earlier (a line search creeping along a
+      kink of the contact law; the caller has further starts).
 
     Returns ``(w, max|r|, halved)`` (``halved``: some step was shortened), max|r| = inf when the start itself
     is unusable. The line search keeps the iterates on the branch of steady states the start is on: a full
     step from a guess near a contact can throw the ball clear of the pads (a singular Jacobian: no contact) or
     onto another branch (the ball slid far down, its bristles saturated), where a step halved only until the
     point is usable lands. (CasADi's own Newton can loop for minutes once its Jacobian turns singular, e.g.
-    at gripper.mu_sf = 1e8; this one cannot.)"""
+    at gripper.mu_sf = 1e8; this one cannot.)
+
+    ``R(w) -> r`` (optional, the residual alone): a trial point is then evaluated in full only where its
+    residual decreased — the same iterates, fewer Jacobians."""
     w = np.array(w, dtype=float)
     halved = False
 
-    def evaluate(v):
-        """(Newton step J⁻¹r, max|r|, usable) at v: usable where r and J are finite and J is non-singular."""
+    def evaluate(v, below=math.inf):
+        """(Newton step J⁻¹r, max|r|, usable) at v: usable where r and J are finite and J is non-singular;
+        the Jacobian is not evaluated (usable False) where max|r| is not below ``below``."""
+        if R is not None:
+            r = np.asarray(R(v), dtype=float).ravel()
+            if not np.all(np.isfinite(r)):
+                return None, math.inf, False
+            rmax = float(np.max(np.abs(r))) if r.size else 0.0
+            if not rmax < below:
+                return None, rmax, False
         r, J = F(v)
         r, J = np.asarray(r, dtype=float).ravel(), np.asarray(J, dtype=float)
         if not np.all(np.isfinite(r)):
@@ -230,10 +245,13 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
         return w, rmax, halved
     if not ok:
         return w, math.inf, halved
+    history = [rmax]
     for it in range(MAX_ITER):
         if deadline:
             deadline.check(where)
         if rmax <= ABSTOL:
+            break
+        if it >= STALL_ITER and not rmax < STALL_FACTOR * history[it - STALL_ITER]:
             break
         step, lam = float(np.max(np.abs(dw))), 1.0
         taken = None
@@ -241,7 +259,7 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
             if not lam * step > STEPTOL:
                 break
             trial = w - lam * dw
-            dwt, rtmax, ok = evaluate(trial)
+            dwt, rtmax, ok = evaluate(trial, rmax)
             if rtmax < rmax and (ok or rtmax <= ABSTOL):
                 taken = (trial, dwt, rtmax)
                 break
@@ -250,13 +268,14 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = ""):
             break
         halved |= lam < 1.0
         w, dw, rmax = taken
+        history.append(rmax)
     return w, rmax, halved
 
 
 def _functions(model):
-    """``(op, full, x_of_w, guess)`` CasADi Functions, kept in ``model.derived``: the fixed-θ residual and its
-    Jacobian in z (PlantModel._op_solver's G), the full problem's (θ free, actuator given), the state of a
-    full-problem w, and the native guess."""
+    """``(op, full, x_of_w, guess, op_r, full_r)`` CasADi Functions, kept in ``model.derived``: the fixed-θ
+    residual and its Jacobian in z (PlantModel._op_solver's G), the full problem's (θ free, actuator given), the
+    state of a full-problem w, the native guess, and the two residuals alone."""
     import casadi as ca
 
     def build():
@@ -264,14 +283,20 @@ def _functions(model):
         z, par = G.sx_in(0), G.sx_in(1)
         r = G(z, par)
         op = ca.Function("rest_op", [z, par], [r, ca.jacobian(r, z)])
+        op_r = ca.Function("rest_op_r", [z, par], [r])
         ss = model.derived.steady_state_problem
         up = ca.vertcat(model.u, model.p)
         full = ca.Function("rest_full", [ss.w, up], [ss.resid, ss.jac])
+        full_r = ca.Function("rest_full_r", [ss.w, up], [ss.resid])
         xw = ca.Function("rest_full_x", [ss.w, up], [ss.x_of_w])
         guess = ca.Function("rest_full_guess", [model.x, up], [ss.w_guess])
-        return op, full, xw, guess
+        return op, full, xw, guess, op_r, full_r
 
     return model.derived.get(("rest_select", "functions"), build)
+
+
+def _call1(f, *a):
+    return np.array(f(*a).full(), dtype=float).ravel()
 
 
 def _call(f, *a):
@@ -284,7 +309,7 @@ class _Native:
 
     def __init__(self, model, actuator, p, inputs, deadline):
         self.m, self.a, self.inputs, self.deadline = model, float(actuator), inputs, deadline
-        self.op, self.full, self.xw, self.guess = _functions(model)
+        self.op, self.full, self.xw, self.guess, self.op_r, self.full_r = _functions(model)
         rf, G, self.free, self.theta_idx, self.act, self.other_u = model._op_solver
         self.p_true = model.p_nominal if p is None else np.asarray(p, dtype=float)
         self.p_lift = model._lifted(p)[0]
@@ -305,14 +330,15 @@ class _Native:
         par = np.concatenate([[th], self.uo, self.p_lift])
         where = f"Newton at {math.degrees(th):.3f} deg"
         retries = m.op_retries()
-        out = newton(lambda z: _call(self.op, z, par), z0, self.deadline, where)
+        F, R = (lambda z: _call(self.op, z, par)), (lambda z: _call1(self.op_r, z, par))
+        out = newton(F, z0, self.deadline, where, R)
         # where the first start fails: the component-declared further starts, in order (as the FMU's C)
         for k, off in retries:
             if out[1] <= ACCEPT and math.isfinite(out[0][-1]):
                 break
             z1 = z0.copy()
             z1[k] += off
-            out = newton(lambda z: _call(self.op, z, par), z1, self.deadline, where)
+            out = newton(F, z1, self.deadline, where, R)
         return out
 
     def columns(self, thetas):
@@ -333,9 +359,13 @@ class _Native:
         x0 = np.zeros(self.m.n_states)
         x0[self.theta_idx] = th0
         w0 = np.asarray(self.guess(x0, self.up)).ravel()
-        w, r, _ = newton(lambda v: _call(self.full, v, self.up), w0, self.deadline,
-                         f"Newton with θ free from {math.degrees(th0):.3f} deg")
+        w, r, _ = self.full_newton(w0, f"Newton with θ free from {math.degrees(th0):.3f} deg")
         return w, r
+
+    def full_newton(self, w0, where):
+        """:func:`newton` on the full problem (θ free, the actuator given) from ``w0``."""
+        return newton(lambda v: _call(self.full, v, self.up), w0, self.deadline, where,
+                      lambda v: _call1(self.full_r, v, self.up))
 
     def state(self, w):
         m = self.m
@@ -384,7 +414,7 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
             raise SolverError(f"no steady state with θ fixed at the root {math.degrees(th):.4f} deg", t=None,
                               reason="newton did not converge")
         w = np.concatenate([z[:-1], [th]])
-        w1, r2, _ = newton(lambda v: _call(N.full, v, N.up), w, deadline, "Newton with θ free at the root")
+        w1, r2, _ = N.full_newton(w, "Newton with θ free at the root")
         if not r2 <= ACCEPT and abs(N.gap(th)) <= POLISH_GAP:
             # the solve with θ free left the branch (the ball's contact point jumps between the pad face and the
             # tip edge); the fixed-angle solve at Brent's root is the rest already

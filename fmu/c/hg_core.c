@@ -328,9 +328,14 @@ static int ss_eval(ss_ctx *c, int op, double th, const double *w, double *rmax) 
  * iterations; the step dw = J^-1 r is tried at lambda = 1, 1/2, 1/4, ... (at most HG_MAX_HALVINGS halvings and
  * not below a step of steptol): the first trial point whose residual is finite, whose Jacobian is non-singular
  * and whose max|r| is below the current one is taken (or whose max|r| is <= abstol); when none is, the solve
- * stops where it is. The line search keeps the iterates on the branch of steady states the start is on.
- * Returns max|r| at the final w, HUGE_VAL when the start is unusable or on time-out (c->timed_out set). */
+ * stops where it is, and so it does when it stalls (max|r| not below HG_STALL_FACTOR of its value HG_STALL_ITER
+ * iterations earlier). The line search keeps the iterates on the branch of steady states the start is on.
+ * Returns max|r| at the final w, HUGE_VAL when the start is unusable or on time-out (c->timed_out set).
+ * The constants are rest_select's MAX_HALVINGS, STALL_ITER, STALL_FACTOR (tests/fmu/test_rest_select.py
+ * checks them against these). */
 #define HG_MAX_HALVINGS 30
+#define HG_STALL_ITER 10
+#define HG_STALL_FACTOR 0.5
 static double ss_newton(ss_ctx *c, int op, double th, double *w) {
     hg_instance *inst = c->inst;
     const hg_model *m = inst->m;
@@ -343,9 +348,12 @@ static double ss_newton(ss_ctx *c, int op, double th, double *w) {
     if (!ok) return HUGE_VAL;
     memcpy(dw, c->r, sizeof(double) * (size_t)n);
     hg_lu_solve(n, c->J, inst->iwork, dw);
+    double hist[HG_STALL_ITER + 1]; /* max|r| after iteration k in hist[k % (HG_STALL_ITER + 1)] */
+    hist[0] = rmax;
     for (int it = 0; it < m->newton_max_iter; it++) {
         if (now_s() > c->t_end) { c->timed_out = 1; return HUGE_VAL; }
         if (rmax <= m->newton_abstol) break;
+        if (it >= HG_STALL_ITER && !(rmax < HG_STALL_FACTOR * hist[(it - HG_STALL_ITER) % (HG_STALL_ITER + 1)])) break;
         double step = 0.0, lam = 1.0;
         for (int i = 0; i < n; i++)
             if (fabs(dw[i]) > step) step = fabs(dw[i]);
@@ -360,6 +368,7 @@ static double ss_newton(ss_ctx *c, int op, double th, double *w) {
         if (!taken) break;
         memcpy(w, wt, sizeof(double) * (size_t)n);
         rmax = rt;
+        hist[(it + 1) % (HG_STALL_ITER + 1)] = rmax;
         c->newton_iters++;
         if (ok) {
             memcpy(dw, c->r, sizeof(double) * (size_t)n);
