@@ -125,3 +125,142 @@ def test_body_fmu_without_a_rest_fails_with_the_reason(body_fmu):
         assert "steady-state initialisation failed" in msg and "init = start-values" in msg and "i_cmd = " in msg
     finally:
         inst.close()
+
+
+# ------------------------------------------------------------------ the rest state: native rule and FMU alike
+def _fmu2(path, kind, starts):
+    """An FMI 2 instance (``kind`` "cs" or "me") with ``starts`` set before Initialization Mode (Instantiated)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_capabilities import Fmu2
+
+    inst = Fmu2(path, kind)
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.set(starts)
+    return inst
+
+
+def _hold_current(model, mass, theta_deg=60.0):
+    """The current that holds ``mass`` at ``theta_deg`` (PlantModel.operating_point: CasADi's rootfinder at a
+    fixed angle, another solver than the rule's) [A]."""
+    _, u = model.operating_point(math.radians(theta_deg), p=model.param_vector({"object.m": mass}))
+    return float(u[model.index("u", "i_cmd")])
+
+
+#: (ball mass [kg], current: the 2 kg ball's 60° hold current or the mass's own) — 5 kg at the 2 kg current is
+#: the issue's case (the native rest 26.3°, the old C start another branch)
+REST_CASES = ((2.0, "2 kg"), (5.0, "2 kg"), (10.0, "own"))
+
+
+@pytest.mark.parametrize("mass, current", REST_CASES)
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_body_rest_native_and_fmu_agree(body_fmu, mass, current, kind):
+    """object=body with ``object.m`` (and ``i_cmd``) set before Initialization Mode: θ read in Initialization
+    Mode is the solved rest (not the 60° start of the exported 2 kg hold, where it differs), equal to the native
+    rule's rest (PlantModel.rest_state) within 1e-6 rad, and the same after ExitInitializationMode, in
+    co-simulation and model exchange (fmpy).
+
+    Independent checks of that rest: where the current is the one that holds the mass at 60° (2 kg, and 10 kg at
+    its own), the rest is 60° (PlantModel.operating_point's angle, another solver: CasADi's rootfinder at a fixed
+    angle) to 1e-9 rad; the 5 kg ball at the 2 kg current rests at the issue's 26.3° (±0.01°) gripped by
+    friction that sticks — margin μ_s F_n + F_t > 0 and the bristle |z| below 0.99 of its pre-sliding limit
+    ball.z_s (the root the old C start took instead had the bristle saturated, margin 0) — and der(x) = 0 there to
+    1e-6 of each state's nominal value per second.
+
+    Source: independent — operating_point's angle for the hold currents, the issue's 26.3°, the friction law's
+    sticking bound; Check: the native rule's rest (the same rule in Python, CasADi evaluations).
+    """
+    path, model, x0, u0 = body_fmu
+    i = float(u0[model.index("u", "i_cmd")]) if current == "2 kg" else _hold_current(model, mass)
+    p = model.param_vector({"object.m": mass})
+    x_nat, u_nat = model.rest_state(i, p=p)
+    th_nat = float(x_nat[model.index("x", "finger.theta")])
+    inst = _fmu2(path, kind, {"object.m": mass, "i_cmd": i})
+    try:
+        inst.fmu.enterInitializationMode()
+        th_init = float(inst.get(["finger.theta"])[0])
+        inst.fmu.exitInitializationMode()
+        th_run, = inst.get(["finger.theta"])
+        x_fmu = inst.get(model.state_names)
+    finally:
+        inst.close()
+    assert abs(th_init - th_nat) <= 1e-6 and abs(th_run - th_nat) <= 1e-6, (th_init, th_run, th_nat)
+    nom = np.array([v.nominal for v in model.states])
+    assert np.max(np.abs(model.derivatives(x_fmu, u_nat, p)) / nom) <= 1e-6
+    if mass == 2.0 or current == "own":
+        assert th_nat == pytest.approx(math.radians(60.0), abs=1e-9)
+    else:
+        assert math.degrees(th_nat) == pytest.approx(26.3, abs=0.01)
+        assert abs(th_init - float(x0[model.index("x", "finger.theta")])) > math.radians(30.0)  # computed, not the start
+        y = model.outputs_at(x_fmu, u_nat, p)
+        z_s = float(p[model.index("p", "ball.z_s")])
+        assert y["contact.margin_slide"] > 0.0
+        assert abs(x_fmu[model.index("x", "contact.z")]) < 0.99 * z_s
+
+
+def test_body_without_a_rest_is_refused_natively_and_in_the_fmu(body_fmu):
+    """The must-fail case: the 10 kg ball at the 2 kg hold current — the pads cannot carry it at any bend
+    the scan reaches; the native rule raises InputError ("no stable steady state") and the FMU's
+    Initialization Mode read fails with fmi2Error (status 3) and the reason in the log.
+
+    Check: interface — both refuse, with their messages.
+    """
+    from fmpy.fmi1 import FMICallException
+
+    from hydrogrip.dynamics.errors import InputError
+
+    path, model, _, u0 = body_fmu
+    i = float(u0[model.index("u", "i_cmd")])
+    with pytest.raises(InputError, match="no stable steady state"):
+        model.rest_state(i, p=model.param_vector({"object.m": 10.0}))
+    inst = _fmu2(path, "cs", {"object.m": 10.0})
+    try:
+        inst.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException) as e:
+            inst.get(["finger.theta"])
+        assert e.value.status == 3
+        assert any("steady-state initialisation failed" in m for _, _, m in inst.messages)
+    finally:
+        inst.close()
+
+
+def test_c_scan_is_the_native_scan(body_fmu):
+    """The 5 kg ball at the 2 kg hold current: the C initialisation's scan (logged under logSolver: each
+    angle and a(θ) − input relative to 1 + |input|) is the native rule's, angle for angle to the bit and gap for
+    gap within 1e-12 (NaN at the same angles: no steady state with θ fixed there) — one rule, two
+    implementations (the C's line-search Newton, further starts and grid; rest_select's in Python).
+
+    Check: consistency — the C's scan against rest_select's (its own Newton in Python on CasADi's residuals).
+    """
+    import re
+
+    from hydrogrip.dynamics import rest_select as rs
+
+    path, model, _, u0 = body_fmu
+    i = float(u0[model.index("u", "i_cmd")])
+    p = model.param_vector({"object.m": 5.0})
+    N = rs._Native(model, i, p, {}, None)
+    lo, hi = model._stop_range(p)
+    grid = rs.scan_grid(max(lo, 0.0), min(hi, 2.5))
+    native = np.array([N.gap(float(t)) for t in grid])
+    inst = _fmu2(path, "cs", {"object.m": 5.0})
+    try:
+        inst.fmu.setDebugLogging(True, ["logSolver"])
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+    finally:
+        inst.close()
+    pts = {}
+    for _, _, msg in inst.messages:
+        g = re.search(r"scan point (\d+): theta = (\S+) rad, gap = (\S+)", msg)
+        if g:
+            pts[int(g.group(1))] = (float(g.group(2)), float(g.group(3)))
+    assert sorted(pts) == list(range(rs.N_SCAN))
+    c_th = np.array([pts[k][0] for k in range(rs.N_SCAN)])
+    c_gap = np.array([pts[k][1] for k in range(rs.N_SCAN)])
+    assert np.array_equal(c_th, grid)
+    assert np.array_equal(np.isfinite(c_gap), np.isfinite(native)) and np.isfinite(native).sum() >= 5
+    ok = np.isfinite(native)
+    assert np.max(np.abs(c_gap[ok] - native[ok])) <= 1e-12

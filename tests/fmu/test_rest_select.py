@@ -85,6 +85,76 @@ def test_select_takes_the_first_stable_root_in_scan_order():
     assert th is None and len(rej) == 3
 
 
+def test_c_newton_constants_are_the_rules():
+    """The C initialisation's Newton constants (#defines in fmu/c/hg_core.c: halvings of the line search,
+    the stall test, the gap below which a fixed-angle root stands when the solve with θ free fails) are
+    rest_select's.
+
+    Check: consistency — the two implementations' constants read from their sources.
+    """
+    src = (c_dir() / "hg_core.c").read_text()
+
+    def define(name):
+        g = re.search(rf"#define {name} (\S+)", src)
+        assert g, name
+        return float(g.group(1))
+
+    assert define("HG_MAX_HALVINGS") == rs.MAX_HALVINGS
+    assert define("HG_STALL_ITER") == rs.STALL_ITER and define("HG_STALL_FACTOR") == rs.STALL_FACTOR
+    assert define("HG_POLISH_GAP") == rs.POLISH_GAP
+
+
+def test_newton_line_search_converges_where_full_steps_diverge():
+    """r(w) = arctan(w) from w = 3: undamped Newton diverges (|w| grows from any start beyond 1.3917; the
+    first full step lands at −9.49, written out here); the rule's line search halves the steps until |r|
+    decreases and reaches the root 0 to 1e-13.
+
+    Source: analytic — arctan's root and its Newton map w − (1 + w²) arctan w.
+    """
+    F = lambda w: (np.array([math.atan(w[0])]), np.array([[1.0 / (1.0 + w[0] ** 2)]]))  # noqa: E731
+    assert 3.0 - (1 + 9.0) * math.atan(3.0) == pytest.approx(-9.49, abs=0.01)   # the full step: divergence
+    w, r, halved = rs.newton(F, [3.0])
+    assert halved and r <= rs.ABSTOL and abs(w[0]) <= 1e-13
+
+
+def test_newton_stall_stops_a_creeping_start(monkeypatch):
+    """The 0.5 kg ball at 0.7 rad (a scan angle; the 2 kg hold current): the fixed-angle solve's first start
+    creeps along a kink of the contact law (max|r| 56 → 38 in 60 iterations of tiny steps). With the stall
+    test it stops within STALL_ITER + 2 iterations' evaluations, and without it (switched off here: the must-fail
+    comparison) it takes more evaluations to the same failure (max|r| > ACCEPT); the further start then
+    converges in both, to the same steady state.
+
+    Check: consistency — the same solve with and without the stall test.
+    """
+    from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
+
+    model = PlantModel(Fidelity.named("standard", object="body"), PlantParams())
+    _, u0 = model.operating_point(math.radians(60.0))
+    N = rs._Native(model, float(u0[model.index("u", "i_cmd")]), model.param_vector({"object.m": 0.5}), {}, None)
+    th = 0.7
+    x0 = np.zeros(model.n_states)
+    x0[N.theta_idx] = th
+    w0 = np.asarray(N.guess(x0, np.concatenate([np.zeros(len(model.inputs)), N.p_lift]))).ravel()
+    z0 = np.concatenate([w0[:-1], [0.0]])
+    par = np.concatenate([[th], N.uo, N.p_lift])
+
+    def counted(calls):
+        def F(z):
+            calls.append(1)
+            return rs._call(N.op, z, par)
+        return F
+
+    with_stall, without = [], []
+    _, r1, _ = rs.newton(counted(with_stall), z0)
+    z_a, _, _ = N.op_solve(th)
+    monkeypatch.setattr(rs, "STALL_ITER", 10 ** 6)
+    _, r2, _ = rs.newton(counted(without), z0)
+    z_b, _, _ = N.op_solve(th)
+    assert r1 > rs.ACCEPT and r2 > rs.ACCEPT
+    assert len(with_stall) < len(without), (len(with_stall), len(without))
+    assert np.array_equal(z_a, z_b)
+
+
 def test_stability_tolerance_keeps_a_zero_eigenvalue_and_rejects_a_positive_one():
     """A conserved quantity gives a zero eigenvalue (here rounded to +1e-12 of max|λ| = 3333 1/s): stable;
     +594 1/s (the issue's unstable root): unstable.
