@@ -1,17 +1,22 @@
-"""The one rule that picks a rest state, for the native model (:meth:`PlantModel.rest_state`) and the FMU's
-initialisation in C (``fmu/c/hg_core.c``, which implements the same steps with the constants below, generated
-into each FMU by ``hydrogrip.fmu.spec``).
+"""The one rule that picks a rest state, for the native model (:meth:`PlantModel.rest_state`, every model, the
+ball body included) and the FMU's initialisation in C (``steady_state`` in ``fmu/c/hg_core.c``, which implements
+the same steps with the constants below, generated into each FMU by ``hydrogrip.fmu.spec`` or, for the Newton's
+line search, defined there as C macros and checked against these by the tests).
 
 A rest state is a steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]); the unknown is the
 common finger angle θ. The rule, in this order:
 
-1. **Scan.** θ on :data:`N_SCAN` evenly spaced angles over the scan interval: the caller's bracket
-   (default [0, 2.5] rad) cut to the joint stops widened by their compliance (``PlantModel.STOP_DEPTH``).
+1. **Scan.** θ on :data:`N_SCAN` evenly spaced angles over the scan interval (:func:`scan_grid`): the caller's
+   bracket (default [0, 2.5] rad) cut to the joint stops widened by their compliance (``PlantModel.STOP_DEPTH``).
    At each angle the steady state with θ fixed and the actuator as unknown gives the actuator that holds it,
-   ``a(θ)``; a point whose Newton solve does not reach :data:`ACCEPT` is skipped.
+   ``a(θ)``: :func:`newton` from the native guess, then, where it does not reach :data:`ACCEPT`, from the
+   components' further starts in their declared order (``PlantModel.op_retries``: the ball body's height
+   offsets); a point where none converges is skipped.
 2. **Roots in scan order.** Walking up the scan: a point where ``a(θ)`` equals the given input to rounding
-   (1e-12 relative), or an interval where ``a(θ) − input`` changes sign, refined by Brent's method to
-   :data:`XTOL` rad.
+   (1e-12 relative), or an interval where ``a(θ) − input`` changes sign, refined by Brent's method
+   (:func:`brent`) to :data:`XTOL` rad, then solved with θ free and the input given (:func:`newton` from the
+   fixed-angle solution; where that fails and the fixed-angle solve holds the input to :data:`POLISH_GAP`, the
+   fixed-angle solution is the root).
 3. **Stability.** A root is accepted only if no eigenvalue of the state Jacobian ∂ẋ/∂x there has a real part
    above ``EIG_TOL_ABS + EIG_TOL_REL · max|λ|`` (the tolerance keeps the zero eigenvalues of conserved
    quantities, e.g. the oil volume, which round to ±1e-10 · max|λ|). The first accepted root is the rest.
@@ -19,11 +24,18 @@ common finger angle θ. The rule, in this order:
    angle needs (or less than the first needs), the fingers rest against the upper (lower) joint stop, beyond
    the scan: Newton's method with θ free from that end of the scan; a converged, stable root beyond that end
    is the rest, the physical rest against the stop.
-5. **Bounds.** Every Newton solve stops after :data:`MAX_ITER` iterations, Brent after :data:`BRENT_MAX_ITER`;
-   the whole selection gives up after :data:`TIMEOUT_S` s of wall time with a message saying where it was.
+5. **Bounds.** Every Newton solve stops after :data:`MAX_ITER` iterations (or when it stalls), Brent after
+   :data:`BRENT_MAX_ITER`; the whole selection gives up after :data:`TIMEOUT_S` s of wall time with a message
+   saying where it was.
 
-The native entry point is :func:`rest_state` (what ``PlantModel._rest_state`` calls); :func:`scan_roots`,
-:func:`is_stable` and :func:`select` are the rule's steps, usable on their own (and tested on their own).
+Newton's method (:func:`newton`) has a backtracking line search on max|r|: with the full steps the friction
+grasp's fixed-angle solve could leave the branch of steady states it starts on — for the 5 kg ball at the 2 kg
+hold current, a step halved only until the point was usable landed on the branch where the ball has slid
+tens of millimetres down the tip edges with its bristles saturated (friction margin 0), and the C start missed the 26.30°
+rest; CasADi's own Newton (which PlantModel.operating_point still uses at a given angle) has a line search of
+its own. The native entry point is :func:`rest_state` (what ``PlantModel._rest_state`` calls);
+:func:`scan_roots`, :func:`is_stable` and :func:`select` are the rule's steps, usable on their own (and
+tested on their own).
 """
 
 from __future__ import annotations
