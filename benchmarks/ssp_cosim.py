@@ -10,6 +10,11 @@ controller's sample period) and 1 ms (the sample period). Native: the scene as `
 native| / max |native − native(0)| (of the excursion), on θ and Δp.
 
     python benchmarks/ssp_cosim.py [--t-end-s 5] [--json]
+    python benchmarks/ssp_cosim.py --write     # record benchmarks/results/ssp_cosim.json, rewrite the doc's table
+    python benchmarks/ssp_cosim.py --render    # rewrite the doc's table from the record (no runs)
+
+The table of docs/cosimulation.md (between its ``ssp_cosim`` markers) is written from the record: the errors are
+deterministic, the wall times are one run's on a shared machine.
 """
 
 from __future__ import annotations
@@ -27,9 +32,43 @@ import zipfile
 
 import numpy as np
 
-from hydrogrip import scenes
-from hydrogrip.cmd_ssp import export_scene
-from hydrogrip.fmu import cosim, ssp
+HERE = os.path.dirname(os.path.abspath(__file__))
+RECORD = os.path.join(HERE, "results", "ssp_cosim.json")
+DOC = os.path.join(os.path.dirname(HERE), "docs", "cosimulation.md")
+BEGIN = "<!-- ssp_cosim: begin (written by benchmarks/ssp_cosim.py --write; do not edit) -->"
+END = "<!-- ssp_cosim: end -->"
+#: how each master gets the push's time table
+HOW = {"libcosim (SSP archive)": "the push by its override manipulator",
+       "fmpy SSP master (SSP archive)": "the push as its input function"}
+
+
+def render(out) -> str:
+    """The masters' table (markdown) of a record, with the native run's excursion."""
+    e = out["excursion"]
+    lines = [f"Excursion of the native run ({out['t_end_s']:g} s): θ {e['theta_deg']:.4f}°, Δp {e['dp_mpa']:.4f} MPa.",
+             "", "| master | step | θ, of the excursion | Δp, of the excursion | wall [s] |", "|---|---|---|---|---|"]
+    seen = set()
+    for r in out["rows"]:
+        m = r["master"]
+        if m in HOW and m not in seen:
+            m = f"{m[:-1]}; {HOW[m]})"
+        seen.add(r["master"])
+        lines.append(f"| {m} | {r['step_ms']:g} ms | {r['theta'] * 100:.3g} % | {r['dp'] * 100:.3g} % | "
+                     f"{r['wall_s']:.1f} |")
+    return "\n".join(lines)
+
+
+def write_doc(out, doc=DOC):
+    import re
+
+    text = open(doc, encoding="utf-8").read()
+    block = f"{BEGIN}\n{render(out)}\n{END}"
+    new = re.sub(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, text, flags=re.S)
+    if block not in new:
+        raise SystemExit(f"{doc}: markers {BEGIN!r} … {END!r} not found")
+    with open(doc + ".tmp", "w", encoding="utf-8") as fh:
+        fh.write(new)
+    os.replace(doc + ".tmp", doc)
 
 
 def with_step(path, step: float, out) -> str:
@@ -47,7 +86,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--t-end-s", type=float, default=5.0, help="horizon [s] (default 5, the scene's)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--write", action="store_true", help="record benchmarks/results/ssp_cosim.json and rewrite the "
+                    "table of docs/cosimulation.md")
+    ap.add_argument("--render", action="store_true", help="rewrite the table of docs/cosimulation.md from the record")
     a = ap.parse_args(argv)
+    if a.render:
+        write_doc(json.load(open(RECORD, encoding="utf-8")))
+        return 0
+    if a.write and a.t_end_s != 5.0:
+        ap.exit(2, "--write records the scene's full 5 s run: leave --t-end-s at 5\n")
+    from hydrogrip import scenes
+    from hydrogrip.cmd_ssp import export_scene
+    from hydrogrip.fmu import cosim, ssp
+
     if not (math.isfinite(a.t_end_s) and 0 < a.t_end_s <= 5):
         ap.exit(2, "--t-end-s must be in (0, 5] s\n")
     T = a.t_end_s
@@ -100,15 +151,15 @@ def main(argv=None) -> int:
                                     "theta": err(g.t, g.signals["theta"], "theta"),
                                     "dp": err(g.t, g.signals["dp"], "dp"),
                                     "theta_start_deg": math.degrees(g.signals["theta"][0])})
+    if a.write:
+        os.makedirs(os.path.dirname(RECORD), exist_ok=True)
+        with open(RECORD, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1)
+        write_doc(out)
     if a.json:
         print(json.dumps(out))
     else:
-        print(f"excursion of the native run: θ {out['excursion']['theta_deg']:.4f} deg, "
-              f"Δp {out['excursion']['dp_mpa']:.4f} MPa")
-        print("| master | step | θ | Δp | wall [s] |\n|---|---|---|---|---|")
-        for r in out["rows"]:
-            print(f"| {r['master']} | {r['step_ms']:g} ms | {r['theta'] * 100:.3g} % | {r['dp'] * 100:.3g} % | "
-                  f"{r['wall_s']:.1f} |")
+        print(render(out))
     return 0
 
 

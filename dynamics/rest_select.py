@@ -353,13 +353,6 @@ class _Native:
             out = newton(F, z1, self.deadline, where, R)
         return out
 
-    def columns(self, thetas):
-        """(Z, max|r|) of the fixed-angle solves at every angle of ``thetas`` in one call: the model's own
-        solver (CasADi's Newton with the components' further starts, PlantModel._op_columns)."""
-        if self.deadline is not None:
-            self.deadline.check("the fixed-angle solves")
-        return self.m._op_columns(np.asarray(thetas, dtype=float), self.p_lift, self.uo)
-
     def gap(self, th):
         z, r, _ = self.op_solve(th)
         if not (r <= ACCEPT) or not math.isfinite(z[-1]):

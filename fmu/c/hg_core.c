@@ -473,7 +473,7 @@ static hg_status steady_state(hg_instance *inst) {
     double *b = inst->init_work;
     const double timeout = m->ns > 3 ? inst->solver[3] : m->timeout_s; /* solver.init_timeout */
     ss_ctx c = {inst, now_s() + timeout, 0, 0, 0, b, b + n, b + n + (size_t)n * n, b + 2 * n + (size_t)n * n,
-                b + 3 * n + (size_t)n * n, NULL, NULL, NULL, NULL, NULL};
+                b + 3 * n + (size_t)n * n, NULL, NULL, NULL, NULL, NULL, NULL, NULL};
     c.xg = b + 4 * n + (size_t)n * n;
     c.A = c.xg + nx;
     c.wr = c.A + (size_t)nx * nx;

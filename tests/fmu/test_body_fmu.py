@@ -48,9 +48,9 @@ def test_body_fmu_matches_native_under_a_push(body_fmu):
 
 @pytest.mark.parametrize("mass", [3.0])
 def test_body_fmu_initialises_to_the_native_steady_state(body_fmu, mass):
-    """init = steady-state with another ball mass at the exported hold current: the FMU's Newton solve (its
-    joint solve for the states and the angle, with a step halved where the ball would leave the pads) lands
-    on the native rest_state's steady state — angle, every state, and vanishing derivatives.
+    """init = steady-state with another ball mass at the exported hold current: the FMU's rest-state rule (its
+    scan, line-search Newton and joint solve for the states and the angle) lands on the native rest_state's
+    steady state — angle, every state, and vanishing derivatives.
 
     Check: consistency — the FMU's steady state against the native steady-state solve (PlantModel.rest_state).
     """
