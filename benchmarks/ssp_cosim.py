@@ -42,6 +42,66 @@ HOW = {"libcosim (SSP archive)": "the push by its override manipulator",
        "fmpy SSP master (SSP archive)": "the push as its input function"}
 
 
+#: the other closed-loop scenes whose archives are measured at their default step (0.25 ms) by --scenes
+OTHER_SCENES = ("horizontal-disturbance", "step")
+
+
+def measure_other(name: str) -> dict:
+    """``hydrogrip export-ssp NAME`` (defaults: the scene's horizon, 0.25 ms) in libcosim and fmpy's SSP master
+    against ``hydrogrip simulate NAME``: max |co-sim − native| of the excursion on θ and Δp (the plant's outputs)."""
+    from hydrogrip import scenes
+    from hydrogrip.cmd_ssp import export_scene
+    from hydrogrip.fmu import ssp
+
+    nat = scenes.run(name).result
+    tn = nat.t
+
+    def err(t, y, n):
+        yn = nat.output(n)
+        k = (tn >= t[0]) & (tn <= t[-1])
+        return float(np.max(np.abs(np.interp(tn[k], t, y) - yn[k])) / np.max(np.abs(yn - yn[0])))
+
+    T = float(tn[-1])
+    out = {"scene": name, "t_end_s": T,
+           "excursion": {"theta_deg": math.degrees(float(np.max(np.abs(nat.output("theta") - nat.output("theta")[0])))),
+                         "dp_mpa": float(np.max(np.abs(nat.output("dp") - nat.output("dp")[0]))) / 1e6},
+           "rows": []}
+    with tempfile.TemporaryDirectory() as d:
+        path, info = export_scene(name, os.path.join(d, "s.ssp"))
+        h = float(info.get("step_s", 2.5e-4)) if isinstance(info, dict) else 2.5e-4
+        lc_out = os.path.join(d, "lc.json")
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "hydrogrip.fmu.libcosim_run", "--ssp", path, str(T), lc_out],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"libcosim on {name}: {r.stderr.strip()[-300:]}")
+        lc = json.load(open(lc_out))
+        w = time.perf_counter() - t0
+        t = np.array(lc["t"])
+        out["rows"].append({"master": "libcosim (SSP archive)", "step_ms": h * 1e3, "wall_s": w,
+                            "theta": err(t, np.array(lc["plant.theta"]), "theta"),
+                            "dp": err(t, np.array(lc["plant.dp"]), "dp")})
+        t0 = time.perf_counter()
+        f = ssp.simulate_fmpy(path)
+        w = time.perf_counter() - t0
+        t = f["time"] + h
+        out["rows"].append({"master": "fmpy SSP master (SSP archive)", "step_ms": h * 1e3, "wall_s": w,
+                            "theta": err(t, f["plant.theta"], "theta"), "dp": err(t, f["plant.dp"], "dp")})
+    return out
+
+
+def render_other(others) -> str:
+    lines = ["| scene's archive | master | step | θ, of the excursion | Δp, of the excursion | excursion θ / Δp |",
+             "|---|---|---|---|---|---|"]
+    for o in others:
+        e = o["excursion"]
+        for r in o["rows"]:
+            lines.append(f"| `{o['scene']}` ({o['t_end_s']:g} s) | {r['master']} | {r['step_ms']:g} ms | "
+                         f"{r['theta'] * 100:.3g} % | {r['dp'] * 100:.3g} % | {e['theta_deg']:.4f}° / "
+                         f"{e['dp_mpa']:.4f} MPa |")
+    return "\n".join(lines)
+
+
 def render(out) -> str:
     """The masters' table (markdown) of a record, with the native run's excursion."""
     e = out["excursion"]
@@ -55,6 +115,9 @@ def render(out) -> str:
         seen.add(r["master"])
         lines.append(f"| {m} | {r['step_ms']:g} ms | {r['theta'] * 100:.3g} % | {r['dp'] * 100:.3g} % | "
                      f"{r['wall_s']:.1f} |")
+    if out.get("other"):
+        lines += ["", "The other closed-loop scenes' archives at their default step, the same measure "
+                  "(`python benchmarks/ssp_cosim.py --write --scenes`):", "", render_other(out["other"])]
     return "\n".join(lines)
 
 
@@ -88,6 +151,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--write", action="store_true", help="record benchmarks/results/ssp_cosim.json and rewrite the "
                     "table of docs/cosimulation.md")
+    ap.add_argument("--scenes", action="store_true", help="also measure the other closed-loop scenes' archives "
+                    f"({', '.join(OTHER_SCENES)}) in libcosim and fmpy")
     ap.add_argument("--render", action="store_true", help="rewrite the table of docs/cosimulation.md from the record")
     a = ap.parse_args(argv)
     if a.render:
@@ -151,6 +216,8 @@ def main(argv=None) -> int:
                                     "theta": err(g.t, g.signals["theta"], "theta"),
                                     "dp": err(g.t, g.signals["dp"], "dp"),
                                     "theta_start_deg": math.degrees(g.signals["theta"][0])})
+    if a.scenes:
+        out["other"] = [measure_other(n) for n in OTHER_SCENES]
     if a.write:
         os.makedirs(os.path.dirname(RECORD), exist_ok=True)
         with open(RECORD, "w", encoding="utf-8") as fh:

@@ -390,8 +390,9 @@ def rest_state(model, actuator: float, theta_guess=(0.0, 2.5), p=None, timeout_s
     solves (:meth:`_Native.op_solve`: the line-search Newton from the native guess, then the components'
     further starts), Brent's method (:func:`brent`), the solve with θ free and the actuator given from the
     fixed-angle solution at the root (so ``u`` holds the given input), the stability test and the joint
-    stops. The rest is then checked as :meth:`PlantModel.operating_point` checks a hold: the actuator's limit,
-    the relief valve's cracking pressure, and every derivative zero (an asymmetric input has no rest with every
+    stops. The rest is then checked as :meth:`PlantModel.operating_point` checks a hold: the actuator's limit
+    (a command beyond it is refused before the scan), the relief valve's cracking pressure (a rest within the
+    scan; the FMU does not check it), and the fingers' balance (an asymmetric input has no rest with every
     finger at one angle). Raises :class:`InputError` when there is no stable rest (naming the unstable roots
     passed over), :class:`SolverError` on the time-out."""
     unit = model.unit("u", model.actuator)
