@@ -80,13 +80,17 @@ def measure_other(name: str) -> dict:
         t = np.array(lc["t"])
         out["rows"].append({"master": "libcosim (SSP archive)", "step_ms": h * 1e3, "wall_s": w,
                             "theta": err(t, np.array(lc["plant.theta"]), "theta"),
-                            "dp": err(t, np.array(lc["plant.dp"]), "dp")})
+                            "dp": err(t, np.array(lc["plant.dp"]), "dp"), "signals": ["theta", "dp"]})
         t0 = time.perf_counter()
         f = ssp.simulate_fmpy(path)
         w = time.perf_counter() - t0
         t = f["time"] + h
+        names = f.dtype.names
+        # fmpy records the connectors: the plant's measured outputs where the scene's sensors lag (step)
+        th_n, dp_n = [n if f"plant.{n}" in names else f"{n}_meas" for n in ("theta", "dp")]
         out["rows"].append({"master": "fmpy SSP master (SSP archive)", "step_ms": h * 1e3, "wall_s": w,
-                            "theta": err(t, f["plant.theta"], "theta"), "dp": err(t, f["plant.dp"], "dp")})
+                            "theta": err(t, f[f"plant.{th_n}"], th_n), "dp": err(t, f[f"plant.{dp_n}"], dp_n),
+                            "signals": [th_n, dp_n]})
     return out
 
 
@@ -96,7 +100,8 @@ def render_other(others) -> str:
     for o in others:
         e = o["excursion"]
         for r in o["rows"]:
-            lines.append(f"| `{o['scene']}` ({o['t_end_s']:g} s) | {r['master']} | {r['step_ms']:g} ms | "
+            sig = "" if r.get("signals", ["theta", "dp"]) == ["theta", "dp"] else f" (on {', '.join(r['signals'])})"
+            lines.append(f"| `{o['scene']}` ({o['t_end_s']:g} s) | {r['master']}{sig} | {r['step_ms']:g} ms | "
                          f"{r['theta'] * 100:.3g} % | {r['dp'] * 100:.3g} % | {e['theta_deg']:.4f}° / "
                          f"{e['dp_mpa']:.4f} MPa |")
     return "\n".join(lines)
@@ -153,6 +158,8 @@ def main(argv=None) -> int:
                     "table of docs/cosimulation.md")
     ap.add_argument("--scenes", action="store_true", help="also measure the other closed-loop scenes' archives "
                     f"({', '.join(OTHER_SCENES)}) in libcosim and fmpy")
+    ap.add_argument("--scenes-only", action="store_true", help="with --write: measure only the other scenes, keep "
+                    "the disturbance rows of the record")
     ap.add_argument("--render", action="store_true", help="rewrite the table of docs/cosimulation.md from the record")
     a = ap.parse_args(argv)
     if a.render:
@@ -160,6 +167,16 @@ def main(argv=None) -> int:
         return 0
     if a.write and a.t_end_s != 5.0:
         ap.exit(2, "--write records the scene's full 5 s run: leave --t-end-s at 5\n")
+    if a.scenes_only:
+        if not a.write:
+            ap.exit(2, "--scenes-only goes with --write\n")
+        out = json.load(open(RECORD, encoding="utf-8"))
+        out["other"] = [measure_other(n) for n in OTHER_SCENES]
+        with open(RECORD, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1)
+        write_doc(out)
+        print(render(out))
+        return 0
     from hydrogrip import scenes
     from hydrogrip.cmd_ssp import export_scene
     from hydrogrip.fmu import cosim, ssp

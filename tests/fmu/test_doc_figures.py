@@ -56,7 +56,8 @@ def test_body_rest_table_is_the_record():
 def test_ssp_masters_table_is_the_record():
     """The table between the ssp_cosim markers is the rendering of benchmarks/results/ssp_cosim.json, whose errors
     are of the excursion (the record's own excursion, θ and Δp both > 0), and the 0.25 ms archive runs (libcosim,
-    fmpy) are within the 1 % of the excursion the archive is tested to.
+    fmpy; the disturbance scene's and the other closed-loop scenes') are within the 1 % of the excursion the
+    archive is tested to.
 
     Check: consistency — the doc against the script's record.
     """
@@ -69,3 +70,8 @@ def test_ssp_masters_table_is_the_record():
     assert rec["excursion"]["theta_deg"] > 0 and rec["excursion"]["dp_mpa"] > 0
     fine = [r for r in rec["rows"] if r["step_ms"] == 0.25 and "SSP archive" in r["master"]]
     assert len(fine) == 2 and all(max(r["theta"], r["dp"]) <= 0.01 for r in fine)
+    others = rec.get("other", [])
+    assert {o["scene"] for o in others} == {"horizontal-disturbance", "step"}
+    for o in others:
+        assert o["excursion"]["theta_deg"] > 0 and len(o["rows"]) == 2
+        assert all(max(r["theta"], r["dp"]) <= 0.01 for r in o["rows"]), o["scene"]
