@@ -225,15 +225,15 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = "", R:
     point is usable lands. (CasADi's own Newton can loop for minutes once its Jacobian turns singular, e.g.
     at gripper.mu_sf = 1e8; this one cannot.)
 
-    ``R(w) -> r`` (optional, the residual alone): a trial point is then evaluated in full only where its
-    residual decreased — the same iterates, fewer Jacobians."""
+    ``R(w) -> r`` (optional, the residual alone): a shortened trial step is then evaluated in full only where
+    its residual decreased — the same iterates, fewer Jacobians."""
     w = np.array(w, dtype=float)
     halved = False
 
     def evaluate(v, below=math.inf):
         """(Newton step J⁻¹r, max|r|, usable) at v: usable where r and J are finite and J is non-singular;
         the Jacobian is not evaluated (usable False) where max|r| is not below ``below``."""
-        if R is not None:
+        if R is not None and below < math.inf:
             r = np.asarray(R(v), dtype=float).ravel()
             if not np.all(np.isfinite(r)):
                 return None, math.inf, False
@@ -271,7 +271,8 @@ def newton(F: Callable, w, deadline: Deadline | None = None, where: str = "", R:
             if not lam * step > STEPTOL:
                 break
             trial = w - lam * dw
-            dwt, rtmax, ok = evaluate(trial, rmax)
+            # the full step in full (it is usually taken); a shortened one first by its residual alone
+            dwt, rtmax, ok = evaluate(trial, rmax if lam < 1.0 else math.inf)
             if rtmax < rmax and (ok or rtmax <= ABSTOL):
                 taken = (trial, dwt, rtmax)
                 break
