@@ -95,7 +95,7 @@ def measure_other(name: str) -> dict:
 
 
 def render_other(others) -> str:
-    lines = ["| scene's archive | master | step | θ, of the excursion | Δp, of the excursion | excursion θ / Δp |",
+    lines = ["| scene's archive | master | step | θ, of the excursion | Δp, of the excursion | native excursion θ / Δp |",
              "|---|---|---|---|---|---|"]
     for o in others:
         e = o["excursion"]
@@ -122,7 +122,8 @@ def render(out) -> str:
                      f"{r['wall_s']:.1f} |")
     if out.get("other"):
         lines += ["", "The other closed-loop scenes' archives at their default step, the same measure "
-                  "(`python benchmarks/ssp_cosim.py --write --scenes`):", "", render_other(out["other"])]
+                  "(`python benchmarks/ssp_cosim.py --write --scenes`; a row on the measured outputs divides by their own "
+                  "excursion):", "", render_other(out["other"])]
     return "\n".join(lines)
 
 
