@@ -67,10 +67,14 @@ from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_ba
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
-#: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2 --robust fixed-oil`` (the default robustness set without
-#: the oil-temperature extremes, standard rung, 1 kHz). Over the whole default set (oil.T −20 … 120 °C) tune gives a
-#: 15× softer pair (:data:`TEMPERATURE_TUNED`; docs/control.md compares them, with the sensors' noise).
-TUNED = {"kp": 2.69e7, "ki": 2.05e7, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
+#: The scenes' default gains: ``hydrogrip tune --angle-deg 60 --mass-kg 2 --component sensors=noisy`` (the default
+#: robustness set, oil.T −20 … 120 °C and the bend sensor's lag 10 … 20 ms included, designed for the noisy
+#: sensors with the 10 % current-noise spec; standard rung, 1 kHz). They meet issue 26's targets with the ideal,
+#: lagged and noisy sensors (docs/control.md, benchmarks/results/control_spread.md).
+TUNED = {"kp": 1.57e6, "ki": 5.40e4, "kp_p": 9.53e-7, "ki_p": 1.87e-8}
+#: the scenes' former default, ``hydrogrip tune --robust fixed-oil`` (the set without the oil-temperature extremes,
+#: ideal sensors): 17× stiffer, it passes 24–45 % of the hold current as noise with the noisy sensors
+FIXED_OIL_TUNED = {"kp": 2.69e7, "ki": 2.05e7, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
 #: ``hydrogrip tune --angle-deg 60 --mass-kg 2`` over the default set, oil temperature included (docs/control.md)
 TEMPERATURE_TUNED = {"kp": 1.76e6, "ki": 6.99e4, "kp_p": 9.53e-7, "ki_p": 1.87e-8}
 #: the default structure: load-pressure feedforward with speed feedback (docs/control.md)
@@ -346,9 +350,9 @@ if "disturbance" not in scenes.REGISTRY:
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
-        "step", "closed loop: reference step θ_ref 60° → 75° with the object (prefiltered, 0.3 s)",
+        "step", "closed loop: reference step θ_ref 60° → 65° with the object (prefiltered, 0.3 s)",
         object="body", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
-        defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(75.0), t_step=0.5, ref_tau=0.3),
+        defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(65.0), t_step=0.5, ref_tau=0.3),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))
 
