@@ -79,8 +79,11 @@ def run(laws, out_base):
                            p_noise_mpa=d["p_ref_noise_rms_mpa"], overshoot_pct=s["overshoot_pct"],
                            step_peak_v=s.get("peak_voltage_v"), step_slip_mm=s["slip_mm"],
                            step_verdict=s["verdict"])
-                row["met"] = {k: bool(row[k] <= lim if k != "back02_s" else row[k] < lim) for k, lim in TARGETS.items()}
+                # the 0.2° target is back *before the push ends* (back02_in_push_s); recovery_time_fine_s (back02_s)
+                # also counts the release transient and is listed, not judged
+                row["met"] = {k: bool(row[k] <= lim) for k, lim in TARGETS.items() if k != "back02_s"}
                 row["met"]["back02_in_push_s"] = bool(row["back02_in_push_s"] < TARGETS["back02_s"])
+                row["all_met"] = all(row["met"].values())
             except Exception as e:  # noqa: BLE001 - a variant without a rest state is reported
                 row["not_run"] = str(e).splitlines()[0][:160]
             print(row, file=sys.stderr)
@@ -114,6 +117,12 @@ def run(laws, out_base):
                      f"{c(r, 'back02_in_push_s', '{:.3g}')} | {r['back02_s']:.3g} | {r['release_peak_deg']:.3f} | "
                      f"{c(r, 'noise_pct', '{:.1f}')} | {r['p_noise_mpa']:.4f} | {c(r, 'overshoot_pct', '{:.2f}')} | "
                      f"{c(r, 'step_slip_mm', '{:.3f}')} | {c(r, 'step_peak_v', '{:.2f}')} |")
+    lines.append("")
+    for law in laws:
+        run_rows = [r for r in rows if r["law"] == law and "met" in r]
+        lines.append(f"* {law}: {sum(r['all_met'] for r in run_rows)} of {len(run_rows)} variants meet every target"
+                     + (f" ({sum(1 for r in rows if r['law'] == law) - len(run_rows)} not run)"
+                        if len(run_rows) < sum(1 for r in rows if r["law"] == law) else ""))
     write_atomic(out_base + ".md", lambda fh: fh.write("\n".join(lines) + "\n"))
     write_atomic(out_base + ".json", lambda fh: fh.write(json.dumps(rows, indent=1, default=float)))
     return rows

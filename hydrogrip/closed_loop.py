@@ -13,25 +13,24 @@ Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` impo
     one: ``fingers=mirror`` (the default: fingers 1, {2, 4}, 3, by the push's mirror symmetry) or
     ``n-fingers``.
 ``step``
-    θ_ref steps from ``theta_start`` (30°) to ``theta_ref`` (60°) at ``t_step``: rise time, overshoot,
-    settling time, peak pressure.
+    θ_ref steps from ``theta_start`` (60°) to ``theta_ref`` (65°) at ``t_step``, through the reference prefilter
+    (``ref_tau`` 0.3 s): rise time, overshoot, settling time, peak pressure, the ball's slide.
 
 Every scene starts at the exact steady state with a bumpless controller state, and runs the discrete
 controller at ``rate_hz`` on the plant with ZOH (:mod:`hydrogrip.controllers.loop`, ``fixed`` engine:
 RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper", ...)`` to
-:func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
-chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
+:func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune --component
+sensors=noisy`` chooses at (60°, 2 kg) over the default robustness set (:data:`TUNED`).
 
-Measured with the defaults (each scene's default fidelity, the ball as a body, 1 kHz; the default law is the
-load-pressure feedforward with speed feedback, ``load_ff`` = 1, ``k_speed`` = 1e-3 N·m·s/rad, gains
-K_P = 2.69e7 Pa/rad, K_I = 2.05e7 Pa/(rad·s) from ``hydrogrip tune``; docs/control.md): ``disturbance`` — θ dips
-0.196° and never leaves 0.2° of θ_ref, Δp 0.871 → 1.112 MPa, the ball slides 0.20 mm and is held (margins
-≥ 6.48 N slide / 10.4 N palm), peak drive voltage 1.06 V. ``horizontal-disturbance`` — dip 0.0018°, margins
-≥ 12.1 N. ``step`` (60° → 75°, prefilter 0.3 s) — overshoot 1.37 %, peak 5.6 V; the ball slides 7.7 mm while
-the fingers close further and is held (slide margin ≥ 0.14 N). (``hydrogrip simulate SCENE --json``; on the
-``weight-contact`` object the disturbance dip is 0.168°, the paper's law, :data:`PAPER_LAW`, 1.333°.) The old
-default 30° → 60° crosses angles where the object slips even at rest (friction margin −0.52 N at 30°, −0.67 N
-at 54°) and is reported ``stable: false``.
+The default law is the load-pressure feedforward with speed feedback (``load_ff`` = 1, ``k_speed`` = 1e-3
+N·m·s/rad) with those gains; what each scene gives with it, with the scene's own sensors and with
+``sensors=noisy``, is the generated table of docs/control.md (``python benchmarks/control_tables.py --write``,
+checked by tests/controllers/test_control_tables.py): the push dips θ by ≈ 0.19° and never leaves 0.2° of θ_ref,
+the step overshoots ≈ 2 % and the ball slides ≈ 0.03 mm, far inside the verdict's 0.5 mm. The former step
+60° → 75° is not slip-free with any law: closing on the ball grasped at 60° loads the pads tangentially until,
+near 68°, the load reaches the friction cone and the ball slides 5–17 mm, whatever the law (the table's "former
+step" rows); the step 30° → 60° crosses angles where the object slips even at rest. Both are reported ``stable: false`` with ``slip``
+in the verdict.
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the

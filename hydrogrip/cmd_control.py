@@ -368,6 +368,14 @@ def _json_default(v):
         return str(v)
 
 
+def _pole_tau(o: dict) -> float:
+    """The time constant τ = −T/ln|z| [s] of the slowest closed-loop pole tune reports (inf at |z| ≥ 1)."""
+    r = o.get("max_closed_loop_pole_radius")
+    if not isinstance(r, float) or not 0.0 < r < 1.0:
+        return float("inf")
+    return -1.0 / (o["rate_hz"] * math.log(r))
+
+
 def _tune_text(o: dict) -> str:
     lines = [f"design point      θ = {o['angle_deg']:g} deg, m = {o['mass_kg']:g} kg ({o['fidelity']} rung, "
              f"{o['rate_hz']:g} Hz, robust set '{o['robust']}': {o['n_points']} plants, {o['n_skipped']} skipped)",
@@ -381,7 +389,8 @@ def _tune_text(o: dict) -> str:
              f"worst PM {o['pressure_phase_margin_deg']:.1f} deg, GM {o['pressure_gain_margin_db']:.1f} dB, "
              f"crossover {o['pressure_crossover_hz']:.3g} Hz",
              f"closed loop       {'stable' if o['closed_loop_stable'] else 'UNSTABLE'} at every point "
-             f"(largest |pole| {o['max_closed_loop_pole_radius']:.6f}); specs met: {o['feasible']}",
+             f"(largest |pole| {o['max_closed_loop_pole_radius']:.6f}, τ {_pole_tau(o):.3g} s; docs/control.md: "
+             f"the slow modes); specs met: {o['feasible']}",
              f"verification      python-control at {o.get('n_checked_python_control')} of {o['n_points']} plants "
              f"(fast margins off by up to {o.get('fast_vs_python_control_max_pm_difference_deg') or 0:.3g} deg)",
              f"wall time         {o['wall_s']:.1f} s"]
@@ -390,6 +399,14 @@ def _tune_text(o: dict) -> str:
         lines.insert(-1, f"current noise     linear worst {o.get('linear_current_noise_pct_worst') or float('nan'):.1f} % "
                          f"of the hold current (spec {o['spec_current_noise_pct']:g} %) at "
                          f"{n.get('linear_current_noise_worst_point', '?')}; binding: {n.get('binding', '?')}")
+    dp = (o.get("closed_loop") or {}).get("design_point") or {}
+    if isinstance(dp.get("linear_dip_deg"), float):
+        nl = dp.get("nonlinear_dip_same_plant_deg")
+        nl_text = f"{nl:.4g} deg nonlinear on the same plant" if isinstance(nl, float) else f"nonlinear {nl}"
+        scene = dp.get("dip_deg")
+        lines.insert(-1, f"push dip          {dp['linear_dip_deg']:.4g} deg linear (hinge friction linearised at rest, "
+                         f"a stiff damper) against {nl_text}"
+                         + (f"; {scene:.4g} deg in the disturbance scene" if isinstance(scene, float) else ""))
     if o.get("failed_specs"):
         lines.insert(-1, "specs missed      " + "; ".join(o["failed_specs"]))
     if "schedule" in o:

@@ -85,15 +85,15 @@ def test_horizontal_disturbance_needs_n_fingers_and_moves_finger_one():
 
 
 def test_step_metrics_and_the_reference_prefilter():
-    """Check: consistency — the shipped step (60° → 75°, prefilter 0.3 s); the paper's law without the
-    prefilter on the same step overshoots (pump inertia, large signal: the docs' 80 %); the prefilter removes
-    most of it."""
+    """Check: consistency — the shipped step (60° → 65°, prefilter 0.3 s) rises within the run and ends at the
+    reference; the paper's law without the prefilter on the same step overshoots (pump inertia, large signal);
+    the prefilter removes most of it."""
     from hydrogrip.closed_loop import PAPER_LAW
 
     m = scenes.run("step", t_end=3.0).metrics
-    assert m["theta_start_deg"] == pytest.approx(60.0) and m["theta_ref_deg"] == pytest.approx(75.0)
-    assert 0 < m["rise_time_s"] < 1.0
-    assert m["peak_dp_mpa"] > 0.927  # above the 60° hold (0.927 MPa at 2 kg)
+    assert m["theta_start_deg"] == pytest.approx(60.0) and m["theta_ref_deg"] == pytest.approx(65.0)
+    assert 0 < m["rise_time_s"] < 3.0 - scenes.get("step").defaults["t_step"]
+    assert m["peak_dp_mpa"] <= 3.5
     raw = scenes.run("step", t_end=3.0, ref_tau=0.0, **PAPER_LAW).metrics
     assert raw["overshoot_pct"] > 20
     shaped = scenes.run("step", t_end=3.0, ref_tau=0.5, **PAPER_LAW).metrics
@@ -182,18 +182,21 @@ def test_cli_demo(tmp_path, capsys):
 
 
 def test_scene_defaults_are_what_tune_chooses():
-    """The closed-loop scenes' default gains are the tuner's design at (60°, 2 kg) over the default
-    robustness set without the oil-temperature extremes (``--robust fixed-oil``; rounded to 3 digits), and that
-    design meets the specs at every plant of the set (python-control at every point).
+    """The closed-loop scenes' default gains are the tuner's design at (60°, 2 kg) for the noisy sensors over the
+    default robustness set (``--component sensors=noisy``: oil temperature and sensor lag in the set, the 10 %
+    current-noise spec; rounded to 3 digits), and that design meets the specs at every plant of the set
+    (python-control at every point).
 
-    Check: consistency — the scenes' default gains are the tuner's design.
-    """
+    Check: consistency — the scenes' default gains are the tuner's design; the specs are issue 26's."""
     from hydrogrip.closed_loop import TUNED
     from hydrogrip.cmd_control import run_tune
 
-    _, res = run_tune(60.0, 2.0, robust="fixed-oil")
+    _, res = run_tune(60.0, 2.0, overrides={"sensors": "noisy"})
     s = res.summary()
-    assert s["feasible"] and s["closed_loop_stable"] and s["n_points"] >= 230
+    assert s["feasible"] and s["closed_loop_stable"] and s["n_points"] >= 330
+    assert s["n_checked_python_control"] == s["n_points"]
     assert s["phase_margin_deg"] >= 60.0 and s["gain_margin_db"] >= 10.0
+    assert s["pressure_phase_margin_deg"] >= 45.0 and s["pressure_gain_margin_db"] >= 6.0
+    assert s["linear_current_noise_pct_worst"] <= 10.0
     for key, val in (("kp", s["kp"]), ("ki", s["ki"]), ("kp_p", s["pressure_kp"]), ("ki_p", s["pressure_ki"])):
         assert TUNED[key] == pytest.approx(val, rel=5e-3)

@@ -36,6 +36,17 @@ def test_doc_tables_are_the_rendering_of_the_record(ct, record):
     assert block == ct.render(record)
 
 
+def test_readme_control_figures_are_the_rendering_of_the_record(ct, record):
+    """Check: consistency — the README's control figures between their markers are what the script renders from
+    the same record as docs/control.md (the default law's column)."""
+    text = open(ct.README, encoding="utf-8").read()
+    assert ct.README_BEGIN in text and ct.README_END in text
+    a = text.rindex("\n", 0, text.index(ct.README_BEGIN)) + 1
+    block = text[a:text.index(ct.README_END) + len(ct.README_END)]
+    assert block == ct.render_readme(record)
+    assert f"{record['cheap']['C']['dip_ideal']:.3f}°" in block
+
+
 def test_cheap_rows_match_a_fresh_run(ct, record):
     """Every cheap figure of the table re-run now (the scenes with each column's law, ideal and noisy sensors,
     seed 0) equals the recorded one within the stated tolerance: a changed default fails here.
@@ -63,3 +74,40 @@ def test_gains_of_the_columns_are_the_defaults(ct, record):
 
     assert record["gains"]["C"] == {k: TUNED[k] for k in ("kp", "ki", "kp_p", "ki_p")}
     assert (record["gains"]["A"]["kp"], record["gains"]["A"]["ki"]) == (PAPER_LAW["kp"], PAPER_LAW["ki"])
+
+
+def test_slow_modes_match_a_fresh_run_and_a_changed_one_is_reported(ct, record):
+    """The slow-mode figures of the page (``control_tables.slow_modes``) re-run now equal the record; a residue
+    moved by 1e-4 relative is named.
+
+    Source: tool — the linearisation and scipy's eigendecomposition re-run, against the record."""
+    fresh = ct.run_slow()
+    assert ct.slow_differences(fresh, record) == []
+    moved = json.loads(json.dumps(fresh))
+    moved["C"]["with_z_p"]["modes"][0]["theta_deg"] *= 1.0 + 1e-4
+    bad = ct.slow_differences(moved, record)
+    assert len(bad) == 1 and "theta_deg" in bad[0]
+
+
+def test_slow_modes_are_negligible_and_their_residues_add_up(record):
+    """Issue 26 item 6, the justification of the slow closed-loop poles: (a) the modal shares are right — summed
+    over every mode they give the time-stepped linear response at the push's end; (b) each slow mode's share of θ
+    is below 0.1 % of the linear push dip and its share of i_cmd below 10 µA.
+
+    Source: independent — the eigendecomposition's residues against ``control.forced_response`` (time stepping) of
+    the same loop; bounds: 0.1 % of the dip, 10 µA (1e-5 of the ≈ 1 A hold current)."""
+    slow = record["slow_modes"]
+    assert set(slow) >= {"C"}
+    for law, rec in slow.items():
+        for label in ("with_z_p", "without_z_p"):
+            r = rec[label]
+            assert r["modal_sum_theta_deg"] == pytest.approx(r["forced_theta_at_push_end_deg"], rel=1e-6)
+            for m in r["modes"]:
+                assert m["tau_s"] > 5.0
+                assert m["theta_deg"] <= 1e-3 * r["linear_dip_deg"], (law, label, m)
+                assert m["i_cmd_a"] <= 1e-5, (law, label, m)
+    # the default law keeps slow modes with and without its pressure integrator (τ > 5 s): the pair of
+    # integrators is not their only cause (the angle PI's own zero, K_P/K_I, is ≈ 29 s)
+    c = slow["C"]
+    assert c["with_z_p"]["modes"] and c["without_z_p"]["modes"]
+    assert c["pi_zero_tau_s"] == pytest.approx(record["gains"]["C"]["kp"] / record["gains"]["C"]["ki"], rel=1e-12)

@@ -48,29 +48,49 @@ def test_default_law_meets_the_issue_goal_on_the_demo_push():
 
 
 def test_shipped_step_meets_its_goal():
-    """Issue 13's goal for the shipped ``step``: overshoot ≤ 5 %, within the drive's limits (24 V, 8 A, 3.5 MPa);
-    its no-slip part is issue 26's open target (the xfail below).
+    """Issue 13's goal for the shipped ``step``: overshoot ≤ 5 %, within the drive's limits (24 V, 8 A, 3.5 MPa),
+    and the verdict reading the body's slide (issue 26: slip_mm ≤ 0.5 mm).
     Check: consistency — the bounds are issue 13's spec (overshoot ≤ 5 %, no slip, the drive's limits)."""
     m = scenes.run("step").metrics
     assert m["overshoot_pct"] <= 5.0
-    # (no slip at any sample, friction margin ≥ 0, is part of issue 26's open target, test_shipped_step_does_not_slide:
-    # on the friction-carrying rest the ball slides at the edge of the cone, margin −0.014 N of ~50 N)
     assert m["within_limits"] and m["peak_voltage_v"] <= 24.0 and m["peak_current_a"] <= 8.0
     assert m["peak_dp_mpa"] <= 3.5
-    # the verdict reads the body's slide too (issue 26: slip_mm ≤ 0.5 mm): the shipped step slides 7.7 mm
-    # while the fingers close further, so it is not "ok" — test_shipped_step_does_not_slide holds the target
     assert m["held"] == (m["slip_mm"] <= m["verdict_tolerances"]["slip_max_mm"])
     assert m["stable"] == (m["held"] and m["settled"] and m["within_limits"])
 
 
-@pytest.mark.xfail(strict=True, reason="issue 26 item 3 open: the shipped step slides the ball 7.7 mm along the "
-                                       "pads (bound 0.5 mm); remove this mark when the step meets it")
 def test_shipped_step_does_not_slide():
-    """Issue 26's step target: no gross sliding of the body (slip_mm ≤ 0.5 mm), so the verdict is ok.
-    Check: consistency — the bound is issue 26's spec (slip_mm ≤ 0.5 mm), not a program output."""
-    m = scenes.run("step").metrics
-    assert m["slip_mm"] <= 0.5 and m["held"] and m["stable"] and m["verdict"] == "ok"
-    assert m["min_friction_margin_n"] >= 0.0
+    """Issue 26's step target: no gross sliding of the body (slip_mm ≤ 0.5 mm), so the verdict is ok, with the
+    scene's sensors and with the noisy ones (seed 0).
+    Check: consistency — the bound is issue 26's spec (slip_mm ≤ 0.5 mm, ≤ 5 % overshoot, 24 V), not a program
+    output."""
+    for ov in (None, {"oil": "air", "sensors": "noisy"}):
+        m = scenes.run("step", overrides=ov, seed=0).metrics
+        assert m["slip_mm"] <= 0.5 and m["held"] and m["stable"] and m["verdict"] == "ok", (ov, m["verdict"])
+        assert m["min_friction_margin_n"] >= 0.0 and m["overshoot_pct"] <= 5.0 and m["peak_voltage_v"] <= 24.0
+
+
+def test_the_old_step_to_75_degrees_crosses_the_friction_cone_whatever_the_law():
+    """Why the shipped step ends at 65°: closing on the ball grasped at 60° raises the tangential load on the pads
+    until, near 68°, it reaches the friction cone μ_s F_n (margin_slide = μ_s F_n + F_t → 0) and the ball slides,
+    with the default law and with a 5× slower prefilter alike: a limit of the grasp, not of the law.
+    Check: analytic — Coulomb's cone: once sliding, the pad's tangential force sits on μ_s F_n (margin ≈ 0 against
+    μ_s F_n ≈ 50 N); the slide exceeds issue 26's 0.5 mm bound in both runs."""
+    onsets = []
+    for kw in ({}, {"ref_tau": 1.5}):
+        r = scenes.run("step", theta_ref=math.radians(75.0), **kw)
+        m = r.metrics
+        assert m["slip_mm"] > 0.5 and "slip" in m["verdict_causes"]
+        res = r.result
+        cone = r.model.params.gripper.mu_f * res.output("contact.F_n")
+        on = np.nonzero(res.output("contact.margin_slide") <= 0.01 * cone)[0]   # within 1 % of the cone
+        assert on.size
+        k = int(on[0])
+        # the slide starts there: the slip path grows by more than the bristles' pre-sliding length after it
+        slip = res.state("contact.slip")
+        assert slip[-1] - slip[k] > 5 * r.model.params.ball.z_s
+        onsets.append(math.degrees(res.output("theta")[k]))
+    assert all(66.0 < th < 70.0 for th in onsets), onsets
 
 
 def test_a_step_through_a_slipping_hold_is_not_a_success():

@@ -184,3 +184,26 @@ def test_tune_checks_the_rate_against_the_closed_loop_not_a_stable_fast_pole():
     bw, radius = closed_loop_bandwidth_hz(m, res.controller(m), THETA)
     assert radius < 1.0 and bw < 50.0                           # stable, crossing far below 500 Hz
     assert res.angle.phase_margin_deg >= 60.0 - 0.5 and res.angle.gain_margin_db >= 10.0 - 0.1
+
+
+def test_tune_text_states_the_nonlinear_dip_beside_the_linear_one_and_the_slow_pole_tau():
+    """Issue 26 item 6: where tune reports the linear push dip, the nonlinear dip on the same plant stands beside
+    it; the slowest pole's |z| comes with its time constant.
+    Source: analytic — a pole at |z| = exp(−T/τ) with T = 1 ms has the time constant τ (14.5 s here)."""
+    from hydrogrip.cmd_control import _tune_text
+
+    o = {"angle_deg": 60.0, "mass_kg": 2.0, "fidelity": "standard", "rate_hz": 1000.0, "robust": "default",
+         "n_points": 1, "n_skipped": 0, "kp": 1.0, "ki": 1.0, "phase_margin_deg": 60.0, "gain_margin_db": 10.0,
+         "spec_phase_margin_deg": 60.0, "spec_gain_margin_db": 10.0, "crossover_hz": 1.0,
+         "crossover_range_hz": [1.0, 1.0], "worst_point": "θ=60°", "pressure_kp": 1.0, "pressure_ki": 1.0,
+         "pressure_phase_margin_deg": 60.0, "pressure_gain_margin_db": 10.0, "pressure_crossover_hz": 1.0,
+         "closed_loop_stable": True, "max_closed_loop_pole_radius": math.exp(-1e-3 / 14.5), "feasible": True,
+         "wall_s": 1.0,
+         "closed_loop": {"design_point": {"linear_dip_deg": 0.0766, "nonlinear_dip_same_plant_deg": 0.168,
+                                          "dip_deg": 0.2245}}}
+    text = _tune_text(o)
+    line = next(x for x in text.splitlines() if x.startswith("push dip"))
+    assert "0.0766 deg linear" in line and "0.168 deg nonlinear on the same plant" in line and "0.2245" in line
+    assert "τ 14.5 s" in text
+    o["closed_loop"] = {"skipped": "schedule"}
+    assert "push dip" not in _tune_text(o)

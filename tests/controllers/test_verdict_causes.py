@@ -75,16 +75,18 @@ def test_a_sustained_oscillation_is_a_limit_cycle_and_a_growing_one_unstable():
     assert dying["settled"]
 
 
-def test_the_shipped_step_is_not_ok_while_the_ball_slides(capsys):
-    """``simulate step`` (2 s): the ball as a body slides along the pads while the fingers close from 60° to
-    75°; the JSON's verdict is not ok, names "slip" with the distance, and the distance it reads is the
-    object block's own slip_mm above the 0.5 mm bound it names.
+def test_a_step_is_not_ok_while_the_ball_slides(capsys):
+    """``simulate step --theta-ref-deg 75`` (the former shipped step, its 5 s horizon: at 2 s the softer default law
+    is still closing, which the verdict would read as a swing): the ball as a body slides along the
+    pads while the fingers close from 60° to 75° (past ≈ 68° the pads' tangential load is on the friction cone);
+    the JSON's verdict is not ok, names "slip" with the distance, and the distance it reads is the object block's
+    own slip_mm above the 0.5 mm bound it names.
 
     Check: consistency — the scene's verdict against the body's own slide distance beside it."""
     from hydrogrip.cli import main
 
     capsys.readouterr()
-    assert main(["simulate", "step", "--t-end", "2", "--json"]) == 0
+    assert main(["simulate", "step", "--theta-ref-deg", "75", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     m = d["metrics"]
     assert d["object"]["slip_mm"] == pytest.approx(m["slip_mm"]) and m["slip_mm"] > m["verdict_tolerances"]["slip_max_mm"]
