@@ -29,8 +29,8 @@ checked by tests/controllers/test_control_tables.py): the push dips θ by ≈ 0.
 the step overshoots ≈ 2 % and the ball slides ≈ 0.03 mm, far inside the verdict's 0.5 mm. The former step
 60° → 75° is not slip-free with any law: closing on the ball grasped at 60° loads the pads tangentially until,
 near 68°, the load reaches the friction cone and the ball slides 5–17 mm, whatever the law (the table's "former
-step" rows); the step 30° → 60° crosses angles where the object slips even at rest. Both are reported ``stable: false`` with ``slip``
-in the verdict.
+step" rows); the step 30° → 60° crosses angles where the object slips even at rest. Both are reported
+``stable: false`` with ``slip`` in the verdict.
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the

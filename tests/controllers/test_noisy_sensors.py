@@ -290,11 +290,13 @@ def test_an_unreachable_noise_spec_is_reported_not_met(noisy_design):
 
 
 def test_reported_worst_margins_are_python_controls_minimum():
-    """The known case of issue 26: the default law's current-break margin, which the old verification reported as
-    95.4°, is python-control's at (30°, 0 kg, K_leak × 0.5) (62.1° then) once every point is checked.
+    """The known case of issue 26: the then default law's (now ``FIXED_OIL_TUNED``) current-break margin, which the
+    old verification reported as 95.4°, is python-control's at (30°, 0 kg, K_leak × 0.5) (62.1° then) once every
+    point is checked.
 
     Source: independent — python-control (``loops`` + ``stability_margins``) at that point, rebuilt here."""
-    from hydrogrip.closed_loop import STRUCTURE, TUNED
+    from hydrogrip.closed_loop import STRUCTURE
+    from hydrogrip.closed_loop import FIXED_OIL_TUNED as TUNED
     from hydrogrip.controllers.control_law import ControllerParams
     from hydrogrip.controllers.tuning import LoopDesign, RobustSet, Specs, TuneResult, plant_points, verify_design
 
