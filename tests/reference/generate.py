@@ -68,8 +68,9 @@ OPEN_LOOP = {
 }
 CLOSED_LOOP = {"disturbance_standard": ("disturbance", "standard")}
 #: the closed-loop reference runs the paper's 2-DOF law over the pressure loop (the law it was generated with;
-#: the scene's default structure is load-ff since issue 13, docs/control.md)
-CL_ARGS = {"load_ff": 0.0, "k_speed": 0.0, "kp": 1.57e6, "ki": 2.21e5}
+#: the scene's default structure is load-ff since issue 13, docs/control.md), with the pressure-loop gains it was
+#: generated with (the scenes' default pressure gains changed with issue 26)
+CL_ARGS = {"load_ff": 0.0, "k_speed": 0.0, "kp": 1.57e6, "ki": 2.21e5, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
 CL_T_END = 5.0
 CL_EVERY = 20
 CL_RTOL = 1e-10
