@@ -365,7 +365,7 @@ CLI = [
     (SIM + ["--fidelity", "minimal", "--set", "finger.J_theta=1e-3"], ["finger.J_theta", "fingers=lumped"]),
     (DI + ["--dt-out-s", "0.01"], ["--dt-out-s would be ignored", "one row per controller sample"]),
     (DI + ["--max-step-s", "0.01"], ["--max-step-s would be ignored"]),
-    (["simulate", "step", "--quiet", "--theta-start-deg", "75"],
+    (["simulate", "step", "--quiet", "--theta-start-deg", "65"],
      ["--theta-start-deg equals --theta-ref-deg", "zero size"]),
     # ===== the old spellings still refuse a bad value in one line, naming the flag typed
     (SIM + ["--t-end", "-1"], ["--t-end", RANGE_T]),

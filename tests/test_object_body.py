@@ -268,9 +268,11 @@ def test_grasp_scene_holds_the_ball_after_the_support_goes():
     """Fingers close from 10° onto the ball on its support, the support goes at 1.2 s: at the end the ball is at
     rest on the pads (held), the support pushes no more, and the pads carry exactly its weight: the vertical
     acceleration m dv/dt ≈ 0 while m g is carried (velocity below 1 mm/s at the end).
-    Check: consistency — at rest the pads carry the weight (no acceleration, no support force)
+    Check: consistency — at rest the pads carry the weight (no acceleration, no support force). 3 s after the
+    support goes: the grasp runs the closed-loop scenes' default law, whose softer noisy-sensor gains (issue 26)
+    bring the ball to rest more slowly (upward 3.0 mm/s 1 s after, 0.24 mm/s 3 s after).
     """
-    sr = scenes.run("grasp", support_off=1.2, t_end=2.2)
+    sr = scenes.run("grasp", support_off=1.2, t_end=4.2)
     res = sr.result
     assert sr.metrics["held"] is True
     assert res.output("object.support_force")[-1] == 0.0
