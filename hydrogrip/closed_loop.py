@@ -13,25 +13,24 @@ Registered into :mod:`hydrogrip.scenes` on import (``scenes.get``/``names`` impo
     one: ``fingers=mirror`` (the default: fingers 1, {2, 4}, 3, by the push's mirror symmetry) or
     ``n-fingers``.
 ``step``
-    θ_ref steps from ``theta_start`` (30°) to ``theta_ref`` (60°) at ``t_step``: rise time, overshoot,
-    settling time, peak pressure.
+    θ_ref steps from ``theta_start`` (60°) to ``theta_ref`` (65°) at ``t_step``, through the reference prefilter
+    (``ref_tau`` 0.3 s): rise time, overshoot, settling time, peak pressure, the ball's slide.
 
 Every scene starts at the exact steady state with a bumpless controller state, and runs the discrete
 controller at ``rate_hz`` on the plant with ZOH (:mod:`hydrogrip.controllers.loop`, ``fixed`` engine:
 RK4 substeps, checked against CVODES; pass ``options=LoopOptions(engine="stepper", ...)`` to
-:func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune``
-chooses at (60°, 2 kg) for the default robustness set (:data:`TUNED`).
+:func:`hydrogrip.scenes.run` for the CVODES stepper). Default gains are the ones ``hydrogrip tune --component
+sensors=noisy`` chooses at (60°, 2 kg) over the default robustness set (:data:`TUNED`).
 
-Measured with the defaults (each scene's default fidelity, the ball as a body, 1 kHz; the default law is the
-load-pressure feedforward with speed feedback, ``load_ff`` = 1, ``k_speed`` = 1e-3 N·m·s/rad, gains
-K_P = 2.69e7 Pa/rad, K_I = 2.05e7 Pa/(rad·s) from ``hydrogrip tune``; docs/control.md): ``disturbance`` — θ dips
-0.196° and never leaves 0.2° of θ_ref, Δp 0.871 → 1.112 MPa, the ball slides 0.20 mm and is held (margins
-≥ 6.48 N slide / 10.4 N palm), peak drive voltage 1.06 V. ``horizontal-disturbance`` — dip 0.0018°, margins
-≥ 12.1 N. ``step`` (60° → 75°, prefilter 0.3 s) — overshoot 1.37 %, peak 5.6 V; the ball slides 7.7 mm while
-the fingers close further and is held (slide margin ≥ 0.14 N). (``hydrogrip simulate SCENE --json``; on the
-``weight-contact`` object the disturbance dip is 0.168°, the paper's law, :data:`PAPER_LAW`, 1.333°.) The old
-default 30° → 60° crosses angles where the object slips even at rest (friction margin −0.52 N at 30°, −0.67 N
-at 54°) and is reported ``stable: false``.
+The default law is the load-pressure feedforward with speed feedback (``load_ff`` = 1, ``k_speed`` = 1e-3
+N·m·s/rad) with those gains; what each scene gives with it, with the scene's own sensors and with
+``sensors=noisy``, is the generated table of docs/control.md (``python benchmarks/control_tables.py --write``,
+checked by tests/controllers/test_control_tables.py): the push dips θ by ≈ 0.19° and never leaves 0.2° of θ_ref,
+the step overshoots ≈ 2 % and the ball slides ≈ 0.03 mm, far inside the verdict's 0.5 mm. The former step
+60° → 75° is not slip-free with any law: closing on the ball grasped at 60° loads the pads tangentially until,
+near 68°, the load reaches the friction cone and the ball slides 5–17 mm, whatever the law (the table's "former
+step" rows); the step 30° → 60° crosses angles where the object slips even at rest. Both are reported
+``stable: false`` with ``slip`` in the verdict.
 
 Metrics (display units in the key): ``theta_ref_deg``, ``max_angle_deviation_deg`` (largest
 |θ − θ_ref| after the disturbance starts / after the step), ``final_angle_error_deg`` (θ_ref − θ at the
@@ -67,10 +66,14 @@ from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_ba
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
-#: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2 --robust fixed-oil`` (the default robustness set without
-#: the oil-temperature extremes, standard rung, 1 kHz). Over the whole default set (oil.T −20 … 120 °C) tune gives a
-#: 15× softer pair (:data:`TEMPERATURE_TUNED`; docs/control.md compares them, with the sensors' noise).
-TUNED = {"kp": 2.69e7, "ki": 2.05e7, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
+#: The scenes' default gains: ``hydrogrip tune --angle-deg 60 --mass-kg 2 --component sensors=noisy`` (the default
+#: robustness set, oil.T −20 … 120 °C and the bend sensor's lag 10 … 20 ms included, designed for the noisy
+#: sensors with the 10 % current-noise spec; standard rung, 1 kHz). They meet issue 26's targets with the ideal,
+#: lagged and noisy sensors (docs/control.md, benchmarks/results/control_spread.md).
+TUNED = {"kp": 1.57e6, "ki": 5.40e4, "kp_p": 9.53e-7, "ki_p": 1.87e-8}
+#: the scenes' former default, ``hydrogrip tune --robust fixed-oil`` (the set without the oil-temperature extremes,
+#: ideal sensors): 17× stiffer, it passes 24–45 % of the hold current as noise with the noisy sensors
+FIXED_OIL_TUNED = {"kp": 2.69e7, "ki": 2.05e7, "kp_p": 1.32e-6, "ki_p": 1.62e-7}
 #: ``hydrogrip tune --angle-deg 60 --mass-kg 2`` over the default set, oil temperature included (docs/control.md)
 TEMPERATURE_TUNED = {"kp": 1.76e6, "ki": 6.99e4, "kp_p": 9.53e-7, "ki_p": 1.87e-8}
 #: the default structure: load-pressure feedforward with speed feedback (docs/control.md)
@@ -346,9 +349,9 @@ if "disturbance" not in scenes.REGISTRY:
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("max_angle_deviation_deg", "peak_dp_mpa", "min_friction_margin_n"),))
     scenes.register(scenes.Scene(
-        "step", "closed loop: reference step θ_ref 60° → 75° with the object (prefiltered, 0.3 s)",
+        "step", "closed loop: reference step θ_ref 60° → 65° with the object (prefiltered, 0.3 s)",
         object="body", t_end=5.0, run=_step, default_overrides="oil=air,sensors=lag",
-        defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(75.0), t_step=0.5, ref_tau=0.3),
+        defaults=dict(_COMMON, theta_start=math.radians(60.0), theta_ref=math.radians(65.0), t_step=0.5, ref_tau=0.3),
         outputs=("theta", "dp", "slip_margin"),
         key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))
 
