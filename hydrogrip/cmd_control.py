@@ -228,6 +228,24 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
     return model, res
 
 
+def _corner_run(scene: str, P, ovr: dict, **args):
+    """Run a hold-and-push scene at a corner on its 240 mm ball; where the ball has no held rest there (a sphere of
+    that size is carried by its pads' friction only: 20 kg has none at any bend, docs/paper_reproduction.md), on
+    the paper's 20 kg object instead, the stack of plates of payload-test. Returns ``(metrics, object)``."""
+    from hydrogrip import scenes
+    from hydrogrip.dynamics.errors import HydrogripError
+    from hydrogrip.scenes_grasp import PLATES
+
+    try:
+        return scenes.run(scene, params=P, overrides=ovr, **args).metrics, "ball"
+    except HydrogripError as e:
+        first = e
+    try:
+        return scenes.run(scene, params=P.with_overrides(PLATES), overrides=ovr, **args).metrics, "plates"
+    except HydrogripError as e:
+        raise HydrogripError(f"on the ball: {first}; on the plates: {e}") from None
+
+
 def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0, progress=None) -> dict:
     """The nonlinear closed loop with the tuned gains at the design point and at the worst corner of the
     robust set: the demo push (dip, recovery into 0.5° and 0.2°) and the shipped step (overshoot, peak
@@ -261,7 +279,7 @@ def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0
         try:
             sc = scenes.get("disturbance")
             ovr = dict(_levels(sc.default_overrides), **sens)
-            d = scenes.run("disturbance", params=P, overrides=ovr, mass=m, theta_ref=th, **a).metrics
+            d, row["object"] = _corner_run("disturbance", P, ovr, mass=m, theta_ref=th, **a)
             row.update(dip_deg=d["max_angle_deviation_deg"], recovery_s=d["recovery_time_s"],
                        recovery_fine_s=d["recovery_time_fine_s"], push_peak_voltage_v=d.get("peak_voltage_v"),
                        push_verdict=d["verdict"])
@@ -274,7 +292,7 @@ def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0
             progress.update()
         try:
             ovr = dict(_levels(scenes.get("step").default_overrides), **sens)
-            s = scenes.run("step", params=P, overrides=ovr, mass=m, **a).metrics
+            s, row["step_object"] = _corner_run("step", P, ovr, mass=m, **a)
             row.update(step_overshoot_pct=s["overshoot_pct"], step_peak_voltage_v=s.get("peak_voltage_v"),
                        step_min_friction_margin_n=s["min_friction_margin_n"], step_verdict=s["verdict"])
         except Exception as e:  # noqa: BLE001
