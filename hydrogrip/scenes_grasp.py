@@ -132,7 +132,7 @@ if "drop-test" not in scenes.REGISTRY:
         outputs=("theta", "dp", "object.height"), key_metrics=("drop_push_n",)))
     scenes.register(scenes.Scene(
         "grasp", "closed loop: the fingers close from 10° onto the ball on a support, then the support is removed",
-        object="body", t_end=4.0, run=_grasp, default_overrides="oil=air", validate=_validate_grasp,
+        object="body", t_end=4.0, run=_grasp, default_overrides="oil=air,sensors=lag", validate=_validate_grasp,
         defaults=dict(_BASE, theta_start=math.radians(10.0), t_step=0.2, support_off=2.0, support_gap=1e-3),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))
     scenes.METRIC_UNITS.setdefault("contact_s", "1")
