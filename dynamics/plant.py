@@ -234,6 +234,9 @@ class PlantModel:
         A = assemble(self.system, lambda name: getattr(fid, name) if name in COMPONENT_LEVELS else None, self.params)
         b = A.builder
         self.components = A.components
+        #: the connection sets (lists of ``(component, port)``), who defines each of their variables
+        #: (``{(set index, var): [ends]}``), and the causality chosen for components that offer several
+        self.connection_sets, self.set_definers, self.causality = A.sets, A.definer, dict(A.causality)
         self.states, self.inputs, self.outputs = b.states, b.inputs, b.outputs
         self.x = ca.vertcat(*b.x)
         self.u = ca.vertcat(*b.u)
@@ -381,8 +384,11 @@ class PlantModel:
     @property
     def rest_choices(self) -> dict[str, str]:
         """``{state: how it is fixed at rest}`` for the states whose derivative vanishes at rest for any value
-        (statically indeterminate: the friction grasp's bristle deflections), as their components declare."""
-        return {v.name: self._steady[v.name][2] for i, v in enumerate(self.states) if self._closure(i)}
+        (statically indeterminate: the friction grasp's bristle deflections, a closed check valve's cavity), as their
+        components declare: ``"how: description"`` with ``how`` one of ``history``, ``declared``, ``homotopy``
+        (:meth:`~.components.interfaces.Context.rest_closure`)."""
+        return {v.name: f"{self._steady[v.name][3]}: {self._steady[v.name][2]}"
+                for i, v in enumerate(self.states) if self._closure(i)}
 
     @cached_property
     def _op_solver(self):

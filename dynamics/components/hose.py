@@ -11,8 +11,9 @@ Level ``laminar``: ``p_b = p_a − R_h q`` with ``q`` the flow through the hose 
 Poiseuille: the drop is proportional to the flow); dissipated power ``R_h q²``. Both ports are ``chamber``
 ports: the chamber's volume, nominal volume and rest pressure pass through unchanged (the hose's own oil
 volume is neglected). Causality: the hose reads the node's pressure at ``a`` and the fingers' flow at
-``b``, so it needs dynamic fingers (compressible oil); with quasi-static fingers both sides would define
-the pressure and the assembly says so.
+``b`` next to compressible oil (causality ``forward``), and the fingers' pressure at ``b`` and the node's
+flow at ``a`` next to quasi-static fingers (``backward``); the assembly picks the one that fits
+(:func:`~hydrogrip.dynamics.assembly.choose_causality`), so the hose works at every rung.
 """
 
 from __future__ import annotations
@@ -43,12 +44,20 @@ class Hose(Component):
         return {"a": Port("chamber", description="from the high-side node"),
                 "b": Port("chamber", description="to the fingers")}
 
+    def causalities(self):
+        return ("forward", "backward")
+
     def build(self, c):
         q = c.params("hose", "R_h")
         a, b = c.port("a"), c.port("b")
-        flow = -b.q                                  # on towards the fingers (b.q is into the hose at b)
-        c.define("b", "p", a.p - q.R_h * flow)
-        c.define("a", "q", flow)                     # what goes on to the fingers comes in at a
+        if self.causality == "backward":             # the fingers side gives the pressure (quasi-static fingers)
+            flow = a.q                               # what comes in at a goes on to the fingers
+            c.define("a", "p", b.p + q.R_h * flow)
+            c.define("b", "q", -flow)
+        else:                                        # the node side gives the pressure (compressible oil)
+            flow = -b.q                              # on towards the fingers (b.q is into the hose at b)
+            c.define("b", "p", a.p - q.R_h * flow)
+            c.define("a", "q", flow)                 # what goes on to the fingers comes in at a
         for var in ("V", "V_nom", "p_rest"):
             c.define("a", var, getattr(b, var))
         c.power("loss", q.R_h * flow * flow)

@@ -151,9 +151,20 @@ class Component:
                              f"(valid: {', '.join(self.LEVELS)})")
         self.name, self.level, self.plant_params = name, level, params
 
+    #: the causality the assembly chose for this instance (one of :meth:`causalities`), set before :meth:`build`
+    causality: str = ""
+
     def ports(self) -> dict[str, Port]:
         """The ports of this component at its level."""
         return {}
+
+    def causalities(self) -> tuple[str, ...]:
+        """The causalities this component can be built in at its level (default: one, ``""``). A pass-through
+        (a hose, an in-line accumulator) offers two: ``("forward", "backward")``, reading the pressure on its
+        first or on its second port; :func:`~hydrogrip.dynamics.assembly.assemble` picks the one under which
+        every connection set has each variable defined once, and sets :attr:`causality` before
+        :meth:`build`."""
+        return ("",)
 
     def build(self, c: "Context") -> None:
         """Declare parameters, states, inputs, equations, outputs and energy terms on ``c``."""
@@ -323,14 +334,22 @@ class Context:
         if retry:
             self._b.retries[state.name()] = tuple(float(v) for v in retry)
 
-    def rest_closure(self, state: ca.SX, residual, description: str):
+    #: how a rest closure fixes its state (:meth:`rest_closure`)
+    REST_HOW = ("history", "declared", "homotopy")
+
+    def rest_closure(self, state: ca.SX, residual, description: str, how: str = "history"):
         """How ``state`` is fixed at rest when its derivative vanishes for any value (a statically indeterminate
         state: the bristle deflection of a sticking contact, a closed check valve's cavity). ``residual`` (zero
         at the chosen rest, an expression of the states, inputs and parameters) replaces the state's
         derivative row in the steady-state solve; ``description`` says the choice in words (it is reported by
-        :attr:`PlantModel.rest_choices`)."""
+        :attr:`PlantModel.rest_choices`). ``how`` is the kind of choice: ``history`` (what the state's past
+        leaves: the pre-sliding deflection since the fingers closed), ``declared`` (a value the component's
+        parameters declare), ``homotopy`` (the rest of the neighbouring case the state's indeterminacy is the
+        limit of: a closed check valve's cavity at the pressure it had with the valve just open)."""
+        if how not in self.REST_HOW:
+            raise RuntimeError(f"rest_closure of '{state.name()}': how = {how!r} is not one of {', '.join(self.REST_HOW)}")
         name = state.name()
-        self._b.steady[name] = ("closure", residual, description)
+        self._b.steady[name] = ("closure", residual, description, how)
 
     def conserve(self, quantity: str, held, reference, *, balance: ca.SX | None = None, nominal=None,
                  unit="", description=""):

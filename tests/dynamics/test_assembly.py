@@ -116,7 +116,9 @@ def test_component_order_sets_only_the_vector_order():
 
 @pytest.mark.parametrize("conns, message", [
     (lambda c: c[1:], "not connected: motor.flange, pump.shaft"),
-    (lambda c: c + (("motor.flange", "oil.sense"),), "connected more than once"),
+    # a port on two connections joins them into one connection set: two pressure taps on one node both define p
+    (lambda c: c + (("oil.sense", "reservoir.sense"),), "oil.sense.p, reservoir.sense.p [Pa] on one node: 2 ports define it"),
+    (lambda c: c + (("motor.flange", "oil.sense"),), "cannot connect 'motor.flange' (rotational"),
     (lambda c: tuple(x for x in c if x not in (("motor.flange", "pump.shaft"), ("oil.sense", "sensors.p_high")))
      + (("motor.flange", "oil.sense"), ("pump.shaft", "sensors.p_high")),
      "cannot connect 'motor.flange' (rotational: omega [rad/s], tau [N.m], J [kg.m2]) to 'oil.sense' (pressure: p [Pa])"),
@@ -131,11 +133,36 @@ def test_connection_errors_name_the_ports(conns, message):
 
 
 def test_a_variable_defined_by_both_sides_is_refused():
-    """The hose needs the fingers to define the flow; quasi-static fingers define the pressure instead.
+    """Two pressure taps wired to each other: both define the pressure (and the sensor's two inputs, wired to
+    each other, are read and defined by neither).
 
     Check: interface — a variable defined by both sides of a connection is refused.
     """
-    with pytest.raises(AssemblyError, match="both sides define it"):
+    conns = tuple(c for c in GRIPPER.connections if c not in (("oil.sense", "sensors.p_high"),
+                                                               ("reservoir.sense", "sensors.p_low")))
+    bad = System(GRIPPER.components, conns + (("oil.sense", "reservoir.sense"), ("sensors.p_high", "sensors.p_low")))
+    with pytest.raises(AssemblyError, match="'oil.sense.p' \\[Pa\\] / 'reservoir.sense.p': both sides define it"):
+        PlantModel(Fidelity.named("standard"), system=bad)
+
+
+def test_the_hose_finds_its_causality_and_names_its_loop():
+    """The hose reads the node's pressure next to compressible oil (standard, full: causality forward); with no
+    resistance it is the plant without it, bit for bit. Next to quasi-static fingers (minimal) it would read their
+    pressure (backward), but then the pump's leakage depends on its outlet pressure, which depends on the hose's
+    drop, which depends on the pump's flow: an algebraic loop, named in the error.
+
+    Check: consistency — the R → 0 limit of the hose is the plant without it; interface — the loop is named.
+    """
+    for rung in ("standard", "full"):
+        base = PlantModel(Fidelity.named(rung))
+        hose = PlantModel(Fidelity.named(rung), PlantParams().with_group("hose", HoseParams(R_h=0.0)), system=WITH_HOSE)
+        assert hose.causality == {"hose": "forward"}
+        assert hose.state_names == base.state_names
+        x, u = base.operating_point(math.radians(40.0))
+        x = x * 1.01
+        p = np.array([base.p_nominal[base.index("p", n)] if n != "hose.R_h" else 0.0 for n in hose.param_names])
+        assert np.array_equal(hose.derivatives(x, u + 0.1, p), base.derivatives(x, u + 0.1))
+    with pytest.raises(AssemblyError, match="algebraic loop: .*hose.a"):
         PlantModel(Fidelity.named("minimal"), system=WITH_HOSE)
 
 
