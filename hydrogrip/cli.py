@@ -18,7 +18,7 @@ from hydrogrip.cmdutil import close_all_progress
 
 #: command modules, in the order their commands appear in ``--help``
 COMMAND_MODULES = ("cmd_static", "cmd_figures", "cmd_simulate", "cmd_control", "cmd_fmu", "cmd_ssp",
-                   "cmd_montecarlo", "cmd_design")
+                   "cmd_montecarlo", "cmd_design", "cmd_system")
 
 
 class _Parser(argparse.ArgumentParser):
