@@ -56,6 +56,9 @@ def register(subparsers) -> None:
     e.add_argument("--fmi-version", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     e.add_argument("--what", choices=("plant", "controller"), default="plant", help="what to export (default plant)")
     e.add_argument("--fidelity", choices=list(PRESETS), default="standard", help="fidelity rung (default standard)")
+    e.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: export that system instead of the built-in gripper (the file travels in "
+                        "the FMU, so check-fmu rebuilds the same native model)")
     e.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
                    help="override one component's level; repeatable ("
                         + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items()) +
@@ -124,8 +127,16 @@ def _model(args):
 
     comps = parse_assignments(args.component, "--component")
     comps.setdefault("object", "weight-contact")
-    fid = Fidelity.named(args.fidelity, comps)
-    params = PlantParams.named(args.params, w="fem")
+    circ = None
+    if getattr(args, "system", None):
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.load(args.system)
+        fid = circ.fidelity(args.fidelity, comps)
+        params = circ.params(PlantParams.named(args.params, w="fem"))
+    else:
+        fid = Fidelity.named(args.fidelity, comps)
+        params = PlantParams.named(args.params, w="fem")
     sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     from hydrogrip.cmdutil import refuse_unused
 
@@ -134,6 +145,11 @@ def _model(args):
     if sets:
         params = params.with_overrides(sets)
     meta = {"what": args.what, "fidelity": fid.as_dict(), "params": {"set": args.params, "overrides": sets}}
+    if circ is not None:
+        import os
+
+        meta["system"] = {"file": os.path.basename(args.system), "text": circ.text}
+        return circ.model(fid, params), meta
     return PlantModel(fid, params), meta
 
 
@@ -347,8 +363,16 @@ def _native_model(meta):
 
     pm = meta.get("params", {})
     params = PlantParams.named(pm.get("set", "default"), w="fem")
+    circ = None
+    if meta.get("system"):   # exported from a circuit file: the file's text travels in the FMU
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.parse(meta["system"]["text"], meta["system"].get("file", "<circuit>"))
+        params = circ.params(params)
     if pm.get("overrides"):
         params = params.with_overrides(pm["overrides"])
+    if circ is not None:
+        return circ.model(Fidelity(**meta["fidelity"]), params)
     return PlantModel(Fidelity(**meta["fidelity"]), params)
 
 
@@ -376,7 +400,7 @@ def _check_plant(args, meta, problems, t_end):
     runs.append(check.compare_initialisation(args.fmu, model))
     if "object.m" in model.param_names and obj != "none":
         runs.append(check.compare_initialisation(args.fmu, model, {"object.m": 5.0}, "m = 5 kg"))
-        m5 = type(model)(model.fidelity, model.params.with_overrides({"object.m": 5.0}))
+        m5 = type(model)(model.fidelity, model.params.with_overrides({"object.m": 5.0}), system=model.system)
         x5, sched5 = sc.setup(m5, a)
         _, runs5 = check.compare_with_native(args.fmu, m5, x5, sched5, t_end, me_rtol=args.me_rtol,
                                              cs_step=args.cs_step, cs_rtol=args.cs_rtol, kinds=("CoSimulation",),

@@ -56,6 +56,9 @@ def register(subparsers) -> None:
                    help=Q["t_end"].help() + " (default: the scene's)")
     p.add_argument("--fidelity", default=None, choices=list(PRESETS),
                    help="fidelity rung (default: the scene's)")
+    p.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: run the scene on that system instead of the built-in gripper (its pinned "
+                        "levels act as --component; see hydrogrip system show FILE)")
     p.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
                    help="override one component's level; repeatable ("
                         + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items() if c != "object")
@@ -255,16 +258,28 @@ def handler(args) -> int:
         outputs.file(args.plot, "--plot", (".png", ".pdf", ".svg"))
     apply_memory_flag(args)
     params = PlantParams.named(args.params, w=args.w)
+    circ = None
+    if args.system:   # the circuit file: its components' parameters over --params, --set over both
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.load(args.system)
+        params = circ.params(params)
     sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     if sets:
         params = params.with_overrides(sets)
     overrides = parse_assignments(args.component, "--component")
+    if circ is not None:
+        overrides = {**circ.pinned, **overrides}
     scene_args = _scene_args(args, sc)
     for k in scene_args:
         a = scenes.ARGS.get(k)
         if a is not None and a.param and a.param in sets and k not in sc.defaults:
             raise InputError(f"{a.flag} and --set {a.param}=… set the same parameter: give it once")
-    _check_requests(args, sc, overrides, sets, scene_args)
+    fid = _check_requests(args, sc, overrides, sets, scene_args)
+    model = None
+    if circ is not None:
+        _, model_params = scenes.resolve_args(sc, scene_args, params)
+        model = circ.model(fid, model_params)
     horizon = sc.t_end if args.t_end is None else args.t_end
     options = _options(args, horizon, closed_loop=is_closed_loop(sc))
     bar = Progress(f"hydrogrip simulate {sc.name}", quiet=args.quiet)
@@ -274,7 +289,7 @@ def handler(args) -> int:
         with warnings.catch_warnings(record=True) as caught:  # a Python warning is a `warning:` line, as the rest
             warnings.simplefilter("always")
             sr = scenes.run(sc, fidelity=args.fidelity, overrides=overrides or None, params=params,
-                            options=options, t_end=horizon,
+                            options=options, t_end=horizon, model=model,
                             progress=lambda done, end: bar.callback(100.0 * done / end if end else 100, 100),
                             **scene_args)
     py_warnings = []
@@ -299,6 +314,8 @@ def handler(args) -> int:
     summary = _summary(sr, options, command_wall_s())
     if args.out:
         summary["csv_rows"] = int(len(res.t))
+    if circ is not None:
+        summary["system"] = {"file": args.system, "name": circ.name, "states": sr.model.state_names}
     summary["warnings"] = list(sr.warnings) + [w for w in py_warnings if w not in sr.warnings]
     if held["lines"]:
         summary["native_log"] = held["lines"]

@@ -49,10 +49,12 @@ class Accumulator(Component):
         return ("forward", "backward")
 
     def build(self, c):
-        q = c.params("accumulator", "C_a", "R_a", "V_max")
+        q = c.params("accumulator", "C_a", "R_a")
         a, b = c.port("a"), c.port("b")
         n = self.name
-        V = c.state(f"{n}.V", "m3", "oil in the accumulator", 0.0, nominal=1e-6, hi=q.V_max,
+        # the stroke is a bound, not a term of an equation: a number from the parameter set (not a model parameter)
+        ps = self.plant_params.sets().get("accumulator") or AccumulatorParams()
+        V = c.state(f"{n}.V", "m3", "oil in the accumulator", 0.0, nominal=1e-6, hi=float(ps.V_max),
                     bound_message=f"the accumulator '{n}' is full (its piston on its stop at accumulator.V_max)",
                     bound_reason="accumulator full")
         if self.causality == "backward":

@@ -38,8 +38,9 @@ class CheckParams(ParamSet):
                         "example: the pump's full delivery at 0.2 MPa over cracking", estimate=True, lo_open=True)
     p_crack: float = param(2e4, "Pa", 0.0, 1e6, "cracking pressure (a − cavity)", "example: 0.2 bar spring",
                            estimate=True)
-    dp_cv_s: float = param(1e3, "Pa", 1e-3, 1e5, "rounding length of the opening kink", "numerics: smoothing",
-                           lo_open=True)
+    dp_cv_s: float = param(500.0, "Pa", 1e-3, 1e5, "rounding length of the opening kink (p_crack/40 by default: "
+                           "at rest, Δp = 0, the flow is e^-40 of the open valve's scale, ~1e-24 m3/s)",
+                           "numerics: smoothing", lo_open=True)
     V_c: float = param(1e-6, "m3", 1e-9, 1e-3, "cavity volume between the seat and the pump inlet",
                        "example: 1 cm³", estimate=True, lo_open=True)
     p_hold: float = param(0.0, "Pa", -1e5, 1e7, "cavity gauge pressure at rest (level cavity-held)",
