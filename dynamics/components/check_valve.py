@@ -70,10 +70,11 @@ class CheckValve(Component):
         if self.level == "cavity":
             c.rest_closure(p_c, p_c - a.p, f"{n}: the cavity at the inlet pressure, the valve just open "
                                            "(as without the valve)", how="homotopy")
+            c.guess(p_c, a.p)
         else:
             hold = c.params("check", "p_hold").p_hold
             c.rest_closure(p_c, p_c - hold, f"{n}: the cavity at check.p_hold", how="declared")
-        c.guess(p_c, a.p)
+            c.guess(p_c, hold)
         c.conserve("oil", q.V_c * (1 + p_c / beta), q.V_c, unit="m3")
         c.power("loss", Q * (a.p - p_c))
         c.power("stored", 0.5 * q.V_c * p_c * p_c / beta)

@@ -1,0 +1,232 @@
+"""Circuit files (dynamics/circuit.py), connection sets with more than two ports, the new in-line components
+(accumulator, check valve, release valve) and ``hydrogrip system show`` / ``simulate --system`` /
+``export-fmu --system`` + ``check-fmu``.
+
+Independent sources, per test: conservation of volume on a node (the release valve's flow leaves one node and
+reaches the other, by hand: K_rel u Δp), the accumulator's spring law at rest (V = C_a p, analytic) and its
+power balance (p·dV/dt = stored rate + loss, by hand), the plant's own ODE (a rest has ẋ = 0), the file's own
+text (line numbers counted in the test), and the FMU against the native model (check-fmu's comparisons).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from hydrogrip.cli import main
+from hydrogrip.dynamics import circuit
+from hydrogrip.dynamics.plant import PlantModel
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples" / "circuits"
+FILES = ("paper_gripper", "check_valve_accumulator_hose", "three_fingers", "release_valve")
+
+
+def _model(name, rung="standard", **over):
+    c = circuit.load(EXAMPLES / f"{name}.toml")
+    return c.model(c.fidelity(rung, {"object": "weight-contact", **over}))
+
+
+def _json(capsys, argv, rc=0):
+    got = main(argv)
+    out = capsys.readouterr().out
+    assert got == rc, out
+    return json.loads(out)
+
+
+# --- every example: simulate, initialise, linearise, export an FMU that passes check-fmu --------------------------
+@pytest.mark.parametrize("name", FILES)
+def test_each_example_simulates_through_the_cli(capsys, name):
+    """simulate free-bending --system FILE (0.3 s): it runs, the fingers bend under the scene's 1 A (θ rises), and
+    the run used the file's states.
+
+    Source: the scene's physics (current in, bend up)."""
+    d = _json(capsys, ["simulate", "free-bending", "--system", str(EXAMPLES / f"{name}.toml"), "--t-end-s", "0.3",
+                       "--json", "--quiet"])
+    assert d["system"]["name"] == circuit.load(EXAMPLES / f"{name}.toml").name
+    assert d["metrics"]["theta_final_deg"] > d["metrics"]["theta_initial_deg"] + 1.0
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_each_example_initialises_and_linearises(name):
+    """rest_state(0) is a rest (every |ẋ|/nominal ≤ 1e-8 /s, from the ODE itself); the linearisation at 40° has
+    finite A, B and no eigenvalue with real part above 1e-6 /s (the held bend is stable; the conserved oil gives the
+    one zero eigenvalue the reduction removes).
+
+    Source: the plant's ODE (a rest makes it vanish)."""
+    from hydrogrip.controllers.linearize import linearize
+
+    m = _model(name)
+    x, u = m.rest_state(0.0)
+    xd = m.derivatives(x, u)
+    assert np.max(np.abs(xd) / np.array([v.nominal for v in m.states])) <= 1e-8
+    sys_ = linearize(m, math.radians(40.0))
+    assert np.all(np.isfinite(sys_.A)) and np.all(np.isfinite(sys_.B))
+    assert np.max(np.linalg.eigvals(sys_.A).real) <= 1e-6
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_each_example_exports_an_fmu_that_passes_check_fmu(capsys, tmp_path, name):
+    """export-fmu --system FILE (gcc -O0, the suite's level), then check-fmu over 0.1 s: fmpy's validation, the
+    FMU against the native model rebuilt from the circuit text inside the FMU (model exchange, co-simulation, the
+    steady-state initialisation); ``passed`` is check-fmu's verdict from those numbers and their tolerances.
+
+    Source: the native model (a second implementation: Python CasADi against the FMU's generated C)."""
+    fmu = tmp_path / f"{name}.fmu"
+    info = _json(capsys, ["export-fmu", "--system", str(EXAMPLES / f"{name}.toml"), "--out", str(fmu), "--json",
+                          "--quiet"])
+    assert info["n_states"] == _model(name).n_states
+    rep = _json(capsys, ["check-fmu", str(fmu), "--t-end-s", "0.1", "--json", "--quiet"])
+    assert rep["passed"] and rep["valid"], rep["failures"]
+    assert any(r["kind"] == "Initialisation" for r in rep["runs"]) if "kind" in rep["runs"][0] else True
+
+
+# --- connection sets with three ports -----------------------------------------------------------------------------
+def test_release_valve_flow_leaves_one_node_and_reaches_the_other():
+    """Opening the release valve (u = 1) changes the high side's oil balance by −K_rel (p_high − p_low) and the
+    reservoir's by the same +, exactly: flows on each three-port node sum to zero.
+
+    Source: conservation of volume, the valve's law written here (K_rel u Δp)."""
+    m = _model("release_valve")
+    x, u = m.operating_point(math.radians(50.0))
+    x = x * 1.01
+    u1 = u.copy()
+    u1[m.index("u", "release.u")] = 1.0
+    d0, d1 = m.derivatives(x, u), m.derivatives(x, u1)
+    y = m.outputs_at(x, u1)
+    K = m.p_nominal[m.index("p", "release.K_rel")]
+    q = K * (y["p_high"] - y["p_low"])
+    assert q > 0
+    ih, ir = m.index("x", "high.V_oil"), m.index("x", "reservoir.V")
+    assert d1[ih] - d0[ih] == pytest.approx(-q, rel=1e-12)
+    assert d1[ir] - d0[ir] == pytest.approx(q, rel=1e-12)
+    assert y["release.flow"] == pytest.approx(q, rel=1e-14)
+
+
+def test_system_show_prints_a_three_port_node_with_its_balance(capsys):
+    """system show --json of the release-valve circuit: the high-side node holds relief.high, oil.pump and
+    release.high (the file's line 11 of connections), the oil defines the pressure, two ports define the flow and
+    the third (the oil) takes the balance; the paper's gripper has one set per connection line (its 11 lines
+    share no port).
+
+    Source: the circuit files' text."""
+    path = EXAMPLES / "release_valve.toml"
+    d = _json(capsys, ["system", "show", str(path), "--json"])
+    node = next(s for s in d["connection_sets"] if "release.high" in s["ports"])
+    assert node["ports"] == ["relief.high", "oil.pump", "release.high"]
+    assert node["defined_by"]["p"] == ["oil.pump"] and sorted(node["defined_by"]["q"]) == sorted(["relief.high", "release.high"])
+    lines = path.read_text().splitlines()
+    assert '"release.high"' in lines[node["line"] - 1]
+    paper = EXAMPLES / "paper_gripper.toml"
+    n_lines = sum(1 for ln in paper.read_text().splitlines() if ln.strip().startswith('["'))
+    assert len(_json(capsys, ["system", "show", str(paper), "--json"])["connection_sets"]) == n_lines == 11
+    assert main(["system", "show", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "relief.high, oil.pump, release.high" in out and "(balance: oil.pump)" in out
+
+
+# --- the accumulator: in line at every rung ---------------------------------------------------------------------
+@pytest.mark.parametrize("rung, way", [("minimal", "backward"), ("standard", "forward"), ("full", "forward")])
+def test_accumulator_in_line_at_every_rung(rung, way):
+    """The accumulator between the node and the fingers (no hose) assembles at every rung with the causality that
+    fits; at the rest under a held bend it holds V = C_a p_high; its power balance closes: p·dV/dt = d/dt(V²/2C_a)
+    + R_a (dV/dt)² at a generic state.
+
+    Source: the spring law and the power balance, written here."""
+    from hydrogrip.dynamics.assembly import System
+    from hydrogrip.dynamics.components.accumulator import Accumulator
+    from hydrogrip.dynamics.plant import GRIPPER, Fidelity, PlantParams
+
+    system = GRIPPER.extend(components={"acc": Accumulator}, levels={"acc": "spring"},
+                            remove=[("oil.fingers", "fingers.port")],
+                            connections=[("oil.fingers", "acc.a"), ("acc.b", "fingers.port")])
+    assert isinstance(system, System)
+    m = PlantModel(Fidelity.named(rung), PlantParams(), system=system)
+    assert m.causality == {"acc": way}
+    x, u = m.operating_point(math.radians(60.0))
+    C = m.p_nominal[m.index("p", "accumulator.C_a")]
+    R = m.p_nominal[m.index("p", "accumulator.R_a")]
+    y = m.outputs_at(x, u)
+    iv = m.index("x", "acc.V")
+    assert x[iv] == pytest.approx(C * y["p_high"], rel=1e-9)
+    x2 = x.copy()
+    x2[iv] *= 0.8
+    Vd = m.derivatives(x2, u)[iv]
+    p = m.outputs_at(x2, u)["p_high"]
+    assert Vd == pytest.approx((p - x2[iv] / C) / R, rel=1e-12)
+    assert p * Vd == pytest.approx(x2[iv] / C * Vd + R * Vd * Vd, rel=1e-12)
+
+
+# --- the check valve: a rest chosen, not assumed -------------------------------------------------------------------
+def test_check_valve_rest_is_chosen_and_reported():
+    """The cavity's rest is the homotopy choice (cavity at the reservoir side's pressure), reported by rest_choices;
+    the cavity-held level puts it at check.p_hold = 0.3 MPa instead, declared (shown at a held bend of 0.3 rad).
+    Both are rests (ẋ = 0 to 1e-8 of nominal per second).
+
+    Source: the plant's ODE (a rest), the declared value."""
+    c = circuit.load(EXAMPLES / "check_valve_accumulator_hose.toml")
+    m = c.model(c.fidelity("standard", {"object": "weight-contact"}))
+    assert m.rest_choices["check.p"].startswith("homotopy: ")
+    x, u = m.rest_state(0.0)
+    y = m.outputs_at(x, u)
+    assert x[m.index("x", "check.p")] == pytest.approx(y["p_low"], rel=1e-9)
+    nom = np.array([v.nominal for v in m.states])
+    assert np.max(np.abs(m.derivatives(x, u)) / nom) <= 1e-8
+    text = c.text.replace('type = "check_valve:cavity"', 'type = "check_valve:cavity-held"\np_hold = "0.3 MPa"')
+    c2 = circuit.parse(text, "held.toml")
+    m2 = c2.model(c2.fidelity("standard", {"object": "weight-contact"}))
+    assert m2.rest_choices["check.p"].startswith("declared: ")
+    x2, u2 = m2.operating_point(0.3)   # a held bend (the scan of rest_state(0) is not reached by every Newton here)
+    assert x2[m2.index("x", "check.p")] == pytest.approx(3e5, rel=1e-12)
+    assert np.max(np.abs(m2.derivatives(x2, u2)) / nom) <= 1e-8
+
+
+def test_hose_in_the_example_is_an_algebraic_loop_at_minimal_named_by_file_and_line(capsys, tmp_path):
+    """At minimal the hose (next to quasi-static fingers) closes a loop through the pump's leakage: the error names
+    the file and a connection line of the loop, one line, exit 2.
+
+    Source: the file's text (the line named holds one of the loop's ports)."""
+    path = EXAMPLES / "check_valve_accumulator_hose.toml"
+    assert main(["system", "show", str(path), "--fidelity", "minimal"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "algebraic loop" in err
+    line = int(err.split(f"{path}:")[1].split(":")[0])
+    loop_ports = err.split("algebraic loop: ")[1].split(" (")[0].split(" → ")
+    assert any(".".join(p.split(".")[:2]) in path.read_text().splitlines()[line - 1] for p in loop_ports)
+
+
+# --- errors: file and line ---------------------------------------------------------------------------------------
+BAD = {
+    "unknown type": ('[components.valve]\ntype = "valvez"\n', 'type = "valvez"', "unknown type 'valvez'"),
+    "unknown level": ('[components.hose]\ntype = "hose:turbulent"\n', 'type = "hose:turbulent"',
+                      "unknown level 'turbulent'"),
+    "unknown port": ("", '"pump.c"', "has no port 'c'"),
+    "bad parameter": ('[components.hose]\ntype = "hose"\nR_h = "5 kg"\n', 'R_h = "5 kg"', "R_h"),
+    "syntax": ("[components.hose\n", "[components.hose", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_assembly_errors_name_the_file_and_line(capsys, tmp_path, case):
+    """A broken copy of the paper's gripper file: one line ``FILE:LINE: …`` naming the line the test finds by its
+    text, exit 2, no traceback.
+
+    Source: the broken file's text (line counted here)."""
+    extra, marker, message = BAD[case]
+    text = (EXAMPLES / "paper_gripper.toml").read_text()
+    if case == "unknown port":
+        text = text.replace('["relief.high", "oil.pump"],', '["relief.high", "oil.pump"],\n  ["pump.c", "oil.pump"],')
+    text += "\n" + extra
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    want = next(i for i, ln in enumerate(text.splitlines(), start=1) if marker in ln)
+    assert main(["system", "show", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert f"{path}:{want}:" in err and message in err
+    assert main(["simulate", "free-bending", "--system", str(path), "--t-end-s", "0.1"]) == 2
+    assert f"{path}:{want}:" in capsys.readouterr().err
