@@ -19,7 +19,8 @@
     "oil.beta" = "1.2 GPa"
 
 The instances of the gripper's own types (:data:`GRIPPER_TYPES`: fingers, oil, …) are named as their type (the
-fidelity rung names its levels so); the other types take any name (``hose``, ``acc2``). Components are built in
+fidelity rung names its levels so); the other types take any name (``hose``, ``acc2``). A component class of your
+own is named by its import path, ``type = "mypackage.valves.Orifice:linear"``: one file, no registration. Components are built in
 the file's order (the order of the state vector). Every error names the file and line, in one line.
 """
 
@@ -222,6 +223,23 @@ def load(path) -> Circuit:
     return parse(text, path)
 
 
+def _import_class(dotted: str, c: Circuit, where):
+    """The :class:`~.components.interfaces.Component` subclass ``package.module.Class`` (importable from the
+    Python path, e.g. a file beside your circuit with ``PYTHONPATH=.``)."""
+    import importlib
+
+    from .components.interfaces import Component
+
+    mod, _, cname = dotted.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(mod), cname)
+    except (ImportError, AttributeError) as e:
+        raise c.error(f"type '{dotted}': cannot import it ({e})", where) from None
+    if not (isinstance(cls, type) and issubclass(cls, Component)):
+        raise c.error(f"type '{dotted}' is not a Component class", where)
+    return cls
+
+
 def parse(text: str, path: str = "<circuit>") -> Circuit:
     try:
         data = tomllib.loads(text)
@@ -245,8 +263,12 @@ def parse(text: str, path: str = "<circuit>") -> Circuit:
         t = str(spec["type"])
         typ, _, level = t.partition(":")
         where = ("param", name, "type")
+        if "." in typ and typ not in TYPES:        # a component class of your own: "package.module.Class"
+            cls = _import_class(typ, c, where)
+            TYPES[typ] = (cls, next(iter(cls.PARAMS), typ.rsplit(".", 1)[1].lower()))
         if typ not in TYPES:
-            raise c.error(f"component '{name}': unknown type '{typ}' (types: {', '.join(TYPES)})", where, name)
+            raise c.error(f"component '{name}': unknown type '{typ}' (types: {', '.join(TYPES)}, or a class of "
+                          "your own as \"package.module.Class\")", where, name)
         cls, group = TYPES[typ]
         if level and level not in cls.LEVELS:
             raise c.error(f"component '{name}': unknown level '{level}' of type {typ} (levels: {', '.join(cls.LEVELS)})",

@@ -230,3 +230,34 @@ def test_assembly_errors_name_the_file_and_line(capsys, tmp_path, case):
     assert f"{path}:{want}:" in err and message in err
     assert main(["simulate", "free-bending", "--system", str(path), "--t-end-s", "0.1"]) == 2
     assert f"{path}:{want}:" in capsys.readouterr().err
+
+
+def test_a_component_class_by_its_import_path_is_the_same_model():
+    """``type = "hydrogrip.dynamics.components.release_valve.ReleaseValve:linear"`` (a class of your own, by its import
+    path) builds the model the short name builds, bit for bit.
+
+    Source: the registered short name (a second route to the same class)."""
+    text = (EXAMPLES / "release_valve.toml").read_text()
+    dotted = text.replace('type = "release_valve:linear"',
+                          'type = "hydrogrip.dynamics.components.release_valve.ReleaseValve:linear"')
+    assert dotted != text
+    a = _model("release_valve")
+    c = circuit.parse(dotted, "dotted.toml")
+    b = c.model(c.fidelity("standard", {"object": "weight-contact"}))
+    x, u = a.operating_point(0.5)
+    u[a.index("u", "release.u")] = 0.4
+    assert a.param_names == b.param_names and np.array_equal(a.derivatives(x, u), b.derivatives(x, u))
+
+
+def test_the_line_counts_the_architecture_page_quotes_are_the_files():
+    """docs/architecture.md says what adding each example component took, in lines: those are the files' lengths.
+
+    Source: the files (counted here)."""
+    import re
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    quoted = dict(re.findall(r"`(\w+\.py)`,? \(?(\d+) lines", doc))
+    quoted.update({f: n for f, n in re.findall(r"is `dynamics/components/(\w+\.py)`\n?\((\d+) lines\)", doc)})
+    assert {"accumulator.py", "check_valve.py", "release_valve.py"} <= set(quoted)
+    for f, n in quoted.items():
+        assert len((ROOT / "dynamics" / "components" / f).read_text().splitlines()) == int(n), f
