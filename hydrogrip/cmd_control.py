@@ -80,6 +80,9 @@ def register(subparsers) -> None:
     t.add_argument("--schedule", choices=("auto", "never", "always"), default="auto",
                    help="gain schedule over θ when one pair cannot meet the specs everywhere (default auto)")
     _common_plant(t)
+    t.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: tune on that system instead of the built-in gripper (the closed-loop "
+                        "checks run the scenes on it too)")
     t.add_argument("--structure", choices=("load-ff", "pressure"), default="load-ff",
                    help="control structure: load-ff (load-pressure feedforward + speed feedback, default) or "
                         "pressure (the paper's 2-DOF law over the pressure loop); docs/control.md")
@@ -190,7 +193,7 @@ DEFAULT_NOISE_PCT = 10.0
 
 def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto", fidelity="standard",
              params=None, pm=60.0, gm=10.0, objective="crossover", structure="load-ff", overrides=None,
-             noise_pct=None, progress=None):
+             noise_pct=None, progress=None, circuit=None):
     """Tune at (θ [deg], m [kg]) on the rung ``fidelity`` with component ``overrides`` (``{"sensors":
     "noisy"}``); ``noise_pct``: the current-noise spec [% of the hold current] (default
     :data:`DEFAULT_NOISE_PCT` with noisy sensors); ``progress``: a :class:`~hydrogrip.cmdutil.Progress` (the points
@@ -203,8 +206,12 @@ def run_tune(angle_deg, mass, rate_hz=1000.0, robust="default", schedule="auto",
     Q["theta_design"].check_display(angle_deg, "--angle-deg")
     Q["mass"].check_display(mass, "--mass-kg")
     Q["rate_hz"].check_display(rate_hz, "--rate-hz")
-    fid = Fidelity.named(fidelity, dict(overrides or {}, object="weight-contact"))
-    model = PlantModel(fid, params or PlantParams())
+    if circuit is not None:   # a circuit file (--system): its pinned levels under the overrides
+        fid = circuit.fidelity(fidelity, dict(overrides or {}, object="weight-contact"))
+        model = circuit.model(fid, params or circuit.params())
+    else:
+        fid = Fidelity.named(fidelity, dict(overrides or {}, object="weight-contact"))
+        model = PlantModel(fid, params or PlantParams())
     if noise_pct is None and fid.sensors == "noisy":
         noise_pct = DEFAULT_NOISE_PCT
     if noise_pct is not None and fid.sensors != "noisy":
@@ -250,6 +257,9 @@ def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0
     # the scenes run with their own default levels, and the tuned plant's sensors (the level it designed for)
     sens = {"sensors": model.fidelity.sensors} if model.fidelity.sensors != "ideal" else {}
     a["seed"] = int(seed)
+    from hydrogrip.dynamics.plant import GRIPPER
+
+    system = None if model.system is GRIPPER else model.system     # a circuit file's system (tune --system)
     for name, (th, m, spread) in corners.items():
         P = model.params
         ov = {k: v for k, v in spread_values(model, tuple(tuple(x) for x in spread)).items()
@@ -261,7 +271,7 @@ def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0
         try:
             sc = scenes.get("disturbance")
             ovr = dict(_levels(sc.default_overrides), **sens)
-            d = scenes.run("disturbance", params=P, overrides=ovr, mass=m, theta_ref=th, **a).metrics
+            d = scenes.run("disturbance", params=P, overrides=ovr, mass=m, theta_ref=th, system=system, **a).metrics
             row.update(dip_deg=d["max_angle_deviation_deg"], recovery_s=d["recovery_time_s"],
                        recovery_fine_s=d["recovery_time_fine_s"], push_peak_voltage_v=d.get("peak_voltage_v"),
                        push_verdict=d["verdict"])
@@ -274,7 +284,7 @@ def closed_loop_figures(model, res, angle_deg: float, mass: float, seed: int = 0
             progress.update()
         try:
             ovr = dict(_levels(scenes.get("step").default_overrides), **sens)
-            s = scenes.run("step", params=P, overrides=ovr, mass=m, **a).metrics
+            s = scenes.run("step", params=P, overrides=ovr, mass=m, system=system, **a).metrics
             row.update(step_overshoot_pct=s["overshoot_pct"], step_peak_voltage_v=s.get("peak_voltage_v"),
                        step_min_friction_margin_n=s["min_friction_margin_n"], step_verdict=s["verdict"])
         except Exception as e:  # noqa: BLE001
@@ -302,8 +312,11 @@ def _linear_vs_nonlinear(model, res, theta: float, mass: float, a: dict) -> dict
                               "a stiff damper) against the nonlinear run on the same plant (nonlinear_dip_same_plant_deg)"}
     try:
         fid = model.fidelity.as_dict()
+        from hydrogrip.dynamics.plant import GRIPPER
+
         d = scenes.run("disturbance", fidelity=model.fidelity.replace(object=fid["object"]), params=model.params,
-                       mass=mass, theta_ref=theta, **a).metrics
+                       mass=mass, theta_ref=theta, system=None if model.system is GRIPPER else model.system,
+                       **a).metrics
         out["nonlinear_dip_same_plant_deg"] = d["max_angle_deviation_deg"]
     except Exception as e:  # noqa: BLE001 - reported beside the linear figure
         out["nonlinear_dip_same_plant_deg"] = f"not run: {e}"
@@ -322,13 +335,21 @@ def _tune(args) -> int:
     from hydrogrip.dynamics.plant import Fidelity
 
     params = _params(args, Fidelity.named(args.fidelity, object="weight-contact").as_dict())
+    circ = None
+    if args.system:
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.load(args.system)
+        sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
+        params = circ.params(params)
+        params = params.with_overrides(sets) if sets else params     # --set over the file
     bar = Progress("hydrogrip tune", quiet=args.quiet)
     with native_log("hydrogrip tune", show=not args.json) as (stream, held):
         bar.stream = stream
         model, res = run_tune(args.angle_deg, args.mass_kg, args.rate_hz, args.robust, args.schedule, args.fidelity,
                               params, args.pm_deg, args.gm_db, args.objective, args.structure,
                               overrides=parse_assignments(args.component, "--component"),
-                              noise_pct=args.max_current_noise_pct, progress=bar)
+                              noise_pct=args.max_current_noise_pct, progress=bar, circuit=circ)
         if not args.no_closed_loop:
             res.closed_loop = closed_loop_figures(model, res, args.angle_deg, args.mass_kg, progress=bar)
     bar.stream = None

@@ -19,6 +19,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("system", help="a circuit file (TOML): show its components and connection sets",
                               description=__doc__.split("\n\n")[1])
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (system show prints none)")
     sub = p.add_subparsers(dest="action", metavar="ACTION")
     sub.required = True
     s = sub.add_parser("show", help="print the connection table of a circuit file, assembled")
@@ -28,6 +29,7 @@ def register(subparsers) -> None:
     s.add_argument("--component", action="append", default=[], metavar="COMP=LEVEL",
                    help="override a gripper component's level (repeatable)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--quiet", action="store_true", help="no progress on stderr (it prints none: assembling takes ~1 s)")
     s.set_defaults(func=show_handler)
 
 

@@ -393,10 +393,12 @@ def _apply(fid: Fidelity, overrides) -> Fidelity:
     return Fidelity(**{**fid.as_dict(), **pairs})
 
 
-def build_model(scene: Scene | str, fidelity=None, overrides=None, params: PlantParams | None = None) -> PlantModel:
-    """Assemble the plant a scene needs (only those components)."""
+def build_model(scene: Scene | str, fidelity=None, overrides=None, params: PlantParams | None = None,
+                system=None) -> PlantModel:
+    """Assemble the plant a scene needs (only those components); ``system``: another
+    :class:`~hydrogrip.dynamics.assembly.System` than the built-in gripper (a circuit file's)."""
     sc = get(scene) if isinstance(scene, str) else scene
-    return PlantModel(fidelity_for(sc, fidelity, overrides), params or PlantParams())
+    return PlantModel(fidelity_for(sc, fidelity, overrides), params or PlantParams(), system=system)
 
 
 def _default_params() -> PlantParams:
@@ -451,7 +453,7 @@ def resolve_args(sc: Scene, args: dict, params: PlantParams | None = None) -> tu
 
 def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParams | None = None,
         options: SimOptions | None = None, t_end: float | None = None, model: PlantModel | None = None,
-        progress: Callable | None = None, **args) -> SceneResult:
+        progress: Callable | None = None, system=None, **args) -> SceneResult:
     """Run a scene.
 
     Parameters
@@ -468,6 +470,8 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     progress : callable
         ``progress(t_done, t_end)`` [s], called about ten times during an open-loop run (the run is
         split into ten pieces; once at the end with ``options.compiled``).
+    system : System
+        Another system than the built-in gripper (a circuit file's :meth:`~hydrogrip.dynamics.circuit.Circuit.system`).
     **args :
         Scene arguments (SI) that override the scene's defaults; unknown ones are an error.
     """
@@ -475,7 +479,7 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
     horizon = sc.t_end if t_end is None else t_end
     check_horizon(horizon, f"scene '{sc.name}': t_end")
     a, params = resolve_args(sc, args, params)
-    model = model or build_model(sc, fidelity, overrides, params)
+    model = model or build_model(sc, fidelity, overrides, params, system)
     if "theta_c" in args and model.fidelity.object == "body" and not sc.body_contact_angle:
         raise InputError(f"scene '{sc.name}': --contact-angle-deg (object.theta_c) does not apply to the ball as a "
                          "body, whose contact follows from the pad and ball geometry (it applies to "

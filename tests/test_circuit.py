@@ -95,7 +95,7 @@ def test_release_valve_flow_leaves_one_node_and_reaches_the_other():
     x, u = m.operating_point(math.radians(50.0))
     x = x * 1.01
     u1 = u.copy()
-    u1[m.index("u", "release.u")] = 1.0
+    u1[m.index("u", "u_release")] = 1.0
     d0, d1 = m.derivatives(x, u), m.derivatives(x, u1)
     y = m.outputs_at(x, u1)
     K = m.p_nominal[m.index("p", "release.K_rel")]
@@ -245,7 +245,7 @@ def test_a_component_class_by_its_import_path_is_the_same_model():
     c = circuit.parse(dotted, "dotted.toml")
     b = c.model(c.fidelity("standard", {"object": "weight-contact"}))
     x, u = a.operating_point(0.5)
-    u[a.index("u", "release.u")] = 0.4
+    u[a.index("u", "u_release")] = 0.4
     assert a.param_names == b.param_names and np.array_equal(a.derivatives(x, u), b.derivatives(x, u))
 
 
@@ -261,3 +261,16 @@ def test_the_line_counts_the_architecture_page_quotes_are_the_files():
     assert {"accumulator.py", "check_valve.py", "release_valve.py"} <= set(quoted)
     for f, n in quoted.items():
         assert len((ROOT / "dynamics" / "components" / f).read_text().splitlines()) == int(n), f
+
+
+def test_tune_on_a_circuit_file_with_the_valve_shut_gives_the_built_in_gains(capsys):
+    """tune --system release_valve.toml: with the release valve shut (u_release = 0 at the design point) the
+    linearised loop is the built-in plant's, so the gains are the same to rounding (1e-9 relative).
+
+    Source: the built-in plant (tune without --system)."""
+    argv = ["tune", "--robust", "none", "--no-closed-loop", "--json", "--quiet"]
+    a = _json(capsys, argv + ["--system", str(EXAMPLES / "release_valve.toml")])
+    b = _json(capsys, argv)
+    assert a["feasible"] == b["feasible"]
+    for k in ("kp", "ki", "pressure_kp", "pressure_ki", "phase_margin_deg"):
+        assert a[k] == pytest.approx(b[k], rel=1e-9), k

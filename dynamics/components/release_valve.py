@@ -1,7 +1,7 @@
 """A release valve from the high side to the low side, opened by a command (an optional component).
 
 Level ``linear``: an on/off solenoid valve with a laminar opening, flow ``q = K_rel u (p_high − p_low)`` from
-high to low side, ``u`` ∈ [0, 1] the input ``NAME.u`` (0 shut, the default; 1 open). Loss ``q (p_high −
+high to low side, ``u`` ∈ [0, 1] the input ``u_NAME`` (``u_release``; no dot: python-control reads a dot as SYSTEM.SIGNAL) (0 shut, the default; 1 open). Loss ``q (p_high −
 p_low)``. Ports ``high`` and ``low`` (hydraulic) join the nodes they tap: each is one more port on the
 connection set of the high-side line (relief.high, oil.pump) and of the low side (reservoir.port, relief.low),
 reading the node's pressure and giving its flow.
@@ -24,7 +24,7 @@ class ReleaseParams(ParamSet):
 
 
 class ReleaseValve(Component):
-    """Ports ``high`` and ``low`` (hydraulic); input ``NAME.u`` [1]."""
+    """Ports ``high`` and ``low`` (hydraulic); input ``u_NAME`` [1]."""
 
     LEVELS = ("linear",)
     PARAMS = {"release": ReleaseParams}
@@ -36,7 +36,7 @@ class ReleaseValve(Component):
     def build(self, c):
         k = c.params("release", "K_rel").K_rel
         hi, lo = c.port("high"), c.port("low")
-        u = c.input(f"{self.name}.u", "1", "release valve command (0 shut, 1 open)", 0.0, 0.0, 1.0)
+        u = c.input(f"u_{self.name}", "1", "release valve command (0 shut, 1 open)", 0.0, 0.0, 1.0)
         dp = hi.p - lo.p
         Q = k * u * dp
         c.define("high", "q", Q)
