@@ -51,6 +51,8 @@ def register(subparsers) -> None:
                    help="override one component's level; repeatable ("
                         + "; ".join(f"{c}: {'|'.join(v)}" for c, v in COMPONENT_LEVELS.items()) +
                         "); default: the scene's levels")
+    e.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: the scene's plant is that system instead of the built-in gripper")
     e.add_argument("--params", default="default", metavar="SET", help="parameter set: default, table1 or FILE")
     e.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="override one plant parameter (value in SI or with a unit); repeatable")
@@ -66,7 +68,7 @@ def register(subparsers) -> None:
     e.set_defaults(func=handler)
 
 
-def scene_loop(scene: str = "disturbance", fidelity=None, overrides=None, params=None):
+def scene_loop(scene: str = "disturbance", fidelity=None, overrides=None, params=None, system=None):
     """What the scene's own run builds (hydrogrip.closed_loop): ``dict(model, ctrl, x0, u0, xc0, theta_ref,
     tables, t_end, scene)``; ``tables``: ``{input: [(t, value), ...]}`` of the time-varying input."""
     from hydrogrip import closed_loop, scenes
@@ -76,7 +78,7 @@ def scene_loop(scene: str = "disturbance", fidelity=None, overrides=None, params
         raise InputError(f"export-ssp: scene '{scene}' is not a closed-loop scene ({', '.join(SCENES)})")
     sc = scenes.get(scene)
     a, params = scenes.resolve_args(sc, {}, params)
-    model = scenes.build_model(sc, fidelity, overrides or None, params)
+    model = scenes.build_model(sc, fidelity, overrides or None, params, system)
     ctrl = closed_loop.make_controller(model, a)
     if scene == "step":
         th0, th1 = float(a["theta_start"]), float(a["theta_ref"])
@@ -176,6 +178,13 @@ def handler(args) -> int:
     outputs.file(args.out, "--out", (".ssp",))  # checked before any work
     comps = parse_assignments(args.component, "--component")
     params = PlantParams.named(args.params, w="fem")
+    circ = None
+    if args.system:   # a circuit file: its parameters over --params, its pinned levels under --component
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.load(args.system)
+        params = circ.params(params)
+        comps = {**circ.pinned, **comps}
     sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
     if sets:
         params = params.with_overrides(sets)
@@ -183,13 +192,17 @@ def handler(args) -> int:
 
     bar = Progress("hydrogrip export-ssp", quiet=args.quiet)
     bar.stage("assembling the scene's loop")
-    loop = scene_loop(args.scene, args.fidelity, comps, params)
+    loop = scene_loop(args.scene, args.fidelity, comps, params, circ.system() if circ is not None else None)
     for name in sets:   # a parameter the chosen levels do not use is refused, not dropped
         refuse_unused(loop["model"].fidelity.as_dict(), name, f"--set {name}")
     h = float(args.step_s) if args.step_s is not None else loop["ctrl"].dt / STEPS_PER_SAMPLE
     t_stop = float(args.stop_time_s) if args.stop_time_s is not None else loop["t_end"]
     meta = {"scene": args.scene, "fidelity": loop["model"].fidelity.as_dict(),
             "params": {"set": args.params, "overrides": sets}}
+    if circ is not None:
+        import os
+
+        meta["system"] = {"file": os.path.basename(args.system), "text": circ.text}
     # the FMUs go to a temporary folder (read back to build the archive); only the archive is the output, and
     # it is committed atomically at the end of the transaction
     bar.stage("exporting the plant and controller FMUs (C code, gcc) and the archive")

@@ -274,3 +274,21 @@ def test_tune_on_a_circuit_file_with_the_valve_shut_gives_the_built_in_gains(cap
     assert a["feasible"] == b["feasible"]
     for k in ("kp", "ki", "pressure_kp", "pressure_ki", "phase_margin_deg"):
         assert a[k] == pytest.approx(b[k], rel=1e-9), k
+
+
+def test_export_ssp_takes_the_circuit(capsys, tmp_path):
+    """export-ssp --system release_valve.toml: the archive's plant FMU is the circuit's (it has the release valve's
+    input u_release, which the built-in plant has not) and carries the file's text.
+
+    Source: the circuit file (its component's input)."""
+    import io
+    import zipfile
+
+    out = tmp_path / "rv.ssp"
+    _json(capsys, ["export-ssp", "--system", str(EXAMPLES / "release_valve.toml"), "--out", str(out), "--json",
+                   "--quiet"])
+    z = zipfile.ZipFile(out)
+    plant = zipfile.ZipFile(io.BytesIO(z.read("resources/plant.fmu")))
+    md = plant.read("modelDescription.xml").decode()
+    assert 'name="u_release"' in md and "release_valve:linear" in md
+    assert "u_release" not in PlantModel().input_names
