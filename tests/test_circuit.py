@@ -44,7 +44,7 @@ def test_each_example_simulates_through_the_cli(capsys, name):
     """simulate free-bending --system FILE (0.3 s): it runs, the fingers bend under the scene's 1 A (θ rises), and
     the run used the file's states.
 
-    Source: the scene's physics (current in, bend up)."""
+    Check: interface — the command's happy path; the fingers bend under current."""
     d = _json(capsys, ["simulate", "free-bending", "--system", str(EXAMPLES / f"{name}.toml"), "--t-end-s", "0.3",
                        "--json", "--quiet"])
     assert d["system"]["name"] == circuit.load(EXAMPLES / f"{name}.toml").name
@@ -57,7 +57,7 @@ def test_each_example_initialises_and_linearises(name):
     finite A, B and no eigenvalue with real part above 1e-6 /s (the held bend is stable; the conserved oil gives the
     one zero eigenvalue the reduction removes).
 
-    Source: the plant's ODE (a rest makes it vanish)."""
+    Source: analytic — a rest makes the plant's ODE vanish (ẋ = 0)."""
     from hydrogrip.controllers.linearize import linearize
 
     m = _model(name)
@@ -75,14 +75,16 @@ def test_each_example_exports_an_fmu_that_passes_check_fmu(capsys, tmp_path, nam
     FMU against the native model rebuilt from the circuit text inside the FMU (model exchange, co-simulation, the
     steady-state initialisation); ``passed`` is check-fmu's verdict from those numbers and their tolerances.
 
-    Source: the native model (a second implementation: Python CasADi against the FMU's generated C)."""
+    Source: independent — the native model (Python CasADi against the FMU's generated C)."""
     fmu = tmp_path / f"{name}.fmu"
     info = _json(capsys, ["export-fmu", "--system", str(EXAMPLES / f"{name}.toml"), "--out", str(fmu), "--json",
                           "--quiet"])
     assert info["n_states"] == _model(name).n_states
     rep = _json(capsys, ["check-fmu", str(fmu), "--t-end-s", "0.1", "--json", "--quiet"])
     assert rep["passed"] and rep["valid"], rep["failures"]
-    assert any(r["kind"] == "Initialisation" for r in rep["runs"]) if "kind" in rep["runs"][0] else True
+    kinds = {r["kind"] for r in rep["runs"]}
+    assert {"ModelExchange", "CoSimulation", "Initialisation"} <= kinds
+    assert all(r["passed"] == (not r["failures"]) for r in rep["runs"])
 
 
 # --- connection sets with three ports -----------------------------------------------------------------------------
@@ -90,7 +92,7 @@ def test_release_valve_flow_leaves_one_node_and_reaches_the_other():
     """Opening the release valve (u = 1) changes the high side's oil balance by −K_rel (p_high − p_low) and the
     reservoir's by the same +, exactly: flows on each three-port node sum to zero.
 
-    Source: conservation of volume, the valve's law written here (K_rel u Δp)."""
+    Source: conservation — volume on each node; the valve's law written here (K_rel u Δp)."""
     m = _model("release_valve")
     x, u = m.operating_point(math.radians(50.0))
     x = x * 1.01
@@ -113,7 +115,7 @@ def test_system_show_prints_a_three_port_node_with_its_balance(capsys):
     the third (the oil) takes the balance; the paper's gripper has one set per connection line (its 11 lines
     share no port).
 
-    Source: the circuit files' text."""
+    Check: interface — the connection table against the circuit files' text."""
     path = EXAMPLES / "release_valve.toml"
     d = _json(capsys, ["system", "show", str(path), "--json"])
     node = next(s for s in d["connection_sets"] if "release.high" in s["ports"])
@@ -136,7 +138,7 @@ def test_accumulator_in_line_at_every_rung(rung, way):
     fits; at the rest under a held bend it holds V = C_a p_high; its power balance closes: p·dV/dt = d/dt(V²/2C_a)
     + R_a (dV/dt)² at a generic state.
 
-    Source: the spring law and the power balance, written here."""
+    Source: analytic — the spring law V = C_a p and the power balance, written here."""
     from hydrogrip.dynamics.assembly import System
     from hydrogrip.dynamics.components.accumulator import Accumulator
     from hydrogrip.dynamics.plant import GRIPPER, Fidelity, PlantParams
@@ -167,7 +169,7 @@ def test_check_valve_rest_is_chosen_and_reported():
     the cavity-held level puts it at check.p_hold = 0.3 MPa instead, declared (shown at a held bend of 0.3 rad).
     Both are rests (ẋ = 0 to 1e-8 of nominal per second).
 
-    Source: the plant's ODE (a rest), the declared value."""
+    Source: analytic — a rest makes the ODE vanish; the declared value."""
     c = circuit.load(EXAMPLES / "check_valve_accumulator_hose.toml")
     m = c.model(c.fidelity("standard", {"object": "weight-contact"}))
     assert m.rest_choices["check.p"].startswith("homotopy: ")
@@ -189,7 +191,7 @@ def test_hose_in_the_example_is_an_algebraic_loop_at_minimal_named_by_file_and_l
     """At minimal the hose (next to quasi-static fingers) closes a loop through the pump's leakage: the error names
     the file and a connection line of the loop, one line, exit 2.
 
-    Source: the file's text (the line named holds one of the loop's ports)."""
+    Check: interface — the line named holds one of the loop's ports."""
     path = EXAMPLES / "check_valve_accumulator_hose.toml"
     assert main(["system", "show", str(path), "--fidelity", "minimal"]) == 2
     err = capsys.readouterr().err.strip()
@@ -215,7 +217,7 @@ def test_assembly_errors_name_the_file_and_line(capsys, tmp_path, case):
     """A broken copy of the paper's gripper file: one line ``FILE:LINE: …`` naming the line the test finds by its
     text, exit 2, no traceback.
 
-    Source: the broken file's text (line counted here)."""
+    Check: interface — the line counted here in the broken file's text."""
     extra, marker, message = BAD[case]
     text = (EXAMPLES / "paper_gripper.toml").read_text()
     if case == "unknown port":
@@ -236,7 +238,7 @@ def test_a_component_class_by_its_import_path_is_the_same_model():
     """``type = "hydrogrip.dynamics.components.release_valve.ReleaseValve:linear"`` (a class of your own, by its import
     path) builds the model the short name builds, bit for bit.
 
-    Source: the registered short name (a second route to the same class)."""
+    Check: consistency — the registered short name, a second route to the same class."""
     text = (EXAMPLES / "release_valve.toml").read_text()
     dotted = text.replace('type = "release_valve:linear"',
                           'type = "hydrogrip.dynamics.components.release_valve.ReleaseValve:linear"')
@@ -252,7 +254,7 @@ def test_a_component_class_by_its_import_path_is_the_same_model():
 def test_the_line_counts_the_architecture_page_quotes_are_the_files():
     """docs/architecture.md says what adding each example component took, in lines: those are the files' lengths.
 
-    Source: the files (counted here)."""
+    Check: consistency — the files, counted here."""
     import re
 
     doc = (ROOT / "docs" / "architecture.md").read_text()
@@ -267,7 +269,7 @@ def test_tune_on_a_circuit_file_with_the_valve_shut_gives_the_built_in_gains(cap
     """tune --system release_valve.toml: with the release valve shut (u_release = 0 at the design point) the
     linearised loop is the built-in plant's, so the gains are the same to rounding (1e-9 relative).
 
-    Source: the built-in plant (tune without --system)."""
+    Check: consistency — the built-in plant (tune without --system)."""
     argv = ["tune", "--robust", "none", "--no-closed-loop", "--json", "--quiet"]
     a = _json(capsys, argv + ["--system", str(EXAMPLES / "release_valve.toml")])
     b = _json(capsys, argv)
@@ -280,7 +282,7 @@ def test_export_ssp_takes_the_circuit(capsys, tmp_path):
     """export-ssp --system release_valve.toml: the archive's plant FMU is the circuit's (it has the release valve's
     input u_release, which the built-in plant has not) and carries the file's text.
 
-    Source: the circuit file (its component's input)."""
+    Check: interface — the circuit file's component input in the archive."""
     import io
     import zipfile
 

@@ -66,7 +66,7 @@ def test_every_rung_assembles_to_the_same_equations(old, monkeypatch, rung, extr
     """Same states, inputs, outputs and parameters in the same order; derivatives and outputs equal bit for bit at
     a generic point (the steady state at 45° moved by a few per cent, inputs off zero).
 
-    Source: the pre-change implementation (git 10a3772), run beside the new one."""
+    Source: independent — the pre-change implementation (git 10a3772), run beside the new one."""
     fid = Fidelity.named(rung, object="weight-contact", **extra)
     a = _pre_change_model(old, fid, monkeypatch)
     b = PlantModel(fid)
@@ -86,7 +86,7 @@ def test_scene_trajectories_are_bit_identical(old, monkeypatch, scene, rung):
     """Two short scene runs per case, one on each assembly: every state of every sample equal (0 relative
     difference; the brief allows 1e-12).
 
-    Source: the pre-change implementation (git 10a3772)."""
+    Source: independent — the pre-change implementation (git 10a3772)."""
     sc = scenes.get(scene)
     fid = scenes.fidelity_for(sc, rung, None)
     a = _pre_change_model(old, fid, monkeypatch)
@@ -103,7 +103,7 @@ def test_the_paper_gripper_circuit_file_is_the_built_in_plant():
     """examples/circuits/paper_gripper.toml (the connection list written as a circuit file) against plant.GRIPPER:
     the same model at each rung, bit for bit.
 
-    Source: the built-in plant (an independent statement of the same circuit)."""
+    Source: independent — the built-in plant (a second statement of the same circuit)."""
     from hydrogrip.dynamics import circuit
 
     c = circuit.load(ROOT / "examples" / "circuits" / "paper_gripper.toml")
