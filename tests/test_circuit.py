@@ -294,3 +294,29 @@ def test_export_ssp_takes_the_circuit(capsys, tmp_path):
     md = plant.read("modelDescription.xml").decode()
     assert 'name="u_release"' in md and "release_valve:linear" in md
     assert "u_release" not in PlantModel().input_names
+
+
+def test_the_check_valve_holds_the_grip_without_power():
+    """Held at 60° and the current cut: without the valve the back-driven pump lets the fingers open (below 20° within
+    1 s); with it the fingers' oil can only go into the valve's cavity, so the bend lost is at most the oil the cavity
+    took, V_c Δp_c / β, over the fingers' displacement n a² π d per radian.
+
+    Source: conservation — the trapped oil (the cavity's compression is its only way out)."""
+    from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, simulate
+
+    runs = {}
+    for name in ("paper_gripper", "check_valve_accumulator_hose"):
+        c = circuit.load(EXAMPLES / f"{name}.toml")
+        m = c.model(c.fidelity("standard", {"object": "none"}))
+        x0, _ = m.operating_point(math.radians(60.0))
+        res = simulate(m, x0, InputSchedule({"i_cmd": [(0.0, 0.0)]}), 1.0, SimOptions())
+        runs[name] = (m, res)
+    m, res = runs["paper_gripper"]
+    assert math.degrees(res.x[-1, m.index("x", "finger.theta")]) < 20.0
+    m, res = runs["check_valve_accumulator_hose"]
+    it, ic = m.index("x", "finger.theta"), m.index("x", "check.p")
+    P = m.params
+    g = P.gripper
+    dtheta = res.x[0, it] - res.x[-1, it]
+    cavity_oil = P.sets()["check"].V_c * (res.x[-1, ic] - res.x[0, ic]) / P.oil.beta
+    assert 0.0 <= dtheta <= cavity_oil / (g.n * g.a ** 2 * math.pi * g.d)
