@@ -369,6 +369,7 @@ def assemble(system: System, level_of, params) -> Assembled:
     for k, role in list(b.steady.items()):
         if isinstance(role, tuple):
             b.steady[k] = (role[0], resolve([role[1]])[0]) + tuple(role[2:])
+    b.rest_checks = [tuple(resolve(list(r[:3]))) + (r[3],) for r in b.rest_checks]
     for q, d in b.conserved.items():
         d["held"] = resolve(d["held"])
         d["reference"] = resolve(d["reference"])

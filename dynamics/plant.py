@@ -263,6 +263,15 @@ class PlantModel:
                                      ["x", "u", "p"], ["P_in", "P_loss", "P_object", "E_stored"])
         self._actuator = b.actuator
         self._actuator_limit = b.actuator_limit
+        #: parameter values while the steady-state solver searches (declared by components: Context.steady_value)
+        self.steady_values = {k: v for k, v in b.steady_values.items() if k in self.param_names}
+        #: ("group.name" of the lowest, of the highest) bend of a steady state (the fingers' joint stops)
+        self.bend_range = b.bend_range
+        # the components' feasibility checks of a steady state (Context.rest_check): value, limit, shown; messages
+        self._rest_check_fn = (ca.Function("rest_checks", [self.x, self.u, self.p],
+                                           [ca.vertcat(*[ca.vertcat(*r[:3]) for r in b.rest_checks])])
+                               if b.rest_checks else None)
+        self._rest_check_messages = [r[3] for r in b.rest_checks]
         self._steady = dict(b.steady)
         self._conserved = b.conserved
         # steady-state starting values: declared guesses, and for a conserved quantity's balancing
@@ -533,11 +542,12 @@ class PlantModel:
         zero slope, which makes the Newton matrix singular; whether the limit allows the result is
         checked afterwards."""
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
-        if "relief.K_rv" in self.param_names:
-            # the relief valve shut while solving: its exponential opening would throw the Newton iterates
-            # off (far-off starts, e.g. the ball body); a hold above cracking is refused afterwards
+        if self.steady_values:
+            # values the components declare for the search (the relief valve shut: its exponential opening would
+            # throw the Newton iterates off, far-off starts, e.g. the ball body); their rest checks come afterwards
             p = p.copy()
-            p[self.index("p", "relief.K_rv")] = 0.0
+            for k, v in self.steady_values.items():
+                p[self.index("p", k)] = v
         if self._actuator_limit is not None and self._actuator_limit in self.param_names:
             k = self.index("p", self._actuator_limit)
             q = p.copy()
@@ -556,14 +566,16 @@ class PlantModel:
     def _stop_range(self, p=None) -> tuple[float, float]:
         """The joint stops ``(θ_min, θ_max)`` [rad] in parameter vector ``p``, widened by :attr:`STOP_DEPTH`."""
         p = self.p_nominal if p is None else np.asarray(p, dtype=float)
-        return (float(p[self.index("p", "finger.theta_min")]) - self.STOP_DEPTH,
-                float(p[self.index("p", "finger.theta_max")]) + self.STOP_DEPTH)
+        if self.bend_range is None:
+            return -math.inf, math.inf
+        lo, hi = self.bend_range
+        return (float(p[self.index("p", lo)]) - self.STOP_DEPTH, float(p[self.index("p", hi)]) + self.STOP_DEPTH)
 
     def _check_within_stops(self, theta: float, p=None):
         lo, hi = self._stop_range(p)
         if not lo <= theta <= hi:
             lo, hi = lo + self.STOP_DEPTH, hi - self.STOP_DEPTH
-            name, lim = ("finger.theta_max", hi) if theta > hi else ("finger.theta_min", lo)
+            name, lim = (self.bend_range[1], hi) if theta > hi else (self.bend_range[0], lo)
             raise InputError(f"theta = {np.degrees(theta):.3f} deg is beyond the joint stop {name} = "
                              f"{np.degrees(lim):.3f} deg: no steady state with the fingers there")
 
@@ -593,13 +605,11 @@ class PlantModel:
             raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs {self.actuator} = {u[act]:.4g} {unit}, "
                              f"beyond the drive's limit {self._actuator_limit} = {limit:g} {unit}")
         p = p_true
-        if "relief.K_rv" in self.param_names:
-            y = self.outputs_at(x, u, p)
-            crack = float(p[self.index("p", "relief.p_crack")])
-            if y["dp"] > crack - 40.0 * float(p[self.index("p", "relief.dp_rv_s")]):
-                raise InputError(f"holding theta = {np.degrees(theta):.3f} deg needs dp = {y['dp'] / 1e6:.4g} MPa, at or "
-                                 f"above the relief valve's cracking pressure relief.p_crack = {crack / 1e6:g} MPa "
-                                 "(the valve would open: no steady hold)")
+        if self._rest_check_fn is not None:    # the components' feasibility checks (Context.rest_check)
+            vals = np.asarray(self._rest_check_fn(x, u, p)).ravel().reshape(-1, 3)
+            for (value, lim, shown), message in zip(vals, self._rest_check_messages):
+                if value > lim:
+                    raise InputError(message(float(np.degrees(theta)), float(value), float(shown)))
         # the solve balances the first symmetric state only (identical fingers under symmetric loads);
         # an asymmetric input such as F_h has no steady state with every finger at θ: say so
         rates = self._symmetric()

@@ -53,6 +53,9 @@ def _pre_change_model(old, fid, monkeypatch, params=None):
     def assemble(system, level_of, params):
         A = old.assemble(system, level_of, params)
         A.sets, A.definer, A.causality = [], {}, {}
+        # the components' steady-state feasibility checks (Context.rest_check, newer than that assembly) read port
+        # variables it does not resolve; they refuse starts, they are no part of the equations compared here
+        A.builder.rest_checks = []
         return A
 
     with monkeypatch.context() as m:

@@ -116,6 +116,7 @@ class Fingers(Component):
         q = c.params("finger", *self.USES[level])
         g = c.params("gripper", *self.GRIPPER)
         n = int(g.n)
+        c.bend_range("finger.theta_min", "finger.theta_max")     # the joint stops bound every steady state's bend
         theta, rates = [], []
         for count, pre in self.groups:
             th = c.state(pre + "theta", "rad", "total bend angle of " + ("finger " + pre[6:-1] if count == 1 else "each finger"),

@@ -195,6 +195,9 @@ class ModelBuilder:
     retries: dict = field(default_factory=dict)         # state name -> offsets of further starting values
     steady: dict = field(default_factory=dict)          # state name -> role in the steady-state solve
     conserved: dict = field(default_factory=dict)       # quantity -> dict(held=[...], reference=[...], ...)
+    steady_values: dict = field(default_factory=dict)   # "group.name" -> its value while the steady solve searches
+    bend_range: tuple | None = None                      # ("group.name" of the lowest, of the highest) steady bend
+    rest_checks: list = field(default_factory=list)     # (value, limit, shown, message) checked on every steady state
     actuator: str | None = None
     actuator_limit: str | None = None                   # "group.name" of the actuator's limit
 
@@ -350,6 +353,28 @@ class Context:
             raise RuntimeError(f"rest_closure of '{state.name()}': how = {how!r} is not one of {', '.join(self.REST_HOW)}")
         name = state.name()
         self._b.steady[name] = ("closure", residual, description, how)
+
+    def steady_value(self, param: str, value: float):
+        """While the steady-state solver searches, parameter ``param`` (``group.name``, one this component declared)
+        takes ``value`` (the relief valve shut: its exponential opening would throw far-off Newton iterates off);
+        whether the true value allows the result is this component's :meth:`rest_check`."""
+        if param not in self._b.params:
+            raise RuntimeError(f"component '{self._comp.name}': steady_value of '{param}', a parameter it did not declare")
+        self._b.steady_values[param] = float(value)
+
+    def bend_range(self, lo: str, hi: str):
+        """The bends a steady state may have lie within parameters ``lo`` and ``hi`` (``group.name``, declared by
+        this component: the joint stops); the steady-state solvers scan and refuse by them."""
+        for k in (lo, hi):
+            if k not in self._b.params:
+                raise RuntimeError(f"component '{self._comp.name}': bend_range names '{k}', a parameter it did not declare")
+        self._b.bend_range = (lo, hi)
+
+    def rest_check(self, value, limit, message, shown=None):
+        """A feasibility check of every steady state (``operating_point``, ``rest_state``): it is refused, with
+        ``message(theta_deg, value, shown)`` (numbers; ``shown`` defaults to ``limit``), when ``value > limit``
+        (expressions of the ports, states, inputs and parameters)."""
+        self._b.rest_checks.append((value, limit, limit if shown is None else shown, message))
 
     def conserve(self, quantity: str, held, reference, *, balance: ca.SX | None = None, nominal=None,
                  unit="", description=""):

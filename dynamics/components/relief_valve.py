@@ -77,6 +77,13 @@ class ReliefValve(Component):
             Q = flow(q, dp)
             c.power("loss", Q * dp)
             c.output("relief.flow", Q, "m3/s", "flow through the relief valve, high to low side")
+            # the steady-state solve searches with the valve shut; a hold at or above cracking is not a rest
+            # (exactly zero flow only ~40 rounding lengths below it)
+            c.steady_value("relief.K_rv", 0.0)
+            c.rest_check(dp, q.p_crack - 40.0 * q.dp_rv_s, lambda th, v, crack: (
+                f"holding theta = {th:.3f} deg needs dp = {v / 1e6:.4g} MPa, at or above the relief valve's cracking "
+                f"pressure relief.p_crack = {crack / 1e6:g} MPa (the valve would open: no steady hold)"),
+                shown=q.p_crack)
         else:
             Q = 0.0
         # flows into this component: at pump_b the pump's delivery comes in, at pump_a its intake goes out
