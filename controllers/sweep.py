@@ -60,6 +60,7 @@ class SweepProblem:
     substeps: int | None = None
     label: str = ""
     structure: str = "pressure"    # the control law's structure (control_law.STRUCTURES)
+    system: object = None          # another assembly.System than the built-in gripper (a circuit file's)
 
 
 def parse_range(text: str, name: str) -> np.ndarray:
@@ -91,10 +92,10 @@ _MODELS: dict = {}
 
 
 def _setup(problem: SweepProblem):
-    key = (problem.fidelity, problem.params)
+    key = (problem.fidelity, problem.params, problem.system)
     model = _MODELS.get(key)
     if model is None:
-        model = PlantModel(problem.fidelity, problem.params)
+        model = PlantModel(problem.fidelity, problem.params, system=problem.system)
         _MODELS.clear()
         _MODELS[key] = model
     ctrl = Controller(model, AngleGains(), problem.pressure, problem.limits, anti_windup=problem.anti_windup,

@@ -353,7 +353,7 @@ if "disturbance" not in scenes.REGISTRY:
         key_metrics=("overshoot_pct", "rise_time_s", "peak_dp_mpa", "min_friction_margin_n")))
 
 
-def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None, t_end=None, **args):
+def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None, t_end=None, system=None, **args):
     """A :class:`hydrogrip.controllers.sweep.SweepProblem` for a closed-loop scene with its arguments
     (the swept ``kp``, ``ki`` of ``args`` are ignored)."""
     from hydrogrip.controllers.sweep import SweepProblem
@@ -363,7 +363,7 @@ def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None
         raise InputError(f"scene '{scene_name}' cannot be swept (closed-loop scenes: disturbance, "
                          "horizontal-disturbance, step)")
     a, params = scenes.resolve_args(sc, args, params)
-    model = scenes.build_model(sc, fidelity, overrides, params)
+    model = scenes.build_model(sc, fidelity, overrides, params, system)
     ctrl = make_controller(model, a)
     th = float(a["theta_ref"])
     if scene_name == "step":
@@ -381,4 +381,5 @@ def sweep_problem(scene_name: str, *, fidelity=None, overrides=None, params=None
         t0 = t1
     _check_rate(model, ctrl, th)
     return SweepProblem(model.fidelity, model.params, sched, th0, t0, float(sc.t_end if t_end is None else t_end),
-                        ctrl.pressure, ctrl.params, ctrl.anti_windup, None, scene_name, structure=ctrl.structure)
+                        ctrl.pressure, ctrl.params, ctrl.anti_windup, None, scene_name, structure=ctrl.structure,
+                        system=system)

@@ -71,6 +71,8 @@ def register(subparsers) -> None:
                    help="angle-loop " + Q["ki"].help() + f" (default: the tuned {TUNED['ki']:.3g})")
     m.add_argument("--fidelity", default=None, choices=list(PRESETS),
                    help="fidelity rung (default: the scene's, standard + entrained-air oil)")
+    m.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: the study's plant is that system instead of the built-in gripper")
     m.add_argument("--set", dest="sets", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="fix one plant parameter (pump.K_leak=2e-13); repeatable")
     m.add_argument("--confidence", type=conf.argtype("--confidence"), default=0.95, metavar="X", help=conf.help(0.95))
@@ -132,11 +134,25 @@ def _montecarlo(args) -> int:
     from hydrogrip import scenes
 
     scenes.get(args.scene)  # unknown scene: one-line error
-    model = mc.study_model(args.scene, object=args.object, fidelity=args.fidelity, params=_params(args))
+    system, levels = None, None
+    if args.system:   # a circuit file: its parameters over the defaults (--set over both), its pinned levels
+        from hydrogrip.dynamics import circuit
+        from hydrogrip.dynamics.parameters import parse_assignments
+
+        circ = circuit.load(args.system)
+        sets = parse_assignments(args.sets, "--set", "GROUP.NAME=VALUE")
+        params = circ.params()
+        params = params.with_overrides(sets) if sets else params
+        system, levels = circ.system(), circ.pinned
+    else:
+        params = _params(args)
+    model = mc.study_model(args.scene, object=args.object, fidelity=args.fidelity, params=params, system=system,
+                           levels=levels)
     dists = mc.parse_vary(args.vary, model)
     samples = mc.draw(dists, args.runs, args.seed, model)
     problem = mc.study_problem(args.scene, names=[d.name for d in dists], object=args.object, kp=args.kp, ki=args.ki,
-                               fidelity=args.fidelity, params=_params(args), t_end=args.t_end_s, **extra)
+                               fidelity=args.fidelity, params=params, t_end=args.t_end_s, system=system, levels=levels,
+                               **extra)
     os.makedirs(args.out, exist_ok=True)
     rows, info = mc.run_study(problem, samples, workers=args.workers, dask_address=args.dask, chunk_size=args.chunk,
                               progress=not args.quiet, result_file=os.path.join(args.out, "runs.json"),

@@ -229,11 +229,11 @@ def _setup(problem: MonteCarloProblem):
     from hydrogrip.dynamics.plant import PlantModel
 
     b = problem.base
-    key = (b.fidelity, b.params)
+    key = (b.fidelity, b.params, b.system)
     hit = _CACHE.get("model")
     if hit is None or hit[0] != key:
         _CACHE.clear()
-        _CACHE["model"] = hit = (key, PlantModel(b.fidelity, b.params))
+        _CACHE["model"] = hit = (key, PlantModel(b.fidelity, b.params, system=b.system))
     model = hit[1]
     ck = ("ctrl", b.pressure, b.limits, b.anti_windup, b.structure, problem.kp, problem.ki)
     ctrl = _CACHE.get(ck)
@@ -355,13 +355,14 @@ def run_chunk(problem: MonteCarloProblem, items: list) -> list[dict]:
     return rows
 
 
-def study_model(scene: str = "disturbance", *, object: str = "body", fidelity=None, params=None):
+def study_model(scene: str = "disturbance", *, object: str = "body", fidelity=None, params=None, system=None,
+                levels=None):
     """The plant a study of ``scene`` runs (the scene's fidelity with the object level asked for explicitly,
     never the scene's default object) — the model whose estimates :func:`parse_vary` accepts."""
     from hydrogrip import scenes
 
     _check_scene_object(scene, object)
-    return scenes.build_model(scenes.get(scene), fidelity, f"object={object}", params)
+    return scenes.build_model(scenes.get(scene), fidelity, {**(levels or {}), "object": object}, params, system)
 
 
 def _check_scene_object(scene, object):
@@ -374,7 +375,7 @@ def _check_scene_object(scene, object):
 
 
 def study_problem(scene: str = "disturbance", *, names, object: str = "body", kp=None, ki=None, fidelity=None,
-                  params=None, t_end=None, **args) -> MonteCarloProblem:
+                  params=None, t_end=None, system=None, levels=None, **args) -> MonteCarloProblem:
     """The :class:`MonteCarloProblem` of a closed-loop hold-and-push scene with its arguments, at the object
     level ``object`` (``body``: the ball's own drop event; ``weight-contact``: the friction-margin proxy),
     asked for explicitly whatever the scene's default object level is."""
@@ -382,8 +383,8 @@ def study_problem(scene: str = "disturbance", *, names, object: str = "body", kp
     from hydrogrip.controllers.sweep import resolve_substeps
 
     _check_scene_object(scene, object)
-    base = resolve_substeps(sweep_problem(scene, fidelity=fidelity, overrides=f"object={object}", params=params,
-                                          t_end=t_end, **args))
+    base = resolve_substeps(sweep_problem(scene, fidelity=fidelity, overrides={**(levels or {}), "object": object},
+                                          params=params, t_end=t_end, system=system, **args))
     kp = TUNED["kp"] if kp is None else float(kp)
     ki = TUNED["ki"] if ki is None else float(ki)
     for nm, v, unit in (("--kp", kp, "Pa/rad"), ("--ki", ki, "Pa/(rad.s)")):

@@ -320,3 +320,16 @@ def test_the_check_valve_holds_the_grip_without_power():
     dtheta = res.x[0, it] - res.x[-1, it]
     cavity_oil = P.sets()["check"].V_c * (res.x[-1, ic] - res.x[0, ic]) / P.oil.beta
     assert 0.0 <= dtheta <= cavity_oil / (g.n * g.a ** 2 * math.pi * g.d)
+
+
+def test_montecarlo_on_a_circuit_file_varies_its_own_parameter(capsys, tmp_path):
+    """montecarlo --system release_valve.toml may vary release.K_rel (a parameter only the circuit has): two runs
+    complete; the same --vary without --system is refused (the built-in plant has no such parameter).
+
+    Check: interface — the study runs on the circuit's model."""
+    argv = ["montecarlo", "--object", "weight-contact", "--runs", "2", "--t-end-s", "1.5", "--vary",
+            "release.K_rel=lognormal:nom:0.5", "--workers", "1", "--no-plots", "--force", "--json", "--quiet"]
+    d = _json(capsys, argv + ["--system", str(EXAMPLES / "release_valve.toml"), "--out", str(tmp_path / "a")])
+    assert d["batch"]["computed_runs"] == 2 and d["quantiles_over"] == "2 ok runs"
+    assert main(argv + ["--out", str(tmp_path / "b")]) == 2
+    assert "release.K_rel" in capsys.readouterr().err
