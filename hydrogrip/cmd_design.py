@@ -155,6 +155,8 @@ def register(subparsers) -> None:
     c.add_argument("--outputs", default=None, metavar="NAMES",
                    help="outputs to fit (default: theta, dp, omega, motor.current where present)")
     c.add_argument("--fidelity", default=None, metavar="RUNG", help="model rung (default: the scene's)")
+    c.add_argument("--system", default=None, metavar="FILE.toml",
+                   help="a circuit file: fit that system instead of the built-in gripper")
     c.add_argument("--set", action="append", default=[], metavar="GROUP.NAME=VALUE",
                    help="other parameter values (with units), repeatable")
     c.add_argument("--noise", default=None, metavar="OUTPUT=SIGMA,...",
@@ -391,9 +393,16 @@ def run_calibrate(args) -> int:
         outputs_w.folder(args.plot_dir, "--plot-dir", ("calibration_fit.png",))
     apply_memory_flag(args)
     sc = scenes.get(args.scene)
-    params = PlantParams().with_overrides(parse_assignments(args.set, "--set"))
+    circ = None
+    if args.system:   # a circuit file: its parameters under --set, its pinned levels, its system
+        from hydrogrip.dynamics import circuit
+
+        circ = circuit.load(args.system)
+    params = circ.params() if circ is not None else PlantParams()
+    params = params.with_overrides(parse_assignments(args.set, "--set"))
     a, params = scenes.resolve_args(sc, {}, params)
-    model = scenes.build_model(sc, args.fidelity, None, params)
+    model = scenes.build_model(sc, args.fidelity, circ.pinned if circ is not None else None, params,
+                               circ.system() if circ is not None else None)
     estimate = [s.strip() for s in args.estimate.split(",") if s.strip()]
     for name in estimate:
         if name not in model.param_names:

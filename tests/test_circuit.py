@@ -333,3 +333,18 @@ def test_montecarlo_on_a_circuit_file_varies_its_own_parameter(capsys, tmp_path)
     assert d["batch"]["computed_runs"] == 2 and d["quantiles_over"] == "2 ok runs"
     assert main(argv + ["--out", str(tmp_path / "b")]) == 2
     assert "release.K_rel" in capsys.readouterr().err
+
+
+def test_calibrate_on_a_circuit_file_finds_its_accumulator_back(capsys, tmp_path):
+    """simulate --system … --out trace.csv (0.3 s of free-bending with the file's C_a = 1e-12 m3/Pa), then calibrate
+    --system … --estimate accumulator.C_a from 1.5e-12: the fit returns 1e-12 to 1e-4 (the CSV's printed digits
+    limit it).
+
+    Check: consistency — the trace simulated from the file's own value is fitted back to it."""
+    path = str(EXAMPLES / "check_valve_accumulator_hose.toml")
+    trace = tmp_path / "trace.csv"
+    assert main(["simulate", "free-bending", "--system", path, "--t-end-s", "0.3", "--out", str(trace), "--quiet"]) == 0
+    capsys.readouterr()
+    d = _json(capsys, ["calibrate", "--system", path, "--data", str(trace), "--scene", "free-bending", "--estimate",
+                       "accumulator.C_a", "--set", "accumulator.C_a=1.5e-12", "--json", "--quiet"])
+    assert d["estimates"]["accumulator.C_a"]["value"] == pytest.approx(1e-12, rel=1e-4)
