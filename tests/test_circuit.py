@@ -348,3 +348,24 @@ def test_calibrate_on_a_circuit_file_finds_its_accumulator_back(capsys, tmp_path
     d = _json(capsys, ["calibrate", "--system", path, "--data", str(trace), "--scene", "free-bending", "--estimate",
                        "accumulator.C_a", "--set", "accumulator.C_a=1.5e-12", "--json", "--quiet"])
     assert d["estimates"]["accumulator.C_a"]["value"] == pytest.approx(1e-12, rel=1e-4)
+
+
+@pytest.mark.parametrize("rung", ["minimal", "standard", "full"])
+def test_check_valve_at_every_rung_rests_where_the_plain_line_does(rung):
+    """The check valve alone in the suction line (no hose, no accumulator) assembles at every rung; its homotopy rest
+    at 0 A is a rest and puts the fingers where the plain line's rest does (to 1e-6 rad: the cavity's compressed oil,
+    V_c p/β, is all that differs).
+
+    Source: independent — the plant without the valve."""
+    from hydrogrip.dynamics.components.check_valve import CheckValve
+    from hydrogrip.dynamics.plant import GRIPPER, Fidelity
+
+    s = GRIPPER.extend(components={"check": CheckValve}, levels={"check": "cavity"},
+                       remove=[("relief.pump_a", "pump.a")], connections=[("relief.pump_a", "check.a"),
+                                                                           ("check.b", "pump.a")])
+    m, base = PlantModel(Fidelity.named(rung), system=s), PlantModel(Fidelity.named(rung))
+    x, u = m.rest_state(0.0)
+    xb, _ = base.rest_state(0.0)
+    assert np.max(np.abs(m.derivatives(x, u)) / np.array([v.nominal for v in m.states])) <= 1e-8
+    th = [i for i, n in enumerate(base.state_names) if n.endswith(".theta") and n.startswith("finger")]
+    assert np.max(np.abs(x[th] - xb[th])) <= 1e-6
