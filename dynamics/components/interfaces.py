@@ -151,9 +151,20 @@ class Component:
                              f"(valid: {', '.join(self.LEVELS)})")
         self.name, self.level, self.plant_params = name, level, params
 
+    #: the causality the assembly chose for this instance (one of :meth:`causalities`), set before :meth:`build`
+    causality: str = ""
+
     def ports(self) -> dict[str, Port]:
         """The ports of this component at its level."""
         return {}
+
+    def causalities(self) -> tuple[str, ...]:
+        """The causalities this component can be built in at its level (default: one, ``""``). A pass-through
+        (a hose, an in-line accumulator) offers two: ``("forward", "backward")``, reading the pressure on its
+        first or on its second port; :func:`~hydrogrip.dynamics.assembly.assemble` picks the one under which
+        every connection set has each variable defined once, and sets :attr:`causality` before
+        :meth:`build`."""
+        return ("",)
 
     def build(self, c: "Context") -> None:
         """Declare parameters, states, inputs, equations, outputs and energy terms on ``c``."""
@@ -184,6 +195,9 @@ class ModelBuilder:
     retries: dict = field(default_factory=dict)         # state name -> offsets of further starting values
     steady: dict = field(default_factory=dict)          # state name -> role in the steady-state solve
     conserved: dict = field(default_factory=dict)       # quantity -> dict(held=[...], reference=[...], ...)
+    steady_values: dict = field(default_factory=dict)   # "group.name" -> its value while the steady solve searches
+    bend_range: tuple | None = None                      # ("group.name" of the lowest, of the highest) steady bend
+    rest_checks: list = field(default_factory=list)     # (value, limit, shown, message) checked on every steady state
     actuator: str | None = None
     actuator_limit: str | None = None                   # "group.name" of the actuator's limit
 
@@ -323,14 +337,44 @@ class Context:
         if retry:
             self._b.retries[state.name()] = tuple(float(v) for v in retry)
 
-    def rest_closure(self, state: ca.SX, residual, description: str):
+    #: how a rest closure fixes its state (:meth:`rest_closure`)
+    REST_HOW = ("history", "declared", "homotopy")
+
+    def rest_closure(self, state: ca.SX, residual, description: str, how: str = "history"):
         """How ``state`` is fixed at rest when its derivative vanishes for any value (a statically indeterminate
         state: the bristle deflection of a sticking contact, a closed check valve's cavity). ``residual`` (zero
         at the chosen rest, an expression of the states, inputs and parameters) replaces the state's
         derivative row in the steady-state solve; ``description`` says the choice in words (it is reported by
-        :attr:`PlantModel.rest_choices`)."""
+        :attr:`PlantModel.rest_choices`). ``how`` is the kind of choice: ``history`` (what the state's past
+        leaves: the pre-sliding deflection since the fingers closed), ``declared`` (a value the component's
+        parameters declare), ``homotopy`` (the rest of the neighbouring case the state's indeterminacy is the
+        limit of: a closed check valve's cavity at the pressure it had with the valve just open)."""
+        if how not in self.REST_HOW:
+            raise RuntimeError(f"rest_closure of '{state.name()}': how = {how!r} is not one of {', '.join(self.REST_HOW)}")
         name = state.name()
-        self._b.steady[name] = ("closure", residual, description)
+        self._b.steady[name] = ("closure", residual, description, how)
+
+    def steady_value(self, param: str, value: float):
+        """While the steady-state solver searches, parameter ``param`` (``group.name``, one this component declared)
+        takes ``value`` (the relief valve shut: its exponential opening would throw far-off Newton iterates off);
+        whether the true value allows the result is this component's :meth:`rest_check`."""
+        if param not in self._b.params:
+            raise RuntimeError(f"component '{self._comp.name}': steady_value of '{param}', a parameter it did not declare")
+        self._b.steady_values[param] = float(value)
+
+    def bend_range(self, lo: str, hi: str):
+        """The bends a steady state may have lie within parameters ``lo`` and ``hi`` (``group.name``, declared by
+        this component: the joint stops); the steady-state solvers scan and refuse by them."""
+        for k in (lo, hi):
+            if k not in self._b.params:
+                raise RuntimeError(f"component '{self._comp.name}': bend_range names '{k}', a parameter it did not declare")
+        self._b.bend_range = (lo, hi)
+
+    def rest_check(self, value, limit, message, shown=None):
+        """A feasibility check of every steady state (``operating_point``, ``rest_state``): it is refused, with
+        ``message(theta_deg, value, shown)`` (numbers; ``shown`` defaults to ``limit``), when ``value > limit``
+        (expressions of the ports, states, inputs and parameters)."""
+        self._b.rest_checks.append((value, limit, limit if shown is None else shown, message))
 
     def conserve(self, quantity: str, held, reference, *, balance: ca.SX | None = None, nominal=None,
                  unit="", description=""):
