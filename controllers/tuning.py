@@ -64,12 +64,13 @@ class Specs:
     current_noise_pct: float | None = None
 
     def __post_init__(self):
-        if not (0 < self.phase_margin_deg < 90):
-            raise InputError(f"phase margin spec {self.phase_margin_deg} deg must be in (0, 90)")
-        if not (0 < self.gain_margin_db < 60):
-            raise InputError(f"gain margin spec {self.gain_margin_db} dB must be in (0, 60)")
-        if self.current_noise_pct is not None and not (0 < self.current_noise_pct <= 1000):
-            raise InputError(f"current-noise spec {self.current_noise_pct} % of the hold current must be in (0, 1000]")
+        # the ranges of the one declaration (dynamics/quantities.py), which tune's flags use too
+        from hydrogrip.dynamics.quantities import QUANTITIES as Q
+
+        Q["phase_margin"].check(self.phase_margin_deg, "phase margin spec")
+        Q["gain_margin"].check(self.gain_margin_db, "gain margin spec")
+        if self.current_noise_pct is not None:
+            Q["current_noise_pct"].check(self.current_noise_pct, "current-noise spec")
 
 
 #: the oil temperature's declared range [K] (``oil.T``: −20 … 120 °C), the ends of which the spread visits

@@ -99,8 +99,11 @@ class Quantity:
         u = self.shown if display else self.unit
         conv = (lambda v: float(self.from_si(v))) if display else float  # noqa: E731
         lo, hi = conv(self.lo), conv(self.hi)
-        lo_t = "-inf" if math.isinf(lo) else _g(lo)
-        hi_t = "inf" if math.isinf(hi) else _g(hi)
+        def fmt(v):  # a whole number that %g would round (the seed's 4294967295) reads in full
+            return str(int(v)) if self.integer and float(_g(v)) != v else _g(v)
+
+        lo_t = "-inf" if math.isinf(lo) else fmt(lo)
+        hi_t = "inf" if math.isinf(hi) else fmt(hi)
         tail = "" if u == "1" else f" {u}"  # a dimensionless range carries no unit
         lb = "(" if self.lo_open or math.isinf(lo) else "["
         rb = ")" if self.hi_open or math.isinf(hi) else "]"
@@ -213,6 +216,24 @@ class Quantity:
             return v
 
         parse.__name__ = f"{self.name} [{self.shown}]"  # argparse names the type in some messages
+        parse.quantity, parse.flag = q, flag  # the declaration the flag takes its range from (tests walk it)
+        return parse
+
+    def listtype(self, flag: str, n: int | None = None):
+        """An ``argparse`` ``type=`` for ``A,B,...``: comma-separated numbers in the display unit, each valid
+        (:meth:`argtype`), exactly ``n`` of them when ``n`` is given; returns the list (display unit)."""
+        one = self.argtype(flag)
+
+        def parse(text: str):
+            parts = [s.strip() for s in str(text).split(",") if s.strip()]
+            if not parts or (n is not None and len(parts) != n):
+                count = f"{n} numbers" if n is not None else "comma-separated numbers"
+                raise argparse.ArgumentTypeError(f"'{text}': {count} in {self.shown} expected ({self.description}, "
+                                                 f"valid range {self.range_text()})")
+            return [one(s) for s in parts]
+
+        parse.__name__ = f"{self.name} [{self.shown}]"
+        parse.quantity, parse.flag, parse.count = self, flag, n
         return parse
 
 
@@ -268,9 +289,30 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     _Q("kp", "Pa/rad", 0.0, 1e10, "proportional gain K_P of the angle controller"),
     _Q("ki", "Pa/(rad.s)", 0.0, 1e12, "integral gain K_I of the angle controller"),
     _Q("rate_hz", "Hz", 1.0, 1e6, "controller sample rate"),
-    _Q("phase_margin", "deg", 0.0, 90.0, "phase-margin specification", lo_open=True),
-    _Q("gain_margin", "1", 0.0, 60.0, "gain-margin specification [dB]", lo_open=True),
+    _Q("phase_margin", "deg", 0.0, 90.0, "phase-margin specification", lo_open=True, hi_open=True),
+    _Q("gain_margin", "1", 0.0, 60.0, "gain-margin specification [dB]", lo_open=True, hi_open=True),
+    _Q("current_noise_pct", "1", 0.0, 1000.0, "largest rms current noise from the sensors' noise, "
+       "% of the hold current", lo_open=True),
     _Q("push", "N", -1e5, 1e5, "magnitude of the disturbance force"),
+    # studies (montecarlo)
+    _Q("runs", "1", 1, 1_000_000, "number of runs", integer=True),
+    _Q("seed", "1", 0, 2**32 - 1, "random seed", integer=True),
+    _Q("confidence", "1", 0.0, 1.0, "confidence level of the intervals", lo_open=True, hi_open=True),
+    _Q("t_end_study", "s", 0.0, 3600.0, "horizon of each run of a study", lo_open=True),
+    # design (optimize)
+    _Q("design_pressure", "Pa", 0.0, 20e6, "pump differential pressure P of the design", lo_open=True,
+       display="MPa"),
+    _Q("design_mass", "kg", 0.0, 1000.0, "object mass m of the design", lo_open=True),
+    _Q("design_angle", "rad", 0.0, 150.0 * _DEG, "bend angle θ of the design's angle range", lo_open=True,
+       display="deg"),
+    _Q("n_angles", "1", 1, 200, "angles in the design's angle range", integer=True),
+    _Q("multistart", "1", 0, 100, "extra IPOPT solves from random designs in the bounds", integer=True),
+    _Q("grid", "1", 2, 200, "points per axis of the closed-form verification grid", integer=True),
+    # calibration
+    _Q("rtol_fit", "1", 1e-12, 1e-3, "CVODES relative tolerance of the states and sensitivities"),
+    _Q("decimate", "1", 1, 1_000_000, "fit every N-th sample", integer=True),
+    _Q("max_iter", "1", 1, 10_000, "most Levenberg-Marquardt iterations per weighting pass", integer=True),
+    _Q("h_max", "s", 1e-4, 10.0, "longest shooting interval"),
     # resources
     _Q("max_memory", "1", 1e-3, 1e6, "memory limit of one run [GB]", lo_open=False),
 )}

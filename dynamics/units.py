@@ -80,6 +80,7 @@ _UNITS = [
     Unit("deg/s", "rad/s", math.pi / 180.0),
     Unit("g.cm2", "kg.m2", 1e-7),
     Unit("mN.m", "N.m", 1e-3),
+    Unit("mN.m/A", "N.m/A", 1e-3),
     Unit("mH", "H", 1e-3),
     Unit("cm3/rev", "m3/rad", 1e-6 / (2.0 * math.pi)),
     Unit("cSt", "m2/s", 1e-6),

@@ -29,11 +29,8 @@ from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 from hydrogrip.dynamics.quantities import check_memory
 
-from hydrogrip.dynamics.quantities import Quantity
-
-#: the current-noise spec of ``tune`` [% of the hold current]
-NOISE_PCT = Quantity("current_noise_pct", "1", 0.0, 1000.0, "largest rms current noise from the sensors' noise, "
-                     "% of the hold current", lo_open=True)
+#: the current-noise spec of ``tune`` [% of the hold current] (declared in dynamics/quantities.py)
+NOISE_PCT = Q["current_noise_pct"]
 
 #: the largest count of one gain grid axis (``A:B:N``) and of gain pairs in one sweep
 MAX_GRID_POINTS = 10_000
@@ -57,6 +54,8 @@ def _grid_type(flag: str, q):
             n.argtype(flag)(parts[2])
         return text
 
+    parse.__name__ = f"{q.name} [{q.shown}]"
+    parse.quantity, parse.flag = q, flag  # each value's range: the one declaration
     return parse
 
 
@@ -93,7 +92,7 @@ def register(subparsers) -> None:
                    metavar="PCT",
                    help="design constraint with sensors=noisy: the rms current noise the sensors' noise causes "
                         "through the linear loop, in %% of the hold current, at every point of the set "
-                        "(default 10 with sensors=noisy, none otherwise); range (0, 1000]")
+                        f"(default 10 with sensors=noisy, none otherwise); valid range {NOISE_PCT.range_text()}")
     t.add_argument("--no-closed-loop", action="store_true",
                    help="skip the nonlinear closed-loop figures (demo push and step at the design point and the "
                         "worst corner)")
@@ -123,8 +122,11 @@ def register(subparsers) -> None:
     s.add_argument("--t-end-s", dest="t_end", type=Q["t_end"].argtype("--t-end-s"), default=None, metavar="S",
                    help=Q["t_end"].help() + " (default: the scene's; must reach past the push)")
     s.add_argument("--push-n", type=Q["push"].argtype("--push-n"), default=None, metavar="N", help=Q["push"].help())
-    s.add_argument("--theta-ref-deg", type=Q["theta_grasp"].argtype("--theta-ref-deg"), default=None, metavar="DEG",
-                   help="reference angle: " + Q["theta_grasp"].help())
+    from hydrogrip import scenes
+
+    theta_ref = scenes.ARGS["theta_ref"].quantity  # the scenes' own declaration (simulate --theta-ref-deg)
+    s.add_argument("--theta-ref-deg", type=theta_ref.argtype("--theta-ref-deg"), default=None, metavar="DEG",
+                   help=theta_ref.help())
     _common_plant(s)
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (sweep.csv, sweep.png, sweep.json)")
     add_force_flag(s)

@@ -18,19 +18,6 @@ from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
 
-def _floats(flag, text, unit, lo, hi, n=None):
-    try:
-        vals = [float(s) for s in str(text).split(",") if s.strip()]
-    except ValueError:
-        raise InputError(f"{flag} '{text}': comma-separated numbers in {unit} expected") from None
-    if n is not None and len(vals) != n:
-        raise InputError(f"{flag} '{text}': {n} numbers in {unit} expected")
-    for v in vals:
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise InputError(f"{flag} = {v:g} {unit} is outside its valid range [{lo:g}, {hi:g}] {unit}")
-    return vals
-
-
 def _bounds(text):
     """``gripper.a=3mm:8mm,pump.D_r=0.1:0.5`` (values in the variable's display unit unless a unit is given)."""
     from hydrogrip.design import VARIABLES
@@ -92,35 +79,41 @@ def register(subparsers) -> None:
                    help="comma-separated design variables (default gripper.a,gripper.b,gripper.d)")
     p.add_argument("--bounds", default="", metavar="NAME=LO:HI,...",
                    help="replace default bounds, values in the variable's display unit (gripper.a=3:9)")
-    qp = Q["pressure"].with_(lo_open=True)
+    qp = Q["design_pressure"]
     p.add_argument("--pressure-mpa", type=qp.argtype("--pressure-mpa"), default=2.0, metavar="MPA",
-                   help="pump pressure of max-payload [MPa], valid range (0, --p-max-mpa] (default 2)")
+                   help=f"pump pressure of max-payload [MPa], valid range {qp.range_text()} and at most "
+                        "--p-max-mpa (default 2)")
     p.add_argument("--p-max-mpa", type=qp.argtype("--p-max-mpa"), default=4.0, metavar="MPA",
                    help="admissible pressure: " + qp.help(4.0) + " (4: the paper's FEM check)")
-    p.add_argument("--masses-kg", default="2,6,10", metavar="KG,...",
-                   help="masses [kg] in (0, 1000]: targets of min-pressure/hold-*/grasp-area (the first), "
+    p.add_argument("--masses-kg", type=Q["design_mass"].listtype("--masses-kg"), default="2,6,10", metavar="KG,...",
+                   help=f"masses [kg] in {Q['design_mass'].range_text()}: targets of min-pressure/hold-*/grasp-area (the first), "
                         "and masses that must stay graspable for max-payload (default 2,6,10)")
-    p.add_argument("--angle-range-deg", default="40,70", metavar="LO,HI",
-                   help="angle range [deg], 0 < LO ≤ HI ≤ 150 (default 40,70)")
-    p.add_argument("--n-angles", type=int, default=7, metavar="N", help="angles in the range, [1, 200] (default 7)")
+    p.add_argument("--angle-range-deg", type=Q["design_angle"].listtype("--angle-range-deg", n=2), default="40,70",
+                   metavar="LO,HI",
+                   help=f"angle range [deg], LO ≤ HI, each in {Q['design_angle'].range_text()} (default 40,70)")
+    p.add_argument("--n-angles", type=Q["n_angles"].argtype("--n-angles"), default=7, metavar="N",
+                   help=Q["n_angles"].help(7))
     p.add_argument("--w", default="fem", metavar="W", help="joint weights of the design: fem (default), uniform, "
                                                             "or n_s numbers (--w=-0.2,0,...)")
-    p.add_argument("--multistart", type=int, default=0, metavar="N",
-                   help="extra IPOPT solves from random designs in the bounds, [0, 100] (default 0)")
-    p.add_argument("--grid", type=int, default=0, metavar="N",
-                   help="verify with an N×N closed-form grid on every two-variable slice, 0 or [2, 200]")
+    p.add_argument("--multistart", type=Q["multistart"].argtype("--multistart"), default=0, metavar="N",
+                   help=Q["multistart"].help(0))
+    p.add_argument("--grid", type=Q["grid"].argtype("--grid"), default=None, metavar="N",
+                   help="verify with an N×N closed-form grid on every two-variable slice: "
+                        + Q["grid"].help() + " (default: no grid)")
     p.add_argument("--safety-factor", type=Q["safety_factor"].argtype("--safety-factor"), default=PAPER_SAFETY_FACTOR,
                    metavar="S",
                    help="S in S x stress <= strength for the cap, hinge (A5052 260 MPa) and tube (NBR 12.7 MPa), "
-                        f"valid range [0.5, 10] (default {PAPER_SAFETY_FACTOR:.4g}: the paper's margin, which admits "
+                        f"valid range {Q['safety_factor'].range_text()} (default {PAPER_SAFETY_FACTOR:.4g}: the paper's margin, which admits "
                         "its own finger up to exactly 4 MPa)")
     p.add_argument("--reservoir-margin-cm3", type=Q["reservoir_margin"].argtype("--reservoir-margin-cm3"), default=1.0,
                    metavar="CM3",
-                   help="oil the reservoir keeps at every angle and hold [cm3], valid range [0, 20] (default 1)")
+                   help=Q["reservoir_margin"].help(1.0))
     p.add_argument("--oil", default="air", choices=OIL_LEVELS,
                    help="oil level of the oil budget's compression (default air, the scenes' level)")
     p.add_argument("--pareto-mpa", default=None, metavar="MPA,...",
-                   help="max-payload only: also solve at these pump pressures [MPa] in (0, p-max] for the front of "
+                   type=Q["design_pressure"].listtype("--pareto-mpa"),
+                   help="max-payload only: also solve at these pump pressures [MPa], each in "
+                        f"{Q['design_pressure'].range_text()} and at most --p-max-mpa, for the front of "
                         "payload against hold current (JSON 'pareto'; design_pareto.png with --plot-dir); the "
                         "paper's pressures 2, 3, 3.5 MPa are added")
     p.add_argument("--no-plant-check", action="store_true",
@@ -160,25 +153,21 @@ def register(subparsers) -> None:
     c.add_argument("--noise", default=None, metavar="OUTPUT=SIGMA,...",
                    help="the sensors' noise levels (standard deviations, with units: theta=0.2deg,dp=10kPa); "
                         "default: estimated from the data's second differences, then from the residuals")
-    c.add_argument("--decimate", type=int, default=1, metavar="N",
-                   help="fit every N-th sample (inputs are read at every row), valid range [1, 1000000] "
-                        "(default 1)")
+    c.add_argument("--decimate", type=Q["decimate"].argtype("--decimate"), default=1, metavar="N",
+                   help=Q["decimate"].help(1) + " (inputs are read at every row)")
     c.add_argument("--window", default=None, metavar="T0:T1",
                    help="fit only the rows with T0 <= t <= T1 [s] (the window must start at rest)")
     c.add_argument("--on-unidentifiable", choices=("drop", "stop"), default="drop",
                    help="drop (default): fix the parameters the trace cannot identify at their start values "
                         "and fit the others; stop: report the verdict without a fit")
-    qr = Q["rtol"].with_(lo=1e-12, hi=1e-3)
-    c.add_argument("--rtol", type=qr.argtype("--rtol"), default=1e-8, metavar="R",
-                   help="CVODES relative tolerance of the states and sensitivities [1], valid range "
-                        "[1e-12, 0.001] (default 1e-8)")
-    c.add_argument("--max-iter", type=int, default=100, metavar="N",
-                   help="most Levenberg-Marquardt iterations per weighting pass, valid range [1, 10000] "
-                        "(default 100)")
-    qh = Q["fixed_step"].with_(name="h_max", lo=1e-4, hi=10.0, description="longest shooting interval")
+    qr = Q["rtol_fit"]
+    c.add_argument("--rtol", type=qr.argtype("--rtol"), default=1e-8, metavar="R", help=qr.help(1e-8))
+    c.add_argument("--max-iter", type=Q["max_iter"].argtype("--max-iter"), default=100, metavar="N",
+                   help=Q["max_iter"].help(100))
+    qh = Q["h_max"]
     c.add_argument("--h-max-s", type=qh.argtype("--h-max-s"), default=0.05, metavar="S",
-                   help="longest shooting interval of the former multiple-shooting fit [s], valid range "
-                        "[1e-4, 10]; accepted for old scripts, no effect on the single-shooting fit")
+                   help="of the former multiple-shooting fit: " + qh.help(0.05)
+                        + "; accepted for old scripts, no effect on the single-shooting fit")
     c.add_argument("--plot-dir", default=None, metavar="DIR", help="write calibration_fit.png there")
     add_force_flag(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
@@ -193,12 +182,9 @@ def problem_from_args(args):
     from hydrogrip.dynamics.plant import PlantParams
     from hydrogrip.dynamics.static_model import joint_weights
     from hydrogrip.dynamics.parameters import ParameterError
-    lo, hi = _floats("--angle-range-deg", args.angle_range_deg, "deg", 0.0, 150.0, n=2)
-    masses = tuple(_floats("--masses-kg", args.masses_kg, "kg", 1e-9, 1000.0))
-    if not (0 <= args.multistart <= 100):
-        raise InputError(f"--multistart = {args.multistart}: valid range [0, 100]")
-    if not (args.grid == 0 or 2 <= args.grid <= 200):
-        raise InputError(f"--grid = {args.grid}: valid values 0 or [2, 200]")
+    # the numbers were checked while parsing, each against its declaration (dynamics/quantities.py)
+    lo, hi = args.angle_range_deg
+    masses = tuple(float(m) for m in args.masses_kg)
     try:
         w = tuple(joint_weights(args.w))
     except ParameterError as e:
@@ -221,7 +207,11 @@ def _pareto_pressures(args, prob):
         return None
     if prob.objective != "max-payload":
         raise InputError("--pareto-mpa: the front is of the max-payload objective (use --objective max-payload)")
-    vals = _floats("--pareto-mpa", args.pareto_mpa, "MPa", 1e-3, args.p_max_mpa)
+    vals = args.pareto_mpa
+    above = [v for v in vals if v > args.p_max_mpa]
+    if above:
+        raise InputError(f"--pareto-mpa = {above[0]:g} MPa is above --p-max-mpa = {args.p_max_mpa:g} MPa; "
+                         f"valid range {Q['design_pressure'].range_text()} and at most --p-max-mpa")
     out = sorted({round(v * 1e6, 3) for v in vals} | {p for p in PAPER_PRESSURES if p <= prob.p_max})
     if len(out) > 20:
         raise InputError(f"--pareto-mpa: at most 20 pressures (got {len(out)} with the paper's)")
@@ -239,7 +229,7 @@ def run_optimize(args) -> int:
     _check_out_dir("--plot-dir", args.plot_dir, OPTIMIZE_PLOTS + (("design_pareto.png",) if pressures else ()),
                    args.force)
     with native_log("hydrogrip optimize", show=not args.json) as (stream, held):
-        res = design.optimize(prob, multistart=args.multistart, grid=args.grid,
+        res = design.optimize(prob, multistart=args.multistart, grid=args.grid or 0,
                               progress_stream=None if args.quiet else (stream or sys.stderr))
         fail = res.failure()
         if fail is None and prob.objective == "max-payload" and not args.no_plant_check:
@@ -377,14 +367,6 @@ def run_calibrate(args) -> int:
     from hydrogrip.dynamics.parameters import parse_assignments
     from hydrogrip.dynamics.plant import PlantParams
     from hydrogrip.dynamics.quantities import memory_limit_gb
-    if not (1e-4 <= args.h_max_s <= 10.0):
-        raise InputError(f"--h-max-s = {args.h_max_s:g} s is outside its valid range [0.0001, 10] s")
-    if not (1 <= args.decimate <= 1_000_000):
-        raise InputError(f"--decimate = {args.decimate} (1) is outside its valid range [1, 1000000]")
-    if not (1e-12 <= args.rtol <= 1e-3):
-        raise InputError(f"--rtol = {args.rtol:g} (1) is outside its valid range [1e-12, 0.001]")
-    if not (1 <= args.max_iter <= 10000):
-        raise InputError(f"--max-iter = {args.max_iter} (1) is outside its valid range [1, 10000]")
     window = _calib_window(args.window)
     outputs_w = Outputs(force=args.force)      # every output path checked before any work
     if args.plot_dir:

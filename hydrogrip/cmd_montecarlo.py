@@ -34,12 +34,12 @@ def register(subparsers) -> None:
     from hydrogrip.closed_loop import TUNED
     from hydrogrip.dynamics.plant import PRESETS
 
-    runs = Q["chunk"].with_(name="runs", hi=1_000_000, description="number of runs")
-    seed = Q["chunk"].with_(name="seed", lo=0, hi=2**32 - 1, description="random seed")
-    conf = Q["rtol"].with_(name="confidence", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
-                           description="confidence level of the intervals")
-    push = Q["push"].with_(lo=-1e4, hi=1e4)
-    t_end = Q["t_end"].with_(hi=3600.0)
+    from hydrogrip import scenes
+
+    # every range from the one declaration (dynamics/quantities.py, the scenes' arguments): the same flag
+    # has the same range here as in simulate and sweep (tests/test_ranges.py walks every parser)
+    runs, seed, conf, push, t_end = Q["runs"], Q["seed"], Q["confidence"], Q["push"], Q["t_end_study"]
+    theta_ref = scenes.ARGS["theta_ref"].quantity
 
     m = subparsers.add_parser(
         "montecarlo", help="Monte Carlo over the parameter estimates: drop probability, dip and recovery spread",
@@ -60,8 +60,8 @@ def register(subparsers) -> None:
     m.add_argument("--seed", type=seed.argtype("--seed"), default=1, metavar="N", help=seed.help(1))
     m.add_argument("--push-n", type=push.argtype("--push-n"), default=None, metavar="N",
                    help=push.help() + " (default: the scene's, 20 N)")
-    m.add_argument("--theta-ref-deg", type=Q["theta_grasp"].argtype("--theta-ref-deg"), default=None, metavar="DEG",
-                   help="held bend angle: " + Q["theta_grasp"].help(60.0))
+    m.add_argument("--theta-ref-deg", type=theta_ref.argtype("--theta-ref-deg"), default=None, metavar="DEG",
+                   help="held bend angle: " + theta_ref.help(60.0))
     m.add_argument("--t-end-s", type=t_end.argtype("--t-end-s"), default=None, metavar="S",
                    help=t_end.help() + " (default: the scene's, 5 s)")
     m.add_argument("--kp", type=Q["kp"].argtype("--kp"), default=None, metavar="PA/RAD",
@@ -79,8 +79,9 @@ def register(subparsers) -> None:
     m.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run on a Dask scheduler (tcp://host:8786) instead of local processes; 'local' or "
                         "'local:N' starts a local Dask cluster of every core / N workers for the study")
-    m.add_argument("--chunk", type=Q["chunk"].with_(description="runs per task").argtype("--chunk"), default=None,
-                   metavar="N", help="runs per task, [1, 1e+09] (default: about 32 tasks)")
+    chunk = Q["chunk"].with_(description="runs per task")  # the declared range, in this command's words
+    m.add_argument("--chunk", type=chunk.argtype("--chunk"), default=None,
+                   metavar="N", help=chunk.help() + " (default: about 32 tasks)")
     m.add_argument("--out", default=default_out("montecarlo"), metavar="DIR",
                    help=f"output folder (default {default_out('montecarlo')}, created with its parents)")
     m.add_argument("--force", action="store_true",
@@ -93,22 +94,7 @@ def register(subparsers) -> None:
 
 
 def _check(args):
-    if not 1 <= args.runs <= 1_000_000:
-        raise InputError(f"--runs {args.runs} must be in [1, 1000000] runs")
-    if args.seed < 0:
-        raise InputError(f"--seed {args.seed} must be >= 0")
-    if not 0 < args.confidence < 1:
-        raise InputError(f"--confidence {args.confidence:g} must be in (0, 1)")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers} must be >= 1")
-    if args.chunk is not None and args.chunk < 1:
-        raise InputError(f"--chunk {args.chunk} runs must be >= 1")
-    if args.push_n is not None and not (math.isfinite(args.push_n) and -1e4 <= args.push_n <= 1e4):
-        raise InputError(f"--push-n {args.push_n:g} N is outside its valid range [-10000, 10000] N")
-    if args.theta_ref_deg is not None and not (math.isfinite(args.theta_ref_deg) and 0 < args.theta_ref_deg < 180):
-        raise InputError(f"--theta-ref-deg {args.theta_ref_deg:g} deg is outside its valid range (0, 180) deg")
-    if args.t_end_s is not None and not (math.isfinite(args.t_end_s) and 0 < args.t_end_s <= 3600):
-        raise InputError(f"--t-end-s {args.t_end_s:g} s is outside its valid range (0, 3600] s")
+    """What argparse cannot check (every number's range is checked while parsing, from its declaration)."""
     if not args.vary:
         raise InputError("--vary: give at least one parameter distribution (see --help)")
 

@@ -474,6 +474,64 @@ def progress(total, desc: str, enabled: bool = True, stream=None, unit: str = "i
 
 
 # ---------------------------------------------------------------------------------------------
+# Ranges once: every number flag of every command is typed by ``Quantity.argtype`` (or ``listtype``) of a
+# declared quantity — :data:`~hydrogrip.dynamics.quantities.QUANTITIES` or a scene argument
+# (:data:`hydrogrip.scenes.ARGS`) — and carries it (``action.type.quantity``). :func:`flag_table` walks every
+# sub-command's parser; tests/test_ranges.py compares each flag's range with its declaration and
+# docs/ranges.md prints the table.
+# ---------------------------------------------------------------------------------------------
+#: a flag spelled the same in several commands has one declaration, except these (each names its quantity per
+#: command, and why the range differs); tests/test_ranges.py keeps this list exact
+PER_COMMAND_FLAGS = {
+    "--angle-deg": "static's is any bend of the static model (theta_grasp); tune's is the design point of the "
+                   "linearisation, declared apart (theta_design)",
+    "--pressure-mpa": "static's includes P = 0 (pressure); optimize's pressure of max-payload excludes it "
+                      "(design_pressure)",
+    "--rtol": "simulate's is the integrators' tolerance (rtol); calibrate's is that of CVODES with its "
+              "sensitivities, declared apart (rtol_fit)",
+    "--t-end-s": "montecarlo's is the horizon of each of its runs, declared apart (t_end_study)",
+}
+
+
+def declaration(key: str):
+    """The declared :class:`~hydrogrip.dynamics.quantities.Quantity` of ``key``: a shared quantity, else a
+    scene argument's. A key in both must be declared alike (tests/test_ranges.py checks)."""
+    from hydrogrip import scenes
+
+    scenes.names()  # the closed-loop scenes declare their arguments
+    if key in QUANTITIES:
+        return QUANTITIES[key]
+    if key in scenes.ARGS:
+        return scenes.ARGS[key].quantity
+    raise KeyError(key)
+
+
+def number_flags(parser):
+    """``[(flag, action)]``: the visible options of one (sub-)parser that take a number (typed, no choices)."""
+    out = []
+    for a in parser._actions:
+        if not a.option_strings or a.nargs == 0 or a.help is argparse.SUPPRESS or a.choices is not None:
+            continue
+        if a.type is None or a.type is str:
+            continue
+        out.append((max(a.option_strings, key=len), a))
+    return out
+
+
+def flag_table() -> list[tuple[str, str, object]]:
+    """``[(command, flag, quantity)]`` of every number flag of every sub-command, from the parsers themselves
+    (``quantity`` None for a flag typed without a declaration: tests/test_ranges.py refuses it)."""
+    from hydrogrip.cli import build_parser
+
+    p = build_parser()
+    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+    rows = []
+    for cmd, sp in sub.choices.items():
+        for flag, a in number_flags(sp):
+            rows.append((cmd, flag, getattr(a.type, "quantity", None)))
+    return rows
+
+
 def ranges_markdown() -> str:
     """``docs/ranges.md``: the declared quantities, scene arguments and units, generated from the one
     declaration (``python -m hydrogrip.cmdutil > docs/ranges.md``; a test keeps the file equal to it)."""
@@ -500,6 +558,14 @@ def ranges_markdown() -> str:
           "| key | flag | quantity | SI unit | valid range (typed) | sets parameter |", "|---|---|---|---|---|---|"]
     for k, a in sorted(scenes.ARGS.items()):
         L.append(f"| `{k}` | `{a.flag}` | {a.description} | {a.unit} | {a.range_text()} | {a.param or ''} |")
+    L += ["", "## Command-line flags", "",
+          "Every number flag of every command, from the parsers: the quantity it is typed by (the key above) and "
+          "its range as typed. A flag spelled the same in several commands has one declaration except "
+          + ", ".join(f"`{f}`" for f in PER_COMMAND_FLAGS) + " (below).", "",
+          "| command | flag | key | quantity | valid range (typed) |", "|---|---|---|---|---|"]
+    for cmd, flag, qd in flag_table():
+        L.append(f"| {cmd} | `{flag}` | `{qd.name}` | {qd.description} | {qd.range_text()} |")
+    L += [""] + [f"- `{f}`: {why}." for f, why in PER_COMMAND_FLAGS.items()]
     L += ["", "## Limits of the validated domain and of the work", "",
           f"- Differential pressure above {FEM_CHECKED_PRESSURE / 1e6:g} MPa (the paper's FEM check): the result "
           "is computed and carries a warning (`warning:` line, JSON `\"warnings\"`).",

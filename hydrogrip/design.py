@@ -94,7 +94,7 @@ VARIABLES: dict[str, DesignVar] = {v.name: v for v in (
     DesignVar("gripper.V0", "m3", "cm3", 5e-6, 40e-6, "initial oil volume in the reservoir"),
     DesignVar("pump.D_r", "m3/rad", "cm3/rev", 0.05e-6 / (2 * math.pi), 1.0e-6 / (2 * math.pi),
               "pump displacement"),
-    DesignVar("motor.K_t", "N.m/A", "mN.m", 15e-3, 120e-3, "motor torque constant (winding of the same motor)"),
+    DesignVar("motor.K_t", "N.m/A", "mN.m/A", 15e-3, 120e-3, "motor torque constant (winding of the same motor)"),
 )}
 #: ``w`` (joint weights) is selectable too: n_s variables in [W_LO, W_HI] with Σ w = 1.
 W_LO, W_HI = -0.5, 1.0
@@ -327,33 +327,48 @@ class DesignProblem:
                 raise InputError(f"--vary: unknown design variable '{v}' (valid: {', '.join(list(VARIABLES) + ['w'])})")
         if len(set(self.vary)) != len(self.vary):
             raise InputError("--vary: a design variable is named twice")
+        from hydrogrip.dynamics.quantities import QUANTITIES as Q
+
         for k, (lo, hi) in self.bounds.items():
             if k not in VARIABLES:
                 raise InputError(f"--bounds: unknown design variable '{k}' (valid: {', '.join(VARIABLES)})")
-            v = VARIABLES[k]
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-                raise InputError(f"--bounds {k}: need 0 < low < high [{v.unit}], got ({lo:g}, {hi:g})")
+            q = self.bound_quantity(k)  # the parameter's own declaration
+            for end, val in (("low", lo), ("high", hi)):
+                q.check(val, f"--bounds {k} {end}")
+            if not lo < hi:
+                raise InputError(f"--bounds {k}: need low < high, got ({q.from_si(lo):g}, {q.from_si(hi):g}) "
+                                 f"{q.shown}; valid range {q.range_text()}")
         lo, hi = self.theta_range
-        if not (0 < lo <= hi <= math.radians(150.0)):
-            raise InputError("--angle-range-deg: need 0 < low ≤ high ≤ 150 deg, got "
-                             f"{math.degrees(lo):g}, {math.degrees(hi):g}")
-        if not (1 <= int(self.n_theta) <= 200):
-            raise InputError(f"--n-angles = {self.n_theta}: valid range [1, 200]")
-        if not (0 < self.pressure <= self.p_max):
-            raise InputError(f"--pressure-mpa = {self.pressure / 1e6:g} MPa: valid range (0, {self.p_max / 1e6:g}] MPa "
-                             "(the FEM-checked limit)")
-        if not (0 < self.p_max <= 20e6):
-            raise InputError(f"--p-max-mpa = {self.p_max / 1e6:g} MPa: valid range (0, 20] MPa")
-        if not self.masses or any(not (0 < m <= 1000) for m in self.masses):
-            raise InputError("--masses-kg: every mass must lie in (0, 1000] kg")
-        if not (math.isfinite(self.safety_factor) and 0.5 <= self.safety_factor <= 10.0):
-            raise InputError(f"--safety-factor = {self.safety_factor:g}: valid range [0.5, 10]")
-        if not (math.isfinite(self.reservoir_margin) and 0.0 <= self.reservoir_margin <= 20e-6):
-            raise InputError(f"--reservoir-margin-cm3 = {self.reservoir_margin * 1e6:g} cm3: valid range [0, 20] cm3")
+        Q["design_angle"].check(lo, "--angle-range-deg low")
+        Q["design_angle"].check(hi, "--angle-range-deg high")
+        if not lo <= hi:
+            raise InputError("--angle-range-deg: need low ≤ high, got "
+                             f"{math.degrees(lo):g}, {math.degrees(hi):g} deg")
+        Q["n_angles"].check(self.n_theta, "--n-angles")
+        Q["design_pressure"].check(self.p_max, "--p-max-mpa")
+        Q["design_pressure"].check(self.pressure, "--pressure-mpa")
+        if self.pressure > self.p_max:
+            raise InputError(f"--pressure-mpa = {self.pressure / 1e6:g} MPa is above --p-max-mpa = "
+                             f"{self.p_max / 1e6:g} MPa; valid range (0, --p-max-mpa]")
+        if not self.masses:
+            raise InputError(f"--masses-kg: give at least one mass in {Q['design_mass'].range_text()}")
+        for m in self.masses:
+            Q["design_mass"].check(m, "--masses-kg")
+        Q["safety_factor"].check(self.safety_factor, "--safety-factor")
+        Q["reservoir_margin"].check(self.reservoir_margin, "--reservoir-margin-cm3")
         if self.oil_level not in OIL_LEVELS:
             raise InputError(f"--oil '{self.oil_level}': unknown oil level (valid: {', '.join(OIL_LEVELS)})")
 
     # -- variables ----------------------------------------------------------------------------------
+    def bound_quantity(self, name: str):
+        """The declared range of design variable ``name`` as a :class:`~hydrogrip.dynamics.quantities.Quantity`:
+        the plant parameter's own declaration (its field in ``PlantParams``), shown in the variable's display
+        unit — ``--bounds`` is checked against it."""
+        g, f = name.split(".")
+        v = VARIABLES[name]
+        return type(getattr(self.plant, g)).spec(f)["quantity"].with_(name=name, display=v.display,
+                                                                      description=v.description)
+
     def var_bounds(self, name: str) -> tuple[float, float]:
         v = VARIABLES[name]
         return self.bounds.get(name, (v.lo, v.hi))

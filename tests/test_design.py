@@ -39,7 +39,7 @@ def test_pump_displacement_analytic_optimum():
     is minimal at D* = √(b K_l Δp / (Δp + C_f |Δp|_s)), b = b_p + b_m. Δp is the pressure that holds the
     mass (the closed-form lower end of the grasp window)."""
     th, m = math.radians(50.0), 2.0
-    prob = design.DesignProblem(objective="hold-current", vary=("pump.D_r",), bounds={"pump.D_r": (1e-11, 1e-7)},
+    prob = design.DesignProblem(objective="hold-current", vary=("pump.D_r",), bounds={"pump.D_r": (2e-10, 1e-7)},
                                 masses=(m,), theta_range=(th, th), n_theta=1)
     res = design.optimize(prob)
     P = PlantParams()
