@@ -104,20 +104,26 @@ class LoopOptions:
     def __post_init__(self):
         if self.engine not in ENGINES:
             raise InputError(f"closed-loop engine '{self.engine}' is unknown (valid: {', '.join(ENGINES)})")
-        if self.substeps is not None and not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10000):
-            raise InputError(f"substeps = {self.substeps!r} must be a whole number in [1, 10000]")
+        # the ranges of the one declaration (dynamics/quantities.py; simulate --substeps uses the same)
+        from hydrogrip.dynamics.quantities import QUANTITIES as Q
+
+        def whole(key, v, where):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise InputError(Q[key].message(where, v, reason="is not a whole number"))
+            Q[key].check(v, where)
+
+        if self.substeps is not None:
+            whole("substeps", self.substeps, "substeps")
         if self.compiled not in ("auto", True, False):
             raise InputError(f"compiled = {self.compiled!r} must be 'auto', True or False")
-        if not (isinstance(self.tol, (int, float)) and 1e-14 <= self.tol <= 1e-1):
-            raise InputError(f"tol = {self.tol!r} (local error per sample, relative) must be in [1e-14, 0.1]")
-        if not (isinstance(self.max_substeps, int) and 2 <= self.max_substeps <= 100000):
-            raise InputError(f"max_substeps = {self.max_substeps!r} must be a whole number in [2, 100000]")
+        Q["loop_tol"].check(self.tol, "tol")
+        whole("max_substeps", self.max_substeps, "max_substeps")
         if self.refine is not None:
-            ok = (isinstance(self.refine, tuple) and len(self.refine) == 2
-                  and all(isinstance(v, int) and not isinstance(v, bool) for v in self.refine))
-            if not ok or not (1 <= self.refine[0] <= 10000 and 1 <= self.refine[1] <= 10 ** 7):
-                raise InputError(f"refine = {self.refine!r} must be (substeps in [1, 10000], samples in [1, 1e7]), "
-                                 "whole numbers")
+            if not (isinstance(self.refine, tuple) and len(self.refine) == 2):
+                raise InputError(f"refine = {self.refine!r} must be (substeps, samples), whole numbers "
+                                 f"in {Q['substeps'].range_text()} and {Q['refine_samples'].range_text()}")
+            whole("substeps", self.refine[0], "refine substeps")
+            whole("refine_samples", self.refine[1], "refine samples")
             if self.engine != "fixed" or self.substeps is None:
                 raise InputError("refine needs engine='fixed' with substeps given (the error control chooses its own)")
 

@@ -267,6 +267,10 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     _Q("tolerance", "1", 0.0, 1e3, "largest accepted relative difference FMU vs native"),
     # counts
     _Q("substeps", "1", 1, 10000, "RK4 steps per controller sample", integer=True),
+    _Q("max_substeps", "1", 2, 100000, "largest number of RK4 substeps the closed loop's error control may reach",
+       integer=True),
+    _Q("refine_samples", "1", 1, 1e7, "samples refined after each input change", integer=True),
+    _Q("loop_tol", "1", 1e-14, 0.1, "local error per controller sample allowed by the error control, relative"),
     _Q("max_num_steps", "1", 1, 1e12, "step budget of the variable-step solvers per output interval",
        integer=True),
     _Q("workers", "1", 1, 1024, "worker processes", integer=True),

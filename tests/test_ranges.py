@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 
 import pytest
 
@@ -252,3 +253,26 @@ def test_optimize_lists_are_checked_element_by_element(capsys):
         assert rng in capsys.readouterr().err
     args = _parse(["optimize", "--masses-kg", "1,2.5", "--angle-range-deg", "30,150"])
     assert args.masses_kg == [1.0, 2.5] and args.angle_range_deg == [30.0, 150.0]
+
+
+def test_loop_options_take_the_declared_ranges(capsys):
+    """The closed loop's options (``LoopOptions``) had their own literal ranges; they check with the declaration
+    now, so ``simulate --substeps`` and ``LoopOptions(substeps=…)`` accept and refuse the same values with the
+    same range text."""
+    from hydrogrip.controllers.loop import LoopOptions
+
+    q = Q["substeps"]
+    assert LoopOptions(substeps=int(q.hi)).substeps == int(q.hi)
+    for bad in (int(q.hi) + 1, 0):
+        with pytest.raises(InputError, match=re.escape(q.range_text())):
+            LoopOptions(substeps=bad)
+        with pytest.raises(SystemExit):
+            _parse(["simulate", "disturbance", "--substeps", str(bad)])
+        assert q.range_text() in capsys.readouterr().err
+    with pytest.raises(InputError, match="whole number"):
+        LoopOptions(substeps=2.0)
+    for kw, key in ((dict(tol=0.2), "loop_tol"), (dict(max_substeps=1), "max_substeps"),
+                    (dict(engine="fixed", substeps=2, refine=(2, 0)), "refine_samples")):
+        with pytest.raises(InputError, match=re.escape(Q[key].range_text())):
+            LoopOptions(**kw)
+    assert LoopOptions(engine="fixed", substeps=2, refine=(4, 16)).refine == (4, 16)
