@@ -479,7 +479,7 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
         solve = time.perf_counter() - t0
         stats.update(stepper.counts, solver=options.sim.solver, rtol=options.sim.rtol)
     T = np.arange(N + 1) * ctrl.dt
-    check_domain(model, X, T)
+    check_domain(model, X, T, p)
     U = np.vstack([U, U[-1:]])
     Y = np.vstack([Y, np.asarray(model.out(X[-1], U[-1], p)).ravel()])
     if not np.all(np.isfinite(Y)):

@@ -384,16 +384,41 @@ def _solver_reason(msg: str) -> str:
     return msg.strip().splitlines()[-1][:200]
 
 
-def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
+def state_bounds(model: PlantModel, p=None) -> list[tuple[int, object, float, float]]:
+    """``(index, Variable, lo, hi)`` of every bounded state, each bound at the parameters ``p`` (default the
+    model's): a bound that names a parameter (``hi="accumulator.V_max"``) takes that parameter's value in
+    ``p`` when it is a model parameter; one that reaches no equation is fixed at the model's value."""
+    out = []
+    pv = None if p is None else np.asarray(p, dtype=float).ravel()
+    for i, v in model.bounded_states:
+        lo, hi = v.lo, v.hi
+        if pv is not None:
+            if v.lo_param and v.lo_param in model.param_names:
+                lo = float(pv[model.param_names.index(v.lo_param)])
+            if v.hi_param and v.hi_param in model.param_names:
+                hi = float(pv[model.param_names.index(v.hi_param)])
+        out.append((i, v, lo, hi))
+    return out
+
+
+def domain_message(v, t: float, value: float, lo: float, hi: float) -> str:
+    """The one message of a state that left its bounds at ``t`` — the FMU's C writes the same words
+    (fmu/c/hg_solver.c ``hg_domain_message``)."""
+    what = v.bound_message or f"{v.name} left its valid range {v.bound_text(lo, hi)}"
+    return f"at t = {t:.6g} s {what} ({v.name} = {value:.4g} {v.unit}, must be {v.bound_text(lo, hi)})"
+
+
+def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray, p=None):
     """Raise SolverError at the first time the trajectory is NaN or leaves the model's valid domain.
 
-    The domain is declared with the states (their hard bounds and what leaving them means, e.g.
-    ``reservoir.V > 0``: the reservoir ran empty); far beyond any physical value (1e8 × nominal) the
-    integration has diverged.
+    The domain is declared with the states (their hard bounds, lower and upper, numbers or parameters, and
+    what leaving them means, e.g. ``reservoir.V > 0``: the reservoir ran empty), checked at the run's
+    parameters ``p`` (default the model's); far beyond any physical value (1e8 × nominal) the integration has
+    diverged.
     """
     nominal = model.derived.nominal
-    bounded = model.bounded_states
-    if np.all(np.abs(x) <= 1e8 * nominal) and not any(np.any(v.violated(x[:, i])) for i, v in bounded):
+    bounded = state_bounds(model, p)
+    if np.all(np.abs(x) <= 1e8 * nominal) and not any(np.any(v.violated(x[:, i], lo, hi)) for i, v, lo, hi in bounded):
         return                                        # finite (NaN fails the comparison), bounded, in the domain
     bad = ~np.all(np.isfinite(x), axis=1)
     if np.any(bad):
@@ -408,19 +433,21 @@ def check_domain(model: PlantModel, x: np.ndarray, t: np.ndarray):
                           "the step is too large for this stiff model: use a smaller fixed_step or an "
                           "implicit solver (cvodes, idas, collocation)", t=float(t[k]), reason="diverged")
     first = None
-    for i, v in bounded:
-        out = v.violated(x[:, i])
+    for i, v, lo, hi in bounded:
+        out = v.violated(x[:, i], lo, hi)
         if np.any(out):
             k = int(np.argmax(out))
             if first is None or k < first[0]:
-                first = (k, i, v)
+                first = (k, i, v, lo, hi)
     if first is not None:
-        k, i, v = first
-        what = v.bound_message or f"{v.name} left its valid range {v.bound_text()}"
+        k, i, v, lo, hi = first
         if k == 0:   # the start state itself is out of bounds: not what any command did
-            what = f"the start state is infeasible: {v.name} is outside its valid range {v.bound_text()}"
-        raise SolverError(f"at t = {t[k]:.6g} s {what} ({v.name} = {x[k, i]:.4g} {v.unit}, must be {v.bound_text()})",
-                          t=float(t[k]), reason=v.bound_reason or f"{v.name} out of bounds")
+            what = f"the start state is infeasible: {v.name} is outside its valid range {v.bound_text(lo, hi)}"
+            msg = (f"at t = {t[k]:.6g} s {what} ({v.name} = {x[k, i]:.4g} {v.unit}, "
+                   f"must be {v.bound_text(lo, hi)})")
+        else:
+            msg = domain_message(v, float(t[k]), float(x[k, i]), lo, hi)
+        raise SolverError(msg, t=float(t[k]), reason=v.bound_reason or f"{v.name} out of bounds")
 
 
 def _outputs(model, x, u, p):
@@ -494,7 +521,7 @@ def _integrate(model: PlantModel, x0, inputs, t_end, options, p, quad=None):
             qs.append(q_acc + qseg)
             q_acc = q_acc + qseg[-1]
         t_seg = a + np.array(rel)
-        check_domain(model, seg, t_seg)
+        check_domain(model, seg, t_seg, p)
         ts.append(t_seg)
         xs.append(seg)
         us.append(np.broadcast_to(u, (len(rel), u.size)))
@@ -579,7 +606,7 @@ class Stepper:
 
     def step(self, x, u, t: float = 0.0) -> np.ndarray:
         xn = self._integ.run(self._grid, np.asarray(x, dtype=float), np.concatenate([np.asarray(u, dtype=float), self.p]), t)[-1]
-        check_domain(self.model, xn[None, :], np.array([t + self.dt]))
+        check_domain(self.model, xn[None, :], np.array([t + self.dt]), self.p)
         return xn
 
     def outputs(self, x, u) -> np.ndarray:

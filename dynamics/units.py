@@ -55,6 +55,7 @@ _UNITS = [
     Unit("m3/Pa", "m3/Pa", 1.0),
     Unit("Pa.s", "Pa.s", 1.0),
     Unit("Pa.s/m3", "Pa.s/m3", 1.0),
+    Unit("Pa/m3", "Pa/m3", 1.0),
     Unit("kg/m3", "kg/m3", 1.0),
     Unit("m2/s", "m2/s", 1.0),
     Unit("Hz", "Hz", 1.0),
@@ -123,6 +124,11 @@ def to_si(value: float, from_unit: str, si_unit: str) -> float:
 def from_si(value, to_unit: str):
     """Convert an SI value (scalar or array) to ``to_unit``."""
     return value / unit(to_unit).factor
+
+
+def same_dimension(a: str, b: str) -> bool:
+    """Whether units ``a`` and ``b`` measure the same quantity."""
+    return unit(a).si == unit(b).si
 
 
 def display_unit(si_unit: str) -> str:

@@ -153,8 +153,20 @@ def model_source(spec: FmuSpec) -> str:
     hi = lambda v: np.inf if v.hi is None else v.hi  # noqa: E731
     L.append(_c_array("double", "x_start", [v.start for v in xs], _num))
     L.append(_c_array("double", "x_nominal", [v.nominal or 1.0 for v in xs], _num))
-    L.append(_c_array("double", "x_min", [spec.x_domain.get(i, (-np.inf, None))[0] for i in range(spec.nx)], _num))
-    L.append(_c_array("char *const", "x_min_msg", [spec.x_domain.get(i, (None, None))[1] for i in range(spec.nx)], _cstr))
+    dom = [spec.x_domain.get(i) for i in range(spec.nx)]
+    none = dict(lo=-np.inf, hi=np.inf, lo_open=False, hi_open=False, lo_p=-1, hi_p=-1, lo_name="", hi_name="")
+    dd = [d or none for d in dom]
+    L.append(_c_array("double", "x_min", [d["lo"] for d in dd], _num))
+    L.append(_c_array("double", "x_max", [d["hi"] for d in dd], _num))
+    L.append(_c_array("int", "x_min_p", [int(d["lo_p"]) for d in dd], str))
+    L.append(_c_array("int", "x_max_p", [int(d["hi_p"]) for d in dd], str))
+    L.append(_c_array("unsigned char", "x_lo_open", [int(d["lo_open"]) for d in dd], str))
+    L.append(_c_array("unsigned char", "x_hi_open", [int(d["hi_open"]) for d in dd], str))
+    L.append(_c_array("char *const", "x_min_name", [d["lo_name"] for d in dd], _cstr))
+    L.append(_c_array("char *const", "x_max_name", [d["hi_name"] for d in dd], _cstr))
+    L.append(_c_array("char *const", "x_units", [v.unit for v in xs], _cstr))
+    # the message when a state leaves its bounds ("" = the generic words; NULL = the state is unbounded)
+    L.append(_c_array("char *const", "x_min_msg", [None if d is None else (d["message"] or "") for d in dom], _cstr))
     L.append(_c_array("char *const", "x_start_msg", [_start_message(xs[i].name) if i in spec.x_domain else None
                                                      for i in range(spec.nx)], _cstr))
     L.append(_c_array("char *const", "x_names", [v.name for v in xs], _cstr))
@@ -208,7 +220,9 @@ def model_source(spec: FmuSpec) -> str:
     L.append("const hg_model HG_MODEL = {")
     L.append(f"    .model_name = {_cstr(spec.model_name)}, .token = {_cstr(spec.token)},")
     L.append(f"    .nx = {spec.nx}, .nu = {spec.nu}, .ny = {spec.ny}, .np = {spec.np}, .nz = {spec.nz},")
-    L.append("    .x_start = x_start, .x_nominal = x_nominal, .x_min = x_min, .x_names = x_names, .x_min_msg = x_min_msg,")
+    L.append("    .x_start = x_start, .x_nominal = x_nominal, .x_min = x_min, .x_max = x_max, .x_min_p = x_min_p,")
+    L.append("    .x_max_p = x_max_p, .x_lo_open = x_lo_open, .x_hi_open = x_hi_open, .x_min_name = x_min_name,")
+    L.append("    .x_max_name = x_max_name, .x_units = x_units, .x_names = x_names, .x_min_msg = x_min_msg,")
     L.append("    .x_start_msg = x_start_msg,")
     L.append("    .u_start = u_start, .u_min = u_min, .u_max = u_max, .u_names = u_names, .y_names = y_names,")
     L.append("    .p_start = p_start, .p_min = p_min, .p_max = p_max, .p_tunable = p_tunable, .p_names = p_names,")

@@ -115,7 +115,9 @@ class FmuSpec:
     ne: int = 0
     y_init_z: list | None = None  # discrete model: output -> discrete state it equals before the first sample
     init: dict = field(default_factory=dict)  # steady-state initialisation: nw, theta_idx, Newton settings
-    x_domain: dict = field(default_factory=dict)  # state index -> (lower bound, message)
+    #: state index -> its declared bounds: dict(lo, hi, lo_open, hi_open, lo_p, hi_p (index in the FMU's
+    #: parameters of a bound that is a parameter, -1: the number), lo_name, hi_name, message)
+    x_domain: dict = field(default_factory=dict)
     experiment: dict = field(default_factory=lambda: dict(startTime=0.0, stopTime=10.0, tolerance=1e-6, stepSize=1e-3))
     meta: dict = field(default_factory=dict)  # written as a vendor annotation (fidelity, parameter set)
     me: bool = True
@@ -158,6 +160,12 @@ def inclusive_lo(lo, lo_open: bool):
     """FMI ``min`` of a bound: inclusive, so an open lower bound ``v > lo`` becomes the next double above lo."""
     lo = _finite(lo)
     return None if lo is None else (float(np.nextafter(lo, np.inf)) if lo_open else lo)
+
+
+def inclusive_hi(hi, hi_open: bool):
+    """FMI ``max`` of a bound: inclusive, so an open upper bound ``v < hi`` becomes the next double below hi."""
+    hi = _finite(hi)
+    return None if hi is None else (float(np.nextafter(hi, -np.inf)) if hi_open else hi)
 
 
 def _finite(v):
@@ -262,9 +270,17 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     ns, ne = len(SOLVER_PARAMS), 2
     off = vr_offsets(nx, nu, ny, np_, 0, ns, ne)
     V: list[FmuVariable] = [FmuVariable("time", 0, "time", 0, "independent", "continuous", "simulation time", "s")]
+    # the states' declared bounds at the FMU's parameters (a bound that is a parameter: at its start value;
+    # the C checks it at the parameter's current value) — the modelDescription's min/max and the C's domain
+    from hydrogrip.dynamics.simulate import state_bounds
+
+    p_start = np.asarray(model.p_nominal, float)
+    bounds = {i: (lo, hi) for i, _, lo, hi in state_bounds(model, p_start)}
     for i, s in enumerate(model.states):
+        lo, hi = bounds.get(i, (-math.inf, math.inf))
         V.append(FmuVariable(s.name, off["x"] + i, "x", i, "local", "continuous", s.description, s.unit,
-                             start=float(x0[i]), initial="approx", nominal=float(s.nominal)))
+                             start=float(x0[i]), initial="approx", nominal=float(s.nominal),
+                             lo=inclusive_lo(lo, s.lo_open), hi=inclusive_hi(hi, s.hi_open)))
     for i, s in enumerate(model.states):
         V.append(FmuVariable(f"der({s.name})", off["dx"] + i, "dx", i, "local", "continuous",
                              f"time derivative of {s.name}", _rate_unit(s.unit), derivative_of=off["x"] + i))
@@ -321,8 +337,15 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     initial_deps = {**{v.vr: None for v in out_vrs}, **{off["x"] + i: None for i in range(nx)},
                     **{off["dx"] + i: None for i in range(nx)}}
     # the valid domain of the states, as declared with them (bound and what leaving it means)
-    domain = {i: (v.lo, v.bound_message or f"{v.name} left its valid range {v.bound_text()}")
-              for i, v in model.bounded_states if v.lo > -math.inf}
+    def p_index(name):
+        if not name or name not in model.param_names:
+            return -1
+        j = model.param_names.index(name)
+        return p_keep.index(j) if j in p_keep else -1
+
+    domain = {i: dict(lo=lo, hi=hi, lo_open=bool(v.lo_open), hi_open=bool(v.hi_open), lo_p=p_index(v.lo_param),
+                      hi_p=p_index(v.hi_param), lo_name=v.lo_param, hi_name=v.hi_param, message=v.bound_message)
+              for i, v, lo, hi in state_bounds(model, p_start)}
     meta = dict(meta or {})
     meta.setdefault("fidelity", model.fidelity.as_dict())
     spec = FmuSpec("hydrogrip plant", identifier,

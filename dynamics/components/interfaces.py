@@ -106,29 +106,42 @@ class Variable:
     hi_open: bool = False
     bound_message: str = ""
     bound_reason: str = ""
+    #: ``group.name`` of the parameter a bound is (``""``: the bound is the number ``lo``/``hi``); ``lo``/``hi``
+    #: then hold its value in the parameters the model was built with, and a run with other parameter values
+    #: checks the bound at those (:func:`hydrogrip.dynamics.simulate.state_bounds`, the FMU's C)
+    lo_param: str = ""
+    hi_param: str = ""
 
-    def violated(self, value):
-        """True where ``value`` (number or numpy array) breaks a bound (numpy bool array)."""
+    def violated(self, value, lo: float | None = None, hi: float | None = None):
+        """True where ``value`` (number or numpy array) breaks a bound (numpy bool array); ``lo``/``hi``: the
+        bounds' values at the run's parameters (default: at the model's)."""
         import numpy as np
 
+        lo = self.lo if lo is None else lo
+        hi = self.hi if hi is None else hi
         v = np.asarray(value)
-        bad = (v <= self.lo) if self.lo_open else (v < self.lo)
-        return bad | ((v >= self.hi) if self.hi_open else (v > self.hi))
+        bad = (v <= lo) if self.lo_open else (v < lo)
+        return bad | ((v >= hi) if self.hi_open else (v > hi))
 
     @property
     def bounded(self) -> bool:
-        return self.lo > -float("inf") or self.hi < float("inf")
+        return self.lo > -float("inf") or self.hi < float("inf") or bool(self.lo_param or self.hi_param)
 
-    def bound_text(self) -> str:
-        """The valid range in words: ``> 0 m3``, ``≤ 5 A`` or ``[a, b] unit``."""
+    def bound_text(self, lo: float | None = None, hi: float | None = None) -> str:
+        """The valid range in words: ``> 0 m3``, ``≤ 5 A``, ``[a, b] unit``; a bound that is a parameter is
+        named: ``≤ accumulator.V_max = 2e-06 m3``. The FMU's C writes the same text (fmu/c/hg_solver.c)."""
         inf = float("inf")
-        if self.hi == inf and self.lo > -inf:
-            return f"{'>' if self.lo_open else '≥'} {self.lo:g} {self.unit}"
-        if self.lo == -inf and self.hi < inf:
-            return f"{'<' if self.hi_open else '≤'} {self.hi:g} {self.unit}"
+        lo = self.lo if lo is None else lo
+        hi = self.hi if hi is None else hi
+        lo_t = f"{self.lo_param} = {lo:g}" if self.lo_param else f"{lo:g}"
+        hi_t = f"{self.hi_param} = {hi:g}" if self.hi_param else f"{hi:g}"
+        if hi == inf and lo > -inf:
+            return f"{'>' if self.lo_open else '≥'} {lo_t} {self.unit}"
+        if lo == -inf and hi < inf:
+            return f"{'<' if self.hi_open else '≤'} {hi_t} {self.unit}"
         lb = "(" if self.lo_open else "["
         rb = ")" if self.hi_open else "]"
-        return f"{lb}{self.lo:g}, {self.hi:g}{rb} {self.unit}"
+        return f"{lb}{lo_t}, {hi_t}{rb} {self.unit}"
 
 
 class Component:
@@ -268,8 +281,10 @@ class Context:
               lo_open=False, hi_open=False, bound_message="", bound_reason="", steady=None) -> ca.SX:
         """Declare a state; returns its symbol. Its derivative must be given with :meth:`der`.
 
-        ``lo``/``hi`` are its hard bounds (checked on every trajectory and exported as the FMU's
-        min/max), ``bound_message`` what leaving them means (a clause: "the reservoir ran empty (…)"),
+        ``lo``/``hi`` are its hard bounds (checked on every trajectory, by the FMU's C and exported as the
+        FMU's min/max): a number, or the name ``group.name`` of a parameter (``"accumulator.V_max"``: the bound
+        follows the parameter's value in every run and in the FMU), ``bound_message`` what leaving them means
+        (a clause: "the reservoir ran empty (…)"),
         ``bound_reason`` the same in a few words. ``steady`` is its role in the steady-state
         solve: ``None`` (its derivative is a residual, divided by ``nominal``), ``"bend"`` (fixed to the
         requested bend angle), or ``("symmetric", scale)`` (one residual ``ẋ·scale`` for all the
@@ -277,12 +292,32 @@ class Context:
         """
         self._b._check_new(name)
         s = ca.SX.sym(name)
+        (lo, lo_p), (hi, hi_p) = self._bound_value(name, lo, unit), self._bound_value(name, hi, unit)
+        if not lo < hi:
+            raise RuntimeError(f"state '{name}': lower bound {lo:g} is not below the upper bound {hi:g} {unit}")
         self._b.states.append(Variable(name, unit, description, float(start), float(nominal), lo, hi,
-                                       lo_open, hi_open, bound_message, bound_reason))
+                                       lo_open, hi_open, bound_message, bound_reason, lo_p, hi_p))
         self._b.x.append(s)
         if steady is not None:
             self._b.steady[name] = steady
         return s
+
+    def _bound_value(self, state: str, bound, unit: str) -> tuple[float, str]:
+        """``(value, parameter name or "")`` of a state's bound: a number, or ``group.name`` of a parameter in
+        the state's unit (its value in this model's parameters)."""
+        if not isinstance(bound, str):
+            return float(bound), ""
+        group, _, field = bound.partition(".")
+        sets = self._comp.plant_params.sets()
+        ps = sets.get(group) or (self._comp.PARAMS[group]() if group in self._comp.PARAMS else None)
+        if ps is None or field not in ps.names():
+            raise RuntimeError(f"state '{state}': bound '{bound}' names no parameter (group.name)")
+        m = ps.spec(field)
+        from .. import units as _units
+
+        if not _units.same_dimension(m["unit"], unit):
+            raise RuntimeError(f"state '{state}' [{unit}]: bound '{bound}' is in {m['unit']}")
+        return float(_units.to_si(getattr(ps, field), m["unit"], unit)), bound
 
     def input(self, name, unit, description, start=0.0, lo=-float("inf"), hi=float("inf"), *,
               actuator=False, limit: str | None = None) -> ca.SX:

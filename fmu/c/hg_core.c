@@ -254,15 +254,20 @@ static hg_status check_domain(hg_instance *inst, const double *x, int at_start) 
             hg_logf(inst, HG_ERROR, "logStatusError", "state '%s' = %g is not finite", m->x_names[i], x[i]);
             return HG_ERROR;
         }
-        if (m->x_min_msg[i] && !(x[i] > m->x_min[i])) {
-            if (at_start && m->x_start_msg[i])
-                hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g, must be > %g)", m->x_start_msg[i],
-                        inst->h.time, m->x_names[i], x[i], m->x_min[i]);
-            else
-                hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g)", m->x_min_msg[i], inst->h.time,
-                        m->x_names[i], x[i]);
-            return HG_ERROR;
+    }
+    int i = hg_out_of_domain(m, x, inst->p);
+    if (i >= 0) {
+        char msg[1200];
+        if (at_start && m->x_start_msg[i]) {
+            char bt[400];
+            hg_bound_text(m, i, inst->p, bt, sizeof bt);
+            hg_logf(inst, HG_ERROR, "logStatusError", "%s at t = %.9g s (%s = %g, must be %s)", m->x_start_msg[i],
+                    inst->h.time, m->x_names[i], x[i], bt);
+        } else {
+            hg_domain_message(m, i, inst->h.time, x[i], inst->p, msg, sizeof msg);
+            hg_logf(inst, HG_ERROR, "logStatusError", "%s", msg);
         }
+        return HG_ERROR;
     }
     return HG_OK;
 }

@@ -32,9 +32,17 @@ typedef struct {
     const char *model_name;
     const char *token;          /* FMI2 guid / FMI3 instantiationToken */
     int nx, nu, ny, np, nz;
-    const double *x_start, *x_nominal, *x_min; /* x_min: states that must stay above a bound (domain) */
+    const double *x_start, *x_nominal;
+    /* the states' bounds, as declared with them (dynamics/components/interfaces.py Context.state): x_min/x_max
+     * the values (-inf/inf: none), x_min_p/x_max_p the index in p of a bound that is a parameter (-1: the
+     * number), x_lo_open/x_hi_open exclusive ends; hg_out_of_domain / hg_domain_message (hg_solver.c) */
+    const double *x_min, *x_max;
+    const int *x_min_p, *x_max_p;
+    const unsigned char *x_lo_open, *x_hi_open;
+    const char *const *x_min_name, *const *x_max_name; /* the parameter a bound is ("" none) */
+    const char *const *x_units;
     const char *const *x_names;
-    const char *const *x_min_msg; /* message when a state leaves its domain (NULL = none) */
+    const char *const *x_min_msg; /* message when a state leaves its bounds (NULL = the state is unbounded) */
     const char *const *x_start_msg; /* message when the start state is already outside it (the cause, not a command) */
     const double *u_start, *u_min, *u_max;
     const char *const *u_names;

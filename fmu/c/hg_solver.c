@@ -164,10 +164,8 @@ int hg_ros_integrate(const hg_model *m, double *x, const double *u, const double
             if (!(r <= err)) err = r; /* also catches NaN */
         }
         if (bad || !isfinite(err)) { h *= 0.25; st->rejected++; last_rejected = 1; continue; }
-        /* domain: states with a lower bound (e.g. the reservoir volume) must stay above it */
-        int out_of_domain = -1;
-        for (int i = 0; i < n; i++)
-            if (m->x_min_msg[i] && !(xn[i] > m->x_min[i])) { out_of_domain = i; break; }
+        /* domain: the states' declared bounds (the reservoir volume above 0, an accumulator below its capacity) */
+        int out_of_domain = hg_out_of_domain(m, xn, p);
         double fac = err > 0.0 ? SAFETY * pow(err, -0.25) : GROW;
         if (err <= 1.0 && out_of_domain < 0) {
             t = final ? t1 : t + h;
@@ -184,7 +182,7 @@ int hg_ros_integrate(const hg_model *m, double *x, const double *u, const double
             h = (final && h < h_free) ? h_free * (fac < 1.0 ? fac : 1.0) : h * fac; /* a shortened final step does not shrink the next */
             last_rejected = 0;
         } else if (err <= 1.0 && out_of_domain >= 0 && h < 1e-9 * span) {
-            snprintf(msg, msglen, "%s at t = %.9g s", m->x_min_msg[out_of_domain], t);
+            hg_domain_message(m, out_of_domain, t + h, xn[out_of_domain], p, msg, msglen);
             return 5;
         } else {
             st->rejected++;
@@ -358,4 +356,50 @@ int hg_eigenvalues(int n, double *A, double *wr, double *wi) {
     eig_balance(n, A);
     eig_hessenberg(n, A);
     return eig_hqr(n, A, wr, wi);
+}
+
+/* ------------------------------------------------------------------------------- the states' bounds */
+static double bound_lo(const hg_model *m, int i, const double *p) {
+    return m->x_min_p[i] >= 0 ? p[m->x_min_p[i]] : m->x_min[i];
+}
+
+static double bound_hi(const hg_model *m, int i, const double *p) {
+    return m->x_max_p[i] >= 0 ? p[m->x_max_p[i]] : m->x_max[i];
+}
+
+int hg_out_of_domain(const hg_model *m, const double *x, const double *p) {
+    for (int i = 0; i < m->nx; i++) {
+        if (!m->x_min_msg[i]) continue;
+        double lo = bound_lo(m, i, p), hi = bound_hi(m, i, p), v = x[i];
+        int ok_lo = m->x_lo_open[i] ? (v > lo) : (v >= lo); /* NaN fails both */
+        int ok_hi = m->x_hi_open[i] ? (v < hi) : (v <= hi);
+        if (!(ok_lo && ok_hi)) return i;
+    }
+    return -1;
+}
+
+static void end_text(char *buf, size_t n, const char *name, double v) {
+    if (name && name[0]) snprintf(buf, n, "%s = %g", name, v);
+    else snprintf(buf, n, "%g", v);
+}
+
+void hg_bound_text(const hg_model *m, int i, const double *p, char *buf, size_t n) {
+    double lo = bound_lo(m, i, p), hi = bound_hi(m, i, p);
+    char a[160], b[160];
+    end_text(a, sizeof a, m->x_min_name[i], lo);
+    end_text(b, sizeof b, m->x_max_name[i], hi);
+    if (isinf(hi) && hi > 0 && !(isinf(lo) && lo < 0))
+        snprintf(buf, n, "%s %s %s", m->x_lo_open[i] ? ">" : "\xe2\x89\xa5", a, m->x_units[i]);
+    else if (isinf(lo) && lo < 0 && !(isinf(hi) && hi > 0))
+        snprintf(buf, n, "%s %s %s", m->x_hi_open[i] ? "<" : "\xe2\x89\xa4", b, m->x_units[i]);
+    else
+        snprintf(buf, n, "%s%s, %s%s %s", m->x_lo_open[i] ? "(" : "[", a, b, m->x_hi_open[i] ? ")" : "]", m->x_units[i]);
+}
+
+void hg_domain_message(const hg_model *m, int i, double t, double xi, const double *p, char *buf, size_t n) {
+    char bt[400], what[800];
+    hg_bound_text(m, i, p, bt, sizeof bt);
+    if (m->x_min_msg[i] && m->x_min_msg[i][0]) snprintf(what, sizeof what, "%s", m->x_min_msg[i]);
+    else snprintf(what, sizeof what, "%s left its valid range %s", m->x_names[i], bt);
+    snprintf(buf, n, "at t = %.6g s %s (%s = %.4g %s, must be %s)", t, what, m->x_names[i], xi, m->x_units[i], bt);
 }

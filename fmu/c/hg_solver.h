@@ -35,6 +35,14 @@ int hg_ros_integrate(const hg_model *m, double *x, const double *u, const double
                      double *t_reached, char *msg, size_t msglen);
 
 /* small dense LU with partial pivoting (column-major n x n); returns 0 or 1 + index of a zero pivot */
+/* the first state outside its declared bounds (at the parameters p), or -1 */
+int hg_out_of_domain(const hg_model *m, const double *x, const double *p);
+/* the message of state i at value xi leaving its bounds at time t: the words of the native run
+ * (hydrogrip.dynamics.simulate.domain_message) */
+void hg_domain_message(const hg_model *m, int i, double t, double xi, const double *p, char *buf, size_t n);
+/* "> 0 m3", "<= accumulator.V_max = 2e-06 m3", "[a, b] unit": Variable.bound_text's words */
+void hg_bound_text(const hg_model *m, int i, const double *p, char *buf, size_t n);
+
 int hg_lu_factor(int n, double *A, int *piv);
 void hg_lu_solve(int n, const double *LU, const int *piv, double *b);
 
