@@ -8,7 +8,6 @@ base-unit exponents and the display units hydrogrip uses (deg, MPa, rpm, cm3) wi
 from __future__ import annotations
 
 import datetime as _dt
-import re
 from xml.sax.saxutils import quoteattr
 
 from hydrogrip import __version__
@@ -16,36 +15,10 @@ from hydrogrip.dynamics import units
 
 from .spec import FmuSpec
 
-#: SI base-unit exponents (kg, m, s, A, K, rad) of the named derived units
-_DERIVED = {
-    "m": dict(m=1), "kg": dict(kg=1), "s": dict(s=1), "A": dict(A=1), "rad": dict(rad=1),
-    "Pa": dict(kg=1, m=-1, s=-2), "N": dict(kg=1, m=1, s=-2), "J": dict(kg=1, m=2, s=-2),
-    "W": dict(kg=1, m=2, s=-3), "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2),
-    "H": dict(kg=1, m=2, s=-2, A=-2), "Hz": dict(s=-1), "1": {}, "K": dict(K=1),
-}
-
-
 def base_exponents(unit: str) -> dict:
-    """Exponents of the SI base units of a unit string like ``m3/(s.Pa)`` or ``N.m.s/rad``."""
-    def factor_list(s):
-        return [t for t in s.split(".") if t]
-
-    def term(tok, sign, acc):
-        m = re.fullmatch(r"([A-Za-z]+|1)(-?\d+)?", tok)
-        if not m or m.group(1) not in _DERIVED:
-            raise ValueError(f"cannot resolve unit '{unit}' (token '{tok}')")
-        e = int(m.group(2) or 1) * sign
-        for k, v in _DERIVED[m.group(1)].items():
-            acc[k] = acc.get(k, 0) + v * e
-
-    acc: dict = {}
-    num, _, den = unit.partition("/")
-    for tok in factor_list(num):
-        term(tok, 1, acc)
-    den = den.strip("()")
-    for tok in factor_list(den):
-        term(tok, -1, acc)
-    return {k: v for k, v in acc.items() if v}
+    """Exponents of the SI base units of a unit string like ``m3/(s.Pa)`` or ``N.m.s/rad`` — from the one unit
+    parser (:mod:`hydrogrip.dynamics.units`, pint's dimensions), not a table of this module."""
+    return dict(units.unit(unit).exponents)
 
 
 def _units_used(spec: FmuSpec) -> list[str]:
@@ -59,11 +32,15 @@ def _units_used(spec: FmuSpec) -> list[str]:
 def _unit_definitions(spec: FmuSpec) -> str:
     out = ["  <UnitDefinitions>"]
     for u in _units_used(spec):
-        exps = base_exponents(u)
-        attrs = " ".join(f'{k}="{v}"' for k, v in exps.items())
+        uu = units.unit(u)
+        attrs = " ".join(f'{k}="{v}"' for k, v in uu.exponents)
+        if uu.factor != 1.0:  # FMI: value in the base units = factor * value
+            attrs += ("" if not attrs else " ") + f'factor="{uu.factor!r}"'
+        d = units.display_unit(u)
+        if d != u and not units.same_dimension(d, u):
+            raise ValueError(f"display unit {d} is not a unit of {u}")
         out.append(f"    <Unit name={quoteattr(u)}>")
         out.append(f"      <BaseUnit {attrs}/>" if attrs else "      <BaseUnit/>")
-        d = units.display_unit(u)
         if d != u:
             out.append(f'      <DisplayUnit name={quoteattr(d)} factor="{1.0 / units.unit(d).factor!r}"/>')
         out.append("    </Unit>")

@@ -383,6 +383,5 @@ def _init_op(model: PlantModel, ss, uf, pf) -> ca.Function:
 
 
 def _rate_unit(u: str) -> str:
-    """Unit of the time derivative of a quantity in unit ``u`` (must exist in dynamics/units.py)."""
-    table = {"rad": "rad/s", "rad/s": "rad/s2", "m3": "m3/s", "A": "A/s", "Pa": "Pa/s", "1": "Hz", "m": "m/s"}
-    return table.get(u)
+    """Unit of the time derivative of a quantity in unit ``u``: the unit parser's algebra (``K`` → ``K/s``)."""
+    return units.rate_unit(u)

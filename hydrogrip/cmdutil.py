@@ -573,11 +573,16 @@ def ranges_markdown() -> str:
           f"- Stored samples × values × 24 bytes above the memory limit ({DEFAULT_MEMORY_GB:g} GB; "
           "`--max-memory-gb`, `HYDROGRIP_MAX_MEMORY_GB`): refused before the run.",
           "", "## Units", "",
-          "One table for the command line, these docs, CSV headers and the FMU's `UnitDefinitions` / "
-          "`displayUnit`: value in SI = factor × value.", "",
-          "| unit | SI unit | factor |", "|---|---|---|"]
+          "Every unit string (command line, these docs, CSV headers, the FMU's `UnitDefinitions`, `displayUnit` "
+          "and the units of its derivatives) is read by one parser, `dynamics/units.py`: the project's notation "
+          "(`m3/(s.Pa)`, `N.m.s/rad`, `Pa/m3`) handed to pint, whose definitions give the dimension and the "
+          "factor (the radian is a base dimension, as in FMI). Any unit pint knows parses; the spellings used at "
+          "the edges besides SI, with pint's factors (value in SI = factor × value):", "",
+          "| unit | SI unit (base units) | factor |", "|---|---|---|"]
     for u in units.UNITS.values():
         L.append(f"| {u.name} | {u.si} | {u.factor:.10g} |")
+    L += ["", "Display units (plots, CSV, the FMU's `displayUnit`): "
+          + ", ".join(f"{si} → {d}" for si, d in units.DISPLAY.items()) + "."]
     return "\n".join(L) + "\n"
 
 

@@ -108,7 +108,9 @@ def test_parse_value_rejects_a_unit_of_the_wrong_dimension():
     with pytest.raises(ParameterError, match=r"GripperParams\.a: unit 'MPa' is not a unit of m"):
         parse_value("5 MPa", "m", "GripperParams.a")
     with pytest.raises(ParameterError, match="unknown unit"):
-        parse_value("5 furlong", "m", "GripperParams.a")
+        parse_value("5 flurlong", "m", "GripperParams.a")
+    # any unit pint knows parses now (dynamics/units.py): an inch is 25.4 mm exactly (by definition)
+    assert parse_value("5 inch", "m", "GripperParams.a") == pytest.approx(5 * 0.0254, rel=1e-15)
 
 
 # --------------------------------------------------------------------------------------------
