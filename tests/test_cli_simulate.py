@@ -237,7 +237,7 @@ def test_scene_flags_of_a_closed_loop_scene(capsys):
     (["payload-hold", "--set", "pump.nonsense=1"], "has no parameter 'nonsense'"),
     (["payload-hold", "--set", "nogroup.K=1"], "unknown group 'nogroup'"),
     (["payload-hold", "--set", "gripper.a=5kg"], "unit 'kg'"),
-    (["payload-hold", "--set", "gripper.a=5parsec"], "unknown unit 'parsec'"),
+    (["payload-hold", "--set", "gripper.a=5zorkmid"], "unknown unit 'zorkmid'"),
     (["payload-hold", "--t-end-s", "-1"], "argument --t-end-s: simulation horizon = -1 s is outside its valid range (0, "),
     (["free-bending", "--current-a", "-1"], "outside its valid range [0, 100] A"),
     (["payload-hold", "--theta-hold-deg", "200"], "(0, 180] deg"),
