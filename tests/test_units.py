@@ -137,6 +137,7 @@ def _reals(path):
         b = u.find("BaseUnit")
         defs[u.get("name")] = {k: float(v) for k, v in (b.attrib if b is not None else {}).items()}
     reals = [(sv.get("name"), sv.find("Real")) for sv in root.iter("ScalarVariable") if sv.find("Real") is not None]
+    reals += [(v.get("name"), v) for v in root.iter("Float64")]  # FMI 3
     return reals, defs
 
 
@@ -157,8 +158,8 @@ def _check_units(path):
     return dict((n, r.get("unit")) for n, r in reals)
 
 
-@pytest.fixture(scope="module")
-def thermal_fmu(tmp_path_factory):
+@pytest.fixture(scope="module", params=[2, 3])
+def thermal_fmu(tmp_path_factory, request):
     from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
     from hydrogrip.fmu.export import export_fmu
     from hydrogrip.fmu.spec import plant_spec
@@ -166,7 +167,7 @@ def thermal_fmu(tmp_path_factory):
     m = PlantModel(Fidelity.named("standard", thermal="two-node"), PlantParams())
     x0, u0 = m.rest_state(0.0)
     return str(export_fmu(plant_spec(m, x0, u0, identifier="hg_thermal"), tmp_path_factory.mktemp("th") / "th.fmu",
-                          fmi_version=2))
+                          fmi_version=request.param))
 
 
 def test_every_variable_of_the_thermal_plant_fmu_has_a_unit(thermal_fmu):
@@ -178,10 +179,11 @@ def test_every_variable_of_the_thermal_plant_fmu_has_a_unit(thermal_fmu):
     assert len(got) > 50
 
 
-def test_every_variable_of_the_controller_fmu_has_a_unit(tmp_path):
+@pytest.mark.parametrize("version", ["2", "3"])
+def test_every_variable_of_the_controller_fmu_has_a_unit(tmp_path, version):
     from hydrogrip.cli import main
 
     out = tmp_path / "ctrl.fmu"
-    assert main(["export-fmu", "--what", "controller", "--out", str(out)]) == 0
+    assert main(["export-fmu", "--what", "controller", "--fmi-version", version, "--out", str(out)]) == 0
     got = _check_units(out)
     assert len(got) > 5
