@@ -79,14 +79,14 @@ def model():
     return PlantModel(Fidelity.named("standard"), PlantParams(), system=SYSTEM)
 
 
-@pytest.fixture(scope="module")
-def fmu_path(model, tmp_path_factory):
+@pytest.fixture(scope="module", params=[2, 3])
+def fmu_path(model, tmp_path_factory, request):
     from hydrogrip.fmu.export import export_fmu
     from hydrogrip.fmu.spec import plant_spec
 
     x0, u0 = model.rest_state(0.0)
     spec = plant_spec(model, x0, u0, identifier="hg_accumulator", stop_time=T_END)
-    return str(export_fmu(spec, tmp_path_factory.mktemp("acc") / "acc.fmu", fmi_version=2))
+    return str(export_fmu(spec, tmp_path_factory.mktemp("acc") / "acc.fmu", fmi_version=request.param))
 
 
 def _mask(msg: str) -> str:
@@ -104,7 +104,8 @@ def _fmu(path, current, kind, start_values=None):
     """fmpy run with the current step; ``(error text or None, logged error messages)``."""
     msgs = []
 
-    def logger(_env, _name, status, _cat, message):
+    def logger(*args):  # FMI 2: (env, name, status, category, message); FMI 3: (env, status, category, message)
+        status, message = args[-3], args[-1]
         if status >= 2:  # discard, error, fatal
             msgs.append(message.decode() if isinstance(message, bytes) else str(message))
 
@@ -156,7 +157,8 @@ def test_a_run_with_a_larger_capacity_does_not_stop(model):
 def test_model_description_carries_the_states_min_and_max(model, fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
-    real = {sv.get("name"): sv.find("Real") for sv in root.iter("ScalarVariable")}
+    real = {sv.get("name"): sv.find("Real") for sv in root.iter("ScalarVariable")}   # FMI 2
+    real.update({v.get("name"): v for v in root.iter("Float64")})                    # FMI 3
     acc = real["accumulator.V"]
     assert float(acc.get("min")) == 0.0 and float(acc.get("max")) == V_MAX
     res = real["reservoir.V"]           # declared V > 0 (open): min is the next double above 0, no max
