@@ -50,7 +50,8 @@ import numpy as np
 
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.compiled import HorizonLoop  # noqa: F401  (the C loop over a horizon; was here)
-from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon
+from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, Stepper, check_domain, check_horizon,
+                                         state_bounds)
 
 from hydrogrip.dynamics.components.sensors import encoder_speed
 
@@ -730,7 +731,8 @@ def run_batch(model, ctrl: Controller, x0, xc0s, schedule, t_end: float, gains, 
         for j, n in enumerate(LOG_NAMES):
             d[n] = lg[j]
         # inside the valid domain the states declare (e.g. reservoir.V > 0) over the whole run
-        d["in_domain"] = bool(finite and not any(np.any(v.violated(X[i])) for i, v in model.bounded_states))
+        d["in_domain"] = bool(finite and not any(np.any(v.violated(X[i], lo, hi))
+                                                 for i, v, lo, hi in state_bounds(model, p)))
         if slip_rows:  # the ball as a body: the farthest it slid along a pad [m] (the verdict's slide bound)
             d["slip_distance"] = float(np.max(X[slip_rows])) if finite else float("nan")
         out.append(d)
