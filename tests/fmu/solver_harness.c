@@ -26,9 +26,9 @@ static int jac(const double *x, const double *u, const double *p, double *J) {
     return 0;
 }
 
-static const double nominal[2] = {1, 1}, xmin[2] = {0, 0};
-static const char *const nomsg[2] = {NULL, NULL};
-const hg_model HG_MODEL = {"test", "t", 2, 0, 0, 0, 0, NULL, nominal, xmin, NULL, nomsg};
+static const double nominal[2] = {1, 1};
+static const char *const nomsg[2] = {NULL, NULL}; /* no state bounded */
+const hg_model HG_MODEL = {.model_name = "test", .token = "t", .nx = 2, .x_nominal = nominal, .x_min_msg = nomsg};
 
 int main(int argc, char **argv) {
     if (argc < 4) return 2;
