@@ -187,3 +187,25 @@ def test_every_variable_of_the_controller_fmu_has_a_unit(tmp_path, version):
     assert main(["export-fmu", "--what", "controller", "--fmi-version", version, "--out", str(out)]) == 0
     got = _check_units(out)
     assert len(got) > 5
+
+
+def test_a_second_process_reads_the_resolved_units_without_pint(tmp_path):
+    """What pint resolved is kept beside the compiled-code cache: the first process imports pint, the second,
+    meeting the same spellings, does not (pint costs about 2 s to import); with the cache off, every process does."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; import hydrogrip.dynamics.quantities, hydrogrip.dynamics.plant; "
+            "print('pint' in sys.modules)")
+
+    def run(cache):
+        env = dict(os.environ, HYDROGRIP_JIT_CACHE=cache)
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                              check=True).stdout.strip()
+
+    cache = str(tmp_path / "jit")
+    assert run(cache) == "True"
+    assert any(f.startswith("units-") for f in os.listdir(cache))
+    assert run(cache) == "False"
+    assert run("off") == "True"
