@@ -43,8 +43,8 @@ CASES = {
     "payload-hold": dict(scene="payload-hold", truth={"object.k_c": 4.0e4, "pump.K_leak": 3.0e-13},
                          push=(1.0, 2.0, 10.0), overrides="object=weight-contact"),
 }
-FIELDS = ["case", "seed", "parameter", "truth", "value", "lo", "hi", "sd", "z", "inside", "converged", "misfit",
-          "p_chi2", "p_ljung_box", "iterations", "wall_s"]
+FIELDS = ["case", "seed", "parameter", "truth", "value", "lo", "hi", "sd", "dof", "quantile", "interval", "z",
+          "inside", "converged", "misfit", "p_chi2", "p_ljung_box", "iterations", "wall_s"]
 
 
 def _path(case):
@@ -83,7 +83,8 @@ def run_case(name: str, seeds: int, first_seed: int = 0):
                 res = calibrate.calibrate(model, tr, list(case["truth"]))
             except Exception as e:  # noqa: BLE001 - a failed fit is a row of the study (never inside)
                 for n, tv in case["truth"].items():
-                    w.writerow(dict(case=name, seed=seed, parameter=n, truth=tv, value="", lo="", hi="", sd="", z="",
+                    w.writerow(dict(case=name, seed=seed, parameter=n, truth=tv, value="", lo="", hi="", sd="", dof="",
+                                    quantile="", interval="", z="",
                                     inside=False, converged=False, misfit="", p_chi2="", p_ljung_box="",
                                     iterations=0, wall_s=f"{time.perf_counter() - t0:.3f}"))
                 print(name, seed, "failed:", str(e)[:100], flush=True)
@@ -93,9 +94,10 @@ def run_case(name: str, seeds: int, first_seed: int = 0):
             for e in res.estimates:
                 tv = case["truth"][e.name]
                 ok = all(math.isfinite(v) for v in e.ci95)
-                sd = (e.ci95[1] - e.ci95[0]) / 2 / _tq(res) if ok else float("nan")
+                sd = e.sd if ok else float("nan")
                 w.writerow(dict(case=name, seed=seed, parameter=e.name, truth=tv, value=f"{e.value:.8g}",
-                                lo=f"{e.ci95[0]:.8g}", hi=f"{e.ci95[1]:.8g}", sd=f"{sd:.6g}",
+                                lo=f"{e.ci95[0]:.8g}", hi=f"{e.ci95[1]:.8g}", sd=f"{sd:.6g}", dof=f"{e.dof:.4g}",
+                                quantile=f"{e.quantile:.5g}", interval=e.interval,
                                 z=f"{(e.value - tv) / sd:.4f}" if ok and sd > 0 else "",
                                 inside=bool(ok and e.ci95[0] <= tv <= e.ci95[1]), converged=res.converged,
                                 misfit=res.misfit.get("misfit", ""), p_chi2=f"{res.misfit.get('p_value_chi2', 0):.4g}",
@@ -104,11 +106,6 @@ def run_case(name: str, seeds: int, first_seed: int = 0):
             f.flush()
             if seed % 25 == 0:
                 print(name, seed, [(e.name, f"{e.value:.4g}") for e in res.estimates], f"{wall:.2f} s", flush=True)
-
-
-def _tq(res):
-    from scipy.special import stdtrit
-    return float(stdtrit(max(res.misfit.get("dof", 10 ** 6), 1), 0.975))
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple:

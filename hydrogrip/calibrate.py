@@ -230,6 +230,10 @@ class Estimate:
     unit: str
     start: float
     fixed: bool = False          # held at its start value (unidentifiable before the solve)
+    sd: float = float("nan")     # standard error [unit] (the delta method from ln p: p · sd(ln p))
+    dof: float = float("nan")    # degrees of freedom of the interval's quantile (inf: normal)
+    quantile: float = float("nan")   # the 0.975 quantile used (Wald: ci95 = value ± quantile · sd)
+    interval: str = ""           # "wald" or "profile"
 
 
 @dataclass
@@ -652,12 +656,27 @@ class Calibration:
             sigma[o] = max(mad, float(np.std(d)) * 1e-4, 1e-12)
         return sigma
 
-    def _noise_levels(self, raw, n_free) -> dict:
-        """σ_o from the residuals: σ_o² = RSS_o / (N_o − n_q N_o / N)."""
+    def _leverages(self, J) -> dict:
+        """``{output: tr H_oo}``, the output's share of the hat matrix H = J (JᵀJ)⁻¹ Jᵀ of the whitened
+        Jacobian J (free columns): the parameters' degrees of freedom that output's residuals lose (they sum
+        to the number of free parameters)."""
+        Fi_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
+        out, a = {}, 0
+        for o in self.outputs:
+            b = a + self._rows[o].size
+            Jo = J[a:b]
+            out[o] = float(np.trace(Fi_inv @ (Jo.T @ Jo)))
+            a = b
+        return out
+
+    def _noise_levels(self, raw, n_free, J=None) -> dict:
+        """σ_o from the residuals: σ_o² = RSS_o / (N_o − tr H_oo), H the hat matrix of the whitened Jacobian
+        ``J`` (free columns; unbiased to first order); without J, tr H_oo ≈ n_q N_o / N."""
         n_tot = sum(r.size for r in raw.values())
+        lev = self._leverages(J) if J is not None else {o: n_free * r.size / n_tot for o, r in raw.items()}
         out = {}
         for o, r in raw.items():
-            dof = max(r.size - n_free * r.size / n_tot, 1.0)
+            dof = max(r.size - lev[o], 1.0)
             out[o] = max(float(np.sqrt(np.dot(r, r) / dof)), 1e-15)
         return out
 
@@ -754,7 +773,7 @@ class Calibration:
             passes += 1
             q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total)
             it_total += it
-            new = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free)).items()}
+            new = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
             self.passes.append({"sigma_used": dict(sigma), "q": q.copy(), "status": status})
             weights_used = sigma
             if self.noise_given:
@@ -766,16 +785,14 @@ class Calibration:
         if progress_stream is not None:
             progress_stream.write("\n")
             progress_stream.flush()
-        sig_res = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free)).items()}
+        sig_res = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
         if self.sigma_floored:
             warnings.append("noise levels of " + ", ".join(self.sigma_floored) + " raised to the fit's integration "
                             "resolution (outputs at 10x rtol): the trace is smoother than the model's numerics")
         sig_final = self.noise_given or sig_res
-        # covariance (sandwich when the weights differ from the residuals' levels)
-        rows_var = np.concatenate([np.full(self._rows[o].size, (sig_final[o] / weights_used[o]) ** 2)
-                                   for o in self.outputs])
-        dof = max(self.n_res - len(free), 1)
-        est, corr, unident2 = self._statistics(J[:, free], q, free, rows_var, dof)
+        # covariance (sandwich when the weights differ from the residuals' levels), intervals
+        est, corr, unident2 = self._statistics(J[:, free], q, free, weights_used, sig_final,
+                                               known=bool(self.noise_given))
         unident = sorted(set(unident) | set(unident2))
         misfit = self.misfit_tests(raw, sigma0, len(free))
         if misfit["warning"]:
@@ -872,11 +889,20 @@ class Calibration:
                                               + (f"< {self.STEP_TOL_RESOLUTION_SD:g}: converged to the integration's "
                                                  "resolution" if ok else "(not converged)"))
 
-    def _statistics(self, J, q, free, rows_var, dof):
-        """Intervals, correlations and identifiability from J = ∂(r/σ)/∂q_free. ``rows_var``: the residual
-        variance of each row in units of its weight: the covariance is the sandwich
-        (JᵀJ)⁻¹ Jᵀ diag(rows_var) J (JᵀJ)⁻¹ of the weighted fit, (JᵀJ)⁻¹ when they agree."""
-        from scipy.special import stdtrit
+    def _statistics(self, J, q, free, weights_used, sig_final, known: bool):
+        """Intervals, correlations and identifiability from J = ∂(r/σ_w)/∂q_free (rows whitened by the
+        weights ``weights_used``; ``sig_final``: the noise levels, given (``known``) or estimated from the
+        residuals).
+
+        Covariance of q: Φ = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹, the sandwich of the weighted fit ((JᵀJ)⁻¹
+        when the weights agree with the residuals). Given noise levels: ci95 = value ± z_0.975 √Φ_jj (normal).
+        Estimated ones (Kenward & Roger 1997, for variances s_o = σ_o² estimated by RSS_o/ν_o with
+        ν_o = N_o − tr H_oo degrees of freedom, Σ linear in s_o so that their second-derivative term
+        vanishes): with A_o = J̃_oᵀJ̃_o the information of output o (J̃ whitened by σ_o),
+        Φ_A = Φ + 2Λ, Λ = Φ [Σ_o (2/ν_o)(A_o − A_o Φ A_o)] Φ — the variance that the estimated weights add
+        to the estimate and take from Φ̂ (zero for a single output) — and a Student-t quantile on
+        Satterthwaite's ν_j = Φ_jj² / Σ_o (Φ A_o Φ)_jj² / ν_o (N − n_q for a single output)."""
+        from scipy.special import ndtri, stdtrit
 
         names = self.estimate
         fn = [names[k] for k in free]
@@ -888,10 +914,35 @@ class Calibration:
         for k in range(nf):
             if w[k] < IDENT_NULL * wmax:
                 unident.update(fn[j] for j in range(nf) if abs(V[j, k]) > 0.3)
+        scale = np.concatenate([np.full(self._rows[o].size, weights_used[o] / sig_final[o]) for o in self.outputs])
         Fi_inv = np.linalg.pinv(Fi, rcond=1e-13)
-        cov = Fi_inv @ (J.T @ (np.asarray(rows_var)[:, None] * J)) @ Fi_inv
-        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        qt = float(stdtrit(dof, 0.975))
+        cov = Fi_inv @ (J.T @ ((scale ** -2)[:, None] * J)) @ Fi_inv
+        Jt = J * scale[:, None]
+        Phi = np.linalg.pinv(Jt.T @ Jt, rcond=1e-13)
+        A, nu_o, a = {}, {}, 0
+        for o in self.outputs:
+            b = a + self._rows[o].size
+            A[o] = Jt[a:b].T @ Jt[a:b]
+            nu_o[o] = max(float(b - a) - float(np.trace(Phi @ A[o])), 1.0)
+            a = b
+        if known:
+            cov_a = cov
+            dof = np.full(nf, np.inf)
+            quant = np.full(nf, float(ndtri(0.975)))
+            method = "Wald, normal quantile (noise levels given)"
+        else:
+            lam_in = sum((2.0 / nu_o[o]) * (A[o] - A[o] @ Phi @ A[o]) for o in self.outputs)
+            cov_a = cov + 2.0 * Phi @ lam_in @ Phi
+            den = sum((np.diag(Phi @ A[o] @ Phi) ** 2) / nu_o[o] for o in self.outputs)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dof = np.where(den > 0, np.diag(Phi) ** 2 / np.maximum(den, 1e-300), np.inf)
+            dof = np.maximum(dof, 1.0)
+            quant = np.array([float(stdtrit(d, 0.975)) if np.isfinite(d) else float(ndtri(0.975)) for d in dof])
+            method = ("Wald, Kenward-Roger: variance of the estimated noise levels added, Student-t on "
+                      "Satterthwaite's degrees of freedom")
+        self.interval_info = {"method": method, "level": 0.95,
+                              "noise_dof": {o: round(v, 3) for o, v in nu_o.items()}}
+        sd = np.sqrt(np.maximum(np.diag(cov_a), 0.0))
         corr = {}
         for i in range(nf):
             corr[fn[i]] = {}
@@ -908,10 +959,11 @@ class Calibration:
                 est.append(Estimate(n, val, (float("nan"), float("nan")), unit, float(self.start[k]), True))
                 continue
             jf = free.index(k)
-            half = qt * sd[jf] * val
+            half = quant[jf] * sd[jf] * val
             ci = (val - half, val + half) if n not in unident else (float("nan"), float("nan"))
-            est.append(Estimate(n, val, ci, unit, float(self.start[k])))
-        self.covariance_q = cov
+            est.append(Estimate(n, val, ci, unit, float(self.start[k]), sd=float(sd[jf] * val),
+                                dof=float(dof[jf]), quantile=float(quant[jf]), interval="wald"))
+        self.covariance_q = cov_a
         return est, corr, sorted(unident)
 
     def misfit_tests(self, raw, sigma, n_free) -> dict:
