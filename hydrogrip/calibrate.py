@@ -234,6 +234,8 @@ class Estimate:
     dof: float = float("nan")    # degrees of freedom of the interval's quantile (inf: normal)
     quantile: float = float("nan")   # the 0.975 quantile used (Wald: ci95 = value ± quantile · sd)
     interval: str = ""           # "wald" or "profile"
+    ci95_wald: tuple = None      # with a profile interval: the Wald interval beside it
+    profile: dict = None         # with a profile interval: its threshold, evaluations, open ends
 
 
 @dataclass
@@ -255,16 +257,24 @@ class CalibrationResult:
     misfit: dict = field(default_factory=dict)
     verdict: str = "fitted"
     memory: dict = field(default_factory=dict)
+    intervals: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         est = {}
         for e in self.estimates:
             ci = [None, None] if not all(np.isfinite(e.ci95)) else [float(e.ci95[0]), float(e.ci95[1])]
             est[e.name] = {"value": float(e.value), "ci95": ci, "unit": e.unit, "start": float(e.start),
-                           "fixed": bool(e.fixed)}
+                           "fixed": bool(e.fixed), "interval": e.interval or None,
+                           "sd": float(e.sd) if math.isfinite(e.sd) else None,
+                           "dof": float(e.dof) if math.isfinite(e.dof) else None,   # None: normal quantile
+                           "quantile": float(e.quantile) if math.isfinite(e.quantile) else None}
+            if e.ci95_wald is not None:
+                est[e.name]["ci95_wald"] = [float(v) if math.isfinite(v) else None for v in e.ci95_wald]
+            if e.profile:
+                est[e.name]["profile"] = e.profile
         return {"verdict": self.verdict, "estimates": est, "correlation": self.correlation,
                 "unidentifiable": self.unidentifiable, "identifiability": self.identifiability,
-                "misfit": self.misfit, "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
+                "misfit": self.misfit, "intervals": self.intervals, "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
                 "solver": {"method": "Levenberg-Marquardt, single shooting, CVODES forward sensitivities",
                            "converged": self.converged, "status": self.status, "iterations": self.iterations,
                            "evaluations": self.n_evals, "reweighted_passes": self.passes},
@@ -299,6 +309,77 @@ def fit_memory_bytes(n_points: int, n_states: int, n_outputs: int, n_params: int
     CasADi's integrators (a fixed 29 MB, :data:`_INTEGRATOR_BYTES`)."""
     per = n_states * (1 + n_params) + 2 * n_outputs * (1 + n_params) + n_columns
     return float(n_points) * per * _BYTES + _INTEGRATOR_BYTES * min(1.0, float(n_points) / 2048.0)
+
+
+def kenward_roger(blocks, cov=None) -> dict:
+    """Small-sample covariance and degrees of freedom of a weighted least-squares estimate whose weights
+    are estimated noise levels, one per block of rows (Kenward & Roger 1997; Σ = diag(s_o I), linear in
+    the variances s_o = σ_o², so that their second-derivative term vanishes).
+
+    ``blocks``: the Jacobian rows of each block whitened by its estimated σ_o (J̃_o); ``cov``: the
+    covariance Φ of the estimate (default (Σ_o J̃_oᵀJ̃_o)⁻¹). With A_o = J̃_oᵀJ̃_o and Φ = (Σ A_o)⁻¹:
+    ν_o = N_o − tr(Φ A_o) (the block's residual degrees of freedom), Λ = Φ [Σ_o (2/ν_o)(A_o − A_o Φ A_o)] Φ,
+    Φ_A = cov + 2Λ and Satterthwaite's ν_j = Φ_jj² / Σ_o (Φ A_o Φ)_jj² / ν_o. One block: Λ = 0 and
+    ν_j = N − n_q (the textbook Student-t interval). Returns ``{"cov": Φ_A, "dof": ν (per parameter),
+    "noise_dof": [ν_o]}``."""
+    A = [B.T @ B for B in blocks]
+    Phi = np.linalg.pinv(sum(A), rcond=1e-13)
+    cov = Phi if cov is None else cov
+    nu = [max(float(B.shape[0]) - float(np.trace(Phi @ Ao)), 1.0) for B, Ao in zip(blocks, A)]
+    lam_in = sum((2.0 / n) * (Ao - Ao @ Phi @ Ao) for Ao, n in zip(A, nu))
+    cov_a = cov + 2.0 * Phi @ lam_in @ Phi
+    den = sum((np.diag(Phi @ Ao @ Phi) ** 2) / n for Ao, n in zip(A, nu))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = np.where(den > 0, np.diag(Phi) ** 2 / np.maximum(den, 1e-300), np.inf)
+    return {"cov": cov_a, "dof": np.maximum(dof, 1.0), "noise_dof": nu}
+
+
+def profile_interval(profile_cost, q_hat: float, c_min: float, half: float, crit: float, lo=-math.inf,
+                     hi=math.inf, xtol: float = 1e-3, max_steps: int = 12) -> dict:
+    """The profile-likelihood interval {q : 2 (c_p(q) − c_min) ≤ crit} of one coordinate.
+
+    ``profile_cost(q)``: the cost minimised over the other parameters with this one held at q;
+    ``half``: the Wald half-width √(crit Φ_jj) (the first trial step; in a linear model, the answer);
+    ``lo``/``hi``: the coordinate's bounds. Each end is bracketed by steps of 1, 1.5, 2.25 … half-widths
+    out from q_hat and then found by Brent's method on the signed root √(2 Δc) − √crit (nearly linear in q)
+    to ``xtol`` half-widths. Returns ``{"lo", "hi", "open": [lo end at its bound, hi end at its bound],
+    "evaluations"}``; an end whose profile cannot be evaluated is NaN."""
+    from scipy.optimize import brentq
+
+    n_eval = [0]
+    root = math.sqrt(crit)
+
+    def g(x):
+        n_eval[0] += 1
+        c = profile_cost(x)
+        return math.sqrt(max(2.0 * (c - c_min), 0.0)) - root if math.isfinite(c) else math.inf
+
+    ends, open_ = [], []
+    for sign, bound in ((-1.0, lo), (1.0, hi)):
+        inner, step, found, is_open = q_hat, 1.0, math.nan, False
+        for _ in range(max_steps):
+            x = q_hat + sign * step * half
+            if (sign < 0 and x <= bound) or (sign > 0 and x >= bound):
+                x = bound
+            try:
+                gx = g(x)
+            except SolverError:
+                gx = math.nan
+            if not math.isfinite(gx):
+                break
+            if gx >= 0.0:
+                try:
+                    found = brentq(lambda y: g(y), min(inner, x), max(inner, x), xtol=xtol * half)
+                except (SolverError, ValueError):
+                    found = math.nan
+                break
+            if x == bound:
+                found, is_open = bound, True
+                break
+            inner, step = x, step * 1.5
+        ends.append(found)
+        open_.append(is_open)
+    return {"lo": ends[0], "hi": ends[1], "open": open_, "evaluations": n_eval[0]}
 
 
 class Calibration:
@@ -342,7 +423,7 @@ class Calibration:
                  initial: str = "rest", input_hold: str = "left-limit",
                  default_outputs=("theta", "dp", "omega", "motor.current"), max_passes: int = 8,
                  noise=None, rtol: float = 1e-8, max_iter: int = 100, on_unidentifiable: str = "drop",
-                 h_max=None, dt_max=None, hessian=None):
+                 profile: bool = False, h_max=None, dt_max=None, hessian=None):
         self.model = model
         self.trace = trace
         if input_hold not in ("left-limit", "sample-and-hold"):
@@ -354,6 +435,7 @@ class Calibration:
         if not (1e-12 <= float(rtol) <= 1e-3):
             raise InputError(f"rtol = {rtol:g} (1) is outside its valid range [1e-12, 0.001]")
         self.on_unidentifiable = on_unidentifiable
+        self.profile = bool(profile)
         estimate = list(estimate)
         if not estimate:
             raise InputError("--estimate: name at least one parameter (GROUP.NAME)")
@@ -794,6 +876,8 @@ class Calibration:
         est, corr, unident2 = self._statistics(J[:, free], q, free, weights_used, sig_final,
                                                known=bool(self.noise_given))
         unident = sorted(set(unident) | set(unident2))
+        if self.profile:
+            self._profile_all(est, q, free, weights_used, unident, warnings, progress_stream)
         misfit = self.misfit_tests(raw, sigma0, len(free))
         if misfit["warning"]:
             warnings.append(misfit["warning"])
@@ -813,7 +897,8 @@ class Calibration:
         evals = dict(self.counts)
         return CalibrationResult(est, corr, unident, rms, sig_disp, converged, status, it_total,
                                  time.perf_counter() - t0, evals, {"q": q.copy(), "raw": raw}, passes, warnings,
-                                 ident, misfit, verdict="fitted", memory=self._memory())
+                                 ident, misfit, verdict="fitted", memory=self._memory(),
+                                 intervals=dict(getattr(self, "interval_info", {})))
 
     def _memory(self):
         return {"estimate_gb": round(self.memory_bytes / 1e9, 6), "time_points": int(self.t.size),
@@ -918,25 +1003,20 @@ class Calibration:
         Fi_inv = np.linalg.pinv(Fi, rcond=1e-13)
         cov = Fi_inv @ (J.T @ ((scale ** -2)[:, None] * J)) @ Fi_inv
         Jt = J * scale[:, None]
-        Phi = np.linalg.pinv(Jt.T @ Jt, rcond=1e-13)
-        A, nu_o, a = {}, {}, 0
+        self._phi_w = Fi_inv            # (JᵀJ)⁻¹ of the fit's weights: the profile's linear scale
+        blocks, a = [], 0
         for o in self.outputs:
-            b = a + self._rows[o].size
-            A[o] = Jt[a:b].T @ Jt[a:b]
-            nu_o[o] = max(float(b - a) - float(np.trace(Phi @ A[o])), 1.0)
-            a = b
+            blocks.append(Jt[a:a + self._rows[o].size])
+            a += self._rows[o].size
+        kr = kenward_roger(blocks, cov)
+        nu_o = dict(zip(self.outputs, kr["noise_dof"]))
         if known:
             cov_a = cov
             dof = np.full(nf, np.inf)
             quant = np.full(nf, float(ndtri(0.975)))
             method = "Wald, normal quantile (noise levels given)"
         else:
-            lam_in = sum((2.0 / nu_o[o]) * (A[o] - A[o] @ Phi @ A[o]) for o in self.outputs)
-            cov_a = cov + 2.0 * Phi @ lam_in @ Phi
-            den = sum((np.diag(Phi @ A[o] @ Phi) ** 2) / nu_o[o] for o in self.outputs)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                dof = np.where(den > 0, np.diag(Phi) ** 2 / np.maximum(den, 1e-300), np.inf)
-            dof = np.maximum(dof, 1.0)
+            cov_a, dof = kr["cov"], kr["dof"]
             quant = np.array([float(stdtrit(d, 0.975)) if np.isfinite(d) else float(ndtri(0.975)) for d in dof])
             method = ("Wald, Kenward-Roger: variance of the estimated noise levels added, Student-t on "
                       "Satterthwaite's degrees of freedom")
@@ -965,6 +1045,60 @@ class Calibration:
                                 dof=float(dof[jf]), quantile=float(quant[jf]), interval="wald"))
         self.covariance_q = cov_a
         return est, corr, sorted(unident)
+
+    def _profile_all(self, est, q, free, sigma, unident, warnings, stream):
+        """Replace the Wald intervals of the free, identifiable parameters by profile-likelihood intervals
+        (:func:`profile_interval`) of the cost weighted by ``sigma`` (the last pass's noise levels), each
+        point a Levenberg–Marquardt fit of the other free parameters with this one held, warm-started from
+        the last. The threshold crit_j = quantile_j² Φ_A,jj/Φ_jj makes the profile equal the Wald interval
+        of the same quantile and covariance in a linear model: the small-sample calibration is the Wald
+        interval's, the shape is the cost's."""
+        r0, _, _ = self.residuals(q, sigma, sens=False)
+        c_min = 0.5 * float(r0 @ r0)
+        cov_a = self.covariance_q
+        Phi = self._phi_w
+        for jf, k in enumerate(free):
+            e = est[k]
+            if e.name in unident or not math.isfinite(e.sd):
+                continue
+            crit = e.quantile ** 2 * cov_a[jf, jf] / Phi[jf, jf]
+            others = [i for i in free if i != k]
+            warm = {"q": q.copy()}
+
+            def prof(x, k=k, others=others, warm=warm):
+                qq = warm["q"].copy()
+                qq[k] = x
+                if not others:
+                    r, _, _ = self.residuals(qq, sigma, sens=False)
+                    return 0.5 * float(r @ r)
+                qn, r, _, _, _, _, _ = self._lm(qq, others, sigma, None, 0)
+                warm["q"] = qn
+                return 0.5 * float(r @ r)
+
+            if stream is not None:
+                stream.write(f"\rcalibrate: profile of {e.name} ({jf + 1}/{len(free)})" + " " * 30)
+                stream.flush()
+            half = math.sqrt(crit * Phi[jf, jf])
+            pr = profile_interval(prof, float(q[k]), c_min, half, crit, lo=float(self.q_lo[k]),
+                                  hi=float(self.q_hi[k]))
+            e.ci95_wald = e.ci95
+            lo_v = float(self.start[k] * math.exp(pr["lo"])) if math.isfinite(pr["lo"]) else math.nan
+            hi_v = float(self.start[k] * math.exp(pr["hi"])) if math.isfinite(pr["hi"]) else math.nan
+            e.ci95 = (lo_v, hi_v)
+            e.interval = "profile"
+            e.profile = {"threshold_2dcost": float(crit), "evaluations": int(pr["evaluations"]),
+                         "open_at_bound": [bool(v) for v in pr["open"]]}
+            if not (math.isfinite(lo_v) and math.isfinite(hi_v)):
+                warnings.append(f"{e.name}: the profile could not be evaluated to one end of its interval "
+                                "(the model fails there): that end is unknown")
+            elif any(pr["open"]):
+                warnings.append(f"{e.name}: the profile stays below its threshold up to the parameter's bound: "
+                                "the interval is open there (the data do not bound it)")
+        self.interval_info["method"] = ("profile likelihood, threshold from the " + self.interval_info["method"]
+                                        + " (equal to it in a linear model)")
+        if stream is not None:
+            stream.write("\n")
+            stream.flush()
 
     def misfit_tests(self, raw, sigma, n_free) -> dict:
         """χ² of the residuals whitened by the noise model against N − n_q degrees of freedom, and the

@@ -179,6 +179,9 @@ def register(subparsers) -> None:
     c.add_argument("--h-max-s", type=qh.argtype("--h-max-s"), default=0.05, metavar="S",
                    help="longest shooting interval of the former multiple-shooting fit [s], valid range "
                         "[1e-4, 10]; accepted for old scripts, no effect on the single-shooting fit")
+    c.add_argument("--profile", action="store_true",
+                   help="profile-likelihood intervals (each end found by refitting the other parameters) "
+                        "instead of the Wald intervals, for problems far from linear; the JSON gives both")
     c.add_argument("--plot-dir", default=None, metavar="DIR", help="write calibration_fit.png there")
     add_force_flag(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
@@ -427,7 +430,8 @@ def run_calibrate(args) -> int:
     if not any(n in trace.columns for n in model.input_names) and sc.setup is not None:
         _, sched = sc.setup(model, a)
     cal = cal_mod.Calibration(model, trace, estimate, outputs=outputs, schedule=sched, noise=noise,
-                              rtol=args.rtol, max_iter=args.max_iter, on_unidentifiable=args.on_unidentifiable)
+                              rtol=args.rtol, max_iter=args.max_iter, on_unidentifiable=args.on_unidentifiable,
+                              profile=args.profile)
     if cal.memory_bytes > limit:   # the exact count (input steps add time points), still before any work
         raise InputError(f"--data '{args.data}': the fit of {cal.t.size} time points would need about "
                          f"{cal.memory_bytes / 1e9:.3g} GB, above the memory limit of {limit / 1e9:g} GB "
@@ -451,7 +455,8 @@ def run_calibrate(args) -> int:
         if e["fixed"]:
             ci = "fixed at its start value (unidentifiable)"
         else:
-            ci = "unidentifiable" if e["ci95"][0] is None else f"95 % [{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}]"
+            ci = ("unidentifiable" if e["ci95"][0] is None or e["ci95"][1] is None else
+                  f"95 % [{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}] ({e['interval']})")
         print(f"{name:<20} {e['value']:.5g} {e['unit']}  {ci}")
     if out["residual_rms"]:
         print("residual RMS         " + ", ".join(f"{k} = {v:.3g}" for k, v in out["residual_rms"].items()))

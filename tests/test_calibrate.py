@@ -111,7 +111,7 @@ def test_fit_is_the_minimum_of_its_cost(fit_leakage):
     cal, res = fit_leakage
     last = cal.passes[-1]["sigma_used"]
     th = math.exp(res.fit["q"][0])
-    sd = (res.estimates[0].ci95[1] - res.estimates[0].ci95[0]) / 2 / 1.98 / cal.start[0]
+    sd = res.estimates[0].sd / cal.start[0]
     r = minimize_scalar(lambda t: cal.cost(np.array([t]), last), bounds=(th - 5 * sd, th + 5 * sd),
                         method="bounded", options={"xatol": 1e-10 * th})
     assert abs(r.x - th) < 0.02 * sd
