@@ -7,10 +7,14 @@ noise, seed 0; 2 parameters (K_leak, T_c), 4 (+ b_p, D_r), 6 (+ C_f, J_m, from a
 for both methods: ½ Σ ((y − d)/σ)² with the sensors' true noise levels as σ (``noise=`` given: no
 re-weighting, one pass), evaluated by single shooting through the same CVODES (rtol 1e-8) and rest state;
 Nelder–Mead evaluates the states alone, Levenberg–Marquardt the states with forward sensitivities. Both start
-from the nominal values. "Same optimum": the cost within 1e-6 (relative) of Levenberg–Marquardt's final
-cost; time to it for LM from its accepted iterates (fit set-up included), for Nelder–Mead from its
-evaluations (stopped there, or at 5000 evaluations), both with their CVODES integrators built before the timing. Wall and CPU times; the machine is shared (2 cores, 8
-engineers): compare the ratios.
+from the nominal values, and both stop by their own tests at the same tolerance on the optimum, 1e-3
+standard deviations of every parameter: Levenberg–Marquardt when its Gauss–Newton step is below it, Nelder–Mead
+when its simplex is within it (xatol, in p/p_start, of the parameter with the smallest sd there) and its cost
+values within the change it makes (fatol = 5e-7), or at 2000 evaluations (then its time is a lower bound). The
+second measure is the time until the cost first comes within 1e-6 (relative) of Levenberg–Marquardt's final
+cost — an oracle stop, which favours Nelder–Mead (it cannot know that cost). Levenberg–Marquardt's time
+includes its set-up, the identifiability analysis and the integration-resolution check; both methods'
+CVODES integrators are built before the timing.
 
 Usage: ``nice python benchmarks/calib_baseline.py``; results in benchmarks/results/calib_baseline.{md,csv}.
 """
@@ -18,6 +22,7 @@ Usage: ``nice python benchmarks/calib_baseline.py``; results in benchmarks/resul
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -35,13 +40,13 @@ PROBLEMS = {
             inputs={"i_cmd": [(0.0, 0.0), (0.1, 0.6), (0.8, 1.0), (1.6, 0.4), (2.3, 0.8)]}),
 }
 REL = 1e-6
+#: the tolerance on the optimum of both methods' own stopping tests, in standard deviations of every parameter
+TOL_SD = 1e-3
+#: Nelder–Mead's evaluation cap (a run that hits it has not met the tolerance: its time is a lower bound)
+MAX_NM = 2000
 
 
-class _Stop(Exception):
-    pass
-
-
-def run(n_par: int, max_nm: int = 5000):
+def run(n_par: int, max_nm: int = MAX_NM):
     from scipy.optimize import minimize
 
     from hydrogrip import calibrate, scenes
@@ -58,77 +63,88 @@ def run(n_par: int, max_nm: int = 5000):
                                              inputs=prob.get("inputs"))
     noise = {o: calibrate.SYNTHETIC_NOISE[o] for o in ("theta", "dp")}
     rows = []
-    # Levenberg–Marquardt (exact derivatives): set-up + solve; its integrators built before the timing (kept
-    # with the model), as Nelder–Mead's are below
+    # both methods' CVODES integrators built before the timing (cached with the model)
     warm = calibrate.Calibration(model, tr, names, noise=noise)
     warm.simulate(np.zeros(n_par))
     warm.simulate(np.zeros(n_par), rtol=1e-7, sens=False)
+    warm.simulate(np.zeros(n_par), sens=False)
+    # Levenberg–Marquardt (exact derivatives): set-up + identifiability + solve, until its own test (the
+    # Gauss–Newton step below TOL_SD standard deviations in every parameter)
     t0, c0 = time.perf_counter(), time.process_time()
     cal = calibrate.Calibration(model, tr, names, noise=noise)
     res = cal.solve()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    c_opt = cal.cost(np.array([e.value / e.start for e in res.estimates]), noise)
-    t_opt = next((t for t, c, _ in cal.history if c <= c_opt * (1 + REL)), t0 + wall) - t0
+    assert cal.STEP_TOL_SD == TOL_SD
+    q_opt = np.array([math.log(e.value / e.start) for e in res.estimates])
+    sd_q = np.array([e.sd / e.value for e in res.estimates])
+    c_opt = cal.cost(np.exp(q_opt), noise)
+    hit = next((h for h in cal.history if h[1] <= c_opt * (1 + REL)), None)
     rows.append(dict(parameters=n_par, method="Levenberg-Marquardt (CVODES forward sensitivities)", cost=c_opt,
-                     evaluations=res.n_evals["simulations"], wall_s=wall, cpu_s=cpu, time_to_optimum_s=t_opt,
-                     reached=True, converged=res.converged, fixed=",".join(res.identifiability.get("fixed", [])),
-                     integrators="built before the timing"))
+                     evaluations=res.n_evals["simulations"], wall_s=wall, cpu_s=cpu,
+                     cpu_to_optimum_s=(hit[3] - c0) if hit else cpu, stop=res.status, met_tolerance=res.converged,
+                     max_error_sd=0.0))
     print(rows[-1], flush=True)
-    # Nelder–Mead on the same cost (states only), from the same start
+    # Nelder–Mead on the same cost (states only), from the same start (θ = p/p_start = 1), stopped by its
+    # own test at the same tolerance: the simplex within TOL_SD sd of the smallest-sd parameter (xatol, in
+    # θ ≈ 1 + q) and the cost within the change that TOL_SD sd makes (fatol = ½ TOL_SD²)
     cal2 = calibrate.Calibration(model, tr, names, noise=noise)
-    cal2.cost(np.ones(n_par), noise)        # integrators built outside the timing, as for a warm start
-    log = {"n": 0, "best": np.inf, "t_hit": None, "n_hit": None}
+    log = {"n": 0, "best": np.inf, "cpu_hit": None, "n_hit": None, "x": None}
     t0, c0 = time.perf_counter(), time.process_time()
 
     def f(th):
         c = cal2.cost(th, noise)
         log["n"] += 1
-        log["best"] = min(log["best"], c)
-        if log["t_hit"] is None and c <= c_opt * (1 + REL):
-            log["t_hit"], log["n_hit"] = time.perf_counter() - t0, log["n"]
-            raise _Stop
+        if c < log["best"]:
+            log["best"], log["x"] = c, np.array(th, dtype=float)
+        if log["cpu_hit"] is None and c <= c_opt * (1 + REL):
+            log["cpu_hit"], log["n_hit"] = time.process_time() - c0, log["n"]
         return c
 
-    try:
-        minimize(f, np.ones(n_par), method="Nelder-Mead",
-                 options={"maxfev": max_nm, "xatol": 1e-10, "fatol": 1e-10, "adaptive": n_par > 2})
-    except _Stop:
-        pass
+    r = minimize(f, np.ones(n_par), method="Nelder-Mead",
+                 options={"maxfev": max_nm, "xatol": TOL_SD * float(np.min(sd_q * np.exp(q_opt))), "fatol": 0.5 * TOL_SD ** 2,
+                          "adaptive": n_par > 2})
     wall_nm, cpu_nm = time.perf_counter() - t0, time.process_time() - c0
+    err_sd = float(np.max(np.abs(np.log(log["x"]) - q_opt) / sd_q))
     rows.append(dict(parameters=n_par, method="scipy Nelder-Mead (derivative-free, same cost)", cost=log["best"],
                      evaluations=log["n"], wall_s=wall_nm, cpu_s=cpu_nm,
-                     time_to_optimum_s=log["t_hit"] if log["t_hit"] is not None else float("nan"),
-                     reached=log["t_hit"] is not None, converged="", fixed="", integrators="built before the timing"))
+                     cpu_to_optimum_s=log["cpu_hit"] if log["cpu_hit"] is not None else float("nan"),
+                     stop=str(r.message), met_tolerance=bool(r.success), max_error_sd=err_sd))
     print(rows[-1], flush=True)
     return rows
+
+
+def _ratio(nm, lm, reached):
+    x = nm / lm
+    s = f"{math.floor(x * 10) / 10:.1f}×"      # rounded down, never up
+    return s if reached else f"> {s} (lower bound: not reached)"
 
 
 def report(rows):
     lines = ["# Levenberg–Marquardt (exact derivatives) against Nelder–Mead on the calibration problem", "",
              __doc__.split("\n\n")[1].replace("\n", " "), "",
-             "| parameters | method | cost | simulations / evaluations | wall [s] | CPU [s] | time to the optimum [s] | "
-             "reached | NM / LM time to optimum | CVODES integrators |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for n in sorted({r["parameters"] for r in rows}):
-        rr = [r for r in rows if r["parameters"] == n]
+             "| parameters | method | final cost | simulations / evaluations | CPU to its own stop [s] | "
+             "wall [s] | met the tolerance | farthest from LM's optimum [sd] | NM / LM CPU to own stop | "
+             "CPU to the optimum ±1e-6 [s] | NM / LM CPU to the optimum |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n in sorted({int(r["parameters"]) for r in rows}):
+        rr = [r for r in rows if int(r["parameters"]) == n]
         lm = rr[0]
         for r in rr:
+            own = float(r["cpu_s"])
+            to = float(r["cpu_to_optimum_s"])
+            met = str(r["met_tolerance"]) == "True"
             if r is lm:
-                ratio = "1"
-            elif r["reached"]:
-                ratio = f"{float(r['time_to_optimum_s']) / float(lm['time_to_optimum_s']):.1f}×"
-            else:   # not reached: its whole run is a lower bound
-                ratio = f"> {float(r['wall_s']) / float(lm['time_to_optimum_s']):.0f}× (not reached)"
-            tto = float(r["time_to_optimum_s"])
-            lines.append(f"| {n} | {r['method']} | {float(r['cost']):.8g} | {r['evaluations']} | "
-                         f"{float(r['wall_s']):.2f} | {float(r['cpu_s']):.2f} | "
-                         f"{tto:.2f} | {r['reached']} | {ratio} | {r.get('integrators', '')} |"
-                         if tto == tto else
-                         f"| {n} | {r['method']} | {float(r['cost']):.8g} | {r['evaluations']} | "
-                         f"{float(r['wall_s']):.2f} | {float(r['cpu_s']):.2f} | — | {r['reached']} | {ratio} | "
-                         f"{r.get('integrators', '')} |")
-    lines += ["", "Goal: ≥ 10× less time than the derivative-free baseline at every size. Shared machine "
-              "(2 cores, 8 engineers): times are noisy; the ratio is measured in the same run. Command: "
-              "`nice python benchmarks/calib_baseline.py`.", ""]
+                ra, rb = "1", "1"
+            else:
+                ra = _ratio(own, float(lm["cpu_s"]), met)
+                rb = _ratio(to, float(lm["cpu_to_optimum_s"]), True) if to == to else \
+                    _ratio(own, float(lm["cpu_to_optimum_s"]), False)
+            lines.append(f"| {n} | {r['method']} | {float(r['cost']):.8g} | {r['evaluations']} | {own:.3f} | "
+                         f"{float(r['wall_s']):.2f} | {r['met_tolerance']} | {float(r['max_error_sd']):.2g} | {ra} | "
+                         + (f"{to:.3f}" if to == to else "not reached") + f" | {rb} |")
+    lines += ["", "Goal: ≥ 10× less time than the derivative-free baseline at every size. Times are CPU seconds "
+              "(time.process_time; both methods run in one thread); the machine is shared (2 cores, 8 "
+              "sessions), so the wall times beside them are indicative only. Ratios are rounded down. "
+              "Command: `nice python benchmarks/calib_baseline.py`.", ""]
     write_text_atomic(RESULTS / "calib_baseline.md", "\n".join(lines))
     write_rows(RESULTS / "calib_baseline.csv", rows)
     print("\n".join(lines))
@@ -146,15 +162,14 @@ def main(argv=None):
         import csv
         with open(old, newline="") as f:
             for r in csv.DictReader(f):
-                if int(r["parameters"]) not in sizes:
+                if int(r["parameters"]) not in sizes and "cpu_to_optimum_s" in r:
                     r["parameters"] = int(r["parameters"])
-                    r["reached"] = r["reached"] == "True"
                     rows.append(r)
     for n in sizes:
         rows += run(n)
     rows.sort(key=lambda r: int(r["parameters"]))
-    keys = ["parameters", "method", "cost", "evaluations", "wall_s", "cpu_s", "time_to_optimum_s", "reached",
-            "converged", "fixed", "integrators"]
+    keys = ["parameters", "method", "cost", "evaluations", "cpu_s", "wall_s", "met_tolerance", "max_error_sd",
+            "cpu_to_optimum_s", "stop"]
     report([{k: r.get(k, "") for k in keys} for r in rows])
     return 0
 

@@ -21,7 +21,8 @@ Usage::
 
 Rows go to ``benchmarks/results/calib_coverage_<case>.csv`` (one line per parameter and seed, appended and
 flushed after every seed, so that a stopped run keeps what it did; a restart continues after the last seed
-found). ``--report`` writes ``calib_coverage.md``.
+found, and a seed another run has written meanwhile is skipped: ``--reverse`` runs a second process from
+the other end). ``--report`` writes ``calib_coverage.md``.
 """
 
 from __future__ import annotations
@@ -56,10 +57,10 @@ def _done_seeds(case):
     if not p.exists():
         return set()
     with open(p, newline="") as f:
-        return {int(r["seed"]) for r in csv.DictReader(f)}
+        return {int(r["seed"]) for r in csv.DictReader(f) if (r.get("seed") or "").isdigit()}
 
 
-def run_case(name: str, seeds: int, first_seed: int = 0):
+def run_case(name: str, seeds: int, first_seed: int = 0, reverse: bool = False):
     from hydrogrip import calibrate
 
     case = CASES[name]
@@ -71,8 +72,9 @@ def run_case(name: str, seeds: int, first_seed: int = 0):
         w = csv.DictWriter(f, fieldnames=FIELDS)
         if new:
             w.writeheader()
-        for seed in range(first_seed, first_seed + seeds):
-            if seed in done:
+        order = range(first_seed, first_seed + seeds)
+        for seed in (reversed(order) if reverse else order):
+            if seed in done or seed in _done_seeds(name):    # another run may be filling the same file
                 continue
             t0 = time.perf_counter()
             model, tr, _ = calibrate.synthetic_trace(case["scene"], case["truth"], t_end=3.0, dt=0.05, seed=seed,
@@ -177,10 +179,12 @@ def main(argv=None):
     ap.add_argument("--case", choices=tuple(CASES), action="append", help="the case(s) to run (repeatable)")
     ap.add_argument("--seeds", type=int, default=1000, help="number of seeds (default 1000)")
     ap.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
+    ap.add_argument("--reverse", action="store_true", help="the seeds in descending order (a second run "
+                    "filling the same file from the other end)")
     ap.add_argument("--report", action="store_true", help="write calib_coverage.md from the CSVs")
     a = ap.parse_args(argv)
     for c in a.case or []:
-        run_case(c, a.seeds, a.first_seed)
+        run_case(c, a.seeds, a.first_seed, a.reverse)
     if a.report:
         report()
     return 0

@@ -853,7 +853,8 @@ class Calibration:
         self.passes = []
         for _ in range(self.max_passes):
             passes += 1
-            q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total)
+            q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total,
+                                                           start=(J, raw, weights_used))
             it_total += it
             new = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
             self.passes.append({"sigma_used": dict(sigma), "q": q.copy(), "status": status})
@@ -909,16 +910,28 @@ class Calibration:
     #: … or below this one when no trial step lowers the cost (the cost's numerical resolution)
     STEP_TOL_RESOLUTION_SD = 0.1
 
-    def _lm(self, q, free, sigma, stream, it0):
-        """Levenberg–Marquardt in the free coordinates of q, bounds by projection. Returns
+    def _rescale(self, J, raw, sigma_from, sigma):
+        """Residuals and Jacobian whitened by ``sigma_from`` re-whitened by ``sigma`` (no new simulation)."""
+        f = np.concatenate([np.full(self._rows[o].size, sigma_from[o] / sigma[o]) for o in self.outputs])
+        r = np.concatenate([raw[o] / sigma[o] for o in self.outputs])
+        return r, J * f[:, None]
+
+    def _lm(self, q, free, sigma, stream, it0, start=None):
+        """Levenberg–Marquardt in the free coordinates of q, bounds by projection; ``start`` = (J, raw,
+        the σ that J is whitened by) at q (from the last pass: no simulation to begin). Returns
         ``(q, r, J, raw, iterations, converged, status)``."""
         q = q.copy()
-        r, J, raw = self.residuals(q, sigma)
+        if start is None:
+            r, J, raw = self.residuals(q, sigma)
+        else:
+            J0, raw, s_from = start
+            r, J = self._rescale(J0, raw, s_from, sigma)
         c = 0.5 * float(r @ r)
         lam = 1e-3
         lo, hi = self.q_lo[free], self.q_hi[free]
         it = 0
         step_sd = float("inf")
+        step_norm = float("nan")        # |Δ ln p| of the last accepted step
         while True:
             Jf = J[:, free]
             A = Jf.T @ Jf
@@ -935,8 +948,8 @@ class Calibration:
             gn = -A_inv @ g[ina]
             step_sd = float(np.max(np.abs(gn) / sd)) if gn.size else 0.0
             if stream is not None:
-                stream.write(f"\rcalibrate: iteration {it0 + it:3d}  objective {c:.8g}  GN step {step_sd:.3g} sd"
-                             f"  λ {lam:.1e}   ")
+                stream.write(f"\rcalibrate: iteration {it0 + it:3d}  objective {c:.8g}  step |Δln p| "
+                             f"{step_norm:.3g}  GN step {step_sd:.3g} sd  λ {lam:.1e}   ")
                 stream.flush()
             if step_sd < self.STEP_TOL_SD:
                 return q, r, J, raw, it, True, f"converged (Gauss-Newton step {step_sd:.2g} sd < {self.STEP_TOL_SD:g})"
@@ -958,8 +971,9 @@ class Calibration:
                 except SolverError:
                     cn = float("inf")
                 if cn < c:
-                    self.history.append((time.perf_counter(), cn, dict(sigma)))
+                    self.history.append((time.perf_counter(), cn, dict(sigma), time.process_time()))
                     rho = (c - cn) / pred if pred > 0 else 0.0
+                    step_norm = float(np.linalg.norm(dq))
                     q, r, J, raw, c = qn, rn, Jn, rawn, cn
                     lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3) if rho > 0 else lam
                     lam = max(lam, 1e-12)
