@@ -147,6 +147,9 @@ def report(rows):
               "Command: `nice python benchmarks/calib_baseline.py`.", ""]
     write_text_atomic(RESULTS / "calib_baseline.md", "\n".join(lines))
     write_rows(RESULTS / "calib_baseline.csv", rows)
+    from calib_coverage import write_doc_block
+    a = next(i for i, ln in enumerate(lines) if ln.startswith("| parameters"))
+    write_doc_block("calib_baseline", "\n".join(lines[a:]))
     print("\n".join(lines))
 
 
@@ -154,8 +157,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="2,4,6", help="numbers of parameters (default 2,4,6); the other sizes "
                     "keep their rows of the last run (calib_baseline.csv)")
+    ap.add_argument("--report", action="store_true", help="only rewrite the tables (and docs/calibration.md's "
+                    "block) from calib_baseline.csv")
     a = ap.parse_args(argv)
-    sizes = [int(s) for s in a.sizes.split(",")]
+    sizes = [] if a.report else [int(s) for s in a.sizes.split(",")]
     rows = []
     old = RESULTS / "calib_baseline.csv"
     if old.exists():   # the sizes not run now keep their rows of the last run

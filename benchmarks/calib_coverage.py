@@ -110,6 +110,22 @@ def run_case(name: str, seeds: int, first_seed: int = 0, reverse: bool = False):
                 print(name, seed, [(e.name, f"{e.value:.4g}") for e in res.estimates], f"{wall:.2f} s", flush=True)
 
 
+DOC = Path(__file__).resolve().parent.parent / "docs" / "calibration.md"
+
+
+def write_doc_block(name: str, text: str) -> bool:
+    """Replace the block between ``<!-- NAME: begin … -->`` and ``<!-- NAME: end -->`` in docs/calibration.md
+    (the figures the doc quotes, from the script that measured them). False when the markers are missing."""
+    begin = f"<!-- {name}: begin (written by benchmarks/{name}.py --report; do not edit) -->"
+    end = f"<!-- {name}: end -->"
+    doc = DOC.read_text(encoding="utf-8")
+    if begin not in doc or end not in doc:
+        return False
+    a, b = doc.index(begin), doc.index(end) + len(end)
+    write_text_atomic(DOC, doc[:a] + begin + "\n\n" + text.strip() + "\n\n" + end + doc[b:])
+    return True
+
+
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple:
     """The exact binomial interval of k successes in n trials."""
     from scipy.stats import beta
@@ -119,22 +135,20 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple:
     return lo, hi
 
 
+GOAL = 0.94
+
+
+def _pct_down(x: float) -> str:
+    """A share in percent to 2 decimals, rounded down (a coverage is never reported above what it reached)."""
+    return f"{math.floor(x * 1e4 + 1e-9) / 100:.2f}"
+
+
 def report():
     import numpy as np
 
-    lines = ["# Calibration: coverage of the nominal-95 % intervals over many seeds", "",
-             "Full fits (`hydrogrip.calibrate`: single shooting, CVODES forward sensitivities, Levenberg–Marquardt, "
-             "re-weighting to the residuals' noise levels, Student-t intervals) of synthetic traces: 3 s sampled "
-             "every 0.05 s at the `minimal` rung, θ noise 0.2°, Δp noise 10 kPa, one noise seed per row, fit from "
-             "the nominal parameters. Coverage = share of seeds whose interval holds the truth, with its "
-             "Clopper–Pearson 95 % interval; goal ≥ 94 %. z = (estimate − truth)/sd (a calibrated interval has "
-             "mean z ≈ 0, std z ≈ 1). Misfit: the share of seeds whose χ² or Ljung–Box p-value fell below 0.01 "
-             "(a false alarm here: every model is right; expected about 2 %).", "",
-             "Command: `nice python benchmarks/calib_coverage.py --case CASE --seeds N` per case, then "
-             "`python benchmarks/calib_coverage.py --report`.", "",
-             "| case | parameter | seeds | inside | coverage | Clopper–Pearson 95 % | mean z | std z | "
-             "false misfit | median fit [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
-    summary = []
+    head = ["| case | parameter | seeds | inside | coverage | Clopper–Pearson 95 % | ≥ 94 % | mean z | std z | "
+            "median dof | false misfit | median fit [s] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    table, summary, verdicts = [], [], []
     for name in CASES:
         p = _path(name)
         if not p.exists():
@@ -142,7 +156,8 @@ def report():
         with open(p, newline="") as f:
             uniq = {}
             for r in csv.DictReader(f):   # two runs over overlapping seeds: the fit is deterministic, keep one
-                uniq.setdefault((int(r["seed"]), r["parameter"]), r)
+                if (r.get("seed") or "").isdigit():
+                    uniq.setdefault((int(r["seed"]), r["parameter"]), r)
             rows = list(uniq.values())
         seeds = sorted({int(r["seed"]) for r in rows})
         k_all = n_all = 0
@@ -151,11 +166,15 @@ def report():
             n = len(rr)
             k = sum(r["inside"] == "True" for r in rr)
             z = np.array([float(r["z"]) for r in rr if r["z"]])
+            dof = np.array([float(r["dof"]) for r in rr if r.get("dof")])
             mis = sum(r["misfit"] == "True" for r in rr)
             lo, hi = clopper_pearson(k, n)
+            met = k >= GOAL * n
+            verdicts.append((name, par, met, k, n))
             wall = float(np.median([float(r["wall_s"]) for r in rr])) if rr else float("nan")
-            lines.append(f"| {name} | {par} | {n} | {k} | {100 * k / n:.2f} % | [{100 * lo:.2f}, {100 * hi:.2f}] % | "
-                         f"{z.mean():+.3f} | {z.std(ddof=1):.3f} | {100 * mis / n:.1f} % | {wall:.2f} |")
+            table.append(f"| {name} | {par} | {n} | {k} | {_pct_down(k / n)} % | [{_pct_down(lo)}, {_pct_down(hi)}] % | "
+                         f"{'yes' if met else 'no'} | {z.mean():+.3f} | {z.std(ddof=1):.3f} | "
+                         f"{float(np.median(dof)) if dof.size else float('nan'):.1f} | {100 * mis / n:.1f} % | {wall:.2f} |")
             k_all += k
             n_all += n
         lo, hi = clopper_pearson(k_all, n_all)
@@ -165,12 +184,29 @@ def report():
                 ranges.append(f"{a}–{x}" if x > a else f"{a}")
                 a = y
         summary.append(f"- **{name}**: {k_all} of {n_all} intervals ({len(seeds)} seeds: "
-                       f"{', '.join(ranges)}) hold the truth: {100 * k_all / n_all:.2f} % "
-                       f"[{100 * lo:.2f}, {100 * hi:.2f}] % (pooled over the case's parameters, which are not "
+                       f"{', '.join(ranges)}) hold the truth: {_pct_down(k_all / n_all)} % "
+                       f"[{_pct_down(lo)}, {_pct_down(hi)}] % (pooled over the case's parameters, which are not "
                        "independent within a seed: the interval is indicative)")
-    lines += ["", *summary, "",
-              "The machine was shared (2 cores, 8 engineers) while this ran: fit times are indicative only.", ""]
+    n_met = sum(v[2] for v in verdicts)
+    short = [f"{c} {p} ({_pct_down(k / n)} %)" for c, p, met, k, n in verdicts if not met]
+    verdict = (f"**{n_met} of {len(verdicts)} parameters reach the goal of ≥ 94 %**"
+               + (f"; short: {', '.join(short)}." if short else "."))
+    method = ("Intervals: Wald with the Kenward–Roger correction for the estimated noise levels (Student-t on "
+              "Satterthwaite's degrees of freedom, `median dof`); see docs/calibration.md, Intervals.")
+    lines = ["# Calibration: coverage of the nominal-95 % intervals over many seeds", "",
+             "Full fits (`hydrogrip.calibrate`: single shooting, CVODES forward sensitivities, Levenberg–Marquardt, "
+             "re-weighting to the residuals' noise levels) of synthetic traces: 3 s sampled "
+             "every 0.05 s at the `minimal` rung, θ noise 0.2°, Δp noise 10 kPa, one noise seed per row, fit from "
+             "the nominal parameters. Coverage = share of seeds whose interval holds the truth (rounded down), with "
+             "its Clopper–Pearson 95 % interval; goal ≥ 94 %. z = (estimate − truth)/sd (a calibrated interval has "
+             "mean z ≈ 0, std z ≈ 1, or the t distribution's √(ν/(ν−2)) ≈ 1.02 at ν ≈ 60). Misfit: the share of "
+             "seeds whose χ² or Ljung–Box p-value fell below 0.01 (a false alarm here: every model is right; "
+             "expected about 2 %). " + method, "",
+             "Command: `nice python benchmarks/calib_coverage.py --case CASE --seeds N` per case, then "
+             "`python benchmarks/calib_coverage.py --report`.", "", *head, *table, "", *summary, "", verdict, "",
+             "The machine was shared (2 cores, 8 engineers) while this ran: fit times are indicative only.", ""]
     write_text_atomic(RESULTS / "calib_coverage.md", "\n".join(lines))
+    write_doc_block("calib_coverage", "\n".join([*head, *table, "", *summary, "", verdict]))
     print("\n".join(lines))
 
 

@@ -275,7 +275,8 @@ def test_steady_trace_gives_an_identifiability_verdict(steady_trace):
 
 def test_progress_line_updates(fit_leakage):
     """Check: interface — with a progress stream, every iteration rewrites one line (carriage return) with
-    the iteration, the objective and the step; the objective moves; the fit ends with a newline and the
+    the iteration, the objective, the accepted step's length and the Gauss–Newton step; the objective and
+    the step length move; the fit ends with a newline and the
     same estimate."""
     cal, res = fit_leakage
     buf = io.StringIO()
@@ -286,6 +287,10 @@ def test_progress_line_updates(fit_leakage):
     objectives = {s.split("objective")[1].split()[0] for s in lines}
     assert len(objectives) >= 2
     assert all("GN step" in s for s in lines)
+    # the accepted step's length |Δ ln p| moves too (nan before the first step of each weighting pass)
+    steps = [float(s.split("|Δln p|")[1].split()[0]) for s in lines]
+    taken = [v for v in steps if not math.isnan(v)]
+    assert math.isnan(steps[0]) and len(set(taken)) >= 2 and all(v > 0 for v in taken)
     assert again.estimates[0].value == pytest.approx(res.estimates[0].value, rel=1e-9)
 
 
