@@ -79,7 +79,7 @@ def run(n_par: int, max_nm: int = MAX_NM):
     sd_q = np.array([e.sd / e.value for e in res.estimates])
     c_opt = cal.cost(np.exp(q_opt), noise)
     hit = next((h for h in cal.history if h[1] <= c_opt * (1 + REL)), None)
-    rows.append(dict(parameters=n_par, method="Levenberg-Marquardt (CVODES forward sensitivities)", cost=c_opt,
+    rows.append(dict(parameters=n_par, method="Levenberg-Marquardt (CVODES forward sensitivities)", cost=f"{c_opt:.10g}",
                      evaluations=res.n_evals["simulations"], wall_s=wall, cpu_s=cpu,
                      cpu_to_optimum_s=(hit[3] - c0) if hit else cpu, stop=res.status, met_tolerance=res.converged,
                      max_error_sd=0.0))
@@ -105,7 +105,7 @@ def run(n_par: int, max_nm: int = MAX_NM):
                           "adaptive": n_par > 2})
     wall_nm, cpu_nm = time.perf_counter() - t0, time.process_time() - c0
     err_sd = float(np.max(np.abs(np.log(log["x"]) - q_opt) / sd_q))
-    rows.append(dict(parameters=n_par, method="scipy Nelder-Mead (derivative-free, same cost)", cost=log["best"],
+    rows.append(dict(parameters=n_par, method="scipy Nelder-Mead (derivative-free, same cost)", cost=f"{log['best']:.10g}",
                      evaluations=log["n"], wall_s=wall_nm, cpu_s=cpu_nm,
                      cpu_to_optimum_s=log["cpu_hit"] if log["cpu_hit"] is not None else float("nan"),
                      stop=str(r.message), met_tolerance=bool(r.success), max_error_sd=err_sd))
