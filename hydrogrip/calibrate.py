@@ -1073,8 +1073,8 @@ class Calibration:
         Phi = self._phi_w
         for jf, k in enumerate(free):
             e = est[k]
-            if e.name in unident or not math.isfinite(e.sd):
-                continue
+            if not (math.isfinite(e.sd) and all(math.isfinite(v) for v in e.ci95)):
+                continue      # no Wald interval (unidentifiable after the fit): no profile either
             crit = e.quantile ** 2 * cov_a[jf, jf] / Phi[jf, jf]
             others = [i for i in free if i != k]
             warm = {"q": q.copy()}

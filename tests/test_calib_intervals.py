@@ -200,3 +200,48 @@ def test_cli_profile_reports_the_interval_used(tmp_path, capsys):
     assert ep["interval"] == "profile" and "profile likelihood" in p["intervals"]["method"]
     assert ep["ci95_wald"] == pytest.approx(ew["ci95"], rel=1e-9)
     assert ep["ci95"][0] < ep["value"] < ep["ci95"][1]
+
+
+def test_coverage_report_verdict_from_its_counts(tmp_path, monkeypatch):
+    """Check: consistency — benchmarks/calib_coverage.py's verdict (≥ 94 %) is computed from the counts it
+    prints: 940 of 1000 seeds inside is met, 939 of 1000 is not (and named as short); the coverage is
+    rounded down (939/1000 prints 93.90 %, 9399/10000 would never print 94.00 %); Clopper–Pearson against
+    scipy's exact binomial interval."""
+    import csv
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    monkeypatch.syspath_prepend(str(bench))
+    spec = importlib.util.spec_from_file_location("calib_coverage_t", bench / "calib_coverage.py")
+    cc = importlib.util.module_from_spec(spec)
+    sys.modules["calib_coverage_t"] = cc
+    spec.loader.exec_module(cc)
+    monkeypatch.setattr(cc, "RESULTS", tmp_path)
+    monkeypatch.setattr(cc, "DOC", tmp_path / "doc.md")
+    (tmp_path / "doc.md").write_text("<!-- calib_coverage: begin (written by benchmarks/calib_coverage.py --report; "
+                                     "do not edit) -->\nSTALE-BLOCK\n<!-- calib_coverage: end -->\n")
+    case = "free-bending"
+    pars = list(cc.CASES[case]["truth"])
+    with open(tmp_path / f"calib_coverage_{case}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cc.FIELDS)
+        w.writeheader()
+        for seed in range(1000):
+            for par, n_in in zip(pars, (940, 939)):
+                w.writerow(dict(case=case, seed=seed, parameter=par, truth=1.0, value=1.0, lo=0.9, hi=1.1, sd=0.05,
+                                dof=60, quantile=2.0, interval="wald", z=0.1 * (seed % 7 - 3), inside=seed < n_in,
+                                converged=True, misfit=False, p_chi2=0.5, p_ljung_box=0.5, iterations=5, wall_s=1.0))
+    monkeypatch.setattr(cc, "CASES", {case: cc.CASES[case]})
+    cc.report()
+    md = (tmp_path / "calib_coverage.md").read_text()
+    row = {ln.split("|")[2].strip(): ln for ln in md.splitlines() if ln.startswith(f"| {case} |")}
+    assert "| 94.00 % |" in row[pars[0]] and "| yes |" in row[pars[0]]
+    assert "| 93.90 % |" in row[pars[1]] and "| no |" in row[pars[1]]
+    assert "1 of 2 parameters reach the goal" in md and f"short: {case} {pars[1]} (93.90 %)" in md
+    assert cc._pct_down(0.93999) == "93.99"
+    ci = stats.binomtest(939, 1000).proportion_ci(0.95, method="exact")
+    lo, hi = cc.clopper_pearson(939, 1000)
+    assert lo == pytest.approx(ci.low, rel=1e-9) and hi == pytest.approx(ci.high, rel=1e-9)
+    doc = (tmp_path / "doc.md").read_text()
+    assert "STALE-BLOCK" not in doc and "1 of 2 parameters" in doc
