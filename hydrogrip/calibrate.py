@@ -33,9 +33,12 @@ the parameter of largest weight fixed at its start value, repeatedly, until the 
 stops with that verdict, ``on_unidentifiable="stop"``). The rank, condition number and collinearity index
 (Brun et al. 2001: 1/√λ_min of the column-normalised information) are reported.
 
-Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹ in q
-(the Gauss–Newton (JᵀJ)⁻¹ when the weights agree with the residuals), mapped to p by dp = p dq;
-ci95 = value ± t_0.975(N − n_q) √C_jj.
+Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹
+in q (the Gauss–Newton (JᵀJ)⁻¹ when the weights agree with the residuals), mapped to p by dp = p dq.
+Given noise levels: ci95 = value ± z_0.975 √C_jj. Estimated ones: the Kenward–Roger covariance (the
+variance that the estimated weights add, :func:`kenward_roger`) and a Student-t quantile on
+Satterthwaite's degrees of freedom. ``profile=True``: profile-likelihood intervals
+(:func:`profile_interval`) with the same small-sample threshold.
 
 Misfit: χ² = Σ (r/σ_o)² with the noise levels of the noise model (given, or the second-difference
 estimates, whose own sampling error widens the reference distribution), against N − n_q degrees of
@@ -274,7 +277,8 @@ class CalibrationResult:
                 est[e.name]["profile"] = e.profile
         return {"verdict": self.verdict, "estimates": est, "correlation": self.correlation,
                 "unidentifiable": self.unidentifiable, "identifiability": self.identifiability,
-                "misfit": self.misfit, "intervals": self.intervals, "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
+                "misfit": self.misfit, "intervals": self.intervals, "residual_rms": self.residual_rms,
+                "noise_sigma": self.sigma,
                 "solver": {"method": "Levenberg-Marquardt, single shooting, CVODES forward sensitivities",
                            "converged": self.converged, "status": self.status, "iterations": self.iterations,
                            "evaluations": self.n_evals, "reweighted_passes": self.passes},
@@ -856,7 +860,8 @@ class Calibration:
             q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total,
                                                            start=(J, raw, weights_used))
             it_total += it
-            new = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
+            new = {o: max(v, self.sigma_numerical[o])
+                   for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
             self.passes.append({"sigma_used": dict(sigma), "q": q.copy(), "status": status})
             weights_used = sigma
             if self.noise_given:
@@ -868,7 +873,8 @@ class Calibration:
         if progress_stream is not None:
             progress_stream.write("\n")
             progress_stream.flush()
-        sig_res = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
+        sig_res = {o: max(v, self.sigma_numerical[o])
+                   for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
         if self.sigma_floored:
             warnings.append("noise levels of " + ", ".join(self.sigma_floored) + " raised to the fit's integration "
                             "resolution (outputs at 10x rtol): the trace is smoother than the model's numerics")
@@ -993,8 +999,8 @@ class Calibration:
         weights ``weights_used``; ``sig_final``: the noise levels, given (``known``) or estimated from the
         residuals).
 
-        Covariance of q: Φ = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹, the sandwich of the weighted fit ((JᵀJ)⁻¹
-        when the weights agree with the residuals). Given noise levels: ci95 = value ± z_0.975 √Φ_jj (normal).
+        Covariance of q: Φ = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹, the sandwich of the weighted fit
+        ((JᵀJ)⁻¹ when the weights agree with the residuals). Given noise levels: ci95 = value ± z_0.975 √Φ_jj (normal).
         Estimated ones (Kenward & Roger 1997, for variances s_o = σ_o² estimated by RSS_o/ν_o with
         ν_o = N_o − tr H_oo degrees of freedom, Σ linear in s_o so that their second-derivative term
         vanishes): with A_o = J̃_oᵀJ̃_o the information of output o (J̃ whitened by σ_o),

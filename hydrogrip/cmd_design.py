@@ -3,7 +3,8 @@
 ``optimize`` solves a design problem of :mod:`hydrogrip.design` (static model, exact derivatives) from the
 paper's design, prints the baseline and the optimum and writes plots; ``calibrate`` fits chosen plant
 parameters to a measured trace by single shooting and Levenberg–Marquardt (:mod:`hydrogrip.calibrate`).
-Progress goes to stderr, results to stdout. Bad input: one line naming the flag, its unit and range, exit 2, before any work.
+Progress goes to stderr, results to stdout. Bad input: one line naming the flag, its unit and range, exit 2,
+before any work.
 """
 
 from __future__ import annotations
