@@ -93,23 +93,24 @@ def test_kenward_roger_coverage_monte_carlo():
     X1, X2 = np.column_stack([np.ones(12), t1]), np.column_stack([np.ones(12), t2])
     beta = np.array([0.3, 1.0])
     n_rep = 3000
-    hit_kr = np.zeros(2)
-    hit_naive = np.zeros(2)
-    for _ in range(n_rep):
+    err, sd_kr, dof_kr, sd_naive = (np.zeros((n_rep, 2)) for _ in range(4))
+    for i in range(n_rep):
         y1 = X1 @ beta + rng.normal(0.0, 1.0, 12)
         y2 = X2 @ beta + rng.normal(0.0, 2.5, 12)
         b, blocks = _fgls([X1, X2], [y1, y2])
         kr = calibrate.kenward_roger(blocks)
         Phi = np.linalg.inv(sum(B.T @ B for B in blocks))
-        for j in range(2):
-            q = stats.t.ppf(0.975, kr["dof"][j])
-            hit_kr[j] += abs(b[j] - beta[j]) <= q * math.sqrt(kr["cov"][j, j])
-            hit_naive[j] += abs(b[j] - beta[j]) <= stats.t.ppf(0.975, 24 - 2) * math.sqrt(Phi[j, j])
+        err[i] = np.abs(b - beta)
+        sd_kr[i] = np.sqrt(np.diag(kr["cov"]))
+        dof_kr[i] = kr["dof"]
+        sd_naive[i] = np.sqrt(np.diag(Phi))
+    hit_kr = np.sum(err <= stats.t.ppf(0.975, dof_kr) * sd_kr, axis=0)
+    hit_naive = np.sum(err <= stats.t.ppf(0.975, 24 - 2) * sd_naive, axis=0)
     for j in range(2):
         k = int(hit_kr[j])
         ci = stats.binomtest(k, n_rep).proportion_ci(0.99, method="exact")
         assert ci.low <= 0.95 <= ci.high, (j, k / n_rep)
-        assert hit_naive[j] / n_rep < k / n_rep - 0.005
+        assert hit_naive[j] / n_rep < k / n_rep - 0.005, (j, hit_naive[j] / n_rep, k / n_rep)
 
 
 def test_kenward_roger_single_block_is_the_student_t():
