@@ -883,6 +883,7 @@ class Calibration:
         est, corr, unident2 = self._statistics(J[:, free], q, free, weights_used, sig_final,
                                                known=bool(self.noise_given))
         unident = sorted(set(unident) | set(unident2))
+        self.interval_info["linearity"] = self._linearity(est, q, free, weights_used, warnings)
         if self.profile:
             self._profile_all(est, q, free, weights_used, unident, warnings, progress_stream)
         misfit = self.misfit_tests(raw, sigma0, len(free))
@@ -1065,6 +1066,49 @@ class Calibration:
                                 dof=float(dof[jf]), quantile=float(quant[jf]), interval="wald"))
         self.covariance_q = cov_a
         return est, corr, sorted(unident)
+
+    #: a Wald interval's end whose cost differs from the linear prediction by more than this share of the
+    #: half-width (in the signed root √(2Δc), which is linear in q for a linear model): far from linear
+    LINEARITY_TOL = 0.1
+
+    def _linearity(self, est, q, free, sigma, warnings) -> dict:
+        """How far from linear the fit is at each Wald interval's ends: the cost at q̂ ± h_j d_j (h_j the
+        half-width in q, d_j = Φ_w e_j/Φ_w,jj the linearised profile path, the others moved as the
+        covariance predicts) against the threshold crit_j that a linear model would reach there exactly.
+        Returns ``{name: {"root_ratio": [lo end, hi end], "far_from_linear": bool}}`` with the ratio
+        √(2Δc/crit_j) (1 for a linear model; None where the model fails); a ratio off 1 by more than
+        :data:`LINEARITY_TOL` warns, pointing to ``--profile``. Two simulations (states alone) a parameter."""
+        r0, _, _ = self.residuals(q, sigma, sens=False)
+        c_min = 0.5 * float(r0 @ r0)
+        Phi, cov_a = self._phi_w, self.covariance_q
+        out, far = {}, []
+        for jf, k in enumerate(free):
+            e = est[k]
+            if not (math.isfinite(e.sd) and all(math.isfinite(v) for v in e.ci95)):
+                continue
+            crit = e.quantile ** 2 * cov_a[jf, jf] / Phi[jf, jf]
+            h = e.quantile * math.sqrt(cov_a[jf, jf])
+            d = Phi[:, jf] / Phi[jf, jf]
+            ratios = []
+            for sign in (-1.0, 1.0):
+                qq = q.copy()
+                qq[free] = np.clip(q[free] + sign * h * d, self.q_lo[free], self.q_hi[free])
+                try:
+                    r, _, _ = self.residuals(qq, sigma, sens=False)
+                    ratios.append(math.sqrt(max(float(r @ r) - 2.0 * c_min, 0.0) / crit))
+                except SolverError:
+                    ratios.append(None)
+            bad = any(v is None or abs(v - 1.0) > self.LINEARITY_TOL for v in ratios)
+            out[e.name] = {"root_ratio": [None if v is None else round(v, 4) for v in ratios],
+                           "far_from_linear": bool(bad)}
+            if bad:
+                far.append(e.name + " (" + ", ".join("model fails" if v is None else f"{v:.3g}" for v in ratios) + ")")
+        if far and not self.profile:
+            warnings.append("far from linear: the cost at the Wald interval's ends is off the linear prediction "
+                            f"by more than {100 * self.LINEARITY_TOL:g} % in √(2Δcost/threshold) for "
+                            + "; ".join(far) + ": the Wald interval is an approximation there; --profile gives "
+                            "the profile-likelihood interval")
+        return out
 
     def _profile_all(self, est, q, free, sigma, unident, warnings, stream):
         """Replace the Wald intervals of the free, identifiable parameters by profile-likelihood intervals

@@ -246,3 +246,26 @@ def test_coverage_report_verdict_from_its_counts(tmp_path, monkeypatch):
     assert lo == pytest.approx(ci.low, rel=1e-9) and hi == pytest.approx(ci.high, rel=1e-9)
     doc = (tmp_path / "doc.md").read_text()
     assert "STALE-BLOCK" not in doc and "1 of 2 parameters" in doc
+
+
+def test_far_from_linear_verdict(noisy_fit):
+    """Check: consistency — the linearity verdict comes from the numbers beside it: at 10× the sensor noise,
+    K_leak's cost at the ends of its Wald interval (in ln p) is off the linear prediction by more than
+    LINEARITY_TOL in √(2Δc/crit) (far_from_linear true), and the same fit without --profile warns and names
+    --profile. At the sensors' own noise (0.2°, 10 kPa) both ratios are within the tolerance and there is no
+    warning. The lower end's ratio below 1 agrees with the brute-force scan above: the cost rises more slowly
+    toward small K_leak, so the profile's lower end lies beyond the Wald one."""
+    cal, res, noise = noisy_fit
+    tol = calibrate.Calibration.LINEARITY_TOL
+    lin = res.intervals["linearity"]["pump.K_leak"]
+    assert lin["far_from_linear"] and any(abs(v - 1.0) > tol for v in lin["root_ratio"])
+    assert lin["root_ratio"][0] < 1.0
+    assert res.estimates[0].ci95[0] < res.estimates[0].ci95_wald[0]
+    plain = calibrate.Calibration(cal.model, cal.trace, ["pump.K_leak", "pump.T_c"], noise=noise).solve()
+    assert any("far from linear" in w and "--profile" in w for w in plain.warnings)
+    model, tr, _ = calibrate.synthetic_trace("free-bending", {"pump.K_leak": 3.0e-13, "pump.T_c": 4.0e-3},
+                                             t_end=3.0, dt=0.05, seed=0, fidelity="minimal")
+    calm = calibrate.Calibration(model, tr, ["pump.K_leak", "pump.T_c"]).solve()
+    for name, v in calm.intervals["linearity"].items():
+        assert not v["far_from_linear"] and all(abs(x - 1.0) <= tol for x in v["root_ratio"]), name
+    assert not any("far from linear" in w for w in calm.warnings)
