@@ -147,7 +147,8 @@ def report():
     import numpy as np
 
     head = ["| case | parameter | seeds | inside | coverage | Clopper–Pearson 95 % | ≥ 94 % | mean z | std z | "
-            "median dof | false misfit | median fit [s] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "excess kurtosis z | median dof | false misfit | median fit [s] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     table, summary, verdicts = [], [], []
     for name in CASES:
         p = _path(name)
@@ -174,6 +175,7 @@ def report():
             wall = float(np.median([float(r["wall_s"]) for r in rr])) if rr else float("nan")
             table.append(f"| {name} | {par} | {n} | {k} | {_pct_down(k / n)} % | [{_pct_down(lo)}, {_pct_down(hi)}] % | "
                          f"{'yes' if met else 'no'} | {z.mean():+.3f} | {z.std(ddof=1):.3f} | "
+                         f"{float(np.mean(((z - z.mean()) / z.std()) ** 4) - 3.0):+.2f} | "
                          f"{float(np.median(dof)) if dof.size else float('nan'):.1f} | {100 * mis / n:.1f} % | {wall:.2f} |")
             k_all += k
             n_all += n
@@ -199,7 +201,8 @@ def report():
              "every 0.05 s at the `minimal` rung, θ noise 0.2°, Δp noise 10 kPa, one noise seed per row, fit from "
              "the nominal parameters. Coverage = share of seeds whose interval holds the truth (rounded down), with "
              "its Clopper–Pearson 95 % interval; goal ≥ 94 %. z = (estimate − truth)/sd (a calibrated interval has "
-             "mean z ≈ 0, std z ≈ 1, or the t distribution's √(ν/(ν−2)) ≈ 1.02 at ν ≈ 60). Misfit: the share of "
+             "mean z ≈ 0, std z ≈ 1, or the t distribution's √(ν/(ν−2)) ≈ 1.02 at ν ≈ 60, and excess kurtosis "
+             "6/(ν−4) ≈ 0.1). Misfit: the share of "
              "seeds whose χ² or Ljung–Box p-value fell below 0.01 (a false alarm here: every model is right; "
              "expected about 2 %). " + method, "",
              "Command: `nice python benchmarks/calib_coverage.py --case CASE --seeds N` per case, then "
