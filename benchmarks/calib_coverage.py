@@ -147,8 +147,8 @@ def report():
     import numpy as np
 
     head = ["| case | parameter | seeds | inside | coverage | Clopper–Pearson 95 % | ≥ 94 % | mean z | std z | "
-            "excess kurtosis z | median dof | false misfit | median fit [s] |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "excess kurtosis z | median dof | false misfit | median fit [s] | seeds 0–999 alone |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     table, summary, verdicts = [], [], []
     for name in CASES:
         p = _path(name)
@@ -169,6 +169,8 @@ def report():
             z = np.array([float(r["z"]) for r in rr if r["z"]])
             dof = np.array([float(r["dof"]) for r in rr if r.get("dof")])
             mis = sum(r["misfit"] == "True" for r in rr)
+            first = [r for r in rr if int(r["seed"]) < 1000]
+            k1, n1 = sum(r["inside"] == "True" for r in first), len(first)
             lo, hi = clopper_pearson(k, n)
             met = k >= GOAL * n
             verdicts.append((name, par, met, k, n))
@@ -176,7 +178,8 @@ def report():
             table.append(f"| {name} | {par} | {n} | {k} | {_pct_down(k / n)} % | [{_pct_down(lo)}, {_pct_down(hi)}] % | "
                          f"{'yes' if met else 'no'} | {z.mean():+.3f} | {z.std(ddof=1):.3f} | "
                          f"{float(np.mean(((z - z.mean()) / z.std()) ** 4) - 3.0):+.2f} | "
-                         f"{float(np.median(dof)) if dof.size else float('nan'):.1f} | {100 * mis / n:.1f} % | {wall:.2f} |")
+                         f"{float(np.median(dof)) if dof.size else float('nan'):.1f} | {100 * mis / n:.1f} % | {wall:.2f} | "
+                         f"{_pct_down(k1 / n1) + ' %' if n1 else '—'} |")
             k_all += k
             n_all += n
         lo, hi = clopper_pearson(k_all, n_all)
