@@ -33,9 +33,12 @@ the parameter of largest weight fixed at its start value, repeatedly, until the 
 stops with that verdict, ``on_unidentifiable="stop"``). The rank, condition number and collinearity index
 (Brun et al. 2001: 1/√λ_min of the column-normalised information) are reported.
 
-Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹ in q
-(the Gauss–Newton (JᵀJ)⁻¹ when the weights agree with the residuals), mapped to p by dp = p dq;
-ci95 = value ± t_0.975(N − n_q) √C_jj.
+Confidence intervals: the covariance of the weighted fit, C = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹
+in q (the Gauss–Newton (JᵀJ)⁻¹ when the weights agree with the residuals), mapped to p by dp = p dq.
+Given noise levels: ci95 = value ± z_0.975 √C_jj. Estimated ones: the Kenward–Roger covariance (the
+variance that the estimated weights add, :func:`kenward_roger`) and a Student-t quantile on
+Satterthwaite's degrees of freedom. ``profile=True``: profile-likelihood intervals
+(:func:`profile_interval`) with the same small-sample threshold.
 
 Misfit: χ² = Σ (r/σ_o)² with the noise levels of the noise model (given, or the second-difference
 estimates, whose own sampling error widens the reference distribution), against N − n_q degrees of
@@ -230,6 +233,12 @@ class Estimate:
     unit: str
     start: float
     fixed: bool = False          # held at its start value (unidentifiable before the solve)
+    sd: float = float("nan")     # standard error [unit] (the delta method from ln p: p · sd(ln p))
+    dof: float = float("nan")    # degrees of freedom of the interval's quantile (inf: normal)
+    quantile: float = float("nan")   # the 0.975 quantile used (Wald: ci95 = value ± quantile · sd)
+    interval: str = ""           # "wald" or "profile"
+    ci95_wald: tuple = None      # with a profile interval: the Wald interval beside it
+    profile: dict = None         # with a profile interval: its threshold, evaluations, open ends
 
 
 @dataclass
@@ -251,16 +260,25 @@ class CalibrationResult:
     misfit: dict = field(default_factory=dict)
     verdict: str = "fitted"
     memory: dict = field(default_factory=dict)
+    intervals: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         est = {}
         for e in self.estimates:
             ci = [None, None] if not all(np.isfinite(e.ci95)) else [float(e.ci95[0]), float(e.ci95[1])]
             est[e.name] = {"value": float(e.value), "ci95": ci, "unit": e.unit, "start": float(e.start),
-                           "fixed": bool(e.fixed)}
+                           "fixed": bool(e.fixed), "interval": e.interval or None,
+                           "sd": float(e.sd) if math.isfinite(e.sd) else None,
+                           "dof": float(e.dof) if math.isfinite(e.dof) else None,   # None: normal quantile
+                           "quantile": float(e.quantile) if math.isfinite(e.quantile) else None}
+            if e.ci95_wald is not None:
+                est[e.name]["ci95_wald"] = [float(v) if math.isfinite(v) else None for v in e.ci95_wald]
+            if e.profile:
+                est[e.name]["profile"] = e.profile
         return {"verdict": self.verdict, "estimates": est, "correlation": self.correlation,
                 "unidentifiable": self.unidentifiable, "identifiability": self.identifiability,
-                "misfit": self.misfit, "residual_rms": self.residual_rms, "noise_sigma": self.sigma,
+                "misfit": self.misfit, "intervals": self.intervals, "residual_rms": self.residual_rms,
+                "noise_sigma": self.sigma,
                 "solver": {"method": "Levenberg-Marquardt, single shooting, CVODES forward sensitivities",
                            "converged": self.converged, "status": self.status, "iterations": self.iterations,
                            "evaluations": self.n_evals, "reweighted_passes": self.passes},
@@ -295,6 +313,77 @@ def fit_memory_bytes(n_points: int, n_states: int, n_outputs: int, n_params: int
     CasADi's integrators (a fixed 29 MB, :data:`_INTEGRATOR_BYTES`)."""
     per = n_states * (1 + n_params) + 2 * n_outputs * (1 + n_params) + n_columns
     return float(n_points) * per * _BYTES + _INTEGRATOR_BYTES * min(1.0, float(n_points) / 2048.0)
+
+
+def kenward_roger(blocks, cov=None) -> dict:
+    """Small-sample covariance and degrees of freedom of a weighted least-squares estimate whose weights
+    are estimated noise levels, one per block of rows (Kenward & Roger 1997; Σ = diag(s_o I), linear in
+    the variances s_o = σ_o², so that their second-derivative term vanishes).
+
+    ``blocks``: the Jacobian rows of each block whitened by its estimated σ_o (J̃_o); ``cov``: the
+    covariance Φ of the estimate (default (Σ_o J̃_oᵀJ̃_o)⁻¹). With A_o = J̃_oᵀJ̃_o and Φ = (Σ A_o)⁻¹:
+    ν_o = N_o − tr(Φ A_o) (the block's residual degrees of freedom), Λ = Φ [Σ_o (2/ν_o)(A_o − A_o Φ A_o)] Φ,
+    Φ_A = cov + 2Λ and Satterthwaite's ν_j = Φ_jj² / Σ_o (Φ A_o Φ)_jj² / ν_o. One block: Λ = 0 and
+    ν_j = N − n_q (the textbook Student-t interval). Returns ``{"cov": Φ_A, "dof": ν (per parameter),
+    "noise_dof": [ν_o]}``."""
+    A = [B.T @ B for B in blocks]
+    Phi = np.linalg.pinv(sum(A), rcond=1e-13)
+    cov = Phi if cov is None else cov
+    nu = [max(float(B.shape[0]) - float(np.trace(Phi @ Ao)), 1.0) for B, Ao in zip(blocks, A)]
+    lam_in = sum((2.0 / n) * (Ao - Ao @ Phi @ Ao) for Ao, n in zip(A, nu))
+    cov_a = cov + 2.0 * Phi @ lam_in @ Phi
+    den = sum((np.diag(Phi @ Ao @ Phi) ** 2) / n for Ao, n in zip(A, nu))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = np.where(den > 0, np.diag(Phi) ** 2 / np.maximum(den, 1e-300), np.inf)
+    return {"cov": cov_a, "dof": np.maximum(dof, 1.0), "noise_dof": nu}
+
+
+def profile_interval(profile_cost, q_hat: float, c_min: float, half: float, crit: float, lo=-math.inf,
+                     hi=math.inf, xtol: float = 1e-3, max_steps: int = 12) -> dict:
+    """The profile-likelihood interval {q : 2 (c_p(q) − c_min) ≤ crit} of one coordinate.
+
+    ``profile_cost(q)``: the cost minimised over the other parameters with this one held at q;
+    ``half``: the Wald half-width √(crit Φ_jj) (the first trial step; in a linear model, the answer);
+    ``lo``/``hi``: the coordinate's bounds. Each end is bracketed by steps of 1, 1.5, 2.25 … half-widths
+    out from q_hat and then found by Brent's method on the signed root √(2 Δc) − √crit (nearly linear in q)
+    to ``xtol`` half-widths. Returns ``{"lo", "hi", "open": [lo end at its bound, hi end at its bound],
+    "evaluations"}``; an end whose profile cannot be evaluated is NaN."""
+    from scipy.optimize import brentq
+
+    n_eval = [0]
+    root = math.sqrt(crit)
+
+    def g(x):
+        n_eval[0] += 1
+        c = profile_cost(x)
+        return math.sqrt(max(2.0 * (c - c_min), 0.0)) - root if math.isfinite(c) else math.inf
+
+    ends, open_ = [], []
+    for sign, bound in ((-1.0, lo), (1.0, hi)):
+        inner, step, found, is_open = q_hat, 1.0, math.nan, False
+        for _ in range(max_steps):
+            x = q_hat + sign * step * half
+            if (sign < 0 and x <= bound) or (sign > 0 and x >= bound):
+                x = bound
+            try:
+                gx = g(x)
+            except SolverError:
+                gx = math.nan
+            if not math.isfinite(gx):
+                break
+            if gx >= 0.0:
+                try:
+                    found = brentq(lambda y: g(y), min(inner, x), max(inner, x), xtol=xtol * half)
+                except (SolverError, ValueError):
+                    found = math.nan
+                break
+            if x == bound:
+                found, is_open = bound, True
+                break
+            inner, step = x, step * 1.5
+        ends.append(found)
+        open_.append(is_open)
+    return {"lo": ends[0], "hi": ends[1], "open": open_, "evaluations": n_eval[0]}
 
 
 class Calibration:
@@ -338,7 +427,7 @@ class Calibration:
                  initial: str = "rest", input_hold: str = "left-limit",
                  default_outputs=("theta", "dp", "omega", "motor.current"), max_passes: int = 8,
                  noise=None, rtol: float = 1e-8, max_iter: int = 100, on_unidentifiable: str = "drop",
-                 h_max=None, dt_max=None, hessian=None):
+                 profile: bool = False, h_max=None, dt_max=None, hessian=None):
         self.model = model
         self.trace = trace
         if input_hold not in ("left-limit", "sample-and-hold"):
@@ -350,6 +439,7 @@ class Calibration:
         if not (1e-12 <= float(rtol) <= 1e-3):
             raise InputError(f"rtol = {rtol:g} (1) is outside its valid range [1e-12, 0.001]")
         self.on_unidentifiable = on_unidentifiable
+        self.profile = bool(profile)
         estimate = list(estimate)
         if not estimate:
             raise InputError("--estimate: name at least one parameter (GROUP.NAME)")
@@ -652,12 +742,27 @@ class Calibration:
             sigma[o] = max(mad, float(np.std(d)) * 1e-4, 1e-12)
         return sigma
 
-    def _noise_levels(self, raw, n_free) -> dict:
-        """σ_o from the residuals: σ_o² = RSS_o / (N_o − n_q N_o / N)."""
+    def _leverages(self, J) -> dict:
+        """``{output: tr H_oo}``, the output's share of the hat matrix H = J (JᵀJ)⁻¹ Jᵀ of the whitened
+        Jacobian J (free columns): the parameters' degrees of freedom that output's residuals lose (they sum
+        to the number of free parameters)."""
+        Fi_inv = np.linalg.pinv(J.T @ J, rcond=1e-13)
+        out, a = {}, 0
+        for o in self.outputs:
+            b = a + self._rows[o].size
+            Jo = J[a:b]
+            out[o] = float(np.trace(Fi_inv @ (Jo.T @ Jo)))
+            a = b
+        return out
+
+    def _noise_levels(self, raw, n_free, J=None) -> dict:
+        """σ_o from the residuals: σ_o² = RSS_o / (N_o − tr H_oo), H the hat matrix of the whitened Jacobian
+        ``J`` (free columns; unbiased to first order); without J, tr H_oo ≈ n_q N_o / N."""
         n_tot = sum(r.size for r in raw.values())
+        lev = self._leverages(J) if J is not None else {o: n_free * r.size / n_tot for o, r in raw.items()}
         out = {}
         for o, r in raw.items():
-            dof = max(r.size - n_free * r.size / n_tot, 1.0)
+            dof = max(r.size - lev[o], 1.0)
             out[o] = max(float(np.sqrt(np.dot(r, r) / dof)), 1e-15)
         return out
 
@@ -752,9 +857,11 @@ class Calibration:
         self.passes = []
         for _ in range(self.max_passes):
             passes += 1
-            q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total)
+            q, r, J, raw, it, converged, status = self._lm(q, free, sigma, progress_stream, it_total,
+                                                           start=(J, raw, weights_used))
             it_total += it
-            new = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free)).items()}
+            new = {o: max(v, self.sigma_numerical[o])
+                   for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
             self.passes.append({"sigma_used": dict(sigma), "q": q.copy(), "status": status})
             weights_used = sigma
             if self.noise_given:
@@ -766,17 +873,19 @@ class Calibration:
         if progress_stream is not None:
             progress_stream.write("\n")
             progress_stream.flush()
-        sig_res = {o: max(v, self.sigma_numerical[o]) for o, v in self._noise_levels(raw, len(free)).items()}
+        sig_res = {o: max(v, self.sigma_numerical[o])
+                   for o, v in self._noise_levels(raw, len(free), J[:, free]).items()}
         if self.sigma_floored:
             warnings.append("noise levels of " + ", ".join(self.sigma_floored) + " raised to the fit's integration "
                             "resolution (outputs at 10x rtol): the trace is smoother than the model's numerics")
         sig_final = self.noise_given or sig_res
-        # covariance (sandwich when the weights differ from the residuals' levels)
-        rows_var = np.concatenate([np.full(self._rows[o].size, (sig_final[o] / weights_used[o]) ** 2)
-                                   for o in self.outputs])
-        dof = max(self.n_res - len(free), 1)
-        est, corr, unident2 = self._statistics(J[:, free], q, free, rows_var, dof)
+        # covariance (sandwich when the weights differ from the residuals' levels), intervals
+        est, corr, unident2 = self._statistics(J[:, free], q, free, weights_used, sig_final,
+                                               known=bool(self.noise_given))
         unident = sorted(set(unident) | set(unident2))
+        self.interval_info["linearity"] = self._linearity(est, q, free, weights_used, warnings)
+        if self.profile:
+            self._profile_all(est, q, free, weights_used, unident, warnings, progress_stream)
         misfit = self.misfit_tests(raw, sigma0, len(free))
         if misfit["warning"]:
             warnings.append(misfit["warning"])
@@ -796,7 +905,8 @@ class Calibration:
         evals = dict(self.counts)
         return CalibrationResult(est, corr, unident, rms, sig_disp, converged, status, it_total,
                                  time.perf_counter() - t0, evals, {"q": q.copy(), "raw": raw}, passes, warnings,
-                                 ident, misfit, verdict="fitted", memory=self._memory())
+                                 ident, misfit, verdict="fitted", memory=self._memory(),
+                                 intervals=dict(getattr(self, "interval_info", {})))
 
     def _memory(self):
         return {"estimate_gb": round(self.memory_bytes / 1e9, 6), "time_points": int(self.t.size),
@@ -807,16 +917,28 @@ class Calibration:
     #: … or below this one when no trial step lowers the cost (the cost's numerical resolution)
     STEP_TOL_RESOLUTION_SD = 0.1
 
-    def _lm(self, q, free, sigma, stream, it0):
-        """Levenberg–Marquardt in the free coordinates of q, bounds by projection. Returns
+    def _rescale(self, J, raw, sigma_from, sigma):
+        """Residuals and Jacobian whitened by ``sigma_from`` re-whitened by ``sigma`` (no new simulation)."""
+        f = np.concatenate([np.full(self._rows[o].size, sigma_from[o] / sigma[o]) for o in self.outputs])
+        r = np.concatenate([raw[o] / sigma[o] for o in self.outputs])
+        return r, J * f[:, None]
+
+    def _lm(self, q, free, sigma, stream, it0, start=None):
+        """Levenberg–Marquardt in the free coordinates of q, bounds by projection; ``start`` = (J, raw,
+        the σ that J is whitened by) at q (from the last pass: no simulation to begin). Returns
         ``(q, r, J, raw, iterations, converged, status)``."""
         q = q.copy()
-        r, J, raw = self.residuals(q, sigma)
+        if start is None:
+            r, J, raw = self.residuals(q, sigma)
+        else:
+            J0, raw, s_from = start
+            r, J = self._rescale(J0, raw, s_from, sigma)
         c = 0.5 * float(r @ r)
         lam = 1e-3
         lo, hi = self.q_lo[free], self.q_hi[free]
         it = 0
         step_sd = float("inf")
+        step_norm = float("nan")        # |Δ ln p| of the last accepted step
         while True:
             Jf = J[:, free]
             A = Jf.T @ Jf
@@ -833,8 +955,8 @@ class Calibration:
             gn = -A_inv @ g[ina]
             step_sd = float(np.max(np.abs(gn) / sd)) if gn.size else 0.0
             if stream is not None:
-                stream.write(f"\rcalibrate: iteration {it0 + it:3d}  objective {c:.8g}  GN step {step_sd:.3g} sd"
-                             f"  λ {lam:.1e}   ")
+                stream.write(f"\rcalibrate: iteration {it0 + it:3d}  objective {c:.8g}  step |Δln p| "
+                             f"{step_norm:.3g}  GN step {step_sd:.3g} sd  λ {lam:.1e}   ")
                 stream.flush()
             if step_sd < self.STEP_TOL_SD:
                 return q, r, J, raw, it, True, f"converged (Gauss-Newton step {step_sd:.2g} sd < {self.STEP_TOL_SD:g})"
@@ -856,8 +978,9 @@ class Calibration:
                 except SolverError:
                     cn = float("inf")
                 if cn < c:
-                    self.history.append((time.perf_counter(), cn, dict(sigma)))
+                    self.history.append((time.perf_counter(), cn, dict(sigma), time.process_time()))
                     rho = (c - cn) / pred if pred > 0 else 0.0
+                    step_norm = float(np.linalg.norm(dq))
                     q, r, J, raw, c = qn, rn, Jn, rawn, cn
                     lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3) if rho > 0 else lam
                     lam = max(lam, 1e-12)
@@ -872,11 +995,20 @@ class Calibration:
                                               + (f"< {self.STEP_TOL_RESOLUTION_SD:g}: converged to the integration's "
                                                  "resolution" if ok else "(not converged)"))
 
-    def _statistics(self, J, q, free, rows_var, dof):
-        """Intervals, correlations and identifiability from J = ∂(r/σ)/∂q_free. ``rows_var``: the residual
-        variance of each row in units of its weight: the covariance is the sandwich
-        (JᵀJ)⁻¹ Jᵀ diag(rows_var) J (JᵀJ)⁻¹ of the weighted fit, (JᵀJ)⁻¹ when they agree."""
-        from scipy.special import stdtrit
+    def _statistics(self, J, q, free, weights_used, sig_final, known: bool):
+        """Intervals, correlations and identifiability from J = ∂(r/σ_w)/∂q_free (rows whitened by the
+        weights ``weights_used``; ``sig_final``: the noise levels, given (``known``) or estimated from the
+        residuals).
+
+        Covariance of q: Φ = (JᵀJ)⁻¹ Jᵀ diag(σ_o²/σ_w,o²) J (JᵀJ)⁻¹, the sandwich of the weighted fit
+        ((JᵀJ)⁻¹ when the weights agree with the residuals). Given noise levels: ci95 = value ± z_0.975 √Φ_jj (normal).
+        Estimated ones (Kenward & Roger 1997, for variances s_o = σ_o² estimated by RSS_o/ν_o with
+        ν_o = N_o − tr H_oo degrees of freedom, Σ linear in s_o so that their second-derivative term
+        vanishes): with A_o = J̃_oᵀJ̃_o the information of output o (J̃ whitened by σ_o),
+        Φ_A = Φ + 2Λ, Λ = Φ [Σ_o (2/ν_o)(A_o − A_o Φ A_o)] Φ — the variance that the estimated weights add
+        to the estimate and take from Φ̂ (zero for a single output) — and a Student-t quantile on
+        Satterthwaite's ν_j = Φ_jj² / Σ_o (Φ A_o Φ)_jj² / ν_o (N − n_q for a single output)."""
+        from scipy.special import ndtri, stdtrit
 
         names = self.estimate
         fn = [names[k] for k in free]
@@ -888,10 +1020,30 @@ class Calibration:
         for k in range(nf):
             if w[k] < IDENT_NULL * wmax:
                 unident.update(fn[j] for j in range(nf) if abs(V[j, k]) > 0.3)
+        scale = np.concatenate([np.full(self._rows[o].size, weights_used[o] / sig_final[o]) for o in self.outputs])
         Fi_inv = np.linalg.pinv(Fi, rcond=1e-13)
-        cov = Fi_inv @ (J.T @ (np.asarray(rows_var)[:, None] * J)) @ Fi_inv
-        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        qt = float(stdtrit(dof, 0.975))
+        cov = Fi_inv @ (J.T @ ((scale ** -2)[:, None] * J)) @ Fi_inv
+        Jt = J * scale[:, None]
+        self._phi_w = Fi_inv            # (JᵀJ)⁻¹ of the fit's weights: the profile's linear scale
+        blocks, a = [], 0
+        for o in self.outputs:
+            blocks.append(Jt[a:a + self._rows[o].size])
+            a += self._rows[o].size
+        kr = kenward_roger(blocks, cov)
+        nu_o = dict(zip(self.outputs, kr["noise_dof"]))
+        if known:
+            cov_a = cov
+            dof = np.full(nf, np.inf)
+            quant = np.full(nf, float(ndtri(0.975)))
+            method = "Wald, normal quantile (noise levels given)"
+        else:
+            cov_a, dof = kr["cov"], kr["dof"]
+            quant = np.array([float(stdtrit(d, 0.975)) if np.isfinite(d) else float(ndtri(0.975)) for d in dof])
+            method = ("Wald, Kenward-Roger: variance of the estimated noise levels added, Student-t on "
+                      "Satterthwaite's degrees of freedom")
+        self.interval_info = {"method": method, "level": 0.95,
+                              "noise_dof": {o: round(v, 3) for o, v in nu_o.items()}}
+        sd = np.sqrt(np.maximum(np.diag(cov_a), 0.0))
         corr = {}
         for i in range(nf):
             corr[fn[i]] = {}
@@ -908,11 +1060,109 @@ class Calibration:
                 est.append(Estimate(n, val, (float("nan"), float("nan")), unit, float(self.start[k]), True))
                 continue
             jf = free.index(k)
-            half = qt * sd[jf] * val
+            half = quant[jf] * sd[jf] * val
             ci = (val - half, val + half) if n not in unident else (float("nan"), float("nan"))
-            est.append(Estimate(n, val, ci, unit, float(self.start[k])))
-        self.covariance_q = cov
+            est.append(Estimate(n, val, ci, unit, float(self.start[k]), sd=float(sd[jf] * val),
+                                dof=float(dof[jf]), quantile=float(quant[jf]), interval="wald"))
+        self.covariance_q = cov_a
         return est, corr, sorted(unident)
+
+    #: a Wald interval's end whose cost differs from the linear prediction by more than this share of the
+    #: half-width (in the signed root √(2Δc), which is linear in q for a linear model): far from linear
+    LINEARITY_TOL = 0.1
+
+    def _linearity(self, est, q, free, sigma, warnings) -> dict:
+        """How far from linear the fit is at each Wald interval's ends: the cost at q̂ ± h_j d_j (h_j the
+        half-width in q, d_j = Φ_w e_j/Φ_w,jj the linearised profile path, the others moved as the
+        covariance predicts) against the threshold crit_j that a linear model would reach there exactly.
+        Returns ``{name: {"root_ratio": [lo end, hi end], "far_from_linear": bool}}`` with the ratio
+        √(2Δc/crit_j) (1 for a linear model; None where the model fails); a ratio off 1 by more than
+        :data:`LINEARITY_TOL` warns, pointing to ``--profile``. Two simulations (states alone) a parameter."""
+        r0, _, _ = self.residuals(q, sigma, sens=False)
+        c_min = 0.5 * float(r0 @ r0)
+        Phi, cov_a = self._phi_w, self.covariance_q
+        out, far = {}, []
+        for jf, k in enumerate(free):
+            e = est[k]
+            if not (math.isfinite(e.sd) and all(math.isfinite(v) for v in e.ci95)):
+                continue
+            crit = e.quantile ** 2 * cov_a[jf, jf] / Phi[jf, jf]
+            h = e.quantile * math.sqrt(cov_a[jf, jf])
+            d = Phi[:, jf] / Phi[jf, jf]
+            ratios = []
+            for sign in (-1.0, 1.0):
+                qq = q.copy()
+                qq[free] = np.clip(q[free] + sign * h * d, self.q_lo[free], self.q_hi[free])
+                try:
+                    r, _, _ = self.residuals(qq, sigma, sens=False)
+                    ratios.append(math.sqrt(max(float(r @ r) - 2.0 * c_min, 0.0) / crit))
+                except SolverError:
+                    ratios.append(None)
+            bad = any(v is None or abs(v - 1.0) > self.LINEARITY_TOL for v in ratios)
+            out[e.name] = {"root_ratio": [None if v is None else round(v, 4) for v in ratios],
+                           "far_from_linear": bool(bad)}
+            if bad:
+                far.append(e.name + " (" + ", ".join("model fails" if v is None else f"{v:.3g}" for v in ratios) + ")")
+        if far and not self.profile:
+            warnings.append("far from linear: the cost at the Wald interval's ends is off the linear prediction "
+                            f"by more than {100 * self.LINEARITY_TOL:g} % in √(2Δcost/threshold) for "
+                            + "; ".join(far) + ": the Wald interval is an approximation there; --profile gives "
+                            "the profile-likelihood interval")
+        return out
+
+    def _profile_all(self, est, q, free, sigma, unident, warnings, stream):
+        """Replace the Wald intervals of the free, identifiable parameters by profile-likelihood intervals
+        (:func:`profile_interval`) of the cost weighted by ``sigma`` (the last pass's noise levels), each
+        point a Levenberg–Marquardt fit of the other free parameters with this one held, warm-started from
+        the last. The threshold crit_j = quantile_j² Φ_A,jj/Φ_jj makes the profile equal the Wald interval
+        of the same quantile and covariance in a linear model: the small-sample calibration is the Wald
+        interval's, the shape is the cost's."""
+        r0, _, _ = self.residuals(q, sigma, sens=False)
+        c_min = 0.5 * float(r0 @ r0)
+        cov_a = self.covariance_q
+        Phi = self._phi_w
+        for jf, k in enumerate(free):
+            e = est[k]
+            if not (math.isfinite(e.sd) and all(math.isfinite(v) for v in e.ci95)):
+                continue      # no Wald interval (unidentifiable after the fit): no profile either
+            crit = e.quantile ** 2 * cov_a[jf, jf] / Phi[jf, jf]
+            others = [i for i in free if i != k]
+            warm = {"q": q.copy()}
+
+            def prof(x, k=k, others=others, warm=warm):
+                qq = warm["q"].copy()
+                qq[k] = x
+                if not others:
+                    r, _, _ = self.residuals(qq, sigma, sens=False)
+                    return 0.5 * float(r @ r)
+                qn, r, _, _, _, _, _ = self._lm(qq, others, sigma, None, 0)
+                warm["q"] = qn
+                return 0.5 * float(r @ r)
+
+            if stream is not None:
+                stream.write(f"\rcalibrate: profile of {e.name} ({jf + 1}/{len(free)})" + " " * 30)
+                stream.flush()
+            half = math.sqrt(crit * Phi[jf, jf])
+            pr = profile_interval(prof, float(q[k]), c_min, half, crit, lo=float(self.q_lo[k]),
+                                  hi=float(self.q_hi[k]))
+            e.ci95_wald = e.ci95
+            lo_v = float(self.start[k] * math.exp(pr["lo"])) if math.isfinite(pr["lo"]) else math.nan
+            hi_v = float(self.start[k] * math.exp(pr["hi"])) if math.isfinite(pr["hi"]) else math.nan
+            e.ci95 = (lo_v, hi_v)
+            e.interval = "profile"
+            e.profile = {"threshold_2dcost": float(crit), "evaluations": int(pr["evaluations"]),
+                         "open_at_bound": [bool(v) for v in pr["open"]]}
+            if not (math.isfinite(lo_v) and math.isfinite(hi_v)):
+                warnings.append(f"{e.name}: the profile could not be evaluated to one end of its interval "
+                                "(the model fails there): that end is unknown")
+            elif any(pr["open"]):
+                warnings.append(f"{e.name}: the profile stays below its threshold up to the parameter's bound: "
+                                "the interval is open there (the data do not bound it)")
+        self.interval_info["method"] = ("profile likelihood, threshold from the " + self.interval_info["method"]
+                                        + " (equal to it in a linear model)")
+        if stream is not None:
+            stream.write("\n")
+            stream.flush()
 
     def misfit_tests(self, raw, sigma, n_free) -> dict:
         """χ² of the residuals whitened by the noise model against N − n_q degrees of freedom, and the

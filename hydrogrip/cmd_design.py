@@ -1,9 +1,10 @@
-"""``hydrogrip optimize`` and ``hydrogrip calibrate``: design optimisation and parameter estimation with IPOPT.
+"""``hydrogrip optimize`` and ``hydrogrip calibrate``: design optimisation with IPOPT and parameter estimation.
 
 ``optimize`` solves a design problem of :mod:`hydrogrip.design` (static model, exact derivatives) from the
 paper's design, prints the baseline and the optimum and writes plots; ``calibrate`` fits chosen plant
-parameters to a measured trace by multiple shooting (:mod:`hydrogrip.calibrate`). Progress goes to stderr,
-results to stdout. Bad input: one line naming the flag, its unit and range, exit 2, before any work.
+parameters to a measured trace by single shooting and Levenberg–Marquardt (:mod:`hydrogrip.calibrate`).
+Progress goes to stderr, results to stdout. Bad input: one line naming the flag, its unit and range, exit 2,
+before any work.
 """
 
 from __future__ import annotations
@@ -170,6 +171,9 @@ def register(subparsers) -> None:
     c.add_argument("--h-max-s", type=qh.argtype("--h-max-s"), default=0.05, metavar="S",
                    help="of the former multiple-shooting fit: " + qh.help(0.05)
                         + "; accepted for old scripts, no effect on the single-shooting fit")
+    c.add_argument("--profile", action="store_true",
+                   help="profile-likelihood intervals (each end found by refitting the other parameters) "
+                        "instead of the Wald intervals, for problems far from linear; the JSON gives both")
     c.add_argument("--plot-dir", default=None, metavar="DIR", help="write calibration_fit.png there")
     add_force_flag(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
@@ -418,7 +422,8 @@ def run_calibrate(args) -> int:
     if not any(n in trace.columns for n in model.input_names) and sc.setup is not None:
         _, sched = sc.setup(model, a)
     cal = cal_mod.Calibration(model, trace, estimate, outputs=outputs, schedule=sched, noise=noise,
-                              rtol=args.rtol, max_iter=args.max_iter, on_unidentifiable=args.on_unidentifiable)
+                              rtol=args.rtol, max_iter=args.max_iter, on_unidentifiable=args.on_unidentifiable,
+                              profile=args.profile)
     if cal.memory_bytes > limit:   # the exact count (input steps add time points), still before any work
         raise InputError(f"--data '{args.data}': the fit of {cal.t.size} time points would need about "
                          f"{cal.memory_bytes / 1e9:.3g} GB, above the memory limit of {limit / 1e9:g} GB "
@@ -442,7 +447,8 @@ def run_calibrate(args) -> int:
         if e["fixed"]:
             ci = "fixed at its start value (unidentifiable)"
         else:
-            ci = "unidentifiable" if e["ci95"][0] is None else f"95 % [{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}]"
+            ci = ("unidentifiable" if e["ci95"][0] is None or e["ci95"][1] is None else
+                  f"95 % [{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}] ({e['interval']})")
         print(f"{name:<20} {e['value']:.5g} {e['unit']}  {ci}")
     if out["residual_rms"]:
         print("residual RMS         " + ", ".join(f"{k} = {v:.3g}" for k, v in out["residual_rms"].items()))
