@@ -14,8 +14,8 @@ import casadi as ca
 import pytest
 
 from hydrogrip.dynamics.assembly import build_alone
-from hydrogrip.dynamics.components import (dc_motor, hose, interfaces, limits, motor_thermal, pump, relief_valve,
-                                           reservoir, sensors, viscosity)
+from hydrogrip.dynamics.components import (contact, dc_motor, hose, interfaces, limits, motor_thermal, pump,
+                                           relief_valve, reservoir, sensors, viscosity)
 from hydrogrip.dynamics.components.oil_volume import OilParams
 from hydrogrip.dynamics.plant import PlantParams
 
@@ -405,10 +405,12 @@ def _num(fun, *args):
 
 @pytest.mark.parametrize("z", [-40.0, -2.0, 0.0, 0.3, 5.0, 50.0])
 def test_softplus_is_log_one_plus_exp(z):
-    """Source: analytic — softplus(z) = log(1 + e^z) (both copies: interfaces and limits)."""
+    """Source: analytic — softplus(z) = log(1 + e^z) (one definition, in limits; contact and the relief valve
+    call that one)."""
     expected = math.log1p(math.exp(z)) if z < 30 else z + math.log1p(math.exp(-z))
-    assert _num(interfaces.softplus, z) == pytest.approx(expected, rel=1e-14)
     assert _num(limits.softplus, z) == pytest.approx(expected, rel=1e-14)
+    assert contact.softplus is limits.softplus and relief_valve.softplus is limits.softplus
+    assert not hasattr(interfaces, "softplus")
 
 
 def test_smooth_sign_and_abs():

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 from .. import static_model as sm
 from ..parameters import ParamSet, param
 from . import ball
-from .interfaces import Component, Port, softplus
+from .interfaces import Component, Port
+from .limits import softplus
 
 LEVELS = ("none", "weight-contact", "body")
 

@@ -349,11 +349,6 @@ class Context:
         d["unit"], d["description"] = d["unit"] or unit, d["description"] or description
 
 
-def softplus(z):
-    """Smooth max(z, 0): log(1 + e^z), written to avoid overflow (C∞ in z)."""
-    return ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z)))
-
-
 def smooth_sign(v, scale):
     """tanh(v/scale): the smooth Coulomb-friction sign used instead of sign(v) (CVODES-friendly)."""
     return ca.tanh(v / scale)

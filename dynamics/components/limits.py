@@ -30,7 +30,10 @@ import casadi as ca
 
 
 def softplus(z):
-    """log(1 + e^z), overflow-free."""
+    """Smooth max(z, 0): log(1 + e^z), written to avoid overflow (C∞ in z; dimensionless).
+
+    The one definition in the package: the soft clip below, the relief valve's cracking law and the
+    weight contact's penalty call it."""
     return ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z)))
 
 

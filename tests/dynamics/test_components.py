@@ -18,7 +18,8 @@ import pytest
 from hydrogrip.dynamics import static_model as sm
 from hydrogrip.dynamics.assembly import build_alone
 from hydrogrip.dynamics.components import contact, dc_motor, oil_volume, pump, reservoir
-from hydrogrip.dynamics.components.interfaces import smooth_abs, softplus
+from hydrogrip.dynamics.components.interfaces import smooth_abs
+from hydrogrip.dynamics.components.limits import softplus
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 from hydrogrip.dynamics.symbolic import numeric
 
