@@ -17,6 +17,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -630,11 +631,13 @@ class PlantModel:
         V_r = float(guess[self._guess_names.index("reservoir.V")])
         if np.isfinite(V_r) and V_r > 0:
             return
-        g = self.params.gripper
         V0 = float(p[self.index("p", "gripper.V0")])
-        n = float(g.n)
-        bend = n * float(p[self.index("p", "gripper.a")]) ** 2 * np.pi * float(p[self.index("p", "gripper.d")]) * theta
-        comp = V0 - V_r - bend if np.isfinite(V_r) else float("nan")
+        n = float(self.params.gripper.n)
+        geo = SimpleNamespace(V0=V0, n=n, a=float(p[self.index("p", "gripper.a")]),
+                              d=float(p[self.index("p", "gripper.d")]))
+        left = float(sm.reservoir_volume(theta, geo))     # what an incompressible circuit would leave
+        bend = V0 - left
+        comp = left - V_r if np.isfinite(V_r) else float("nan")
         if np.isfinite(comp) and comp > bend:
             if self.fidelity.oil == "air":
                 cause = (f"the oil is too compressible: oil.alpha0 = {float(p[self.index('p', 'oil.alpha0')]):g} "

@@ -326,10 +326,22 @@ def contact_forces(theta, Fx, Fy, q):
     return Fv, Fu
 
 
+def friction_bounds(F_n, F_t, mu):
+    """The two friction bounds of a contact, ``(μ F_n + F_t, μ F_n − F_t)`` [N] (same unit as the forces).
+
+    ``F_n`` is the normal (grasp) force, ``F_t`` the tangential force (+: towards the palm), ``mu`` the static
+    friction coefficient [1]. The contact holds when both are ≥ 0: the first is the margin against sliding
+    off the tips, the second against being pushed towards the palm. The one definition of the friction
+    margin in the package (the static model, the fingers' outputs, the design problem and the interval
+    coefficients below all call it); their minimum is μ F_n − |F_t|.
+    """
+    return mu * F_n + F_t, mu * F_n - F_t
+
+
 def friction_margin(theta, Fx, Fy, q):
-    """μ_f F_v − |F_u| [N]: ≥ 0 when the tip holds without slipping."""
+    """μ_f F_v − |F_u| [N]: ≥ 0 when the tip holds without slipping (the smaller of :func:`friction_bounds`)."""
     Fv, Fu = contact_forces(theta, Fx, Fy, q)
-    return q.mu_f * Fv - ca.fabs(Fu)
+    return ca.fmin(*friction_bounds(Fv, Fu, q.mu_f))
 
 
 # --------------------------------------------------------------------------------------------
@@ -450,15 +462,11 @@ class StaticModel:
     def _bound_coeffs(th, Fx_affine, Fy_affine, q):
         """Coefficients (k0, k1) of the two friction bounds μ_f F_v ± F_u ≥ 0, affine in one variable."""
         al = tip_angle(th, q)
-        k0, k1 = [], []
         fx0, fx1 = Fx_affine
         fy0, fy1 = Fy_affine
         fv0, fv1 = fx0 * ca.cos(al) + fy0 * ca.sin(al), fx1 * ca.cos(al) + fy1 * ca.sin(al)
         fu0, fu1 = fx0 * ca.sin(al) - fy0 * ca.cos(al), fx1 * ca.sin(al) - fy1 * ca.cos(al)
-        for s in (1.0, -1.0):
-            k0.append(q.mu_f * fv0 + s * fu0)
-            k1.append(q.mu_f * fv1 + s * fu1)
-        return [ca.vertcat(*k0), ca.vertcat(*k1)]
+        return [ca.vertcat(*friction_bounds(fv0, fu0, q.mu_f)), ca.vertcat(*friction_bounds(fv1, fu1, q.mu_f))]
 
     # -- evaluation helpers -------------------------------------------------------------------
     def _call(self, name: str, *args, p=None):
@@ -540,7 +548,7 @@ class StaticModel:
     def reservoir_oil_volume(self, theta):
         """V(θ) = V0 − n a² π d θ [m³]."""
         q = self.params
-        return q.V0 - q.n * finger_area(q) * _chk("reservoir_oil_volume", theta=theta)
+        return reservoir_volume(_chk("reservoir_oil_volume", theta=theta), self.params)
 
     def pressure(self, theta, m, Fx):
         """P(θ, m, F_x) [Pa] (eq. (25))."""

@@ -225,10 +225,9 @@ def reservoir_left(theta, p_high, g, oil, level: str = "air"):
     if level not in OIL_LEVELS:
         raise InputError(f"--oil '{level}': unknown oil level (valid: {', '.join(OIL_LEVELS)})")
     V_straight = g.n * sm.finger_volume(0.0, g)
-    bend = g.n * sm.finger_volume(theta, g) - V_straight
     comp = 0.0 if level == "incompressible" else oil_volume.compression(level, oil, p_high,
                                                                       oil.V_port + oil.V_line + V_straight)
-    return g.V0 - bend - comp
+    return sm.reservoir_volume(theta, g) - comp
 
 
 @dataclass(frozen=True)
@@ -419,15 +418,14 @@ def friction_terms(theta, m, P, g, w):
     F_x solves the balance equation (eq. (25)) at (θ, m, P); F_y = m g/n; α = θ + s θ0.
     """
     th = ca.SX(float(theta)) if not isinstance(theta, (ca.SX, ca.MX)) else theta
-    A = g.n * g.a ** 2 * math.pi * g.d
+    A = g.n * sm.finger_area(g)
     elastic = g.n * g.mu_sf * sm.zeta_f(th, g) + g.mu_sr * sm.zeta_r(th, g)
     jxw, jyw = _tip_jacobians(th, w, g)
     Fx = (elastic - m * g.g * jyw - P * A) / (g.n * jxw)
     Fy = m * g.g / g.n
-    al = sm.tip_angle(th, g)
-    Fv = Fx * ca.cos(al) + Fy * ca.sin(al)
-    Fu = Fx * ca.sin(al) - Fy * ca.cos(al)
-    return g.mu_f * Fv - Fu, g.mu_f * Fv + Fu
+    Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
+    slide, palm = sm.friction_bounds(Fv, Fu, g.mu_f)
+    return palm, slide
 
 
 def hold_torque(dp, pu, oil, mo):

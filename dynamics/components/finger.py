@@ -174,7 +174,7 @@ class Fingers(Component):
             c.power("object", -count * load * rate)   # power the tip delivers to the object/environment
             Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
             # the two friction bounds in the object's contact frame (normal F_n, tangential F_t towards the palm)
-            margins.append((g.mu_f * tip.F_n[k] + tip.F_t[k], g.mu_f * tip.F_n[k] - tip.F_t[k]))
+            margins.append(sm.friction_bounds(tip.F_n[k], tip.F_t[k], g.mu_f))
             if k == 0:
                 c.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
                 c.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")
