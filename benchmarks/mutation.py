@@ -47,10 +47,17 @@ TARGETS = {
                     ["tests/controllers/test_control_law.py", "-k", "not anti_windup and not emptied_reservoir",
                      "tests/test_independent_control_law.py"]),
 }
+# the component files whose own tests live beside test_components.py (each ≈ 5 s): run with them too
+_LIMIT_TESTS = ["tests/dynamics/test_limits.py"]
+_COMPONENT_EXTRA = {"ball": ["tests/dynamics/test_ball.py", "tests/test_independent_ball.py"],
+                    "contact": ["tests/dynamics/test_ball.py", "tests/test_independent_ball.py"],
+                    "dc_motor": _LIMIT_TESTS, "limits": _LIMIT_TESTS, "relief_valve": _LIMIT_TESTS,
+                    "viscosity": _LIMIT_TESTS, "oil_volume": _LIMIT_TESTS, "motor_thermal": _LIMIT_TESTS}
 for _name in ("dc_motor", "pump", "reservoir", "oil_volume", "relief_valve", "hose", "finger", "interfaces",
               "viscosity", "limits", "sensors", "motor_thermal", "contact", "ball"):
     TARGETS[f"components/{_name}"] = (f"hydrogrip/dynamics/components/{_name}.py",
-                                      ["tests/dynamics/test_components.py", "tests/test_independent_components.py"])
+                                      ["tests/dynamics/test_components.py", "tests/test_independent_components.py"]
+                                      + _COMPONENT_EXTRA.get(_name, []))
 
 KEEP = (
     "core/ReplaceBinaryOperator_Add_Sub", "core/ReplaceBinaryOperator_Sub_Add",
