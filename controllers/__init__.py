@@ -12,3 +12,7 @@ from .control_law import (AngleGains, Controller, ControllerParams, ControllerSt
 from .linearize import bandwidth_hz, linearize, loops  # noqa: F401
 from .loop import ClosedLoopResult, LoopOptions, run_batch, run_closed_loop  # noqa: F401
 from .tuning import RobustSet, Specs, TuneResult, tune, tune_siso  # noqa: F401
+
+__all__ = ["AngleGains", "Controller", "ControllerParams", "ControllerState", "GainSchedule", "PressureGains",
+           "check_rate", "bandwidth_hz", "linearize", "loops", "ClosedLoopResult", "LoopOptions", "run_batch",
+           "run_closed_loop", "RobustSet", "Specs", "TuneResult", "tune", "tune_siso"]

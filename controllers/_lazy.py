@@ -6,6 +6,8 @@ from __future__ import annotations
 import importlib.util
 import sys
 
+__all__ = ["lazy_module"]
+
 
 def lazy_module(name: str):
     """``name`` as a module object that is imported on first attribute access (the standard library's

@@ -62,6 +62,10 @@ import time
 
 from hydrogrip.dynamics.errors import InputError
 
+__all__ = ["FORMAT", "BACKENDS", "default_chunk_size", "make_chunks", "fingerprint", "CODE_PACKAGES",
+           "code_version", "read_result_file", "LOCAL_PREFIX", "worker_environ", "QUIET_WORKER_LOOP",
+           "local_cluster", "parse_local_address", "require_dask", "run_study"]
+
 FORMAT = "hydrogrip-batch/2"   # /2: the header carries the code version
 BACKENDS = ("serial", "processes", "dask")
 

@@ -30,6 +30,11 @@ from hydrogrip.dynamics.errors import InputError
 from ._lazy import lazy_module
 from .control_law import Controller
 
+__all__ = ["control", "CONSERVED_OUTPUT", "ELIMINATED_STATE", "signal_name", "jacobians", "reduce_conserved",
+           "linearize", "discretize", "encoder_augment", "measured_plant", "Loops", "loop_margins", "LinearLaw",
+           "Z_THETA", "linear_law", "loops", "linear_push_dip", "bandwidth_hz", "closed_loop_bandwidth_hz",
+           "stability_radius"]
+
 control = lazy_module("control")  # python-control, imported when first used (~2.7 s)
 
 CONSERVED_OUTPUT = "oil.total"

@@ -56,6 +56,12 @@ from hydrogrip.dynamics.components.sensors import encoder_speed
 
 from .control_law import LOG_NAMES, Controller, ControllerState
 
+__all__ = ["ENGINES", "CHUNK", "ESTIMATE_EVERY", "ESTIMATE_AFTER_CHANGE", "FAST_CHANGE", "LoopOptions",
+           "ClosedLoopResult", "auto_substeps", "NOISE_ROWS", "READOUT_MEMORY", "READOUT_NAMES", "noisy_readout",
+           "sensor_value", "loop_sizes", "readout_inputs", "rk4_step_function", "control_function",
+           "sample_function", "horizon_loop", "loop_function", "sample_inputs", "held_before", "run_closed_loop",
+           "sample_error_function", "estimate_flags", "run_batch"]
+
 ENGINES = ("fixed", "stepper")
 
 #: samples per call of the compiled horizon loop under error control: a failed estimate costs at most the

@@ -39,6 +39,9 @@ import math
 
 import numpy as np
 
+__all__ = ["BAND_RAD", "FINE_BAND_RAD", "STABLE_BAND_RAD", "OSCILLATION_RAD", "LIMIT_SLACK", "SLIP_LIMIT_M",
+           "MARGIN_MIN_N", "CAUSES", "verdict_tolerances", "time_to_band", "response_metrics"]
+
 BAND_RAD = math.radians(0.5)
 FINE_BAND_RAD = math.radians(0.2)
 STABLE_BAND_RAD = math.radians(1.0)

@@ -32,6 +32,9 @@ from .control_law import AngleGains, Controller, ControllerParams, PressureGains
 from .loop import LoopOptions, auto_substeps, run_batch
 from .metrics import response_metrics
 
+__all__ = ["COLUMNS", "SweepProblem", "parse_range", "resolve_substeps", "run_chunk", "sweep", "linear_columns",
+           "table_csv"]
+
 #: table columns: (key, header with unit)
 COLUMNS = (("kp", "kp [Pa/rad]"), ("ki", "ki [Pa/(rad.s)]"), ("stable", "stable"),
            ("ise_rad2_s", "ise [rad2.s]"), ("overshoot_deg", "overshoot [deg]"),

@@ -15,3 +15,5 @@ This layer imports no other hydrogrip layer. Main entry points:
 
 from .errors import HydrogripError, InputError, SolverError  # noqa: F401
 from .parameters import ParameterError  # noqa: F401
+
+__all__ = ["HydrogripError", "InputError", "SolverError", "ParameterError"]

@@ -32,6 +32,9 @@ import numpy as np
 
 from .errors import SolverError
 
+__all__ = ["jit_options", "jit_workdir", "disk_cache_dir", "have_gcc", "template", "generated_types", "generate_c",
+           "compiled_library", "compile_function", "CLoop", "ColumnMap", "HorizonLoop"]
+
 _JIT_DIR: list[str] = []
 
 

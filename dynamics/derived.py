@@ -23,6 +23,8 @@ import casadi as ca
 from . import compiled as cc
 from .errors import SolverError
 
+__all__ = ["SteadyStateProblem", "DerivedFunctions"]
+
 
 class SteadyStateProblem(NamedTuple):
     """The steady-state initialisation as CasADi expressions of the model's own symbols (see

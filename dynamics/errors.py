@@ -5,6 +5,8 @@ The CLI turns any :class:`HydrogripError` into one line on stderr and exit code 
 
 from __future__ import annotations
 
+__all__ = ["HydrogripError", "InputError", "SolverError", "EXTRAS", "optional_import"]
+
 
 class HydrogripError(Exception):
     """Base of all errors hydrogrip reports to a user (bad input, solver failure)."""

@@ -23,6 +23,10 @@ import numpy as np
 
 from .errors import InputError
 
+__all__ = ["write_atomic", "write_csv", "CELSIUS", "celsius_columns", "os_error_text", "input_file", "read_text",
+           "SEPARATORS", "csv_separator", "read_csv_rows", "read_table_file", "Outputs", "add_force_flag",
+           "install_signal_cleanup", "signalled", "remove_temporaries", "temporaries"]
+
 #: temporaries on disk (path → True) — removed by a SIGTERM handler or a failed transaction
 _TEMPS: dict[str, bool] = {}
 #: open transactions (innermost last)

@@ -23,6 +23,9 @@ from . import units
 from .errors import InputError
 from .quantities import Quantity
 
+__all__ = ["ParameterError", "param", "param_of", "ParamSet", "parse_assignments", "parse_value", "read_table",
+           "describe", "SET_NAMES", "SET_ALIASES", "canonical_set", "is_parameter_file", "read_parameter_file"]
+
 
 class ParameterError(InputError):
     """A parameter value is invalid: the message names the field, its unit and its valid range."""

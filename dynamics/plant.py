@@ -29,6 +29,8 @@ from .derived import DerivedFunctions
 from .errors import InputError, SolverError
 from .parameters import ParameterError, ParamSet, parse_assignments, read_table
 
+__all__ = ["GRIPPER", "COMPONENT_LEVELS", "PRESETS", "Fidelity", "PlantParams", "PlantModel"]
+
 #: the gripper: components (instance name → class; this order is the order of the state, input and
 #: output vectors, nothing else) and the connection list
 GRIPPER = System(

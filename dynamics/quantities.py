@@ -32,6 +32,9 @@ import numpy as np
 from . import units
 from .errors import InputError
 
+__all__ = ["Quantity", "add_flag", "QUANTITIES", "q", "FEM_CHECKED_PRESSURE", "domain_warnings",
+           "DEFAULT_MEMORY_GB", "memory_limit_gb", "set_memory_limit_gb", "check_memory"]
+
 
 def _g(v: float) -> str:
     """A number in ``%g`` form."""

@@ -34,6 +34,9 @@ from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
 from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
 
+__all__ = ["SOLVERS", "SimOptions", "check_horizon", "InputSchedule", "SimResult", "check_domain", "simulate",
+           "EnergyAudit", "energy_audit", "Stepper"]
+
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
 
 

@@ -36,6 +36,12 @@ import numpy as np
 from .parameters import ParamSet, ParameterError, _fmt_range, param, parse_value, read_parameter_file
 from .symbolic import symbols
 
+__all__ = ["GripperParams", "PAPER", "TABLE1", "PARAMETER_SETS", "WEIGHTS", "joint_weights", "resolve_params",
+           "finger_area", "finger_volume", "zeta_f", "finger_strain_energy", "reservoir_volume",
+           "reservoir_stretch", "reservoir_strain_energy", "membrane_pressure", "zeta_r", "free_bending_pressure",
+           "link_lengths", "tip_position", "tip_kinematics", "tip_angle", "balance_pressure", "contact_forces",
+           "friction_bounds", "friction_margin", "StaticModel"]
+
 
 # --------------------------------------------------------------------------------------------
 # Parameters

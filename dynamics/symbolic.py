@@ -15,6 +15,8 @@ import casadi as ca
 
 from .parameters import ParamSet
 
+__all__ = ["SymbolicParams", "symbols", "numeric"]
+
 
 @dataclass
 class SymbolicParams:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+__all__ = ["Unit", "UNITS", "DISPLAY", "UnitError", "unit", "to_si", "from_si", "display_unit"]
+
 
 @dataclass(frozen=True)
 class Unit:

@@ -17,3 +17,5 @@ Command line: ``hydrogrip export-fmu`` and ``hydrogrip check-fmu`` (:mod:`hydrog
 
 from .export import export_fmu  # noqa: F401
 from .spec import PLANT_OUTPUTS, FmuSpec, plant_spec  # noqa: F401
+
+__all__ = ["export_fmu", "PLANT_OUTPUTS", "FmuSpec", "plant_spec"]

@@ -34,6 +34,10 @@ from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, si
 
 from .spec import INIT_ITEMS
 
+__all__ = ["INIT_START_VALUES", "validate", "read_meta", "input_signal", "TOLERANCES", "trajectory_tolerance",
+           "RunComparison", "verdict", "run_fmu", "errors", "compare_with_native", "report_dict",
+           "compare_controller", "compare_closed_loop", "compare_initialisation"]
+
 #: the value of the ``init`` enumeration that starts from the states' start values
 INIT_START_VALUES = dict((n, v) for n, v, _ in INIT_ITEMS)["start-values"]
 

@@ -32,6 +32,8 @@ from hydrogrip.controllers.control_law import Controller, ControllerState, GainS
 
 from .spec import FmuSpec, FmuVariable, check_spec_args, inclusive_lo, vr_offsets
 
+__all__ = ["PARAMS", "INPUTS", "OUTPUTS", "STATES", "N_LAW_STATES", "controller_spec"]
+
 #: tunable parameters: (FMU name, where in the Controller, unit, description)
 PARAMS = (
     ("kp", "angle.kp", "Pa/rad", "angle-loop proportional gain K_P"),

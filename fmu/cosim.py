@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["CosimResult", "FmuSlave", "closed_loop"]
+
 
 @dataclass
 class CosimResult:

@@ -22,6 +22,11 @@ import numpy as np
 
 from hydrogrip import __version__
 
+__all__ = ["TOOL", "PLATFORM", "MODEL", "OUTPUTS", "T_STOP", "OUTPUT_INTERVAL", "CS_STEP", "REL_TOL", "INPUTS",
+           "model_dir", "input_rows", "reference", "default_model", "build_fmu", "write_cross_check", "CONTROLLER",
+           "CTRL_T_STOP", "CTRL_INPUTS", "controller_case", "controller_rows", "build_controller_fmu",
+           "write_controller_cross_check"]
+
 TOOL = "hydrogrip"
 PLATFORM = "linux64"
 MODEL = "hydrogrip_plant"

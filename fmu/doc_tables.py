@@ -20,6 +20,9 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+__all__ = ["BEGIN", "END", "DOC", "tables", "default_model_descriptions", "replace_section", "current_section",
+           "main"]
+
 BEGIN = "<!-- BEGIN generated: python -m hydrogrip.fmu.doc_tables --write (from the modelDescription; do not edit) -->"
 END = "<!-- END generated -->"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "cosimulation.md"

@@ -28,6 +28,10 @@ from hydrogrip.dynamics.simulate import write_atomic
 from . import model_description as md
 from .spec import FmuSpec
 
+__all__ = ["CORE_SOURCES", "CORE_HEADERS", "FMI_HEADERS", "FMI_WRAPPER", "PLATFORM_DIR", "CFLAGS", "OPT_LEVELS",
+           "OPT_ENV", "ExportError", "c_dir", "fmi_headers_dir", "casadi_source", "model_source", "write_sources",
+           "build_flags", "compile_library", "export_fmu"]
+
 #: generic C layer shipped in the package (fmu/c)
 CORE_SOURCES = ("hg_core.c", "hg_solver.c")
 CORE_HEADERS = ("hg_core.h", "hg_solver.h", "hg_model.h")

@@ -22,6 +22,8 @@ import sys
 import xml.etree.ElementTree as ET
 import zipfile
 
+__all__ = ["run", "main"]
+
 
 def _vrs(path) -> dict:
     with zipfile.ZipFile(path) as z:

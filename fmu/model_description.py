@@ -16,6 +16,8 @@ from hydrogrip.dynamics import units
 
 from .spec import FmuSpec
 
+__all__ = ["base_exponents", "model_description", "LOG_CATEGORIES", "build_description"]
+
 #: SI base-unit exponents (kg, m, s, A, K, rad) of the named derived units
 _DERIVED = {
     "m": dict(m=1), "kg": dict(kg=1), "s": dict(s=1), "A": dict(A=1), "rad": dict(rad=1),

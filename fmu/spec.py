@@ -26,6 +26,10 @@ from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.quantities import QUANTITIES
 from hydrogrip.dynamics.plant import PlantModel
 
+__all__ = ["PLANT_OUTPUTS", "SOLVER_PARAMS", "INIT_TYPE", "INIT_ITEMS", "INIT_MODE", "NEWTON", "FIXED_GROUPS",
+           "FmuVariable", "FmuSpec", "vr_offsets", "inclusive_lo", "solver_variables", "init_variable",
+           "init_mode_variable", "check_spec_args", "plant_spec"]
+
 #: the plant FMU's outputs (when the model has them and they are not constant); other model outputs are
 #: exposed as local variables
 PLANT_OUTPUTS = ("theta", "p_high", "p_low", "dp", "omega", "slip_margin")

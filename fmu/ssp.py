@@ -36,6 +36,9 @@ from xml.sax.saxutils import quoteattr
 
 from hydrogrip.dynamics.simulate import write_atomic
 
+__all__ = ["NS", "loop_connections", "system_structure", "table_csv", "read_tables", "table_value", "write_archive",
+           "read_parameter_sets", "simulate_fmpy", "SYSTEM_CONNECTION", "prepare_for_libcosim", "simulate_libcosim"]
+
 NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
       'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
       'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '

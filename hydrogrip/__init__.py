@@ -4,6 +4,8 @@ Layers (imports point one way): ``hydrogrip`` (CLI, scenes, plots) → ``hydrogr
 ``hydrogrip.controllers`` → ``hydrogrip.dynamics``.
 """
 
+__all__ = ["plant_iosys"]
+
 __version__ = "0.1.0"
 
 

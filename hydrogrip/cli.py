@@ -16,6 +16,8 @@ from hydrogrip import __version__
 from hydrogrip.dynamics.errors import HydrogripError
 from hydrogrip.cmdutil import close_all_progress
 
+__all__ = ["COMMAND_MODULES", "build_parser", "normalise_argv", "current_flag_names", "main"]
+
 #: command modules, in the order their commands appear in ``--help``
 COMMAND_MODULES = ("cmd_static", "cmd_figures", "cmd_simulate", "cmd_control", "cmd_fmu", "cmd_ssp",
                    "cmd_montecarlo", "cmd_design")

@@ -67,6 +67,9 @@ from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_ba
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
+__all__ = ["TUNED", "TEMPERATURE_TUNED", "STRUCTURE", "PAPER_LAW", "BAND", "make_controller", "drive_voltage",
+           "hold_noise", "sweep_problem"]
+
 #: Gains from ``hydrogrip tune --angle-deg 60 --mass-kg 2 --robust fixed-oil`` (the default robustness set without
 #: the oil-temperature extremes, standard rung, 1 kHz). Over the whole default set (oil.T −20 … 120 °C) tune gives a
 #: 15× softer pair (:data:`TEMPERATURE_TUNED`; docs/control.md compares them, with the sensors' noise).

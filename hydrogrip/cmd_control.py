@@ -31,6 +31,9 @@ from hydrogrip.dynamics.quantities import check_memory
 
 from hydrogrip.dynamics.quantities import Quantity
 
+__all__ = ["NOISE_PCT", "MAX_GRID_POINTS", "MAX_PAIRS", "register", "DEFAULT_NOISE_PCT", "run_tune",
+           "closed_loop_figures", "TUNE_PLOTS", "tune_plots", "sweep_heatmap", "DEMO_FILES", "DEMO_MARKER"]
+
 #: the current-noise spec of ``tune`` [% of the hold current]
 NOISE_PCT = Quantity("current_noise_pct", "1", 0.0, 1000.0, "largest rms current noise from the sensors' noise, "
                      "% of the hold current", lo_open=True)

@@ -17,6 +17,8 @@ from hydrogrip.cmdutil import Progress, add_force_flag
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
+__all__ = ["OPTIMIZE_PLOTS", "CALIBRATE_PLOTS", "register", "problem_from_args", "run_optimize", "run_calibrate"]
+
 
 def _floats(flag, text, unit, lo, hi, n=None):
     try:

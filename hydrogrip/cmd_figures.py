@@ -8,6 +8,8 @@ from hydrogrip.cmdutil import Progress, add_force_flag, default_out
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.fileio import Outputs
 
+__all__ = ["FILES", "register", "run"]
+
 #: the files ``figures`` writes into --out
 FILES = tuple(f"{n}.{e}" for n in ("free_bending", "max_payload", "grasp_area") for e in ("png", "csv"))
 

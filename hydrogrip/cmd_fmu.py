@@ -24,6 +24,8 @@ from hydrogrip.dynamics.quantities import QUANTITIES as Q
 from hydrogrip.dynamics.quantities import check_memory
 from hydrogrip.dynamics.parameters import parse_assignments
 
+__all__ = ["register", "export_handler", "check_handler"]
+
 #: controller flag destinations (the flags and their ranges come from the scene arguments)
 _DEST = {"kp": "kp", "ki": "ki", "kp_p": "pressure_kp", "ki_p": "pressure_ki", "rate_hz": "rate_hz",
          "p_limit": "p_limit_mpa", "allow_above_fem": "allow_above_fem"}

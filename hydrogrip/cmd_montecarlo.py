@@ -23,6 +23,8 @@ from hydrogrip.cmdutil import default_out
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
+__all__ = ["VARY_HELP", "register"]
+
 VARY_HELP = ("parameter distributions GROUP.NAME=DIST:A:B[,...] (repeatable), SI values, 'nom' = the nominal "
              "value: uniform:LO:HI, loguniform:LO:HI, normal:MEAN:SD, lognormal:MEDIAN:SIGMA (sigma of ln x), "
              "triangular:LO:MODE:HI; only parameters marked as estimates in docs/model.md §8 that enter the "

@@ -27,6 +27,9 @@ from hydrogrip.dynamics.fileio import Outputs
 from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
+__all__ = ["register", "DEFAULT_ROWS", "MAX_DEFAULT_ROWS", "default_dt_out", "is_closed_loop", "handler",
+           "write_trajectory_csv"]
+
 _EPILOG = """\
 JSON (--json): one object with scene, fidelity (levels), n_states, solver (closed-loop scenes: their
 engine), rtol, atol (null for the fixed-step closed loop), wall_s (the whole command: set-up, run and

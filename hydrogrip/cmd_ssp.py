@@ -17,6 +17,9 @@ import json
 from hydrogrip.dynamics.fileio import Outputs, add_force_flag
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
+__all__ = ["STEPS_PER_SAMPLE", "SCENES", "register", "scene_loop", "build_scene_fmus", "write_scene_archive",
+           "export_scene", "controller_values", "handler"]
+
 #: communication steps per controller sample (default step): the masters (libcosim, fmpy) pass the measurement
 #: one communication step late; at 4 the disturbance scene's archive is within 0.13 % of the θ excursion of
 #: `hydrogrip simulate disturbance`, at 1 (1 ms) 2.2 % (docs/cosimulation.md)

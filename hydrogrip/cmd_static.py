@@ -22,6 +22,8 @@ import math
 
 from hydrogrip.dynamics.quantities import QUANTITIES, domain_warnings
 
+__all__ = ["FLAGS", "check_range", "register", "evaluate", "format_table", "run"]
+
 #: the operating-point flags and their quantities (units and valid ranges: dynamics/quantities.py)
 FLAGS = {"--angle-deg": QUANTITIES["theta_grasp"], "--pressure-mpa": QUANTITIES["pressure"],
          "--mass-kg": QUANTITIES["mass"]}

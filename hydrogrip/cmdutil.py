@@ -30,6 +30,11 @@ from hydrogrip.dynamics.errors import InputError, optional_import
 from hydrogrip.dynamics.fileio import add_force_flag  # noqa: F401  (re-export for the commands)
 from hydrogrip.dynamics.quantities import QUANTITIES, set_memory_limit_gb
 
+__all__ = ["require", "add_alias", "deprecated_aliases", "default_out", "COMMAND_T0", "start_command_clock",
+           "command_wall_s", "GROUP_COMPONENT", "refuse_unused", "add_memory_flag", "apply_memory_flag",
+           "summarise_native", "native_log", "close_all_progress", "Progress", "progress", "ranges_markdown"]
+
+
 def require(module: str, feature: str):
     """Import ``module`` or raise a one-line InputError naming the extra that installs it."""
     return optional_import(module, feature)

@@ -60,6 +60,16 @@ from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.plant import PlantParams
 
+__all__ = ["OBJECTIVES", "OBJECTIVE_UNITS", "IPOPT_TOL", "IPOPT_CONSTR_VIOL_TOL", "DesignVar", "VARIABLES", "W_LO",
+           "W_HI", "FEM_PRESSURES", "FEM_STRESS", "FEM_GEOMETRY", "STRENGTH", "MATERIAL", "PARTS", "STRESS_FORMULA",
+           "stress_shape", "STRESS_COEF", "STRESS_RESIDUAL", "part_stress", "stress_pressure_limit",
+           "PAPER_SAFETY_FACTOR", "stress_report", "OIL_LEVELS", "hold_high_side_pressure",
+           "free_high_side_pressure", "reservoir_left", "MotorRating", "DesignProblem", "friction_terms",
+           "hold_torque", "hold_current", "winding_temperature", "copper_power", "DesignResult", "design_display",
+           "IterationCallback", "DesignNLP", "DesignEvaluator", "optimize", "limits_report", "plant_parameters",
+           "CHECK_RUNG", "operating_check", "DYNAMIC_SCENE", "dynamic_check", "grid_check", "PAPER_PRESSURES",
+           "pareto", "pareto_plot", "plots"]
+
 OBJECTIVES = ("max-payload", "min-pressure", "hold-current", "hold-power", "grasp-area")
 #: sense and display unit of each objective
 OBJECTIVE_UNITS = {"max-payload": "kg", "min-pressure": "MPa", "hold-current": "A", "hold-power": "W",

@@ -26,6 +26,10 @@ import numpy as np
 from hydrogrip.dynamics.simulate import write_atomic
 from hydrogrip.dynamics.static_model import PARAMETER_SETS, StaticModel, resolve_params
 
+__all__ = ["PAYLOAD_ANGLES_DEG", "GRASP_MASSES_KG", "PAPER_FEM_POINTS", "PAPER_UNIFORM_POINT", "MPA", "write_csv",
+           "save_png", "free_bending_data", "fig_free_bending", "max_payload_data", "fig_max_payload",
+           "grasp_area_data", "fig_grasp_area", "make_all"]
+
 #: bend angles of the payload curves [deg]
 PAYLOAD_ANGLES_DEG = (40.0, 50.0, 60.0, 70.0)
 #: object masses of the graspable-area panels [kg]

@@ -21,6 +21,8 @@ from hydrogrip.controllers._lazy import lazy_module
 from hydrogrip.controllers.linearize import signal_name
 from hydrogrip.dynamics.plant import Fidelity, PlantModel, PlantParams
 
+__all__ = ["control", "plant_iosys"]
+
 control = lazy_module("control")
 
 

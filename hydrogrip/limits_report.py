@@ -40,6 +40,8 @@ import math
 
 import numpy as np
 
+__all__ = ["LIMITS", "DEFAULT_P_CRACK", "peaks_and_limits"]
+
 #: the order in which limits are listed
 LIMITS = ("voltage", "current", "relief", "vacuum", "joint stop", "winding temperature")
 DEFAULT_P_CRACK = 4.0e6

@@ -56,6 +56,11 @@ import numpy as np
 from hydrogrip.controllers.sweep import SweepProblem
 from hydrogrip.dynamics.errors import HydrogripError, InputError, SolverError
 
+__all__ = ["DISTRIBUTIONS", "SCENES", "COLUMNS", "OBJECTS", "OUTCOMES", "Dist", "estimates", "parse_vary", "draw",
+           "MonteCarloProblem", "prepare", "run_chunk", "study_model", "study_problem", "run_study",
+           "wilson_interval", "clopper_pearson_interval", "quantile_interval", "summarize", "summary_text",
+           "short_title", "param_units", "plots", "rows_csv"]
+
 DISTRIBUTIONS = {"uniform": 2, "loguniform": 2, "normal": 2, "lognormal": 2, "triangular": 3}
 SCENES = ("disturbance", "horizontal-disturbance")
 #: outcome columns: (key, header with unit)

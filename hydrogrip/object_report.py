@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["drop_event", "sliding_split", "object_report"]
+
 
 def drop_event(t, below_tips, contacts, velocity, radius: float):
     """(dropped, dropped_at_s) from the ball's trajectory: ``below_tips`` [m] (centre below the lowest tip

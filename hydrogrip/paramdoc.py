@@ -16,6 +16,8 @@ import re
 import sys
 from pathlib import Path
 
+__all__ = ["BEGIN", "END", "DOC", "render", "update", "main"]
+
 BEGIN = "<!-- BEGIN GENERATED PARAMETER TABLES (python -m hydrogrip.paramdoc) -->"
 END = "<!-- END GENERATED PARAMETER TABLES -->"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"

@@ -21,6 +21,8 @@ import numpy as np
 from hydrogrip.dynamics import units
 from hydrogrip.dynamics.simulate import write_atomic
 
+__all__ = ["plot_timeseries", "figure_title"]
+
 #: colours of extra series (distinct from the model's own lines, C0–C6)
 _EXTRA_COLORS = ("0.35", "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "darkmagenta", "black")
 

@@ -58,6 +58,11 @@ from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel, Pla
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, check_horizon, simulate
 from hydrogrip.dynamics.static_model import StaticModel
 
+__all__ = ["SceneArg", "ARGS", "register_arg", "METRIC_UNITS", "unit_suffix", "Scene", "SceneResult", "REGISTRY",
+           "register", "get", "names", "PLUGINS", "PLUGIN_ERRORS", "fidelity_for", "build_model", "resolve_args",
+           "run", "check_start", "check_work", "result_warnings", "settling_time", "open_loop_metrics",
+           "static_model_for"]
+
 
 # ---------------------------------------------------------------------------------------------
 # Scene arguments: units, ranges, CLI flags

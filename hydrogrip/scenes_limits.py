@@ -37,6 +37,8 @@ from hydrogrip.dynamics.plant import PlantModel
 from hydrogrip.dynamics.simulate import InputSchedule, SimOptions, SimResult, simulate
 from hydrogrip.dynamics.static_model import StaticModel
 
+__all__ = ["CONTINUOUS_CURRENT", "fit_ball", "winding_steady"]
+
 _TARGET = 3.5e6
 _MASS = 20.0
 _HOLD = math.radians(15.0)

@@ -1,0 +1,3 @@
+"""The plant's physical components, one per file (docs/architecture.md, "Writing a component")."""
+
+__all__ = []

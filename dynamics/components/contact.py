@@ -36,6 +36,8 @@ from . import ball
 from .interfaces import Component, Port
 from .limits import softplus
 
+__all__ = ["LEVELS", "ObjectParams", "tip_forces", "GraspedObject"]
+
 LEVELS = ("none", "weight-contact", "body")
 
 

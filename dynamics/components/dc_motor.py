@@ -50,6 +50,8 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_sign
 from .limits import soft_clip
 
+__all__ = ["LEVELS", "MotorParams", "clip", "Motor"]
+
 LEVELS = ("ideal", "current-loop", "rl")
 
 

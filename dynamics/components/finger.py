@@ -50,6 +50,8 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_sign
 from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 
+__all__ = ["LEVELS", "GRIPPER_FIELDS", "FingerParams", "stop_spring", "Fingers", "finger_groups"]
+
 LEVELS = ("quasi-static", "lumped", "n-fingers", "mirror")
 #: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
 GRIPPER_FIELDS = ("n", "n_s", "theta0", "l0", "a", "b", "d", "mu_sf", "mu_f", "base_link_fraction", "link_fraction",

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from ..parameters import ParamSet, param
 from .interfaces import Component, Port
 
+__all__ = ["LEVELS", "HoseParams", "Hose"]
+
 LEVELS = ("laminar",)
 
 

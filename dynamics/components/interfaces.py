@@ -53,6 +53,8 @@ import casadi as ca
 
 from ..errors import InputError
 
+__all__ = ["PORT_KINDS", "Port", "Variable", "Component", "ModelBuilder", "Context", "smooth_sign", "smooth_abs"]
+
 #: port kinds: variable name -> (SI unit, "across" | "through")
 PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
     "hydraulic": {"p": ("Pa", "across"), "q": ("m3/s", "through")},

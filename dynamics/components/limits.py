@@ -28,6 +28,9 @@ from __future__ import annotations
 
 import casadi as ca
 
+__all__ = ["softplus", "soft_clip", "exp_ramp", "exp_ramp_slope", "exp_ramp_integral", "sqrt_ramp",
+           "sqrt_ramp_integral", "smooth_floor"]
+
 
 def softplus(z):
     """Smooth max(z, 0): log(1 + e^z), written to avoid overflow (C∞ in z; dimensionless).

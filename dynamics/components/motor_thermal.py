@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from ..parameters import ParamSet, param
 from .interfaces import Component, Port
 
+__all__ = ["LEVELS", "ThermalParams", "MotorThermal"]
+
 LEVELS = ("off", "two-node")
 
 

@@ -42,6 +42,9 @@ from .interfaces import Component, Port
 from .limits import smooth_floor, sqrt_ramp_integral
 from .viscosity import NU_40, NU_100, T_ROOM, viscosity
 
+__all__ = ["LEVELS", "OilParams", "compression", "pressure", "pressure_linear", "floor_energy", "energy",
+           "HighSideOil"]
+
 LEVELS = ("incompressible", "constant-bulk", "air")
 
 

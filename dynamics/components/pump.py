@@ -22,6 +22,8 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_abs, smooth_sign
 from .viscosity import viscosity
 
+__all__ = ["LEVELS", "PumpParams", "Pump"]
+
 LEVELS = ("ideal", "leakage")
 
 

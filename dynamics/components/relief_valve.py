@@ -27,6 +27,8 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port
 from .limits import softplus
 
+__all__ = ["LEVELS", "ReliefParams", "flow", "ReliefValve"]
+
 LEVELS = ("none", "valve")
 
 

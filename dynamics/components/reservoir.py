@@ -25,6 +25,8 @@ from .. import static_model as sm
 from ..parameters import ParamSet, param
 from .interfaces import Component, Port
 
+__all__ = ["LEVELS", "ReservoirParams", "Reservoir"]
+
 LEVELS = ("tank", "membrane")
 
 

@@ -32,6 +32,9 @@ import numpy as np
 from ..parameters import ParamSet, param
 from .interfaces import Component, Port
 
+__all__ = ["LEVELS", "SensorParams", "Sensors", "ar1_coefficient", "noise_table", "ar1_psd", "encoder_quantum",
+           "encoder_speed"]
+
 LEVELS = ("ideal", "lag", "noisy")
 
 

@@ -16,6 +16,8 @@ import math
 
 import casadi as ca
 
+__all__ = ["NU_40", "NU_100", "T_40", "T_100", "walther_coefficients", "viscosity", "temperature_for", "T_ROOM"]
+
 NU_40 = 32e-6     # m²/s, ISO VG 32 at 40 °C
 NU_100 = 5.4e-6   # m²/s, VG 32 with VI ≈ 100 at 100 °C
 T_40, T_100 = 313.15, 373.15
