@@ -476,4 +476,4 @@ def with_gains(ctrl: Controller, kp: float | None = None, ki: float | None = Non
 
 __all__ = ["AngleGains", "PressureGains", "ControllerParams", "GainSchedule", "ControllerState", "Controller",
            "check_rate", "with_gains", "FEM_SAFE_PRESSURE", "FEM_TABLE_PRESSURE", "LOG_NAMES", "LOG_UNITS",
-           "ANTI_WINDUP", "FEEDFORWARD", "STRUCTURES"]
+           "ANTI_WINDUP", "FEEDFORWARD", "STRUCTURES", "GAIN_UNITS"]

@@ -103,6 +103,31 @@ def linearize(model, theta: float, p=None, reduce: bool = True, op=None, **input
         Continuous time; named states, inputs (``i_cmd``/``u``, ``F_d`` …) and outputs (SI; dots in
         names become underscores, :func:`signal_name`). The
         operating point is in ``sys.x_op``, ``sys.u_op``, ``sys.y_op`` (attributes added here).
+
+    Raises
+    ------
+    InputError, SolverError
+        As :meth:`PlantModel.operating_point` (an angle out of range, no steady state there).
+
+    Examples
+    --------
+    The static gain from the current to the bend equals the slope dθ/di of the operating points (a central
+    difference of two Newton solves), and the reduced no-load plant is stable:
+
+    >>> import math
+    >>> from hydrogrip.controllers.linearize import linearize
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> sys = linearize(model, math.radians(40.0))
+    >>> sys.state_labels       # reservoir.V eliminated on the oil invariant
+    ['finger_theta', 'motor_omega']
+    >>> gain = sys.dcgain()[sys.output_labels.index("theta"), sys.input_labels.index("i_cmd")]
+    >>> h = 1e-4
+    >>> (_, ua), (_, ub) = (model.operating_point(math.radians(40.0) + d) for d in (-h, h))
+    >>> bool(abs(gain - 2 * h / (ub[0] - ua[0])) <= 1e-6 * gain)
+    True
+    >>> bool(max(sys.poles().real) < 0)
+    True
     """
     p = model.p_nominal if p is None else np.asarray(p, dtype=float)
     x, u = op if op is not None else model.operating_point(theta, p=p, **inputs)

@@ -401,6 +401,40 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
     seed : int
         Seed of the measurement noise and the encoder's phase when the sensors are ``noisy``
         (:func:`readout_inputs`; the same seed gives the same run); unused otherwise.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The plant's trajectory on the sample grid (``result``, a :class:`SimResult`) and the controller's
+        signals by name (``signals``: ``P_ref`` [Pa], ``i_cmd`` [A], …), engine statistics in ``stats``.
+
+    Raises
+    ------
+    InputError
+        A horizon, option or schedule entry outside its range, or an input the plant does not have.
+    SolverError
+        A state left its declared domain during the run (e.g. the reservoir ran empty), with the time.
+
+    Examples
+    --------
+    A bumpless hold at 60° on the 2 kg weight contact, then a 20 N downward push at 0.5 s: the bend stays put
+    until the push, dips, and the integral action starts pulling it back.
+
+    >>> import math
+    >>> from hydrogrip.controllers import AngleGains, Controller, PressureGains, run_closed_loop
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> model = PlantModel(Fidelity.named("standard", object="weight-contact"))
+    >>> ctrl = Controller(model, AngleGains(kp=1.49e6, ki=1.96e5), PressureGains(kp=1.29e-6, ki=1.46e-7))
+    >>> theta = math.radians(60.0)
+    >>> x0, u0 = model.operating_point(theta)
+    >>> xc0 = ctrl.steady_state(x0, u0, theta)
+    >>> r = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": theta, "F_d": [(0.0, 0.0), (0.5, 20.0)]}, 5.0)
+    >>> th, t = r.result.output("theta"), r.result.t
+    >>> bool(abs(th[t < 0.5] - theta).max() < 1e-9)
+    True
+    >>> dip = th.min() - theta
+    >>> bool(dip < 0 and abs(th[-1] - theta) < abs(dip))
+    True
     """
     options = options or LoopOptions()
     check_horizon(t_end)

@@ -883,4 +883,4 @@ __all__ = ["Specs", "RobustSet", "TuneResult", "LoopDesign", "tune", "tune_siso"
            "margins_from_response", "pi_response", "freq_response", "closed_loop_radius", "plant_points", "verify_design", "DEFAULT_SPREAD",
            "noise_psd", "noise_rms", "noise_constraint", "spread_values", "spread_label", "OIL_T_RANGE",
            "FIXED_OIL_SPREAD", "failed_specs", "pressure_noise_constraint",
-           "_check_limits"]
+           "_check_limits", "spread_applies", "PlantPoint", "OBJECTIVES", "closed_loop_matrix"]

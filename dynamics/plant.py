@@ -213,19 +213,48 @@ class PlantParams:
 class PlantModel:
     """The assembled plant: named states, inputs, outputs and parameters, and its CasADi Functions.
 
-    Functions (all of ``(x, u, p)``): :attr:`ode` → ẋ, :attr:`out` → y, :attr:`energy_fn` →
-    ``(P_in, P_loss, P_object, E_stored)``. Everything derived from them (Jacobians, directional
-    derivatives, the RK4 step, maps, compiled variants, the closed-loop sample) is built lazily, once, by
-    :attr:`derived` (:class:`~.derived.DerivedFunctions`), which the model owns. :meth:`operating_point`
-    gives the steady state at a bend angle.
+    Functions (all of ``(x, u, p)``, SI): :attr:`ode` → ẋ, :attr:`out` → y, :attr:`energy_fn` →
+    ``(P_in, P_loss, P_object, E_stored)`` [W, W, W, J]. Everything derived from them (Jacobians,
+    directional derivatives, the RK4 step, maps, compiled variants, the closed-loop sample) is built
+    lazily, once, by :attr:`derived` (:class:`~.derived.DerivedFunctions`), which the model owns.
+    :meth:`operating_point` gives the steady state at a bend angle, :meth:`rest_state` the one an actuator
+    input holds; :func:`hydrogrip.controllers.linearize.linearize` linearises the model there.
 
     Parameters
     ----------
-    fidelity : Fidelity
-        Component levels; only the components and states those levels need are built.
-    params : PlantParams
+    fidelity : Fidelity, optional
+        Component levels (default ``Fidelity()``: the ``standard`` rung with the weight contact); only
+        the components and states those levels need are built.
+    params : PlantParams, optional
+        Parameter values, one set per component (default ``PlantParams()``: the paper's reading).
     system : System, optional
         Components and connections (default :data:`GRIPPER`).
+
+    Attributes
+    ----------
+    states, inputs, outputs : list of Variable
+        Named, with units (``state_names`` etc. give the names); vectors follow this order.
+    param_names : list of str
+        The parameters that reach an equation (``group.name``), in the order of ``p``; ``p_nominal`` their
+        values [SI].
+
+    Raises
+    ------
+    InputError
+        A level, component or connection the assembly refuses (the message names it).
+
+    Examples
+    --------
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> model  # doctest: +NORMALIZE_WHITESPACE
+    PlantModel(motor=ideal, pump=leakage, oil=incompressible, reservoir=membrane, fingers=quasi-static,
+               object=none, sensors=ideal, relief=valve, thermal=off; 3 states, 2 inputs, 25 outputs,
+               43 parameters)
+    >>> model.state_names, model.input_names
+    (['finger.theta', 'reservoir.V', 'motor.omega'], ['i_cmd', 'F_d'])
+    >>> model.unit("x", "reservoir.V")
+    'm3'
     """
 
     def __init__(self, fidelity: Fidelity | None = None, params: PlantParams | None = None, *,
@@ -285,6 +314,12 @@ class PlantModel:
         self._guess_fn = ca.Function("op_guess", [self.x, self.u, self.p], [ca.vertcat(*[guess[k] for k in names])])
         #: owner of every function derived from ode/out/energy (built lazily, cached here)
         self.derived = DerivedFunctions(self)
+
+    def __repr__(self) -> str:
+        levels = ", ".join(f"{k}={v}" for k, v in self.fidelity.as_dict().items())
+        system = "" if self.system is GRIPPER else f", system of {len(self.components)} components"
+        return (f"PlantModel({levels}; {self.n_states} states, {len(self.inputs)} inputs, {len(self.outputs)} "
+                f"outputs, {len(self.param_names)} parameters{system})")
 
     # --- names ------------------------------------------------------------------------------------
     @property
@@ -442,8 +477,49 @@ class PlantModel:
     def operating_point(self, theta: float, p=None, **inputs) -> tuple[np.ndarray, np.ndarray]:
         """Steady state with every finger at bend ``theta`` [rad] and the actuator input that holds it.
 
-        Other inputs (``F_d`` …) are given by name. Returns ``(x, u)``. Raises :class:`SolverError`
-        if no steady state is found, and :class:`InputError` if the actuator would exceed its limit.
+        One Newton solve of ẋ = 0 with the bend fixed, the oil balance closed by conservation and the actuator
+        input (``i_cmd`` [A] or ``u`` [V]) as the unknown; kept per model for the same angle, parameters and
+        inputs.
+
+        Parameters
+        ----------
+        theta : float
+            Bend angle of every finger [rad], in [0, π].
+        p : array, optional
+            Parameter vector in the order of :attr:`param_names` (default: :attr:`p_nominal`).
+        **inputs : float
+            The other inputs by name, SI (``F_d`` [N], ``F_h`` [N]); missing ones are 0.
+
+        Returns
+        -------
+        x : ndarray
+            The steady state, in the order of :attr:`state_names` (SI).
+        u : ndarray
+            The inputs, in the order of :attr:`input_names`, the actuator's the one that holds ``theta``.
+
+        Raises
+        ------
+        InputError
+            ``theta`` outside [0, π] rad or beyond a joint stop, a start that needs more oil than the reservoir
+            holds, or an actuator input beyond its limit (the message names the number and the limit).
+        SolverError
+            No steady state found.
+
+        Examples
+        --------
+        At no load the held pressure is the paper's free-bending curve f(θ) (eq. (26)):
+
+        >>> import math
+        >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+        >>> from hydrogrip.dynamics.static_model import StaticModel
+        >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+        >>> x, u = model.operating_point(math.radians(40.0))
+        >>> dp = model.outputs_at(x, u)["dp"]
+        >>> f = float(StaticModel().f(math.radians(40.0)))
+        >>> bool(abs(dp - f) <= 1e-9 * f)
+        True
+        >>> bool(abs(model.derivatives(x, u)).max() < 1e-9)
+        True
         """
         from .quantities import QUANTITIES  # the one declaration of ranges: θ in [0, π] rad
 
@@ -656,9 +732,46 @@ class PlantModel:
                          f"{bend * 1e6:.3g} cm3, compressing the high side takes {comp * 1e6:.3g} cm3): {cause}")
 
     def rest_state(self, actuator: float = 0.0, theta_guess=(0.0, 2.5), p=None, **inputs):
-        """Steady state for a given actuator input (``i_cmd`` [A] or ``u`` [V]): solves for θ within
-        ``theta_guess`` [rad] (and the joint stops); kept per model for the same input, bracket and parameters,
-        as :meth:`operating_point`."""
+        """Steady state for a given actuator input: solves for θ within ``theta_guess`` (and the joint stops).
+
+        The inverse of :meth:`operating_point`: the bend angle whose holding input is ``actuator``, found by a
+        scan and bracketed root search (:mod:`.rest_select`: roots with an unstable Jacobian are rejected, a
+        rest against a joint stop is accepted); kept per model for the same input, bracket and parameters.
+
+        Parameters
+        ----------
+        actuator : float
+            The actuator input (:attr:`actuator`: ``i_cmd`` [A] or ``u`` [V]), within its declared range.
+        theta_guess : (float, float)
+            Bracket ``(lo, hi)`` of the bend angle [rad], increasing, each in [0, π].
+        p : array, optional
+            Parameter vector (default: :attr:`p_nominal`).
+        **inputs : float
+            The other inputs by name, SI (``F_d`` [N] …).
+
+        Returns
+        -------
+        x, u : ndarray
+            The steady state and the inputs (SI, in the model's order).
+
+        Raises
+        ------
+        InputError
+            An actuator input or bracket outside its range, or no stable steady state in the bracket (the
+            message names the unstable roots it rejected).
+
+        Examples
+        --------
+        The current that holds 40° at no load brings the fingers back to 40°:
+
+        >>> import math
+        >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+        >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+        >>> _, u = model.operating_point(math.radians(40.0))
+        >>> x, _ = model.rest_state(u[model.index("u", "i_cmd")])
+        >>> round(math.degrees(x[model.index("x", "finger.theta")]), 6)
+        40.0
+        """
         from .quantities import QUANTITIES
 
         act = self.inputs[self.index("u", self.actuator)]

@@ -455,7 +455,36 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
     Returns
     -------
     SimResult
-        On the output grid ``0, dt_out, …, t_end`` plus every input breakpoint.
+        On the output grid ``0, dt_out, …, t_end`` plus every input breakpoint: ``t`` [s], states, inputs
+        and outputs by name (``res.output("theta")``), solver statistics in ``stats``.
+
+    Raises
+    ------
+    InputError
+        A horizon, option or input outside its range, an unknown input name, or a run whose stored samples
+        would exceed the memory limit (the message names the quantity, unit and range).
+    SolverError
+        The integrator failed or a state left its declared domain (e.g. ``reservoir.V > 0``: the reservoir
+        ran empty); the message gives the time reached and the reason. Never NaNs.
+
+    Examples
+    --------
+    A current step from the hold at 40° to the current that holds 50° (no load): the fingers overshoot and
+    creep back, through the pump's leakage, to 50°; the circuit's oil is conserved.
+
+    >>> import math
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> from hydrogrip.dynamics.simulate import SimOptions, simulate
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> x0, u0 = model.operating_point(math.radians(40.0))
+    >>> _, u1 = model.operating_point(math.radians(50.0))
+    >>> res = simulate(model, x0, {"i_cmd": [(0.0, u0[0]), (0.1, u1[0])]}, 60.0, SimOptions(dt_out=0.1))
+    >>> theta = res.output("theta")
+    >>> bool(math.degrees(theta.max()) > 50.0), round(math.degrees(theta[-1]), 3)
+    (True, 50.0)
+    >>> oil = res.output("oil.total")
+    >>> bool(abs(oil - oil[0]).max() <= 1e-12 * oil[0])
+    True
     """
     return _integrate(model, x0, inputs, t_end, options, p)[0]
 

@@ -281,7 +281,52 @@ def compile_library(src_dir: Path, units_: list[str], out: Path, cc: str | None 
 
 
 def export_fmu(spec: FmuSpec, out_path, fmi_version: int = 2, cc: str | None = None) -> Path:
-    """Build ``out_path`` (.fmu) for ``spec``. Returns the path."""
+    """Build ``out_path`` (.fmu) for ``spec``: C sources from the spec's CasADi functions and the generic FMI
+    layer (``fmu/c``), compiled by gcc into a self-contained FMU (model exchange and co-simulation).
+
+    Parameters
+    ----------
+    spec : FmuSpec
+        From :func:`~hydrogrip.fmu.spec.plant_spec` (the plant) or :mod:`hydrogrip.fmu.controller`.
+    out_path : str or Path
+        The ``.fmu`` file to write; it appears whole or not at all (written to a temporary name, renamed).
+    fmi_version : int
+        2 or 3.
+    cc : str, optional
+        The C compiler (default: ``gcc`` on the path). ``$HYDROGRIP_FMU_OPT`` picks gcc's optimisation level
+        (:data:`OPT_LEVELS`; default ``-O2``).
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    ExportError
+        An FMI version other than 2 or 3, a bad ``$HYDROGRIP_FMU_OPT``, no compiler, or a failed compile (with
+        the compiler's message).
+
+    Examples
+    --------
+    The FMU, read back and run by fmpy from its in-FMU steady-state initialisation at zero current, rests
+    where the native model rests:
+
+    >>> import pathlib, tempfile
+    >>> import fmpy
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> from hydrogrip.fmu import export_fmu, plant_spec
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = export_fmu(plant_spec(model, stop_time=1.0), pathlib.Path(tmp, "plant.fmu"), fmi_version=2)
+    ...     md = fmpy.read_model_description(str(path))
+    ...     res = fmpy.simulate_fmu(str(path), stop_time=1.0, output=["theta"])
+    >>> md.fmiVersion, md.modelExchange is not None, md.coSimulation is not None
+    ('2.0', True, True)
+    >>> x, _ = model.rest_state(0.0)
+    >>> bool(abs(res["theta"][-1] - x[model.index("x", "finger.theta")]) < 1e-6)
+    True
+    """
     if fmi_version not in (2, 3):
         raise ExportError(f"FMI version {fmi_version} is not supported (2 or 3)")
     build_flags()  # a bad $HYDROGRIP_FMU_OPT stops the build before any work

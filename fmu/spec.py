@@ -235,6 +235,36 @@ def plant_spec(model: PlantModel, x0=None, u0=None, *, identifier: str = "hydrog
     outputs : tuple of str
         Model outputs that become FMU outputs (the others are local variables); with lagging sensors
         ``theta_meas`` and ``dp_meas`` are outputs too.
+    identifier : str
+        The FMU's model identifier (its shared library's name).
+    stop_time : float
+        The default experiment's stop time [s].
+    meta : dict, optional
+        Written into the model description as a vendor annotation (fidelity, parameter set).
+
+    Returns
+    -------
+    FmuSpec
+        Sizes (``nx``, ``nu``, ``ny``, ``np``), the variables with value references, units and bounds, the
+        CasADi functions the C code is generated from, the dependency structure and the experiment.
+
+    Raises
+    ------
+    InputError, SolverError
+        No rest state at zero actuator input when ``x0`` is not given (as :meth:`PlantModel.rest_state`).
+
+    Examples
+    --------
+    Without an object the push ``F_d`` and the friction margins drop out of the FMU:
+
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> from hydrogrip.fmu import plant_spec
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> spec = plant_spec(model, stop_time=2.0)
+    >>> spec.nx, [v.name for v in spec.by_kind("u")], spec.experiment["stopTime"]
+    (3, ['i_cmd'], 2.0)
+    >>> "slip_margin" in [v.name for v in spec.by_kind("y")], spec.var("theta").causality
+    (False, 'output')
     """
     stop_time = check_spec_args("plant_spec", identifier, stop_time)
     if x0 is None or u0 is None:

@@ -475,6 +475,33 @@ def run(scene: Scene | str, *, fidelity=None, overrides=None, params: PlantParam
         split into ten pieces; once at the end with ``options.compiled``).
     **args :
         Scene arguments (SI) that override the scene's defaults; unknown ones are an error.
+
+    Returns
+    -------
+    SceneResult
+        The model, the trajectory (``result``), the SI metrics (``metrics``; :meth:`SceneResult.metrics_display`
+        in display units with the unit in the key), controller signals of a closed-loop scene (``extra``) and
+        the ``warnings`` (results outside the validated domain).
+
+    Raises
+    ------
+    InputError
+        An unknown scene, level or argument, a value outside its range, a request the model would ignore, or an
+        infeasible start (the message names the quantity, unit and range or the cause).
+    SolverError
+        The simulation failed (the time reached and the reason).
+
+    Examples
+    --------
+    The pressure step holds the exact steady-state current for Δp = 1 MPa, so the final Δp is the target at
+    any rung:
+
+    >>> from hydrogrip import scenes
+    >>> sr = scenes.run("pressure-step", fidelity="minimal")
+    >>> bool(abs(sr.metrics["dp_final"] - 1.0e6) <= 1e-4 * 1.0e6), sr.metrics["settled"]
+    (True, True)
+    >>> sr.model.fidelity.fingers, float(sr.result.t[-1])
+    ('quasi-static', 60.0)
     """
     sc = get(scene) if isinstance(scene, str) else scene
     horizon = sc.t_end if t_end is None else t_end
