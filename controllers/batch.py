@@ -22,10 +22,8 @@ them
 * rarer event-loop housekeeping (:data:`QUIET_WORKER_LOOP`: tick, memory check and system statistics every 1,
   1 and 10 s instead of 20 ms, 100 ms and 500 ms; each wake takes the GIL from the computing thread).
 
-CPU per short run inside the worker against a forked pool worker, the same chunks in interleaved rounds on a
-quiet machine (``benchmarks/results/dask_worker_settings.md``): stock 1.17×, trim setting off 1.22×, profiler
-off 1.14×, both off 0.91×, all three 0.96× (rounds vary by ±20 % on the 2-core VM, so each setting's own share
-is not resolved). A cluster you start yourself gets the same with
+What each setting is worth: ``benchmarks/results/dask_worker_settings.md`` (benchmarks/README.md,
+"Timing notes"). A cluster you start yourself gets the same with
 ``dask.config.set({"distributed.nanny.pre-spawn-environ": batch.worker_environ(),
 "distributed.worker.profile.enabled": False, **batch.QUIET_WORKER_LOOP})`` around its creation; on a remote
 cluster, leave ``MALLOC_TRIM_THRESHOLD_`` unset in the workers' environment and set the other options in
@@ -259,8 +257,8 @@ def worker_environ() -> dict:
 
 
 #: the workers' event-loop housekeeping, made rarer: Dask's defaults (a tick every 20 ms, a memory check every
-#: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread (one interleaved run:
-#: 1.17 → 0.98 of a forked worker's CPU per run; another could not tell; benchmarks/dask_worker_settings.py)
+#: 100 ms, system statistics every 500 ms) each take the GIL from the computing thread
+#: (benchmarks/dask_worker_settings.py)
 QUIET_WORKER_LOOP = {"distributed.admin.tick.interval": "1000ms",
                      "distributed.worker.memory.monitor-interval": "1000ms",
                      "distributed.admin.system-monitor.interval": "10000ms"}

@@ -370,7 +370,8 @@ class Controller:
         ``xc_next ≈ A xc + Bm meas + Br ref`` and ``i_cmd ≈ C xc + Dm meas + Dr ref`` about the point
         (:func:`hydrogrip.controllers.linearize.linear_law` uses it: the tuner's linear controller is this
         graph's linearisation, not a copy). Kept on the model per control law, like the compiled closed-loop
-        sample: every closed-loop scene run checks its rate on it, and building it took 70 ms a run."""
+        sample: every closed-loop scene run checks its rate on it (what building it costs:
+        benchmarks/README.md, "Timing notes")."""
         def build():
             (xc, meas, ref), (xn, i, _) = self.update_expressions()
             return ca.Function("law_jacobian", [xc, meas, ref],

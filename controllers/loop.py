@@ -27,15 +27,9 @@ With gcc, the whole run is one C loop over samples (:class:`HorizonLoop`) around
 called on the numpy arrays (also per gain pair in :func:`run_batch`); without gcc, CasADi's ``mapaccum``
 of the interpreted sample.
 
-Measured (``disturbance`` scene, 3000 samples, 2 RK4 substeps per sample, 2-core machine;
-``benchmarks/results/fidelity.md``, engine set-up + solve): ``fixed`` 7.8 µs per sample on the standard
-rung + air (6 states; 13 500 instructions per sample, 2 × 6566 of them in the RK4 steps), 29 µs on the full
-rung (14 states, 49 600 instructions), after a one-off gcc compile (0.40 s standard, 1.1 s full; later
-processes load it from the disk cache in ~0.02 s). Earlier forms of the same loop, measured the same way
-under load: ``mapaccum`` of the compiled sample 10.4 / 29 µs; the control part and the RK4 step compiled
-separately and composed in CasADi's MX virtual machine 11.9 / 31.5 µs; only the ode compiled, a third of
-the run interpreter cost. ``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response
-(1.3e-5 measured).
+The compiled sample is built by gcc once and kept in the disk cache (:mod:`hydrogrip.dynamics.compiled`).
+The two engines agree to 1e-4 of the response (tests/controllers/test_control_law.py). What each engine
+costs per sample, and what the earlier forms of the loop cost: benchmarks/README.md, "Timing notes".
 """
 
 from __future__ import annotations

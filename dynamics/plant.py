@@ -528,7 +528,7 @@ class PlantModel:
                                 lambda: self._operating_point(theta, p, True, **inputs))
 
     #: steady states kept per model (the last few: a scene's run asks for the same one three times, and a second
-    #: run of a scene for all of them again; a Newton solve costs 5–10 ms)
+    #: run of a scene for all of them again)
     _STEADY_MEMO = 32
 
     def _remembered(self, key, p, inputs, solve):

@@ -331,8 +331,8 @@ class _Integrators:
     def _call_into_numpy(self, F, n_grid, x0, pu):
         """``F`` on (x0 scaled, pu) through its CasADi function buffer, the states of every grid point written
         into a numpy array (n_grid × nx, the column-major xf): ``(xs, stats)``. The same integrator and result
-        as ``F(x0=…, p=…)``; converting that call's DM to numpy cost 1.9 ms on a 10-state, 2000-point run
-        and 4.8 ms on the 26-state one (a quarter of a rest-state scene)."""
+        as ``F(x0=…, p=…)`` without converting that call's DM to numpy (the cost it saves:
+        benchmarks/README.md, "Timing notes")."""
         key = (id(F), threading.get_ident())   # a buffer holds one work memory: one per thread
         hit = self._buffers.get(key)
         if hit is None or hit[0] is not F:

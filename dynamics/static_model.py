@@ -413,8 +413,8 @@ class StaticModel:
     @classmethod
     def shared(cls, params, w) -> "StaticModel":
         """One instance per (parameter set, joint weights), built once and shared (it is not changed after
-        construction). Building one takes ~50 ms of CasADi graph work, which callers that create many
-        controllers or scenes would otherwise repeat."""
+        construction): the CasADi graph work of building one is not repeated by callers that create many
+        controllers or scenes (its cost: benchmarks/README.md, "Timing notes")."""
         params = resolve_params(params)
         return _shared_static_model(params, tuple(joint_weights(w, params.n_s)))
 

@@ -41,8 +41,7 @@ FMI_WRAPPER = {2: "fmi2Functions.c", 3: "fmi3Functions.c"}
 PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-D_POSIX_C_SOURCE=200809L")
 #: gcc optimisation levels ``$HYDROGRIP_FMU_OPT`` may choose instead of CFLAGS' ``-O2`` (the test suite builds its
-#: FMUs at ``-O0``: gcc compiles the plant's sources ~2.7x faster there, 0.95 s against 2.6 s of CPU; the user's
-#: default stays ``-O2``)
+#: FMUs at ``-O0``, which compiles faster: benchmarks/README.md, "Timing notes"; the user's default stays ``-O2``)
 OPT_LEVELS = ("-O0", "-O1", "-O2", "-O3", "-Os", "-Og")
 OPT_ENV = "HYDROGRIP_FMU_OPT"
 
