@@ -32,7 +32,7 @@ import numpy as np
 from . import units
 from .errors import InputError
 
-__all__ = ["Quantity", "add_flag", "QUANTITIES", "q", "FEM_CHECKED_PRESSURE", "domain_warnings",
+__all__ = ["Quantity", "QUANTITIES", "q", "FEM_CHECKED_PRESSURE", "domain_warnings",
            "DEFAULT_MEMORY_GB", "memory_limit_gb", "set_memory_limit_gb", "check_memory"]
 
 
@@ -217,14 +217,6 @@ class Quantity:
 
         parse.__name__ = f"{self.name} [{self.shown}]"  # argparse names the type in some messages
         return parse
-
-
-def add_flag(parser, flag: str, q: Quantity, default=None, **kw):
-    """``parser.add_argument(flag, type=q.argtype(flag), help=q.help(default))`` (default in display unit)."""
-    kw.setdefault("metavar", q.shown.upper() if q.shown not in ("1",) else "X")
-    help_extra = kw.pop("help_extra", "")
-    return parser.add_argument(flag, type=q.argtype(flag), default=default,
-                               help=q.help(default) + help_extra, **kw)
 
 
 _DEG = math.pi / 180.0

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import units
 from .errors import InputError, SolverError
-from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
+from .fileio import write_atomic, write_csv  # write_atomic is also imported from here by 20 callers
 from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
 
@@ -182,15 +182,12 @@ class SimResult:
     def to_csv(self, path, display: bool = True):
         """Write the trajectory as CSV (headers carry units), atomically."""
         cols = self.columns(display)
-        write_atomic(path, lambda f: _write_csv(f, cols))
+        write_atomic(path, lambda f: write_csv(f, cols))
 
     def final(self) -> dict:
         """Final values of every output (SI)."""
         return {v.name: float(self.y[-1, j]) for j, v in enumerate(self.model_outputs)}
 
-
-# CSV and atomic writing live in fileio (re-exported here: ``simulate.write_atomic`` keeps working)
-_write_csv = write_csv
 
 
 # compiled code lives in .compiled; these names are kept importable from here

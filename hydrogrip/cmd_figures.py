@@ -50,32 +50,10 @@ def run(args: argparse.Namespace) -> int:
     bar = Progress("hydrogrip figures", quiet=getattr(args, "quiet", False))
     try:
         with outputs.transaction():                      # all six files appear together, or none
-            paths = _make_all(args.out, args.params, args.w, bar)
+            paths = figures.make_all(args.out, args.params, args.w, stage=bar.stage)
     except OSError as e:
         raise InputError(f"--out {args.out}: cannot write: {e.strerror or e}") from None
     bar.close()
     for path in paths:
         print(path)
     return 0
-
-
-def _make_all(out_dir, params, w, bar) -> list:
-    """:func:`hydrogrip.figures.make_all`, one progress stage per figure."""
-    from pathlib import Path
-
-    from hydrogrip import figures
-    from hydrogrip.dynamics.static_model import resolve_params
-
-    resolve_params(params)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    sets = ["paper", "table1"]
-    if not (isinstance(params, str) and params in sets):
-        sets.append(params)
-    bar.stage("free_bending (1/3)")
-    paths = list(figures.fig_free_bending(out, sets))
-    bar.stage("max_payload (2/3)")
-    paths += figures.fig_max_payload(out, params)
-    bar.stage("grasp_area (3/3)")
-    paths += figures.fig_grasp_area(out, params, w)
-    return paths

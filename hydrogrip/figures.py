@@ -255,13 +255,21 @@ def fig_grasp_area(out_dir: Path, params="paper", w="fem") -> list[Path]:
 
 
 # --------------------------------------------------------------------------------------------
-def make_all(out_dir, params="paper", w="fem") -> list[Path]:
-    """Write all three figures (PNG + CSV) to ``out_dir`` (created if needed); returns the paths."""
+def make_all(out_dir, params="paper", w="fem", stage=None) -> list[Path]:
+    """Write all three figures (PNG + CSV) to ``out_dir`` (created if needed); returns the paths.
+
+    ``stage(label)``, if given, is called before each figure (``hydrogrip figures`` passes its progress bar's)."""
     resolve_params(params)  # fail on a bad set before writing anything
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     sets = ["paper", "table1"]
     if not (isinstance(params, str) and params in sets):
         sets.append(params)
-    return [*fig_free_bending(out_dir, sets), *fig_max_payload(out_dir, params),
-            *fig_grasp_area(out_dir, params, w)]
+    stage = stage or (lambda label: None)
+    stage("free_bending (1/3)")
+    paths = list(fig_free_bending(out_dir, sets))
+    stage("max_payload (2/3)")
+    paths += fig_max_payload(out_dir, params)
+    stage("grasp_area (3/3)")
+    paths += fig_grasp_area(out_dir, params, w)
+    return paths
