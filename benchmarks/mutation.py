@@ -56,8 +56,8 @@ _COMPONENT_EXTRA = {"ball": ["tests/dynamics/test_ball.py", "tests/test_independ
 for _name in ("dc_motor", "pump", "reservoir", "oil_volume", "relief_valve", "hose", "finger", "interfaces",
               "viscosity", "limits", "sensors", "motor_thermal", "contact", "ball"):
     TARGETS[f"components/{_name}"] = (f"hydrogrip/dynamics/components/{_name}.py",
-                                      ["tests/dynamics/test_components.py", "tests/test_independent_components.py"]
-                                      + _COMPONENT_EXTRA.get(_name, []))
+                                      ["tests/dynamics/test_components.py", "tests/test_independent_components.py",
+                                       "tests/test_component_declarations.py"] + _COMPONENT_EXTRA.get(_name, []))
 
 KEEP = (
     "core/ReplaceBinaryOperator_Add_Sub", "core/ReplaceBinaryOperator_Sub_Add",

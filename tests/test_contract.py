@@ -58,6 +58,7 @@ def _resolve(module: str, attr: str):
 
 @pytest.mark.parametrize("name", sorted(ENTRY_POINTS))
 def test_entry_point_docstring_has_the_numpydoc_sections(name):
+    """Check: interface — Parameters, Returns, Raises and Examples sections in numpydoc form."""
     module, attr, _ = ENTRY_POINTS[name]
     doc = _resolve(module, attr).__doc__ or ""
     sections = ["Parameters", "Raises", "Examples"] + ([] if name == "PlantModel" else ["Returns"])
@@ -68,7 +69,10 @@ def test_entry_point_docstring_has_the_numpydoc_sections(name):
 
 @pytest.mark.parametrize("name", sorted(ENTRY_POINTS))
 def test_entry_point_examples_run(name, monkeypatch):
-    """Each entry point's Examples, run by doctest: every example passes and there are as many as written."""
+    """Each entry point's Examples, run by doctest: every example passes and there are as many as written.
+
+    Check: interface — the docstrings' examples run (each compares with an independent number, named beside it).
+    """
     module, attr, least = ENTRY_POINTS[name]
     monkeypatch.setenv("HYDROGRIP_FMU_OPT", "-O0")      # the export example's gcc build: as the FMU tests
     obj = _resolve(module, attr)
@@ -85,7 +89,7 @@ def test_entry_point_examples_run(name, monkeypatch):
 
 
 def test_a_failing_example_is_reported_by_the_same_runner():
-    """The runner above does fail: an example whose printed value is wrong counts as a failure."""
+    """Check: interface — the runner above does fail: an example whose printed value is wrong counts as one."""
     t = doctest.DocTestParser().get_doctest(">>> 1 + 1\n3\n", {}, "wrong", "wrong.py", 0)
     runner = doctest.DocTestRunner()
     runner.run(t, out=lambda s: None)
@@ -109,6 +113,7 @@ def _defined_public_names(tree: ast.Module) -> list[str]:
 
 @pytest.mark.parametrize("rel,module,path", list(_modules()), ids=[m[0] for m in _modules()])
 def test_every_module_declares_all_and_its_names_exist(rel, module, path):
+    """Check: interface — ``__all__`` exists, names what the module has, and lists every public definition."""
     if rel in NO_ALL_YET:
         pytest.skip(f"{rel}: owned by another branch of issue #25")
     mod = importlib.import_module(module)
@@ -123,13 +128,13 @@ def test_every_module_declares_all_and_its_names_exist(rel, module, path):
 
 
 def test_the_all_check_fails_on_a_stale_list(tmp_path):
-    """The reading above catches a definition missing from __all__ (a module written here, not the package)."""
+    """Check: interface — the reading above catches a definition missing from __all__ (a module written here)."""
     src = '__all__ = ["a"]\n\ndef a():\n    pass\n\ndef b():\n    pass\n\n_c = 1\n'
     assert [n for n in _defined_public_names(ast.parse(src)) if n not in ["a"]] == ["b"]
 
 
 def test_plant_repr_names_every_level_and_counts():
-    """The repr against the model's own lists, counted here; another rung gives another repr."""
+    """Check: interface — the repr against the model's own lists, counted here; another rung gives another repr."""
     from hydrogrip.dynamics.plant import COMPONENT_LEVELS, Fidelity, PlantModel
 
     m = PlantModel(Fidelity.named("minimal", object="none"))
@@ -168,8 +173,8 @@ def _code_lines(text: str):
      "the reservoir volume V0 − n a² π d θ"),
 ])
 def test_each_formula_is_written_once(pattern, home, what):
-    """Source: a scan of the package's code lines (comments and docstrings left out): the formula appears in
-    its one home only. The ball body's pad margins (dynamics/components/ball.py) are left to its owner."""
+    """Check: interface — a scan of the package's code lines (comments and docstrings left out): the formula
+    appears in its one home only. The ball body's pad margins (dynamics/components/ball.py) are left to its owner."""
     hits = [(rel, i) for rel, text in _package_sources() if rel != "dynamics/components/ball.py"
             for i, line in _code_lines(text) if re.search(pattern, line)]
     assert {rel for rel, _ in hits} == {home}, f"{what} written in {hits}"
