@@ -104,3 +104,76 @@ def test_tip_forces_without_an_object_are_the_sideways_force_alone():
     q = contact.ObjectParams()
     Fx, Fy, *_ = contact.tip_forces("none", q, sm.PAPER, 0.7, sm.WEIGHTS["fem"], 5.0, F_extra=3.0)
     assert (float(Fx), float(Fy)) == (3.0, 0.0)
+
+
+# ------------------------------------------------------------------------------------------------ sensors
+def test_sensor_parameters_as_declared():
+    """Check: interface — the sensors' declared defaults (docs/parameters.md §7.2, §9.7: RC filter 15 ms,
+    pressure lag 1 ms, 0.3° and 5 kPa rms noise, a 4096-count encoder), ranges, open ends and estimate flags.
+    Kills sensors.py's mutant of tau_p's default 1e-3 → 1.001 s."""
+    from hydrogrip.dynamics.components import sensors
+
+    _check_declared(sensors.SensorParams, {
+        "tau_theta": (15e-3, 1e-6, 10.0, True, True), "tau_p": (1e-3, 1e-6, 10.0, True, True),
+        "q_theta": (0.0, 0.0, 0.1, False, False), "q_p": (0.0, 0.0, 1e6, False, False),
+        "sigma_theta": (math.radians(0.3), 0.0, 0.2, False, True), "sigma_p": (5e3, 0.0, 1e6, False, True),
+        "counts_per_rev": (4096.0, 1.0, 1e7, False, True)})
+
+
+def test_lagged_sensor_states_start_at_zero_with_their_scales():
+    """Check: interface — sensor.theta [rad] and sensor.dp [Pa] start at 0 (the steady-state solve replaces them
+    by the bend and Δp they read), sensor.dp scaled by 1 MPa. Kills the start mutant 0 → −1 rad of sensor.theta."""
+    from hydrogrip.dynamics.components import sensors
+
+    c = build_alone(sensors.Sensors, "lag", PlantParams())
+    got = {v.name: (v.start, v.nominal) for v in c.builder.states}
+    assert got == {"sensor.theta": (0.0, 1.0), "sensor.dp": (0.0, 1e6)}
+
+
+def test_noise_table_is_the_stationary_ar1_recursion_of_the_seeded_draws():
+    """Source: independent — the recursion n_0 = σ w_0, n_k = a n_(k−1) + σ √(1 − a²) w_k with a = exp(−T/τ),
+    written as a plain loop over the documented draws (numpy's PCG64 default_rng(seed): the 2 × n standard
+    normals, then the encoder phase), against :func:`sensors.noise_table` (scipy's lfilter). Kills sensors.py's
+    ``standard_normal((2, n))`` → ``(3, n)`` (another phase) and ``w[j, 1:]`` → ``w[j, 0:]``."""
+    from hydrogrip.dynamics.components import sensors
+
+    n, dt, seed = 50, 1e-3, 7
+    sig = ((math.radians(0.3), 15e-3), (5e3, 1e-3))
+    N, phase = sensors.noise_table(n, dt, sig[0][0], sig[0][1], sig[1][0], sig[1][1], seed)
+    rng = np.random.default_rng(seed)
+    w = rng.standard_normal((2, n))
+    assert phase == rng.random()
+    for j, (s, tau) in enumerate(sig):
+        a = math.exp(-dt / tau)
+        want = [s * w[j, 0]]
+        for k in range(1, n):
+            want.append(a * want[-1] + s * math.sqrt(1.0 - a * a) * w[j, k])
+        assert N[j] == pytest.approx(want, rel=1e-12, abs=1e-12 * s)
+
+
+def test_ar1_psd_is_the_closed_form_spectrum():
+    """Source: analytic — the AR(1) sequence's two-sided spectrum S(f) = σ² (1 − a²) T / (1 − 2a cos 2πfT + a²)
+    (real form, written out), at frequencies up to Nyquist. Kills sensors.py's three mutants of ar1_psd
+    (``2π f T`` → ``2π T / f`` and → ``π f T / 2``, the denominator's square → cube)."""
+    from hydrogrip.dynamics.components import sensors
+
+    dt, sigma, tau = 1e-3, 5e3, 15e-3
+    a = math.exp(-dt / tau)
+    f = np.array([0.0, 1.0, 10.0, 100.0, 250.0, 499.0])
+    want = sigma ** 2 * (1 - a * a) * dt / (1 - 2 * a * np.cos(2 * np.pi * f * dt) + a * a)
+    assert sensors.ar1_psd(f, dt, sigma, tau) == pytest.approx(want, rel=1e-12)
+
+
+def test_encoder_speed_counts_whole_steps_of_two_pi_over_n():
+    """Source: analytic — a shaft that turns exactly k counts of 2π/N over T reads ω = 2π k/(N T); a turn of less
+    than a count from a count's start reads 0. Kills sensors.py's ``2π/N`` → ``3π/N`` in encoder_speed."""
+    from hydrogrip.dynamics.components import sensors
+
+    N, dt = 4096.0, 1e-3
+    step = 2 * math.pi / N
+    for k in (1, 7, 300):
+        phi0 = (5 + 0.5) * step                      # mid-count: away from the floor's edges
+        got = sensors.encoder_speed(phi0, phi0 + k * step, N, dt)
+        assert got == pytest.approx(2 * math.pi * k / (N * dt), rel=1e-9)
+    assert sensors.encoder_speed(5.5 * step, 5.9 * step, N, dt) == 0.0
+    assert sensors.encoder_quantum(N) == pytest.approx(step, rel=1e-15)
