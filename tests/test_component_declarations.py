@@ -177,3 +177,50 @@ def test_encoder_speed_counts_whole_steps_of_two_pi_over_n():
         assert got == pytest.approx(2 * math.pi * k / (N * dt), rel=1e-9)
     assert sensors.encoder_speed(5.5 * step, 5.9 * step, N, dt) == 0.0
     assert sensors.encoder_quantum(N) == pytest.approx(step, rel=1e-15)
+
+
+# ------------------------------------------------------------------------------------------------ dc_motor
+def _evaluate(exprs, values):
+    """CasADi expressions of a component built alone, at ``values`` by symbol name; parameters (``group.name``)
+    not given take their nominal values."""
+    P = PlantParams()
+    syms = ca.symvar(ca.vertcat(*exprs))
+    vals = []
+    for s in syms:
+        name = s.name()
+        if name in values:
+            vals.append(values[name])
+        else:
+            g, n = name.split(".", 1)
+            vals.append(float(getattr(P.sets()[g], n)))
+    out = ca.Function("f", syms, list(exprs))(*vals)
+    return [float(v) for v in (out if isinstance(out, (list, tuple)) else [out])]
+
+
+@pytest.mark.parametrize("level", ["ideal", "current-loop", "rl"])
+def test_motor_input_power_is_terminal_voltage_times_current(level):
+    """Source: analytic — the electrical power into the motor is u·i with u = R i + K_t ω (steady current, inside
+    the supply and the current limit), written out from the datasheet parameters. Kills dc_motor.py's
+    ``u * i`` → ``u / i`` of the input power."""
+    from hydrogrip.dynamics.components import dc_motor
+
+    c = build_alone(dc_motor.Motor, level, PlantParams())
+    M = PlantParams().motor
+    i, w = 0.8, 50.0
+    u = M.R * i + M.K_t * w
+    assert u < M.V_supply - 1.0 and i < M.i_max     # inside both limits
+    values = {"motor.omega": w, "winding.T": M.T_ref, "motor.i": i, "i_cmd": i, "u": u}
+    terms = c.builder.energy["in"]
+    (P_in,) = _evaluate([ca.sum1(ca.vertcat(*terms))], values)
+    assert P_in == pytest.approx(u * i, rel=1e-9)
+
+
+def test_motor_speed_state_declares_its_scale():
+    """Check: interface — motor.omega [rad/s] starts at 0 and is scaled by 100 rad/s (the order of the pump's
+    speeds, which the solver's absolute tolerance is relative to). Kills the nominal mutant 100 → 101 rad/s."""
+    from hydrogrip.dynamics.components import dc_motor
+
+    for level in ("ideal", "current-loop", "rl"):
+        c = build_alone(dc_motor.Motor, level, PlantParams())
+        v = next(s for s in c.builder.states if s.name == "motor.omega")
+        assert (v.start, v.nominal) == (0.0, 100.0), level
