@@ -224,3 +224,65 @@ def test_motor_speed_state_declares_its_scale():
         c = build_alone(dc_motor.Motor, level, PlantParams())
         v = next(s for s in c.builder.states if s.name == "motor.omega")
         assert (v.start, v.nominal) == (0.0, 100.0), level
+
+
+# ------------------------------------------------------------------------------------------------ finger
+def test_finger_parameters_as_declared():
+    """Check: interface — the fingers' declared defaults (docs/parameters.md §7.1, §10: J 4e-3 kg·m², damping
+    0.14 N·m·s/rad from tan δ = 0.2 at 5 Hz, joint stops at −5° and 150°, …), ranges, open ends and estimate
+    flags. Kills finger.py's mutants b_theta 0.14 → 1.14 and eps_stop's upper bound 0.1 → 1.1 rad."""
+    from hydrogrip.dynamics.components import finger
+
+    _check_declared(finger.FingerParams, {
+        "J_theta": (4e-3, 1e-7, 1.0, True, True), "b_theta": (0.14, 0.0, 100.0, False, True),
+        "tau_c": (0.08, 0.0, 10.0, False, True), "thetadot_s": (0.05, 1e-5, 10.0, True, False),
+        "theta_min": (math.radians(-5.0), -1.0, 0.5, False, True),
+        "theta_max": (math.radians(150.0), 0.5, 4.0, False, True),
+        "k_stop": (4000.0, 1e-3, 1e7, True, True), "b_stop": (6.0, 0.0, 1e4, False, True),
+        "eps_stop": (1e-5, 1e-8, 0.1, True, False)})
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 8])
+def test_mirror_groups_pair_the_fingers_symmetric_about_finger_one(n):
+    """Source: analytic — fingers at azimuth 2π j/n mirrored about finger 1: j and n − j share a group, j = 0 and
+    (even n) j = n/2 are their own mirror images. The counts are derived here from that pairing, by listing the
+    fingers. Kills finger.py's ``1 if (j == 0 or 2j == n) else 2`` negated."""
+    from hydrogrip.dynamics.components import finger
+
+    groups = {}
+    for j in range(n):
+        groups.setdefault(min(j, n - j) if j else 0, []).append(j)
+    want = [len(groups[k]) for k in sorted(groups)]
+    assert finger.finger_groups(n, "mirror") == want
+    assert finger.finger_groups(n, "n-fingers") == [1] * n
+
+
+def test_finger_states_start_straight_and_name_each_finger():
+    """Check: interface — every bend state starts at 0 rad (straight; the operating point replaces it) with a
+    1 rad scale, and at the n-finger rung each finger's angle output names its finger. Kills finger.py's start
+    mutant 0 → −1 rad and the description's ``pre[:-1]`` → ``pre[:-2]``."""
+    from hydrogrip.dynamics.components import finger
+
+    for level in ("lumped", "n-fingers", "mirror"):
+        c = build_alone(finger.Fingers, level, PlantParams())
+        bends = [(v.start, v.nominal) for v in c.builder.states if v.name.endswith(".theta")]
+        assert bends and set(bends) == {(0.0, 1.0)}, level
+    c = build_alone(finger.Fingers, "n-fingers", PlantParams())
+    desc = {v.name: v.description for v in c.builder.outputs if v.name.endswith(".angle")}
+    assert desc == {f"finger{k}.angle": f"bend angle of finger{k}" for k in (1, 2, 3, 4)}
+
+
+def test_hinge_losses_are_damping_and_coulomb_friction_times_the_rate():
+    """Source: analytic — away from the joint stops the fingers dissipate (b ω + τ_c tanh(ω/ω_s)) ω [W] (the
+    totals over the n fingers, the smooth Coulomb sign), written out from the parameters; ≥ 0 for either sign
+    of ω. Kills finger.py's ``count * friction * rate`` → ``/ rate`` of the loss."""
+    from hydrogrip.dynamics.components import finger
+
+    c = build_alone(finger.Fingers, "lumped", PlantParams())
+    F = PlantParams().finger
+    for w in (-0.7, 0.02, 0.3, 2.0):
+        (loss,) = _evaluate([ca.sum1(ca.vertcat(*c.builder.energy["loss"]))],
+                            {"finger.theta": math.radians(60.0), "finger.omega": w})
+        want = (F.b_theta * w + F.tau_c * math.tanh(w / F.thetadot_s)) * w
+        assert loss == pytest.approx(want, rel=1e-9)
+        assert loss >= 0.0
