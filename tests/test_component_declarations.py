@@ -286,3 +286,14 @@ def test_hinge_losses_are_damping_and_coulomb_friction_times_the_rate():
         want = (F.b_theta * w + F.tau_c * math.tanh(w / F.thetadot_s)) * w
         assert loss == pytest.approx(want, rel=1e-9)
         assert loss >= 0.0
+
+
+# ------------------------------------------------------------------------------------------------ interfaces
+def test_port_signature_lists_its_variables_with_units():
+    """Check: interface — a port's signature (what the assembly prints when two kinds do not match) is its kind
+    and its variables with their SI units, as docs/architecture.md's port table gives them. Kills interfaces.py's
+    ``"kind: " + …`` → ``-`` in Port.signature."""
+    from hydrogrip.dynamics.components.interfaces import Port
+
+    assert Port("hydraulic").signature() == "hydraulic: p [Pa], q [m3/s]"
+    assert Port("rotational").signature() == "rotational: omega [rad/s], tau [N.m], J [kg.m2]"
