@@ -297,3 +297,29 @@ def test_port_signature_lists_its_variables_with_units():
 
     assert Port("hydraulic").signature() == "hydraulic: p [Pa], q [m3/s]"
     assert Port("rotational").signature() == "rotational: omega [rad/s], tau [N.m], J [kg.m2]"
+
+
+def test_bound_text_for_each_kind_of_range():
+    """Check: interface — the valid range in words (the domain check's error message): one-sided ``≥``/``>``,
+    ``≤``/``<``, two-sided with brackets that show open ends. Kills interfaces.py's ``lo == -inf`` → ``lo == inf``
+    and ``")" if hi_open`` → ``if not hi_open`` in Variable.bound_text."""
+    from hydrogrip.dynamics.components.interfaces import Variable
+
+    inf = float("inf")
+    assert Variable("v", "m3", "", lo=0.0, lo_open=True).bound_text() == "> 0 m3"
+    assert Variable("v", "m3", "", lo=0.0).bound_text() == "≥ 0 m3"
+    assert Variable("i", "A", "", lo=-inf, hi=5.0).bound_text() == "≤ 5 A"
+    assert Variable("i", "A", "", lo=-inf, hi=5.0, hi_open=True).bound_text() == "< 5 A"
+    assert Variable("x", "m", "", lo=0.0, hi=2.0, hi_open=True).bound_text() == "[0, 2) m"
+    assert Variable("x", "m", "", lo=0.0, hi=2.0, lo_open=True).bound_text() == "(0, 2] m"
+
+
+def test_a_state_declared_without_bounds_is_unbounded():
+    """Check: interface — Context.state's default bounds are (−∞, +∞): the motor's speed may take either sign
+    and is not in the domain check. Kills interfaces.py's default ``lo=-inf`` → ``lo=+inf``."""
+    from hydrogrip.dynamics.components import dc_motor
+
+    c = build_alone(dc_motor.Motor, "current-loop", PlantParams())
+    v = next(s for s in c.builder.states if s.name == "motor.omega")
+    assert (v.lo, v.hi, v.bounded) == (-math.inf, math.inf, False)
+    assert not v.violated(-1e6) and not v.violated(1e6)
