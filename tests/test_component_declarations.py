@@ -323,3 +323,36 @@ def test_a_state_declared_without_bounds_is_unbounded():
     v = next(s for s in c.builder.states if s.name == "motor.omega")
     assert (v.lo, v.hi, v.bounded) == (-math.inf, math.inf, False)
     assert not v.violated(-1e6) and not v.violated(1e6)
+
+
+# ------------------------------------------------------------------------------------------------ ball
+@pytest.fixture(scope="module")
+def body_model():
+    return PlantModel(Fidelity.named("standard", object="body", oil="air"))
+
+
+def test_lifted_ball_rests_with_the_bristle_inside_the_cone(body_model):
+    """Source: analytic — the 2 kg ball held at 46° with its support removed: the pre-sliding deflection that
+    the rest closure gives, z = z_s (1 − e^(−|ds|/z_s)) sign ds, stays inside |z| < z_s, and at rest (ż = 0) the
+    LuGre friction is the bristle's spring alone, F_t = μ_s F_n z/z_s (written out here from the parameters);
+    the support carries nothing. Kills ball.py's rest closure ``(1 − support) * presliding`` → ``/ presliding``."""
+    m = body_model
+    x, u = m.operating_point(math.radians(46.0), **{"object.support": 0.0})
+    y = m.outputs_at(x, u)
+    z, z_s, mu_s = x[m.index("x", "contact.z")], m.params.ball.z_s, m.params.gripper.mu_f
+    assert 0.0 < abs(z) < z_s
+    assert y["contact.F_t"] == pytest.approx(mu_s * y["contact.F_n"] * z / z_s, rel=1e-9)
+    assert y["object.support_force"] == 0.0
+    assert np.max(np.abs(m.derivatives(x, u)[[m.index("x", "object.v"), m.index("x", "finger.omega")]])) < 1e-9
+
+
+def test_bristle_out_of_contact_relaxes_on_its_time_constant(body_model):
+    """Source: analytic — with the fingers open (10°, no pad touching the ball on its support) a bristle
+    deflection z decays as ż = −z/τ_z (τ_z = 10 ms), written out here. Kills ball.py's ``-z / tau_z`` →
+    ``-z * tau_z``."""
+    m = body_model
+    x, u = m.operating_point(math.radians(10.0), **{"object.support": 1.0, "object.y_support": 0.122})
+    assert m.outputs_at(x, u)["object.contacts"] == 0.0
+    x[m.index("x", "contact.z")] = 5e-5
+    zd = m.derivatives(x, u)[m.index("x", "contact.z")]
+    assert zd == pytest.approx(-5e-5 / m.params.ball.tau_z, rel=1e-12)
