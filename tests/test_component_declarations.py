@@ -356,3 +356,55 @@ def test_bristle_out_of_contact_relaxes_on_its_time_constant(body_model):
     x[m.index("x", "contact.z")] = 5e-5
     zd = m.derivatives(x, u)[m.index("x", "contact.z")]
     assert zd == pytest.approx(-5e-5 / m.params.ball.tau_z, rel=1e-12)
+
+
+def test_ball_friction_coefficient_range_as_declared():
+    """Check: interface — the ball's kinetic friction coefficient 0.7 in [0, 5] (the one declaration the CLI and
+    the FMU read); every bound refuses beyond it. Kills ball.py's mutant of mu_k's upper bound 5 → 6."""
+    from hydrogrip.dynamics.components import ball
+
+    s = ball.BallParams.spec("mu_k")
+    assert (ball.BallParams().mu_k, s["lo"], s["hi"]) == (0.7, 0.0, 5.0)
+    assert ball.BallParams(mu_k=5.0).mu_k == 5.0
+    for bad in (-1e-12, 5.0 * (1 + 1e-12)):
+        with pytest.raises(ParameterError):
+            ball.BallParams(mu_k=bad)
+
+
+def test_closing_fingers_press_the_held_ball_harder_by_the_hunt_crossley_factor(body_model):
+    """Source: independent — F_n = f_e(δ) (1 + c δ̇) (Hunt–Crossley): with the ball held still and the fingers
+    closing at ω, δ̇ = (dδ/dθ) ω, where dδ/dθ is a central difference of the penetration output at θ ± h (the
+    positions alone, not the model's velocity chain rule); F_n(ω)/F_n(0) − 1 is compared with c δ̇. Kills
+    ball.py's relative velocity ``vcx - vpx`` → ``vcx + vpx``."""
+    m = body_model
+    x, u = m.operating_point(math.radians(46.0), **{"object.support": 0.0})
+    ith, iw = m.index("x", "finger.theta"), m.index("x", "finger.omega")
+
+    def at(dth=0.0, w=0.0):
+        xx = x.copy()
+        xx[ith] += dth
+        xx[iw] = w
+        return m.outputs_at(xx, u)
+
+    h, w = 1e-6, 0.05
+    ddelta = (at(h)["contact.penetration"] - at(-h)["contact.penetration"]) / (2 * h)
+    assert ddelta > 0                                      # closing presses into the ball
+    ratio = at(0.0, w)["contact.F_n"] / at()["contact.F_n"] - 1.0
+    assert ratio == pytest.approx(m.params.ball.c_hc * ddelta * w, rel=1e-5)
+
+
+def test_lifted_ball_start_guess_is_at_the_pads_not_the_support(body_model):
+    """Check: interface — the steady-state solve's start for the ball's height with the support removed is at the
+    pads (touching them from above, lowered by the sag), within half a radius of the rest it finds, not at the
+    support's height (0 m here). Kills ball.py's guess ``support > 0.5`` → ``support > -0.5``."""
+    m = body_model
+    th = math.radians(46.0)
+    x, u = m.operating_point(th, **{"object.support": 0.0, "object.y_support": 0.0})
+    X = np.zeros((m.n_states, 1))
+    X[m.index("x", "finger.theta")] = th
+    U = u.reshape(-1, 1)
+    guess = np.asarray(m._guess_fn(X, U, m.p_nominal)).ravel()
+    y_guess = guess[m._guess_names.index("object.y")]
+    y_rest = x[m.index("x", "object.y")]
+    assert abs(y_guess - y_rest) < 0.5 * m.params.ball.r
+    assert y_guess > 0.1 * m.params.ball.r              # the support would put it at ~3e-5 m
