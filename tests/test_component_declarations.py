@@ -408,3 +408,27 @@ def test_lifted_ball_start_guess_is_at_the_pads_not_the_support(body_model):
     y_rest = x[m.index("x", "object.y")]
     assert abs(y_guess - y_rest) < 0.5 * m.params.ball.r
     assert y_guess > 0.1 * m.params.ball.r              # the support would put it at ~3e-5 m
+
+
+# ------------------------------------------------------------------------------------------------ oil_volume
+def test_oil_bulk_moduli_as_declared():
+    """Check: interface — ISO VG 32's bulk moduli as docs/parameters.md §4–5 give them: the pure oil's 1.6 GPa
+    (air level) and the effective 1.35 GPa at 2 MPa with 0.5 % air (constant-bulk level), both in (1e5, 1e11] Pa;
+    the air fraction 0.5 % in [0, 0.5]. Kills oil_volume.py's default mutant beta_L 1.6e9 → 1.6e9 + 1 Pa."""
+    from hydrogrip.dynamics.components import oil_volume
+
+    _check_declared(oil_volume.OilParams, {
+        "beta": (1.35e9, 1e5, 1e11, True, True), "beta_L": (1.6e9, 1e5, 1e11, True, False),
+        "alpha0": (0.005, 0.0, 0.5, False, True)})
+
+
+def test_high_side_oil_state_declares_its_scale():
+    """Check: interface — high.V_oil [m³] starts at 0 (the operating point replaces it) and is scaled by 1e-5 m³
+    (the order of the high side's ~60 cm³, which the solver's absolute tolerance is relative to), at both
+    compressible levels. Kills oil_volume.py's nominal mutant 1e-5 → 1.00001 m³."""
+    from hydrogrip.dynamics.components import oil_volume
+
+    for level in ("constant-bulk", "air"):
+        c = build_alone(oil_volume.HighSideOil, level, PlantParams())
+        v = next(s for s in c.builder.states if s.name == "high.V_oil")
+        assert (v.start, v.nominal) == (0.0, 1e-5), level
