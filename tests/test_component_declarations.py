@@ -432,3 +432,75 @@ def test_high_side_oil_state_declares_its_scale():
         c = build_alone(oil_volume.HighSideOil, level, PlantParams())
         v = next(s for s in c.builder.states if s.name == "high.V_oil")
         assert (v.start, v.nominal) == (0.0, 1e-5), level
+
+
+def test_ball_bristle_damping_default_as_declared():
+    """Check: interface — the bristle damping σ1 = 5 s/m per unit normal force (an estimate) in [0, 1e4] s/m.
+    Kills ball.py's default mutant sigma1 5 → 6 s/m."""
+    from hydrogrip.dynamics.components import ball
+
+    s = ball.BallParams.spec("sigma1")
+    assert (ball.BallParams().sigma1, s["lo"], s["hi"], s["estimate"]) == (5.0, 0.0, 1e4, True)
+
+
+def test_sideways_ball_states_start_centred():
+    """Check: interface — with more than one finger group the ball gets a sideways displacement object.X [m]
+    (scale 1 cm) and its speed, both starting at 0 (centred, at rest). Kills ball.py's start mutant X 0 → 1 m."""
+    m = PlantModel(Fidelity.named("standard", object="body", oil="air", fingers="mirror"))
+    got = {v.name: (v.start, v.nominal) for v in m.states if v.name in ("object.X", "object.vX")}
+    assert got == {"object.X": (0.0, 0.01), "object.vX": (0.0, 0.1)}
+
+
+def test_ball_height_retries_are_the_declared_offsets(body_model):
+    """Check: interface — the further Newton starts of the ball's height, in order: ±0.2, ±0.5, ±1, ±2 mm, then
+    +4 and +8 mm (the native solve, rest_select and the FMU's C take them alike), scaled by the state's nominal.
+    Kills ball.py's three mutants of the retry list (−0.2 mm → −1.0002 m, → +0.9998 m; 8 mm → −0.992 m)."""
+    m = body_model
+    mm = 1e-3
+    want = (-0.2 * mm, 0.2 * mm, -0.5 * mm, 0.5 * mm, -1 * mm, 1 * mm, -2 * mm, 2 * mm, 4 * mm, 8 * mm)
+    assert m._retries["object.y"] == pytest.approx(want, rel=1e-12)
+    nominal = m.states[m.index("x", "object.y")].nominal
+    assert [off for _, off in m.op_retries()] == pytest.approx([w / nominal for w in want], rel=1e-12)
+
+
+def test_contact_geometry_stays_finite_with_the_centre_on_the_pad():
+    """Check: interface — a ball centre exactly on the pad (distance 0) gives a finite, zero normal rather than
+    0/0: the guard floors the distance at 1e-12 m. Kills ball.py's ``fmax(d, 1e-12)`` → ``fmax(d, −0.999…)``."""
+    from hydrogrip.dynamics.components import ball
+
+    P = PlantParams()
+    th = math.radians(50.0)
+    ax, ay, bx, by, _, _ = ball.pad_kinematics(th, P.w, P.gripper)
+    cx, cy = 0.5 * (ax + bx), 0.5 * (ay + by)
+    geo = ball.contact_geometry(th, P.w, P.gripper, cx, cy)
+    vals = [float(ca.evalf(geo[k])) for k in ("d", "nx", "ny", "tx", "ty")]
+    assert all(math.isfinite(v) for v in vals)
+    assert abs(vals[0]) < 1e-12 and max(abs(v) for v in vals[1:]) < 1e-3
+
+
+def test_finger_chamber_flow_is_the_swept_volume_rate():
+    """Source: analytic — the fingers' chambers take q = n a² π d θ̇ [m³/s] (each tube's volume a² π (l0 + d θ)
+    differentiated in time), written out from Table 1's a and d. Kills finger.py's ``count * A1 * rate`` →
+    ``count / A1 * rate``."""
+    from hydrogrip.dynamics.components import finger
+
+    c = build_alone(finger.Fingers, "lumped", PlantParams())
+    G = PlantParams().gripper
+    (q,) = _evaluate([c.defined[("port", "q")]], {"finger.theta": 0.9, "finger.omega": 0.3})
+    assert q == pytest.approx(G.n * G.a ** 2 * math.pi * G.d * 0.3, rel=1e-12)
+
+
+def test_per_finger_angle_outputs_exist_exactly_with_several_groups():
+    """Check: interface — one ``fingerK.angle`` output per finger group when there is more than one group (the
+    mirror rung at n = 3 has two, n-fingers four), none for the lumped finger. Kills finger.py's three mutants of
+    ``len(self.groups) > 1`` (negated, > 2, > 0)."""
+    from hydrogrip.dynamics.components import finger
+
+    def angles(level, n):
+        p = PlantParams().with_overrides({"gripper.n": n})
+        return sorted(v.name for v in build_alone(finger.Fingers, level, p).builder.outputs
+                      if v.name.endswith(".angle"))
+
+    assert angles("lumped", 4) == []
+    assert angles("mirror", 3) == ["finger1.angle", "finger2.angle"]
+    assert angles("n-fingers", 4) == [f"finger{k}.angle" for k in (1, 2, 3, 4)]
