@@ -504,3 +504,26 @@ def test_per_finger_angle_outputs_exist_exactly_with_several_groups():
     assert angles("lumped", 4) == []
     assert angles("mirror", 3) == ["finger1.angle", "finger2.angle"]
     assert angles("n-fingers", 4) == [f"finger{k}.angle" for k in (1, 2, 3, 4)]
+
+
+def test_motor_datasheet_parameters_as_declared():
+    """Check: interface — the maxon EC 45 flat 70 W (24 V) datasheet values the motor cites: 0.573 Ω, 0.301 mH,
+    40.4 mN·m/A, 181 g·cm² rotor inertia, 25 °C reference; ranges and open ends as declared. Kills dc_motor.py's
+    mutant of J_m's upper bound 1 → 2 kg·m²."""
+    from hydrogrip.dynamics.components import dc_motor
+
+    _check_declared(dc_motor.MotorParams, {
+        "R": (0.573, 0.0, 100.0, False, False), "L": (0.301e-3, 1e-6, 1.0, True, False),
+        "K_t": (40.4e-3, 1e-4, 10.0, True, False), "J_m": (181e-7, 1e-9, 1.0, True, False),
+        "T_ref": (25.0 + 273.15, 200.0, 400.0, False, False)})
+
+
+def test_motor_commands_start_at_zero():
+    """Check: interface — the actuator inputs (``i_cmd`` [A] at the ideal and current-loop levels, ``u`` [V] at
+    the rl level) start at 0 (the FMU's start value: no drive until commanded), within ±1000. Kills dc_motor.py's
+    start mutant of ``u`` 0 → 1 V."""
+    from hydrogrip.dynamics.components import dc_motor
+
+    for level, name in (("ideal", "i_cmd"), ("current-loop", "i_cmd"), ("rl", "u")):
+        v = next(s for s in build_alone(dc_motor.Motor, level, PlantParams()).builder.inputs if s.name == name)
+        assert (v.start, v.lo, v.hi) == (0.0, -1e3, 1e3), level
