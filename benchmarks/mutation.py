@@ -31,6 +31,7 @@ import pathlib
 import random
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -211,7 +212,8 @@ def summary_table() -> str:
     return "\n".join(rows)
 
 
-def recheck(target: str, module: str, tests: list[str], work: pathlib.Path, keep_work: bool) -> int:
+def recheck(target: str, module: str, tests: list[str], work: pathlib.Path, keep_work: bool,
+            timeout: float = 300.0) -> int:
     """Each survivor of the recorded run, mutated again (cosmic-ray mutate-and-test) and tested with the current
     subset; the JSON gains ``recheck`` (which survivors the current tests kill) and ``score_with_recheck``."""
     out = RESULTS / f"mutation_{target.replace('/', '_')}.json"
@@ -223,21 +225,28 @@ def recheck(target: str, module: str, tests: list[str], work: pathlib.Path, keep
     try:
         build_layout(work)
         env = dict(os.environ, PYTHONPATH=str(work), PYTHONDONTWRITEBYTECODE="1")
-        killed, survived = [], []
+        killed, survived, timed_out = [], [], []
         for sv in s["survivors"]:
-            r = subprocess.run(["nice", "-n", "19", "cosmic-ray", "mutate-and-test", module, sv["operator"],
-                                str(sv["occurrence"]), test_command(tests)], cwd=work, env=env,
-                               capture_output=True, text=True)
+            proc = subprocess.Popen(["nice", "-n", "19", "cosmic-ray", "mutate-and-test", module, sv["operator"],
+                                     str(sv["occurrence"]), test_command(tests)], cwd=work, env=env,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    start_new_session=True)
+            try:                                    # a mutant that hangs the tests is a timeout, not a kill
+                stdout, _ = proc.communicate(timeout=timeout)
+                try:                                # the worker prints its WorkResult as one JSON line
+                    res = json.loads([ln for ln in stdout.splitlines() if ln.startswith("{")][-1])
+                    outcome = res.get("test_outcome") or res.get("worker_outcome", "error")
+                except (IndexError, ValueError):
+                    outcome = "error"
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)  # cosmic-ray and the pytest it started
+                proc.communicate()
+                outcome = "timeout"
             _restore(work, module)
-            try:                                    # the worker prints its WorkResult as one JSON line
-                res = json.loads([ln for ln in r.stdout.splitlines() if ln.startswith("{")][-1])
-                outcome = res.get("test_outcome") or res.get("worker_outcome", "error")
-            except (IndexError, ValueError):
-                outcome = "error"
-            (killed if outcome == "killed" else survived).append(sv["job"])
+            (killed if outcome == "killed" else timed_out if outcome == "timeout" else survived).append(sv["job"])
             print(f"{target}: line {sv['line']} {sv['operator']}: {outcome}")
-        s["recheck"] = {"tests": tests, "killed": killed, "not_killed": survived,
-                        "date": _dt.date.today().isoformat()}
+        s["recheck"] = {"tests": tests, "killed": killed, "not_killed": survived, "timeout": timed_out,
+                        "timeout_s": timeout, "date": _dt.date.today().isoformat()}
         run = s["killed"] + s["survived"]
         s["score_with_recheck"] = (s["killed"] + len(killed)) / run if run else float("nan")
         tmp = out.with_suffix(".json.tmp")
@@ -286,7 +295,7 @@ def main(argv=None) -> int:
     keep_work = args.workdir is not None
     work = args.workdir or pathlib.Path(tempfile.mkdtemp(prefix="hydrogrip-mutation-"))
     if args.recheck:
-        return recheck(args.target, module, tests, work, keep_work)
+        return recheck(args.target, module, tests, work, keep_work, args.timeout)
     if args.resume:
         if not (keep_work and (work / "session.sqlite").exists()):
             print("mutation: --resume needs --workdir with the session.sqlite of an earlier run", file=sys.stderr)
