@@ -370,7 +370,8 @@ class Controller:
         ``xc_next ≈ A xc + Bm meas + Br ref`` and ``i_cmd ≈ C xc + Dm meas + Dr ref`` about the point
         (:func:`hydrogrip.controllers.linearize.linear_law` uses it: the tuner's linear controller is this
         graph's linearisation, not a copy). Kept on the model per control law, like the compiled closed-loop
-        sample: every closed-loop scene run checks its rate on it, and building it took 70 ms a run."""
+        sample: every closed-loop scene run checks its rate on it (what building it costs:
+        benchmarks/README.md, "Timing notes")."""
         def build():
             (xc, meas, ref), (xn, i, _) = self.update_expressions()
             return ca.Function("law_jacobian", [xc, meas, ref],
@@ -476,4 +477,4 @@ def with_gains(ctrl: Controller, kp: float | None = None, ki: float | None = Non
 
 __all__ = ["AngleGains", "PressureGains", "ControllerParams", "GainSchedule", "ControllerState", "Controller",
            "check_rate", "with_gains", "FEM_SAFE_PRESSURE", "FEM_TABLE_PRESSURE", "LOG_NAMES", "LOG_UNITS",
-           "ANTI_WINDUP", "FEEDFORWARD", "STRUCTURES"]
+           "ANTI_WINDUP", "FEEDFORWARD", "STRUCTURES", "GAIN_UNITS"]

@@ -27,15 +27,9 @@ With gcc, the whole run is one C loop over samples (:class:`HorizonLoop`) around
 called on the numpy arrays (also per gain pair in :func:`run_batch`); without gcc, CasADi's ``mapaccum``
 of the interpreted sample.
 
-Measured (``disturbance`` scene, 3000 samples, 2 RK4 substeps per sample, 2-core machine;
-``benchmarks/results/fidelity.md``, engine set-up + solve): ``fixed`` 7.8 µs per sample on the standard
-rung + air (6 states; 13 500 instructions per sample, 2 × 6566 of them in the RK4 steps), 29 µs on the full
-rung (14 states, 49 600 instructions), after a one-off gcc compile (0.40 s standard, 1.1 s full; later
-processes load it from the disk cache in ~0.02 s). Earlier forms of the same loop, measured the same way
-under load: ``mapaccum`` of the compiled sample 10.4 / 29 µs; the control part and the RK4 step compiled
-separately and composed in CasADi's MX virtual machine 11.9 / 31.5 µs; only the ode compiled, a third of
-the run interpreter cost. ``stepper`` ≈ 0.5 ms per sample. The two engines agree to 1e-4 of the response
-(1.3e-5 measured).
+The compiled sample is built by gcc once and kept in the disk cache (:mod:`hydrogrip.dynamics.compiled`).
+The two engines agree to 1e-4 of the response (tests/controllers/test_control_law.py). What each engine
+costs per sample, and what the earlier forms of the loop cost: benchmarks/README.md, "Timing notes".
 """
 
 from __future__ import annotations
@@ -56,6 +50,12 @@ from hydrogrip.dynamics.simulate import (InputSchedule, SimOptions, SimResult, S
 from hydrogrip.dynamics.components.sensors import encoder_speed
 
 from .control_law import LOG_NAMES, Controller, ControllerState
+
+__all__ = ["ENGINES", "CHUNK", "ESTIMATE_EVERY", "ESTIMATE_AFTER_CHANGE", "FAST_CHANGE", "LoopOptions",
+           "ClosedLoopResult", "auto_substeps", "NOISE_ROWS", "READOUT_MEMORY", "READOUT_NAMES", "noisy_readout",
+           "sensor_value", "loop_sizes", "readout_inputs", "rk4_step_function", "control_function",
+           "sample_function", "horizon_loop", "loop_function", "sample_inputs", "held_before", "run_closed_loop",
+           "sample_error_function", "estimate_flags", "run_batch"]
 
 ENGINES = ("fixed", "stepper")
 
@@ -402,6 +402,40 @@ def run_closed_loop(model, ctrl: Controller, x0, xc0: ControllerState, schedule,
     seed : int
         Seed of the measurement noise and the encoder's phase when the sensors are ``noisy``
         (:func:`readout_inputs`; the same seed gives the same run); unused otherwise.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The plant's trajectory on the sample grid (``result``, a :class:`SimResult`) and the controller's
+        signals by name (``signals``: ``P_ref`` [Pa], ``i_cmd`` [A], …), engine statistics in ``stats``.
+
+    Raises
+    ------
+    InputError
+        A horizon, option or schedule entry outside its range, or an input the plant does not have.
+    SolverError
+        A state left its declared domain during the run (e.g. the reservoir ran empty), with the time.
+
+    Examples
+    --------
+    A bumpless hold at 60° on the 2 kg weight contact, then a 20 N downward push at 0.5 s: the bend stays put
+    until the push, dips, and the integral action starts pulling it back.
+
+    >>> import math
+    >>> from hydrogrip.controllers import AngleGains, Controller, PressureGains, run_closed_loop
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> model = PlantModel(Fidelity.named("standard", object="weight-contact"))
+    >>> ctrl = Controller(model, AngleGains(kp=1.49e6, ki=1.96e5), PressureGains(kp=1.29e-6, ki=1.46e-7))
+    >>> theta = math.radians(60.0)
+    >>> x0, u0 = model.operating_point(theta)
+    >>> xc0 = ctrl.steady_state(x0, u0, theta)
+    >>> r = run_closed_loop(model, ctrl, x0, xc0, {"theta_ref": theta, "F_d": [(0.0, 0.0), (0.5, 20.0)]}, 5.0)
+    >>> th, t = r.result.output("theta"), r.result.t
+    >>> bool(abs(th[t < 0.5] - theta).max() < 1e-9)
+    True
+    >>> dip = th.min() - theta
+    >>> bool(dip < 0 and abs(th[-1] - theta) < abs(dip))
+    True
     """
     options = options or LoopOptions()
     check_horizon(t_end)

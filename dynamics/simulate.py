@@ -30,9 +30,12 @@ import numpy as np
 
 from . import units
 from .errors import InputError, SolverError
-from .fileio import write_atomic, write_csv  # noqa: F401  (re-export)
+from .fileio import write_atomic, write_csv  # write_atomic is also imported from here by 20 callers
 from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
+
+__all__ = ["SOLVERS", "SimOptions", "check_horizon", "InputSchedule", "SimResult", "check_domain", "simulate",
+           "EnergyAudit", "energy_audit", "Stepper"]
 
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
 
@@ -179,15 +182,12 @@ class SimResult:
     def to_csv(self, path, display: bool = True):
         """Write the trajectory as CSV (headers carry units), atomically."""
         cols = self.columns(display)
-        write_atomic(path, lambda f: _write_csv(f, cols))
+        write_atomic(path, lambda f: write_csv(f, cols))
 
     def final(self) -> dict:
         """Final values of every output (SI)."""
         return {v.name: float(self.y[-1, j]) for j, v in enumerate(self.model_outputs)}
 
-
-# CSV and atomic writing live in fileio (re-exported here: ``simulate.write_atomic`` keeps working)
-_write_csv = write_csv
 
 
 # compiled code lives in .compiled; these names are kept importable from here
@@ -328,8 +328,8 @@ class _Integrators:
     def _call_into_numpy(self, F, n_grid, x0, pu):
         """``F`` on (x0 scaled, pu) through its CasADi function buffer, the states of every grid point written
         into a numpy array (n_grid × nx, the column-major xf): ``(xs, stats)``. The same integrator and result
-        as ``F(x0=…, p=…)``; converting that call's DM to numpy cost 1.9 ms on a 10-state, 2000-point run
-        and 4.8 ms on the 26-state one (a quarter of a rest-state scene)."""
+        as ``F(x0=…, p=…)`` without converting that call's DM to numpy (the cost it saves:
+        benchmarks/README.md, "Timing notes")."""
         key = (id(F), threading.get_ident())   # a buffer holds one work memory: one per thread
         hit = self._buffers.get(key)
         if hit is None or hit[0] is not F:
@@ -479,7 +479,36 @@ def simulate(model: PlantModel, x0, inputs, t_end: float, options: SimOptions | 
     Returns
     -------
     SimResult
-        On the output grid ``0, dt_out, …, t_end`` plus every input breakpoint.
+        On the output grid ``0, dt_out, …, t_end`` plus every input breakpoint: ``t`` [s], states, inputs
+        and outputs by name (``res.output("theta")``), solver statistics in ``stats``.
+
+    Raises
+    ------
+    InputError
+        A horizon, option or input outside its range, an unknown input name, or a run whose stored samples
+        would exceed the memory limit (the message names the quantity, unit and range).
+    SolverError
+        The integrator failed or a state left its declared domain (e.g. ``reservoir.V > 0``: the reservoir
+        ran empty); the message gives the time reached and the reason. Never NaNs.
+
+    Examples
+    --------
+    A current step from the hold at 40° to the current that holds 50° (no load): the fingers overshoot and
+    creep back, through the pump's leakage, to 50°; the circuit's oil is conserved.
+
+    >>> import math
+    >>> from hydrogrip.dynamics.plant import Fidelity, PlantModel
+    >>> from hydrogrip.dynamics.simulate import SimOptions, simulate
+    >>> model = PlantModel(Fidelity.named("minimal", object="none"))
+    >>> x0, u0 = model.operating_point(math.radians(40.0))
+    >>> _, u1 = model.operating_point(math.radians(50.0))
+    >>> res = simulate(model, x0, {"i_cmd": [(0.0, u0[0]), (0.1, u1[0])]}, 60.0, SimOptions(dt_out=0.1))
+    >>> theta = res.output("theta")
+    >>> bool(math.degrees(theta.max()) > 50.0), round(math.degrees(theta[-1]), 3)
+    (True, 50.0)
+    >>> oil = res.output("oil.total")
+    >>> bool(abs(oil - oil[0]).max() <= 1e-12 * oil[0])
+    True
     """
     return _integrate(model, x0, inputs, t_end, options, p)[0]
 

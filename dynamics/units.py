@@ -21,6 +21,8 @@ import os
 import re
 from dataclasses import dataclass
 
+__all__ = ["Unit", "UNITS", "DISPLAY", "UnitError", "unit", "to_si", "from_si", "display_unit"]
+
 #: the SI base units, in FMI's ``BaseUnit`` order, and pint's dimension names for them
 BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _DIMS = {"[mass]": "kg", "[length]": "m", "[time]": "s", "[current]": "A", "[temperature]": "K",

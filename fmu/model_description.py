@@ -15,6 +15,8 @@ from hydrogrip.dynamics import units
 
 from .spec import FmuSpec
 
+__all__ = ["base_exponents", "model_description", "LOG_CATEGORIES", "build_description"]
+
 def base_exponents(unit: str) -> dict:
     """Exponents of the SI base units of a unit string like ``m3/(s.Pa)`` or ``N.m.s/rad`` — from the one unit
     parser (:mod:`hydrogrip.dynamics.units`, pint's dimensions), not a table of this module."""

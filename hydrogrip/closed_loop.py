@@ -66,6 +66,9 @@ from hydrogrip.controllers.metrics import BAND_RAD, response_metrics, time_to_ba
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.simulate import SimOptions
 
+__all__ = ["TUNED", "FIXED_OIL_TUNED", "TEMPERATURE_TUNED", "STRUCTURE", "PAPER_LAW", "BAND", "make_controller",
+           "drive_voltage", "hold_noise", "sweep_problem"]
+
 #: The scenes' default gains: ``hydrogrip tune --angle-deg 60 --mass-kg 2 --component sensors=noisy`` (the default
 #: robustness set, oil.T −20 … 120 °C and the bend sensor's lag 10 … 20 ms included, designed for the noisy
 #: sensors with the 10 % current-noise spec; standard rung, 1 kHz). They meet issue 26's targets with the ideal,

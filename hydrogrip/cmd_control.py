@@ -29,6 +29,9 @@ from hydrogrip.dynamics.parameters import parse_assignments
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 from hydrogrip.dynamics.quantities import check_memory
 
+__all__ = ["NOISE_PCT", "MAX_GRID_POINTS", "MAX_PAIRS", "register", "DEFAULT_NOISE_PCT", "run_tune",
+           "closed_loop_figures", "TUNE_PLOTS", "tune_plots", "sweep_heatmap", "DEMO_FILES", "DEMO_MARKER"]
+
 #: the current-noise spec of ``tune`` [% of the hold current] (declared in dynamics/quantities.py)
 NOISE_PCT = Q["current_noise_pct"]
 

@@ -18,6 +18,8 @@ from hydrogrip.cmdutil import Progress, add_force_flag
 from hydrogrip.dynamics.errors import InputError
 from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
+__all__ = ["OPTIMIZE_PLOTS", "CALIBRATE_PLOTS", "register", "problem_from_args", "run_optimize", "run_calibrate"]
+
 
 def _bounds(text):
     """``gripper.a=3mm:8mm,pump.D_r=0.1:0.5`` (values in the variable's display unit unless a unit is given)."""

@@ -60,6 +60,16 @@ from hydrogrip.dynamics import units
 from hydrogrip.dynamics.errors import InputError, SolverError
 from hydrogrip.dynamics.plant import PlantParams
 
+__all__ = ["OBJECTIVES", "OBJECTIVE_UNITS", "IPOPT_TOL", "IPOPT_CONSTR_VIOL_TOL", "DesignVar", "VARIABLES", "W_LO",
+           "W_HI", "FEM_PRESSURES", "FEM_STRESS", "FEM_GEOMETRY", "STRENGTH", "MATERIAL", "PARTS", "STRESS_FORMULA",
+           "stress_shape", "STRESS_COEF", "STRESS_RESIDUAL", "part_stress", "stress_pressure_limit",
+           "PAPER_SAFETY_FACTOR", "stress_report", "OIL_LEVELS", "hold_high_side_pressure",
+           "free_high_side_pressure", "reservoir_left", "MotorRating", "DesignProblem", "friction_terms",
+           "hold_torque", "hold_current", "winding_temperature", "copper_power", "DesignResult", "design_display",
+           "IterationCallback", "DesignNLP", "DesignEvaluator", "optimize", "limits_report", "plant_parameters",
+           "CHECK_RUNG", "operating_check", "DYNAMIC_SCENE", "dynamic_check", "grid_check", "PAPER_PRESSURES",
+           "pareto", "pareto_plot", "plots"]
+
 OBJECTIVES = ("max-payload", "min-pressure", "hold-current", "hold-power", "grasp-area")
 #: sense and display unit of each objective
 OBJECTIVE_UNITS = {"max-payload": "kg", "min-pressure": "MPa", "hold-current": "A", "hold-power": "W",
@@ -225,10 +235,9 @@ def reservoir_left(theta, p_high, g, oil, level: str = "air"):
     if level not in OIL_LEVELS:
         raise InputError(f"--oil '{level}': unknown oil level (valid: {', '.join(OIL_LEVELS)})")
     V_straight = g.n * sm.finger_volume(0.0, g)
-    bend = g.n * sm.finger_volume(theta, g) - V_straight
     comp = 0.0 if level == "incompressible" else oil_volume.compression(level, oil, p_high,
                                                                       oil.V_port + oil.V_line + V_straight)
-    return g.V0 - bend - comp
+    return sm.reservoir_volume(theta, g) - comp
 
 
 @dataclass(frozen=True)
@@ -434,15 +443,14 @@ def friction_terms(theta, m, P, g, w):
     F_x solves the balance equation (eq. (25)) at (θ, m, P); F_y = m g/n; α = θ + s θ0.
     """
     th = ca.SX(float(theta)) if not isinstance(theta, (ca.SX, ca.MX)) else theta
-    A = g.n * g.a ** 2 * math.pi * g.d
+    A = g.n * sm.finger_area(g)
     elastic = g.n * g.mu_sf * sm.zeta_f(th, g) + g.mu_sr * sm.zeta_r(th, g)
     jxw, jyw = _tip_jacobians(th, w, g)
     Fx = (elastic - m * g.g * jyw - P * A) / (g.n * jxw)
     Fy = m * g.g / g.n
-    al = sm.tip_angle(th, g)
-    Fv = Fx * ca.cos(al) + Fy * ca.sin(al)
-    Fu = Fx * ca.sin(al) - Fy * ca.cos(al)
-    return g.mu_f * Fv - Fu, g.mu_f * Fv + Fu
+    Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
+    slide, palm = sm.friction_bounds(Fv, Fu, g.mu_f)
+    return palm, slide
 
 
 def hold_torque(dp, pu, oil, mo):

@@ -26,6 +26,10 @@ import numpy as np
 from hydrogrip.dynamics.simulate import write_atomic
 from hydrogrip.dynamics.static_model import PARAMETER_SETS, StaticModel, resolve_params
 
+__all__ = ["PAYLOAD_ANGLES_DEG", "GRASP_MASSES_KG", "PAPER_FEM_POINTS", "PAPER_UNIFORM_POINT", "MPA", "write_csv",
+           "save_png", "free_bending_data", "fig_free_bending", "max_payload_data", "fig_max_payload",
+           "grasp_area_data", "fig_grasp_area", "make_all"]
+
 #: bend angles of the payload curves [deg]
 PAYLOAD_ANGLES_DEG = (40.0, 50.0, 60.0, 70.0)
 #: object masses of the graspable-area panels [kg]
@@ -251,13 +255,21 @@ def fig_grasp_area(out_dir: Path, params="paper", w="fem") -> list[Path]:
 
 
 # --------------------------------------------------------------------------------------------
-def make_all(out_dir, params="paper", w="fem") -> list[Path]:
-    """Write all three figures (PNG + CSV) to ``out_dir`` (created if needed); returns the paths."""
+def make_all(out_dir, params="paper", w="fem", stage=None) -> list[Path]:
+    """Write all three figures (PNG + CSV) to ``out_dir`` (created if needed); returns the paths.
+
+    ``stage(label)``, if given, is called before each figure (``hydrogrip figures`` passes its progress bar's)."""
     resolve_params(params)  # fail on a bad set before writing anything
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     sets = ["paper", "table1"]
     if not (isinstance(params, str) and params in sets):
         sets.append(params)
-    return [*fig_free_bending(out_dir, sets), *fig_max_payload(out_dir, params),
-            *fig_grasp_area(out_dir, params, w)]
+    stage = stage or (lambda label: None)
+    stage("free_bending (1/3)")
+    paths = list(fig_free_bending(out_dir, sets))
+    stage("max_payload (2/3)")
+    paths += fig_max_payload(out_dir, params)
+    stage("grasp_area (3/3)")
+    paths += fig_grasp_area(out_dir, params, w)
+    return paths

@@ -33,7 +33,10 @@ from dataclasses import dataclass
 from .. import static_model as sm
 from ..parameters import ParamSet, param
 from . import ball
-from .interfaces import Component, Port, softplus
+from .interfaces import Component, Port
+from .limits import softplus
+
+__all__ = ["LEVELS", "ObjectParams", "tip_forces", "GraspedObject"]
 
 LEVELS = ("none", "weight-contact", "body")
 

@@ -50,6 +50,8 @@ from ..parameters import ParamSet, param
 from .interfaces import Component, Port, smooth_sign
 from .limits import exp_ramp, exp_ramp_integral, exp_ramp_slope
 
+__all__ = ["LEVELS", "GRIPPER_FIELDS", "FingerParams", "stop_spring", "Fingers", "finger_groups"]
+
 LEVELS = ("quasi-static", "lumped", "n-fingers", "mirror")
 #: the paper's finger geometry and materials (Table 1 and the documented finger reading) the fingers use
 GRIPPER_FIELDS = ("n", "n_s", "theta0", "l0", "a", "b", "d", "mu_sf", "mu_f", "base_link_fraction", "link_fraction",
@@ -175,7 +177,7 @@ class Fingers(Component):
             c.power("object", -count * load * rate)   # power the tip delivers to the object/environment
             Fv, Fu = sm.contact_forces(th, Fx, Fy, g)
             # the two friction bounds in the object's contact frame (normal F_n, tangential F_t towards the palm)
-            margins.append((g.mu_f * tip.F_n[k] + tip.F_t[k], g.mu_f * tip.F_n[k] - tip.F_t[k]))
+            margins.append(sm.friction_bounds(tip.F_n[k], tip.F_t[k], g.mu_f))
             if k == 0:
                 c.output("contact.F_x", Fx, "N", "outward tip force from the object (finger 1)")
                 c.output("contact.F_v", Fv, "N", "normal (grasp) force in the tip frame (finger 1)")

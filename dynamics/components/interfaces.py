@@ -53,6 +53,8 @@ import casadi as ca
 
 from ..errors import InputError
 
+__all__ = ["PORT_KINDS", "Port", "Variable", "Component", "ModelBuilder", "Context", "smooth_sign", "smooth_abs"]
+
 #: port kinds: variable name -> (SI unit, "across" | "through")
 PORT_KINDS: dict[str, dict[str, tuple[str, str]]] = {
     "hydraulic": {"p": ("Pa", "across"), "q": ("m3/s", "through")},
@@ -426,11 +428,6 @@ class Context:
         if balance is not None:
             d["balance"], d["nominal"] = balance.name(), float(nominal or 1.0)
         d["unit"], d["description"] = d["unit"] or unit, d["description"] or description
-
-
-def softplus(z):
-    """Smooth max(z, 0): log(1 + e^z), written to avoid overflow (C∞ in z)."""
-    return ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z)))
 
 
 def smooth_sign(v, scale):
