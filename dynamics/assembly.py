@@ -447,3 +447,6 @@ def build_alone(cls: type, level: str, params, name: str | None = None, sizes: d
     comp.build(Context(b, comp, per, defs))
     return Alone(b, per, {(p, v): e for (_, p, v), e in defs.items()},
                  [q.sym for q in b.params.values()], [q.value for q in b.params.values()])
+
+
+__all__ = ["GROUP_ORDER", "AssemblyError", "System", "Assembled", "connection_sets", "choose_causality", "orient", "assemble", "Alone", "build_alone"]

@@ -359,4 +359,4 @@ def from_gripper_text() -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["Circuit", "CircuitError", "TYPES", "GRIPPER_TYPES", "load", "parse", "connection_table"]
+__all__ = ["Circuit", "CircuitError", "TYPES", "GRIPPER_TYPES", "load", "parse", "connection_table", "TOP_KEYS", "from_gripper_text"]

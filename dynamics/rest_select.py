@@ -50,7 +50,7 @@ from .errors import InputError, SolverError
 
 __all__ = ["N_SCAN", "ACCEPT", "MAX_ITER", "XTOL", "BRENT_MAX_ITER", "EIG_TOL_ABS", "EIG_TOL_REL", "TIMEOUT_S",
            "ZERO_REL", "Deadline", "scan_roots", "max_real_eig", "is_stable", "select", "unstable_text", "ABSTOL",
-           "STEPTOL", "newton", "rest_state"]
+           "STEPTOL", "newton", "rest_state", "scan_grid", "brent", "MAX_HALVINGS", "POLISH_GAP"]
 
 #: scan points over the interval (native and C)
 N_SCAN = 26

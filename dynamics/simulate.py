@@ -35,7 +35,7 @@ from .quantities import QUANTITIES, check_memory
 from .plant import PlantModel
 
 __all__ = ["SOLVERS", "SimOptions", "check_horizon", "InputSchedule", "SimResult", "check_domain", "simulate",
-           "EnergyAudit", "energy_audit", "Stepper"]
+           "EnergyAudit", "energy_audit", "Stepper", "state_bounds", "domain_message"]
 
 SOLVERS = ("cvodes", "idas", "collocation", "rk")
 

@@ -21,7 +21,7 @@ import os
 import re
 from dataclasses import dataclass
 
-__all__ = ["Unit", "UNITS", "DISPLAY", "UnitError", "unit", "to_si", "from_si", "display_unit"]
+__all__ = ["Unit", "UNITS", "DISPLAY", "UnitError", "unit", "to_si", "from_si", "display_unit", "BASE", "spell", "registry", "same_dimension", "rate_unit", "NAMED"]
 
 #: the SI base units, in FMI's ``BaseUnit`` order, and pint's dimension names for them
 BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")

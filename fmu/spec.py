@@ -28,7 +28,7 @@ from hydrogrip.dynamics.plant import PlantModel
 
 __all__ = ["PLANT_OUTPUTS", "SOLVER_PARAMS", "INIT_TYPE", "INIT_ITEMS", "INIT_MODE", "NEWTON", "FIXED_GROUPS",
            "FmuVariable", "FmuSpec", "vr_offsets", "inclusive_lo", "solver_variables", "init_variable",
-           "init_mode_variable", "check_spec_args", "plant_spec"]
+           "init_mode_variable", "check_spec_args", "plant_spec", "inclusive_hi"]
 
 #: the plant FMU's outputs (when the model has them and they are not constant); other model outputs are
 #: exposed as local variables

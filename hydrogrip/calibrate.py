@@ -64,7 +64,7 @@ from hydrogrip.dynamics.errors import InputError, SolverError
 
 __all__ = ["Trace", "trace_shape", "read_trace", "Estimate", "CalibrationResult", "LJUNG_BOX_LAGS", "MISFIT_ALPHA",
            "MAD_D2_VAR", "IDENT_SD", "IDENT_NULL", "fit_memory_bytes", "Calibration", "calibrate", "plots",
-           "SYNTHETIC_NOISE", "synthetic_trace", "write_trace_csv"]
+           "SYNTHETIC_NOISE", "synthetic_trace", "write_trace_csv", "kenward_roger", "profile_interval"]
 
 _HEADER = re.compile(r"^\s*([^\[\]]+?)\s*\[\s*([^\[\]]*?)\s*\]\s*$")
 

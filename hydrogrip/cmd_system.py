@@ -64,3 +64,6 @@ def show_handler(args) -> int:
     for k, v in model.rest_choices.items():
         print(f"rest choice of {k}: {v}")
     return 0
+
+
+__all__ = ["register", "show_handler"]

@@ -32,7 +32,7 @@ from hydrogrip.dynamics.quantities import QUANTITIES, set_memory_limit_gb
 
 __all__ = ["require", "add_alias", "deprecated_aliases", "default_out", "COMMAND_T0", "start_command_clock",
            "command_wall_s", "GROUP_COMPONENT", "refuse_unused", "add_memory_flag", "apply_memory_flag",
-           "summarise_native", "native_log", "close_all_progress", "Progress", "progress", "ranges_markdown"]
+           "summarise_native", "native_log", "close_all_progress", "Progress", "progress", "ranges_markdown", "PER_COMMAND_FLAGS", "declaration", "number_flags", "flag_table"]
 
 
 def require(module: str, feature: str):

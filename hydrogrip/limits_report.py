@@ -54,7 +54,7 @@ import math
 
 import numpy as np
 
-__all__ = ["LIMITS", "DEFAULT_P_CRACK", "peaks_and_limits"]
+__all__ = ["LIMITS", "DEFAULT_P_CRACK", "peaks_and_limits", "REGEN_TOL_J", "negative_part_integral", "regeneration", "winding_trace", "winding_steady", "time_to_limit", "winding_estimate", "warnings_for"]
 
 #: the order in which limits are listed
 LIMITS = ("voltage", "current", "regeneration", "relief", "vacuum", "joint stop", "winding temperature")

@@ -61,7 +61,7 @@ from hydrogrip.dynamics.static_model import StaticModel
 __all__ = ["SceneArg", "ARGS", "register_arg", "METRIC_UNITS", "unit_suffix", "Scene", "SceneResult", "REGISTRY",
            "register", "get", "names", "PLUGINS", "PLUGIN_ERRORS", "fidelity_for", "build_model", "resolve_args",
            "run", "check_start", "check_work", "result_warnings", "settling_time", "open_loop_metrics",
-           "static_model_for"]
+           "static_model_for", "CLEARANCE_TOL"]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -277,3 +277,6 @@ if "payload-test" not in scenes.REGISTRY:
                   "theta_c": PT_CONTACT_ANGLE}, param_defaults=dict(PLATES),
         outputs=("theta", "dp", "object.height"), key_metrics=("held",)))
     scenes.METRIC_UNITS.setdefault("contact_s", "1")
+
+
+__all__ = ["open_on_support", "support_height", "pressure_current", "V_REST", "PLATES", "PT_CONTACT_ANGLE"]

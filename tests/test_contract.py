@@ -22,8 +22,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: folder in the repository -> import name (pyproject.toml's package-dir)
 PACKAGES = {"hydrogrip": "hydrogrip", "dynamics": "hydrogrip.dynamics", "controllers": "hydrogrip.controllers",
             "fmu": "hydrogrip.fmu"}
-#: modules other helpers own while this lands (issue #25): their ``__all__`` comes with their branches
-NO_ALL_YET = {"dynamics/assembly.py", "dynamics/components/ball.py", "hydrogrip/scenes_grasp.py"}
+#: modules exempt from the __all__ check (none: every module declares one)
+NO_ALL_YET: set = set()
 
 #: entry point -> (module, attribute path, the least number of doctest examples it carries)
 ENTRY_POINTS = {

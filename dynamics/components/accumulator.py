@@ -77,3 +77,6 @@ class Accumulator(Component):
         c.power("loss", q.R_a * rate * rate)
         c.output(f"{n}.p", V / q.C_a, "Pa", "pressure behind the accumulator's piston")
         c.output(f"{n}.volume", V, "m3", "oil in the accumulator")
+
+
+__all__ = ["AccumulatorParams", "Accumulator"]

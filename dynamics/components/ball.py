@@ -388,3 +388,6 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
     on_support = y_support + m * g.g / q.k_s + q.eps_n
     c.guess(y, ca.if_else(support > 0.5, ca.fmin(on_support, on_pads), on_pads),
             retry=(-2e-4, 2e-4, -5e-4, 5e-4, -1e-3, 1e-3, -2e-3, 2e-3, 4e-3, 8e-3))
+
+
+__all__ = ["BallParams", "penalty_force", "penalty_energy", "normal_force", "friction_mu", "bristle_rate", "friction_force", "presliding", "touch_height", "closest_on_segment", "pad_kinematics", "chain_points", "shape_distance", "tip_face_clearance", "contact_geometry", "BALL_FIELDS", "GRIPPER_FIELDS", "build_body"]

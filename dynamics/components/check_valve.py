@@ -80,3 +80,6 @@ class CheckValve(Component):
         c.power("stored", 0.5 * q.V_c * p_c * p_c / beta)
         c.output(f"{n}.flow", Q, "m3/s", "flow through the check valve")
         c.output(f"{n}.p_cavity", p_c, "Pa", "gauge pressure in the check valve's cavity")
+
+
+__all__ = ["CheckParams", "CheckValve"]

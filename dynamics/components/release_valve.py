@@ -43,3 +43,6 @@ class ReleaseValve(Component):
         c.define("low", "q", -Q)
         c.power("loss", Q * dp)
         c.output(f"{self.name}.flow", Q, "m3/s", "flow through the release valve, high to low side")
+
+
+__all__ = ["ReleaseParams", "ReleaseValve"]
