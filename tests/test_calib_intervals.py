@@ -114,7 +114,7 @@ def test_kenward_roger_coverage_monte_carlo():
 
 
 def test_kenward_roger_single_block_is_the_student_t():
-    """Source: textbook — one block (one noise level): Λ = 0 and Satterthwaite's dof is N − p, so the
+    """Source: analytic — one block (one noise level): Λ = 0 and Satterthwaite's dof is N − p, so the
     interval is ordinary least squares' β̂ ± t_0.975(N − p) s √((XᵀX)⁻¹_jj)."""
     X, y, _ = _linear_problem(seed=2, n=25)
     b = np.linalg.lstsq(X, y, rcond=None)[0]

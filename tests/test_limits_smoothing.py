@@ -76,7 +76,8 @@ def _default_of(series):
 def test_the_relief_rounding_default_is_converged():
     """relief.dp_rv_s = 1e3 Pa (lowered from 1e4 Pa): the pump's settled speed against the valve at 3.8–4.0 A on the
     joint stop is within 0.2 % of the finest rounding, and the default is inside the converged range (the 3.95 A
-    point, 8 kPa above cracking, converges from 1250 Pa)."""
+    point, 8 kPa above cracking, converges from 1250 Pa).
+    Check: consistency — convergence study of the committed smoothing table (no outside reference)"""
     by = _series()
     keys = [k for k in by if k[0] == "relief"]
     assert len(keys) == 4
@@ -87,7 +88,8 @@ def test_the_relief_rounding_default_is_converged():
 def test_the_friction_speed_scale_converges_at_room_temperature():
     """At 20 °C oil every hold's current converges as ω_s halves, and the default 1 rad/s is within 0.2 % of the
     finest value for the motor's scale and for the loaded corner; the pump's scale at 1 rad/s is 0.4 % low
-    (measured 0.966 against 0.970 A), inside 0.5 %."""
+    (measured 0.966 against 0.970 A), inside 0.5 %.
+    Check: consistency — convergence study of the committed smoothing table (no outside reference)"""
     by = _series()
     keys = [k for k in by if k[0] == "friction" and k[2] == "20.0"]
     assert len(keys) == 3 * 3
@@ -102,6 +104,7 @@ def test_the_friction_speed_scale_converges_at_room_temperature():
                    "1 rad/s is outside its converged range in -20 degC oil (the cold hold current 25-31 % low); "
                    "lowering it to 0.01 rad/s makes operating_point's Newton fail at some holds")
 def test_the_friction_speed_scale_default_is_converged_in_cold_oil():
+    """Check: consistency — convergence study of the committed smoothing table (no outside reference)"""
     by = _series()
     bad = []
     for key in [k for k in by if k[0] == "friction" and k[2] == "-20.0"]:
@@ -111,7 +114,8 @@ def test_the_friction_speed_scale_default_is_converged_in_cold_oil():
 
 def test_the_old_friction_default_was_not_converged_in_cold_oil():
     """ω_s = 1 rad/s: the −20 °C hold current of the unloaded fingers at 60° is 25–35 % below the converged value,
-    which is within 0.5 % of the room-temperature one (the analytic limit)."""
+    which is within 0.5 % of the room-temperature one (the analytic limit).
+    Check: consistency — convergence study of the committed smoothing table (no outside reference)"""
     by = _series()
     cold = by[("friction", "fingers 60 deg, no object", "-20.0", "both")]
     room = by[("friction", "fingers 60 deg, no object", "20.0", "both")]
@@ -125,7 +129,8 @@ def test_the_old_friction_default_was_not_converged_in_cold_oil():
 
 def test_a_point_of_the_table_is_the_model_now():
     """The −20 °C hold of the 20 kg weight contact at 80° at the default ω_s: the table's current is what the model
-    gives now (to 1e-9)."""
+    gives now (to 1e-9).
+    Check: consistency — convergence study of the committed smoothing table (no outside reference)"""
     from hydrogrip.dynamics.plant import Fidelity, PlantModel
 
     by = _series()

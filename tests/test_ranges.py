@@ -59,7 +59,8 @@ ROWS = flag_table()
 
 
 def test_the_walk_sees_every_command_and_many_flags():
-    """The walk is not empty: every sub-command that takes numbers is in it, with more than 90 flags in all."""
+    """The walk is not empty: every sub-command that takes numbers is in it, with more than 90 flags in all.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     cmds = {c for c, _, _ in ROWS}
     assert {"simulate", "tune", "sweep", "demo", "montecarlo", "optimize", "calibrate", "export-fmu",
             "check-fmu", "export-ssp", "static"} <= cmds
@@ -68,13 +69,15 @@ def test_the_walk_sees_every_command_and_many_flags():
 
 @pytest.mark.parametrize("cmd", sorted(SUBS))
 def test_every_number_flag_takes_its_range_from_its_declaration(cmd):
+    """Check: interface — every flag's range against its one declaration, through the parsers"""
     rows = [(c, f, q) for c, f, q in ROWS if c == cmd]
     assert mismatches(rows) == []
 
 
 def test_the_comparison_fails_on_a_narrowed_copy_and_on_a_bare_int():
     """The defects this issue named: montecarlo's old ``--push-n`` (±10 kN, a copy narrowed in the command, while
-    the declaration says ±100 kN) and a flag typed ``int`` (its range checked nowhere) are both reported."""
+    the declaration says ±100 kN) and a flag typed ``int`` (its range checked nowhere) are both reported.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     narrowed = Q["push"].with_(lo=-1e4, hi=1e4)
     p = argparse.ArgumentParser()
     p.add_argument("--push-n", type=narrowed.argtype("--push-n"))
@@ -113,7 +116,8 @@ def _accepts(action, text) -> bool:
 @pytest.mark.parametrize("cmd", sorted(SUBS))
 def test_the_parser_enforces_the_declared_range(cmd):
     """Probe each flag's parse function at its declaration's ends: the end itself (accepted when closed), a value
-    beyond (refused) and, at an open end, a value just inside (accepted)."""
+    beyond (refused) and, at an open end, a value just inside (accepted).
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     wrong = []
     probed = 0
     for flag, a in number_flags(SUBS[cmd]):
@@ -130,6 +134,7 @@ def test_the_parser_enforces_the_declared_range(cmd):
 
 @pytest.mark.parametrize("cmd", sorted(SUBS))
 def test_help_prints_the_declared_range(cmd):
+    """Check: interface — every flag's range against its one declaration, through the parsers"""
     missing = [flag for flag, a in number_flags(SUBS[cmd])
                if declaration(a.type.quantity.name).range_text() not in (a.help or "")]
     assert missing == []
@@ -137,7 +142,8 @@ def test_help_prints_the_declared_range(cmd):
 
 def test_one_flag_one_declaration_across_commands():
     """A flag spelled alike in several commands has one key, except those listed with a reason; the list is exact
-    (an entry whose flag has only one key left is stale)."""
+    (an entry whose flag has only one key left is stale).
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     keys: dict[str, set] = {}
     for _, flag, q in ROWS:
         keys.setdefault(flag, set()).add(q.name)
@@ -149,7 +155,8 @@ def test_one_flag_one_declaration_across_commands():
 
 
 def test_a_key_in_both_tables_is_declared_alike():
-    """A key that is both a shared quantity and a scene argument (mass, kp, push, seed …) has one range."""
+    """A key that is both a shared quantity and a scene argument (mass, kp, push, seed …) has one range.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     scenes.names()
     both = set(Q) & set(scenes.ARGS)
     assert {"mass", "kp", "ki", "push", "rate_hz", "seed"} <= both
@@ -163,7 +170,8 @@ def _parse(argv):
 
 def test_montecarlo_push_takes_simulates_range():
     """``montecarlo --push-n`` was refused above 10 kN while ``simulate --push-n`` took 100 kN; both take the
-    declaration's ±100 kN now, and both refuse 100.001 kN with the same range in the message."""
+    declaration's ±100 kN now, and both refuse 100.001 kN with the same range in the message.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     assert _parse(["montecarlo", "--vary", "x", "--push-n", "50000"]).push_n == 50000.0
     assert _parse(["simulate", "disturbance", "--push-n", "50000"]).scene_arg_push == 50000.0
     assert _parse(["montecarlo", "--vary", "x", "--push-n", "-100000"]).push_n == -100000.0
@@ -172,6 +180,7 @@ def test_montecarlo_push_takes_simulates_range():
 @pytest.mark.parametrize("cmd", [["montecarlo", "--vary", "x"], ["simulate", "disturbance"], ["sweep", "--kp", "1",
                                                                                              "--ki", "1", "--out", "o"]])
 def test_push_beyond_the_declaration_is_refused_alike(cmd, capsys):
+    """Check: interface — every flag's range against its one declaration, through the parsers"""
     with pytest.raises(SystemExit) as e:
         _parse(cmd + ["--push-n", "100001"])
     assert e.value.code == 2
@@ -182,7 +191,8 @@ def test_push_beyond_the_declaration_is_refused_alike(cmd, capsys):
 def test_tune_phase_margin_90_is_refused_while_parsing_with_the_range_the_api_uses(capsys):
     """``tune --pm-deg 90`` passed argparse ((0, 90] was declared) and then failed in ``Specs`` with another
     message ((0, 90)); now the parser refuses it, exit 2, one line with the range, and ``Specs`` refuses the same
-    value with the same range text (it checks with the same declaration), while 89.9 passes both."""
+    value with the same range text (it checks with the same declaration), while 89.9 passes both.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     assert main(["tune", "--pm-deg", "90"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) <= 2 and "Traceback" not in "".join(err)  # usage line + one error line
@@ -217,7 +227,8 @@ def _problem(bounds_text):
 @pytest.mark.parametrize("name", ["gripper.a", "gripper.V0", "pump.D_r", "motor.K_t"])
 def test_optimize_bounds_take_the_parameters_declared_range(name):
     """``--bounds`` was checked only for 0 < low < high; now each end must lie in the parameter's own declared
-    range (read here from the dataclass field), refused beyond it with that range in the message."""
+    range (read here from the dataclass field), refused beyond it with that range in the message.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     from hydrogrip.design import VARIABLES
     from hydrogrip.dynamics import units
 
@@ -235,6 +246,7 @@ def test_optimize_bounds_take_the_parameters_declared_range(name):
 
 
 def test_the_default_design_bounds_lie_in_the_parameters_declared_ranges():
+    """Check: interface — every flag's range against its one declaration, through the parsers"""
     from hydrogrip.design import VARIABLES
 
     for name, v in VARIABLES.items():
@@ -244,7 +256,8 @@ def test_the_default_design_bounds_lie_in_the_parameters_declared_ranges():
 
 def test_optimize_lists_are_checked_element_by_element(capsys):
     """--masses-kg and --angle-range-deg were parsed by hand with their own limits; each element is now checked
-    by the declaration while parsing (exit 2, the range in the line)."""
+    by the declaration while parsing (exit 2, the range in the line).
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     for argv, rng in ((["--masses-kg", "2,0"], "(0, 1000] kg"), (["--angle-range-deg", "40,151"], "(0, 150] deg"),
                       (["--angle-range-deg", "40"], "(0, 150] deg")):
         with pytest.raises(SystemExit) as e:
@@ -258,7 +271,8 @@ def test_optimize_lists_are_checked_element_by_element(capsys):
 def test_loop_options_take_the_declared_ranges(capsys):
     """The closed loop's options (``LoopOptions``) had their own literal ranges; they check with the declaration
     now, so ``simulate --substeps`` and ``LoopOptions(substeps=…)`` accept and refuse the same values with the
-    same range text."""
+    same range text.
+    Check: interface — every flag's range against its one declaration, through the parsers"""
     from hydrogrip.controllers.loop import LoopOptions
 
     q = Q["substeps"]

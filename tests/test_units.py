@@ -33,7 +33,8 @@ class _Derived(ParamSet):
 
 def test_a_parameter_in_a_derived_unit_is_declared_at_import_and_converts():
     """``param(…, "Pa/m3")`` was refused at import (a closed table); the class above was made at import. A value
-    with a unit converts by the dimension algebra: 1 MPa/cm3 = 1e6 / 1e-6 Pa/m3 = 1e12 Pa/m3 (by hand)."""
+    with a unit converts by the dimension algebra: 1 MPa/cm3 = 1e6 / 1e-6 Pa/m3 = 1e12 Pa/m3 (by hand).
+    Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     p = _Derived().with_strings({"k_s": "2 MPa/cm3", "G": "3 mm3/(s.MPa)", "h": "5 mW/(cm2.K)"})
     assert p.k_s == pytest.approx(2e12, rel=1e-15)
     assert p.G == pytest.approx(3e-9 / 1e6, rel=1e-15)
@@ -55,6 +56,7 @@ AGAINST_PINT = [
 
 @pytest.mark.parametrize("ours,stock,si", AGAINST_PINT)
 def test_factors_equal_pints_own_conversion(ours, stock, si):
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     expect = STOCK.Quantity(1.0, stock).to(si).magnitude
     assert units.unit(ours).factor == pytest.approx(expect, rel=1e-14)
 
@@ -64,13 +66,15 @@ def test_factors_equal_pints_own_conversion(ours, stock, si):
     ("g.cm2", "kg.m2", 1e-7), ("cSt", "m2/s", 1e-6), ("inch", "m", 0.0254), ("MPa/cm3", "Pa/m3", 1e12),
     ("mN.m", "N.m", 1e-3), ("ms", "s", 1e-3), ("deg", "rad", math.pi / 180)])
 def test_factors_by_hand(ours, si, factor):
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     assert units.to_si(1.0, ours, si) == pytest.approx(factor, rel=1e-14)
 
 
 def test_decimal_factors_are_exact_so_range_ends_typed_in_display_units_pass():
     """(0.01 m)³ is 1.0000000000000002e-06 in binary arithmetic; the factor is the decimal 1e-06 (the old table's
     number) so that a range end typed in the display unit passes its own range: 20 cm3 for the reservoir margin
-    declared [0, 20e-6] m3, 180 deg for θ declared [0, π] rad."""
+    declared [0, 20e-6] m3, 180 deg for θ declared [0, π] rad.
+    Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     from hydrogrip.dynamics.quantities import QUANTITIES as Q
 
     assert units.unit("cm3").factor == 1e-6 and units.unit("g.cm2").factor == 1e-7
@@ -84,10 +88,12 @@ def test_decimal_factors_are_exact_so_range_ends_typed_in_display_units_pass():
     ("Pa/m3", {"kg": 1, "m": -4, "s": -2}), ("K/W", {"K": 1, "kg": -1, "m": -2, "s": 3}),
     ("V.s/rad", {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1})])
 def test_si_base_exponents_by_hand(name, exps):
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     assert dict(units.unit(name).exponents) == exps
 
 
 def test_dimension_errors_and_unknown_units():
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     with pytest.raises(units.UnitError, match="not a unit of m3"):
         units.to_si(1.0, "MPa", "m3")
     with pytest.raises(units.UnitError, match="not a unit of Hz"):   # the radian is a dimension (as in FMI)
@@ -102,6 +108,7 @@ def test_dimension_errors_and_unknown_units():
 @pytest.mark.parametrize("name,rate", [("K", "K/s"), ("rad/s", "rad/s2"), ("m3", "m3/s"), ("1", "1/s"),
                                        ("m3/(s.Pa)", "m3/(s2.Pa)"), ("Pa", "Pa/s")])
 def test_rate_unit_is_the_unit_over_a_second(name, rate):
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     assert units.rate_unit(name) == rate
     e, r = dict(units.unit(name).exponents), dict(units.unit(rate).exponents)
     e["s"] = e.get("s", 0) - 1
@@ -109,18 +116,21 @@ def test_rate_unit_is_the_unit_over_a_second(name, rate):
 
 
 def test_display_names_are_kept():
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     assert units.DISPLAY == {"rad": "deg", "Pa": "MPa", "rad/s": "rpm", "m3": "cm3"}
     for si, d in units.DISPLAY.items():
         assert units.same_dimension(si, d)
 
 
 def test_parse_value_uses_the_same_parser():
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     assert parse_value("3.5 MPa", "Pa", "x") == 3.5e6
     assert parse_value({"value": 30, "unit": "rpm"}, "rad/s", "x") == pytest.approx(math.pi, rel=1e-15)
 
 
 def test_the_fmu_has_no_unit_table_of_its_own():
-    """One table: the FMU writer's base-unit exponents and derivative units come from dynamics/units.py."""
+    """One table: the FMU writer's base-unit exponents and derivative units come from dynamics/units.py.
+    Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     from hydrogrip.fmu import model_description, spec
 
     assert not hasattr(model_description, "_DERIVED")
@@ -172,7 +182,8 @@ def thermal_fmu(tmp_path_factory, request):
 
 def test_every_variable_of_the_thermal_plant_fmu_has_a_unit(thermal_fmu):
     """The thermal FMU's ``der(motor.T_w)`` had no unit (the FMU's own rate table lacked K); every Real variable
-    carries one now, resolved in UnitDefinitions with pint's exponents."""
+    carries one now, resolved in UnitDefinitions with pint's exponents.
+    Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     got = _check_units(thermal_fmu)
     assert got["der(motor.T_w)"] == "K/s" and got["der(motor.T_h)"] == "K/s"
     assert got["motor.T_w"] == "K"
@@ -181,6 +192,7 @@ def test_every_variable_of_the_thermal_plant_fmu_has_a_unit(thermal_fmu):
 
 @pytest.mark.parametrize("version", ["2", "3"])
 def test_every_variable_of_the_controller_fmu_has_a_unit(tmp_path, version):
+    """Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     from hydrogrip.cli import main
 
     out = tmp_path / "ctrl.fmu"
@@ -191,7 +203,8 @@ def test_every_variable_of_the_controller_fmu_has_a_unit(tmp_path, version):
 
 def test_a_second_process_reads_the_resolved_units_without_pint(tmp_path):
     """What pint resolved is kept beside the compiled-code cache: the first process imports pint, the second,
-    meeting the same spellings, does not (pint costs about 2 s to import); with the cache off, every process does."""
+    meeting the same spellings, does not (pint costs about 2 s to import); with the cache off, every process does.
+    Check: interface — the unit machinery (parsing, display names, the FMU's units)"""
     import os
     import subprocess
     import sys

@@ -74,7 +74,7 @@ def test_the_old_step_to_75_degrees_crosses_the_friction_cone_whatever_the_law()
     """Why the shipped step ends at 65°: closing on the ball grasped at 60° raises the tangential load on the pads
     until, near 68°, it reaches the friction cone μ_s F_n (margin_slide = μ_s F_n + F_t → 0) and the ball slides,
     with the default law and with a 5× slower prefilter alike: a limit of the grasp, not of the law.
-    Check: analytic — Coulomb's cone: once sliding, the pad's tangential force sits on μ_s F_n (margin ≈ 0 against
+    Check: consistency — Coulomb's cone: once sliding, the pad's tangential force sits on μ_s F_n (margin ≈ 0 against
     μ_s F_n ≈ 50 N); the slide exceeds issue 26's 0.5 mm bound in both runs."""
     onsets = []
     for kw in ({}, {"ref_tau": 1.5}):

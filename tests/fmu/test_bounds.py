@@ -120,6 +120,7 @@ def _fmu(path, current, kind, start_values=None):
 
 
 def test_the_state_declares_both_bounds_and_the_parameter(model):
+    """Check: interface — the state's declared bounds in the model, the FMU's XML and messages"""
     v = model.states[model.index("x", "accumulator.V")]
     assert (v.lo, v.hi, v.hi_param) == (0.0, V_MAX, "accumulator.V_max")
     assert v.bound_text() == "[0, accumulator.V_max = 1e-06] m3"
@@ -128,7 +129,8 @@ def test_the_state_declares_both_bounds_and_the_parameter(model):
 
 def test_native_run_stops_when_the_accumulator_overfills_and_not_below_its_pressure(model):
     """2 A drives the pressure well past k_s·V_max = 1 MPa: the run stops with the bound's message; 0.3 A keeps
-    it below (the same model runs to the end, its largest fill under 1)."""
+    it below (the same model runs to the end, its largest fill under 1).
+    Check: consistency — the overfill time against the accumulator's k_s·V_max, native run"""
     with pytest.raises(SolverError) as e:
         _native(model, 2.0)
     msg = str(e.value)
@@ -146,7 +148,8 @@ def test_native_run_stops_when_the_accumulator_overfills_and_not_below_its_press
 
 def test_a_run_with_a_larger_capacity_does_not_stop(model):
     """The bound is the parameter, not a number frozen at build: with V_max raised in the run's parameters the
-    same 2 A run passes the old capacity and finishes."""
+    same 2 A run passes the old capacity and finishes.
+    Check: interface — the state's declared bounds in the model, the FMU's XML and messages"""
     x0, u0 = model.rest_state(0.0)
     p = model.p_nominal.copy()
     p[model.index("p", "accumulator.V_max")] = 1e-4
@@ -155,6 +158,7 @@ def test_a_run_with_a_larger_capacity_does_not_stop(model):
 
 
 def test_model_description_carries_the_states_min_and_max(model, fmu_path):
+    """Check: interface — the state's declared bounds in the model, the FMU's XML and messages"""
     with zipfile.ZipFile(fmu_path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     real = {sv.get("name"): sv.find("Real") for sv in root.iter("ScalarVariable")}   # FMI 2
@@ -171,7 +175,8 @@ def test_model_description_carries_the_states_min_and_max(model, fmu_path):
 def test_the_fmu_stops_with_the_native_message(model, fmu_path, kind):
     """The FMU refuses to run past the bound (co-simulation: its own solver; model exchange: fmpy's CVode, the
     FMU's completedIntegratorStep) with the native message, numbers of time and value masked; below the
-    bound's pressure it runs to the end; with V_max raised as an FMU parameter it runs on too."""
+    bound's pressure it runs to the end; with V_max raised as an FMU parameter it runs on too.
+    Check: interface — the state's declared bounds in the model, the FMU's XML and messages"""
     with pytest.raises(SolverError) as e:
         _native(model, 2.0)
     native = str(e.value)
