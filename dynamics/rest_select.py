@@ -356,13 +356,6 @@ class _Native:
             z1 = z0.copy()
             z1[k] += off
             out = newton(F, z1, self.deadline, where, R)
-        if not (out[1] <= ACCEPT and math.isfinite(out[0][-1])):
-            # no start converged on the line search (a start from which no shortened step lowers the residual, as
-            # a check valve's cavity at the generic guess): the plant's own full-step Newton (CasADi's, the solver
-            # of operating_point), its answer polished by this one. Native only: the FMU's C has no such fallback
-            Z, res = m._op_columns(np.array([th]), self.p_lift, self.uo)
-            if np.isfinite(res[0]) and res[0] <= ACCEPT:
-                out = newton(F, np.asarray(Z[:, 0], dtype=float), self.deadline, where, R)
         return out
 
     def gap(self, th):
