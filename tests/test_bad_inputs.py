@@ -768,7 +768,10 @@ def test_documented_negative_list_form_works(tmp_path):
 
 
 _STAGED = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    # Ctrl-C delivered as at a terminal, also when the suite itself runs in the background (where SIGINT is
+    # inherited as ignored, and a polite cleanup leaves an ignored signal ignored)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from hydrogrip.dynamics import fileio
     fileio.install_signal_cleanup()
     target, mode = sys.argv[1], sys.argv[2]

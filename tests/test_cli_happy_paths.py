@@ -24,7 +24,7 @@ from hydrogrip.cli import main
 
 PNG = b"\x89PNG\r\n\x1a\n"
 README_COMMANDS = ("static", "figures", "simulate", "tune", "sweep", "demo", "export-fmu", "check-fmu",
-                   "export-ssp", "montecarlo", "optimize", "calibrate")
+                   "export-ssp", "montecarlo", "optimize", "system", "calibrate")
 
 
 def run_json(capsys, argv, rc=0):
@@ -331,6 +331,24 @@ def test_optimize(capsys):
     assert k["ipopt_tol"] == 1e-10 and k["constr_viol_tol"] == 1e-9   # what "converged" means, named beside it
     assert k["closed_form_objective"] == pytest.approx(d["optimum"]["objective"], rel=1e-6)
     assert set(d["optimum"]["design"]) == {"gripper.a_mm", "gripper.b_mm", "gripper.d_mm"}
+
+
+def test_system_show(capsys):
+    """``system show examples/circuits/paper_gripper.toml --json``: exit 0; the connection table names every
+    component of the file, and the file's own name.
+
+    Check: interface — the command's happy path, its output read back against the file"""
+    from pathlib import Path
+
+    from hydrogrip.dynamics import circuit
+
+    f = Path(__file__).resolve().parents[1] / "examples" / "circuits" / "paper_gripper.toml"
+    d = run_json(capsys, ["system", "show", str(f), "--json", "--quiet"])
+    c = circuit.load(f)
+    assert d["name"] == c.name and d["connection_sets"]
+    text = json.dumps(d["components"])
+    for comp in c.components:          # every component the file declares is in the table
+        assert comp in text
 
 
 def test_calibrate(tmp_path, capsys):

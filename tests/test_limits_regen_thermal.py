@@ -37,7 +37,7 @@ def _csv(path):
 
 
 def test_grasp_regenerates_and_reports_the_energy_of_v_times_i(capsys, tmp_path):
-    """grasp: the fingers close fast from 10° on the ball and the drive brakes the motor — power flows back into the
+    """grasp under the former stiff law: the fingers close fast from 10° on the ball and the drive brakes the motor — power flows back into the
     supply. The JSON's energy equals ∫ max(−V i, 0) dt of the CSV's voltage and current columns (trapezoid here,
     to 2 % — the report integrates the interpolant exactly across zero crossings), and it is far above the 1 mJ
     tolerance, so "regeneration" is in limits_hit and in the warnings.
@@ -45,7 +45,11 @@ def test_grasp_regenerates_and_reports_the_energy_of_v_times_i(capsys, tmp_path)
     Source: conservation — the electrical power into the drive is V·i; its negative part is energy into the supply.
     """
     out = tmp_path / "grasp.csv"
-    d = _run(capsys, "grasp", "--out", str(out))
+    # the former default law (17× stiffer: hydrogrip.closed_loop.FIXED_OIL_TUNED) closes fast enough to brake the
+    # motor; the shipped noisy-sensor law closes gently and never regenerates (V i > 0 throughout)
+    from hydrogrip.closed_loop import FIXED_OIL_TUNED as G
+    d = _run(capsys, "grasp", "--out", str(out), "--kp", str(G["kp"]), "--ki", str(G["ki"]),
+             "--pressure-kp", str(G["kp_p"]), "--pressure-ki", str(G["ki_p"]), "--component", "sensors=ideal")
     c = _csv(out)
     p = c["motor.voltage"] * c["motor.current"]
     neg = np.minimum(p, 0.0)

@@ -210,7 +210,9 @@ def test_native_rest_is_the_stable_root(hold_setup):
     """
     model = hold_setup["model"]
     i = float(hold_setup["u0"][model.index("u", model.actuator)])
-    p = model.param_vector({"object.k_c": 9.9e7})
+    # the issue's case was measured with the relief valve's former rounding (dp_rv_s = 1e4 Pa); with today's 1e3 Pa
+    # the same undamped Newton happens to land on the stable root, so the issue's plant is rebuilt here
+    p = model.param_vector({"object.k_c": 9.9e7, "relief.dp_rv_s": 1e4})
     N = rs._Native(model, i, p, {}, None)
     w, r = _plain_newton(N, math.radians(60.0))
     assert r <= rs.ACCEPT and math.degrees(w[-1]) == pytest.approx(51.43, abs=0.01)
