@@ -30,7 +30,7 @@ import numpy as np
 
 from hydrogrip import scenes
 from hydrogrip.dynamics.plant import PlantParams
-from hydrogrip.dynamics.static_model import StaticModel
+from hydrogrip.dynamics.static_model import StaticModel, friction_bounds
 from hydrogrip.object_report import object_report
 
 PRESSURES_MPA = (2.0, 3.0, 3.5)
@@ -84,7 +84,7 @@ def body_frame_window(dp_mpa: float, t: dict) -> tuple[float, float]:
     Fx = np.ravel(S.contact_force(np.full_like(m, th), m, np.full_like(m, dp_mpa * 1e6)))
     Fy = m * g.g / g.n
     Fv, Fu = Fx * ca_ + Fy * sa, Fx * sa - Fy * ca_
-    ok = g.mu_f * Fv - np.abs(Fu) >= 0
+    ok = np.minimum(*friction_bounds(Fv, Fu, g.mu_f)) >= 0
     return (float(m[ok].min()), float(m[ok].max())) if ok.any() else (float("nan"), float("nan"))
 
 

@@ -1036,16 +1036,7 @@ class DesignEvaluator:
     def budget_pressure_limit(self, design, theta) -> float:
         """The largest pump pressure [Pa] at which a hold at θ keeps the reservoir's margin (bisection; the
         compression rises with the pressure); 0 when even Δp = 0 does not."""
-        ok = lambda p: self.hold_rows(design, [theta], [p])[0, 0] <= 0.0  # noqa: E731
-        lo, hi = 0.0, 20e6
-        if not ok(lo):
-            return 0.0
-        if ok(hi):
-            return hi
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        return lo
+        return _largest_ok(lambda p: self.hold_rows(design, [theta], [p])[0, 0] <= 0.0)
 
     def motor_pressure_limit(self, design) -> float:
         """The largest pressure [Pa] the motor holds within its continuous rating and winding temperature
@@ -1057,13 +1048,7 @@ class DesignEvaluator:
             tq, _, T, _ = self.hold(design, p)
             return tq <= tau_cont and T <= r.T_max
 
-        lo, hi = 0.0, 20e6
-        if ok(hi):
-            return hi
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        return lo
+        return _largest_ok(ok)
 
     def evaluate(self, design) -> tuple[float, bool, dict]:
         """(objective [SI], feasible, details) of a design, in closed form."""
@@ -1330,6 +1315,19 @@ def dynamic_check(prob: DesignProblem, design: dict, mass: float, dp: float, opt
         return dict(out, reason=f"scene '{DYNAMIC_SCENE}' reports no 'held' metric")
     return dict(out, held=bool(held), reason=None, verdict=m.get("verdict"),
                 metrics={k: v for k, v in sr.metrics.items() if isinstance(v, (int, float, bool)) or v is None})
+
+
+def _largest_ok(ok, lo: float = 0.0, hi: float = 20e6, n: int = 60) -> float:
+    """The largest pressure [Pa] in [lo, hi] where the monotone test ``ok`` holds (bisection, ``n`` halvings):
+    ``lo`` when it fails there too (0 at the default), ``hi`` when it holds there."""
+    if not ok(lo):
+        return lo
+    if ok(hi):
+        return hi
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
 
 
 def _better(a, b, prob, rtol):

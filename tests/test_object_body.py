@@ -516,3 +516,22 @@ def test_paper_reproduction_quotes_the_committed_payload_limit_table():
         if P == "2.0":
             assert held_lo <= 20.0 <= held_hi
     assert rows[("sphere", "2.0")][2].startswith("none of")
+
+
+def test_payload_test_verdict_follows_its_printed_numbers(capsys):
+    """payload-test's ``verdict`` is computed from the numbers printed beside it: ``held`` only when the object is not
+    dropped and its final speed is at most ``rest_speed_mm_per_s``. Cut during the release (t_end 3.3 s, the support
+    half lowered), the 20 kg plates are still moving down (0.21 mm/s > 0.1 mm/s): ``sliding``, not held — the case
+    where the verdict must not pass.
+    Check: interface — the verdict against the JSON's own figures, both ways
+    """
+    import json
+
+    from hydrogrip.cli import main
+
+    for t_end, want in (("3.3", "sliding"), ("14.5", "held")):
+        assert main(["simulate", "payload-test", "--t-end-s", t_end, "--json", "--quiet"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        m = d["metrics"]
+        rest = m["final_speed_mm_per_s"] <= m["rest_speed_mm_per_s"]
+        assert m["verdict"] == ("dropped" if not d["object"]["held"] else "held" if rest else "sliding") == want

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from .. import static_model as sm
 from ..parameters import ParamSet, param
 from .interfaces import smooth_abs
 
@@ -341,9 +342,10 @@ def build_body(c, w, m, F_d, F_h, tip, k: int):
         c.output(p + "slip_velocity", r["v"], "m/s", "ball velocity relative to the pad (+: towards the palm)")
         c.output(p + "penetration", r["delta"], "m", "penetration of ball and pad")
         c.output(p + "s", r["s"], "1", "contact point along the pad (0 last hinge, 1 tip end)")
-        c.output(p + "margin_slide", g.mu_f * r["Fn"] + r["Fu"], "N",
+        slide, palm = sm.friction_bounds(r["Fn"], r["Fu"], g.mu_f)
+        c.output(p + "margin_slide", slide, "N",
                  "friction margin against sliding off the tips, μ_s F_n + F_t")
-        c.output(p + "margin_palm", g.mu_f * r["Fn"] - r["Fu"], "N",
+        c.output(p + "margin_palm", palm, "N",
                  "friction margin against being pushed towards the palm, μ_s F_n − F_t")
     c.output("object.clearance", ca.mmin(ca.vertcat(*[r["clear"] for r in rows])), "m",
              "smallest distance of the fingers from the object short of the pad contact (the links before the pad, and "
